@@ -1,0 +1,402 @@
+r"""Grid worlds described as data, and the 4x4 world of the notes' Figure 1.
+
+Description
+-----------
+The agent occupies one cell of a rectangular grid and moves right, up, left or
+down.  Some cells are terminal and pay a reward when entered; every other move
+pays the step cost (the notes' "fuel cost", :math:`r = -1`).  Walls (``#``) and
+the border of the grid block moves: bumping into one leaves the agent where it
+is and still pays the step cost.
+
+Coordinates
+-----------
+As in the notes, a cell is ``(x, y)`` with ``(0, 0)`` the bottom-left cell,
+``x`` growing to the right and ``y`` growing upward.  A map is written as text
+with the *top* row first, the way it looks on the page.
+
+Action space
+------------
+``Discrete(4)`` in the order the notes list them: ``0 = →`` (right),
+``1 = ↑`` (up), ``2 = ←`` (left), ``3 = ↓`` (down).  So the notes' example
+policy at ``(2, 3)``, :math:`\pi(\cdot \mid (2, 3)) = (0.4, 0.3, 0.2, 0.1)`, is
+the row ``[0.4, 0.3, 0.2, 0.1]``.
+
+Rewards
+-------
+Entering a terminal cell pays that terminal's reward *instead of* the step
+cost; every other move (including a bump) pays ``step_cost``.  Once in a
+terminal the episode is over (the MDP makes terminals absorbing with zero
+reward, see :mod:`reinforce_edu.mdp`).
+
+Slip
+----
+With probability ``slip`` the move does not go where it was meant to.  The
+project's rule (the notes leave it open): ``slip_rule="perpendicular"`` sends
+the agent to each of the two perpendicular directions with probability
+``slip / 2`` (moving right may slip up or down), as in Gymnasium's
+FrozenLake; ``slip_rule="veer_left"`` sends all of ``slip`` to the direction a
+quarter turn counter-clockwise (right slips up), which reproduces the notes'
+two-outcome example "80% right, 20% up".  Outcomes that land on the same
+cell (for instance two bumps) are merged.
+
+Episode end
+-----------
+Terminated when a terminal cell is entered.  Truncation (a step limit) belongs
+to the environment or the enumerator, not to the grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+from .mdp import TabularMDP
+
+RIGHT, UP, LEFT, DOWN = 0, 1, 2, 3
+#: Arrows in action order, used to print policies.
+ACTION_ARROWS = ("→", "↑", "←", "↓")
+ACTION_NAMES = ("right", "up", "left", "down")
+#: (dx, dy) of each action, in action order.
+ACTION_MOVES = ((1, 0), (0, 1), (-1, 0), (0, -1))
+
+_ACTION_ALIASES = {
+    **{arrow: i for i, arrow in enumerate(ACTION_ARROWS)},
+    **{name: i for i, name in enumerate(ACTION_NAMES)},
+    "r": RIGHT, "u": UP, "l": LEFT, "d": DOWN, ">": RIGHT, "^": UP, "<": LEFT, "v": DOWN,
+}
+
+SLIP_RULES = ("perpendicular", "veer_left")
+
+
+def action_index(action: int | str) -> int:
+    """Turn ``2``, ``"←"``, ``"left"`` or ``"<"`` into the action index."""
+    if isinstance(action, (int, np.integer)) and not isinstance(action, bool):
+        if 0 <= int(action) < 4:
+            return int(action)
+        raise ValueError(f"an action index must be 0, 1, 2 or 3 (→, ↑, ←, ↓), got {action}")
+    if isinstance(action, str) and action.lower() in _ACTION_ALIASES:
+        return _ACTION_ALIASES[action.lower()]
+    raise ValueError(
+        f"unknown action {action!r}; use 0-3, one of {ACTION_ARROWS}, or one of {ACTION_NAMES}"
+    )
+
+
+Cell = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class GridWorld:
+    r"""A rectangular grid world built from a text map.
+
+    Parameters
+    ----------
+    layout : str or sequence of str
+        The map, top row first.  ``.`` an ordinary cell, ``#`` a wall, ``S`` the
+        start cell (an ordinary cell), and any other character a terminal cell
+        whose reward is ``terminal_rewards[char]``.
+    terminal_rewards : mapping of str to float
+        Reward paid on entering each kind of terminal cell.
+    step_cost : float
+        Reward of every other move (negative for a cost), default ``-1``.
+    slip : float
+        Probability, in ``[0, 1)``, that a move goes elsewhere (see the module
+        docstring for the rule).
+    slip_rule : {"perpendicular", "veer_left"}
+        Where a slipped move goes.
+    gamma : float
+        Discount factor of the MDP the grid turns into.
+    name : str
+        Shown when printing.
+
+    Examples
+    --------
+    >>> world = figure1_world()
+    >>> world.walk(["→", "↑", "→", "→"]).rewards
+    (-1.0, -1.0, -1.0, 5.0)
+    """
+
+    layout: tuple[str, ...]
+    terminal_rewards: Mapping[str, float]
+    step_cost: float = -1.0
+    slip: float = 0.0
+    slip_rule: str = "perpendicular"
+    gamma: float = 1.0
+    name: str = "grid world"
+    cells: tuple[Cell, ...] = field(init=False, repr=False)
+    start: Cell = field(init=False, repr=False)
+    terminal_cells: Mapping[Cell, float] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        layout = self.layout
+        if isinstance(layout, str):
+            layout = tuple(line.strip() for line in layout.strip().splitlines() if line.strip())
+        else:
+            layout = tuple(str(line).strip() for line in layout)
+        if not layout or not layout[0]:
+            raise ValueError("layout must have at least one row and one column")
+        widths = {len(row) for row in layout}
+        if len(widths) != 1:
+            raise ValueError(f"every row of the layout must have the same width, got widths {sorted(widths)} in {layout}")
+        if not (0.0 <= float(self.slip) < 1.0):
+            raise ValueError(f"slip must lie in [0, 1), got {self.slip}")
+        if self.slip_rule not in SLIP_RULES:
+            raise ValueError(f"unknown slip_rule {self.slip_rule!r}; valid rules are {SLIP_RULES}")
+        height = len(layout)
+        cells: list[Cell] = []
+        terminals: dict[Cell, float] = {}
+        starts: list[Cell] = []
+        # The text is top row first; y counts upward from the bottom row.
+        for y in range(height):
+            row = layout[height - 1 - y]
+            for x, char in enumerate(row):
+                if char == "#":
+                    continue
+                cells.append((x, y))
+                if char == "S":
+                    starts.append((x, y))
+                elif char != ".":
+                    if char not in self.terminal_rewards:
+                        raise ValueError(
+                            f"cell ({x}, {y}) holds {char!r}, which is not '.', '#', 'S' and has no entry in "
+                            f"terminal_rewards {dict(self.terminal_rewards)}"
+                        )
+                    terminals[(x, y)] = float(self.terminal_rewards[char])
+        if len(starts) != 1:
+            raise ValueError(f"the layout must contain exactly one start cell 'S', found {len(starts)}: {starts}")
+        object.__setattr__(self, "layout", layout)
+        object.__setattr__(self, "terminal_rewards", dict(self.terminal_rewards))
+        object.__setattr__(self, "cells", tuple(cells))
+        object.__setattr__(self, "start", starts[0])
+        object.__setattr__(self, "terminal_cells", terminals)
+        object.__setattr__(self, "_index", {cell: i for i, cell in enumerate(cells)})
+
+    # ---------------------------------------------------------------- geometry
+    @property
+    def width(self) -> int:
+        return len(self.layout[0])
+
+    @property
+    def height(self) -> int:
+        return len(self.layout)
+
+    @property
+    def n_states(self) -> int:
+        return len(self.cells)
+
+    @property
+    def n_actions(self) -> int:
+        return 4
+
+    def state_index(self, cell: Cell | Sequence[int]) -> int:
+        """The state index of cell ``(x, y)``."""
+        key = (int(cell[0]), int(cell[1]))
+        if key not in self._index:  # type: ignore[attr-defined]
+            raise ValueError(f"cell {key} is not a cell of this grid (walls and cells outside {self.width}x{self.height} are not states)")
+        return self._index[key]  # type: ignore[attr-defined]
+
+    def cell(self, state: int) -> Cell:
+        """The ``(x, y)`` of state index ``state``."""
+        if not 0 <= int(state) < self.n_states:
+            raise ValueError(f"state index must be in [0, {self.n_states}), got {state}")
+        return self.cells[int(state)]
+
+    def is_terminal(self, cell: Cell) -> bool:
+        return tuple(cell) in self.terminal_cells
+
+    def intended_next_cell(self, cell: Cell, action: int | str) -> Cell:
+        """Where the move goes without slipping: the neighbour, or ``cell`` itself on a bump."""
+        dx, dy = ACTION_MOVES[action_index(action)]
+        target = (cell[0] + dx, cell[1] + dy)
+        return target if target in self._index else tuple(cell)  # type: ignore[attr-defined]
+
+    def move_outcomes(self, cell: Cell, action: int | str) -> dict[Cell, float]:
+        """Next cells of ``action`` from ``cell`` with their probabilities (slip included)."""
+        action = action_index(action)
+        if self.slip_rule == "perpendicular":
+            attempts = [(action, 1.0 - self.slip), ((action + 1) % 4, self.slip / 2), ((action + 3) % 4, self.slip / 2)]
+        else:  # veer_left: a quarter turn counter-clockwise in the order → ↑ ← ↓
+            attempts = [(action, 1.0 - self.slip), ((action + 1) % 4, self.slip)]
+        outcomes: dict[Cell, float] = {}
+        for attempted, probability in attempts:
+            if probability > 0:
+                landing = self.intended_next_cell(cell, attempted)
+                outcomes[landing] = outcomes.get(landing, 0.0) + probability
+        return outcomes
+
+    def reward(self, cell: Cell, next_cell: Cell) -> float:
+        """Reward of moving from ``cell`` to ``next_cell``: the terminal's reward, else the step cost."""
+        return self.terminal_cells.get(tuple(next_cell), float(self.step_cost))
+
+    # ------------------------------------------------------------------- MDP
+    def to_mdp(self) -> TabularMDP:
+        """The grid as a :class:`~reinforce_edu.mdp.TabularMDP` (terminals absorbing, zero reward)."""
+        n = self.n_states
+        transitions = np.zeros((n, 4, n))
+        rewards = np.zeros((n, 4, n))
+        terminal = np.zeros(n, dtype=bool)
+        for s, cell in enumerate(self.cells):
+            if cell in self.terminal_cells:
+                terminal[s] = True
+                transitions[s, :, s] = 1.0
+                continue
+            for a in range(4):
+                for next_cell, probability in self.move_outcomes(cell, a).items():
+                    s_next = self.state_index(next_cell)
+                    transitions[s, a, s_next] += probability
+                    rewards[s, a, s_next] = self.reward(cell, next_cell)
+        initial = np.zeros(n)
+        initial[self.state_index(self.start)] = 1.0
+        return TabularMDP(
+            transitions,
+            rewards,
+            self.gamma,
+            initial,
+            terminal,
+            state_names=tuple(f"({x},{y})" for x, y in self.cells),
+            action_names=ACTION_ARROWS,
+        )
+
+    def walk(self, actions: Iterable[int | str], start: Cell | None = None):
+        """The trajectory of a fixed action sequence when no move slips.
+
+        Follows the intended move of each action from ``start`` (default the
+        start cell) and stops early if a terminal is entered.  Returns a
+        :class:`~reinforce_edu.trajectories.Trajectory` of state indices.
+        """
+        from .trajectories import Trajectory
+
+        cell = tuple(self.start if start is None else start)
+        states = [self.state_index(cell)]
+        taken: list[int] = []
+        rewards: list[float] = []
+        actions = list(actions)
+        for i, action in enumerate(actions):
+            if cell in self.terminal_cells:
+                raise ValueError(
+                    f"the walk entered terminal cell {cell} after {i} actions, but {len(actions)} were given"
+                )
+            a = action_index(action)
+            next_cell = self.intended_next_cell(cell, a)
+            taken.append(a)
+            rewards.append(self.reward(cell, next_cell))
+            states.append(self.state_index(next_cell))
+            cell = next_cell
+        return Trajectory(tuple(states), tuple(taken), tuple(rewards), terminated=cell in self.terminal_cells)
+
+    # -------------------------------------------------------------- printing
+    def render(self, policy: np.ndarray | None = None, values: np.ndarray | None = None, path: Sequence[int] | None = None) -> str:
+        """The grid as text, top row first.
+
+        With ``policy`` (an (S, A) array) each non-terminal cell shows the arrow
+        of its most probable action; with ``values`` (shape (S,)) each cell
+        shows its value; ``path`` (state indices) marks visited cells with ``*``.
+        Terminal cells show their reward, walls ``#``.
+        """
+        visited = set(path or ())
+        lines = []
+        for y in reversed(range(self.height)):
+            row = []
+            for x in range(self.width):
+                cell = (x, y)
+                if cell not in self._index:  # type: ignore[attr-defined]
+                    text = "#"
+                elif cell in self.terminal_cells:
+                    text = f"{self.terminal_cells[cell]:+g}"
+                else:
+                    s = self.state_index(cell)
+                    parts = []
+                    if cell == self.start and policy is None and values is None:
+                        parts.append("S")
+                    if policy is not None:
+                        parts.append(ACTION_ARROWS[int(np.argmax(np.asarray(policy)[s]))])
+                    if values is not None:
+                        parts.append(f"{float(np.asarray(values)[s]):.2f}")
+                    if s in visited:
+                        parts.append("*")
+                    text = " ".join(parts) or "."
+                row.append(text)
+            lines.append(row)
+        width = max(len(t) for row in lines for t in row)
+        return "\n".join(" ".join(t.center(width) for t in row) for row in lines)
+
+    def __str__(self) -> str:
+        return self.render()
+
+
+# ------------------------------------------------------------------ the notes' worlds
+FIGURE1_LAYOUT = (
+    "PF..",  # y = 3: penalty -1 at (0, 3), +4 at (1, 3)
+    "....",  # y = 2
+    "...G",  # y = 1: +5 at (3, 1)
+    "S...",  # y = 0: start at (0, 0)
+)
+FIGURE1_REWARDS = {"G": 5.0, "F": 4.0, "P": -1.0}
+
+
+def figure1_world(slip: float = 0.0, gamma: float = 1.0, slip_rule: str = "perpendicular") -> GridWorld:
+    r"""The 4x4 grid world of Figure 1 of the notes.
+
+    Start ``(0, 0)``; the +5 terminal at ``(3, 1)``; a +4 terminal at ``(1, 3)``
+    and the -1 "penalty" terminal at ``(0, 3)``, both in the top row and off the
+    worked path; step cost -1.  The walk right, up, right, right earns rewards
+    -1, -1, -1, +5 and returns 2, 3, 4, 5.
+
+    Why this placement: the figure shows +5 at ``(3, 1)`` and the two others in
+    the top row.  The +4 sits at ``(1, 3)`` rather than ``(0, 3)`` because at
+    ``(0, 3)`` it would be as close to the start as +5 (a tie at
+    :math:`\gamma = 1`, and a win for +4 at :math:`\gamma = 0.99`), whereas the
+    exploration story needs +4 to be the trap and +5 the unique best goal; and
+    the notes' move from ``(2, 3)`` to the right must land on an ordinary cell
+    ``(3, 3)`` with :math:`r = -1`.  The notes' "+5 in one corner" is loose:
+    the figure does not put it in a corner, and the book follows the figure.
+    """
+    return GridWorld(
+        FIGURE1_LAYOUT, FIGURE1_REWARDS, step_cost=-1.0, slip=slip, slip_rule=slip_rule, gamma=gamma,
+        name="Figure 1" if slip == 0 else f"Figure 1, slip {slip:g}",
+    )
+
+
+def slippery_world(slip: float = 0.2, gamma: float = 1.0) -> GridWorld:
+    """The Figure 1 world where each move slips perpendicular with total probability ``slip``."""
+    return figure1_world(slip=slip, gamma=gamma)
+
+
+MAZE_LAYOUT = (
+    "......#G",
+    ".####.#.",
+    ".#....#.",
+    ".#.####.",
+    ".#......",
+    ".####.#.",
+    "......#P",
+    "S.###...",
+)
+
+
+def maze_world(slip: float = 0.0, gamma: float = 1.0) -> GridWorld:
+    """An 8x8 maze with walls: +10 at the top-right, a -5 pit at the bottom-right, step cost -1."""
+    return GridWorld(MAZE_LAYOUT, {"G": 10.0, "P": -5.0}, step_cost=-1.0, slip=slip, gamma=gamma, name="maze")
+
+
+def corridor_world(length: int = 3, reward: float = 1.0, step_cost: float = 0.0, gamma: float = 1.0, slip: float = 0.0) -> GridWorld:
+    """A 1 x ``length`` corridor: start on the left, a terminal on the right (tiny world for checks)."""
+    if length < 2:
+        raise ValueError(f"a corridor needs length >= 2, got {length}")
+    return GridWorld(("S" + "." * (length - 2) + "G",), {"G": reward}, step_cost=step_cost, gamma=gamma, slip=slip, name=f"corridor {length}")
+
+
+#: Named worlds for the command line and the book.
+WORLDS = {
+    "figure1": figure1_world,
+    "figure1-slippery": slippery_world,
+    "maze": maze_world,
+}
+
+
+def make_world(name: str, **kwargs) -> GridWorld:
+    """A named world from :data:`WORLDS`."""
+    if name not in WORLDS:
+        raise ValueError(f"unknown world {name!r}; known worlds are {sorted(WORLDS)}")
+    return WORLDS[name](**kwargs)

@@ -1,0 +1,80 @@
+r"""Tabular policies as arrays: ``policy[s, a]`` is :math:`\pi(a \mid s)`, shape (S, A).
+
+These are the plain-numpy policies the exact solvers take.  The trainable torch
+policies (a logits table, the notes' ``PolicyNetwork``) live in
+:mod:`reinforce_edu.policy_models` and turn into such an array with
+``.table(world)``.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .mdp import as_mdp
+
+
+def uniform_policy(world) -> np.ndarray:
+    """Every action equally likely in every state."""
+    mdp = as_mdp(world)
+    return np.full((mdp.n_states, mdp.n_actions), 1.0 / mdp.n_actions)
+
+
+def softmax(logits, axis: int = -1) -> np.ndarray:
+    r""":math:`\mathrm{softmax}(z)_a = e^{z_a} / \sum_b e^{z_b}`, computed stably (the max is subtracted first)."""
+    z = np.asarray(logits, dtype=np.float64)
+    if not np.isfinite(z).all():
+        index = tuple(int(i) for i in np.argwhere(~np.isfinite(z))[0])
+        raise ValueError(f"logits must be finite, but logits[{', '.join(map(str, index))}] = {z[index]}")
+    z = z - z.max(axis=axis, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(axis=axis, keepdims=True)
+
+
+def softmax_policy(logits) -> np.ndarray:
+    r"""The tabular softmax policy :math:`\pi_\theta(a \mid s) = \mathrm{softmax}(\theta_s)_a` of a logits table (S, A)."""
+    logits = np.asarray(logits, dtype=np.float64)
+    if logits.ndim != 2:
+        raise ValueError(f"logits must have shape (S, A), got {logits.shape}")
+    return softmax(logits, axis=1)
+
+
+def deterministic_policy(world, actions: Sequence[int] | Mapping[int, int]) -> np.ndarray:
+    """The one-hot policy that takes ``actions[s]`` in state ``s``.
+
+    ``actions`` is a sequence of length S, or a mapping from state to action
+    (states left out take action 0).
+    """
+    mdp = as_mdp(world)
+    if isinstance(actions, Mapping):
+        chosen = np.zeros(mdp.n_states, dtype=int)
+        for s, a in actions.items():
+            chosen[int(s)] = int(a)
+    else:
+        chosen = np.asarray(actions, dtype=int)
+        if chosen.shape != (mdp.n_states,):
+            raise ValueError(f"actions must have one entry per state ({mdp.n_states}), got shape {chosen.shape}")
+    bad = (chosen < 0) | (chosen >= mdp.n_actions)
+    if bad.any():
+        s = int(np.argmax(bad))
+        raise ValueError(f"actions[{s}] = {chosen[s]} is not an action index in [0, {mdp.n_actions})")
+    policy = np.zeros((mdp.n_states, mdp.n_actions))
+    policy[np.arange(mdp.n_states), chosen] = 1.0
+    return policy
+
+
+def epsilon_greedy(policy, epsilon: float) -> np.ndarray:
+    """Mix a policy with the uniform one: ``(1 - epsilon) * policy + epsilon / A``."""
+    policy = np.asarray(policy, dtype=np.float64)
+    if not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"epsilon must lie in [0, 1], got {epsilon}")
+    return (1.0 - epsilon) * policy + epsilon / policy.shape[1]
+
+
+def policy_entropy(policy) -> np.ndarray:
+    r""":math:`H(\pi(\cdot \mid s)) = -\sum_a \pi(a|s) \log \pi(a|s)` per state, shape (S,)."""
+    policy = np.asarray(policy, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(policy > 0, policy * np.log(np.where(policy > 0, policy, 1.0)), 0.0)
+    return -terms.sum(axis=1)
