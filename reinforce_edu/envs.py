@@ -85,7 +85,8 @@ class TabularEnv(_EnvBase):
         ``world`` (a TabularMDP or GridWorld), ``max_steps`` (default 100).
     """
 
-    metadata = {"render_modes": ["ansi"]}
+    # render_fps: Gymnasium's checker expects it for every declared render mode.
+    metadata = {"render_modes": ["ansi"], "render_fps": 4}
 
     def __init__(self, world, max_steps: int = 100, render_mode: str | None = None):
         self.world = world
@@ -137,6 +138,15 @@ class TabularEnv(_EnvBase):
         if callable(render):
             return render(path=[self._state] if self._state is not None else None)
         return f"state {self.mdp.state_names[self._state]}"
+
+
+#: Gymnasium id of :class:`TabularEnv`, e.g.
+#: ``gymnasium.make(TABULAR_ENV_ID, world=figure1_world())``.  An environment
+#: made this way has a ``spec``, which ``gymnasium.utils.env_checker.check_env``
+#: needs to check the render modes.
+TABULAR_ENV_ID = "reinforce_edu/Tabular-v0"
+if _gym is not None and TABULAR_ENV_ID not in _gym.registry:
+    _gym.register(id=TABULAR_ENV_ID, entry_point="reinforce_edu.envs:TabularEnv")
 
 
 def _inverse_cdf(cdf: np.ndarray, u: float) -> int:

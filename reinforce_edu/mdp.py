@@ -42,7 +42,7 @@ PROBABILITY_TOLERANCE = 1e-9
 def _as_float_array(name: str, value: Any) -> np.ndarray:
     """Convert ``value`` to a float64 array, with an error that names ``name``."""
     try:
-        array = np.asarray(value, dtype=np.float64)
+        array = np.array(value, dtype=np.float64)  # a copy: the MDP freezes its arrays, not the caller's
     except (TypeError, ValueError) as error:
         raise TypeError(f"{name} must be an array of numbers, got {type(value).__name__}: {error}") from None
     return array
@@ -151,7 +151,7 @@ class TabularMDP:
             s, a = _first_index(off)
             raise ValueError(
                 f"each row transitions[s, a, :] must sum to 1 (within {PROBABILITY_TOLERANCE:g}), but the row for "
-                f"state {state_names[s]} (index {s}), action {action_names[a]} (index {a}) sums to {row_sums[s, a]!r}"
+                f"state {state_names[s]} (index {s}), action {action_names[a]} (index {a}) sums to {float(row_sums[s, a])!r}"
             )
         if (initial < 0).any():
             s = int(np.argmax(initial < 0))
@@ -160,7 +160,7 @@ class TabularMDP:
             raise ValueError("initial distribution is empty: all entries are 0, so no episode can start")
         if abs(initial.sum() - 1.0) > PROBABILITY_TOLERANCE:
             raise ValueError(
-                f"initial must sum to 1 (within {PROBABILITY_TOLERANCE:g}), got a sum of {initial.sum()!r}"
+                f"initial must sum to 1 (within {PROBABILITY_TOLERANCE:g}), got a sum of {float(initial.sum())!r}"
             )
         for s in np.flatnonzero(terminal):
             for a in range(n_actions):
@@ -254,7 +254,7 @@ class TabularMDP:
             s = int(np.argmax(off))
             raise ValueError(
                 f"each row {name}[s, :] of a non-terminal state must sum to 1, but the row of state "
-                f"{self.state_names[s]} (index {s}) sums to {sums[s]!r}"
+                f"{self.state_names[s]} (index {s}) sums to {float(sums[s])!r}"
             )
         return array
 

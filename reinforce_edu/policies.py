@@ -50,6 +50,8 @@ def deterministic_policy(world, actions: Sequence[int] | Mapping[int, int]) -> n
     if isinstance(actions, Mapping):
         chosen = np.zeros(mdp.n_states, dtype=int)
         for s, a in actions.items():
+            if not 0 <= int(s) < mdp.n_states:  # a negative key would silently index from the end
+                raise ValueError(f"state {s} in actions is not a state index in [0, {mdp.n_states})")
             chosen[int(s)] = int(a)
     else:
         chosen = np.asarray(actions, dtype=int)

@@ -229,6 +229,28 @@ def greedy_policy(action_values, terminal=None, atol: float = 1e-9) -> np.ndarra
     return policy
 
 
+def _steps_to_end(mdp: TabularMDP, allowed: np.ndarray, max_sweeps: int = 10_000) -> np.ndarray:
+    r"""Least expected number of steps to a terminal using only ``allowed[s, a]`` actions, shape (S, A).
+
+    Value iteration on the stochastic shortest-path problem
+    :math:`D(s) = \min_{a \text{ allowed}} 1 + \sum_{s'} P(s' \mid s, a) D(s')`, :math:`D = 0` on
+    terminals; the returned array is the action form :math:`1 + \sum_{s'} P D` (``inf`` where an action
+    cannot end the episode).
+    """
+    steps = np.zeros(mdp.n_states)
+    cap = 1e9
+    for _ in range(max_sweeps):
+        per_action = 1.0 + mdp.transitions @ steps
+        new = np.where(allowed, per_action, np.inf).min(axis=1)
+        new = np.where(mdp.terminal, 0.0, np.minimum(new, cap))
+        if np.max(np.abs(new - steps)) <= 1e-9:
+            break
+        steps = new
+    per_action = 1.0 + mdp.transitions @ steps
+    per_action[per_action >= cap / 2] = np.inf
+    return np.where(allowed, per_action, np.inf)
+
+
 def value_iteration(world, tol: float = 1e-10, max_sweeps: int = 10_000) -> ValueIterationResult:
     r"""Solve the Bellman optimality equation by synchronous sweeps.
 
@@ -238,8 +260,11 @@ def value_iteration(world, tol: float = 1e-10, max_sweeps: int = 10_000) -> Valu
     -------
     ValueIterationResult
         ``values`` :math:`V^*`, ``action_values`` :math:`Q^*`, a greedy
-        deterministic ``policy`` (ties broken toward the lower action index), and
-        the sweep ``history``.
+        deterministic ``policy``, and the sweep ``history``.  Among actions
+        that tie for the best value the policy takes one that ends the episode
+        in the fewest expected steps (then the lowest action index), so that
+        with ``gamma = 1`` and no step cost it does not bump into a wall for
+        ever.
 
     Raises
     ------
@@ -261,9 +286,17 @@ def value_iteration(world, tol: float = 1e-10, max_sweeps: int = 10_000) -> Valu
         history.append(values)
         if deltas[-1] <= tol:
             final_q = q_from_v(mdp, values)
+            # Among the actions that tie for the best value, take one that ends the episode soonest:
+            # with gamma = 1 and no step cost, a tie can otherwise pick a bump that loops forever.
+            best = final_q >= final_q.max(axis=1, keepdims=True) - 1e-9
+            steps = _steps_to_end(mdp, best)
+            fastest = steps <= steps.min(axis=1, keepdims=True)  # all inf where no tied action can end
+            choice = np.argmax(np.where(np.isfinite(steps).any(axis=1, keepdims=True), fastest, best), axis=1)
+            policy = np.zeros_like(final_q)
+            policy[np.arange(mdp.n_states), choice] = 1.0
+            policy[mdp.terminal] = 1.0 / mdp.n_actions
             return ValueIterationResult(
-                values, np.array(history), np.array(deltas), True,
-                action_values=final_q, policy=greedy_policy(final_q, mdp.terminal),
+                values, np.array(history), np.array(deltas), True, action_values=final_q, policy=policy,
             )
     raise ValueError(
         f"value_iteration did not converge in {max_sweeps} sweeps (last change {deltas[-1]:.3g} > tol = {tol:g}). "

@@ -1,0 +1,107 @@
+"""Tests of reinforce_edu.policies: tabular policies as (S, A) arrays."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from reinforce_edu import deterministic_policy, figure1_world, policy_entropy, softmax, softmax_policy, uniform_policy
+from reinforce_edu.policies import epsilon_greedy
+
+
+def test_uniform_policy():
+    policy = uniform_policy(figure1_world())
+    assert policy.shape == (16, 4)
+    np.testing.assert_array_equal(policy, 0.25)
+    figure1_world().to_mdp().check_policy(policy)
+
+
+def test_softmax_values():
+    np.testing.assert_allclose(softmax([0.0, 0.0]), [0.5, 0.5])
+    np.testing.assert_allclose(softmax([0.0, math.log(3.0)]), [0.25, 0.75])
+    e = np.exp([1.0, 2.0, 3.0])
+    np.testing.assert_allclose(softmax([1.0, 2.0, 3.0]), e / e.sum(), rtol=1e-15)
+
+
+def test_softmax_is_stable_for_large_logits_and_shift_invariant():
+    np.testing.assert_allclose(softmax([1000.0, 1000.0 + math.log(3.0)]), [0.25, 0.75])
+    np.testing.assert_allclose(softmax([-1000.0, 0.0]), [0.0, 1.0])
+    z = np.array([0.3, -1.2, 2.0, 0.0])
+    np.testing.assert_allclose(softmax(z + 57.0), softmax(z), rtol=1e-14)
+
+
+def test_softmax_along_an_axis():
+    logits = np.array([[0.0, math.log(3.0)], [math.log(4.0), 0.0]])
+    np.testing.assert_allclose(softmax(logits, axis=1), [[0.25, 0.75], [0.8, 0.2]])
+    np.testing.assert_allclose(softmax(logits, axis=0).sum(axis=0), [1.0, 1.0])
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_softmax_rejects_non_finite_logits(bad):
+    with pytest.raises(ValueError, match=rf"logits must be finite, but logits\[1, 0\] = {bad}"):
+        softmax([[0.0, 1.0], [bad, 0.0]])
+
+
+@given(st.lists(st.floats(-50, 50), min_size=1, max_size=6))
+def test_softmax_gives_a_distribution(logits):
+    probs = softmax(logits)
+    assert (probs > 0).all() and probs.sum() == pytest.approx(1.0, abs=1e-12)
+    weights = [math.exp(z - max(logits)) for z in logits]
+    np.testing.assert_allclose(probs, [w / math.fsum(weights) for w in weights], rtol=1e-12)
+
+
+def test_softmax_policy_is_rowwise():
+    logits = np.random.default_rng(0).normal(size=(16, 4))
+    policy = softmax_policy(logits)
+    for s in range(16):
+        np.testing.assert_allclose(policy[s], softmax(logits[s]), rtol=1e-14)
+    figure1_world().to_mdp().check_policy(policy)
+    with pytest.raises(ValueError, match=r"logits must have shape \(S, A\), got \(4,\)"):
+        softmax_policy(np.zeros(4))
+
+
+def test_deterministic_policy_from_a_sequence_and_a_mapping():
+    world = figure1_world()
+    policy = deterministic_policy(world, [s % 4 for s in range(16)])
+    np.testing.assert_array_equal(policy.argmax(axis=1), [s % 4 for s in range(16)])
+    np.testing.assert_array_equal(policy.sum(axis=1), 1.0)
+    sparse = deterministic_policy(world, {0: 1, 5: 2})
+    assert sparse[0, 1] == sparse[5, 2] == 1.0
+    assert sparse[3, 0] == 1.0  # states left out take action 0
+
+
+def test_deterministic_policy_errors():
+    world = figure1_world()
+    with pytest.raises(ValueError, match=r"one entry per state \(16\), got shape \(3,\)"):
+        deterministic_policy(world, [0, 1, 2])
+    with pytest.raises(ValueError, match=r"actions\[2\] = 4 is not an action index in \[0, 4\)"):
+        deterministic_policy(world, [0, 0, 4] + [0] * 13)
+    with pytest.raises(ValueError, match=r"actions\[7\] = -1 is not an action index"):
+        deterministic_policy(world, {7: -1})
+    with pytest.raises(ValueError, match=r"state -1 in actions is not a state index in \[0, 16\)"):
+        deterministic_policy(world, {-1: 2})  # would silently set the last state
+    with pytest.raises(ValueError, match=r"state 16 in actions is not a state index"):
+        deterministic_policy(world, {16: 2})
+
+
+def test_epsilon_greedy_mixes_with_uniform():
+    greedy = deterministic_policy(figure1_world(), [1] * 16)
+    mixed = epsilon_greedy(greedy, 0.2)
+    np.testing.assert_allclose(mixed[0], [0.05, 0.85, 0.05, 0.05])
+    np.testing.assert_allclose(mixed.sum(axis=1), 1.0)
+    np.testing.assert_array_equal(epsilon_greedy(greedy, 0.0), greedy)
+    np.testing.assert_allclose(epsilon_greedy(greedy, 1.0), 0.25)
+    for bad in (-0.1, 1.5):
+        with pytest.raises(ValueError, match=r"epsilon must lie in \[0, 1\], got"):
+            epsilon_greedy(greedy, bad)
+
+
+def test_policy_entropy():
+    policy = np.array([[0.25, 0.25, 0.25, 0.25], [1.0, 0.0, 0.0, 0.0], [0.5, 0.5, 0.0, 0.0], [0.4, 0.3, 0.2, 0.1]])
+    entropy = policy_entropy(policy)
+    expected_last = -sum(p * math.log(p) for p in (0.4, 0.3, 0.2, 0.1))
+    np.testing.assert_allclose(entropy, [math.log(4), 0.0, math.log(2), expected_last], atol=1e-15)
