@@ -8,7 +8,7 @@ import gymnasium
 import numpy as np
 import pytest
 
-from reinforce_edu import TabularMDP, figure1_world, uniform_policy
+from reinforce_edu import TabularMDP, expected_return, figure1_world, uniform_policy
 from reinforce_edu.gridworld import LEFT, RIGHT
 from reinforce_edu.mdp import (
     PROBABILITY_TOLERANCE,
@@ -384,6 +384,19 @@ def test_deterministic_frozen_lake_is_solved_with_success_probability_one():
         steps += 1
     assert state == 15 and steps == 6  # the shortest safe path in the 4x4 map has 6 moves
     assert result.values[0] == pytest.approx(0.99**5)
+
+
+def test_greedy_policy_of_gamma_one_without_step_cost_still_reaches_the_goal():
+    """Every safe action ties at gamma = 1; the tie-break must not pick a bump that loops forever."""
+    _, mdp = frozen_lake_mdp(False, gamma=1.0)
+    result = value_iteration(mdp)
+    assert not non_terminating_states(mdp, result.policy).any()
+    assert expected_return(mdp, result.policy) == pytest.approx(1.0, abs=1e-12)
+    state, steps = 0, 0
+    while not mdp.terminal[state] and steps <= 16:
+        state = int(np.argmax(mdp.transitions[state, result.greedy_actions[state]]))
+        steps += 1
+    assert state == 15 and steps == 6  # the fewest expected steps among optimal actions: a shortest path
 
 
 def test_slippery_frozen_lake_optimum_matches_independent_value_iteration():
