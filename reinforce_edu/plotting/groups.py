@@ -1,0 +1,60 @@
+"""Figures of the language-model chapter: learning curves per group estimator, and their exact bias and variance."""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["plot_estimator_curves", "plot_bias_variance"]
+
+
+def plot_estimator_curves(curves: Mapping[str, np.ndarray], optimum: float | None = None, ax=None, title: str | None = None):
+    """Exact expected reward against updates, one line per estimator (mean over seeds, band = min..max).
+
+    ``curves[name]`` has shape (seeds, updates + 1), as returned by
+    :func:`reinforce_edu.sequence_training.compare_estimators`.
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 4))
+    for name, runs in curves.items():
+        runs = np.atleast_2d(np.asarray(runs, dtype=float))
+        steps = np.arange(runs.shape[1])
+        line, = ax.plot(steps, runs.mean(axis=0), label=name, lw=1.8)
+        if runs.shape[0] > 1:
+            ax.fill_between(steps, runs.min(axis=0), runs.max(axis=0), color=line.get_color(), alpha=0.15)
+    if optimum is not None:
+        ax.axhline(optimum, color="black", ls="--", lw=1, label="optimum")
+    ax.set_xlabel("update")
+    ax.set_ylabel("exact expected reward")
+    ax.set_title(title or "Exact expected reward during training")
+    ax.legend(fontsize=8, ncol=2)
+    ax.grid(alpha=0.3)
+    return ax.figure
+
+
+def plot_bias_variance(rows: Sequence[dict], axes=None, title: str | None = None):
+    """Two bar charts from :func:`reinforce_edu.group_estimators.bias_variance_table`: relative bias and total variance."""
+    if axes is None:
+        _, axes = plt.subplots(1, 2, figsize=(9, 3.5))
+    names = [row["estimator"] for row in rows]
+    x = np.arange(len(names))
+    axes[0].bar(x, [row["relative bias"] for row in rows], color="tab:red", alpha=0.8, label="relative bias")
+    axes[0].bar(x, [row["residual bias"] for row in rows], color="black", alpha=0.6, width=0.4, label="not a rescaling")
+    axes[0].set_title("bias  ‖E[u] − ∇J‖ / ‖∇J‖")
+    axes[0].legend(fontsize=8)
+    axes[1].bar(x, [row["total variance"] for row in rows], color="tab:blue", alpha=0.8)
+    axes[1].set_title("total variance of u")
+    for ax in axes:
+        ax.set_xticks(x)
+        ax.set_xticklabels(names, rotation=30, ha="right", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    figure = axes[0].figure
+    if title:
+        figure.suptitle(title)
+    figure.tight_layout()
+    return figure

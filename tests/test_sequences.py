@@ -1,0 +1,140 @@
+"""The token-sequence task is an MDP of the core library: a tree of prefixes with a reward at the end."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from reinforce_edu import count_trajectories, enumerate_trajectories, expected_return, uniform_policy, value_iteration
+from reinforce_edu.sequences import (
+    EOS,
+    Prompt,
+    SequenceTask,
+    addition_prompts,
+    arithmetic_task,
+    partial_credit_reward,
+    two_prompt_task,
+)
+from reinforce_edu.sequence_training import (
+    SequenceTrainingConfig,
+    TinyLanguageModel,
+    train_on_task,
+)
+
+
+def test_v3_l4_task_has_31_answers_and_every_one_is_a_trajectory():
+    task = arithmetic_task()  # V = 3 (1, 2, <eos>), L = 4
+    mdp = task.to_mdp()
+    assert task.n_actions == 3 and task.max_length == 4
+    assert task.n_answers_per_prompt == 31 == len(task.answers(0))
+    pairs = list(enumerate_trajectories(mdp, uniform_policy(mdp), horizon=task.max_length))
+    assert len(pairs) == 31 == count_trajectories(mdp, uniform_policy(mdp), task.max_length)
+    assert math.isclose(sum(p for _, p in pairs), 1.0, abs_tol=1e-12)
+    # The trajectories' actions are exactly the answers.
+    assert sorted(t.actions for t, _ in pairs) == sorted(task.answers(0))
+    assert all(t.terminated for t, _ in pairs)
+
+
+def test_reward_only_at_the_end_and_verifier_reads_the_answer():
+    task = arithmetic_task()
+    mdp = task.to_mdp()
+    two, eos = task.vocabulary.index("2"), task.vocabulary.index(EOS)
+    start = task.state_index(0, ())
+    # "2<eos>" is the right answer to 1+1=
+    assert mdp.rewards[start, two, task.state_index(0, (two,))] == 0.0
+    assert mdp.rewards[task.state_index(0, (two,)), eos, task.end_state] == 1.0
+    assert task.reward(0, (two, eos)) == 1.0
+    assert task.reward(0, (two, two, eos)) == 0.0
+    # The optimum is certain success; the uniform policy succeeds with probability (1/3)^2.
+    assert value_iteration(mdp).values[start] == pytest.approx(1.0)
+    assert expected_return(mdp, uniform_policy(mdp)) == pytest.approx(1 / 9)
+
+
+def test_answer_without_eos_is_cut_at_max_length():
+    task = SequenceTask(addition_prompts([(1, 1)]), ("1", "2"), max_length=2)
+    assert task.n_answers_per_prompt == 4
+    assert task.answers(0) == [(0, 0), (0, 1), (1, 0), (1, 1)]
+
+
+def test_partial_credit_values():
+    assert partial_credit_reward("12", "12") == 1.0
+    assert partial_credit_reward("12", "1") == 0.5
+    assert partial_credit_reward("12", "13") == 0.5
+    assert partial_credit_reward("12", "122") == pytest.approx(2 / 3)
+    assert partial_credit_reward("12", "") == 0.0
+
+
+def test_two_prompts_start_uniformly():
+    task = two_prompt_task()
+    mdp = task.to_mdp()
+    assert mdp.initial[task.state_index(0, ())] == 0.5 == mdp.initial[task.state_index(1, ())]
+    assert "5+7=" in mdp.state_names[task.state_index(1, ())]
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(prompts=()), "at least one prompt"),
+        (dict(vocabulary=("1",)), "at least 2 tokens"),
+        (dict(vocabulary=("1", "1")), "distinct"),
+        (dict(max_length=0), "max_length must be a positive integer"),
+        (dict(verifier="fuzzy"), "valid verifiers are"),
+        (dict(prompt_weights=(1.0, 2.0)), "prompt_weights must be 1"),
+    ],
+)
+def test_bad_tasks_are_refused(kwargs, message):
+    args = dict(prompts=(Prompt("1+1=", "2"),), vocabulary=("1", "2", EOS), max_length=3)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=message):
+        SequenceTask(**args)
+
+
+def test_tiny_language_model_sequence_log_prob_is_sum_of_token_log_probs():
+    task = arithmetic_task()
+    model = TinyLanguageModel(task, seed=3)
+    tokens = (1, 0, 2)  # "21<eos>"
+    states = task.answer_states(0, tokens)
+    token_log_probs = model.log_prob(np.array(states), np.array(tokens))
+    table = model.table()
+    assert float(token_log_probs.sum().detach()) == pytest.approx(sum(math.log(table[s, a]) for s, a in zip(states, tokens)))
+    # The model is a function of the prefix: different prefixes, different distributions.
+    assert not np.allclose(table[states[0]], table[states[1]])
+
+
+def test_training_is_seeded_and_improves_the_exact_expected_reward():
+    task = arithmetic_task()
+    config = SequenceTrainingConfig(estimator="rloo", group_size=8, num_updates=40, learning_rate=0.05, model="tiny_lm", seed=1)
+    first, second = train_on_task(task, config), train_on_task(task, config)
+    assert first.history["expected_reward"] == second.history["expected_reward"]
+    assert first.history["expected_reward"][0] < 0.2
+    assert first.final_expected_reward > 0.9
+
+
+def test_kl_penalty_keeps_the_policy_closer_to_the_reference():
+    task = two_prompt_task()
+    base = dict(estimator="grpo", group_size=8, num_updates=40, learning_rate=0.05, model="tabular", seed=0)
+    free = train_on_task(task, SequenceTrainingConfig(**base))
+    tied = train_on_task(task, SequenceTrainingConfig(**base, kl_coef=1.0))
+    uniform = torch.full((task.n_states, task.n_actions), 1.0 / task.n_actions, dtype=torch.float64)
+
+    def kl_to_uniform(result):
+        p = torch.as_tensor(result.policy.table())
+        return float((p * (p.log() - uniform.log())).sum())
+
+    assert kl_to_uniform(tied) < kl_to_uniform(free)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(estimator="ppo"), "valid estimators are"),
+        (dict(group_size=0), "group_size must be a positive integer"),
+        (dict(learning_rate=float("nan")), "learning_rate must be a finite positive number"),
+        (dict(kl_coef=-1.0), "kl_coef must be a finite non-negative number"),
+        (dict(model="gpt"), "valid models are"),
+    ],
+)
+def test_bad_training_configs_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        SequenceTrainingConfig(**kwargs)
