@@ -1,0 +1,282 @@
+"""The ``reinforce-edu`` command line (also ``python -m reinforce_edu``).
+
+``reinforce-edu train`` trains a policy on a named world, shows progress, and
+prints the learned policy as arrows on the grid with its exact expected return
+next to the optimum from value iteration::
+
+    reinforce-edu train --world figure1
+    reinforce-edu train --world figure1-slippery --baseline rloo --plot curve.png
+    reinforce-edu train --world figure1 --trainer notes --episodes 10000
+    reinforce-edu train --world FrozenLake-v1 --backend vector
+
+Options left out take the world's recommended settings
+(:func:`reinforce_edu.trainer.recommended_config`); the settings used are printed.
+
+``reinforce-edu grade ...`` is added by :mod:`reinforce_edu.grading.cli` when
+that module is present (it provides ``add_parser(subparsers)``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import math
+import sys
+from typing import Sequence
+
+from .baselines import BASELINES
+from .gridworld import WORLDS
+from .policy_models import POLICY_KINDS
+
+TRAINERS = ("batched", "notes")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite positive number, got {text}")
+    return value
+
+
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite non-negative number, got {text}")
+    return value
+
+
+def _unit_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must lie in [0, 1], got {text}")
+    return value
+
+
+def _hidden_sizes(text: str) -> tuple[int, ...]:
+    try:
+        sizes = tuple(int(part) for part in text.split(",") if part.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be comma-separated positive integers such as 32 or 64,64, got {text!r}") from None
+    if not sizes or min(sizes) < 1:
+        raise argparse.ArgumentTypeError(f"must be comma-separated positive integers such as 32 or 64,64, got {text!r}")
+    return sizes
+
+
+def _world_names() -> list[str]:
+    from .trainer import GYMNASIUM_WORLDS
+
+    return sorted(WORLDS) + list(GYMNASIUM_WORLDS)
+
+
+def add_train_parser(subparsers) -> argparse.ArgumentParser:
+    """The ``train`` subcommand."""
+    parser = subparsers.add_parser(
+        "train", help="train a policy with REINFORCE and score it exactly",
+        description="Train a softmax policy with REINFORCE on a named world, print it as arrows on the grid, "
+                    "and compare its exact expected return with the optimum from value iteration. Options left "
+                    "out take the world's recommended settings.",
+    )
+    parser.add_argument("--world", default="figure1", choices=_world_names(), help="where to train (default figure1)")
+    parser.add_argument("--trainer", default="batched", choices=TRAINERS,
+                        help="batched: many episodes per update (fast); notes: the notes' one-episode loop")
+    parser.add_argument("--updates", type=_positive_int, help="number of gradient steps (batched trainer)")
+    parser.add_argument("--episodes-per-update", type=_positive_int, help="episodes sampled per update (batched trainer)")
+    parser.add_argument("--episodes", type=_positive_int, help="number of episodes of the notes' loop (default 10000)")
+    parser.add_argument("--lr", type=_positive_float, help="Adam learning rate")
+    parser.add_argument("--gamma", type=_unit_float, help="training discount (default 0.99)")
+    parser.add_argument("--seed", type=_non_negative_int, default=0, help="random seed (default 0)")
+    parser.add_argument("--baseline", choices=BASELINES, help="baseline subtracted from the returns")
+    parser.add_argument("--group-size", type=_positive_int, help="group size of the rloo baseline")
+    parser.add_argument("--full-return", action="store_true", help="weight every step by G_0 instead of G_t")
+    parser.add_argument("--gamma-t", action="store_true", help="multiply step t's weight by gamma^t")
+    parser.add_argument("--normalize", action="store_true", help="standardise the weights over each batch")
+    parser.add_argument("--entropy", type=_non_negative_float, help="entropy bonus coefficient")
+    parser.add_argument("--max-grad-norm", type=_positive_float, help="clip the gradient norm")
+    parser.add_argument("--model", choices=POLICY_KINDS, help="policy model: the notes' network or a logits table")
+    parser.add_argument("--hidden", type=_hidden_sizes, help="hidden layer widths of the network, e.g. 32 or 64,64")
+    parser.add_argument("--max-steps", type=_positive_int, help="truncate episodes after this many steps")
+    parser.add_argument("--backend", choices=("table", "vector", "loop"), default="table",
+                        help="Gymnasium worlds: sample from the table read from env.unwrapped.P (fast), "
+                             "through gymnasium.vector.SyncVectorEnv, or with a plain loop over env.step")
+    parser.add_argument("--plot", metavar="PNG", help="save the learning curve to this file")
+    parser.add_argument("--plot-actions", metavar="PNG", help="save the start state's action probabilities over training")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run_train)
+    return parser
+
+
+def _overrides(args: argparse.Namespace) -> dict:
+    """Trainer options given on the command line (the others keep the recommended values)."""
+    mapping = {
+        "updates": "num_updates", "episodes_per_update": "episodes_per_update", "lr": "learning_rate",
+        "gamma": "gamma", "baseline": "baseline", "group_size": "group_size", "entropy": "entropy_coef",
+        "max_grad_norm": "max_grad_norm", "model": "model", "hidden": "hidden_sizes", "max_steps": "max_steps",
+    }
+    options = {field: getattr(args, name) for name, field in mapping.items() if getattr(args, name) is not None}
+    if args.full_return:
+        options["reward_to_go"] = False
+    if args.gamma_t:
+        options["gamma_t"] = True
+    if args.normalize:
+        options["normalize"] = True
+    options["seed"] = args.seed
+    options["progress"] = False if args.no_progress else None
+    return options
+
+
+def _describe(config, trainer: str) -> str:
+    if trainer == "notes":
+        return (f"notes' loop: {config.num_updates} episodes, one per update, Adam lr {config.learning_rate:g}, "
+                f"gamma {config.gamma:g}, max_steps {config.max_steps}, seed {config.seed}")
+    parts = [
+        f"{config.num_updates} updates x {config.episodes_per_update} episodes", f"Adam lr {config.learning_rate:g}",
+        f"gamma {config.gamma:g}", f"model {config.model}" + (f" {list(config.hidden_sizes)}" if config.model == "network" else ""),
+        "reward-to-go" if config.reward_to_go else "full return", f"baseline {config.baseline}",
+    ]
+    if config.gamma_t:
+        parts.append("gamma^t")
+    if config.normalize:
+        parts.append("normalized")
+    if config.entropy_coef:
+        parts.append(f"entropy {config.entropy_coef:g}")
+    if config.max_grad_norm is not None:
+        parts.append(f"clip {config.max_grad_norm:g}")
+    parts += [f"max_steps {config.max_steps}", f"seed {config.seed}"]
+    return "batched REINFORCE: " + ", ".join(parts)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    """Train, print the policy and its exact score, save the plots asked for."""
+    from .trainer import GYMNASIUM_WORLDS, make_config, recommended_config, train
+
+    options = _overrides(args)
+    if args.trainer == "notes":
+        from .reinforce import train_notes_loop
+
+        episodes = args.episodes or 10_000
+        kwargs = dict(num_episodes=episodes, seed=args.seed, progress=options["progress"])
+        if args.lr is not None:
+            kwargs["learning_rate"] = args.lr
+        if args.gamma is not None:
+            kwargs["gamma"] = args.gamma
+        if args.max_steps is not None:
+            kwargs["max_steps"] = args.max_steps
+        if args.world in GYMNASIUM_WORLDS:
+            from .gym_training import gymnasium_world
+
+            world = gymnasium_world(args.world)
+        else:
+            world = args.world
+        result = train_notes_loop(world, **kwargs)
+    else:
+        config = make_config(recommended_config(args.world), **options)
+        print(_describe(config, "batched"))
+        if args.world in GYMNASIUM_WORLDS and args.backend != "table":
+            from .gym_training import train_gymnasium
+
+            result = train_gymnasium(args.world, config, backend=args.backend)
+        else:
+            result = train(args.world, config)
+    if args.trainer == "notes":
+        print(_describe(result.config, "notes"))
+    print(f"trained on {getattr(result.world, 'name', args.world)} in {result.seconds:.2f} s "
+          f"({result.history.steps[-1] if len(result.history) else 0} environment steps sampled)")
+    print()
+    print(result.world.render(policy=result.table))
+    print()
+    print(result.summary())
+    path = result.greedy_path()
+    cells = getattr(result.world, "cells", None)
+    if cells is not None and not hasattr(result.world, "env_id"):
+        print("greedy path: " + " → ".join(f"({cells[s][0]},{cells[s][1]})" for s in path))
+    for tolerance in (0.01, 0.02):
+        episodes = result.episodes_to_within(tolerance)
+        if episodes is not None:
+            print(f"within {100 * tolerance:g}% of the optimum after {episodes} episodes")
+    if args.plot or args.plot_actions:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from .plotting.training import plot_action_probabilities, save_learning_curve
+
+        if args.plot:
+            print(f"saved the learning curve to {save_learning_curve(result, args.plot)}")
+        if args.plot_actions:
+            import matplotlib.pyplot as plt
+
+            import numpy as np
+
+            start = int(np.argmax(result.world.to_mdp().initial))
+            ax = plot_action_probabilities(result, start)
+            ax.figure.savefig(args.plot_actions, dpi=120)
+            plt.close(ax.figure)
+            print(f"saved the start state's action probabilities to {args.plot_actions}")
+    return 0
+
+
+def add_grade_parser(subparsers) -> None:
+    """Register ``grade`` when :mod:`reinforce_edu.grading.cli` exists (the grader's ``add_parser``)."""
+    try:
+        present = importlib.util.find_spec("reinforce_edu.grading.cli") is not None
+    except ModuleNotFoundError:  # the grading package itself is absent
+        present = False
+    if present:
+        from .grading.cli import add_parser
+
+        add_parser(subparsers)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``reinforce-edu`` argument parser with its subcommands."""
+    parser = argparse.ArgumentParser(
+        prog="reinforce-edu", description="REINFORCE from the ground up: train policies, grade exercises.",
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="command")
+    subparsers.required = True
+    add_train_parser(subparsers)
+    add_grade_parser(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``reinforce-edu`` and ``python -m reinforce_edu``; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, TypeError, ImportError) as error:
+        print(f"reinforce-edu {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,260 @@
+r"""The notes' REINFORCE training loop, as the notes wrote it (chapter 11).
+
+One trajectory per gradient step, Adam with learning rate :math:`10^{-3}`,
+:math:`\gamma = 0.99`, the loss
+
+.. math:: L(\theta) = -\sum_t G_t \log \pi_\theta(a_t \mid s_t),
+
+returns computed backward, and the notes' ``PolicyNetwork``
+(:class:`~reinforce_edu.policy_models.PolicyNetwork`).  The environment is a
+:class:`~reinforce_edu.envs.TabularEnv` driven through the Gymnasium API
+(``reset`` returns ``(state, info)``, ``step`` returns ``(state, reward,
+terminated, truncated, info)``), truncated after ``max_steps`` steps so an
+episode can never run forever.
+
+:func:`train_notes_loop` is meant to be read: its body follows the notes' code
+line for line (steps 1 to 4), in the project's names.  Everything the notes'
+loop does not do -- recording a history, scoring the policy exactly every few
+episodes, stopping early, noticing divergence -- is delegated to
+:class:`NotesLoopLog`, so the loop stays the notes' loop.  Two small changes,
+neither of which changes a number: sampling runs under ``torch.no_grad()`` (the
+notes build a gradient graph for the sampled action and throw it away), and
+randomness comes from seeds passed in (a ``torch.Generator`` for the actions,
+``env.reset(seed=...)`` for the environment), so a run is reproducible.
+
+How long it takes.  Measured on the Figure 1 world with the defaults
+(``evaluate_every=50``, so counts are multiples of 50; ``benchmarks/bench_reinforce.py``
+reproduces seed 0): the exact expected return comes within 1% of the optimum
+:math:`J^* = 2` after 6,700 episodes for seed 0 (:data:`FIGURE1_EPISODES_TO_1_PERCENT`
+rounds it up to 7,000, the number the tests train for).  Over seeds 0-9, nine
+seeds get there within the notes' 10,000 episodes (5,000 to 9,450 episodes,
+median 6,700); seed 7 instead settles on the +4 terminal, the exploration trap
+of the notes' section 8 (:math:`J = 1`).  On an idle 2-core machine seed 0
+takes about 8 seconds (two to five times that when the machine is busy); the
+batched trainer (:mod:`reinforce_edu.trainer`) gets there in a fraction of a
+second.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import torch
+
+from .envs import TabularEnv
+from .policy_models import PolicyModel, PolicyNetwork, TabularSoftmaxPolicy
+from .trainer import (
+    Scorer,
+    TrainerConfig,
+    TrainingResult,
+    _Recorder,
+    check_finite_policy,
+    check_gamma,
+    check_learning_rate,
+    check_positive_int,
+    relative_gap,
+    resolve_world,
+    show_progress,
+    torch_single_thread,
+)
+
+#: Episodes within which the notes' loop comes within 1% of the optimum on the Figure 1 world with seed 0
+#: (measured 6,700; see the module docstring).  The tests train for at most this many episodes.
+FIGURE1_EPISODES_TO_1_PERCENT = 7_000
+
+
+def train_notes_loop(
+    world: Any = "figure1",
+    num_episodes: int = 10_000,
+    learning_rate: float = 1e-3,
+    gamma: float = 0.99,
+    seed: int = 0,
+    max_steps: int = 100,
+    policy: PolicyModel | None = None,
+    evaluate_every: int = 50,
+    stop_within: float | None = None,
+    progress: bool | None = None,
+    time_limit: float | None = None,
+) -> TrainingResult:
+    r"""REINFORCE exactly as the notes' loop: one trajectory, one Adam step, repeat.
+
+    Parameters
+    ----------
+    world : GridWorld, TabularMDP or str
+        Where to train (a name such as ``"figure1"`` works too).
+    num_episodes : int
+        Number of episodes, hence of gradient steps (the notes' 10,000).
+    learning_rate : float
+        Adam's step size (the notes' :math:`10^{-3}`). Finite and positive.
+    gamma : float
+        Discount of the returns :math:`G_t` (the notes' 0.99), in [0, 1].
+    seed : int
+        Seeds the initial weights, the action draws and the environment.
+    max_steps : int
+        The environment truncates an episode after this many steps.
+    policy : PolicyModel, optional
+        Start from this model; default ``PolicyNetwork(world, seed=seed)``.
+    evaluate_every : int
+        Score the policy exactly (:func:`~reinforce_edu.objective.expected_return`)
+        every this many episodes, for the learning curve.
+    stop_within : float, optional
+        Stop at the first evaluation within this fraction of the optimum
+        (e.g. 0.01); the notes' loop has no such test, so the default never stops.
+    progress : bool, optional
+        tqdm progress bar (default: when stderr is a terminal).
+    time_limit : float, optional
+        Stop after this many seconds of wall time (benchmarks use it as a budget).
+
+    Returns
+    -------
+    TrainingResult
+        ``trainer == "notes"``; the history has one row per episode.
+    """
+    world, mdp = resolve_world(world)
+    log = NotesLoopLog(world, mdp, num_episodes, learning_rate, gamma, seed, max_steps, policy,
+                       evaluate_every, stop_within, progress, time_limit)
+    env = TabularEnv(world, max_steps=max_steps)  # speaks the Gymnasium API
+    policy = PolicyNetwork(world, seed=seed) if policy is None else policy  # state -> action logits
+    optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+    generator = torch.Generator().manual_seed(seed)  # the randomness of the sampled actions
+
+    with torch_single_thread():  # tiny tensors: one thread is fastest
+        for episode in log.episodes(policy):  # stops early only if stop_within is set
+            # 1. Roll out a trajectory
+            states, actions, rewards = [], [], []
+            state, _ = env.reset(seed=seed if episode == 0 else None)
+            done = False
+            while not done:
+                with torch.no_grad():  # sampling needs no gradient
+                    logits = policy(state)  # action logits for this state
+                    probs = torch.softmax(logits, dim=-1)  # action probabilities
+                action = torch.multinomial(probs, 1, generator=generator).item()  # sample an action
+                next_state, reward, terminated, truncated, _ = env.step(action)
+                done = terminated or truncated
+
+                states.append(state)
+                actions.append(action)
+                rewards.append(reward)
+                state = next_state
+
+            # 2. Compute the returns G_t for each timestep, working backward: G_t = r_t + gamma G_{t+1}
+            returns = []
+            G = 0.0
+            for r in reversed(rewards):
+                G = r + gamma * G
+                returns.insert(0, G)
+            returns = torch.tensor(returns, dtype=torch.float64)
+
+            # 3. Form the loss L = -sum_t G_t log pi(a_t | s_t) (optimizers minimise, so we negate J)
+            loss = 0
+            for s_t, a_t, G_t in zip(states, actions, returns):
+                logits = policy(s_t)
+                log_probs = torch.log_softmax(logits, dim=-1)
+                loss = loss - G_t * log_probs[a_t]
+
+            # 4. Update the parameters
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            log.record(episode, policy, states, rewards, loss)  # history; a clear error if training diverged
+    return log.result(policy)
+
+
+class NotesLoopLog:
+    """The bookkeeping of :func:`train_notes_loop`, kept out of the loop so the loop reads like the notes.
+
+    Checks the arguments, yields episode numbers (with a progress bar), scores
+    the policy exactly every ``evaluate_every`` episodes, records one history
+    row per episode, stops early when asked, and turns a diverged policy into a
+    ``ValueError`` that names the episode.
+    """
+
+    def __init__(self, world, mdp, num_episodes, learning_rate, gamma, seed, max_steps, policy,
+                 evaluate_every, stop_within, progress, time_limit=None):
+        self.num_episodes = check_positive_int("num_episodes", num_episodes)
+        kind = "tabular" if isinstance(policy, TabularSoftmaxPolicy) else "network"
+        self.config = TrainerConfig(
+            num_updates=self.num_episodes, episodes_per_update=1, learning_rate=check_learning_rate(learning_rate),
+            gamma=check_gamma(gamma), max_steps=max_steps, model=kind, reward_to_go=True, gamma_t=False,
+            baseline="none", evaluate_every=evaluate_every, stop_within=stop_within, seed=seed, progress=progress,
+            hidden_sizes=getattr(policy, "hidden_sizes", (32,)),
+        )
+        if policy is not None:
+            if not isinstance(policy, PolicyModel):
+                raise TypeError(f"policy must be a PolicyModel, got {type(policy).__name__}")
+            if (policy.n_states, policy.n_actions) != (mdp.n_states, mdp.n_actions):
+                raise ValueError(
+                    f"the policy has (S, A) = ({policy.n_states}, {policy.n_actions}) but the world has "
+                    f"({mdp.n_states}, {mdp.n_actions})"
+                )
+        if time_limit is not None and not (float(time_limit) > 0):
+            raise ValueError(f"time_limit must be a positive number of seconds or None, got {time_limit}")
+        self.time_limit = None if time_limit is None else float(time_limit)
+        self.world, self.mdp = world, mdp
+        self.scorer = Scorer(mdp, self.config.gamma)
+        self.recorder = _Recorder(record_tables=True)
+        self.score_gamma = mdp.gamma
+        self.steps = 0
+        self.start = time.perf_counter()
+        self.exact = (float("nan"), float("nan"))
+        self.table: np.ndarray | None = None
+        self.row_seconds = 0.0
+
+    def episodes(self, policy: PolicyModel):
+        """Episode numbers ``0, 1, ...``; scores the policy before each evaluated episode."""
+        from tqdm.auto import tqdm
+
+        bar = tqdm(range(self.num_episodes), desc="notes' loop", unit="episode",
+                   disable=not show_progress(self.config.progress), leave=False)
+        for episode in bar:
+            self.row_seconds = time.perf_counter() - self.start
+            if self.time_limit is not None and self.row_seconds > self.time_limit:
+                break
+            self.exact, self.table = (float("nan"), float("nan")), None
+            if episode % self.config.evaluate_every == 0:
+                self.table = policy.table()
+                check_finite_policy(self.table, episode, self.config, what="episode")
+                self.exact = self.scorer.score(self.table)
+                bar.set_postfix(J=f"{self.exact[0]:.3f}", optimum=f"{self.scorer.optimal_return:.3f}")
+                if self.config.stop_within is not None and relative_gap(self.exact[0], self.scorer.optimal_return) <= self.config.stop_within:
+                    break
+            yield episode
+        bar.close()
+
+    def record(self, episode: int, policy: PolicyModel, states: list, rewards: list, loss: torch.Tensor) -> None:
+        """One history row for the episode just used; raises ``ValueError`` if the step diverged."""
+        squares = [float((p.grad ** 2).sum()) for p in policy.parameters() if p.grad is not None]
+        grad_norm = math.sqrt(sum(squares))
+        loss_value = float(loss.detach()) if isinstance(loss, torch.Tensor) else float(loss)
+        finite_parameters = all(bool(torch.isfinite(p).all()) for p in policy.parameters())
+        if not (math.isfinite(grad_norm) and math.isfinite(loss_value) and finite_parameters):
+            raise ValueError(
+                f"training diverged at episode {episode}: loss {loss_value}, gradient norm {grad_norm}, "
+                f"parameters finite: {finite_parameters}. Try a lower learning_rate (now "
+                f"{self.config.learning_rate:g}), gradient clipping, or normalised returns (the batched trainer "
+                "has max_grad_norm= and normalize=)"
+            )
+        with torch.no_grad():
+            entropy = float(policy.entropy(np.asarray(states, dtype=np.int64)).mean())
+        sampled = float(np.dot(self.score_gamma ** np.arange(len(rewards)), rewards))  # G_0, world discount
+        self.recorder.add(
+            self.table, update=episode, episodes=episode, steps=self.steps, seconds=self.row_seconds,
+            mean_return=sampled, exact_return=self.exact[0], exact_discounted_return=self.exact[1],
+            grad_norm=grad_norm, entropy=entropy, loss=loss_value,
+        )
+        self.steps += len(rewards)
+
+    def result(self, policy: PolicyModel) -> TrainingResult:
+        """The :class:`TrainingResult` of the run: the final policy scored exactly."""
+        table = policy.table()
+        check_finite_policy(table, len(self.recorder.rows["update"]), self.config, what="episode")
+        final, final_discounted = self.scorer.score(table)
+        return TrainingResult(
+            policy=policy, table=table, final_return=final, final_discounted_return=final_discounted,
+            optimal_return=self.scorer.optimal_return, optimal_discounted_return=self.scorer.optimal_discounted_return,
+            history=self.recorder.history((self.mdp.n_states, self.mdp.n_actions)), config=self.config,
+            trainer="notes", seconds=time.perf_counter() - self.start, world=self.world,
+        )
