@@ -73,3 +73,16 @@ from .values import (
 seed_world = figure1_world  # the name the issue tracker uses for the notes' world
 
 __version__ = "0.1.0"
+
+# ---------------------------------------------------------------- trainable policies and training
+from .baselines import BASELINES, StateValueBaseline, rloo_advantages
+from .envs import TABULAR_ENV_ID
+from .gym_training import gymnasium_world, train_gymnasium
+from .policy_models import PolicyModel, PolicyNetwork, TabularSoftmaxPolicy, greedy_path, state_features
+from .reinforce import train_notes_loop
+from .trainer import TrainerConfig, TrainingHistory, TrainingResult, recommended_config, reinforce_loss, step_weights, train
+
+# ---------------------------------------------------------------- language models (chapter 15)
+from .group_estimators import ESTIMATORS, GroupEstimator, exact_group_analysis, group_advantages, grpo_advantages
+from .sequence_training import SequenceTrainingConfig, TinyLanguageModel, train_on_task
+from .sequences import Prompt, SequenceTask, arithmetic_task, two_prompt_task

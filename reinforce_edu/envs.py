@@ -174,7 +174,7 @@ class BatchedTabularEnv:
         self.num_envs = _check_positive_int("num_envs", num_envs)
         self.max_steps = _check_positive_int("max_steps", max_steps)
         self._initial_cdf = np.cumsum(self.mdp.initial)
-        self._transition_cdf = np.cumsum(self.mdp.transitions, axis=2)
+        self._outcome_next, self._outcome_cdf = _compact_outcomes(self.mdp)
         self.rng = np.random.default_rng()
         self.states = np.zeros(self.num_envs, dtype=np.int64)
         self.done = np.ones(self.num_envs, dtype=bool)
@@ -199,7 +199,8 @@ class BatchedTabularEnv:
         live = ~self.done
         rewards = np.zeros(self.num_envs)
         s, a = self.states[live], actions[live]
-        s_next = _batched_inverse_cdf(self._transition_cdf[s, a], self.rng.random(len(s)))
+        k = _batched_inverse_cdf(self._outcome_cdf[s, a], self.rng.random(len(s)))
+        s_next = self._outcome_next[s, a, k]
         rewards[live] = self.mdp.rewards[s, a, s_next]
         self.states[live] = s_next
         self.steps += 1
@@ -303,49 +304,76 @@ def rollout_batch(
     limit = int(horizon) if horizon is not None else int(max_steps)
     rng = np.random.default_rng(seed)
     policy_cdf = np.cumsum(policy, axis=1)
-    transition_cdf = np.cumsum(mdp.transitions, axis=2)
+    outcome_next, outcome_cdf = _compact_outcomes(mdp)
     state = np.minimum(np.searchsorted(np.cumsum(mdp.initial), rng.random(n), side="right"), mdp.n_states - 1)
-    states = [state.copy()]
-    actions, rewards, masks = [], [], []
-    live = ~mdp.terminal[state]
-    for _ in range(limit):
-        if not live.any():
-            break
-        idx = np.flatnonzero(live)
+    # Preallocated, time second; the capacity doubles when an episode outlives it.
+    capacity = max(1, min(limit, 64))
+    states = np.empty((n, capacity + 1), dtype=np.int64)
+    actions = np.zeros((n, capacity), dtype=np.int64)
+    rewards = np.zeros((n, capacity))
+    mask = np.zeros((n, capacity), dtype=bool)
+    states[:, 0] = state
+    idx = np.flatnonzero(~mdp.terminal[state])  # the live episodes
+    T = 0
+    while T < limit and len(idx):
+        if T == capacity:
+            capacity = min(2 * capacity, limit)
+            states, actions, rewards, mask = (
+                _grow(states, capacity + 1), _grow(actions, capacity), _grow(rewards, capacity), _grow(mask, capacity)
+            )
         s = state[idx]
         a = _batched_inverse_cdf(policy_cdf[s], rng.random(len(idx)))  # a_t ~ pi(.|s_t)
-        s_next = _batched_inverse_cdf(transition_cdf[s, a], rng.random(len(idx)))  # s_{t+1} ~ P(.|s_t,a_t)
-        action_row = np.zeros(n, dtype=np.int64)
-        reward_row = np.zeros(n)
-        action_row[idx] = a
-        reward_row[idx] = mdp.rewards[s, a, s_next]
-        state = state.copy()
+        k = _batched_inverse_cdf(outcome_cdf[s, a], rng.random(len(idx)))  # s_{t+1} ~ P(.|s_t,a_t)
+        s_next = outcome_next[s, a, k]
+        actions[idx, T] = a
+        rewards[idx, T] = mdp.rewards[s, a, s_next]
+        mask[idx, T] = True
         state[idx] = s_next
-        actions.append(action_row)
-        rewards.append(reward_row)
-        masks.append(live.copy())
-        states.append(state.copy())
-        live = live & ~mdp.terminal[state]
-    if live.any() and horizon is None:
-        i = int(np.argmax(live))
+        states[:, T + 1] = state
+        T += 1
+        idx = idx[~mdp.terminal[s_next]]
+    if len(idx) and horizon is None:
+        i = int(idx[0])
         raise ValueError(
             f"episode {i} did not terminate within max_steps = {max_steps} steps (it is at "
             f"{mdp.state_names[state[i]]}); pass horizon= to truncate, or check that the policy reaches a terminal"
         )
-    T = len(actions)
-    if T == 0:
-        empty_i = np.zeros((n, 0), dtype=np.int64)
-        return TrajectoryBatch(np.stack(states, axis=1), empty_i, np.zeros((n, 0)), np.zeros((n, 0), dtype=bool),
-                               mdp.terminal[state].copy(), np.zeros(n, dtype=np.int64))
-    mask = np.stack(masks, axis=1)
     return TrajectoryBatch(
-        states=np.stack(states, axis=1),
-        actions=np.stack(actions, axis=1),
-        rewards=np.stack(rewards, axis=1),
-        mask=mask,
+        states=states[:, : T + 1].copy(),
+        actions=actions[:, :T].copy(),
+        rewards=rewards[:, :T].copy(),
+        mask=mask[:, :T].copy(),
         terminated=mdp.terminal[state].copy(),
-        lengths=mask.sum(axis=1),
+        lengths=mask[:, :T].sum(axis=1),
     )
+
+
+def _grow(array: np.ndarray, columns: int) -> np.ndarray:
+    """``array`` widened to ``columns`` columns (new columns zero)."""
+    out = np.zeros((array.shape[0], columns), dtype=array.dtype)
+    out[:, : array.shape[1]] = array
+    return out
+
+
+def _compact_outcomes(mdp: TabularMDP) -> tuple[np.ndarray, np.ndarray]:
+    """The support of every ``P(. | s, a)``: next states (S, A, K) and their cumulative probabilities (S, A, K).
+
+    ``K`` is the largest support (3 for a slippery grid, 1 for a deterministic
+    one), so a draw compares ``K`` numbers instead of ``S``.  Padding repeats
+    the last next state with cumulative probability 1.  The draws pick the same
+    next state as inverse-CDF sampling over the full row of ``S`` entries,
+    because zero-probability entries do not change the cumulative sums.
+    """
+    support = mdp.transitions > 0
+    K = int(support.sum(axis=2).max())
+    order = np.argsort(~support, axis=2, kind="stable")[:, :, :K]  # support states first, in index order
+    outcome_next = order
+    probs = np.take_along_axis(mdp.transitions, order, axis=2)
+    valid = np.take_along_axis(support, order, axis=2)
+    outcome_cdf = np.where(valid, np.cumsum(np.where(valid, probs, 0.0), axis=2), 1.0)
+    last = valid.sum(axis=2, keepdims=True) - 1
+    outcome_next = np.where(valid, outcome_next, np.take_along_axis(order, last, axis=2))
+    return outcome_next, outcome_cdf
 
 
 @dataclass(frozen=True)

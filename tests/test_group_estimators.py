@@ -202,3 +202,10 @@ def test_monte_carlo_mean_of_sampled_updates_converges_to_the_exact_expectation(
     radius = bernstein_radius(analysis.variance, bound, n, delta)
     error = np.abs(samples.mean(axis=0) - analysis.expected_update)
     assert (error <= radius).all(), f"parameter {int(np.argmax(error - radius))}: error {error.max():.3g}"
+
+
+@given(st.lists(st.floats(min_value=-10, max_value=10), min_size=2, max_size=8))
+def test_vectorised_rloo_equals_the_plain_loop_of_the_baselines_module(rewards):
+    from reinforce_edu.baselines import rloo_advantages as plain_loop
+
+    np.testing.assert_allclose(rloo_advantages(np.array(rewards)), plain_loop(rewards), atol=1e-9)
