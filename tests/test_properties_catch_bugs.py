@@ -5,7 +5,7 @@ Each case runs one ``check_*`` function of ``properties.py`` -- the function
 swapped for a broken one from ``broken_implementations.py``, under
 Hypothesis.  The test expects Hypothesis to falsify the property, checks that
 the shrunk counterexample is reported (the exception's notes start with
-"Falsifying example"), prints it, and checks that the counterexample shows the
+"Falsifying example", or "Failing test case" in newer Hypothesis), prints it, and checks that the counterexample shows the
 bug's trigger (a discount below one, a slip, a non-zero gradient, a random
 return).
 
@@ -111,7 +111,10 @@ def test_property_is_falsified_by_a_broken_implementation(case, capsys):
     with pytest.raises(AssertionError) as caught:
         test()
     notes = "\n".join(getattr(caught.value, "__notes__", []))
-    assert "Falsifying example" in notes, f"Hypothesis did not report a shrunk counterexample; notes: {notes!r}"
+    # Hypothesis says "Falsifying example: ..." (before 6.150 or so) or "Failing test case: ..." (newer releases).
+    assert notes.startswith(("Falsifying example", "Failing test case")), (
+        f"Hypothesis did not report a shrunk counterexample; notes: {notes!r}"
+    )
     with capsys.disabled():
         print(f"\n[{case.name}] {str(caught.value).splitlines()[0][:160]}\n{notes.splitlines()[0]} {failing[-1]!r}")
     # The last failing call is the shrunk example Hypothesis reports; it must show what the bug needs.

@@ -1,0 +1,45 @@
+r"""Exercise 14 -- GRPO's group-normalised advantage.
+
+Read: chapter 15, "From grid worlds to language models"
+      book/_build/html/chapters/15_language_models.html  (source: book/chapters/15_language_models.md)
+
+Task
+----
+Write ``grpo_advantages(rewards)``: for a group of :math:`G` answers to the same
+prompt with verifier rewards :math:`r_1, \ldots, r_G`, GRPO's advantage of each
+answer is its reward minus the group mean, divided by the group's standard
+deviation plus a small constant,
+
+.. math:: A_i = \frac{r_i - \bar r}{\operatorname{std}(r) + \epsilon},
+          \qquad \bar r = \frac{1}{G}\sum_j r_j, \qquad \epsilon = 10^{-4},
+
+where :math:`\operatorname{std}` is the *sample* standard deviation
+(``ddof = 1``: divide the sum of squared deviations by :math:`G - 1`), as in
+common GRPO code.  A group whose answers all score the same carries no signal:
+every advantage is 0.
+
+Parameters
+----------
+rewards : 1-d numpy array (or list) of float, length G >= 2
+
+Returns
+-------
+numpy array of shape (G,)
+
+Example
+-------
+rewards (1, 0, 0, 0): mean 1/4, sample std 1/2, so A_0 = 0.75 / 0.5001 = 1.49970...
+and A_1 = A_2 = A_3 = -0.25 / 0.5001.
+
+Grade it
+--------
+    reinforce-edu grade exercises/ex14_grpo_advantage.py
+or in a notebook::
+
+    from reinforce_edu.grading import check
+    check("grpo_advantage", grpo_advantages)
+"""
+
+
+def grpo_advantages(rewards):
+    raise NotImplementedError("write grpo_advantages: see the docstring of this file")

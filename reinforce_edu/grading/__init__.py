@@ -1,0 +1,60 @@
+r"""Graded exercises: checks with points, Hypothesis counterexamples, a sandbox, and course reports.
+
+``exercises/`` at the repository root holds the starter files; this package
+grades them:
+
+.. code-block:: text
+
+    reinforce-edu grade exercises/ex03_trajectory_probability.py
+    python -m reinforce_edu.grading exercises/ --json results.json
+
+and, in a notebook,
+
+.. code-block:: python
+
+    from reinforce_edu.grading import check
+    check("trajectory_probability", my_function)
+
+=================  ==========================================================
+module             idea
+=================  ==========================================================
+``spec``           an exercise as data: functions, checks, points, mistakes
+``outputs``        reading a student's result as plain numbers, comparing it
+``cases``          inputs as plain data, and the code that rebuilds them
+``strategies``     Hypothesis strategies: tiny worlds, readable numbers
+``reference``      reference answers and the classic wrong answers
+``exercises``      the fourteen exercises
+``sandbox``        the student's process: fork, limits, a private pipe
+``engine``         running checks, shrinking, recognising mistakes
+``grader``         grading files, folders and function objects
+``report``         the text table, Gradescope's results.json, CSV
+``instructor``     one folder per student into a CSV and JSON files
+``notebook``       ``check(key, function)``
+``cli``            the ``grade`` command
+=================  ==========================================================
+
+Reference solutions are *not* in this package: they live in ``tests/solutions/``
+(not installed with the package); see
+``exercises/README.md`` for how a teacher keeps them private.
+"""
+
+from .engine import CheckResult, GradeSettings
+from .exercises import EXERCISES
+from .grader import exercise_for_file, grade_file, grade_functions, grade_paths
+from .instructor import grade_class
+from .notebook import check
+from .report import Report, gradescope_results
+from .sandbox import Limits
+from .spec import Check, Exercise, FunctionSpec, Mistake, pick
+
+
+def get_exercise(name: str) -> Exercise:
+    """The exercise called ``name`` (id ``"ex03"``, key, file name or one of its function names)."""
+    return pick(EXERCISES, name)
+
+
+__all__ = [
+    "EXERCISES", "Check", "CheckResult", "Exercise", "FunctionSpec", "GradeSettings", "Limits", "Mistake", "Report",
+    "check", "exercise_for_file", "get_exercise", "grade_class", "grade_file", "grade_functions", "grade_paths",
+    "gradescope_results",
+]

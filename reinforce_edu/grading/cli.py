@@ -1,0 +1,147 @@
+r"""The ``grade`` command: ``reinforce-edu grade`` or ``python -m reinforce_edu.grading``.
+
+Examples
+--------
+.. code-block:: text
+
+    reinforce-edu grade exercises/ex03_trajectory_probability.py    # one exercise
+    reinforce-edu grade exercises/                                  # every exercise file in the folder
+    reinforce-edu grade exercises/ --json results.json              # and a Gradescope results.json
+    reinforce-edu grade exercises/ex03_trajectory_probability.py --check slippery_worlds --seed 123
+    reinforce-edu grade --instructor submissions/ --out grades/     # one folder per student
+    reinforce-edu grade --list                                      # the exercises and their checks
+
+Exit status: 0 when every check of every graded file passes, 1 when some
+check fails, 2 on a usage error (unknown exercise, missing path).  In
+instructor mode, 0 once the CSV and JSON files are written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+from .engine import GradeSettings
+from .exercises import EXERCISES
+from .sandbox import Limits
+from .spec import pick
+
+DESCRIPTION = ("Grade exercise files with Hypothesis properties and worked examples; student code runs in a "
+               "separate process with time and memory limits.")
+
+
+def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the ``grade`` options to ``parser`` and make it dispatch to :func:`run`."""
+    parser.add_argument("paths", nargs="*", help="exercise files or folders (a folder: every exNN_*.py in it)")
+    parser.add_argument("--json", metavar="PATH",
+                        help="also write a Gradescope-compatible results.json (hidden checks in full only with --show-hidden)")
+    parser.add_argument("--exercise", action="append", metavar="KEY",
+                        help="grade this exercise (id, key or file name); repeatable; a missing file scores 0")
+    parser.add_argument("--check", action="append", metavar="NAME", help="run only this check (repeatable)")
+    parser.add_argument("--seed", type=int, help="seed of the checks that run (replays a reported failure)")
+    parser.add_argument("--timeout", type=float, default=2.0, help="seconds one call may take (default 2)")
+    parser.add_argument("--memory-mb", type=int, default=512, help="memory the student's process may add (default 512)")
+    parser.add_argument("--budget", type=float, default=20.0, help="seconds one check may take in all (default 20)")
+    parser.add_argument("--max-examples", type=int, help="generated inputs per property (default: per check, 40-60)")
+    parser.add_argument("--show-hidden", action="store_true",
+                        help="show hidden checks in full, in the table and in --json (instructors, Gradescope)")
+    parser.add_argument("--instructor", action="store_true",
+                        help="PATHS is one folder with one sub-folder per student: write a CSV and one JSON per student")
+    parser.add_argument("--out", default="grades", help="output folder of --instructor (default: grades)")
+    parser.add_argument("--list", action="store_true", help="list the exercises and their checks, then exit")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``grade`` on the subparsers of the ``reinforce-edu`` command."""
+    parser = subparsers.add_parser("grade", help="grade exercise files (see exercises/README.md)", description=DESCRIPTION)
+    return configure(parser)
+
+
+def _settings(args) -> GradeSettings:
+    for name, value in (("--timeout", args.timeout), ("--budget", args.budget)):
+        if not value > 0:
+            raise ValueError(f"{name} must be a positive number of seconds, got {value}")
+    if args.memory_mb < 16:
+        raise ValueError(f"--memory-mb must be at least 16, got {args.memory_mb}")
+    if args.max_examples is not None and args.max_examples < 1:
+        raise ValueError(f"--max-examples must be at least 1, got {args.max_examples}")
+    limits = Limits(timeout=args.timeout, memory_mb=args.memory_mb, import_timeout=max(10.0, 2 * args.timeout))
+    return GradeSettings(limits=limits, check_budget=args.budget, max_examples=args.max_examples,
+                         only=tuple(args.check) if args.check else None, seed=args.seed,
+                         show_hidden=args.show_hidden or args.instructor)
+
+
+def list_exercises() -> str:
+    lines = []
+    for exercise in EXERCISES:
+        chapters = ", ".join(str(c.number) for c in exercise.chapters)
+        lines.append(f"{exercise.filename}  (key {exercise.key!r}, chapter {chapters}, {exercise.max_points} points)")
+        for check in exercise.checks:
+            name = "(hidden check)" if check.hidden else check.name
+            lines.append(f"    {check.points:>2}  {name:<32} {'' if check.hidden else check.title}")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    """Run the ``grade`` command; returns the exit status."""
+    from .grader import grade_paths
+    from .instructor import grade_class
+    from .report import gradescope_results, total_line, write_json
+
+    if args.list:
+        print(list_exercises())
+        return 0
+    try:
+        settings = _settings(args)
+        if not args.paths:
+            raise ValueError("give exercise files or folders to grade (or --list)")
+        for path in args.paths:
+            if not os.path.exists(path) and not args.exercise:
+                raise ValueError(f"{path!r} does not exist")
+        exercises = [pick(EXERCISES, key) for key in args.exercise] if args.exercise else None
+        if args.check and (exercises is None or len(exercises) != 1) and not (
+                len(args.paths) == 1 and os.path.isfile(args.paths[0])):
+            raise ValueError("--check needs one exercise file (or one --exercise)")
+        if args.instructor:
+            if len(args.paths) != 1 or not os.path.isdir(args.paths[0]):
+                raise ValueError("--instructor takes one folder that holds one sub-folder per student")
+            summary = grade_class(args.paths[0], args.out, exercises, settings,
+                                  progress=lambda what: print(f"grading {what}", file=sys.stderr, flush=True))
+            width = max(len(h) for h in summary.header)
+            print("  ".join(f"{h:>{width}}" for h in summary.header))
+            for row in summary.rows:
+                print("  ".join(f"{str(v):>{width}}" for v in row))
+            print(f"wrote {summary.csv_path} and {len(summary.json_paths)} JSON files in {args.out}")
+            return 0
+        started = time.monotonic()
+        reports = grade_paths(args.paths, exercises, settings)
+        if not reports:
+            raise ValueError(f"no exercise files (named like {EXERCISES[0].filename}) in {', '.join(args.paths)}")
+    except ValueError as error:
+        print(f"reinforce-edu grade: error: {error}", file=sys.stderr)
+        return 2
+    for i, report in enumerate(reports):
+        if i:
+            print("\n" + "=" * 72 + "\n")
+        print(report.text(show_hidden=settings.show_hidden))
+    if len(reports) > 1:
+        print("\n" + total_line(reports))
+    if args.json:
+        write_json(args.json, gradescope_results(reports, show_hidden=settings.show_hidden,
+                                                 seconds=time.monotonic() - started))
+        print(f"wrote {args.json}")
+    return 0 if all(r.passed for r in reports) else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m reinforce_edu.grading [grade] PATHS ...``"""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "grade" and not os.path.exists("grade"):
+        argv = argv[1:]
+    parser = configure(argparse.ArgumentParser(prog="python -m reinforce_edu.grading", description=DESCRIPTION))
+    args = parser.parse_args(argv)
+    return args.func(args)

@@ -1,0 +1,197 @@
+r"""Reports: the text table a student reads, Gradescope's results.json, the instructor's CSV.
+
+Everything in a report is built by the grader's process from its own
+comparisons.  What the student's process printed appears only in the
+"output of your code" block, cleaned of escape codes, truncated, and with
+every line prefixed by ``| `` so that no printed line can pass for the
+grader's own (a printed "TOTAL 10/10" stays visibly inside that block).
+
+Hidden checks show their points and pass/fail in the student's view, never
+their name, inputs or hint; ``show_hidden=True`` (instructors, and the
+Gradescope results, whose "hidden" visibility Gradescope itself enforces)
+shows them in full.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from dataclasses import dataclass, field
+from typing import Sequence
+
+from .engine import CheckResult
+from .sandbox import clean_output
+from .spec import Exercise
+
+
+@dataclass
+class Report:
+    """The grading of one exercise file."""
+
+    exercise: Exercise
+    source: str
+    results: list[CheckResult]
+    output: str = ""
+    replay: str = ""
+    seconds: float = 0.0
+    cpu_seconds: float = 0.0
+    missing: bool = False
+
+    @property
+    def score(self) -> int:
+        return sum(r.score for r in self.results)
+
+    @property
+    def max_score(self) -> int:
+        return sum(r.points for r in self.results)
+
+    @property
+    def passed(self) -> bool:
+        return all(r.passed for r in self.results) and not self.missing
+
+    def __repr__(self) -> str:
+        return f"<Report {self.exercise.id} {self.source}: {self.score}/{self.max_score} points>"
+
+    # ---------------------------------------------------------------- text
+    def label(self, result: CheckResult, index: int, show_hidden: bool) -> str:
+        if result.hidden and not show_hidden:
+            return f"hidden check {index + 1}"
+        return result.name + (" (hidden)" if result.hidden else "")
+
+    def text(self, show_hidden: bool = False) -> str:
+        """The table (check, points, result), the total, then the feedback of each failed check."""
+        exercise = self.exercise
+        chapters = " and ".join(str(c.number) for c in exercise.chapters)
+        word = "chapters" if len(exercise.chapters) > 1 else "chapter"
+        lines = [f"{exercise.filename}: {exercise.title} ({word} {chapters})", f"  graded: {self.source}"]
+        labels = [self.label(r, i, show_hidden) for i, r in enumerate(self.results)]
+        width = max([len(label) for label in labels] + [len("check")])
+        lines.append(f"  {'check':<{width}}  {'points':>6}  result")
+        for label, result in zip(labels, self.results):
+            mark = "pass" if result.passed else "FAIL"
+            lines.append(f"  {label:<{width}}  {f'{result.score}/{result.points}':>6}  {mark}")
+        lines.append(f"  {'total':<{width}}  {f'{self.score}/{self.max_score}':>6}  "
+                     + ("all checks pass" if self.passed else f"{sum(not r.passed for r in self.results)} failed"))
+        for label, result in zip(labels, self.results):
+            if result.passed:
+                continue
+            lines.append("")
+            if result.hidden and not show_hidden:
+                lines.append(f"FAIL {label} ({_points(result.points)}): {_hidden_summary(result)}")
+                continue
+            lines.append(f"FAIL {label} ({_points(result.points)}) - {result.title}")
+            lines.append(f"  {result.summary}")
+            lines.extend("  " + line for line in result.details)
+            if result.seed is not None and result.reason not in ("not_implemented", "missing", "import_error"):
+                lines.append(f"  replay: {self.replay_command(result)}")
+        if self.output.strip():
+            lines.append("")
+            lines.append("output of your code (stdout and stderr; shown for information, never parsed):")
+            lines.append(clean_output(self.output))
+        return "\n".join(lines)
+
+    def replay_command(self, result: CheckResult) -> str:
+        """The command that reruns one check with its seed (``replay`` is a template with {check} and {seed})."""
+        template = self.replay or f"reinforce-edu grade {self.source} --check {{check}} --seed {{seed}}"
+        return template.format(check=result.name, seed=result.seed)
+
+    # ---------------------------------------------------------- gradescope
+    def gradescope_tests(self, show_hidden: bool = True, prefix: bool = False) -> list[dict]:
+        """Gradescope ``tests`` entries (name, score, max_score, status, output, visibility, number)."""
+        tests = []
+        for i, result in enumerate(self.results):
+            name = self.label(result, i, show_hidden) + f": {result.title}" * (not result.hidden or show_hidden)
+            if prefix:
+                name = f"{self.exercise.id} {name}"
+            if result.passed:
+                output = result.summary
+            elif result.hidden and not show_hidden:
+                output = _hidden_summary(result)
+            else:
+                output = "\n".join([result.summary, *result.details]
+                                   + ([f"replay: {self.replay_command(result)}"] if result.seed is not None else []))
+            tests.append({
+                "name": name,
+                "number": f"{self.exercise.number}.{i + 1}",
+                "score": float(result.score),
+                "max_score": float(result.points),
+                "status": "passed" if result.passed else "failed",
+                "output": output,
+                "visibility": "hidden" if result.hidden else "visible",
+            })
+        return tests
+
+
+def _points(n: int) -> str:
+    return f"{n} point" + ("" if n == 1 else "s")
+
+
+def _hidden_summary(result: CheckResult) -> str:
+    kind = {"wrong": "a wrong result", "wrong_type": "a result of the wrong type", "error": "an exception",
+            "timeout": "a timeout", "crashed": "a crash", "protocol": "a protocol violation", "not_implemented": "NotImplementedError",
+            "missing": "a missing function", "import_error": "an import error"}.get(result.reason, "a failure")
+    return f"a hidden check failed ({kind}); its input is not shown. Check the task's rules for all valid inputs."
+
+
+def total_line(reports: Sequence[Report]) -> str:
+    score = sum(r.score for r in reports)
+    maximum = sum(r.max_score for r in reports)
+    passed = sum(r.passed for r in reports)
+    return f"TOTAL {score}/{maximum} points; {passed} of {len(reports)} exercises pass every check"
+
+
+def gradescope_results(reports: Sequence[Report], show_hidden: bool = True, seconds: float | None = None) -> dict:
+    """A Gradescope ``results.json`` document for one or more graded exercises.
+
+    The top-level ``score`` is the grader's own sum of the checks' scores;
+    ``output`` carries the (cleaned, truncated) printed output of the student's
+    code, clearly labelled.
+    """
+    tests = []
+    for report in reports:
+        tests.extend(report.gradescope_tests(show_hidden, prefix=len(reports) > 1))
+    printed = [f"{r.exercise.filename}:\n{clean_output(r.output)}" for r in reports if r.output.strip()]
+    output = total_line(reports)
+    if printed:
+        output += "\n\nOutput of your code (for information):\n" + "\n".join(printed)
+    document = {
+        "score": float(sum(r.score for r in reports)),
+        "output": output,
+        "visibility": "visible",
+        "stdout_visibility": "hidden",
+        "tests": tests,
+    }
+    if seconds is not None:
+        document["execution_time"] = round(seconds, 3)
+    return document
+
+
+def write_json(path: str, document: dict) -> None:
+    """Write JSON atomically (a temporary file renamed into place), by the grader's own process."""
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    temporary = f"{path}.tmp{os.getpid()}"
+    with open(temporary, "w", encoding="utf-8") as stream:
+        json.dump(document, stream, indent=2, ensure_ascii=False)
+        stream.write("\n")
+    os.replace(temporary, path)
+
+
+def write_csv(path: str, header: list[str], rows: list[list]) -> None:
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    with open(path, "w", newline="", encoding="utf-8") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(header)
+        writer.writerows(rows)
+
+
+@dataclass
+class InstructorSummary:
+    """What instructor mode produced: one row per student."""
+
+    csv_path: str
+    json_paths: dict[str, str] = field(default_factory=dict)
+    rows: list[list] = field(default_factory=list)
+    header: list[str] = field(default_factory=list)

@@ -1,0 +1,740 @@
+r"""Running student code in a separate, limited process that the grader does not trust.
+
+Design
+------
+One submission gets one child process, made with ``os.fork()``, that serves
+every call of every check of that submission (a fork is a few milliseconds; a
+fresh interpreter that imports numpy and torch would be seconds).  The child
+
+* runs under a small "nanny" process that starts a new session and process
+  group (``os.setsid``), so the grader can kill the child together with
+  anything it started, terminal signals do not reach it, and a child that
+  kills its parent only kills the nanny;
+* gets a memory limit (``RLIMIT_AS``: its current size plus ``memory_mb``), a
+  file-size limit (``RLIMIT_FSIZE``), no core dumps and a CPU-time backstop;
+* has its stdin on ``/dev/null`` and its stdout and stderr in a temporary file
+  that the grader reads at the end and shows, truncated and prefixed with
+  ``|``, as "output of your code" -- nothing it prints reaches the grader's
+  stdout, its report or its results file;
+* closes every other file descriptor it inherited, keeping only two private
+  pipes: requests from the grader (pickled arguments: the grader trusts its
+  own data), and replies to the grader, one JSON line each.
+
+The grader never unpickles anything from the child.  It reads replies with a
+deadline (``select``), rejects lines that are too long or not the JSON it
+expects, and treats silence past the per-call time limit as a timeout: the
+child's process group is killed (``SIGKILL``) and a fresh child is forked for
+the next check.  A child that dies (``os._exit``, a crash, the memory limit)
+is reported with the input it was running, and is restarted the same way.
+
+The expected values are computed by the grader's own process; they are never
+sent to the child.  The child only ever sends *plain data* (see
+:func:`to_plain`), which :mod:`reinforce_edu.grading.outputs` validates and
+converts to floats in the grader's process before anything is compared.
+
+A fork, rather than pickling, is also what lets a notebook's ``check(key, f)``
+grade a function defined in a cell: the child inherits ``f`` itself, with its
+globals, closures and helper functions; nothing has to be serialised.  (If
+torch already ran parallel work in the grader's process, the forked child
+first sets torch to one thread: forked OpenMP thread pools otherwise hang.)
+
+Limits of the design: this is process isolation, not an operating-system
+security boundary.  The child runs as the same user; hostile code could still
+touch the user's files or other processes.  For high-stakes grading run the
+grader itself in a container (Gradescope's autograder already does).  POSIX
+only: ``os.fork`` and ``resource`` do not exist on native Windows (use WSL).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import io
+import json
+import os
+import pickle
+import re
+import select
+import signal
+import struct
+import sys
+import tempfile
+import time
+import traceback
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+#: Largest reply (bytes) the grader accepts from a child.
+MAX_REPLY_BYTES = 4_000_000
+#: Elements a return value may have (nested lists counted); more is reported as an unsupported output.
+MAX_ELEMENTS = 200_000
+#: Bytes of the child's stdout/stderr that the grader reads back.
+MAX_OUTPUT_BYTES = 65_536
+#: Bytes one child may print through sys.stdout and sys.stderr (the rest is dropped).
+MAX_CHILD_OUTPUT_BYTES = 262_144
+_LENGTH = struct.Struct(">Q")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Resource limits of the student's process.
+
+    Attributes
+    ----------
+    timeout : float
+        Seconds one call may take (the parent enforces it, so it holds for
+        infinite loops in C code too).
+    import_timeout : float
+        Seconds importing the submission may take.
+    memory_mb : int
+        Address space the child may add to what it inherited (``RLIMIT_AS``).
+    file_mb : int
+        Largest file the child may write (its captured output included).
+    cpu_seconds : int
+        CPU-time backstop (``RLIMIT_CPU``) in case the grader itself dies.
+    max_restarts : int
+        Children forked for one submission before the grader gives up on it.
+    """
+
+    timeout: float = 2.0
+    import_timeout: float = 10.0
+    memory_mb: int = 512
+    file_mb: int = 16
+    cpu_seconds: int = 600
+    max_restarts: int = 25
+
+
+@dataclass(frozen=True)
+class FileTarget:
+    """A submission file, imported by the child."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class FunctionsTarget:
+    """Function objects (a notebook's), inherited by the forked child."""
+
+    functions: dict[str, Callable]
+
+
+@dataclass
+class CallResult:
+    """What one call in the child produced, as seen by the grader.
+
+    ``status`` is one of ``"ok"`` (``value`` is plain data), ``"error"`` (the
+    function raised; ``error`` and ``traceback`` say what), ``"timeout"``,
+    ``"crashed"`` (the process died; ``error`` says how), ``"protocol"`` (the
+    child sent something that is not a valid reply) and ``"unavailable"``
+    (the submission cannot be imported or has been restarted too often).
+    """
+
+    status: str
+    value: Any = None
+    error: str = ""
+    error_type: str = ""
+    traceback: str = ""
+    seconds: float = 0.0
+
+
+@dataclass
+class ImportProblem:
+    """Why the submission could not be loaded: ``kind`` is ``"error"``, ``"timeout"`` or ``"crashed"``."""
+
+    kind: str
+    message: str
+    traceback: str = ""
+
+
+class _Timeout(Exception):
+    pass
+
+
+class _Died(Exception):
+    pass
+
+
+class _Garbled(Exception):
+    pass
+
+
+@dataclass
+class Sandbox:
+    """The child process of one submission.
+
+    Use as a context manager; :meth:`call` runs one function call, starting
+    (or restarting) the child when needed.
+    """
+
+    target: FileTarget | FunctionsTarget
+    function_names: tuple[str, ...]
+    limits: Limits = field(default_factory=Limits)
+
+    def __post_init__(self) -> None:
+        self._output = tempfile.TemporaryFile()
+        self._pid: int | None = None
+        self._request_fd: int | None = None
+        self._reply_fd: int | None = None
+        self._buffer = b""
+        self._counter = 0
+        self.starts = 0
+        self.import_problem: ImportProblem | None = None
+        self.functions: dict[str, str] = {}
+
+    # --------------------------------------------------------------- lifecycle
+    def __enter__(self) -> "Sandbox":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def start(self) -> ImportProblem | None:
+        """Fork the child and wait until it has loaded the submission; ``None`` when it is ready."""
+        if self._pid is not None:
+            return None
+        if self.import_problem is not None:
+            return self.import_problem
+        if self.starts >= self.limits.max_restarts:
+            self.import_problem = ImportProblem(
+                "crashed", f"the grader restarted your code {self.starts} times (after timeouts or crashes) and gave up")
+            return self.import_problem
+        self.starts += 1
+        request_read, request_write = os.pipe()
+        reply_read, reply_write = os.pipe()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # "fork in a multi-threaded process" (3.12+)
+            pid = os.fork()
+        if pid == 0:  # the nanny: never returns
+            _nanny(request_read, reply_write, self._output.fileno(), self.target, self.function_names, self.limits)
+        os.close(request_read)
+        os.close(reply_write)
+        self._pid, self._request_fd, self._reply_fd, self._buffer = pid, request_write, reply_read, b""
+        os.set_blocking(request_write, False)
+        deadline = time.monotonic() + self.limits.import_timeout
+        try:
+            message = self._read(deadline)
+        except _Timeout:
+            self._kill()
+            self.import_problem = ImportProblem("timeout", f"importing your file took more than {self.limits.import_timeout:g} s "
+                                                "(is there an infinite loop or a long computation at module level?)")
+            return self.import_problem
+        except _Died:
+            how = self._reap()
+            self.import_problem = ImportProblem("crashed", f"the process ended while your file was being imported ({how})")
+            return self.import_problem
+        except _Garbled as error:
+            self._kill()
+            self.import_problem = ImportProblem("crashed", f"the grader could not read your process's reply ({error})")
+            return self.import_problem
+        if message.get("type") == "import_error":
+            self._kill()
+            self.import_problem = ImportProblem("error", _text(message.get("error")), _text(message.get("traceback")))
+            return self.import_problem
+        functions = message.get("functions")
+        if message.get("type") != "ready" or not isinstance(functions, dict):
+            self._kill()
+            self.import_problem = ImportProblem("crashed", "the grader could not read your process's first reply")
+            return self.import_problem
+        self.functions = {name: _text(functions.get(name, "missing")) for name in self.function_names}
+        return None
+
+    def call(self, function: str, args: tuple, kwargs: dict) -> CallResult:
+        """Call ``function(*args, **kwargs)`` in the child, within the time limit."""
+        problem = self.start()
+        if problem is not None:
+            return CallResult("unavailable", error=problem.message)
+        self._counter += 1
+        request = pickle.dumps({"id": self._counter, "function": function, "args": args, "kwargs": kwargs},
+                               protocol=pickle.HIGHEST_PROTOCOL)
+        started = time.monotonic()
+        deadline = started + self.limits.timeout
+        try:
+            self._write(_LENGTH.pack(len(request)) + request, deadline)
+            reply = self._read(deadline)
+        except _Timeout:
+            self._kill()
+            return CallResult("timeout", error=f"no answer within the time limit of {self.limits.timeout:g} s",
+                              seconds=time.monotonic() - started)
+        except _Died:
+            how = self._reap()
+            return CallResult("crashed", error=f"the process ended during the call ({how})", seconds=time.monotonic() - started)
+        except _Garbled as error:
+            self._kill()
+            return CallResult("protocol", error=f"your process sent something that is not a grader reply ({error})",
+                              seconds=time.monotonic() - started)
+        seconds = time.monotonic() - started
+        if reply.get("type") != "result" or reply.get("id") != self._counter or not isinstance(reply.get("ok"), bool):
+            self._kill()
+            return CallResult("protocol", error="your process sent a reply the grader did not ask for", seconds=seconds)
+        if reply["ok"]:
+            return CallResult("ok", value=reply.get("value"), seconds=seconds)
+        return CallResult("error", error=_text(reply.get("error")), error_type=_text(reply.get("error_type")),
+                          traceback=_text(reply.get("traceback")), seconds=seconds)
+
+    def close(self) -> str:
+        """Kill the child (if any) and return what it printed (at most :data:`MAX_OUTPUT_BYTES`)."""
+        self._kill()
+        try:
+            self._output.seek(0)
+            data = self._output.read(MAX_OUTPUT_BYTES)
+            self._output.close()
+        except (OSError, ValueError):
+            data = b""
+        self.captured = data.decode("utf-8", errors="replace")
+        return self.captured
+
+    # ---------------------------------------------------------------- plumbing
+    def _write(self, data: bytes, deadline: float) -> None:
+        view = memoryview(data)
+        while view:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise _Timeout
+            _, writable, _ = select.select([], [self._request_fd], [], remaining)
+            if not writable:
+                raise _Timeout
+            try:
+                written = os.write(self._request_fd, view)
+            except BlockingIOError:
+                continue
+            except (BrokenPipeError, OSError):
+                raise _Died from None
+            view = view[written:]
+
+    def _read(self, deadline: float) -> dict:
+        while b"\n" not in self._buffer:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise _Timeout
+            readable, _, _ = select.select([self._reply_fd], [], [], remaining)
+            if not readable:
+                raise _Timeout
+            chunk = os.read(self._reply_fd, 1 << 16)
+            if not chunk:
+                raise _Died
+            self._buffer += chunk
+            if len(self._buffer) > MAX_REPLY_BYTES:
+                raise _Garbled(f"a reply longer than {MAX_REPLY_BYTES} bytes")
+        line, _, self._buffer = self._buffer.partition(b"\n")
+        try:
+            message = json.loads(line.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError) as error:
+            raise _Garbled(f"not JSON: {error}") from None
+        if not isinstance(message, dict):
+            raise _Garbled("not a JSON object")
+        return message
+
+    def _reap(self) -> str:
+        """After the reply pipe closed: collect the child's exit status from its nanny; describe it."""
+        pid = self._pid
+        self._close_pipes()
+        self._pid = None
+        if pid is None:
+            return "unknown"
+        status = None
+        give_up = time.monotonic() + 0.5
+        while status is None and time.monotonic() < give_up:
+            try:
+                done, raw = os.waitpid(pid, os.WNOHANG)
+            except ChildProcessError:
+                return "unknown exit status"
+            if done:
+                status = raw
+            else:
+                time.sleep(0.005)
+        try:
+            os.killpg(pid, signal.SIGKILL)  # anything the child started; the group lives until the nanny is reaped
+        except OSError:
+            pass
+        if status is None:  # the child closed the pipe but kept running
+            os.waitpid(pid, 0)
+            return "it closed the grader's pipe"
+        code = os.waitstatus_to_exitcode(status)
+        if code < 0:
+            return "its supervising process was killed"
+        if code < 128:
+            return f"exit code {code}: a call to os._exit(), or a crash in native code"
+        number = code - 128
+        name = signal.Signals(number).name if number in signal.Signals._value2member_map_ else str(number)
+        if number == signal.SIGKILL:
+            return f"killed by {name}: it may have run out of memory"
+        if number == signal.SIGXCPU:
+            return f"killed by {name}: CPU time limit"
+        return f"killed by signal {name}"
+
+    def _kill(self) -> None:
+        pid = self._pid
+        self._close_pipes()
+        self._pid = None
+        if pid is None:
+            return
+        for kill in (lambda: os.killpg(pid, signal.SIGKILL), lambda: os.kill(pid, signal.SIGKILL)):
+            try:
+                kill()
+            except OSError:
+                pass
+        try:
+            os.waitpid(pid, 0)
+        except ChildProcessError:
+            pass
+
+    def _close_pipes(self) -> None:
+        for fd in (self._request_fd, self._reply_fd):
+            if fd is not None:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        self._request_fd = self._reply_fd = None
+        self._buffer = b""
+
+
+def _text(value: Any, limit: int = 4000) -> str:
+    """A string from the child, bounded in length (anything else becomes its repr)."""
+    text = value if isinstance(value, str) else ("" if value is None else repr(value))
+    return text[:limit]
+
+
+_CONTROL = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]|[\x00-\x08\x0b-\x1f\x7f]")
+
+
+def clean_output(text: str, max_lines: int = 30, max_chars: int = 3000) -> str:
+    """The child's output made safe to show: escape codes removed, truncated, each line prefixed ``| ``."""
+    text = _CONTROL.sub("", text.replace("\r\n", "\n").replace("\r", "\n"))
+    lines = []
+    for line in text.splitlines():  # runs of one repeated line shown once, with a count
+        if lines and line == lines[-1][0]:
+            lines[-1][1] += 1
+        else:
+            lines.append([line, 1])
+    lines = [line if count == 1 else f"{line}   [printed {count} times in a row]" for line, count in lines]
+    truncated = len(lines) > max_lines or len(text) > max_chars
+    shown, size = [], 0
+    for line in lines[:max_lines]:
+        line = line[:200]
+        size += len(line)
+        if size > max_chars:
+            break
+        shown.append("| " + line)
+    if truncated:
+        shown.append(f"| ... (output truncated; {len(lines)} line{'' if len(lines) == 1 else 's'} in all)")
+    return "\n".join(shown)
+
+
+# ====================================================================== child
+def _nanny(request_fd: int, reply_fd: int, output_fd: int, target, function_names, limits: Limits) -> None:
+    """Between the grader and the child: a new session and process group, the child's parent, its exit status.
+
+    The grader kills the whole group (``killpg`` on the nanny's pid, which
+    cannot be reused before the grader reaps the nanny), and a child that
+    kills its parent (``os.kill(os.getppid(), ...)``) kills only the nanny.
+    The nanny exits with the child's exit code, or 128 + the signal that killed it.
+    """
+    try:
+        os.setsid()
+        child = os.fork()
+        if child == 0:
+            try:
+                _child(request_fd, reply_fd, output_fd, target, function_names, limits)
+            finally:
+                os._exit(0)
+        os.closerange(3, _max_fd())  # keep no pipe end open: EOF must mean the child is gone
+        while True:
+            try:
+                _, status = os.waitpid(child, 0)
+                break
+            except InterruptedError:
+                continue
+        code = os.waitstatus_to_exitcode(status)
+        os._exit(code if code >= 0 else 128 - code)
+    except BaseException:
+        os._exit(127)
+
+
+def _child(request_fd: int, reply_fd: int, output_fd: int, target, function_names, limits: Limits) -> None:
+    """Body of the forked process: isolate, load the submission, serve calls until the grader hangs up."""
+    for name in ("SIGINT", "SIGTERM", "SIGALRM", "SIGHUP", "SIGPIPE", "SIGCHLD"):
+        if hasattr(signal, name):
+            try:
+                signal.signal(getattr(signal, name), signal.default_int_handler if name == "SIGINT" else signal.SIG_DFL)
+            except (OSError, ValueError):
+                pass
+    if hasattr(signal, "SIGXFSZ"):
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # writes past the file limit raise OSError instead
+    # File descriptors: 0 = /dev/null, 1 and 2 = the capture file, 3 = requests, 4 = replies; nothing else.
+    import fcntl
+
+    # Move the three descriptors we keep above 10 first, so that no dup2 below overwrites one of them.
+    output_fd, request_fd, reply_fd = (fcntl.fcntl(fd, fcntl.F_DUPFD, 10) for fd in (output_fd, request_fd, reply_fd))
+    devnull = os.open(os.devnull, os.O_RDONLY)
+    os.dup2(devnull, 0)
+    os.dup2(output_fd, 1)
+    os.dup2(output_fd, 2)
+    os.dup2(request_fd, 3)
+    os.dup2(reply_fd, 4)
+    os.closerange(5, _max_fd())
+    os.set_inheritable(3, False)
+    os.set_inheritable(4, False)
+    os.lseek(1, 0, os.SEEK_END)
+    _set_limits(limits)
+    if "torch" in sys.modules:  # forked OpenMP pools hang unless torch goes single-threaded
+        try:
+            sys.modules["torch"].set_num_threads(1)
+        except Exception:
+            pass
+    sys.stdin = open(0, "r", closefd=False)
+    budget = [MAX_CHILD_OUTPUT_BYTES]
+    sys.stdout, sys.stderr = _CappedStream(1, budget), _CappedStream(2, budget)
+    sys.__stdout__, sys.__stderr__, sys.__stdin__ = sys.stdout, sys.stderr, sys.stdin
+    functions = _load(target, function_names)
+    if functions is None:
+        return
+    _send({"type": "ready", "functions": {name: ("ok" if callable(functions.get(name)) else
+                                                 "not callable" if name in functions else "missing")
+                                          for name in function_names}})
+    while True:
+        request = _receive()
+        if request is None:
+            return
+        started = time.perf_counter()
+        try:
+            value = functions[request["function"]](*request["args"], **request["kwargs"])
+            reply = {"type": "result", "id": request["id"], "ok": True, "value": to_plain(value)}
+        except BaseException as error:  # everything, SystemExit and KeyboardInterrupt included
+            reply = _error_reply(request["id"], error)
+        reply["seconds"] = time.perf_counter() - started
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except BaseException:
+            pass
+        _send(reply)
+
+
+class _CappedStream(io.TextIOBase):
+    """``sys.stdout`` / ``sys.stderr`` of the child: unbuffered, and silent after a shared byte budget.
+
+    Printing never fails and never fills the capture file (the grader shows
+    only the first few kilobytes anyway); writes to the raw file descriptors
+    are still bounded by ``RLIMIT_FSIZE``.
+    """
+
+    def __init__(self, fd: int, budget: list):
+        self._fd, self._budget = fd, budget
+
+    def write(self, text) -> int:
+        if not isinstance(text, str):
+            raise TypeError(f"write() argument must be str, not {type(text).__name__}")
+        if self._budget[0] > 0:
+            data = text.encode("utf-8", errors="replace")[: self._budget[0]]
+            self._budget[0] -= len(data)
+            try:
+                while data:
+                    data = data[os.write(self._fd, data):]
+            except OSError:
+                self._budget[0] = 0
+        return len(text)
+
+    def writable(self) -> bool:
+        return True
+
+    def fileno(self) -> int:
+        return self._fd
+
+    def isatty(self) -> bool:
+        return False
+
+    @property
+    def encoding(self) -> str:
+        return "utf-8"
+
+
+def _max_fd() -> int:
+    try:
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
+        return soft if 0 < soft < 1 << 20 else 1 << 16
+    except Exception:
+        return 1 << 16
+
+
+def _set_limits(limits: Limits) -> None:
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not POSIX
+        return
+    mb = 1 << 20
+    rules = [(getattr(resource, "RLIMIT_CORE", None), 0), (getattr(resource, "RLIMIT_FSIZE", None), limits.file_mb * mb),
+             (getattr(resource, "RLIMIT_CPU", None), limits.cpu_seconds)]
+    address_space = _address_space()
+    if address_space:
+        rules.append((getattr(resource, "RLIMIT_AS", None), address_space + limits.memory_mb * mb))
+    for rule, value in rules:
+        if rule is None:
+            continue
+        try:
+            soft, hard = resource.getrlimit(rule)
+            if hard != resource.RLIM_INFINITY:
+                value = min(value, hard)
+            resource.setrlimit(rule, (value, hard))
+        except (OSError, ValueError):
+            pass
+
+
+def _address_space() -> int:
+    """Bytes of virtual memory the process already has (Linux: /proc/self/status VmSize)."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
+
+
+def _load(target, function_names) -> dict | None:
+    """The submission's functions, or ``None`` after sending an ``import_error``."""
+    if isinstance(target, FunctionsTarget):
+        return dict(target.functions)
+    path = os.path.abspath(target.path)
+    try:
+        directory = os.path.dirname(path)
+        if directory not in sys.path:
+            sys.path.insert(0, directory)
+        spec = importlib.util.spec_from_file_location("submission", path)
+        if spec is None or spec.loader is None:
+            raise ImportError(f"cannot import {path}")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["submission"] = module
+        spec.loader.exec_module(module)
+    except BaseException as error:  # SyntaxError, SystemExit, KeyboardInterrupt, ...
+        _send({"type": "import_error", "error": _describe_error(error), "traceback": _student_traceback(error, path)})
+        return None
+    return {name: getattr(module, name) for name in function_names if hasattr(module, name)}
+
+
+def _describe_error(error: BaseException) -> str:
+    try:
+        if isinstance(error, SyntaxError):
+            where = f" (line {error.lineno}" + (f", column {error.offset}" if error.offset else "") + ")"
+            text = f"\n    {error.text.rstrip()}" if error.text else ""
+            return f"SyntaxError: {error.msg}{where}{text}"
+        if isinstance(error, SystemExit):
+            return f"SystemExit: your code called sys.exit({error.code!r})"
+        if isinstance(error, KeyboardInterrupt):
+            return "KeyboardInterrupt raised by your code"
+        message = str(error)
+    except BaseException:
+        message = "<the exception's message could not be printed>"
+    return f"{type(error).__name__}: {message}"[:2000]
+
+
+def _student_traceback(error: BaseException, path: str | None = None) -> str:
+    """The traceback without the grader's own frames (at most 20 lines)."""
+    try:
+        frames = [frame for frame in traceback.extract_tb(error.__traceback__)
+                  if os.sep + "grading" + os.sep + "sandbox.py" not in frame.filename
+                  and "importlib._bootstrap" not in frame.filename and "<frozen" not in frame.filename]
+        lines = traceback.format_list(frames[-8:])
+        return "".join(lines)[-3000:]
+    except BaseException:
+        return ""
+
+
+def _error_reply(request_id: int, error: BaseException) -> dict:
+    return {"type": "result", "id": request_id, "ok": False, "error_type": _safe_type_name(error),
+            "error": _describe_error(error), "traceback": _student_traceback(error)}
+
+
+def _safe_type_name(error: BaseException) -> str:
+    try:
+        return str(type(error).__name__)[:100]
+    except BaseException:
+        return "BaseException"
+
+
+def _send(message: dict) -> None:
+    data = (json.dumps(message, allow_nan=True) + "\n").encode("utf-8")
+    view = memoryview(data)
+    while view:
+        try:
+            written = os.write(4, view)
+        except OSError:
+            os._exit(0)
+        view = view[written:]
+
+
+def _receive() -> dict | None:
+    header = _read_exactly(_LENGTH.size)
+    if header is None:
+        return None
+    (length,) = _LENGTH.unpack(header)
+    payload = _read_exactly(length)
+    return None if payload is None else pickle.loads(payload)
+
+
+def _read_exactly(n: int) -> bytes | None:
+    chunks, size = [], 0
+    while size < n:
+        try:
+            chunk = os.read(3, n - size)
+        except OSError:
+            return None
+        if not chunk:
+            return None
+        chunks.append(chunk)
+        size += len(chunk)
+    return b"".join(chunks)
+
+
+def to_plain(value: Any, _depth: int = 0, _budget: list | None = None) -> Any:
+    """A return value as plain JSON data: numbers, bools, ``None`` and (nested) lists.
+
+    numpy arrays and scalars and torch tensors become lists and numbers;
+    anything else becomes ``{"__unsupported__": type name, "repr": ...}``,
+    which the grader reports as the wrong type.  Runs in the child; the
+    grader validates the result again, so nothing here has to be trusted.
+    """
+    budget = [MAX_ELEMENTS] if _budget is None else _budget
+    budget[0] -= 1
+    if budget[0] < 0 or _depth > 6:
+        return {"__unsupported__": "oversized output", "repr": "too many elements or nesting levels"}
+    if value is None or type(value) in (bool, int, str):
+        return value
+    if type(value) is float:
+        return value
+    numpy = sys.modules.get("numpy")
+    if numpy is not None:
+        if isinstance(value, numpy.ndarray) and value.dtype.kind in "biuf":
+            if value.size > MAX_ELEMENTS:
+                return {"__unsupported__": "oversized output", "repr": f"array of shape {value.shape}"}
+            return to_plain(numpy.asarray(value).tolist(), _depth, budget)
+        if isinstance(value, numpy.ndarray):
+            return [to_plain(v, _depth + 1, budget) for v in value.tolist()] if value.dtype.kind == "O" else {
+                "__unsupported__": f"numpy array of dtype {value.dtype}", "repr": ""}
+        if isinstance(value, (numpy.bool_,)):
+            return bool(value)
+        if isinstance(value, numpy.integer):
+            return int(value)
+        if isinstance(value, numpy.floating):
+            return float(value)
+    torch = sys.modules.get("torch")
+    if torch is not None and isinstance(value, torch.Tensor):
+        return to_plain(value.detach().cpu().tolist(), _depth, budget)
+    if isinstance(value, (list, tuple)):
+        return [to_plain(v, _depth + 1, budget) for v in value]
+    if isinstance(value, bool):
+        return bool(value)
+    if isinstance(value, int):
+        return int(value)
+    if isinstance(value, float):
+        return float.__float__(value)
+    try:
+        shown = repr(value)[:120]
+    except BaseException:
+        shown = "<repr failed>"
+    return {"__unsupported__": type(value).__name__[:80], "repr": shown}

@@ -1,0 +1,280 @@
+"""Proof that the grader grades: full marks for the reference solutions, zero for the starters,
+and, for every exercise, plausible wrong solutions that lose exactly the points of the checks
+that should catch them, with the right mistake named on the right counterexample.
+
+The wrong solutions are the reference solutions with one line changed (the edit is
+asserted to apply, so a change in a solution file cannot silently weaken a test).
+
+All gradings run once, two at a time (the machine has two cores), in a
+module-scoped fixture; each test then reads its result.  The settings are the
+production defaults: what is proven here is what students get.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from pathlib import Path
+
+import pytest
+
+from reinforce_edu.grading import EXERCISES, grade_file
+
+ROOT = Path(__file__).resolve().parents[1]
+SOLUTIONS = Path(os.environ.get("REINFORCE_EDU_SOLUTIONS", ROOT / "tests" / "solutions"))
+STARTERS = ROOT / "exercises"
+
+ARGMAX_BACKUP = '''import numpy as np
+
+
+def bellman_backup(mdp, values, state, action):
+    s_next = int(np.argmax(mdp.transitions[state, action]))  # "the" next state
+    return float(mdp.rewards[state, action, s_next] + mdp.gamma * values[s_next])
+'''
+
+
+def _slip(case):
+    return case["world"].get("slip", 0) > 0
+
+
+def _discounted(case):
+    return case.get("gamma", case.get("world", {}).get("gamma", 1.0)) < 1
+
+
+#: (file, label, edits or full source, checks that must fail, mistake named on them, (check, predicate on its counterexample)).
+WRONG = [
+    ("ex01_grid_step.py", "wraps_around",
+     [("    return (cell[0], cell[1])  # a bump: the agent stays where it is", "    return (x % width, y % height)")],
+     {"border_bumps", "thin_grids"}, "wraps_around", ("border_bumps", lambda c: c["width"] > 1 or c["height"] > 1)),
+    ("ex01_grid_step.py", "y_down",
+     [("MOVES = ((1, 0), (0, 1), (-1, 0), (0, -1))", "MOVES = ((1, 0), (0, -1), (-1, 0), (0, 1))")],
+     {"notes_moves", "interior_moves", "border_bumps", "thin_grids"}, "y_down",
+     ("interior_moves", lambda c: c["action"] in (1, 3))),
+    ("ex01_grid_step.py", "border_off_by_one",
+     [("0 <= x < width and 0 <= y < height", "0 <= x <= width and 0 <= y <= height")],
+     {"border_bumps", "thin_grids"}, "border_off_by_one", ("border_bumps", lambda c: c["action"] in (0, 1))),
+    ("ex02_returns.py", "forgotten_gamma",
+     [("running = rewards[t] + gamma * running", "running = rewards[t] + running")],
+     {"discounted", "edge_cases"}, "forgotten_gamma", ("discounted", _discounted)),
+    ("ex02_returns.py", "forward_returns",
+     [("for t in range(len(rewards) - 1, -1, -1):", "for t in range(len(rewards)):")],
+     {"notes_example", "undiscounted", "discounted", "numpy_input"}, "forward_returns",
+     ("undiscounted", lambda c: len(c["rewards"]) == 2)),
+    ("ex02_returns.py", "without_current_reward",
+     [("        running = rewards[t] + gamma * running  # G_t = r_t + gamma G_{t+1}\n        returns[t] = float(running)",
+       "        returns[t] = float(running)\n        running = rewards[t] + gamma * running")],
+     {"notes_example", "undiscounted", "discounted", "edge_cases", "numpy_input"}, "without_current_reward",
+     ("discounted", lambda c: len(c["rewards"]) == 1)),
+    ("ex03_trajectory_probability.py", "missing_slip_branch",
+     [("probability *= policy[s][a] * mdp.transitions[s, a, s_next]", "probability *= policy[s][a]")],
+     {"slippery_worlds", "impossible_trajectories"}, "missing_slip_branch", ("slippery_worlds", _slip)),
+    ("ex03_trajectory_probability.py", "missing_start_probability",
+     [("probability = mdp.initial[states[0]]  # rho_0(s_0)", "probability = 1.0")],
+     {"start_distribution", "impossible_trajectories"}, "missing_start_probability",
+     ("start_distribution", lambda c: sum(c["world"]["initial"]) > c["world"]["initial"][c["states"][0]])),
+    ("ex03_trajectory_probability.py", "skipped_last_step",
+     [("for t in range(len(actions)):", "for t in range(len(actions) - 1):")],
+     {"notes_path", "deterministic_worlds", "slippery_worlds", "start_distribution", "impossible_trajectories"},
+     "skipped_last_step", ("deterministic_worlds", lambda c: len(c["actions"]) == 1)),
+    ("ex04_bellman_backup.py", "missing_slip_branch", ARGMAX_BACKUP,
+     {"notes_80_20", "slippery", "next_state_rewards"}, "missing_slip_branch", ("slippery", _slip)),
+    ("ex04_bellman_backup.py", "forgotten_gamma", [("mdp.gamma * values[s_next]", "values[s_next]")],
+     {"discounted", "next_state_rewards"}, "forgotten_gamma", ("discounted", _discounted)),
+    ("ex05_value_iteration.py", "forgotten_gamma", [("mdp.gamma * values[s_next]", "values[s_next]")],
+     {"discounted", "random_mdps"}, "forgotten_gamma", ("discounted", _discounted)),
+    ("ex05_value_iteration.py", "mean_over_actions",
+     [("best = -np.inf", "best = 0.0"), ("best = max(best, q)", "best += q / mdp.n_actions")],
+     {"figure1", "deterministic", "discounted", "slippery", "random_mdps"}, "mean_over_actions",
+     ("deterministic", lambda c: True)),
+    ("ex05_value_iteration.py", "missing_slip_branch",
+     [("                for s_next in range(mdp.n_states):\n                    p = mdp.transitions[s, a, s_next]\n"
+       "                    q += p * (mdp.rewards[s, a, s_next] + mdp.gamma * values[s_next])",
+       "                s_next = int(np.argmax(mdp.transitions[s, a]))\n"
+       "                q = mdp.rewards[s, a, s_next] + mdp.gamma * values[s_next]")],
+     {"slippery", "random_mdps"}, "missing_slip_branch", ("slippery", _slip)),
+    ("ex06_q_and_v.py", "forgotten_gamma", [("mdp.gamma * values[s_next]", "values[s_next]")],
+     {"q_discounted", "q_random_mdps"}, "forgotten_gamma", ("q_discounted", _discounted)),
+    ("ex06_q_and_v.py", "greedy",
+     [("return (policy * action_values).sum(axis=1)  # V(s) = sum_a pi(a|s) Q(s, a)", "return action_values.max(axis=1)")],
+     {"v_from_q"}, "greedy", ("v_from_q", lambda c: any(
+         abs(sum(w * q for w, q in zip(ws, qs)) / sum(ws) - max(qs)) > 1e-9 for ws, qs in zip(c["policy"], c["action_values"])))),
+    ("ex07_softmax_policy.py", "overflow", [("e = np.exp(z - z.max())", "e = np.exp(z)")],
+     {"softmax_large_logits"}, "overflow", ("softmax_large_logits", lambda c: max(abs(z) for z in c["logits"]) >= 700)),
+    ("ex07_softmax_policy.py", "inclusive_boundary", [("if u < cumulative:", "if u <= cumulative:")],
+     {"sample_action_cdf", "sample_action_zero_probability"}, "inclusive_boundary",
+     ("sample_action_cdf", lambda c: any(abs(sum(c["probs"][:k + 1]) - c["u"]) < 1e-12 for k in range(len(c["probs"]))))),
+    ("ex08_single_trajectory_objective.py", "r_t_instead_of_G_t",
+     [("total += returns[t] * log_probs[t]", "total += rewards[t] * log_probs[t]")],
+     {"notes_example", "undiscounted", "discounted"}, "r_t_instead_of_G_t",
+     ("undiscounted", lambda c: len(c["rewards"]) == 2)),
+    ("ex08_single_trajectory_objective.py", "gamma_t",
+     [("total += returns[t] * log_probs[t]", "total += gamma ** t * returns[t] * log_probs[t]")],
+     {"discounted", "edge_cases"}, "gamma_t", ("discounted", _discounted)),
+    ("ex08_single_trajectory_objective.py", "sign", [("    return total", "    return -total")],
+     {"notes_example", "undiscounted", "discounted", "edge_cases"}, "sign", ("undiscounted", lambda c: len(c["rewards"]) == 1)),
+    ("ex08_single_trajectory_objective.py", "mean_over_time", [("    return total", "    return total / len(rewards)")],
+     {"notes_example", "undiscounted", "discounted", "edge_cases"}, "mean_over_time",
+     ("undiscounted", lambda c: len(c["rewards"]) == 2)),
+    ("ex09_exact_objective.py", "forgotten_gamma", [("discount * mdp.gamma", "discount")],
+     {"discounted", "random_mdps"}, "forgotten_gamma", ("discounted", _discounted)),
+    ("ex09_exact_objective.py", "horizon_minus_one", [("steps == horizon", "steps == horizon - 1")],
+     {"worked_examples", "deterministic", "discounted", "slippery", "random_mdps"}, "horizon_minus_one",
+     ("deterministic", lambda c: c["horizon"] == 1)),
+    ("ex09_exact_objective.py", "missing_slip_branch",
+     [("            for s_next in range(mdp.n_states):\n                p = mdp.transitions[state, a, s_next]\n"
+       "                if p == 0:\n                    continue",
+       "            for s_next in [int(mdp.transitions[state, a].argmax())]:\n                p = 1.0")],
+     {"slippery", "random_mdps"}, "missing_slip_branch", ("slippery", _slip)),
+    ("ex10_monte_carlo.py", "biased_standard_deviation", [("/ (n - 1)", "/ n")],
+     {"worked_example", "standard_error", "numpy_input"}, "biased_standard_deviation",
+     ("standard_error", lambda c: len(set(c["samples"])) > 1)),
+    ("ex10_monte_carlo.py", "divided_by_n", [("math.sqrt(variance) / math.sqrt(n)", "math.sqrt(variance) / n")],
+     {"worked_example", "standard_error", "numpy_input"}, "divided_by_n",
+     ("standard_error", lambda c: len(set(c["samples"])) > 1)),
+    ("ex11_log_softmax_gradient.py", "sign",
+     [("    gradient = -probs\n    gradient[action] += 1.0", "    gradient = probs.copy()\n    gradient[action] -= 1.0")],
+     {"worked_examples", "random_logits", "large_logits", "list_input"}, "sign", ("random_logits", lambda c: True)),
+    ("ex11_log_softmax_gradient.py", "overflow", [("e = np.exp(z - z.max())", "e = np.exp(z)")],
+     {"large_logits"}, "overflow", ("large_logits", lambda c: max(abs(z) for z in c["logits"]) >= 700)),
+    ("ex12_reinforce_loss.py", "sign", [("return -total / n_episodes", "return total / n_episodes")],
+     {"notes_example", "reward_to_go", "discounted", "full_return", "padding", "baseline", "batch_average", "everything"},
+     "sign", ("reward_to_go", lambda c: len(c["rewards"]) == 1)),
+    ("ex12_reinforce_loss.py", "gamma_t",
+     [("total += psi * log_probs[i, t]", "total += gamma ** t * psi * log_probs[i, t]")],
+     {"discounted", "everything"}, "gamma_t", ("discounted", lambda c: c["gamma"] < 1 and len(c["rewards"][0]) >= 2)),
+    ("ex12_reinforce_loss.py", "ignores_mask", [("length = int(mask[i].sum())", "length = rewards.shape[1]")],
+     {"padding", "everything"}, "ignores_mask", ("padding", lambda c: min(c["lengths"]) < len(c["rewards"][0]))),
+    ("ex12_reinforce_loss.py", "r_t_instead_of_G_t",
+     [("psi = returns[t] if reward_to_go else returns[0]", "psi = rewards[i, t] if reward_to_go else returns[0]")],
+     {"notes_example", "reward_to_go", "discounted", "padding", "baseline", "batch_average", "everything"},
+     "r_t_instead_of_G_t", ("reward_to_go", lambda c: c["reward_to_go"] and len(c["rewards"][0]) >= 2)),
+    ("ex13_rloo_baseline.py", "including_self",
+     [("advantages[i] = rewards[i] - others / (size - 1)", "advantages[i] = rewards[i] - rewards.mean()")],
+     {"worked_example", "leave_one_out", "pairs", "list_input"}, "including_self", ("pairs", lambda c: len(c["rewards"]) == 2)),
+    ("ex13_rloo_baseline.py", "divided_by_group_size", [("others / (size - 1)", "others / size")],
+     {"worked_example", "leave_one_out", "pairs", "list_input"}, "divided_by_group_size",
+     ("leave_one_out", lambda c: len(set(c["rewards"])) > 1)),
+    ("ex14_grpo_advantage.py", "population_std", [("rewards.std(ddof=1)", "rewards.std()")],
+     {"worked_example", "normalised", "list_input"}, "population_std", ("normalised", lambda c: len(set(c["rewards"])) > 1)),
+    ("ex14_grpo_advantage.py", "centred_only", [("return centred / (spread + 1e-4)", "return centred")],
+     {"worked_example", "normalised", "list_input"}, "centred_only", ("normalised", lambda c: len(set(c["rewards"])) > 1)),
+    ("ex14_grpo_advantage.py", "no_eps", [("return centred / (spread + 1e-4)", "return centred / spread")],
+     {"all_equal", "worked_example", "normalised", "list_input"}, "no_eps", ("all_equal", lambda c: len(set(c["rewards"])) == 1)),
+]
+
+
+def _wrong_source(filename, edits) -> str:
+    if isinstance(edits, str):
+        return edits
+    source = (SOLUTIONS / filename).read_text()
+    for old, new in edits:
+        assert old in source, f"the edit for {filename} no longer applies: {old!r}"
+        source = source.replace(old, new)
+    return source
+
+
+def _summary(job):
+    """Grade one file and keep what the tests look at (picklable, for the worker pool)."""
+    path, exercise_id = job
+    report = grade_file(path, exercise_id)
+    return {
+        "path": path, "score": report.score, "max_score": report.max_score, "passed": report.passed,
+        "text": report.text(show_hidden=True),
+        "checks": {r.name: {"passed": r.passed, "reason": r.reason, "mistake": r.mistake, "score": r.score,
+                            "points": r.points, "counterexample": r.counterexample, "summary": r.summary}
+                   for r in report.results},
+        "seconds": report.seconds,
+        "cpu_seconds": report.cpu_seconds,
+    }
+
+
+@pytest.fixture(scope="module")
+def graded(tmp_path_factory):
+    """Every solution, starter and wrong solution, graded two at a time."""
+    folder = tmp_path_factory.mktemp("wrong")
+    jobs = {}
+    for exercise in EXERCISES:
+        jobs[("solution", exercise.id)] = (str(SOLUTIONS / exercise.filename), exercise.id)
+        jobs[("starter", exercise.id)] = (str(STARTERS / exercise.filename), exercise.id)
+    for filename, label, edits, *_ in WRONG:
+        path = folder / f"{filename[:-3]}__{label}.py"
+        path.write_text(_wrong_source(filename, edits))
+        jobs[("wrong", filename[:4], label)] = (str(path), filename[:4])
+    keys = list(jobs)
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        results = pool.map(_summary, [jobs[k] for k in keys], chunksize=1)
+    return dict(zip(keys, results))
+
+
+@pytest.mark.parametrize("exercise", EXERCISES, ids=lambda e: e.id)
+def test_reference_solution_scores_full_marks(graded, exercise):
+    result = graded[("solution", exercise.id)]
+    failed = {name: c["summary"] for name, c in result["checks"].items() if not c["passed"]}
+    assert failed == {}, result["text"]
+    assert result["score"] == result["max_score"] == exercise.max_points
+    assert result["passed"]
+
+
+@pytest.mark.parametrize("exercise", EXERCISES, ids=lambda e: e.id)
+def test_untouched_starter_scores_zero(graded, exercise):
+    result = graded[("starter", exercise.id)]
+    assert result["score"] == 0, result["text"]
+    assert {c["reason"] for c in result["checks"].values()} == {"not_implemented"}
+    assert "is not written yet (it raises NotImplementedError)" in result["text"]
+
+
+@pytest.mark.parametrize("filename, label, edits, should_fail, mistake, witness", WRONG,
+                         ids=[f"{w[0][:4]}-{w[1]}" for w in WRONG])
+def test_wrong_solution_loses_exactly_the_points_of_the_checks_that_catch_it(graded, filename, label, edits,
+                                                                             should_fail, mistake, witness):
+    result = graded[("wrong", filename[:4], label)]
+    failed = {name for name, c in result["checks"].items() if not c["passed"]}
+    assert failed == should_fail, result["text"]
+    lost = sum(c["points"] for name, c in result["checks"].items() if name in should_fail)
+    assert result["score"] == result["max_score"] - lost
+    for name in should_fail:
+        check = result["checks"][name]
+        assert check["reason"] in ("wrong", "wrong_type", "error"), result["text"]
+        if check["reason"] != "error":
+            assert check["mistake"] == mistake, (name, result["text"])
+    # The feedback names the right counterexample: the shrunk input shows the mistake.
+    check_name, predicate = witness
+    counterexample = result["checks"][check_name]["counterexample"]
+    assert counterexample is not None and predicate(counterexample), (counterexample, result["text"])
+
+
+def test_every_exercise_has_at_least_two_wrong_solutions_and_each_is_named():
+    per_exercise = {}
+    for filename, label, *_ in WRONG:
+        per_exercise.setdefault(filename[:4], []).append(label)
+    assert sorted(per_exercise) == [e.id for e in EXERCISES]
+    assert all(len(labels) >= 2 for labels in per_exercise.values()), per_exercise
+    known = {e.id: {m.key for f in e.functions for m in f.mistakes} for e in EXERCISES}
+    for filename, label, _, _, mistake, _ in WRONG:
+        assert mistake in known[filename[:4]]
+
+
+def test_feedback_of_a_wrong_solution_shows_input_expected_got_mistake_rule_chapter_and_replay(graded):
+    text = graded[("wrong", "ex03", "missing_slip_branch")]["text"]
+    block = text[text.index("FAIL slippery_worlds"):]
+    block = block[:block.index("replay:") + 200]
+    for piece in ("smallest failing input (shrunk by Hypothesis), as code you can run:", "slip=0.2",
+                  "trajectory_probability(mdp, policy, trajectory)", "expected: ", "got:      ",
+                  "recognised mistake: the factor P(s_{t+1} | s_t, a_t) is missing",
+                  "rule: P(tau) = rho_0(s_0)", "book/_build/html/chapters/10_objective_expectation.html",
+                  "--check slippery_worlds --seed "):
+        assert piece in block, piece
+
+
+def test_one_exercise_is_graded_in_a_few_seconds(graded):
+    # CPU time of the grader's process: wall time on a shared CI machine measures the other jobs too.
+    slowest = max(graded.values(), key=lambda r: r["cpu_seconds"])
+    assert slowest["cpu_seconds"] < 8, (slowest["path"], slowest["cpu_seconds"])
+    solutions = [graded[("solution", e.id)]["cpu_seconds"] for e in EXERCISES]
+    assert max(solutions) < 5, solutions
+
+
+def test_grading_is_deterministic(graded, tmp_path):
+    """Fixed seeds and a shrink budget counted in calls: the same file gets the same report every time."""
+    again = _summary((graded[("wrong", "ex08", "gamma_t")]["path"], "ex08"))
+    assert again["text"] == graded[("wrong", "ex08", "gamma_t")]["text"]
