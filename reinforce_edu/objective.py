@@ -51,6 +51,7 @@ import numpy as np
 from .envs import rollout_batch
 from .mdp import TabularMDP, as_mdp, describe_loop, non_terminating_states, reachable_states
 from .trajectories import DEFAULT_MAX_STEPS, ENUMERATION_LIMIT, Trajectory, enumerate_trajectories
+from .values import _check_horizon
 
 try:
     import torch
@@ -84,16 +85,6 @@ def _policy_log_policy(xp, policy):
             return np.where(policy > 0, policy * np.log(np.where(policy > 0, policy, 1.0)), 0.0)
     safe = torch.where(policy > 0, policy, torch.ones_like(policy))
     return torch.where(policy > 0, policy * torch.log(safe), torch.zeros_like(policy))
-
-
-def _check_horizon(horizon):
-    if horizon is None:
-        return None
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
-        raise TypeError(f"horizon must be an integer or None, got {horizon!r}")
-    if horizon < 0:
-        raise ValueError(f"horizon must be non-negative, got {horizon}")
-    return int(horizon)
 
 
 def _solvable_states(mdp: TabularMDP, policy: np.ndarray, what: str, need_termination: bool) -> np.ndarray:

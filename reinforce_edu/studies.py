@@ -42,9 +42,10 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .envs import TrajectoryBatch
-from .mdp import TabularMDP, as_mdp, describe_loop, non_terminating_states, reachable_states
-from .objective import estimate_expected_return, expected_return
+from .mdp import TabularMDP, as_mdp
+from .objective import _solvable_states, estimate_expected_return, expected_return
 from .trajectories import _draw
+from .values import _check_horizon
 
 __all__ = [
     "MonteCarloStudy",
@@ -142,16 +143,6 @@ def policy_with_probabilities(world, choices: Mapping[int, tuple[int, float]], b
     return mdp.check_policy(policy)
 
 
-def _check_horizon(horizon) -> int | None:
-    if horizon is None:
-        return None
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
-        raise TypeError(f"horizon must be an integer or None, got {horizon!r}")
-    if horizon < 0:
-        raise ValueError(f"horizon must be non-negative, got {horizon}")
-    return int(horizon)
-
-
 def _live_chain(mdp: TabularMDP, policy: np.ndarray) -> np.ndarray:
     """:math:`P_\\pi(s, s')` with the rows of terminal states zeroed (an episode stops there)."""
     transition_pi = np.einsum("sa,sak->sk", policy, mdp.transitions)
@@ -161,16 +152,7 @@ def _live_chain(mdp: TabularMDP, policy: np.ndarray) -> np.ndarray:
 
 def _reachable_live(mdp: TabularMDP, policy: np.ndarray, what: str) -> np.ndarray:
     """Indices of the live states the policy reaches; raise if it can loop forever from one of them."""
-    reach = reachable_states(mdp, policy) & ~mdp.terminal
-    doomed = non_terminating_states(mdp, policy) & reach
-    if doomed.any():
-        s = int(np.argmax(doomed))
-        raise ValueError(
-            f"{what} without a horizon needs every episode to end with probability 1, but from state "
-            f"{mdp.state_names[s]} (index {s}), which the policy reaches from the start, it can loop forever: "
-            f"{describe_loop(mdp, policy, s)}. Pass a finite horizon="
-        )
-    return np.flatnonzero(reach)
+    return _solvable_states(mdp, policy, what, need_termination=True)
 
 
 # ------------------------------------------------------------ where episodes go

@@ -68,7 +68,7 @@ In the book::
     derivation = symbolic.log_derivative_trick()   # tiny world, symbolic slip, softmax policy
     print(derivation)                              # title, claim, what was checked
     Math(derivation.latex())                       # the derivation, ending in a check mark
-    assert derivation.holds
+    derivation.holds                               # True: SymPy proved the identity
 """
 
 from __future__ import annotations

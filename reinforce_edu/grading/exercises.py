@@ -900,9 +900,17 @@ def _group_build(case):
     return (rewards,), {}
 
 
-def _group_code(case):
-    line = f"rewards = {lit(case['rewards'])}" if case.get("list") else f"rewards = np.array({lit(case['rewards'])})"
-    return ([] if case.get("list") else ["import numpy as np"]) + [line, "rloo_advantages(rewards)"]
+def _group_code_for(function_name):
+    """Code that rebuilds a group of rewards and calls ``function_name`` on it."""
+
+    def code(case):
+        line = f"rewards = {lit(case['rewards'])}" if case.get("list") else f"rewards = np.array({lit(case['rewards'])})"
+        return ([] if case.get("list") else ["import numpy as np"]) + [line, f"{function_name}(rewards)"]
+
+    return code
+
+
+_group_code = _group_code_for("rloo_advantages")
 
 
 RLOO = FunctionSpec(
@@ -943,16 +951,11 @@ EX13 = Exercise(
 
 
 # ------------------------------------------------------------------ ex14
-def _grpo_code(case):
-    line = f"rewards = {lit(case['rewards'])}" if case.get("list") else f"rewards = np.array({lit(case['rewards'])})"
-    return ([] if case.get("list") else ["import numpy as np"]) + [line, "grpo_advantages(rewards)"]
-
-
 GRPO = FunctionSpec(
     name="grpo_advantages",
     signature="grpo_advantages(rewards)",
     build=_group_build,
-    code=_grpo_code,
+    code=_group_code_for("grpo_advantages"),
     reference=ref.grpo_advantages,
     output=Vector(name="the advantages", element="advantages[{0}]", length_rule="one advantage per member of the group"),
     mistakes=(
