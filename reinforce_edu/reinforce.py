@@ -57,7 +57,7 @@ from .trainer import (
     check_positive_int,
     relative_gap,
     resolve_world,
-    show_progress,
+    progress_bar,
     torch_single_thread,
 )
 
@@ -205,10 +205,7 @@ class NotesLoopLog:
 
     def episodes(self, policy: PolicyModel):
         """Episode numbers ``0, 1, ...``; scores the policy before each evaluated episode."""
-        from tqdm.auto import tqdm
-
-        bar = tqdm(range(self.num_episodes), desc="notes' loop", unit="episode",
-                   disable=not show_progress(self.config.progress), leave=False)
+        bar = progress_bar(self.config.progress, range(self.num_episodes), desc="notes' loop", unit="episode", leave=False)
         for episode in bar:
             self.row_seconds = time.perf_counter() - self.start
             if self.time_limit is not None and self.row_seconds > self.time_limit:

@@ -715,6 +715,20 @@ def show_progress(progress: bool | None) -> bool:
     return bool(progress)
 
 
+def progress_bar(progress: bool | None, iterable=None, **kwargs):
+    """A tqdm bar, shown per :func:`show_progress`.
+
+    ``tqdm.auto`` (the notebook widget) is imported only when the bar is shown:
+    importing it in a kernel without ipywidgets prints a warning even for a
+    disabled bar.
+    """
+    if show_progress(progress):
+        from tqdm.auto import tqdm
+    else:
+        from tqdm import tqdm
+    return tqdm(iterable, disable=not show_progress(progress), **kwargs)
+
+
 def new_policy(world: Any, config: TrainerConfig) -> PolicyModel:
     """The fresh policy model ``config.model`` names, initialised from ``config.seed``."""
     if config.model == "tabular":
@@ -781,8 +795,6 @@ def _train(world: Any, mdp: TabularMDP, config: TrainerConfig, policy: PolicyMod
         def sampler(table: np.ndarray, n: int, rng: np.random.Generator) -> TrajectoryBatch:
             return rollout_batch(mdp, table, n, seed=rng, horizon=config.max_steps)
 
-    from tqdm.auto import tqdm
-
     scorer = Scorer(mdp, config.gamma)
     optimizer = torch.optim.Adam(policy.parameters(), lr=config.learning_rate)
     rng = np.random.default_rng(config.seed)
@@ -792,7 +804,7 @@ def _train(world: Any, mdp: TabularMDP, config: TrainerConfig, policy: PolicyMod
     clip = float("inf") if config.max_grad_norm is None else float(config.max_grad_norm)
     episodes = steps = 0
     start = time.perf_counter()
-    bar = tqdm(total=config.num_updates, desc="REINFORCE", unit="update", disable=not show_progress(config.progress), leave=False)
+    bar = progress_bar(config.progress, total=config.num_updates, desc="REINFORCE", unit="update", leave=False)
     for update in range(config.num_updates):
         seconds = time.perf_counter() - start
         # 1. log pi(a|s) for every state at once; its exponential is the table the sampler takes.
