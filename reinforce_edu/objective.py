@@ -194,32 +194,43 @@ def surrogate_objective(world, policy, horizon: int | None = None, gamma_t: bool
     :func:`surrogate_gradient_fixed_sampling`.
     """
     mdp, policy, xp = _prepare(world, policy)
-    horizon = _check_horizon(horizon)
+    result = _surrogate_dp(mdp, policy, _policy_log_policy(xp, policy), _check_horizon(horizon), gamma_t, xp,
+                           "surrogate_objective")
+    return float(result) if xp is np else result
+
+
+def _surrogate_dp(mdp: TabularMDP, sampling, weighted_log_policy, horizon: int | None, gamma_t: bool, xp, what: str):
+    r""":math:`\sum_t w^t \sum_s d_t(s) \sum_a [\pi \log \pi](s, a)\, Q_{H-t}(s, a)`, the DP of the surrogate.
+
+    ``sampling`` (S, A) is the policy that generates the trajectories: it sets
+    the occupancies :math:`d_t` and the action values :math:`Q`.
+    ``weighted_log_policy`` (S, A) is :math:`\pi(a|s) \log \pi_\theta(a|s)`, the
+    probability of each action times the log-probability being scored.  For the
+    surrogate's value both come from the same policy; for its fixed-sampling
+    gradient the first is held constant and only the log is differentiated.
+    """
     weight = mdp.gamma if gamma_t else 1.0
-    plogp = _policy_log_policy(xp, policy)
-    transitions = _constant(xp, mdp.transitions, policy)
-    expected_rewards = _constant(xp, mdp.expected_rewards, policy)
-    live = _constant(xp, (~mdp.terminal).astype(np.float64), policy)
-    transition_pi = xp.einsum("sa,sak->sk", policy, transitions) * live[:, None]
+    transitions = _constant(xp, mdp.transitions, sampling)
+    expected_rewards = _constant(xp, mdp.expected_rewards, sampling)
+    live = _constant(xp, (~mdp.terminal).astype(np.float64), sampling)
+    transition_pi = xp.einsum("sa,sak->sk", sampling, transitions) * live[:, None]
+    rho = _constant(xp, mdp.initial, sampling) * live  # d_0
     if horizon is None:
-        index = _solvable_states(mdp, _numpy(policy), "surrogate_objective", True)
-        values = _values_dp(mdp, policy, None, xp, index)[0]
+        index = _solvable_states(mdp, _numpy(sampling), what, True)
+        values = _values_dp(mdp, sampling, None, xp, index)[0]
         action_values = expected_rewards + mdp.gamma * transitions @ values  # Q(s, a)
         # Expected (weight^t-discounted) visits: eta^T = rho_0^T (I - weight P_pi)^{-1} on live reachable states.
-        rho = _constant(xp, mdp.initial, policy) * live
-        system = _constant(xp, np.eye(mdp.n_states), policy) - weight * transition_pi
+        system = _constant(xp, np.eye(mdp.n_states), sampling) - weight * transition_pi
         visits = _solve(xp, system, rho, index, mdp.n_states, transpose=True)
-        result = (visits[:, None] * plogp * action_values).sum()
-        return float(result) if xp is np else result
-    values = _values_dp(mdp, policy, horizon, xp)  # values[h] = V_h
-    occupancy = _constant(xp, mdp.initial, policy) * live  # d_0
+        return (visits[:, None] * weighted_log_policy * action_values).sum()
+    values = _values_dp(mdp, sampling, horizon, xp)  # values[h] = V_h
+    occupancy = rho
     total = occupancy.sum() * 0.0
     for t in range(horizon):
-        remaining = horizon - t
-        action_values = expected_rewards + mdp.gamma * transitions @ values[remaining - 1]  # Q_{H-t}
-        total = total + (weight ** t) * (occupancy[:, None] * plogp * action_values).sum()
+        action_values = expected_rewards + mdp.gamma * transitions @ values[horizon - t - 1]  # Q_{H-t}
+        total = total + (weight ** t) * (occupancy[:, None] * weighted_log_policy * action_values).sum()
         occupancy = (occupancy @ transition_pi) * live  # d_{t+1}
-    return float(total) if xp is np else total
+    return total
 
 
 def surrogate_gradient_fixed_sampling(world, logits, horizon: int | None = None, gamma_t: bool = True):
@@ -234,35 +245,10 @@ def surrogate_gradient_fixed_sampling(world, logits, horizon: int | None = None,
     if torch is None:  # pragma: no cover
         raise ImportError("torch is needed for gradients")
     mdp = as_mdp(world)
-    logits = torch.as_tensor(logits, dtype=torch.float64)
-    with torch.no_grad():
-        policy = torch.softmax(logits, dim=1)
-        if horizon is None:
-            index = _solvable_states(mdp, policy.numpy(), "surrogate_gradient_fixed_sampling", True)
-            values = _values_dp(mdp, policy, None, torch, index)[0]
-    theta = logits.clone().requires_grad_(True)
-    log_policy = torch.log_softmax(theta, dim=1)
-    transitions = torch.tensor(np.array(mdp.transitions), dtype=torch.float64)
-    expected_rewards = torch.tensor(mdp.expected_rewards, dtype=torch.float64)
-    live = torch.as_tensor((~mdp.terminal).astype(np.float64))
-    transition_pi = torch.einsum("sa,sak->sk", policy, transitions) * live[:, None]
-    weight = mdp.gamma if gamma_t else 1.0
-    rho = torch.tensor(np.array(mdp.initial), dtype=torch.float64) * live
-    if horizon is None:
-        action_values = expected_rewards + mdp.gamma * transitions @ values
-        system = torch.eye(mdp.n_states, dtype=torch.float64) - weight * transition_pi
-        visits = _solve(torch, system, rho, index, mdp.n_states, transpose=True)
-        objective = (visits[:, None] * policy * action_values * log_policy).sum()
-    else:
-        horizon = _check_horizon(horizon)
-        with torch.no_grad():
-            values = _values_dp(mdp, policy, horizon, torch)
-        occupancy = rho
-        objective = torch.zeros((), dtype=torch.float64)
-        for t in range(horizon):
-            action_values = expected_rewards + mdp.gamma * transitions @ values[horizon - t - 1]
-            objective = objective + (weight ** t) * (occupancy[:, None] * policy * action_values * log_policy).sum()
-            occupancy = (occupancy @ transition_pi) * live
+    theta = torch.as_tensor(logits, dtype=torch.float64).clone().requires_grad_(True)
+    sampling = torch.softmax(theta, dim=1).detach()  # the trajectories' distribution, held fixed
+    objective = _surrogate_dp(mdp, sampling, sampling * torch.log_softmax(theta, dim=1), _check_horizon(horizon),
+                              gamma_t, torch, "surrogate_gradient_fixed_sampling")
     (gradient,) = torch.autograd.grad(objective, theta)
     return gradient
 

@@ -405,14 +405,11 @@ class SymbolicMDP:
     @property
     def parameters(self) -> tuple[sp.Symbol, ...]:
         """The free symbols of the dynamics, rewards, start and discount (for example :data:`EPSILON`, :data:`GAMMA`)."""
-        symbols: set = set(self.gamma.free_symbols)
-        for cube in (self.transitions, self.rewards):
-            for row in cube:
-                for entries in row:
-                    for entry in entries:
-                        symbols |= entry.free_symbols
-        for entry in self.initial:
-            symbols |= entry.free_symbols
+        symbols: set = set(self.gamma.free_symbols) | set(self.dynamics_parameters)
+        for row in self.rewards:
+            for entries in row:
+                for entry in entries:
+                    symbols |= entry.free_symbols
         return tuple(sorted(symbols, key=str))
 
     @property

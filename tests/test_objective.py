@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from reinforce_edu.studies import policy_with_probabilities
 from reinforce_edu import (
     Estimate,
     GridWorld,
@@ -84,12 +85,8 @@ def die_mdp() -> TabularMDP:
 # ------------------------------------------------------------------ the notes' numbers
 def notes_policy(world):
     """pi = 0.4, 0.3, 0.5, 0.7 on the actions of the Figure 1 walk (the rest of each row shared evenly)."""
-    policy = uniform_policy(world)
-    for cell, action, p in [((0, 0), RIGHT, 0.4), ((1, 0), UP, 0.3), ((1, 1), RIGHT, 0.5), ((2, 1), RIGHT, 0.7)]:
-        s = world.state_index(cell)
-        policy[s] = (1 - p) / 3
-        policy[s, action] = p
-    return policy
+    taken = [((0, 0), RIGHT, 0.4), ((1, 0), UP, 0.3), ((1, 1), RIGHT, 0.5), ((2, 1), RIGHT, 0.7)]
+    return policy_with_probabilities(world, {world.state_index(cell): (a, p) for cell, a, p in taken})
 
 
 def test_the_notes_single_trajectory_sum_is_minus_10():

@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pytest
 
+from reinforce_edu.studies import policy_with_probabilities
 from reinforce_edu import (
     GridWorld,
     TabularMDP,
@@ -60,12 +61,8 @@ def random_policy(mdp, seed: int = 1):
 
 def notes_policy(world):
     """A policy with the notes' probabilities on the Figure 1 walk: 0.4, 0.3, 0.5, 0.7 (uniform elsewhere)."""
-    policy = uniform_policy(world)
-    for cell, action, p in [((0, 0), RIGHT, 0.4), ((1, 0), UP, 0.3), ((1, 1), RIGHT, 0.5), ((2, 1), RIGHT, 0.7)]:
-        s = world.state_index(cell)
-        policy[s] = (1 - p) / 3
-        policy[s, action] = p
-    return policy
+    taken = [((0, 0), RIGHT, 0.4), ((1, 0), UP, 0.3), ((1, 1), RIGHT, 0.5), ((2, 1), RIGHT, 0.7)]
+    return policy_with_probabilities(world, {world.state_index(cell): (a, p) for cell, a, p in taken})
 
 
 # ------------------------------------------------------------------ the record
