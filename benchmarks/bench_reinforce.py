@@ -44,10 +44,12 @@ import time
 import numpy as np
 import torch
 
-from reinforce_edu import TabularEnv, figure1_world, rollout_batch
+from reinforce_edu import figure1_world, rollout_batch
+from reinforce_edu.envs import TabularEnv
 from reinforce_edu.policy_models import PolicyNetwork
 from reinforce_edu.reinforce import train_notes_loop
-from reinforce_edu.trainer import TrainerConfig, torch_single_thread, train
+from reinforce_edu.runs import torch_single_thread
+from reinforce_edu.trainer import TrainerConfig, train
 
 
 def machine() -> dict:
@@ -122,7 +124,8 @@ def gymnasium_comparison(episodes: int, repeats: int) -> dict | None:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer seeds and smaller batches")
-    parser.add_argument("--notes-budget", type=float, default=120.0, help="seconds the notes' loop may train (default 120)")
+    parser.add_argument("--notes-budget", type=float, default=120.0,
+                        help="seconds the notes' loop may train (default 120)")
     parser.add_argument("--seeds", type=int, default=5, help="seeds of the batched trainer (default 5)")
     parser.add_argument("--json", metavar="PATH", help="write the numbers to this file")
     args = parser.parse_args(argv)
@@ -136,7 +139,8 @@ def main(argv=None) -> int:
     rate = uniform_rate(0.5 if args.quick else 1.0)
     ceiling = rate / 2
     report["uniforms_per_second"] = rate
-    print(f"\n(c) numpy draws {rate / 1e6:.0f} M uniforms/s -> ceiling {ceiling / 1e6:.0f} M sampled steps/s (2 per step)")
+    print(f"\n(c) numpy draws {rate / 1e6:.0f} M uniforms/s -> ceiling {ceiling / 1e6:.0f} M sampled steps/s "
+          "(2 per step)")
 
     # (a) sampled steps per second, on the notes' initial policy
     policy = PolicyNetwork(world, seed=0)
@@ -156,7 +160,8 @@ def main(argv=None) -> int:
     notes_training_rate = notes.history.steps[-1] / notes.seconds if len(notes.history) else float("nan")
     print(f"    notes' loop, whole training run:  {notes_training_rate:>12,.0f} steps/s")
     print(f"    batched rollout ({batch_episodes} episodes):  {batched_rate:>12,.0f} steps/s   "
-          f"= {batched_rate / notes_rate:,.0f}x the notes' sampling, {batched_rate / notes_training_rate:,.0f}x its training run")
+          f"= {batched_rate / notes_rate:,.0f}x the notes' sampling, "
+          f"{batched_rate / notes_training_rate:,.0f}x its training run")
     print(f"    batched rollout / ceiling:        {100 * batched_rate / ceiling:.1f}% of {ceiling:,.0f} steps/s")
     report["steps_per_second"] = {"notes_sampling": notes_rate, "notes_training": notes_training_rate,
                                   "batched_rollout": batched_rate, "ratio_vs_notes_sampling": batched_rate / notes_rate,
@@ -167,14 +172,16 @@ def main(argv=None) -> int:
     batched_runs = []
     for seed in range(seeds):
         result = train("figure1", TrainerConfig(seed=seed, num_updates=2000, stop_within=0.01, progress=False))
-        batched_runs.append((seed, result.episodes_to_within(0.01), result.seconds_to_within(0.01), result.final_return))
+        batched_runs.append((seed, result.episodes_to_within(0.01), result.seconds_to_within(0.01),
+                             result.final_return))
     notes_episodes, notes_time = notes.episodes_to_within(0.01), notes.seconds_to_within(0.01)
     print("\n(b) episodes and wall time until the exact J is within 1% of J* = 2 (Figure 1 world)")
     if notes_episodes is None:
         print(f"    notes' loop, seed 0: not within 1% after {len(notes.history)} episodes / {notes.seconds:.1f} s "
               f"(budget {args.notes_budget:g} s; J = {notes.final_return:.4f})")
     else:
-        print(f"    notes' loop, seed 0:          {notes_episodes:>6} episodes  {notes_time:7.2f} s   (J = {notes.final_return:.4f})")
+        print(f"    notes' loop, seed 0:          {notes_episodes:>6} episodes  {notes_time:7.2f} s   "
+              f"(J = {notes.final_return:.4f})")
     for seed, episodes, seconds, final in batched_runs:
         print(f"    batched trainer, seed {seed}:      {episodes:>6} episodes  {seconds:7.2f} s   (J = {final:.4f})")
     median_time = statistics.median(s for _, _, s, _ in batched_runs)

@@ -1,22 +1,46 @@
-"""reinforce-edu: REINFORCE from the ground up.
+r"""reinforce-edu: REINFORCE from the ground up.
 
-The package mirrors the book: each module is one idea of the notes.
+The top level is the exact core of the book, in the book's order: the MDP, the grid worlds, returns,
+trajectories and sampling, policies, values, the objective and its Monte Carlo estimates.
+It needs numpy and scipy only: ``import reinforce_edu`` loads neither torch nor matplotlib (nor sympy,
+hypothesis or gymnasium).
 
-=====================  ==========================================================
-module                 idea
-=====================  ==========================================================
-``mdp``                the finite MDP as arrays (:class:`TabularMDP`)
-``gridworld``          grid worlds as data; the notes' Figure 1 world
-``envs``               Gymnasium-style and batched environments over an MDP
-``returns``            discounted returns :math:`G_t`, computed backward
-``trajectories``       :math:`\\tau`: sampling, probability, enumeration
-``values``             :math:`V`, :math:`Q`, Bellman backups, value iteration
-``objective``          :math:`J = E[G_0]` and the notes' surrogate, exact and Monte Carlo
-``policies``           tabular policies as arrays
-=====================  ==========================================================
+Everything else is imported from its module, as the book does:
+
+=============================  ===========================================================================
+module                         idea
+=============================  ===========================================================================
+``reinforce_edu.validation``   one rule, one message: the checks every public function uses
+``reinforce_edu.mdp``          the finite MDP as arrays (:class:`TabularMDP`)
+``reinforce_edu.gridworld``    grid worlds as data; the notes' Figure 1 world
+``reinforce_edu.returns``      discounted returns :math:`G_t`, computed backward
+``reinforce_edu.trajectories`` :math:`\tau`: its probability, counting and enumeration
+``reinforce_edu.sampling``     drawing actions and trajectories: the reference loop and the batched rollout
+``reinforce_edu.policies``     tabular policies :math:`\pi(a \mid s)` as arrays
+``reinforce_edu.values``       :math:`V^\pi`, :math:`Q^\pi`, Bellman backups, value iteration
+``reinforce_edu.objective``    :math:`J`, the notes' surrogate :math:`\tilde J` and their gradients, exactly
+``reinforce_edu.monte_carlo``  Monte Carlo estimates of :math:`J` and :math:`\tilde J` with standard errors
+``reinforce_edu.occupancy``    where a policy's episodes go: visits, final states, the variance of :math:`G_0`
+``reinforce_edu.envs``         a Gymnasium environment over a :class:`TabularMDP`
+``reinforce_edu.worlds``       a world by name (grid worlds and Gymnasium's toy-text worlds)
+``reinforce_edu.policy_models`` trainable policies :math:`\pi_\theta` in torch
+``reinforce_edu.loss``         the REINFORCE loss, whose gradient is the policy-gradient estimate
+``reinforce_edu.baselines``    baselines :math:`b`: batch mean, leave-one-out, a learned :math:`V`
+``reinforce_edu.runs``         run records and exact scoring, shared by every trainer
+``reinforce_edu.reinforce``    the notes' training loop, one trajectory per update
+``reinforce_edu.trainer``      the batched trainer
+``reinforce_edu.gradient_variance`` exact mean and variance of gradient estimators
+``reinforce_edu.sequences``    token sequences as an MDP of prefixes (Part III)
+``reinforce_edu.group_estimators`` REINFORCE, RLOO and GRPO on groups of answers
+``reinforce_edu.symbolic``     SymPy: symbolic worlds, exact rational solvers and the book's derivations
+``reinforce_edu.plotting``     the book's figures
+``reinforce_edu.grading``      the exercises' grader
+=============================  ===========================================================================
 """
 
-from .envs import BatchedTabularEnv, TabularEnv, TrajectoryBatch, check_env_against_table, rollout_batch
+from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
+from importlib.metadata import version as _version
+
 from .gridworld import (
     ACTION_ARROWS,
     DOWN,
@@ -31,30 +55,25 @@ from .gridworld import (
     slippery_world,
 )
 from .mdp import TabularMDP
+from .monte_carlo import Estimate, estimate_expected_return, estimate_surrogate_objective
 from .objective import (
-    Estimate,
-    Moments,
-    estimate_expected_return,
-    estimate_surrogate_objective,
     expected_return,
     expected_return_by_enumeration,
     expected_return_gradient,
-    return_moments,
     surrogate_gradient_fixed_sampling,
-    surrogate_moments,
     surrogate_objective,
     surrogate_objective_by_enumeration,
-    trajectory_moments,
     trajectory_surrogate,
 )
-from .policies import deterministic_policy, policy_entropy, softmax, softmax_policy, uniform_policy
+from .policies import deterministic_policy, softmax_policy, uniform_policy
 from .returns import discount_powers, discounted_returns, discounted_returns_batch, net_return
+from .sampling import rollout_batch, sample_trajectories, sample_trajectory
+from .solvers import optimal_return, value_iteration
 from .trajectories import (
     Trajectory,
+    TrajectoryBatch,
     count_trajectories,
     enumerate_trajectories,
-    sample_trajectories,
-    sample_trajectory,
     trajectory_log_probability,
     trajectory_probability,
 )
@@ -63,26 +82,70 @@ from .values import (
     bellman_backup,
     greedy_policy,
     iterative_policy_evaluation,
-    optimal_return,
     policy_evaluation,
     q_from_v,
     v_from_q,
-    value_iteration,
 )
 
-seed_world = figure1_world  # the name the issue tracker uses for the notes' world
+try:
+    __version__ = _version("reinforce-edu")
+except _PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = "0+unknown"
 
-__version__ = "0.1.0"
-
-# ---------------------------------------------------------------- trainable policies and training
-from .baselines import BASELINES, StateValueBaseline, rloo_advantages
-from .envs import TABULAR_ENV_ID
-from .gym_training import gymnasium_world, train_gymnasium
-from .policy_models import PolicyModel, PolicyNetwork, TabularSoftmaxPolicy, greedy_path, state_features
-from .reinforce import train_notes_loop
-from .trainer import TrainerConfig, TrainingHistory, TrainingResult, recommended_config, reinforce_loss, step_weights, train
-
-# ---------------------------------------------------------------- language models (chapter 15)
-from .group_estimators import ESTIMATORS, GroupEstimator, exact_group_analysis, group_advantages, grpo_advantages
-from .sequence_training import SequenceTrainingConfig, TinyLanguageModel, train_on_task
-from .sequences import Prompt, SequenceTask, arithmetic_task, two_prompt_task
+__all__ = [
+    # the model
+    "TabularMDP",
+    # worlds
+    "GridWorld",
+    "figure1_world",
+    "slippery_world",
+    "maze_world",
+    "corridor_world",
+    "make_world",
+    "RIGHT",
+    "UP",
+    "LEFT",
+    "DOWN",
+    "ACTION_ARROWS",
+    # returns
+    "discounted_returns",
+    "discounted_returns_batch",
+    "discount_powers",
+    "net_return",
+    # trajectories and sampling
+    "Trajectory",
+    "TrajectoryBatch",
+    "trajectory_probability",
+    "trajectory_log_probability",
+    "count_trajectories",
+    "enumerate_trajectories",
+    "sample_trajectory",
+    "sample_trajectories",
+    "rollout_batch",
+    # policies
+    "uniform_policy",
+    "softmax_policy",
+    "deterministic_policy",
+    "greedy_policy",
+    # values
+    "policy_evaluation",
+    "iterative_policy_evaluation",
+    "action_values",
+    "q_from_v",
+    "v_from_q",
+    "bellman_backup",
+    "value_iteration",
+    "optimal_return",
+    # the objective
+    "expected_return",
+    "surrogate_objective",
+    "expected_return_by_enumeration",
+    "surrogate_objective_by_enumeration",
+    "trajectory_surrogate",
+    "expected_return_gradient",
+    "surrogate_gradient_fixed_sampling",
+    # Monte Carlo
+    "Estimate",
+    "estimate_expected_return",
+    "estimate_surrogate_objective",
+]

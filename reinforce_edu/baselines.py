@@ -6,10 +6,15 @@ each step by a return :math:`G_t` (chapter 11).  Subtracting a baseline
 gradient unchanged, because :math:`\mathbb{E}_{a \sim \pi}[\nabla \log \pi(a|s)] = 0`,
 but it can shrink the variance a lot (chapter 13):
 
-.. math:: \hat g = \frac1N \sum_{i=1}^N \sum_t \big(G^{(i)}_t - b^{(i)}_t\big)\, \nabla_\theta \log \pi_\theta(a^{(i)}_t \mid s^{(i)}_t).
+.. math::
+
+    \hat g = \frac1N \sum_{i=1}^N \sum_t \big(G^{(i)}_t - b^{(i)}_t\big)\,
+    \nabla_\theta \log \pi_\theta(a^{(i)}_t \mid s^{(i)}_t)
+
+(equation ``eq-baseline``).
 
 The baselines here, for a padded batch ``returns[i, t]`` with ``mask[i, t]``
-(episode ``i``, time ``t``; see :class:`~reinforce_edu.envs.TrajectoryBatch`):
+(episode ``i``, time ``t``; see :class:`~reinforce_edu.trajectories.TrajectoryBatch`):
 
 ``"none"``
     :math:`b = 0`: the notes' loop.
@@ -26,15 +31,24 @@ The baselines here, for a padded batch ``returns[i, t]`` with ``mask[i, t]``
     A learned state value :math:`b_t = \hat V(s_t)`, a table fitted by
     regression on the returns of *earlier* batches, so it is independent of the
     batch it is used on and the gradient stays unbiased.
-``"rloo"`` (:func:`rloo_advantages`, :func:`rloo_baseline`)
+``"rloo"`` (:func:`rloo_advantages`, :func:`leave_one_out_advantages`, :func:`rloo_baseline`)
     REINFORCE leave-one-out, the group baseline used to train language models
     (Kool, van Hoof and Welling, 2019; Ahmadian et al., 2024): with a group of
-    :math:`G` episodes from the same start, episode :math:`i` is compared with
-    the mean of the *other* :math:`G - 1`,
+    :math:`K` episodes from the same start, episode :math:`i` is compared with
+    the mean of the *other* :math:`K - 1`,
 
-    .. math:: A_i = R_i - \frac{1}{G - 1} \sum_{j \ne i} R_j = \frac{G}{G - 1}\Big(R_i - \frac1G \sum_j R_j\Big),
+    .. math:: A_i = R_i - \frac{1}{K - 1} \sum_{j \ne i} R_j = \frac{K}{K - 1}\Big(R_i - \frac1K \sum_j R_j\Big),
 
     unbiased because the other episodes are independent of episode ``i``.
+
+These names are the one vocabulary of baselines: the trainer's ``baseline``
+option (:data:`BASELINES`), the group estimators of language-model training
+(:mod:`reinforce_edu.group_estimators`, which use ``"none"``, ``"mean"`` and
+``"rloo"``) and the exact gradient statistics (:mod:`reinforce_edu.gradient_variance`,
+which also knows ``"value"``, the true :math:`V^\pi(s_t)`: :data:`EXACT_BASELINES`,
+:data:`GROUP_BASELINES`).  The leave-one-out advantages are written here once,
+as a plain loop (:func:`rloo_advantages`) and vectorised
+(:func:`leave_one_out_advantages`, tested equal); every other module calls them.
 """
 
 from __future__ import annotations
@@ -44,7 +58,12 @@ from typing import Any
 import numpy as np
 
 #: Valid baseline names (the trainer's ``baseline`` option and the command line's ``--baseline``).
-BASELINES = ("none", "mean", "mean-overall", "learned", "rloo")
+BASELINES = ("none", "mean", "mean-overall", "rloo", "learned")
+#: The baselines of the exact single-trajectory statistics: none, or the true state value :math:`V^\pi(s_t)`.
+EXACT_BASELINES = ("none", "value")
+#: The baselines of a group of ``K`` episodes: the group mean (episode ``i`` included) or leave-one-out.
+GROUP_BASELINES = ("mean", "rloo")
+
 
 
 def _check_batch(returns: Any, mask: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -59,6 +78,8 @@ def _check_batch(returns: Any, mask: Any) -> tuple[np.ndarray, np.ndarray]:
 
 def batch_mean_baseline(returns: Any, mask: Any = None) -> np.ndarray:
     r"""Per-time-step batch mean :math:`b_t = \frac{1}{n_t} \sum_{i\,:\,t < T_i} G^{(i)}_t`, shape (N, T).
+
+    Equation ``eq-baseline``.
 
     Parameters
     ----------
@@ -79,7 +100,10 @@ def batch_mean_baseline(returns: Any, mask: Any = None) -> np.ndarray:
 
 
 def overall_mean_baseline(returns: Any, mask: Any = None) -> np.ndarray:
-    """One baseline for the whole batch: the mean of every real entry of ``returns``, shape (N, T)."""
+    """One baseline for the whole batch: the mean of every real entry of ``returns``, shape (N, T).
+
+    Equation ``eq-baseline``.
+    """
     returns, mask = _check_batch(returns, mask)
     count = mask.sum()
     mean = float(np.where(mask, returns, 0.0).sum() / count) if count else 0.0
@@ -87,15 +111,17 @@ def overall_mean_baseline(returns: Any, mask: Any = None) -> np.ndarray:
 
 
 def rloo_advantages(returns: Any) -> np.ndarray:
-    r"""Leave-one-out advantages of one group, :math:`A_i = R_i - \frac{1}{G-1}\sum_{j \ne i} R_j`, shape (G,).
+    r"""Leave-one-out advantages of one group, :math:`A_i = R_i - \frac{1}{K-1}\sum_{j \ne i} R_j`, shape (K,).
+
+    Equation ``eq-group-update``.
 
     The reference implementation: a plain loop over the group, one term per
     episode, exactly as the formula reads.
 
     Parameters
     ----------
-    returns : array_like, shape (G,)
-        :math:`R_i`, the return of each of the :math:`G \ge 2` episodes of the group.
+    returns : array_like, shape (K,)
+        :math:`R_i`, the return of each of the :math:`K \ge 2` episodes of the group.
 
     Examples
     --------
@@ -104,10 +130,11 @@ def rloo_advantages(returns: Any) -> np.ndarray:
     """
     returns = np.asarray(returns, dtype=np.float64)
     if returns.ndim != 1:
-        raise ValueError(f"returns must be one-dimensional (one return per episode of the group), got shape {returns.shape}")
+        raise ValueError(
+            f"returns must be one-dimensional (one return per episode of the group), got shape {returns.shape}"
+        )
     size = len(returns)
-    if size < 2:
-        raise ValueError(f"a leave-one-out baseline needs a group of at least 2 episodes, got {size}")
+    _check_group_of_two(size)
     if not np.isfinite(returns).all():
         i = int(np.argmax(~np.isfinite(returns)))
         raise ValueError(f"returns must be finite, but returns[{i}] = {returns[i]}")
@@ -128,11 +155,35 @@ def _groups(n: int, group_size: int | None) -> int:
     return int(group_size)
 
 
+def _check_group_of_two(size: int) -> None:
+    if size < 2:
+        raise ValueError(f"a leave-one-out baseline needs a group of at least 2 episodes, got {size}")
+
+
+def leave_one_out_advantages(returns: Any) -> np.ndarray:
+    r"""Vectorised :func:`rloo_advantages` over the last axis (tested equal to it), shape (..., K).
+
+    Equation ``eq-group-update``.
+
+    With group sum :math:`S = \sum_j R_j`, :math:`A_i = R_i - (S - R_i)/(K - 1)`.
+
+    Parameters
+    ----------
+    returns : array_like, shape (..., K)
+        :math:`R_i` along the last axis, one group per row; :math:`K \ge 2`.
+    """
+    returns = np.asarray(returns, dtype=np.float64)
+    _check_group_of_two(returns.shape[-1] if returns.ndim else 0)
+    # mean of the others: (sum - R_i) / (K - 1)
+    return returns - (returns.sum(axis=-1, keepdims=True) - returns) / (returns.shape[-1] - 1)
+
+
 def rloo_group_advantages(returns: Any, group_size: int | None = None) -> np.ndarray:
     r"""Leave-one-out advantages for consecutive groups of a batch of episode returns, shape (N,).
 
-    Vectorised :func:`rloo_advantages` (tested equal to it): with group sum
-    :math:`S`, :math:`A_i = R_i - (S - R_i)/(G - 1)`.
+    Equation ``eq-group-update``.
+
+    :func:`leave_one_out_advantages` on each group of ``group_size`` consecutive episodes.
 
     Parameters
     ----------
@@ -140,21 +191,19 @@ def rloo_group_advantages(returns: Any, group_size: int | None = None) -> np.nda
         One return per episode (the language-model form: the whole episode's
         return, every step of episode ``i`` then gets the same :math:`A_i`).
     group_size : int, optional
-        Episodes ``[k G, (k + 1) G)`` form group ``k``; default the whole batch.
+        Episodes ``[k K, (k + 1) K)`` form group ``k``; default the whole batch.
     """
     returns = np.asarray(returns, dtype=np.float64)
     if returns.ndim != 1:
         raise ValueError(f"returns must have shape (N,), got {returns.shape}")
     size = _groups(len(returns), group_size)
-    if size < 2:
-        raise ValueError(f"a leave-one-out baseline needs a group of at least 2 episodes, got {size}")
-    grouped = returns.reshape(-1, size)
-    sums = grouped.sum(axis=1, keepdims=True)
-    return (grouped - (sums - grouped) / (size - 1)).reshape(-1)
+    return leave_one_out_advantages(returns.reshape(-1, size)).reshape(-1)
 
 
 def rloo_baseline(returns: Any, mask: Any = None, group_size: int | None = None) -> np.ndarray:
     r"""Per-time-step leave-one-out baseline, shape (N, T).
+
+    Equation ``eq-baseline``.
 
     :math:`b^{(i)}_t` is the mean of ``returns[j, t]`` over the *other* episodes
     ``j`` of episode ``i``'s group that are still running at ``t`` (0 when there
@@ -182,6 +231,8 @@ def rloo_baseline(returns: Any, mask: Any = None, group_size: int | None = None)
 
 class StateValueBaseline:
     r"""A learned state-value baseline :math:`b_t = \hat V(s_t)`, a table with one entry per state.
+
+    Equation ``eq-baseline``.
 
     Fitted by regression: :meth:`fit` takes one gradient step on the per-state
     mean squared error :math:`\frac12 \sum_{s} \overline{(\hat V(s) - G)^2}_s`
@@ -232,7 +283,9 @@ class StateValueBaseline:
         targets = np.asarray(targets, dtype=np.float64)
         mask = np.ones(states.shape, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         if targets.shape != states.shape or mask.shape != states.shape:
-            raise ValueError(f"states, targets and mask must share a shape, got {states.shape}, {targets.shape}, {mask.shape}")
+            raise ValueError(
+                f"states, targets and mask must share a shape, got {states.shape}, {targets.shape}, {mask.shape}"
+            )
         n_states = len(self.values)
         counts = np.bincount(states[mask], minlength=n_states)
         sums = np.bincount(states[mask], weights=targets[mask], minlength=n_states)

@@ -12,89 +12,88 @@ next to the optimum from value iteration::
 Options left out take the world's recommended settings
 (:func:`reinforce_edu.trainer.recommended_config`); the settings used are printed.
 
-``reinforce-edu grade ...`` is added by :mod:`reinforce_edu.grading.cli` when
-that module is present (it provides ``add_parser(subparsers)``).
+``reinforce-edu grade ...`` is the grader's subcommand, added by
+:func:`reinforce_edu.grading.cli.add_parser`.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import math
 import sys
-from typing import Sequence
+from typing import Any, Callable, Sequence
+
+import numpy as np
 
 from .baselines import BASELINES
-from .gridworld import WORLDS
+from .grading.cli import add_parser as add_grading_parser
+from .grading.gradescope import add_parser as add_gradescope_parser
+from .gym_training import BACKENDS, DEFAULT_BACKEND, train_gymnasium
+from .gymnasium_grid import GYMNASIUM_WORLDS
 from .policy_models import POLICY_KINDS
+from .reinforce import train_notes_loop
+from .trainer import make_config, recommended_config, train
+from .worlds import WORLD_NAMES
 
 TRAINERS = ("batched", "notes")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+def argument_type(
+    convert: Callable[[str], Any],
+    check: Callable[[Any], bool],
+    rule: str,
+    *,
+    unparsed: str | None = None,
+    shown: Callable[[str, Any], Any] = lambda text, value: text,
+) -> Callable[[str], Any]:
+    """An argparse ``type=``: ``convert`` the text, then require ``check``; else an error naming the rule.
+
+    Parameters
+    ----------
+    convert : callable
+        Text to value; a ``ValueError`` means the text is not of the right kind.
+    check : callable
+        The rule the converted value must satisfy.
+    rule : str
+        The rule in words, after "must" (``"be a positive integer"``, ``"lie in [0, 1]"``).
+    unparsed : str, optional
+        What the text must be when ``convert`` fails (default ``rule``), e.g. ``"be a number"``.
+    shown : callable, optional
+        ``shown(text, value)`` is what the message shows after "got" when ``check`` fails (default the text).
+
+    The messages are ``"must <unparsed>, got '<text>'"`` and ``"must <rule>, got <shown>"``
+    (argparse adds the option's name).
+    """
+    def parse(text: str) -> Any:
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must {unparsed or rule}, got {text!r}") from None
+        if not check(value):
+            raise argparse.ArgumentTypeError(f"must {rule}, got {shown(text, value)}")
+        return value
+
+    return parse
+
+
+def _sizes(text: str) -> tuple[int, ...]:
+    return tuple(int(part) for part in text.split(",") if part.strip())
+
+
+def _value(text: str, value: Any) -> Any:
     return value
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {value}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite positive number, got {text}")
-    return value
-
-
-def _non_negative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"must be a finite non-negative number, got {text}")
-    return value
-
-
-def _unit_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"must lie in [0, 1], got {text}")
-    return value
-
-
-def _hidden_sizes(text: str) -> tuple[int, ...]:
-    try:
-        sizes = tuple(int(part) for part in text.split(",") if part.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be comma-separated positive integers such as 32 or 64,64, got {text!r}") from None
-    if not sizes or min(sizes) < 1:
-        raise argparse.ArgumentTypeError(f"must be comma-separated positive integers such as 32 or 64,64, got {text!r}")
-    return sizes
-
-
-def _world_names() -> list[str]:
-    from .trainer import GYMNASIUM_WORLDS
-
-    return sorted(WORLDS) + list(GYMNASIUM_WORLDS)
+_positive_int = argument_type(int, lambda v: v >= 1, "be a positive integer", shown=_value)
+_non_negative_int = argument_type(int, lambda v: v >= 0, "be a non-negative integer", shown=_value)
+_positive_float = argument_type(float, lambda v: math.isfinite(v) and v > 0, "be a finite positive number",
+                                unparsed="be a number")
+_non_negative_float = argument_type(float, lambda v: math.isfinite(v) and v >= 0, "be a finite non-negative number",
+                                    unparsed="be a number")
+_unit_float = argument_type(float, lambda v: 0.0 <= v <= 1.0, "lie in [0, 1]", unparsed="be a number")
+_hidden_sizes = argument_type(_sizes, lambda v: bool(v) and min(v) >= 1,
+                              "be comma-separated positive integers such as 32 or 64,64",
+                              shown=lambda text, value: repr(text))
 
 
 def add_train_parser(subparsers) -> argparse.ArgumentParser:
@@ -105,11 +104,12 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
                     "and compare its exact expected return with the optimum from value iteration. Options left "
                     "out take the world's recommended settings.",
     )
-    parser.add_argument("--world", default="figure1", choices=_world_names(), help="where to train (default figure1)")
+    parser.add_argument("--world", default="figure1", choices=WORLD_NAMES, help="where to train (default figure1)")
     parser.add_argument("--trainer", default="batched", choices=TRAINERS,
                         help="batched: many episodes per update (fast); notes: the notes' one-episode loop")
     parser.add_argument("--updates", type=_positive_int, help="number of gradient steps (batched trainer)")
-    parser.add_argument("--episodes-per-update", type=_positive_int, help="episodes sampled per update (batched trainer)")
+    parser.add_argument("--episodes-per-update", type=_positive_int,
+                        help="episodes sampled per update (batched trainer)")
     parser.add_argument("--episodes", type=_positive_int, help="number of episodes of the notes' loop (default 10000)")
     parser.add_argument("--lr", type=_positive_float, help="Adam learning rate")
     parser.add_argument("--gamma", type=_unit_float, help="training discount (default 0.99)")
@@ -124,11 +124,13 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--model", choices=POLICY_KINDS, help="policy model: the notes' network or a logits table")
     parser.add_argument("--hidden", type=_hidden_sizes, help="hidden layer widths of the network, e.g. 32 or 64,64")
     parser.add_argument("--max-steps", type=_positive_int, help="truncate episodes after this many steps")
-    parser.add_argument("--backend", choices=("table", "vector", "loop"), default="table",
-                        help="Gymnasium worlds: sample from the table read from env.unwrapped.P (fast), "
-                             "through gymnasium.vector.SyncVectorEnv, or with a plain loop over env.step")
+    parser.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
+                        help="Gymnasium worlds: sample through gymnasium.vector.SyncVectorEnv, with a plain loop "
+                             "over env.step, or from the table read from env.unwrapped.P (fast); "
+                             f"default {DEFAULT_BACKEND}")
     parser.add_argument("--plot", metavar="PNG", help="save the learning curve to this file")
-    parser.add_argument("--plot-actions", metavar="PNG", help="save the start state's action probabilities over training")
+    parser.add_argument("--plot-actions", metavar="PNG",
+                        help="save the start state's action probabilities over training")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run_train)
     return parser
@@ -159,7 +161,8 @@ def _describe(config, trainer: str) -> str:
                 f"gamma {config.gamma:g}, max_steps {config.max_steps}, seed {config.seed}")
     parts = [
         f"{config.num_updates} updates x {config.episodes_per_update} episodes", f"Adam lr {config.learning_rate:g}",
-        f"gamma {config.gamma:g}", f"model {config.model}" + (f" {list(config.hidden_sizes)}" if config.model == "network" else ""),
+        f"gamma {config.gamma:g}",
+        f"model {config.model}" + (f" {list(config.hidden_sizes)}" if config.model == "network" else ""),
         "reward-to-go" if config.reward_to_go else "full return", f"baseline {config.baseline}",
     ]
     if config.gamma_t:
@@ -176,12 +179,8 @@ def _describe(config, trainer: str) -> str:
 
 def run_train(args: argparse.Namespace) -> int:
     """Train, print the policy and its exact score, save the plots asked for."""
-    from .trainer import GYMNASIUM_WORLDS, make_config, recommended_config, train
-
     options = _overrides(args)
     if args.trainer == "notes":
-        from .reinforce import train_notes_loop
-
         episodes = args.episodes or 10_000
         kwargs = dict(num_episodes=episodes, seed=args.seed, progress=options["progress"])
         if args.lr is not None:
@@ -190,19 +189,11 @@ def run_train(args: argparse.Namespace) -> int:
             kwargs["gamma"] = args.gamma
         if args.max_steps is not None:
             kwargs["max_steps"] = args.max_steps
-        if args.world in GYMNASIUM_WORLDS:
-            from .gym_training import gymnasium_world
-
-            world = gymnasium_world(args.world)
-        else:
-            world = args.world
-        result = train_notes_loop(world, **kwargs)
+        result = train_notes_loop(args.world, **kwargs)  # a name: resolved by worlds.resolve_world
     else:
         config = make_config(recommended_config(args.world), **options)
         print(_describe(config, "batched"))
         if args.world in GYMNASIUM_WORLDS and args.backend != "table":
-            from .gym_training import train_gymnasium
-
             result = train_gymnasium(args.world, config, backend=args.backend)
         else:
             result = train(args.world, config)
@@ -223,17 +214,15 @@ def run_train(args: argparse.Namespace) -> int:
         if episodes is not None:
             print(f"within {100 * tolerance:g}% of the optimum after {episodes} episodes")
     if args.plot or args.plot_actions:
-        import matplotlib
+        import matplotlib  # optional for training: only --plot needs it (and it must not load before use("Agg"))
 
         matplotlib.use("Agg")
-        from .plotting.training import plot_action_probabilities, save_learning_curve
+        from .plotting.training import plot_action_probabilities, save_learning_curve  # needs matplotlib
 
         if args.plot:
             print(f"saved the learning curve to {save_learning_curve(result, args.plot)}")
         if args.plot_actions:
-            import matplotlib.pyplot as plt
-
-            import numpy as np
+            import matplotlib.pyplot as plt  # after use("Agg")
 
             start = int(np.argmax(result.world.to_mdp().initial))
             ax = plot_action_probabilities(result, start)
@@ -244,15 +233,8 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def add_grade_parser(subparsers) -> None:
-    """Register ``grade`` when :mod:`reinforce_edu.grading.cli` exists (the grader's ``add_parser``)."""
-    try:
-        present = importlib.util.find_spec("reinforce_edu.grading.cli") is not None
-    except ModuleNotFoundError:  # the grading package itself is absent
-        present = False
-    if present:
-        from .grading.cli import add_parser
-
-        add_parser(subparsers)
+    """Register ``grade``: the grader's own subcommand (:func:`reinforce_edu.grading.cli.add_parser`)."""
+    add_grading_parser(subparsers)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -264,6 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers.required = True
     add_train_parser(subparsers)
     add_grade_parser(subparsers)
+    add_gradescope_parser(subparsers)
     return parser
 
 

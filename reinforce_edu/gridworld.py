@@ -51,8 +51,11 @@ from dataclasses import dataclass, field
 from typing import Iterable, Mapping, Sequence
 
 import numpy as np
+import scipy.sparse as sp
 
 from .mdp import TabularMDP
+from .trajectories import Trajectory
+from .validation import check_choice
 
 RIGHT, UP, LEFT, DOWN = 0, 1, 2, 3
 #: Arrows in action order, used to print policies.
@@ -68,6 +71,16 @@ _ACTION_ALIASES = {
 }
 
 SLIP_RULES = ("perpendicular", "veer_left")
+
+
+def grid_text(rows: Sequence[Sequence[str]]) -> str:
+    """Cell texts laid out as a grid, top row first: every cell centred in the width of the widest.
+
+    The one text renderer of the package's grids (:meth:`GridWorld.render` and
+    :meth:`GymnasiumGrid.render <reinforce_edu.gymnasium_grid.GymnasiumGrid.render>`).
+    """
+    width = max(len(text) for row in rows for text in row)
+    return "\n".join(" ".join(text.center(width) for text in row) for row in rows)
 
 
 def action_index(action: int | str) -> int:
@@ -138,11 +151,12 @@ class GridWorld:
             raise ValueError("layout must have at least one row and one column")
         widths = {len(row) for row in layout}
         if len(widths) != 1:
-            raise ValueError(f"every row of the layout must have the same width, got widths {sorted(widths)} in {layout}")
+            raise ValueError(
+                f"every row of the layout must have the same width, got widths {sorted(widths)} in {layout}"
+            )
         if not (0.0 <= float(self.slip) < 1.0):
             raise ValueError(f"slip must lie in [0, 1), got {self.slip}")
-        if self.slip_rule not in SLIP_RULES:
-            raise ValueError(f"unknown slip_rule {self.slip_rule!r}; valid rules are {SLIP_RULES}")
+        check_choice(self.slip_rule, "slip_rule", SLIP_RULES)
         height = len(layout)
         cells: list[Cell] = []
         terminals: dict[Cell, float] = {}
@@ -193,7 +207,10 @@ class GridWorld:
         """The state index of cell ``(x, y)``."""
         key = (int(cell[0]), int(cell[1]))
         if key not in self._index:  # type: ignore[attr-defined]
-            raise ValueError(f"cell {key} is not a cell of this grid (walls and cells outside {self.width}x{self.height} are not states)")
+            raise ValueError(
+                f"cell {key} is not a cell of this grid "
+                f"(walls and cells outside {self.width}x{self.height} are not states)"
+            )
         return self._index[key]  # type: ignore[attr-defined]
 
     def cell(self, state: int) -> Cell:
@@ -231,42 +248,96 @@ class GridWorld:
 
     # ------------------------------------------------------------------- MDP
     def to_mdp(self) -> TabularMDP:
-        """The grid as a :class:`~reinforce_edu.mdp.TabularMDP` (terminals absorbing, zero reward)."""
+        """The grid as a :class:`~reinforce_edu.mdp.TabularMDP` (terminals absorbing, zero reward).
+
+        The MDP is built in its sparse form (:meth:`TabularMDP.from_sparse
+        <reinforce_edu.mdp.TabularMDP.from_sparse>`): at most three next cells
+        per move, so a 100x100 grid needs no dense (S, A, S) array.  Outcomes
+        that land on the same cell are merged in the order of
+        :meth:`move_outcomes`, so the probabilities are the same floats.  The
+        MDP is built once per grid and reused.
+        """
+        cached = self.__dict__.get("_mdp")
+        if cached is not None:
+            return cached
         n = self.n_states
-        transitions = np.zeros((n, 4, n))
-        rewards = np.zeros((n, 4, n))
+        cells = np.array(self.cells, dtype=np.int64).reshape(n, 2)
+        index = np.full((self.width, self.height), -1, dtype=np.int64)
+        index[cells[:, 0], cells[:, 1]] = np.arange(n)
+        # neighbour[d, s]: the state a move in direction d lands on (s itself on a bump into a wall or the border).
+        neighbour = np.empty((4, n), dtype=np.int64)
+        for d, (dx, dy) in enumerate(ACTION_MOVES):
+            x, y = cells[:, 0] + dx, cells[:, 1] + dy
+            inside = (x >= 0) & (x < self.width) & (y >= 0) & (y < self.height)
+            target = np.where(inside, index[np.clip(x, 0, self.width - 1), np.clip(y, 0, self.height - 1)], -1)
+            neighbour[d] = np.where(target >= 0, target, np.arange(n))
         terminal = np.zeros(n, dtype=bool)
-        for s, cell in enumerate(self.cells):
-            if cell in self.terminal_cells:
-                terminal[s] = True
-                transitions[s, :, s] = 1.0
-                continue
-            for a in range(4):
-                for next_cell, probability in self.move_outcomes(cell, a).items():
-                    s_next = self.state_index(next_cell)
-                    transitions[s, a, s_next] += probability
-                    rewards[s, a, s_next] = self.reward(cell, next_cell)
+        entry_reward = np.full(n, float(self.step_cost))
+        for cell, reward in self.terminal_cells.items():
+            s = self._index[cell]  # type: ignore[attr-defined]
+            terminal[s] = True
+            entry_reward[s] = reward
+        slip = float(self.slip)
+        row_list, col_list, prob_list = [], [], []
+        states = np.arange(n)
+        for a in range(4):
+            if self.slip_rule == "perpendicular":
+                attempts = [(a, 1.0 - slip), ((a + 1) % 4, slip / 2), ((a + 3) % 4, slip / 2)]
+            else:  # veer_left: a quarter turn counter-clockwise in the order → ↑ ← ↓
+                attempts = [(a, 1.0 - slip), ((a + 1) % 4, slip)]
+            attempts = [(neighbour[d], p) for d, p in attempts if p > 0]
+            # Merge outcomes landing on the same state in attempt order, exactly as move_outcomes adds them.
+            for k, (target, probability) in enumerate(attempts):
+                earlier = np.zeros(n, dtype=bool)
+                for previous, _ in attempts[:k]:
+                    earlier |= previous == target
+                total = np.full(n, probability)
+                for later, later_probability in attempts[k + 1:]:
+                    total = total + np.where(later == target, later_probability, 0.0)
+                first = ~earlier & ~terminal
+                row_list.append(states[first] * 4 + a)
+                col_list.append(target[first])
+                prob_list.append(total[first])
+        for a in range(4):  # terminal states are absorbing, with zero reward
+            row_list.append(states[terminal] * 4 + a)
+            col_list.append(states[terminal])
+            prob_list.append(np.ones(int(terminal.sum())))
+        rows, cols, probs = (np.concatenate(part) for part in (row_list, col_list, prob_list))
+        order = np.lexsort((cols, rows))
+        rows, cols, probs = rows[order], cols[order], probs[order]
+        transition_rewards = np.where(terminal[rows // 4], 0.0, entry_reward[cols])
+        indptr = np.concatenate(([0], np.cumsum(np.bincount(rows, minlength=4 * n))))
+        matrix = sp.csr_array((probs, cols, indptr), shape=(4 * n, n))
         initial = np.zeros(n)
         initial[self.state_index(self.start)] = 1.0
-        return TabularMDP(
-            transitions,
-            rewards,
+        mdp = TabularMDP.from_sparse(
+            matrix,
+            None,
             self.gamma,
             initial,
             terminal,
             state_names=tuple(f"({x},{y})" for x, y in self.cells),
             action_names=ACTION_ARROWS,
+            transition_rewards=transition_rewards,
         )
+        object.__setattr__(self, "_mdp", mdp)
+        return mdp
 
-    def walk(self, actions: Iterable[int | str], start: Cell | None = None):
+    def with_start(self, cell: Cell | Sequence[int]) -> TabularMDP:
+        r"""The grid's MDP with every episode starting in ``cell``: :math:`\rho_0` a point mass there.
+
+        The dynamics, rewards and terminals are unchanged (see :meth:`TabularMDP.with_initial
+        <reinforce_edu.mdp.TabularMDP.with_initial>`, which this resolves the cell for).
+        """
+        return self.to_mdp().with_initial(self.state_index(cell))
+
+    def walk(self, actions: Iterable[int | str], start: Cell | None = None) -> Trajectory:
         """The trajectory of a fixed action sequence when no move slips.
 
         Follows the intended move of each action from ``start`` (default the
         start cell) and stops early if a terminal is entered.  Returns a
         :class:`~reinforce_edu.trajectories.Trajectory` of state indices.
         """
-        from .trajectories import Trajectory
-
         cell = tuple(self.start if start is None else start)
         states = [self.state_index(cell)]
         taken: list[int] = []
@@ -286,7 +357,9 @@ class GridWorld:
         return Trajectory(tuple(states), tuple(taken), tuple(rewards), terminated=cell in self.terminal_cells)
 
     # -------------------------------------------------------------- printing
-    def render(self, policy: np.ndarray | None = None, values: np.ndarray | None = None, path: Sequence[int] | None = None) -> str:
+    def render(
+        self, policy: np.ndarray | None = None, values: np.ndarray | None = None, path: Sequence[int] | None = None
+    ) -> str:
         """The grid as text, top row first.
 
         With ``policy`` (an (S, A) array) each non-terminal cell shows the arrow
@@ -318,8 +391,7 @@ class GridWorld:
                     text = " ".join(parts) or "."
                 row.append(text)
             lines.append(row)
-        width = max(len(t) for row in lines for t in row)
-        return "\n".join(" ".join(t.center(width) for t in row) for row in lines)
+        return grid_text(lines)
 
     def __str__(self) -> str:
         return self.render()
@@ -380,11 +452,34 @@ def maze_world(slip: float = 0.0, gamma: float = 1.0) -> GridWorld:
     return GridWorld(MAZE_LAYOUT, {"G": 10.0, "P": -5.0}, step_cost=-1.0, slip=slip, gamma=gamma, name="maze")
 
 
-def corridor_world(length: int = 3, reward: float = 1.0, step_cost: float = 0.0, gamma: float = 1.0, slip: float = 0.0) -> GridWorld:
+def corridor_world(
+    length: int = 3, reward: float = 1.0, step_cost: float = 0.0, gamma: float = 1.0, slip: float = 0.0
+) -> GridWorld:
     """A 1 x ``length`` corridor: start on the left, a terminal on the right (tiny world for checks)."""
     if length < 2:
         raise ValueError(f"a corridor needs length >= 2, got {length}")
-    return GridWorld(("S" + "." * (length - 2) + "G",), {"G": reward}, step_cost=step_cost, gamma=gamma, slip=slip, name=f"corridor {length}")
+    return GridWorld(
+        ("S" + "." * (length - 2) + "G",), {"G": reward}, step_cost=step_cost, gamma=gamma, slip=slip,
+        name=f"corridor {length}",
+    )
+
+
+def open_grid_world(
+    width: int, height: int | None = None, slip: float = 0.2, gamma: float = 1.0, goal_reward: float = 10.0
+) -> GridWorld:
+    """A ``width`` x ``height`` grid with no walls: start bottom-left, a ``goal_reward`` terminal top-right.
+
+    Every other move pays the step cost -1; moves slip perpendicular with total
+    probability ``slip``.  The big worlds of the benchmarks (20x20 to 100x100,
+    up to 10^4 states) are built this way; their MDP is sparse.
+    """
+    height = width if height is None else height
+    if int(width) < 1 or int(height) < 1 or int(width) * int(height) < 2:
+        raise ValueError(f"an open grid needs at least two cells, got {width}x{height}")
+    rows = ["." * width for _ in range(height)]
+    rows[0] = rows[0][:-1] + "G"  # the text's first row is the top row
+    rows[-1] = "S" + rows[-1][1:]
+    return GridWorld(tuple(rows), {"G": goal_reward}, slip=slip, gamma=gamma, name=f"open grid {width}x{height}")
 
 
 #: Named worlds for the command line and the book.
@@ -397,6 +492,35 @@ WORLDS = {
 
 def make_world(name: str, **kwargs) -> GridWorld:
     """A named world from :data:`WORLDS`."""
-    if name not in WORLDS:
-        raise ValueError(f"unknown world {name!r}; known worlds are {sorted(WORLDS)}")
+    check_choice(name, "world", sorted(WORLDS))
     return WORLDS[name](**kwargs)
+
+
+def plus_four_trap_policy(world: GridWorld | None = None) -> np.ndarray:
+    r"""The "+4 trap" of chapter 7: a deterministic policy that always heads for the +4 at ``(1, 3)``.
+
+    In the left column go right, in column ``x = 1`` go up, in the two right
+    columns go left.  From the start the route is right to ``(1, 0)`` and then
+    straight up, three paid moves and the +4 (:math:`G_0 = 1`); the +5 at
+    ``(3, 1)`` is never visited.  Chapters 7 and 8 use it.
+
+    Parameters
+    ----------
+    world : GridWorld, optional
+        A world with the Figure 1 layout (any slip, discount or rewards); the
+        deterministic Figure 1 world when omitted.
+
+    Returns
+    -------
+    numpy.ndarray, shape (S, A)
+        ``policy[s, a]`` is 1 for the trap's action in state ``s``, 0 otherwise.
+    """
+    world = figure1_world() if world is None else world
+    if not isinstance(world, GridWorld):
+        raise TypeError(f"world must be a GridWorld, got {type(world).__name__}")
+    if tuple(world.layout) != FIGURE1_LAYOUT:
+        raise ValueError(f"the +4 trap is defined on the Figure 1 layout {FIGURE1_LAYOUT}, got {tuple(world.layout)}")
+    policy = np.zeros((world.n_states, world.n_actions))
+    for s, (x, _) in enumerate(world.cells):
+        policy[s, RIGHT if x == 0 else UP if x == 1 else LEFT] = 1.0
+    return policy

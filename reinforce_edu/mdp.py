@@ -19,6 +19,18 @@ of the book's chapter on the MDP (:ref:`chapter 2 <ch-mdp>`):
 ``terminal[s]``
     ``True`` for the states where an episode ends.
 
+Storage.  Whatever the constructor, the MDP holds :math:`P` as one sparse
+state-action by next-state matrix, :attr:`TabularMDP.transition_matrix`
+(scipy CSR, shape ``(S*A, S)``, row ``s*A + a`` is :math:`P(\cdot \mid s, a)`),
+the expected rewards :math:`r(s, a) = \sum_{s'} P(s' \mid s, a) R(s, a, s')`
+(:attr:`TabularMDP.expected_rewards`) and the per-transition rewards aligned
+with the matrix's stored entries (:attr:`TabularMDP.transition_rewards`).  Every
+exact solver of the package works on that form: a sweep is one sparse
+matrix-vector product.  The dense ``(S, A, S)`` arrays of the book,
+:attr:`TabularMDP.transitions` and :attr:`TabularMDP.rewards`, are built on
+demand (and kept) for worlds small enough; :meth:`TabularMDP.from_sparse`
+builds a world of :math:`10^4` states without ever allocating them.
+
 The terminal convention (a choice the project makes and the book states): a
 terminal state is *absorbing with zero reward* -- every action leaves it where
 it is and pays nothing.  An episode is over as soon as it enters one, so the
@@ -30,13 +42,19 @@ case.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
+import scipy.sparse as sp
+
+from .validation import check_gamma
 
 #: Tolerance for "a row of probabilities sums to one".
 PROBABILITY_TOLERANCE = 1e-9
+
+#: Largest number of entries ``S * A * S`` for which the dense arrays ``transitions`` / ``rewards`` are built
+#: on demand (10^7 float64 entries = 80 MB per array); a bigger world is used through ``transition_matrix``.
+DENSE_ENTRY_LIMIT = 10_000_000
 
 
 def _as_float_array(name: str, value: Any) -> np.ndarray:
@@ -53,7 +71,60 @@ def _first_index(mask: np.ndarray) -> tuple[int, ...]:
     return tuple(int(i) for i in np.argwhere(mask)[0])
 
 
-@dataclass(frozen=True, eq=False)
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+def _check_terminal_mask(value: Any) -> np.ndarray:
+    terminal_raw = np.asarray(value)
+    if terminal_raw.dtype != bool:
+        if not np.issubdtype(terminal_raw.dtype, np.number) or not np.isin(terminal_raw, (0, 1)).all():
+            raise TypeError(f"terminal must be a boolean mask of shape (S,), got dtype {terminal_raw.dtype}")
+    return np.array(terminal_raw, dtype=bool)
+
+
+def _check_names(state_names: Any, action_names: Any, n_states: int, n_actions: int) -> tuple[tuple, tuple]:
+    state_names = tuple(str(n) for n in (state_names or ())) or tuple(f"s{i}" for i in range(n_states))
+    action_names = tuple(str(n) for n in (action_names or ())) or tuple(f"a{i}" for i in range(n_actions))
+    if len(state_names) != n_states:
+        raise ValueError(f"state_names must have {n_states} entries, got {len(state_names)}")
+    if len(action_names) != n_actions:
+        raise ValueError(f"action_names must have {n_actions} entries, got {len(action_names)}")
+    return state_names, action_names
+
+
+def _check_initial(initial: Any, n_states: int, state_names: tuple[str, ...]) -> np.ndarray:
+    initial = _as_float_array("initial", initial)
+    if initial.shape != (n_states,):
+        raise ValueError(f"initial must have shape (S,) = ({n_states},), got {initial.shape}")
+    bad = ~np.isfinite(initial)
+    if bad.any():
+        (s,) = _first_index(bad)
+        raise ValueError(f"initial must be finite, but initial[{s}] = {initial[s]}")
+    if (initial < 0).any():
+        s = int(np.argmax(initial < 0))
+        raise ValueError(
+            f"initial probabilities must be non-negative, but initial[{s}] ({state_names[s]}) = {initial[s]}"
+        )
+    if initial.sum() == 0:
+        raise ValueError("initial distribution is empty: all entries are 0, so no episode can start")
+    if abs(initial.sum() - 1.0) > PROBABILITY_TOLERANCE:
+        raise ValueError(
+            f"initial must sum to 1 (within {PROBABILITY_TOLERANCE:g}), got a sum of {float(initial.sum())!r}"
+        )
+    return _frozen(initial)
+
+
+def _row_sums(data: np.ndarray, indptr: np.ndarray) -> np.ndarray:
+    """Sum of each CSR row's stored entries, added in storage order (0 for an empty row)."""
+    sums = np.zeros(indptr.shape[0] - 1)
+    nonempty = np.diff(indptr) > 0
+    if nonempty.any():
+        sums[nonempty] = np.add.reduceat(data, indptr[:-1][nonempty])
+    return sums
+
+
 class TabularMDP:
     r"""A finite MDP :math:`(\mathcal{S}, \mathcal{A}, P, R, \gamma, \rho_0)` with terminal states.
 
@@ -73,6 +144,13 @@ class TabularMDP:
     state_names, action_names : sequence of str, optional
         Readable names used when printing (defaults ``"s0"``, ``"a0"``, ...).
 
+    Notes
+    -----
+    This constructor takes the dense arrays of the book.  A big world is built
+    with :meth:`from_sparse` from its sparse transition matrix; both give an
+    object with the same attributes, and every function of the package treats
+    them alike.  The object is immutable.
+
     Raises
     ------
     ValueError
@@ -82,23 +160,25 @@ class TabularMDP:
         When an argument is not numeric at all.
     """
 
-    transitions: np.ndarray
-    rewards: np.ndarray
-    gamma: float
-    initial: np.ndarray
-    terminal: np.ndarray
-    state_names: tuple[str, ...] = field(default=())
-    action_names: tuple[str, ...] = field(default=())
+    __slots__ = (
+        "_dense_transitions", "_dense_rewards", "_matrix", "_transition_rewards", "_expected_rewards",
+        "_has_transition_rewards", "gamma", "initial", "terminal", "state_names", "action_names", "_cache",
+    )
 
-    def __post_init__(self) -> None:
-        transitions = _as_float_array("transitions", self.transitions)
-        rewards = _as_float_array("rewards", self.rewards)
-        initial = _as_float_array("initial", self.initial)
-        terminal_raw = np.asarray(self.terminal)
-        if terminal_raw.dtype != bool:
-            if not np.issubdtype(terminal_raw.dtype, np.number) or not np.isin(terminal_raw, (0, 1)).all():
-                raise TypeError(f"terminal must be a boolean mask of shape (S,), got dtype {terminal_raw.dtype}")
-        terminal = terminal_raw.astype(bool)
+    def __init__(
+        self,
+        transitions: Any,
+        rewards: Any,
+        gamma: float,
+        initial: Any,
+        terminal: Any,
+        state_names: Sequence[str] = (),
+        action_names: Sequence[str] = (),
+    ) -> None:
+        transitions = _as_float_array("transitions", transitions)
+        rewards = _as_float_array("rewards", rewards)
+        initial_raw = _as_float_array("initial", initial)
+        terminal = _check_terminal_mask(terminal)
 
         if transitions.ndim != 3 or transitions.shape[0] != transitions.shape[2]:
             raise ValueError(f"transitions must have shape (S, A, S), got {transitions.shape}")
@@ -112,30 +192,20 @@ class TabularMDP:
                 f"rewards must have shape (S, A, S) = {transitions.shape} or (S, A) = {(n_states, n_actions)}, "
                 f"got {rewards.shape}"
             )
-        if initial.shape != (n_states,):
-            raise ValueError(f"initial must have shape (S,) = ({n_states},), got {initial.shape}")
+        if initial_raw.shape != (n_states,):
+            raise ValueError(f"initial must have shape (S,) = ({n_states},), got {initial_raw.shape}")
         if terminal.shape != (n_states,):
             raise ValueError(f"terminal must have shape (S,) = ({n_states},), got {terminal.shape}")
 
-        try:
-            gamma = float(self.gamma)
-        except (TypeError, ValueError):
-            raise TypeError(f"gamma must be a number, got {self.gamma!r}") from None
-        if not (0.0 <= gamma <= 1.0):  # also rejects NaN
-            raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+        gamma = check_gamma(gamma)
 
-        for name, array in (("transitions", transitions), ("rewards", rewards), ("initial", initial)):
+        for name, array in (("transitions", transitions), ("rewards", rewards), ("initial", initial_raw)):
             bad = ~np.isfinite(array)
             if bad.any():
                 index = _first_index(bad)
                 raise ValueError(f"{name} must be finite, but {name}[{', '.join(map(str, index))}] = {array[index]}")
 
-        state_names = tuple(str(n) for n in self.state_names) or tuple(f"s{i}" for i in range(n_states))
-        action_names = tuple(str(n) for n in self.action_names) or tuple(f"a{i}" for i in range(n_actions))
-        if len(state_names) != n_states:
-            raise ValueError(f"state_names must have {n_states} entries, got {len(state_names)}")
-        if len(action_names) != n_actions:
-            raise ValueError(f"action_names must have {n_actions} entries, got {len(action_names)}")
+        state_names, action_names = _check_names(state_names, action_names, n_states, n_actions)
 
         negative = transitions < 0
         if negative.any():
@@ -151,17 +221,10 @@ class TabularMDP:
             s, a = _first_index(off)
             raise ValueError(
                 f"each row transitions[s, a, :] must sum to 1 (within {PROBABILITY_TOLERANCE:g}), but the row for "
-                f"state {state_names[s]} (index {s}), action {action_names[a]} (index {a}) sums to {float(row_sums[s, a])!r}"
+                f"state {state_names[s]} (index {s}), action {action_names[a]} (index {a}) sums to "
+                f"{float(row_sums[s, a])!r}"
             )
-        if (initial < 0).any():
-            s = int(np.argmax(initial < 0))
-            raise ValueError(f"initial probabilities must be non-negative, but initial[{s}] ({state_names[s]}) = {initial[s]}")
-        if initial.sum() == 0:
-            raise ValueError("initial distribution is empty: all entries are 0, so no episode can start")
-        if abs(initial.sum() - 1.0) > PROBABILITY_TOLERANCE:
-            raise ValueError(
-                f"initial must sum to 1 (within {PROBABILITY_TOLERANCE:g}), got a sum of {float(initial.sum())!r}"
-            )
+        initial = _check_initial(initial_raw, n_states, state_names)
         for s in np.flatnonzero(terminal):
             for a in range(n_actions):
                 if abs(transitions[s, a, s] - 1.0) > PROBABILITY_TOLERANCE:
@@ -178,42 +241,404 @@ class TabularMDP:
                         f"state {state_names[s]} under action {action_names[a]} is {rewards[s, a, s]}"
                     )
 
-        for array in (transitions, rewards, initial, terminal):
-            array.setflags(write=False)
-        object.__setattr__(self, "transitions", transitions)
-        object.__setattr__(self, "rewards", rewards)
-        object.__setattr__(self, "initial", initial)
-        object.__setattr__(self, "terminal", terminal)
-        object.__setattr__(self, "gamma", gamma)
-        object.__setattr__(self, "state_names", state_names)
-        object.__setattr__(self, "action_names", action_names)
+        matrix = sp.csr_array(transitions.reshape(n_states * n_actions, n_states))
+        matrix.eliminate_zeros()
+        matrix.sort_indices()
+        rows = np.repeat(np.arange(n_states * n_actions), np.diff(matrix.indptr))
+        transition_rewards = rewards.reshape(n_states * n_actions, n_states)[rows, matrix.indices]
+        self._set(
+            matrix=matrix,
+            transition_rewards=transition_rewards,
+            has_transition_rewards=True,
+            expected_rewards=np.einsum("ijk,ijk->ij", transitions, rewards),
+            gamma=gamma,
+            initial=initial,
+            terminal=terminal,
+            state_names=state_names,
+            action_names=action_names,
+            dense=(transitions, rewards),
+        )
+
+    def _set(
+        self, *, matrix, transition_rewards, has_transition_rewards, expected_rewards, gamma, initial, terminal,
+        state_names, action_names, dense=None,
+    ) -> None:
+        for array in (matrix.data, matrix.indices, matrix.indptr, transition_rewards, expected_rewards, terminal):
+            _frozen(array)
+        setter = object.__setattr__
+        setter(self, "_matrix", matrix)
+        setter(self, "_transition_rewards", transition_rewards)
+        setter(self, "_has_transition_rewards", has_transition_rewards)
+        setter(self, "_expected_rewards", expected_rewards)
+        setter(self, "gamma", gamma)
+        setter(self, "initial", initial)
+        setter(self, "terminal", terminal)
+        setter(self, "state_names", state_names)
+        setter(self, "action_names", action_names)
+        setter(self, "_dense_transitions", None if dense is None else _frozen(dense[0]))
+        setter(self, "_dense_rewards", None if dense is None else _frozen(dense[1]))
+        setter(self, "_cache", {})
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"TabularMDP is immutable: cannot assign to field {name!r}")
+
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError(f"TabularMDP is immutable: cannot delete field {name!r}")
+
+    def __getstate__(self) -> dict:
+        return {name: getattr(self, name) for name in self.__slots__ if name != "_cache"}
+
+    def __setstate__(self, state: Any) -> None:  # pickle and copy.deepcopy restore through here
+        if isinstance(state, tuple):  # (None, slots) from the default protocol
+            state = state[1]
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "_cache", {})
+
+    # ------------------------------------------------------------ sparse form
+    @classmethod
+    def from_sparse(
+        cls,
+        transition_matrix: Any,
+        rewards_sa: Any,
+        gamma: float,
+        initial: Any,
+        terminal: Any,
+        state_names: Sequence[str] | None = None,
+        action_names: Sequence[str] | None = None,
+        *,
+        transition_rewards: Any = None,
+    ) -> "TabularMDP":
+        r"""Build an MDP from its sparse state-action by next-state transition matrix.
+
+        Parameters
+        ----------
+        transition_matrix : scipy.sparse matrix or array, shape (S*A, S)
+            Row ``s*A + a`` is :math:`P(\cdot \mid s, a)`.  It is converted to
+            CSR with sorted indices and no explicit zeros (a copy).
+        rewards_sa : array_like, shape (S, A), or None
+            Expected rewards :math:`r(s, a) = \sum_{s'} P(s' \mid s, a) R(s, a, s')`.
+            ``None`` computes them from ``transition_rewards``.
+        gamma : float
+            Discount factor, between 0 and 1 inclusive.
+        initial : array_like, shape (S,)
+            Start distribution :math:`\rho_0`.
+        terminal : array_like of bool, shape (S,)
+            Terminal mask; terminal states must be absorbing with zero reward.
+        state_names, action_names : sequence of str, optional
+            Readable names (defaults ``"s0"``, ``"a0"``, ...).
+        transition_rewards : array_like, optional
+            :math:`R(s, a, s')` for each stored entry of ``transition_matrix``,
+            aligned with its ``data`` in CSR order after sorting indices (give it
+            with a CSR matrix whose indices are sorted and that has no explicit
+            zeros, or a COO/CSR whose entries are in row-major order).  Without
+            it, :math:`R(s, a, s') = r(s, a)` for every next state.  When both
+            are given they must agree.
+
+        Raises
+        ------
+        ValueError
+            A shape, a probability row, the start distribution or the terminal
+            rule is wrong (the message names the state, the action and the numbers).
+        """
+        if not sp.issparse(transition_matrix):
+            raise TypeError(
+                f"transition_matrix must be a scipy.sparse matrix of shape (S*A, S), got "
+                f"{type(transition_matrix).__name__}; use TabularMDP(transitions, ...) for dense arrays"
+            )
+        terminal = _check_terminal_mask(terminal)
+        if terminal.ndim != 1:
+            raise ValueError(f"terminal must have shape (S,), got {terminal.shape}")
+        n_states = terminal.shape[0]
+        shape = transition_matrix.shape
+        if n_states == 0 or shape[1] != n_states or shape[0] % n_states != 0 or shape[0] == 0:
+            raise ValueError(
+                f"transition_matrix must have shape (S*A, S) with S = len(terminal) = {n_states}, got {shape}"
+            )
+        n_actions = shape[0] // n_states
+        if transition_rewards is None:
+            matrix = sp.csr_array(transition_matrix, dtype=np.float64, copy=True)
+            matrix.sum_duplicates()
+            matrix.sort_indices()
+            matrix.eliminate_zeros()
+            rewards_data = None
+        else:
+            coo = sp.coo_array(transition_matrix)
+            rewards_data = _as_float_array("transition_rewards", transition_rewards).ravel()
+            if rewards_data.shape != coo.data.shape:
+                raise ValueError(
+                    f"transition_rewards must have one entry per stored entry of transition_matrix "
+                    f"({coo.data.shape[0]}), got shape {rewards_data.shape}"
+                )
+            order = np.lexsort((coo.col, coo.row))
+            row, col = coo.row[order].astype(np.int64), coo.col[order].astype(np.int64)
+            if ((np.diff(row) == 0) & (np.diff(col) == 0)).any():
+                raise ValueError("transition_matrix has duplicate entries: merge them before giving transition_rewards")
+            data = np.asarray(coo.data[order], dtype=np.float64)
+            keep = data != 0
+            row, col, data, rewards_data = row[keep], col[keep], data[keep], rewards_data[order][keep]
+            indptr = np.concatenate(([0], np.cumsum(np.bincount(row, minlength=shape[0]))))
+            matrix = sp.csr_array((data, col, indptr), shape=shape)
+        gamma = check_gamma(gamma)
+        state_names, action_names = _check_names(state_names, action_names, n_states, n_actions)
+        indptr, indices, data = matrix.indptr, matrix.indices, matrix.data
+        rows = np.repeat(np.arange(n_states * n_actions), np.diff(indptr))
+
+        def where(row: int) -> str:
+            s, a = divmod(int(row), n_actions)
+            return f"state {state_names[s]} (index {s}), action {action_names[a]} (index {a})"
+
+        bad = ~np.isfinite(data)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise ValueError(f"transition_matrix must be finite, but the row for {where(rows[k])} holds {data[k]}")
+        negative = data < 0
+        if negative.any():
+            k = int(np.argmax(negative))
+            s, a = divmod(int(rows[k]), n_actions)
+            raise ValueError(
+                "transition probabilities must be non-negative, but "
+                f"P({state_names[indices[k]]} | {state_names[s]}, {action_names[a]}) = "
+                f"transition_matrix[{rows[k]}, {indices[k]}] = {data[k]}"
+            )
+        sums = _row_sums(data, indptr)
+        off = np.abs(sums - 1.0) > PROBABILITY_TOLERANCE
+        if off.any():
+            row = int(np.argmax(off))
+            raise ValueError(
+                f"each row transition_matrix[s*A + a, :] must sum to 1 (within {PROBABILITY_TOLERANCE:g}), but "
+                f"the row for {where(row)} sums to {float(sums[row])!r}"
+            )
+        if rewards_data is not None:
+            bad = ~np.isfinite(rewards_data)
+            if bad.any():
+                k = int(np.argmax(bad))
+                raise ValueError(f"transition_rewards must be finite, but the entry for {where(rows[k])} "
+                                 f"into {state_names[indices[k]]} is {rewards_data[k]}")
+            expected_from_data = _row_sums(data * rewards_data, indptr).reshape(n_states, n_actions)
+        if rewards_sa is None:
+            if rewards_data is None:
+                raise ValueError("give rewards_sa (shape (S, A)) or transition_rewards (or both)")
+            expected = expected_from_data
+        else:
+            expected = _as_float_array("rewards_sa", rewards_sa)
+            if expected.shape != (n_states, n_actions):
+                raise ValueError(f"rewards_sa must have shape (S, A) = {(n_states, n_actions)}, got {expected.shape}")
+            bad = ~np.isfinite(expected)
+            if bad.any():
+                s, a = _first_index(bad)
+                raise ValueError(f"rewards_sa must be finite, but rewards_sa[{s}, {a}] = {expected[s, a]}")
+            if rewards_data is not None:
+                gap = np.abs(expected - expected_from_data) > 1e-9 * np.maximum(1.0, np.abs(expected))
+                if gap.any():
+                    s, a = _first_index(gap)
+                    raise ValueError(
+                        f"rewards_sa must equal sum_s' P(s' | s, a) R(s, a, s') from transition_rewards, but for "
+                        f"state {state_names[s]}, action {action_names[a]} it is {expected[s, a]} against "
+                        f"{expected_from_data[s, a]}"
+                    )
+        initial = _check_initial(initial, n_states, state_names)
+        has_transition_rewards = rewards_data is not None
+        if rewards_data is None:
+            rewards_data = expected.reshape(-1)[rows]
+        for s in np.flatnonzero(terminal):
+            for a in range(n_actions):
+                row = s * n_actions + a
+                lo, hi = indptr[row], indptr[row + 1]
+                stay = data[lo:hi][indices[lo:hi] == s]
+                stay = float(stay[0]) if stay.size else 0.0
+                if abs(stay - 1.0) > PROBABILITY_TOLERANCE:
+                    others = np.where(indices[lo:hi] == s, -1.0, data[lo:hi])
+                    k = lo + int(np.argmax(others))
+                    raise ValueError(
+                        f"a terminal state must be absorbing (P(s | s, a) = 1 for every a), but terminal state "
+                        f"{state_names[s]} (index {s}) under action {action_names[a]} (index {a}) stays with "
+                        f"probability {stay} and moves to {state_names[indices[k]]} with probability {data[k]}"
+                    )
+                paid = rewards_data[lo:hi][indices[lo:hi] == s]
+                if expected[s, a] != 0.0 or (paid.size and paid[0] != 0.0):
+                    raise ValueError(
+                        f"a terminal state must pay zero reward once reached, but the reward for terminal "
+                        f"state {state_names[s]} under action {action_names[a]} is "
+                        f"{paid[0] if paid.size and paid[0] != 0.0 else expected[s, a]}"
+                    )
+        mdp = cls.__new__(cls)
+        mdp._set(
+            matrix=matrix,
+            transition_rewards=np.array(rewards_data, dtype=np.float64),
+            has_transition_rewards=has_transition_rewards,
+            expected_rewards=expected,
+            gamma=gamma,
+            initial=initial,
+            terminal=terminal,
+            state_names=state_names,
+            action_names=action_names,
+        )
+        return mdp
+
+    def _derived(self, **changes: Any) -> "TabularMDP":
+        """A copy sharing the (immutable) dynamics, with ``gamma`` or ``initial`` changed and checked."""
+        mdp = type(self).__new__(type(self))
+        dense = None if self._dense_transitions is None else (self._dense_transitions, self._dense_rewards)
+        mdp._set(
+            matrix=self._matrix,
+            transition_rewards=self._transition_rewards,
+            has_transition_rewards=self._has_transition_rewards,
+            expected_rewards=self._expected_rewards,
+            gamma=check_gamma(changes.get("gamma", self.gamma)),
+            initial=_check_initial(changes["initial"], self.n_states, self.state_names)
+            if "initial" in changes else self.initial,
+            terminal=self.terminal,
+            state_names=self.state_names,
+            action_names=self.action_names,
+            dense=dense,
+        )
+        return mdp
 
     # ------------------------------------------------------------------ sizes
     @property
     def n_states(self) -> int:
         """Number of states :math:`|\\mathcal{S}|`."""
-        return self.transitions.shape[0]
+        return self._matrix.shape[1]
 
     @property
     def n_actions(self) -> int:
         """Number of actions :math:`|\\mathcal{A}|`."""
-        return self.transitions.shape[1]
+        return self._matrix.shape[0] // self._matrix.shape[1]
+
+    @property
+    def is_sparse(self) -> bool:
+        """True when the MDP was built from its sparse form (:meth:`from_sparse`, as grid worlds are).
+
+        Every function works the same on either form; on a sparse one the dense arrays are only built
+        (and kept) when :attr:`transitions` or :attr:`rewards` is read."""
+        return self._dense_transitions is None
+
+    @property
+    def transition_matrix(self) -> sp.csr_array:
+        r""":math:`P` as a CSR array of shape ``(S*A, S)``: row ``s*A + a`` is :math:`P(\cdot \mid s, a)`.
+
+        Indices are sorted, there are no explicit zeros, so the stored entries
+        of a row are exactly the support of :math:`P(\cdot \mid s, a)`.  The
+        same object is returned every time; do not modify it.
+        """
+        return self._matrix
+
+    @property
+    def transposed_transition_matrix(self) -> sp.csr_array:
+        r""":math:`P^\top` as a CSR array of shape ``(S, S*A)`` (cached): ``transposed_transition_matrix @ x``
+        pushes a state-action distribution ``x`` (flattened ``(S, A)``) one step forward."""
+        if "transposed" not in self._cache:
+            transposed = sp.csr_array(self._matrix.T)
+            transposed.sort_indices()
+            for array in (transposed.data, transposed.indices, transposed.indptr):
+                _frozen(array)
+            self._cache["transposed"] = transposed
+        return self._cache["transposed"]
+
+    @property
+    def transition_rewards(self) -> np.ndarray:
+        r""":math:`R(s, a, s')` for each stored entry of :attr:`transition_matrix` (aligned with its ``data``)."""
+        return self._transition_rewards
 
     @property
     def expected_rewards(self) -> np.ndarray:
-        r"""``expected_rewards[s, a]`` :math:`= \sum_{s'} P(s' \mid s, a) R(s, a, s')`, shape (S, A)."""
-        return np.einsum("ijk,ijk->ij", self.transitions, self.rewards)
+        r"""``expected_rewards[s, a]`` :math:`= \sum_{s'} P(s' \mid s, a) R(s, a, s')`, shape (S, A) (computed once)."""
+        return self._expected_rewards
+
+    def _check_dense_size(self, name: str) -> None:
+        entries = self.n_states * self.n_actions * self.n_states
+        if entries > DENSE_ENTRY_LIMIT:
+            raise ValueError(
+                f"mdp.{name} would be a dense (S, A, S) = ({self.n_states}, {self.n_actions}, {self.n_states}) array "
+                f"of {entries:,} entries ({entries * 8 / 1e9:.1f} GB), more than DENSE_ENTRY_LIMIT = "
+                f"{DENSE_ENTRY_LIMIT:,}; use mdp.transition_matrix (sparse, shape (S*A, S)), "
+                "mdp.transition_rewards and mdp.expected_rewards instead"
+            )
+
+    @property
+    def transitions(self) -> np.ndarray:
+        r"""The dense ``(S, A, S)`` array :math:`P(s' \mid s, a)`, built on demand for a sparse world (read-only).
+
+        Raises
+        ------
+        ValueError
+            The world is too big for a dense array (more than :data:`DENSE_ENTRY_LIMIT` entries).
+        """
+        if self._dense_transitions is None:
+            self._check_dense_size("transitions")
+            self._cache.setdefault("transitions", _frozen(self._matrix.toarray().reshape(self._dense_shape)))
+            return self._cache["transitions"]
+        return self._dense_transitions
+
+    @property
+    def rewards(self) -> np.ndarray:
+        r"""The dense ``(S, A, S)`` array :math:`R(s, a, s')`, built on demand for a sparse world (read-only).
+
+        For a world built from its sparse form, the reward of a transition
+        that has probability zero is 0 when ``transition_rewards`` were given,
+        and :math:`r(s, a)` otherwise (the reward did not depend on the next state).
+
+        Raises
+        ------
+        ValueError
+            The world is too big for a dense array (more than :data:`DENSE_ENTRY_LIMIT` entries).
+        """
+        if self._dense_rewards is None:
+            self._check_dense_size("rewards")
+            if "rewards" not in self._cache:
+                if self._has_transition_rewards:
+                    matrix = self._matrix
+                    dense = sp.csr_array((self._transition_rewards, matrix.indices, matrix.indptr), shape=matrix.shape)
+                    rewards = dense.toarray().reshape(self._dense_shape)
+                else:
+                    rewards = np.broadcast_to(self._expected_rewards[:, :, None], self._dense_shape).copy()
+                self._cache["rewards"] = _frozen(rewards)
+            return self._cache["rewards"]
+        return self._dense_rewards
+
+    @property
+    def _dense_shape(self) -> tuple[int, int, int]:
+        return (self.n_states, self.n_actions, self.n_states)
 
     @property
     def is_deterministic(self) -> bool:
         """True when every ``transitions[s, a]`` puts all its mass on one next state."""
-        return bool(np.all(np.isclose(self.transitions.max(axis=2), 1.0, atol=PROBABILITY_TOLERANCE, rtol=0)))
+        largest = np.maximum.reduceat(self._matrix.data, self._matrix.indptr[:-1])
+        return bool(np.all(np.isclose(largest, 1.0, atol=PROBABILITY_TOLERANCE, rtol=0)))
 
     def with_gamma(self, gamma: float) -> "TabularMDP":
         """The same MDP with another discount factor."""
-        return TabularMDP(
-            self.transitions, self.rewards, gamma, self.initial, self.terminal, self.state_names, self.action_names
-        )
+        return self._derived(gamma=gamma)
+
+    def with_initial(self, start: Any) -> "TabularMDP":
+        r"""The same MDP (same :math:`P`, :math:`R`, :math:`\gamma`, terminals) with another start distribution.
+
+        Parameters
+        ----------
+        start : int or array_like, shape (S,)
+            A state index (every episode starts there: :math:`\rho_0` becomes a point mass), or a whole
+            start distribution :math:`\rho_0`.  A tuple is a grid cell, which only a grid world can
+            resolve: use :meth:`GridWorld.with_start <reinforce_edu.gridworld.GridWorld.with_start>`.
+
+        Raises
+        ------
+        TypeError
+            ``start`` is a tuple (a cell) or not a number.
+        ValueError
+            ``start`` is not a state index, or not a valid distribution.
+        """
+        if isinstance(start, tuple):
+            raise TypeError(f"a cell {start} needs a grid world; with a TabularMDP pass a state index")
+        if np.ndim(start) == 0:
+            state = int(start)
+            if not 0 <= state < self.n_states:
+                raise ValueError(f"start must be a state index in [0, {self.n_states}), got {start}")
+            initial = np.zeros(self.n_states)
+            initial[state] = 1.0  # rho_0 = a point mass on the new start
+        else:
+            initial = start
+        return self._derived(initial=initial)
 
     def __repr__(self) -> str:
         return (
@@ -257,6 +682,65 @@ class TabularMDP:
                 f"{self.state_names[s]} (index {s}) sums to {float(sums[s])!r}"
             )
         return array
+
+    def _action_weights(self, weights: np.ndarray) -> sp.csr_array:
+        """The (S, S*A) CSR matrix with ``weights[s, a]`` at ``[s, s*A + a]``: ``C @ transition_matrix`` mixes rows."""
+        n_states, n_actions = self.n_states, self.n_actions
+        indptr = np.arange(0, n_states * n_actions + 1, n_actions)
+        columns = np.arange(n_states * n_actions)
+        return sp.csr_array((np.ascontiguousarray(weights, dtype=np.float64).reshape(-1), columns, indptr),
+                            shape=(n_states, n_states * n_actions))
+
+    def policy_matrix(self, policy: Any) -> sp.csr_array:
+        r"""The state-to-state matrix :math:`P_\pi[s, s'] = \sum_a \pi(a \mid s) P(s' \mid s, a)`, CSR (S, S).
+
+        Every row is computed from ``policy`` as given, terminal rows included
+        (a terminal's row is :math:`\sum_a \pi(a \mid s)` on the diagonal: 1 for
+        a policy whose terminal rows are distributions).  The policy is not
+        validated here (see :meth:`check_policy`); explicit zeros are removed.
+        """
+        policy = np.asarray(policy, dtype=np.float64)
+        if policy.shape != (self.n_states, self.n_actions):
+            raise ValueError(f"policy must have shape (S, A) = ({self.n_states}, {self.n_actions}), got {policy.shape}")
+        matrix = sp.csr_array(self._action_weights(policy) @ self._matrix)
+        matrix.eliminate_zeros()
+        matrix.sort_indices()
+        return matrix
+
+    def policy_rewards(self, policy: Any) -> np.ndarray:
+        r"""The expected one-step reward under the policy, :math:`r_\pi(s) = \sum_a \pi(a \mid s) r(s, a)`, (S,)."""
+        policy = np.asarray(policy, dtype=np.float64)
+        if policy.shape != (self.n_states, self.n_actions):
+            raise ValueError(f"policy must have shape (S, A) = ({self.n_states}, {self.n_actions}), got {policy.shape}")
+        return (policy * self._expected_rewards).sum(axis=1)
+
+    def support_graph(self, policy: Any) -> sp.csr_array:
+        """CSR (S, S) of counts: ``[s, s_next]`` is the number of actions with ``policy[s, a] > 0`` that reach
+        ``s_next`` from ``s`` with positive probability (the branches of an enumeration; nonzero = an edge)."""
+        pattern = sp.csr_array(
+            (np.ones_like(self._matrix.data), self._matrix.indices, self._matrix.indptr), shape=self._matrix.shape
+        )
+        graph = sp.csr_array(self._action_weights(np.asarray(policy) > 0) @ pattern)
+        graph.eliminate_zeros()
+        graph.sort_indices()
+        return graph
+
+    def support_edges(self, policy: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``(sources, targets)``: one entry per stored transition ``s -> s_next`` of an action with
+        ``policy[s, a] > 0`` (repeats kept).  The edge list of :meth:`support_graph`, for graph searches."""
+        matrix = self._matrix
+        rows = np.repeat(np.arange(self.n_states * self.n_actions), np.diff(matrix.indptr))
+        keep = (np.asarray(policy) > 0).reshape(-1)[rows]
+        return rows[keep] // self.n_actions, matrix.indices[keep]
+
+    def outcomes(self, state: int, action: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r"""The support of :math:`P(\cdot \mid s, a)`: ``(next_states, probabilities, rewards)``, in next-state order.
+
+        Read-only views of one row of :attr:`transition_matrix` and of :attr:`transition_rewards`.
+        """
+        row = int(state) * self.n_actions + int(action)
+        lo, hi = self._matrix.indptr[row], self._matrix.indptr[row + 1]
+        return self._matrix.indices[lo:hi], self._matrix.data[lo:hi], self._transition_rewards[lo:hi]
 
     # ----------------------------------------------------------- gymnasium
     @classmethod
@@ -331,24 +815,34 @@ def as_mdp(world: Any) -> TabularMDP:
     raise TypeError(f"expected a TabularMDP or a GridWorld, got {type(world).__name__}")
 
 
-def reachable_states(mdp: TabularMDP, policy: np.ndarray, sources: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
+def _reach(sources_of_edges: np.ndarray, targets: np.ndarray, start: np.ndarray, expand: np.ndarray) -> np.ndarray:
+    """States reachable along the edges ``sources_of_edges[i] -> targets[i]`` from the ``start`` mask, leaving only
+    ``expand`` states.
+
+    A breadth-first search, one frontier at a time; each level is one vectorised gather over the edge list.
+    """
+    reached = start.copy()
+    frontier = start & expand
+    while frontier.any():
+        new = np.zeros_like(reached)
+        new[targets[frontier[sources_of_edges]]] = True
+        new &= ~reached
+        reached |= new
+        frontier = new & expand
+    return reached
+
+
+def reachable_states(
+    mdp: TabularMDP, policy: np.ndarray, sources: Sequence[int] | np.ndarray | None = None
+) -> np.ndarray:
     """Boolean mask of the states reachable with positive probability from ``sources``.
 
     ``sources`` defaults to the support of the start distribution.  A policy
     only moves through actions it gives positive probability.
     """
-    step = np.einsum("sa,sak->sk", policy > 0, mdp.transitions > 0) > 0
-    reached = np.zeros(mdp.n_states, dtype=bool)
-    frontier = list(np.flatnonzero(mdp.initial > 0) if sources is None else sources)
-    reached[frontier] = True
-    while frontier:
-        s = frontier.pop()
-        if mdp.terminal[s]:
-            continue
-        for s_next in np.flatnonzero(step[s] & ~reached):
-            reached[s_next] = True
-            frontier.append(int(s_next))
-    return reached
+    start = np.zeros(mdp.n_states, dtype=bool)
+    start[np.flatnonzero(mdp.initial > 0) if sources is None else np.asarray(list(sources), dtype=np.int64)] = True
+    return _reach(*mdp.support_edges(policy), start, ~mdp.terminal)
 
 
 def non_terminating_states(mdp: TabularMDP, policy: np.ndarray) -> np.ndarray:
@@ -359,29 +853,22 @@ def non_terminating_states(mdp: TabularMDP, policy: np.ndarray) -> np.ndarray:
     terminal state.  We compute the states that *cannot* reach a terminal
     (``stuck``), then every state that can reach a stuck state.
     """
-    step = np.einsum("sa,sak->sk", policy > 0, mdp.transitions > 0) > 0
-    step[mdp.terminal] = False
-    # States that can reach a terminal: backward search from the terminals.
-    can_finish = mdp.terminal.copy()
-    changed = True
-    while changed:
-        new = can_finish | (step & can_finish[None, :]).any(axis=1)
-        changed = bool((new != can_finish).any())
-        can_finish = new
+    sources, targets = mdp.support_edges(policy)
+    out_of_live = ~mdp.terminal[sources]  # an episode stops in a terminal: no edge leaves one
+    sources, targets = sources[out_of_live], targets[out_of_live]
+    everywhere = np.ones(mdp.n_states, dtype=bool)
+    # States that can reach a terminal: backward search from the terminals (edges reversed).
+    can_finish = _reach(targets, sources, mdp.terminal.copy(), everywhere)
     stuck = ~can_finish
     # States that can reach a stuck state never finish for sure.
-    doomed = stuck.copy()
-    changed = True
-    while changed:
-        new = doomed | (step & doomed[None, :]).any(axis=1)
-        changed = bool((new != doomed).any())
-        doomed = new
+    doomed = _reach(targets, sources, stuck, everywhere)
     return doomed & ~mdp.terminal
 
 
 def describe_loop(mdp: TabularMDP, policy: np.ndarray, start: int) -> str:
     """A readable cycle the policy can follow forever from ``start`` (for error messages)."""
     doomed = non_terminating_states(mdp, policy)
+    matrix = mdp.transition_matrix
     path = [start]
     seen = {start: 0}
     state = start
@@ -389,7 +876,8 @@ def describe_loop(mdp: TabularMDP, policy: np.ndarray, start: int) -> str:
         options = [
             (a, s_next)
             for a in np.flatnonzero(policy[state] > 0)
-            for s_next in np.flatnonzero(mdp.transitions[state, a] > 0)
+            for s_next in matrix.indices[matrix.indptr[state * mdp.n_actions + a]:
+                                         matrix.indptr[state * mdp.n_actions + a + 1]]
             if doomed[s_next]
         ]
         if not options:  # cannot happen for a doomed state, but never loop forever

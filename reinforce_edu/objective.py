@@ -19,14 +19,15 @@ Each is computed three ways, which the tests check against each other:
 
 * exactly by enumeration (``*_by_enumeration``) -- a sum over every
   trajectory, only possible on tiny worlds;
-* exactly by dynamic programming over (time, state) -- polynomial, so it runs
-  on a 20x20 grid with horizon 100;
-* by Monte Carlo from ``N`` sampled trajectories (``estimate_*``), with a
-  standard error.
+* exactly by dynamic programming over (time, state) -- sparse matrix-vector
+  products, so it runs on a 100x100 grid with horizon 100;
+* by Monte Carlo from ``N`` sampled trajectories
+  (:mod:`reinforce_edu.monte_carlo`), with a standard error.
 
 The dynamic programmes accept a ``torch.Tensor`` policy as well as an array
 and then return a differentiable tensor: autograd through them is the exact
-policy gradient.
+policy gradient.  The values :math:`V` come from the one solver,
+:func:`reinforce_edu.values.policy_evaluation`.
 
 DP for the surrogate.  Conditioning on :math:`(s_t, a_t)`, the Markov property
 gives :math:`\mathbb{E}[G_t \mid s_t, a_t] = Q_{H-t}(s_t, a_t)` (the action
@@ -44,38 +45,42 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
+import scipy.sparse as sp
 
-from .envs import rollout_batch
-from .mdp import TabularMDP, as_mdp, describe_loop, non_terminating_states, reachable_states
-from .trajectories import DEFAULT_MAX_STEPS, ENUMERATION_LIMIT, Trajectory, enumerate_trajectories
-from .values import _check_horizon
+from .mdp import TabularMDP, as_mdp
+from .trajectories import ENUMERATION_LIMIT, Trajectory, enumerate_trajectories
+from .validation import check_horizon
+from .values import (
+    checked_policy,
+    is_tensor,
+    live_policy_matrix,
+    policy_evaluation,
+    solvable_states,
+    solve_on_states,
+    transition_operators,
+)
 
-try:
-    import torch
-except ImportError:  # pragma: no cover - torch is a dependency
-    torch = None
 
+def _torch():
+    """The torch module, imported on first use."""
+    import torch  # optional here: only tensor policies and gradients need torch; `import reinforce_edu` must not
 
-def _is_tensor(x: Any) -> bool:
-    return torch is not None and isinstance(x, torch.Tensor)
+    return torch
 
 
 def _prepare(world, policy):
-    """The MDP and the policy, the policy kept as a tensor when it is one (for autograd)."""
+    """The MDP, the checked policy (kept as a tensor when it is one, for autograd) and its array module."""
     mdp = as_mdp(world)
-    if _is_tensor(policy):
-        mdp.check_policy(policy.detach().cpu().numpy())
-        return mdp, policy, torch
-    return mdp, mdp.check_policy(policy), np
+    return mdp, checked_policy(mdp, policy), (_torch() if is_tensor(policy) else np)
 
 
 def _constant(xp, array: np.ndarray, like):
     if xp is np:
         return np.asarray(array, dtype=np.float64)
-    return torch.tensor(np.array(array), dtype=like.dtype, device=like.device)
+    return xp.tensor(np.array(array), dtype=like.dtype, device=like.device)
 
 
 def _policy_log_policy(xp, policy):
@@ -83,63 +88,11 @@ def _policy_log_policy(xp, policy):
     if xp is np:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(policy > 0, policy * np.log(np.where(policy > 0, policy, 1.0)), 0.0)
-    safe = torch.where(policy > 0, policy, torch.ones_like(policy))
-    return torch.where(policy > 0, policy * torch.log(safe), torch.zeros_like(policy))
-
-
-def _solvable_states(mdp: TabularMDP, policy: np.ndarray, what: str, need_termination: bool) -> np.ndarray:
-    """Indices of the live states reachable from the start: the ones an objective depends on.
-
-    With ``need_termination``, raise if from one of them the policy can loop
-    forever (the undiscounted sums would be infinite or undefined).
-    """
-    reach = reachable_states(mdp, policy) & ~mdp.terminal
-    if need_termination:
-        doomed = non_terminating_states(mdp, policy) & reach
-        if doomed.any():
-            s = int(np.argmax(doomed))
-            raise ValueError(
-                f"{what} without a horizon needs every episode to end with probability 1, but from state "
-                f"{mdp.state_names[s]} (index {s}), which the policy reaches from the start, it can loop forever: "
-                f"{describe_loop(mdp, policy, s)}. Pass a finite horizon= or use a policy that reaches a terminal state"
-            )
-    return np.flatnonzero(reach)
-
-
-def _solve(xp, matrix, rhs, index: np.ndarray, n: int, transpose: bool = False):
-    """Solve ``matrix[index, index] x = rhs[index]`` (or its transpose); zero outside ``index``."""
-    if xp is np:
-        out = np.zeros(n)
-        block = matrix[np.ix_(index, index)]
-        if len(index):
-            out[index] = np.linalg.solve(block.T if transpose else block, rhs[index])
-        return out
-    idx = torch.as_tensor(index, dtype=torch.long)
-    block = matrix[idx][:, idx]
-    out = torch.zeros(n, dtype=matrix.dtype, device=matrix.device)
-    if len(index):
-        out = out.index_put((idx,), torch.linalg.solve(block.T if transpose else block, rhs[idx]))
-    return out
+    safe = xp.where(policy > 0, policy, xp.ones_like(policy))
+    return xp.where(policy > 0, policy * xp.log(safe), xp.zeros_like(policy))
 
 
 # ---------------------------------------------------------------- exact by DP
-def _values_dp(mdp: TabularMDP, policy, horizon: int | None, xp, index: np.ndarray | None = None):
-    """List ``[V_0, V_1, ..., V_H]`` of finite-horizon values (or ``[V]`` for the infinite horizon)."""
-    expected_rewards = _constant(xp, mdp.expected_rewards, policy)
-    transitions = _constant(xp, mdp.transitions, policy)
-    live = _constant(xp, (~mdp.terminal).astype(np.float64), policy)
-    reward_pi = (policy * expected_rewards).sum(1) * live  # r_pi(s)
-    transition_pi = xp.einsum("sa,sak->sk", policy, transitions) * live[:, None]  # P_pi(s, s'), zero out of terminals
-    if horizon is None:
-        # (I - gamma P_pi) V = r_pi on the live states the policy reaches; V = 0 elsewhere.
-        system = _constant(xp, np.eye(mdp.n_states), policy) - mdp.gamma * transition_pi
-        return [_solve(xp, system, reward_pi, index, mdp.n_states)]
-    values = [reward_pi * 0.0]
-    for _ in range(horizon):
-        values.append(reward_pi + mdp.gamma * transition_pi @ values[-1])  # V_h = r_pi + gamma P_pi V_{h-1}
-    return values
-
-
 def expected_return(world, policy, horizon: int | None = None):
     r"""Exact :math:`J = \mathbb{E}[G_0] = \sum_s \rho_0(s) V(s)` by dynamic programming.
 
@@ -154,20 +107,18 @@ def expected_return(world, policy, horizon: int | None = None):
         Without it, the infinite-horizon value (with ``gamma = 1`` every
         episode must end with probability 1, else ``ValueError``).
 
-    Cost :math:`O(H S^2 A)` with a horizon, one linear solve without.
+    Cost: ``H`` sparse matrix-vector products with a horizon (:math:`O(H \cdot \mathrm{nnz}(P))`),
+    one sparse linear solve without.
     """
     mdp, policy, xp = _prepare(world, policy)
-    horizon = _check_horizon(horizon)
-    index = None
-    if horizon is None:
-        index = _solvable_states(mdp, _numpy(policy), "expected_return with gamma = 1", mdp.gamma == 1.0)
-    values = _values_dp(mdp, policy, horizon, xp, index)[-1]
+    horizon = check_horizon(horizon)
+    states = None
+    if horizon is None:  # J needs V only where the policy goes: solve on the live states it reaches
+        what = "expected_return with gamma = 1 and no horizon" if mdp.gamma == 1.0 else None
+        states = solvable_states(mdp, policy, what)
+    values = policy_evaluation(mdp, policy, horizon, states=states)
     result = (_constant(xp, mdp.initial, policy) * values).sum()
     return float(result) if xp is np else result
-
-
-def _numpy(policy) -> np.ndarray:
-    return policy.detach().cpu().numpy() if _is_tensor(policy) else np.asarray(policy)
 
 
 def surrogate_objective(world, policy, horizon: int | None = None, gamma_t: bool = False):
@@ -194,7 +145,7 @@ def surrogate_objective(world, policy, horizon: int | None = None, gamma_t: bool
     :func:`surrogate_gradient_fixed_sampling`.
     """
     mdp, policy, xp = _prepare(world, policy)
-    result = _surrogate_dp(mdp, policy, _policy_log_policy(xp, policy), _check_horizon(horizon), gamma_t, xp,
+    result = _surrogate_dp(mdp, policy, _policy_log_policy(xp, policy), check_horizon(horizon), gamma_t, xp,
                            "surrogate_objective")
     return float(result) if xp is np else result
 
@@ -210,27 +161,92 @@ def _surrogate_dp(mdp: TabularMDP, sampling, weighted_log_policy, horizon: int |
     gradient the first is held constant and only the log is differentiated.
     """
     weight = mdp.gamma if gamma_t else 1.0
-    transitions = _constant(xp, mdp.transitions, sampling)
+    n_states, n_actions = mdp.n_states, mdp.n_actions
+    forward, backward = transition_operators(mdp, sampling)  # P (S*A, S) and P^T (S, S*A), sparse for numpy
     expected_rewards = _constant(xp, mdp.expected_rewards, sampling)
     live = _constant(xp, (~mdp.terminal).astype(np.float64), sampling)
-    transition_pi = xp.einsum("sa,sak->sk", sampling, transitions) * live[:, None]
     rho = _constant(xp, mdp.initial, sampling) * live  # d_0
     if horizon is None:
-        index = _solvable_states(mdp, _numpy(sampling), what, True)
-        values = _values_dp(mdp, sampling, None, xp, index)[0]
-        action_values = expected_rewards + mdp.gamma * transitions @ values  # Q(s, a)
+        index = solvable_states(mdp, sampling, f"{what} without a horizon")
+        values = policy_evaluation(mdp, sampling, states=index)
+        action_values = expected_rewards + mdp.gamma * (forward @ values).reshape(n_states, n_actions)  # Q(s, a)
         # Expected (weight^t-discounted) visits: eta^T = rho_0^T (I - weight P_pi)^{-1} on live reachable states.
-        system = _constant(xp, np.eye(mdp.n_states), sampling) - weight * transition_pi
-        visits = _solve(xp, system, rho, index, mdp.n_states, transpose=True)
+        if xp is np:
+            system = sp.identity(n_states, format="csr") - weight * mdp.policy_matrix(sampling)
+        else:
+            transition_pi = xp.einsum("sa,sak->sk", sampling, _constant(xp, mdp.transitions, sampling)) * live[:, None]
+            system = _constant(xp, np.eye(n_states), sampling) - weight * transition_pi
+        visits = solve_on_states(system, rho, index, transpose=True)
         return (visits[:, None] * weighted_log_policy * action_values).sum()
-    values = _values_dp(mdp, sampling, horizon, xp)  # values[h] = V_h
+    values = policy_evaluation(mdp, sampling, horizon, every_step=True)  # values[h] = V_h
+    # (P V_h)(s, a) for h = 0 .. H-1 at once: one sparse matrix times the (S, H) block of values.
+    next_values = forward @ values[:horizon].T  # (S*A, H)
     occupancy = rho
     total = occupancy.sum() * 0.0
+    if xp is np:  # the occupancies d_0 .. d_{H-1} first (d_{t+1} = P_pi^T d_t), then one weighted sum
+        transition_pi_t = sp.csr_array(live_policy_matrix(mdp, sampling).T)
+        occupancies = np.empty((horizon, n_states))
+        for t in range(horizon):
+            occupancies[t] = occupancy
+            occupancy = transition_pi_t @ occupancy
+        # sum_t w_t sum_{s,a} d_t(s) [pi log pi](s, a) Q_{H-t}(s, a) with Q_{H-t} = r + gamma (P V_{H-t-1}):
+        # index the steps by u = H-1-t, the age of the values, so that both factors are read in order.
+        weighted = np.ascontiguousarray(((weight ** np.arange(horizon))[:, None] * occupancies)[::-1].T)  # (S, H)
+        future = (next_values.reshape(n_states, n_actions, horizon) * weighted[:, None, :]).sum(axis=2)  # (S, A)
+        return float((weighted_log_policy * (weighted.sum(axis=1)[:, None] * expected_rewards
+                                             + mdp.gamma * future)).sum())
     for t in range(horizon):
-        action_values = expected_rewards + mdp.gamma * transitions @ values[horizon - t - 1]  # Q_{H-t}
+        step_values = next_values[:, horizon - t - 1].reshape(n_states, n_actions)
+        action_values = expected_rewards + mdp.gamma * step_values  # Q_{H-t}
         total = total + (weight ** t) * (occupancy[:, None] * weighted_log_policy * action_values).sum()
-        occupancy = (occupancy @ transition_pi) * live  # d_{t+1}
+        occupancy = (backward @ (occupancy[:, None] * sampling).reshape(-1)) * live  # d_{t+1} = d_t P_pi
     return total
+
+
+def fixed_sample_surrogate(world, sampling, log_policy, horizon: int | None = None, gamma_t: bool = False):
+    r"""The notes' surrogate with the trajectories drawn from ``sampling`` and the log-probabilities of ``log_policy``.
+
+    .. math::
+
+        \tilde J(\theta; \bar\pi) = \mathbb{E}_{\tau \sim \bar\pi}\Big[\sum_t w_t G_t \log \pi_\theta(a_t \mid s_t)\Big]
+        = \sum_{t < H} w_t \sum_s d_t(s) \sum_a \bar\pi(a \mid s)\, Q^{\bar\pi}_{H-t}(s, a)
+          \log \pi_\theta(a \mid s),
+
+    equation ``eq-notes-objective`` with the sampling distribution frozen at :math:`\bar\pi`: what one
+    gradient step of the notes' loop differentiates, in expectation.  It is linear in the
+    log-probabilities; at :math:`\pi_\theta = \bar\pi` it is :func:`surrogate_objective`, and its gradient
+    there is :func:`surrogate_gradient_fixed_sampling`.
+
+    Parameters
+    ----------
+    world : TabularMDP or GridWorld
+    sampling : array_like or torch.Tensor, shape (S, A)
+        The sampling policy :math:`\bar\pi` (held constant: no gradient flows through it).
+    log_policy : array_like or torch.Tensor, shape (S, A)
+        :math:`\log \pi_\theta(a \mid s)`, e.g. ``torch.log_softmax(logits, dim=1)``.  A tensor gives a
+        differentiable tensor result.
+    horizon : int, optional
+        Episodes truncated after ``horizon`` steps; without it they run to termination, which must
+        happen with probability 1.
+    gamma_t : bool
+        Weight step ``t`` by :math:`w_t = \gamma^t` (else :math:`w_t = 1`, the notes' loop).
+    """
+    mdp = as_mdp(world)
+    tensor = log_policy if is_tensor(log_policy) else sampling if is_tensor(sampling) else None
+    sampling = checked_policy(mdp, sampling.detach() if is_tensor(sampling) else sampling)
+    if tensor is None:
+        log_policy, xp = np.asarray(log_policy, dtype=np.float64), np
+    else:
+        xp = _torch()
+        sampling = sampling if is_tensor(sampling) else _constant(xp, sampling, tensor)
+        log_policy = log_policy if is_tensor(log_policy) else _constant(xp, log_policy, tensor)
+    if log_policy.shape != sampling.shape:
+        raise ValueError(
+            f"log_policy must have the shape of the policy, {tuple(sampling.shape)}, got {tuple(log_policy.shape)}"
+        )
+    result = _surrogate_dp(mdp, sampling, sampling * log_policy, check_horizon(horizon), gamma_t, xp,
+                           "fixed_sample_surrogate")
+    return float(result) if xp is np else result
 
 
 def surrogate_gradient_fixed_sampling(world, logits, horizon: int | None = None, gamma_t: bool = True):
@@ -242,21 +258,22 @@ def surrogate_gradient_fixed_sampling(world, logits, horizon: int | None = None,
     :math:`w_t = \gamma^t` this is the policy gradient theorem, so it equals
     :math:`\nabla J`.  Returns a tensor of the shape of ``logits``.
     """
-    if torch is None:  # pragma: no cover
-        raise ImportError("torch is needed for gradients")
+    torch = _torch()
     mdp = as_mdp(world)
     theta = torch.as_tensor(logits, dtype=torch.float64).clone().requires_grad_(True)
     sampling = torch.softmax(theta, dim=1).detach()  # the trajectories' distribution, held fixed
-    objective = _surrogate_dp(mdp, sampling, sampling * torch.log_softmax(theta, dim=1), _check_horizon(horizon),
+    objective = _surrogate_dp(mdp, sampling, sampling * torch.log_softmax(theta, dim=1), check_horizon(horizon),
                               gamma_t, torch, "surrogate_gradient_fixed_sampling")
     (gradient,) = torch.autograd.grad(objective, theta)
     return gradient
 
 
 def expected_return_gradient(world, logits, horizon: int | None = None):
-    r"""Exact :math:`\nabla_\theta J` for a softmax policy :math:`\pi = \mathrm{softmax}(\theta)` (rows), by autograd through the DP."""
-    if torch is None:  # pragma: no cover
-        raise ImportError("torch is needed for gradients")
+    r"""Exact :math:`\nabla_\theta J` for a softmax policy :math:`\pi = \mathrm{softmax}(\theta)` (rows).
+
+    By autograd through the DP of :func:`expected_return` (equation ``eq-policy-gradient``).
+    """
+    torch = _torch()
     theta = torch.as_tensor(logits, dtype=torch.float64).clone().requires_grad_(True)
     value = expected_return(world, torch.softmax(theta, dim=1), horizon)
     (gradient,) = torch.autograd.grad(value, theta)
@@ -305,10 +322,13 @@ class Moments:
 def expected_return_by_enumeration(world, policy, horizon: int, limit: int = ENUMERATION_LIMIT) -> float:
     r""":math:`J = \sum_\tau P(\tau) G_0(\tau)` over every trajectory of at most ``horizon`` steps."""
     mdp = as_mdp(world)
-    return math.fsum(p * t.total_return(mdp.gamma) for t, p in enumerate_trajectories(mdp, policy, horizon, limit=limit))
+    pairs = enumerate_trajectories(mdp, policy, horizon, limit=limit)
+    return math.fsum(p * t.total_return(mdp.gamma) for t, p in pairs)
 
 
-def surrogate_objective_by_enumeration(world, policy, horizon: int, gamma_t: bool = False, limit: int = ENUMERATION_LIMIT) -> float:
+def surrogate_objective_by_enumeration(
+    world, policy, horizon: int, gamma_t: bool = False, limit: int = ENUMERATION_LIMIT
+) -> float:
     r""":math:`\sum_\tau P(\tau) \sum_t G_t \log \pi(a_t|s_t)` over every trajectory of at most ``horizon`` steps."""
     mdp = as_mdp(world)
     policy = mdp.check_policy(policy)
@@ -328,58 +348,8 @@ def surrogate_moments(world, policy, horizon: int, gamma_t: bool = False, limit:
     """Exact mean and variance of the single-trajectory surrogate, by enumeration."""
     mdp = as_mdp(world)
     policy = mdp.check_policy(policy)
-    return trajectory_moments(mdp, policy, horizon, lambda t: trajectory_surrogate(t, policy, mdp.gamma, gamma_t), limit)
 
+    def statistic(trajectory: Trajectory) -> float:
+        return trajectory_surrogate(trajectory, policy, mdp.gamma, gamma_t)
 
-# ----------------------------------------------------------------- Monte Carlo
-@dataclass(frozen=True)
-class Estimate:
-    r"""A Monte Carlo estimate: ``value`` :math:`\pm` ``standard_error`` from ``n`` samples.
-
-    ``standard_error`` is the sample standard deviation (``ddof=1``) over
-    :math:`\sqrt{n}`; ``samples`` holds the per-trajectory values.
-    """
-
-    value: float
-    standard_error: float
-    n: int
-    samples: np.ndarray
-
-    def interval(self, z: float = 1.96) -> tuple[float, float]:
-        """``value -+ z * standard_error``."""
-        return self.value - z * self.standard_error, self.value + z * self.standard_error
-
-    def __repr__(self) -> str:
-        return f"Estimate({self.value:.6g} ± {self.standard_error:.3g}, n={self.n})"
-
-
-def _estimate(samples: np.ndarray) -> Estimate:
-    n = len(samples)
-    se = float(np.std(samples, ddof=1) / math.sqrt(n)) if n > 1 else float("nan")
-    return Estimate(float(np.mean(samples)), se, n, samples)
-
-
-def estimate_expected_return(
-    world, policy, n: int, seed: int | np.random.Generator | None = None, horizon: int | None = None,
-    max_steps: int = DEFAULT_MAX_STEPS,
-) -> Estimate:
-    r"""Monte Carlo :math:`\hat J = \frac1N \sum_i G_0(\tau_i)` from ``n`` sampled trajectories."""
-    mdp = as_mdp(world)
-    batch = rollout_batch(mdp, policy, n, seed=seed, horizon=horizon, max_steps=max_steps)
-    returns = batch.returns(mdp.gamma)
-    samples = returns[:, 0] if returns.shape[1] else np.zeros(batch.n)
-    return _estimate(samples)
-
-
-def estimate_surrogate_objective(
-    world, policy, n: int, seed: int | np.random.Generator | None = None, horizon: int | None = None,
-    gamma_t: bool = False, max_steps: int = DEFAULT_MAX_STEPS,
-) -> Estimate:
-    r"""Monte Carlo estimate of :math:`\mathbb{E}[\sum_t G_t \log \pi(a_t|s_t)]` from ``n`` trajectories."""
-    mdp = as_mdp(world)
-    policy = mdp.check_policy(policy)
-    batch = rollout_batch(mdp, policy, n, seed=seed, horizon=horizon, max_steps=max_steps)
-    returns = batch.returns(mdp.gamma)
-    weights = mdp.gamma ** np.arange(returns.shape[1]) if gamma_t else np.ones(returns.shape[1])
-    samples = (weights[None, :] * returns * batch.log_probs(policy)).sum(axis=1)
-    return _estimate(samples)
+    return trajectory_moments(mdp, policy, horizon, statistic, limit)

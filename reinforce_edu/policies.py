@@ -13,6 +13,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .mdp import as_mdp
+from .validation import check_unit_interval
 
 
 def uniform_policy(world) -> np.ndarray:
@@ -22,7 +23,10 @@ def uniform_policy(world) -> np.ndarray:
 
 
 def softmax(logits, axis: int = -1) -> np.ndarray:
-    r""":math:`\mathrm{softmax}(z)_a = e^{z_a} / \sum_b e^{z_b}`, computed stably (the max is subtracted first)."""
+    r""":math:`\mathrm{softmax}(z)_a = e^{z_a} / \sum_b e^{z_b}`, computed stably (the max is subtracted first).
+
+    Equation ``eq-softmax``.
+    """
     z = np.asarray(logits, dtype=np.float64)
     if not np.isfinite(z).all():
         index = tuple(int(i) for i in np.argwhere(~np.isfinite(z))[0])
@@ -33,7 +37,10 @@ def softmax(logits, axis: int = -1) -> np.ndarray:
 
 
 def softmax_policy(logits) -> np.ndarray:
-    r"""The tabular softmax policy :math:`\pi_\theta(a \mid s) = \mathrm{softmax}(\theta_s)_a` of a logits table (S, A)."""
+    r"""The tabular softmax policy :math:`\pi_\theta(a \mid s) = \mathrm{softmax}(\theta_s)_a` of logits (S, A).
+
+    Equation ``eq-softmax``, applied to each state's row of logits.
+    """
     logits = np.asarray(logits, dtype=np.float64)
     if logits.ndim != 2:
         raise ValueError(f"logits must have shape (S, A), got {logits.shape}")
@@ -66,11 +73,45 @@ def deterministic_policy(world, actions: Sequence[int] | Mapping[int, int]) -> n
     return policy
 
 
+def policy_with_probabilities(world, choices: Mapping[int, tuple[int, float]], base=None) -> np.ndarray:
+    r"""A policy that gives chosen actions chosen probabilities, spreading the rest evenly.
+
+    For each ``state: (action, probability)`` in ``choices`` the row becomes
+    :math:`\pi(\text{action} \mid \text{state}) = p` and :math:`(1 - p) / (A - 1)`
+    on every other action.  Rows not in ``choices`` come from ``base``
+    (default: uniform).  Used to set up the notes' worked example, where only
+    the probabilities of the actions actually taken are given.
+
+    Returns
+    -------
+    ndarray, shape (S, A)
+    """
+    mdp = as_mdp(world)
+    policy = uniform_policy(mdp) if base is None else mdp.check_policy(base).copy()
+    for state, (action, probability) in choices.items():
+        state, action, probability = int(state), int(action), float(probability)
+        if not 0 <= state < mdp.n_states:
+            raise ValueError(f"choices: state {state} is not a state index in [0, {mdp.n_states})")
+        if not 0 <= action < mdp.n_actions:
+            raise ValueError(
+                f"choices: action {action} of state {state} is not an action index in [0, {mdp.n_actions})"
+            )
+        if not 0.0 <= probability <= 1.0:
+            raise ValueError(
+                f"choices: the probability of action {action} in state {state} must lie in [0, 1], got {probability}"
+            )
+        policy[state] = (1.0 - probability) / (mdp.n_actions - 1)
+        policy[state, action] = probability
+    return mdp.check_policy(policy)
+
+
 def epsilon_greedy(policy, epsilon: float) -> np.ndarray:
-    """Mix a policy with the uniform one: ``(1 - epsilon) * policy + epsilon / A``."""
+    """Mix a policy with the uniform one: ``(1 - epsilon) * policy + epsilon / A``.
+
+    Equation ``eq-epsilon-greedy``.
+    """
     policy = np.asarray(policy, dtype=np.float64)
-    if not 0.0 <= epsilon <= 1.0:
-        raise ValueError(f"epsilon must lie in [0, 1], got {epsilon}")
+    epsilon = check_unit_interval(epsilon, "epsilon")
     return (1.0 - epsilon) * policy + epsilon / policy.shape[1]
 
 

@@ -112,6 +112,8 @@ def state_features(world: Any, coordinates: Any = None) -> np.ndarray:
 class PolicyModel(nn.Module, metaclass=ABCMeta):
     r"""A softmax policy over ``n_actions`` actions for ``n_states`` indexed states.
 
+    Equation ``eq-softmax``.
+
     Subclasses define :meth:`forward` (state indices to logits); everything else
     follows from it.  ``states`` may be a Python int, a numpy integer array or a
     ``torch.long`` tensor of any shape ``(...)``; results have shape ``(..., A)``
@@ -164,11 +166,17 @@ class PolicyModel(nn.Module, metaclass=ABCMeta):
         return self(states)
 
     def probs(self, states: Any) -> torch.Tensor:
-        r""":math:`\pi_\theta(\cdot \mid s) = \mathrm{softmax}(z_\theta(s))`, shape ``(..., A)``."""
+        r""":math:`\pi_\theta(\cdot \mid s) = \mathrm{softmax}(z_\theta(s))`, shape ``(..., A)``.
+
+        Equation ``eq-softmax``.
+        """
         return torch.softmax(self(states), dim=-1)
 
     def log_probs(self, states: Any) -> torch.Tensor:
-        r""":math:`\log \pi_\theta(\cdot \mid s)` for every action, shape ``(..., A)`` (a stable log-softmax)."""
+        r""":math:`\log \pi_\theta(\cdot \mid s)` for every action, shape ``(..., A)`` (a stable log-softmax).
+
+        Equation ``eq-softmax``.
+        """
         return torch.log_softmax(self(states), dim=-1)
 
     def log_prob(self, states: Any, actions: Any) -> torch.Tensor:
@@ -204,6 +212,8 @@ class PolicyModel(nn.Module, metaclass=ABCMeta):
 class TabularSoftmaxPolicy(PolicyModel):
     r"""A logits table :math:`\theta` of shape (S, A): :math:`\pi_\theta(a \mid s) = \mathrm{softmax}(\theta_s)_a`.
 
+    Equation ``eq-softmax``.
+
     Parameters
     ----------
     world : GridWorld, TabularMDP or int
@@ -223,10 +233,15 @@ class TabularSoftmaxPolicy(PolicyModel):
         ``theta[s, a]`` is the logit of action ``a`` in state ``s``.
     """
 
-    def __init__(self, world: Any, n_actions: int | None = None, init_std: float = 0.0, seed: int | torch.Generator | None = None):
+    def __init__(
+        self, world: Any, n_actions: int | None = None, init_std: float = 0.0,
+        seed: int | torch.Generator | None = None,
+    ):
         if isinstance(world, (int, np.integer)) and not isinstance(world, bool):
             if n_actions is None:
-                raise TypeError("TabularSoftmaxPolicy(n_states, n_actions): give n_actions when the first argument is a number")
+                raise TypeError(
+                    "TabularSoftmaxPolicy(n_states, n_actions): give n_actions when the first argument is a number"
+                )
             n_states = int(world)
         else:
             mdp = as_mdp(world)
@@ -372,7 +387,8 @@ def greedy_path(world: Any, policy: Any, max_steps: int = 100) -> list[int]:
         if mdp.terminal[state]:
             break
         action = int(np.argmax(table[state]))
-        state = int(np.argmax(mdp.transitions[state, action]))
+        next_states, probabilities, _ = mdp.outcomes(state, action)  # the support of P(.|s, a), in state order
+        state = int(next_states[np.argmax(probabilities)])  # the most likely next state (the first of a tie)
         if state in path:
             path.append(state)
             break

@@ -16,7 +16,8 @@ episode can never run forever.
 line for line (steps 1 to 4), in the project's names.  Everything the notes'
 loop does not do -- recording a history, scoring the policy exactly every few
 episodes, stopping early, noticing divergence -- is delegated to
-:class:`NotesLoopLog`, so the loop stays the notes' loop.  Two small changes,
+:class:`NotesLoopLog` (with the run records of :mod:`reinforce_edu.runs`), so the
+loop stays the notes' loop.  Its settings are one :class:`NotesLoopConfig`.  Two small changes,
 neither of which changes a number: sampling runs under ``torch.no_grad()`` (the
 notes build a gradient graph for the sampled action and throw it away), and
 randomness comes from seeds passed in (a ``torch.Generator`` for the actions,
@@ -37,87 +38,138 @@ second.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
 
 from .envs import TabularEnv
-from .policy_models import PolicyModel, PolicyNetwork, TabularSoftmaxPolicy
-from .trainer import (
+from .policy_models import POLICY_KINDS, PolicyModel, TabularSoftmaxPolicy, make_policy
+from .runs import (
+    Recorder,
     Scorer,
-    TrainerConfig,
     TrainingResult,
-    _Recorder,
     check_finite_policy,
-    check_gamma,
-    check_learning_rate,
-    check_positive_int,
-    relative_gap,
-    resolve_world,
+    check_model_fits,
+    episode_returns,
+    finish_run,
     progress_bar,
+    relative_gap,
+    replace_fields,
     torch_single_thread,
 )
+from .validation import check_choice, check_gamma, check_non_negative_int, check_positive_float, check_positive_int
+from .worlds import resolve_world
 
 #: Episodes within which the notes' loop comes within 1% of the optimum on the Figure 1 world with seed 0
 #: (measured 6,700; see the module docstring).  The tests train for at most this many episodes.
 FIGURE1_EPISODES_TO_1_PERCENT = 7_000
 
 
+@dataclass(frozen=True)
+class NotesLoopConfig:
+    """Every setting of :func:`train_notes_loop`, one field each; the defaults are the notes'."""
+
+    num_episodes: int = 10_000
+    """Number of episodes, hence of gradient steps (the notes' 10,000). Positive."""
+
+    learning_rate: float = 1e-3
+    """Adam's step size (the notes' :math:`10^{-3}`). Finite and positive."""
+
+    gamma: float = 0.99
+    """Discount of the returns :math:`G_t` (the notes' 0.99), in [0, 1]."""
+
+    seed: int = 0
+    """Seeds the initial weights, the action draws and the environment."""
+
+    max_steps: int = 100
+    """The environment truncates an episode after this many steps. Positive."""
+
+    model: str = "network"
+    """The policy model when none is passed: ``"network"`` (the notes' ``PolicyNetwork``) or ``"tabular"``.
+    When a model is passed, the kind of that model."""
+
+    evaluate_every: int = 50
+    """Score the policy exactly (:class:`~reinforce_edu.runs.Scorer`) every this many episodes, for the
+    learning curve. Positive."""
+
+    stop_within: float | None = None
+    """Stop at the first evaluation within this fraction of the optimum (e.g. 0.01); the notes' loop has no
+    such test, so the default ``None`` never stops."""
+
+    progress: bool | None = None
+    """tqdm progress bar: ``True``, ``False``, or ``None`` for "when stderr is a terminal"."""
+
+    time_limit: float | None = None
+    """Stop after this many seconds of wall time (benchmarks use it as a budget); ``None``: no limit."""
+
+    def __post_init__(self) -> None:
+        check_positive_int(self.num_episodes, "num_episodes")
+        check_positive_float(self.learning_rate, "learning_rate")
+        check_gamma(self.gamma)
+        check_positive_int(self.max_steps, "max_steps")
+        check_choice(self.model, "model", POLICY_KINDS)
+        check_positive_int(self.evaluate_every, "evaluate_every")
+        if self.stop_within is not None and not (0 <= float(self.stop_within) < 1):
+            raise ValueError(f"stop_within must lie in [0, 1) or be None, got {self.stop_within}")
+        check_non_negative_int(self.seed, "seed")
+        if self.time_limit is not None and not (float(self.time_limit) > 0):
+            raise ValueError(f"time_limit must be a positive number of seconds or None, got {self.time_limit}")
+
+    @property
+    def num_updates(self) -> int:
+        """One gradient step per episode: ``num_episodes``."""
+        return self.num_episodes
+
+    @property
+    def episodes_per_update(self) -> int:
+        """The notes' loop trains on one episode per update."""
+        return 1
+
+
+def notes_loop_config(config: NotesLoopConfig | None = None, **overrides: Any) -> NotesLoopConfig:
+    """``config`` (default :class:`NotesLoopConfig`) with some fields replaced; unknown names are an error."""
+    return replace_fields(NotesLoopConfig() if config is None else config, overrides, "option(s) of the notes' loop")
+
+
 def train_notes_loop(
     world: Any = "figure1",
-    num_episodes: int = 10_000,
-    learning_rate: float = 1e-3,
-    gamma: float = 0.99,
-    seed: int = 0,
-    max_steps: int = 100,
+    config: NotesLoopConfig | None = None,
+    *,
     policy: PolicyModel | None = None,
-    evaluate_every: int = 50,
-    stop_within: float | None = None,
-    progress: bool | None = None,
-    time_limit: float | None = None,
+    **overrides: Any,
 ) -> TrainingResult:
     r"""REINFORCE exactly as the notes' loop: one trajectory, one Adam step, repeat.
+
+    Equations ``eq-return`` and ``eq-reinforce-loss``.
 
     Parameters
     ----------
     world : GridWorld, TabularMDP or str
         Where to train (a name such as ``"figure1"`` works too).
-    num_episodes : int
-        Number of episodes, hence of gradient steps (the notes' 10,000).
-    learning_rate : float
-        Adam's step size (the notes' :math:`10^{-3}`). Finite and positive.
-    gamma : float
-        Discount of the returns :math:`G_t` (the notes' 0.99), in [0, 1].
-    seed : int
-        Seeds the initial weights, the action draws and the environment.
-    max_steps : int
-        The environment truncates an episode after this many steps.
+    config : NotesLoopConfig, optional
+        The settings (default the notes'); keyword ``overrides`` replace single fields
+        (``train_notes_loop("figure1", num_episodes=3000, seed=0)``).
     policy : PolicyModel, optional
-        Start from this model; default ``PolicyNetwork(world, seed=seed)``.
-    evaluate_every : int
-        Score the policy exactly (:func:`~reinforce_edu.objective.expected_return`)
-        every this many episodes, for the learning curve.
-    stop_within : float, optional
-        Stop at the first evaluation within this fraction of the optimum
-        (e.g. 0.01); the notes' loop has no such test, so the default never stops.
-    progress : bool, optional
-        tqdm progress bar (default: when stderr is a terminal).
-    time_limit : float, optional
-        Stop after this many seconds of wall time (benchmarks use it as a budget).
+        Start from this model (trained in place); default ``make_policy(world, config.model, seed)``,
+        the notes' ``PolicyNetwork(world, seed=seed)``.
 
     Returns
     -------
     TrainingResult
         ``trainer == "notes"``; the history has one row per episode.
     """
+    config = notes_loop_config(config, **overrides)
+    learning_rate, seed, max_steps = config.learning_rate, config.seed, config.max_steps
+    gamma = config.gamma
     world, mdp = resolve_world(world)
-    log = NotesLoopLog(world, mdp, num_episodes, learning_rate, gamma, seed, max_steps, policy,
-                       evaluate_every, stop_within, progress, time_limit)
+    log = NotesLoopLog(world, mdp, config, policy)
     env = TabularEnv(world, max_steps=max_steps)  # speaks the Gymnasium API
-    policy = PolicyNetwork(world, seed=seed) if policy is None else policy  # state -> action logits
+    policy = make_policy(world, config.model, seed=seed) if policy is None else policy  # state -> action logits
     optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
     generator = torch.Generator().manual_seed(seed)  # the randomness of the sampled actions
 
@@ -166,36 +218,32 @@ def train_notes_loop(
 class NotesLoopLog:
     """The bookkeeping of :func:`train_notes_loop`, kept out of the loop so the loop reads like the notes.
 
-    Checks the arguments, yields episode numbers (with a progress bar), scores
+    Checks the policy, yields episode numbers (with a progress bar), scores
     the policy exactly every ``evaluate_every`` episodes, records one history
     row per episode, stops early when asked, and turns a diverged policy into a
     ``ValueError`` that names the episode.
+
+    Parameters
+    ----------
+    world : GridWorld, TabularMDP or GymnasiumGrid
+    mdp : TabularMDP
+        ``world``'s MDP.
+    config : NotesLoopConfig
+    policy : PolicyModel or None
+        The model passed to :func:`train_notes_loop`; its kind becomes ``config.model``.
     """
 
-    def __init__(self, world, mdp, num_episodes, learning_rate, gamma, seed, max_steps, policy,
-                 evaluate_every, stop_within, progress, time_limit=None):
-        self.num_episodes = check_positive_int("num_episodes", num_episodes)
-        kind = "tabular" if isinstance(policy, TabularSoftmaxPolicy) else "network"
-        self.config = TrainerConfig(
-            num_updates=self.num_episodes, episodes_per_update=1, learning_rate=check_learning_rate(learning_rate),
-            gamma=check_gamma(gamma), max_steps=max_steps, model=kind, reward_to_go=True, gamma_t=False,
-            baseline="none", evaluate_every=evaluate_every, stop_within=stop_within, seed=seed, progress=progress,
-            hidden_sizes=getattr(policy, "hidden_sizes", (32,)),
-        )
+    def __init__(self, world: Any, mdp, config: NotesLoopConfig, policy: PolicyModel | None = None):
         if policy is not None:
-            if not isinstance(policy, PolicyModel):
-                raise TypeError(f"policy must be a PolicyModel, got {type(policy).__name__}")
-            if (policy.n_states, policy.n_actions) != (mdp.n_states, mdp.n_actions):
-                raise ValueError(
-                    f"the policy has (S, A) = ({policy.n_states}, {policy.n_actions}) but the world has "
-                    f"({mdp.n_states}, {mdp.n_actions})"
-                )
-        if time_limit is not None and not (float(time_limit) > 0):
-            raise ValueError(f"time_limit must be a positive number of seconds or None, got {time_limit}")
-        self.time_limit = None if time_limit is None else float(time_limit)
+            check_model_fits(policy, mdp)
+            kind = "tabular" if isinstance(policy, TabularSoftmaxPolicy) else "network"
+            config = dataclasses.replace(config, model=kind)
+        self.config = config
+        self.num_episodes = config.num_episodes
+        self.time_limit = None if config.time_limit is None else float(config.time_limit)
         self.world, self.mdp = world, mdp
-        self.scorer = Scorer(mdp, self.config.gamma)
-        self.recorder = _Recorder(record_tables=True)
+        self.scorer = Scorer(mdp, config.gamma)
+        self.recorder = Recorder(record_tables=True)
         self.score_gamma = mdp.gamma
         self.steps = 0
         self.start = time.perf_counter()
@@ -205,18 +253,20 @@ class NotesLoopLog:
 
     def episodes(self, policy: PolicyModel):
         """Episode numbers ``0, 1, ...``; scores the policy before each evaluated episode."""
-        bar = progress_bar(self.config.progress, range(self.num_episodes), desc="notes' loop", unit="episode", leave=False)
+        config = self.config
+        bar = progress_bar(config.progress, range(self.num_episodes), desc="notes' loop", unit="episode", leave=False)
         for episode in bar:
             self.row_seconds = time.perf_counter() - self.start
             if self.time_limit is not None and self.row_seconds > self.time_limit:
                 break
             self.exact, self.table = (float("nan"), float("nan")), None
-            if episode % self.config.evaluate_every == 0:
+            if episode % config.evaluate_every == 0:
                 self.table = policy.table()
-                check_finite_policy(self.table, episode, self.config, what="episode")
+                check_finite_policy(self.table, episode, config.learning_rate, what="episode")
                 self.exact = self.scorer.score(self.table)
                 bar.set_postfix(J=f"{self.exact[0]:.3f}", optimum=f"{self.scorer.optimal_return:.3f}")
-                if self.config.stop_within is not None and relative_gap(self.exact[0], self.scorer.optimal_return) <= self.config.stop_within:
+                gap = relative_gap(self.exact[0], self.scorer.optimal_return)
+                if config.stop_within is not None and gap <= config.stop_within:
                     break
             yield episode
         bar.close()
@@ -236,7 +286,7 @@ class NotesLoopLog:
             )
         with torch.no_grad():
             entropy = float(policy.entropy(np.asarray(states, dtype=np.int64)).mean())
-        sampled = float(np.dot(self.score_gamma ** np.arange(len(rewards)), rewards))  # G_0, world discount
+        sampled = float(episode_returns(rewards, self.score_gamma))  # G_0, world discount
         self.recorder.add(
             self.table, update=episode, episodes=episode, steps=self.steps, seconds=self.row_seconds,
             mean_return=sampled, exact_return=self.exact[0], exact_discounted_return=self.exact[1],
@@ -245,13 +295,5 @@ class NotesLoopLog:
         self.steps += len(rewards)
 
     def result(self, policy: PolicyModel) -> TrainingResult:
-        """The :class:`TrainingResult` of the run: the final policy scored exactly."""
-        table = policy.table()
-        check_finite_policy(table, len(self.recorder.rows["update"]), self.config, what="episode")
-        final, final_discounted = self.scorer.score(table)
-        return TrainingResult(
-            policy=policy, table=table, final_return=final, final_discounted_return=final_discounted,
-            optimal_return=self.scorer.optimal_return, optimal_discounted_return=self.scorer.optimal_discounted_return,
-            history=self.recorder.history((self.mdp.n_states, self.mdp.n_actions)), config=self.config,
-            trainer="notes", seconds=time.perf_counter() - self.start, world=self.world,
-        )
+        """The :class:`~reinforce_edu.runs.TrainingResult` of the run: the final policy scored exactly."""
+        return finish_run(policy, self.scorer, self.recorder, self.config, "notes", self.start, self.world, "episode")

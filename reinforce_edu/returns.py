@@ -20,19 +20,18 @@ from typing import Any
 
 import numpy as np
 
+from .validation import check_gamma, check_non_negative_int
 
-def _check_gamma(gamma: Any) -> float:
-    try:
-        value = float(gamma)
-    except (TypeError, ValueError):
-        raise TypeError(f"gamma must be a number, got {gamma!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
-    return value
+
+def _is_tensor(value: Any) -> bool:
+    """True for a torch tensor, recognised without importing torch (``import reinforce_edu`` stays torch-free)."""
+    return hasattr(value, "detach") and hasattr(value, "new_zeros")
 
 
 def discounted_returns(rewards: Any, gamma: float = 1.0):
     r"""Every return :math:`G_t` of one reward sequence, computed backward.
+
+    Equations ``eq-return`` and ``eq-returns-recursion``.
 
     Parameters
     ----------
@@ -53,14 +52,14 @@ def discounted_returns(rewards: Any, gamma: float = 1.0):
     >>> discounted_returns([-1, -1, -1, 5])
     [2.0, 3.0, 4.0, 5.0]
     """
-    gamma = _check_gamma(gamma)
-    try:
-        import torch
-    except ImportError:  # pragma: no cover - torch is a dependency
-        torch = None
-    if torch is not None and isinstance(rewards, torch.Tensor):
+    gamma = check_gamma(gamma)
+    if _is_tensor(rewards):
+        import torch  # only a tensor input needs torch: import reinforce_edu stays torch-free
+
         if rewards.ndim != 1:
-            raise ValueError(f"rewards must be one-dimensional, got shape {tuple(rewards.shape)}; use discounted_returns_batch")
+            raise ValueError(
+                f"rewards must be one-dimensional, got shape {tuple(rewards.shape)}; use discounted_returns_batch"
+            )
         out = []
         running = torch.zeros((), dtype=rewards.dtype, device=rewards.device)
         for t in range(rewards.shape[0] - 1, -1, -1):
@@ -87,6 +86,8 @@ def discounted_returns(rewards: Any, gamma: float = 1.0):
 def discounted_returns_batch(rewards: Any, mask: Any = None, gamma: float = 1.0):
     r"""Returns for a padded batch of episodes, time second: ``rewards[i, t]``.
 
+    Equation ``eq-return``.
+
     Parameters
     ----------
     rewards : numpy.ndarray or torch.Tensor, shape (N, T)
@@ -106,13 +107,11 @@ def discounted_returns_batch(rewards: Any, mask: Any = None, gamma: float = 1.0)
     The loop runs over time only (``T`` vectorised steps over the batch); it is
     tested equal to :func:`discounted_returns` episode by episode.
     """
-    gamma = _check_gamma(gamma)
-    try:
-        import torch
-    except ImportError:  # pragma: no cover
-        torch = None
-    is_tensor = torch is not None and isinstance(rewards, torch.Tensor)
+    gamma = check_gamma(gamma)
+    is_tensor = _is_tensor(rewards)
     if is_tensor:
+        import torch  # only a tensor input needs torch: import reinforce_edu stays torch-free
+
         r = rewards
         m = torch.ones_like(r, dtype=torch.bool) if mask is None else torch.as_tensor(mask, device=r.device).bool()
     else:
@@ -127,7 +126,10 @@ def discounted_returns_batch(rewards: Any, mask: Any = None, gamma: float = 1.0)
         gaps = (~m_np[:, :-1]) & m_np[:, 1:]
         if gaps.any():
             i, t = (int(v) for v in np.argwhere(gaps)[0])
-            raise ValueError(f"mask must be true on a prefix of each row, but episode {i} has a real step at t = {t + 1} after padding at t = {t}")
+            raise ValueError(
+                f"mask must be true on a prefix of each row, but episode {i} has a real step at t = {t + 1} "
+                f"after padding at t = {t}"
+            )
     if is_tensor:
         r = torch.where(m, r, torch.zeros_like(r))
         columns = []
@@ -150,13 +152,18 @@ def discounted_returns_batch(rewards: Any, mask: Any = None, gamma: float = 1.0)
 
 
 def discount_powers(length: int, gamma: float) -> np.ndarray:
-    r"""``[1, gamma, gamma^2, ..., gamma^(length-1)]``: the weights :math:`\gamma^k` of a return."""
-    gamma = _check_gamma(gamma)
+    r"""``[1, gamma, gamma^2, ..., gamma^(length-1)]``: the weights :math:`\gamma^k` of a return.
+
+    Equation ``eq-return``.
+    """
+    gamma = check_gamma(gamma)
     return gamma ** np.arange(int(length), dtype=np.float64)
 
 
 def net_return(reward: float, steps: int, step_cost: float = -1.0, gamma: float = 1.0) -> float:
     r"""Return of a path that pays ``step_cost`` on ``steps`` moves, then ``reward`` on entering the goal.
+
+    Equation ``eq-returns-undiscounted``.
 
     The notes compare a 3-step and a 10-step path to the +5: counting one unit
     of fuel per step, they net ``5 - 3 = 2`` and ``5 - 10 = -5``.  In the grid
@@ -166,8 +173,7 @@ def net_return(reward: float, steps: int, step_cost: float = -1.0, gamma: float 
     ``c`` and reward ``R``; the Figure 1 path (3 paid moves, then +5) is
     ``net_return(5, 3) == 2``.
     """
-    if int(steps) < 0:
-        raise ValueError(f"steps must be non-negative, got {steps}")
-    rewards = [float(step_cost)] * int(steps) + [float(reward)]
+    steps = check_non_negative_int(steps, "steps")
+    rewards = [float(step_cost)] * steps + [float(reward)]
     weights = discount_powers(len(rewards), gamma)
     return float(np.dot(weights, rewards))

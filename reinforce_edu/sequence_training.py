@@ -14,33 +14,37 @@ task's prefix states, so ``model.table()`` is an (S, V) array that the exact
 tools score: :func:`~reinforce_edu.objective.expected_return` of the task's
 MDP is the exact expected reward.
 
-One update (:func:`train_on_task`): for each prompt sample a group of ``G``
-answers in lockstep (:func:`~reinforce_edu.envs.rollout_batch`, one policy
+One update (:func:`train_on_task`): for each prompt sample a group of
+``group_size`` (:math:`K`) answers in lockstep (:func:`~reinforce_edu.sampling.rollout_batch`, one policy
 evaluation per update), compute advantages with a group estimator, and take
 an optimiser step on
 
-.. math:: L(\theta) = -\frac{1}{G} \sum_i A_i w_i \sum_t \log \pi_\theta(o_{i,t} \mid o_{i,<t})
-          + \beta \frac{1}{G} \sum_i w_i \sum_t \mathrm{KL}\big(\pi_\theta(\cdot \mid o_{i,<t}) \,\|\, \pi_{\mathrm{ref}}(\cdot \mid o_{i,<t})\big),
+.. math::
+
+    L(\theta) = -\frac{1}{K} \sum_i A_i w_i \sum_t \log \pi_\theta(o_{i,t} \mid o_{i,<t})
+    + \beta \frac{1}{K} \sum_i w_i \sum_t
+      \mathrm{KL}\big(\pi_\theta(\cdot \mid o_{i,<t}) \,\|\, \pi_{\mathrm{ref}}(\cdot \mid o_{i,<t})\big),
 
 whose negative gradient (without the KL term) is the update ``u`` of
-:mod:`reinforce_edu.group_estimators`.
+:mod:`reinforce_edu.group_estimators` (equation ``eq-group-update``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch import nn
 
-from .envs import rollout_batch
 from .group_estimators import ESTIMATORS, get_estimator, group_advantages
 from .mdp import TabularMDP
 from .objective import expected_return
-from .policy_models import DTYPE, PolicyModel, TabularSoftmaxPolicy, make_generator
+from .policy_models import DTYPE, PolicyModel, make_generator, make_policy
+from .sampling import rollout_batch
 from .sequences import SequenceTask
+from .validation import check_choice, check_positive_float, check_positive_int
 
 
 class TinyLanguageModel(PolicyModel):
@@ -55,14 +59,18 @@ class TinyLanguageModel(PolicyModel):
     seed : int or torch.Generator
     """
 
-    def __init__(self, task: SequenceTask, embedding_size: int = 16, hidden_size: int = 32, seed: int | torch.Generator | None = 0):
+    def __init__(
+        self, task: SequenceTask, embedding_size: int = 16, hidden_size: int = 32,
+        seed: int | torch.Generator | None = 0,
+    ):
         super().__init__(task.n_states, task.n_actions)
         for name, value in (("embedding_size", embedding_size), ("hidden_size", hidden_size)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+            check_positive_int(value, name)
         generator = make_generator(seed)
         L, V = task.max_length, task.n_actions
-        self.prompt_embedding = nn.Parameter(torch.randn(len(task.prompts), embedding_size, generator=generator, dtype=DTYPE) * 0.5)
+        self.prompt_embedding = nn.Parameter(
+            torch.randn(len(task.prompts), embedding_size, generator=generator, dtype=DTYPE) * 0.5
+        )
         # token_embedding[k, v]: token v written at position k
         self.token_embedding = nn.Parameter(torch.randn(L, V, embedding_size, generator=generator, dtype=DTYPE) * 0.5)
         self.hidden = nn.Linear(embedding_size, hidden_size, dtype=DTYPE)
@@ -94,82 +102,100 @@ MODELS = ("tabular", "tiny_lm")
 
 
 def make_sequence_policy(task: SequenceTask, model: str = "tiny_lm", seed: int = 0) -> PolicyModel:
-    """A tabular prefix policy (``"tabular"``, uniform start) or a :class:`TinyLanguageModel` (``"tiny_lm"``)."""
+    """A tabular prefix policy (``"tabular"``, uniform start) or a :class:`TinyLanguageModel` (``"tiny_lm"``).
+
+    The tabular one comes from :func:`~reinforce_edu.policy_models.make_policy`, as the trainers' models do.
+    """
+    check_choice(model, "model", MODELS)
     if model == "tabular":
-        return TabularSoftmaxPolicy(task.n_states, task.n_actions)
-    if model == "tiny_lm":
-        return TinyLanguageModel(task, seed=seed)
-    raise ValueError(f"unknown model {model!r}; valid models are {MODELS}")
+        return make_policy(task.n_states, "tabular", seed=seed, n_actions=task.n_actions)  # zero logits: uniform
+    return TinyLanguageModel(task, seed=seed)
 
 
 @dataclass(frozen=True)
 class SequenceTrainingConfig:
-    """Settings of :func:`train_on_task`.
-
-    Attributes
-    ----------
-    estimator : str
-        One of :data:`reinforce_edu.group_estimators.ESTIMATORS`.
-    group_size : int
-        Answers sampled per prompt per update (``G``).
-    num_updates : int
-        Optimiser steps.
-    learning_rate : float
-        Adam step size.
-    kl_coef : float
-        Weight :math:`\\beta` of the KL penalty to the frozen initial policy (0 = off).
-    model : {"tabular", "tiny_lm"}
-    seed : int
-        Seeds the model's initial weights and the sampling.
-    """
+    """Settings of :func:`train_on_task`, one field each."""
 
     estimator: str = "rloo"
+    """One of :data:`reinforce_edu.group_estimators.ESTIMATORS`."""
+
     group_size: int = 8
+    """Answers sampled per prompt per update (:math:`K`). Positive."""
+
     num_updates: int = 200
+    """Optimiser steps. Positive."""
+
     learning_rate: float = 0.05
+    """Adam step size. Finite and positive."""
+
     kl_coef: float = 0.0
+    """Weight :math:`\\beta \\ge 0` of the KL penalty to the frozen initial policy (0 = off)."""
+
     model: str = "tiny_lm"
+    """``"tabular"`` (a logits row per prefix) or ``"tiny_lm"`` (:class:`TinyLanguageModel`)."""
+
     seed: int = 0
+    """Seeds the model's initial weights and the sampling."""
 
     def __post_init__(self) -> None:
         get_estimator(self.estimator)
-        for name in ("group_size", "num_updates"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
-            raise ValueError(f"learning_rate must be a finite positive number, got {self.learning_rate}")
+        check_positive_int(self.group_size, "group_size")
+        check_positive_int(self.num_updates, "num_updates")
+        check_positive_float(self.learning_rate, "learning_rate")
         if not (math.isfinite(self.kl_coef) and self.kl_coef >= 0):
             raise ValueError(f"kl_coef must be a finite non-negative number, got {self.kl_coef}")
-        if self.model not in MODELS:
-            raise ValueError(f"unknown model {self.model!r}; valid models are {MODELS}")
+        check_choice(self.model, "model", MODELS)
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
+class SequenceTrainingHistory:
+    """Per-update figures of :func:`train_on_task` (like :class:`~reinforce_edu.runs.TrainingHistory`).
+
+    Attributes
+    ----------
+    expected_reward : ndarray, shape (K + 1,)
+        Exact :math:`J` of the policy before the first update and after each of the ``K`` updates.
+    mean_reward : ndarray, shape (K,)
+        Mean sampled reward of update ``k``'s answers (every prompt's group).
+    grad_norm : ndarray, shape (K,)
+        Euclidean norm of update ``k``'s loss gradient.
+    """
+
+    expected_reward: np.ndarray
+    mean_reward: np.ndarray
+    grad_norm: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.mean_reward)
+
+
+@dataclass(frozen=True, eq=False)
 class SequenceTrainingResult:
-    """What :func:`train_on_task` returns: the trained ``policy`` and per-update ``history`` lists."""
+    """What :func:`train_on_task` returns: the settings, the trained ``policy`` model and its history."""
 
     config: SequenceTrainingConfig
     policy: PolicyModel
-    history: dict = field(default_factory=dict)
+    history: SequenceTrainingHistory
 
     @property
     def final_expected_reward(self) -> float:
-        return self.history["expected_reward"][-1]
+        """Exact :math:`J` of the trained policy."""
+        return float(self.history.expected_reward[-1])
 
 
 def _prompt_mdps(task: SequenceTask, mdp: TabularMDP) -> list[TabularMDP]:
-    """One MDP per prompt, starting at that prompt (the same tree, another rho_0)."""
-    out = []
-    for prompt_id in range(len(task.prompts)):
-        initial = np.zeros(mdp.n_states)
-        initial[task.state_index(prompt_id, ())] = 1.0
-        out.append(TabularMDP(mdp.transitions, mdp.rewards, 1.0, initial, mdp.terminal, mdp.state_names, mdp.action_names))
-    return out
+    """One MDP per prompt, starting at that prompt (the same tree, another rho_0; undiscounted)."""
+    undiscounted = mdp.with_gamma(1.0)
+    return [undiscounted.with_initial(task.state_index(prompt_id, ())) for prompt_id in range(len(task.prompts))]
 
 
-def train_on_task(task: SequenceTask, config: SequenceTrainingConfig = SequenceTrainingConfig()) -> SequenceTrainingResult:
-    """Train a sequence policy with a group estimator; the history records the exact expected reward after each update."""
+def train_on_task(
+    task: SequenceTask, config: SequenceTrainingConfig = SequenceTrainingConfig(),
+) -> SequenceTrainingResult:
+    """Train a sequence policy with a group estimator (equation ``eq-group-update``).
+
+    The history records the exact expected reward after each update.
+    """
     estimator = get_estimator(config.estimator)
     mdp = task.to_mdp()
     prompt_mdps = _prompt_mdps(task, mdp)
@@ -180,47 +206,54 @@ def train_on_task(task: SequenceTask, config: SequenceTrainingConfig = SequenceT
             reference = torch.log_softmax(policy(torch.arange(task.n_states)), dim=-1).detach()
     optimizer = torch.optim.Adam(policy.parameters(), lr=config.learning_rate)
     rng = np.random.default_rng(config.seed)
-    G = config.group_size
-    history = {"expected_reward": [expected_return(mdp, policy.table())], "mean_reward": [], "grad_norm": []}
+    group_size = config.group_size
+    expected_rewards, mean_rewards, grad_norms = [expected_return(mdp, policy.table())], [], []
     for update in range(config.num_updates):
         table = policy.table()
         if not np.isfinite(table).all():
-            raise ValueError(f"the policy's probabilities became NaN or infinite at update {update}; lower learning_rate")
+            raise ValueError(
+                f"the policy's probabilities became NaN or infinite at update {update}; lower learning_rate"
+            )
         log_policy = torch.log_softmax(policy(torch.arange(task.n_states)), dim=-1)  # (S, V), one model call
         loss = torch.zeros((), dtype=DTYPE)
         rewards_seen = []
         for prompt_mdp in prompt_mdps:
-            batch = rollout_batch(prompt_mdp, table, G, seed=rng)
+            batch = rollout_batch(prompt_mdp, table, group_size, seed=rng)
             rewards = batch.rewards.sum(axis=1)  # the verifier's reward is paid once, at the end
             rewards_seen.append(rewards)
             advantages = torch.as_tensor(group_advantages(rewards, estimator), dtype=DTYPE)
             lengths = batch.lengths.astype(np.float64)
-            weights = torch.as_tensor(1.0 / lengths if estimator.length_normalise else np.ones(G), dtype=DTYPE)
+            weights = torch.as_tensor(1.0 / lengths if estimator.normalize_length else np.ones(group_size),
+                                      dtype=DTYPE)
             mask = torch.as_tensor(batch.mask, dtype=DTYPE)
             states = torch.as_tensor(batch.states[:, :-1])
             actions = torch.as_tensor(batch.actions)
             token_log_probs = log_policy[states, actions] * mask  # log pi(o_t | o_<t), zero on padding
             sequence_log_probs = token_log_probs.sum(dim=1)  # log pi(o) = sum_t log pi(o_t | o_<t)
-            loss = loss - (advantages * weights * sequence_log_probs).sum() / G
+            loss = loss - (advantages * weights * sequence_log_probs).sum() / group_size
             if reference is not None:
                 # Exact per-token KL(pi || pi_ref) at the visited prefixes.
                 kl = (log_policy.exp() * (log_policy - reference)).sum(dim=-1)[states] * mask
-                loss = loss + config.kl_coef * (weights * kl.sum(dim=1)).sum() / G
+                loss = loss + config.kl_coef * (weights * kl.sum(dim=1)).sum() / group_size
         optimizer.zero_grad()
         loss.backward()
         grad_norm = math.sqrt(sum(float((p.grad ** 2).sum()) for p in policy.parameters() if p.grad is not None))
         optimizer.step()
-        history["mean_reward"].append(float(np.mean(np.concatenate(rewards_seen))))
-        history["grad_norm"].append(grad_norm)
-        history["expected_reward"].append(expected_return(mdp, policy.table()))
+        mean_rewards.append(float(np.mean(np.concatenate(rewards_seen))))
+        grad_norms.append(grad_norm)
+        expected_rewards.append(expected_return(mdp, policy.table()))
+    history = SequenceTrainingHistory(np.asarray(expected_rewards, dtype=np.float64),
+                                      np.asarray(mean_rewards, dtype=np.float64), np.asarray(grad_norms))
     return SequenceTrainingResult(config, policy, history)
 
 
-def compare_estimators(task: SequenceTask, estimators=None, seeds=(0, 1, 2), **config_kwargs) -> dict[str, np.ndarray]:
+def compare_estimators(
+    task: SequenceTask, estimators=None, seeds=(0, 1, 2), **config_kwargs,
+) -> dict[str, np.ndarray]:
     """Exact expected-reward curves, shape (len(seeds), num_updates + 1), for each estimator."""
     curves = {}
     for name in estimators or ESTIMATORS:
-        runs = [train_on_task(task, SequenceTrainingConfig(estimator=name, seed=seed, **config_kwargs)).history["expected_reward"]
-                for seed in seeds]
+        runs = [train_on_task(task, SequenceTrainingConfig(estimator=name, seed=seed, **config_kwargs))
+                .history.expected_reward for seed in seeds]
         curves[name] = np.array(runs)
     return curves

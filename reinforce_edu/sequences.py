@@ -121,18 +121,25 @@ class SequenceTask:
             raise ValueError(f"the vocabulary needs at least 2 tokens, got {vocabulary}")
         if len(set(vocabulary)) != len(vocabulary):
             raise ValueError(f"vocabulary tokens must be distinct, got {vocabulary}")
-        if isinstance(self.max_length, bool) or not isinstance(self.max_length, (int, np.integer)) or self.max_length < 1:
+        length = self.max_length
+        if isinstance(length, bool) or not isinstance(length, (int, np.integer)) or length < 1:
             raise ValueError(f"max_length must be a positive integer, got {self.max_length!r}")
         if isinstance(self.verifier, str) and self.verifier not in VERIFIERS:
-            raise ValueError(f"unknown verifier {self.verifier!r}; valid verifiers are {sorted(VERIFIERS)} or a callable")
+            raise ValueError(
+                f"unknown verifier {self.verifier!r}; valid verifiers are {sorted(VERIFIERS)} or a callable"
+            )
         weights = self.prompt_weights
         if weights is not None:
             weights = tuple(float(w) for w in weights)
             if len(weights) != len(prompts) or min(weights) < 0 or sum(weights) <= 0:
-                raise ValueError(f"prompt_weights must be {len(prompts)} non-negative numbers with a positive sum, got {weights}")
+                raise ValueError(
+                    f"prompt_weights must be {len(prompts)} non-negative numbers with a positive sum, got {weights}"
+                )
         n_words = len(vocabulary) - (1 if EOS in vocabulary else 0)
         if len(prompts) * sum(n_words ** k for k in range(self.max_length)) > 200_000:
-            raise ValueError("the prefix tree would have more than 200,000 states; use fewer tokens or a shorter max_length")
+            raise ValueError(
+                "the prefix tree would have more than 200,000 states; use fewer tokens or a shorter max_length"
+            )
         word_ids = [i for i, t in enumerate(vocabulary) if t != EOS]
         prefixes = []
         for prompt_id in range(len(prompts)):
@@ -175,7 +182,9 @@ class SequenceTask:
     def state_index(self, prompt_id: int, prefix: Sequence[int]) -> int:
         key = (int(prompt_id), tuple(int(t) for t in prefix))
         if key not in self._index:  # type: ignore[attr-defined]
-            raise ValueError(f"({prompt_id}, {tuple(prefix)}) is not a prefix state (length < {self.max_length}, no <eos>)")
+            raise ValueError(
+                f"({prompt_id}, {tuple(prefix)}) is not a prefix state (length < {self.max_length}, no <eos>)"
+            )
         return self._index[key]  # type: ignore[attr-defined]
 
     def decode(self, tokens: Sequence[int]) -> str:

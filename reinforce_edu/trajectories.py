@@ -1,4 +1,4 @@
-r"""Trajectories :math:`\tau`: recording them, sampling them, weighing them, listing them all.
+r"""Trajectories :math:`\tau`: recording them (one, or a padded batch), weighing them, listing them all.
 
 A trajectory is :math:`\tau = (s_0, a_0, r_0, s_1, a_1, r_1, \ldots, s_T)`: ``T``
 actions, ``T`` rewards and ``T + 1`` states.  ``rewards[t]`` is paid for the
@@ -16,6 +16,9 @@ those cut at the horizon) sum to one.  The count grows like
 :math:`(|\mathcal{A}| \cdot b)^H` for a branching factor ``b`` of the dynamics,
 so :func:`enumerate_trajectories` counts first and refuses before doing any
 work when the count passes a limit.
+
+Sampling trajectories lives in :mod:`reinforce_edu.sampling`; :class:`TrajectoryBatch` is the
+padded record its batched sampler returns.
 """
 
 from __future__ import annotations
@@ -27,10 +30,15 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from .mdp import TabularMDP, as_mdp
-from .returns import discounted_returns
+from .returns import discounted_returns, discounted_returns_batch
+from .validation import check_non_negative_int
 
 #: Default refusal threshold of :func:`enumerate_trajectories`.
 ENUMERATION_LIMIT = 1_000_000
+
+#: Safety step limit of sampling without a horizon: an episode that has not
+#: terminated after this many steps is an error, never a hang.
+DEFAULT_MAX_STEPS = 10_000
 
 
 @dataclass(frozen=True)
@@ -63,10 +71,14 @@ class Trajectory:
         object.__setattr__(self, "rewards", tuple(float(r) for r in self.rewards))
         if len(self.states) != len(self.actions) + 1:
             raise ValueError(
-                f"a trajectory has one more state than actions, got {len(self.states)} states and {len(self.actions)} actions"
+                f"a trajectory has one more state than actions, got {len(self.states)} states and "
+                f"{len(self.actions)} actions"
             )
         if len(self.rewards) != len(self.actions):
-            raise ValueError(f"a trajectory has one reward per action, got {len(self.rewards)} rewards and {len(self.actions)} actions")
+            raise ValueError(
+                f"a trajectory has one reward per action, got {len(self.rewards)} rewards and "
+                f"{len(self.actions)} actions"
+            )
         if self.terminated and self.truncated:
             raise ValueError("a trajectory cannot be both terminated and truncated")
 
@@ -79,11 +91,17 @@ class Trajectory:
         return self.length
 
     def returns(self, gamma: float = 1.0) -> list[float]:
-        """:math:`G_t` for every ``t`` (see :func:`reinforce_edu.returns.discounted_returns`)."""
+        """:math:`G_t` for every ``t`` (see :func:`reinforce_edu.returns.discounted_returns`).
+
+        Equation ``eq-return``.
+        """
         return discounted_returns(list(self.rewards), gamma)
 
     def total_return(self, gamma: float = 1.0) -> float:
-        """:math:`G_0`, the (discounted) return of the whole episode (0 for an empty one)."""
+        """:math:`G_0`, the (discounted) return of the whole episode (0 for an empty one).
+
+        Equation ``eq-return``.
+        """
         returns = self.returns(gamma)
         return returns[0] if returns else 0.0
 
@@ -96,6 +114,62 @@ class Trajectory:
             parts.append(f"{sname(self.states[t])}, {aname(self.actions[t])}, {self.rewards[t]:+g}")
         parts.append(sname(self.states[-1]))
         return "(" + ", ".join(parts) + ")"
+
+
+@dataclass(frozen=True)
+class TrajectoryBatch:
+    """``N`` episodes padded to a common length ``T`` (time second).
+
+    Attributes
+    ----------
+    states : ndarray of int, shape (N, T + 1)
+        ``states[i, t]``; after an episode ends its last state is repeated.
+    actions : ndarray of int, shape (N, T)
+        ``actions[i, t]``; 0 on padding.
+    rewards : ndarray of float, shape (N, T)
+        ``rewards[i, t]``; 0 on padding.
+    mask : ndarray of bool, shape (N, T)
+        True where step ``t`` of episode ``i`` happened.
+    terminated : ndarray of bool, shape (N,)
+    lengths : ndarray of int, shape (N,)
+    """
+
+    states: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    mask: np.ndarray
+    terminated: np.ndarray
+    lengths: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.states.shape[0]
+
+    def returns(self, gamma: float) -> np.ndarray:
+        """``returns[i, t]`` :math:`= G_t` of episode ``i``, shape (N, T), zero on padding.
+
+        Equation ``eq-return``.
+        """
+        return discounted_returns_batch(self.rewards, self.mask, gamma)
+
+    def log_probs(self, policy: np.ndarray) -> np.ndarray:
+        r"""``log_probs[i, t]`` :math:`= \log \pi(a_t \mid s_t)`, zero on padding."""
+        policy = np.asarray(policy, dtype=np.float64)
+        with np.errstate(divide="ignore"):
+            values = np.log(policy[self.states[:, :-1], self.actions])
+        return np.where(self.mask, values, 0.0)
+
+    def to_trajectories(self) -> list[Trajectory]:
+        out = []
+        for i in range(self.n):
+            T = int(self.lengths[i])
+            out.append(
+                Trajectory(
+                    tuple(self.states[i, : T + 1]), tuple(self.actions[i, :T]), tuple(self.rewards[i, :T]),
+                    terminated=bool(self.terminated[i]), truncated=not bool(self.terminated[i]),
+                )
+            )
+        return out
 
 
 def _policy_and_mdp(world, policy) -> tuple[TabularMDP, np.ndarray]:
@@ -112,14 +186,28 @@ def _check_trajectory_indices(mdp: TabularMDP, trajectory: Trajectory) -> None:
             raise ValueError(f"actions[{t}] = {a} is not an action index of an MDP with {mdp.n_actions} actions")
 
 
+def _transition(mdp: TabularMDP, s: int, action: int, s_next: int) -> tuple[float, float]:
+    r""":math:`(P(s' \mid s, a), R(s, a, s'))` from the sparse row of ``(s, a)``; ``(0.0, nan)`` off its support."""
+    next_states, probabilities, rewards = mdp.outcomes(s, action)
+    k = int(np.searchsorted(next_states, s_next))
+    if k < len(next_states) and next_states[k] == s_next:
+        return float(probabilities[k]), float(rewards[k])
+    return 0.0, math.nan
+
+
 def trajectory_log_probability(world, policy, trajectory: Trajectory) -> float:
-    r""":math:`\log P(\tau)`, the log of :func:`trajectory_probability` (``-inf`` if impossible)."""
+    r""":math:`\log P(\tau)`, the log of :func:`trajectory_probability` (``-inf`` if impossible).
+
+    Equation ``eq-trajectory-probability``.
+    """
     probability = trajectory_probability(world, policy, trajectory)
     return math.log(probability) if probability > 0 else -math.inf
 
 
 def trajectory_probability(world, policy, trajectory: Trajectory) -> float:
     r"""Exact :math:`P(\tau) = \rho_0(s_0) \prod_t \pi(a_t \mid s_t) P(s_{t+1} \mid s_t, a_t)`.
+
+    Equation ``eq-trajectory-probability``.
 
     Parameters
     ----------
@@ -143,7 +231,7 @@ def trajectory_probability(world, policy, trajectory: Trajectory) -> float:
         s, s_next = trajectory.states[t], trajectory.states[t + 1]
         if mdp.terminal[s]:
             return 0.0  # the episode would already have ended at s_t
-        probability *= policy[s, action] * mdp.transitions[s, action, s_next]  # pi(a_t|s_t) P(s_{t+1}|s_t,a_t)
+        probability *= policy[s, action] * _transition(mdp, s, action, s_next)[0]  # pi(a_t|s_t) P(s_{t+1}|s_t,a_t)
     return probability
 
 
@@ -153,106 +241,21 @@ def check_trajectory(world, trajectory: Trajectory, atol: float = 1e-12) -> None
     _check_trajectory_indices(mdp, trajectory)
     for t, action in enumerate(trajectory.actions):
         s, s_next = trajectory.states[t], trajectory.states[t + 1]
-        if mdp.transitions[s, action, s_next] <= 0:
+        probability, reward = _transition(mdp, s, action, s_next)
+        if probability <= 0:
             raise ValueError(
-                f"step {t}: {mdp.state_names[s]} --{mdp.action_names[action]}--> {mdp.state_names[s_next]} has probability 0"
+                f"step {t}: {mdp.state_names[s]} --{mdp.action_names[action]}--> {mdp.state_names[s_next]} "
+                "has probability 0"
             )
-        if abs(mdp.rewards[s, action, s_next] - trajectory.rewards[t]) > atol:
+        if abs(reward - trajectory.rewards[t]) > atol:
             raise ValueError(
-                f"step {t}: the reward of {mdp.state_names[s]} --{mdp.action_names[action]}--> {mdp.state_names[s_next]} "
-                f"is {mdp.rewards[s, action, s_next]}, the trajectory says {trajectory.rewards[t]}"
+                f"step {t}: the reward of {mdp.state_names[s]} --{mdp.action_names[action]}--> "
+                f"{mdp.state_names[s_next]} "
+                f"is {reward}, the trajectory says {trajectory.rewards[t]}"
             )
-
-
-# --------------------------------------------------------------------- sampling
-def _check_steps(name: str, value, allow_none: bool = False) -> int | None:
-    if value is None and allow_none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer, got {value!r}")
-    if int(value) < 0:
-        raise ValueError(f"{name} must be non-negative, got {value}")
-    return int(value)
-
-
-#: Safety step limit of sampling without a horizon: an episode that has not
-#: terminated after this many steps is an error, never a hang.
-DEFAULT_MAX_STEPS = 10_000
-
-
-def sample_trajectory(
-    world,
-    policy,
-    rng: np.random.Generator | int | None = None,
-    horizon: int | None = None,
-    max_steps: int = DEFAULT_MAX_STEPS,
-) -> Trajectory:
-    r"""Run ``policy`` once: the plain step-by-step loop (the reference sampler).
-
-    Parameters
-    ----------
-    world : TabularMDP or GridWorld
-    policy : array_like, shape (S, A)
-    rng : numpy.random.Generator or int seed
-        Source of randomness (an int is used as a seed).
-    horizon : int, optional
-        Truncate after this many steps.  Without it the episode runs until it
-        terminates, and raises ``ValueError`` if it has not after
-        ``max_steps`` steps.
-
-    Each step draws one uniform number for the action and one for the next
-    state (inverse-CDF sampling), the same draws, in the same order, as the
-    batched sampler uses for one episode.
-    """
-    mdp, policy = _policy_and_mdp(world, policy)
-    horizon = _check_steps("horizon", horizon, allow_none=True)
-    rng = np.random.default_rng(rng)
-    policy_cdf = np.cumsum(policy, axis=1)
-    transition_cdf = np.cumsum(mdp.transitions, axis=2)
-    state = _draw(np.cumsum(mdp.initial), rng.random())
-    states, actions, rewards = [state], [], []
-    limit = horizon if horizon is not None else max_steps
-    while not mdp.terminal[state] and len(actions) < limit:
-        action = _draw(policy_cdf[state], rng.random())
-        next_state = _draw(transition_cdf[state, action], rng.random())
-        actions.append(action)
-        rewards.append(float(mdp.rewards[state, action, next_state]))
-        states.append(next_state)
-        state = next_state
-    terminated = bool(mdp.terminal[state])
-    if not terminated and horizon is None:
-        raise ValueError(
-            f"the episode did not terminate within max_steps = {max_steps} steps (it is at {mdp.state_names[state]}); "
-            "pass horizon= to truncate episodes, or check that the policy reaches a terminal state"
-        )
-    return Trajectory(tuple(states), tuple(actions), tuple(rewards), terminated=terminated, truncated=not terminated)
-
-
-def _draw(cdf: np.ndarray, u: float) -> int:
-    """Inverse-CDF draw: the first index whose cumulative probability exceeds ``u``."""
-    index = int(np.searchsorted(cdf, u, side="right"))
-    return min(index, len(cdf) - 1)  # guard against cdf[-1] = 1 - 1e-16
-
-
-def sample_trajectories(
-    world,
-    policy,
-    n: int,
-    seed: int | np.random.Generator | None = None,
-    horizon: int | None = None,
-    max_steps: int = DEFAULT_MAX_STEPS,
-) -> list[Trajectory]:
-    """``n`` independent trajectories, sampled in lockstep by :func:`reinforce_edu.envs.rollout_batch`."""
-    from .envs import rollout_batch
-
-    return rollout_batch(world, policy, n, seed=seed, horizon=horizon, max_steps=max_steps).to_trajectories()
 
 
 # ------------------------------------------------------------------ enumeration
-def _support_sizes(mdp: TabularMDP, policy: np.ndarray) -> np.ndarray:
-    """``branches[s, s_next]``: the number of (action, next state) branches from ``s`` to ``s_next``."""
-    return np.einsum("sa,sak->sk", (policy > 0).astype(np.float64), (mdp.transitions > 0).astype(np.float64))
-
 
 def count_trajectories(world, policy=None, horizon: int = 20) -> int:
     r"""The exact number of trajectories :func:`enumerate_trajectories` would list.
@@ -265,10 +268,13 @@ def count_trajectories(world, policy=None, horizon: int = 20) -> int:
     """
     mdp = as_mdp(world)
     policy = np.ones((mdp.n_states, mdp.n_actions)) / mdp.n_actions if policy is None else mdp.check_policy(policy)
-    horizon = _check_steps("horizon", horizon)
-    sizes = _support_sizes(mdp, policy)
+    horizon = check_non_negative_int(horizon, "horizon")
+    sizes = mdp.support_graph(policy)  # sizes[s, s_next]: the number of (action, next state) branches
     # Sparse rows: (next state, number of branches) pairs, so a step costs O(branches), not O(S^2).
-    branches = [[(int(k), int(round(sizes[s, k]))) for k in np.flatnonzero(sizes[s])] for s in range(mdp.n_states)]
+    branches = [
+        [(int(k), int(round(b))) for k, b in zip(sizes.indices[lo:hi], sizes.data[lo:hi])]
+        for lo, hi in zip(sizes.indptr[:-1], sizes.indptr[1:])
+    ]
     # alive[s]: number of distinct paths at s that have not ended (Python ints: exact, no overflow).
     alive = [1 if p > 0 else 0 for p in mdp.initial]
     finished = 0
@@ -294,6 +300,8 @@ def enumerate_trajectories(
 ) -> Iterator[tuple[Trajectory, float]]:
     r"""Every trajectory of at most ``horizon`` steps, with its exact probability.
 
+    Equation ``eq-trajectory-probability``.
+
     Yields ``(trajectory, probability)`` pairs for each positive-probability
     path: those that terminate within the horizon and those cut at exactly
     ``horizon`` steps (``truncated=True``).  The probabilities sum to one.
@@ -305,7 +313,7 @@ def enumerate_trajectories(
         be listed; the message gives the count.
     """
     mdp, policy = _policy_and_mdp(world, policy)
-    horizon = _check_steps("horizon", horizon)
+    horizon = check_non_negative_int(horizon, "horizon")
     count = count_trajectories(mdp, policy, horizon)
     if count > limit:
         raise ValueError(
@@ -320,9 +328,9 @@ def enumerate_trajectories(
 def _enumerate(mdp: TabularMDP, policy: np.ndarray, horizon: int) -> Iterator[tuple[Trajectory, float]]:
     # Depth-first over (action, next state) branches with positive probability.
     options = [
-        [(a, s_next, policy[s, a] * mdp.transitions[s, a, s_next], float(mdp.rewards[s, a, s_next]))
+        [(a, int(s_next), policy[s, a] * p, float(r))
          for a in range(mdp.n_actions) if policy[s, a] > 0
-         for s_next in range(mdp.n_states) if mdp.transitions[s, a, s_next] > 0]
+         for s_next, p, r in zip(*mdp.outcomes(s, a))]
         for s in range(mdp.n_states)
     ]
 
@@ -345,7 +353,9 @@ def _enumerate(mdp: TabularMDP, policy: np.ndarray, horizon: int) -> Iterator[tu
         yield from extend([int(s0)], [], [], float(mdp.initial[s0]))
 
 
-def trajectory_table(world, policy, horizon: int, gamma: float | None = None, limit: int = ENUMERATION_LIMIT) -> list[dict]:
+def trajectory_table(
+    world, policy, horizon: int, gamma: float | None = None, limit: int = ENUMERATION_LIMIT
+) -> list[dict]:
     """Enumerated trajectories as rows (for printing in the book): path, probability, return."""
     mdp = as_mdp(world)
     gamma = mdp.gamma if gamma is None else gamma

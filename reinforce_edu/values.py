@@ -10,36 +10,208 @@ For a policy :math:`\pi` (equations ``eq-v-def``, ``eq-q-def`` and ``eq-v-from-q
     V^\pi(s) = \sum_a \pi(a \mid s)\, Q^\pi(s, a).
 
 The Bellman expectation equation :math:`V = r_\pi + \gamma P_\pi V` is linear,
-so :func:`policy_evaluation` solves it exactly.  The Bellman optimality
-equation (``eq-bellman-general``)
+so :func:`policy_evaluation` solves it exactly, on the MDP's sparse form (one sparse mat-vec per step
+of a finite horizon; a sparse linear solve on the live states without one).  It is the package's one
+:math:`V^\pi` solver: the objective (:mod:`reinforce_edu.objective`), the
+trainers' scores and the gradient analysis all call it, with a numpy array or a
+``torch.Tensor`` policy (then the values are a differentiable tensor), with a
+finite horizon or without one.  The Bellman optimality equation
+(``eq-bellman-general``)
 
 .. math:: V^*(s) = \max_a \sum_{s'} P(s' \mid s, a)\,[R(s, a, s') + \gamma V^*(s')]
 
-is solved by :func:`value_iteration`, one backup sweep at a time.  Terminal
+is solved by :mod:`reinforce_edu.solvers` (policy iteration, modified policy iteration, value iteration).  Terminal
 states have value zero (they are absorbing with zero reward).
 
 With :math:`\gamma = 1` the linear system is singular unless the policy ends
-every episode with probability one; :func:`policy_evaluation` checks that first
-and names a state where the policy can loop forever.
+every episode with probability one; :func:`check_terminates` is the one check of
+that (every solver without a horizon calls it), and its message names a state
+where the policy can loop forever.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
-from .mdp import TabularMDP, as_mdp, describe_loop, non_terminating_states
+from .mdp import DENSE_ENTRY_LIMIT, TabularMDP, as_mdp, describe_loop, non_terminating_states, reachable_states
+from .validation import check_horizon
 
 
-def _check_horizon(horizon) -> int | None:
-    if horizon is None:
-        return None
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
-        raise TypeError(f"horizon must be an integer or None, got {horizon!r}")
-    if horizon < 0:
-        raise ValueError(f"horizon must be non-negative, got {horizon}")
-    return int(horizon)
+# ------------------------------------------------------- numpy or torch, duck-typed
+def is_tensor(x: Any) -> bool:
+    """True for a ``torch.Tensor`` (duck-typed on ``detach``, so that this module need not import torch)."""
+    return hasattr(x, "detach")
+
+
+def _array_module(x: Any):
+    """``numpy`` for an array, ``torch`` for a tensor."""
+    if is_tensor(x):
+        import torch  # optional here: only a tensor policy needs torch, and `import reinforce_edu` must not load it
+
+        return torch
+    return np
+
+
+def _constant(xp, array: np.ndarray, like):
+    """``array`` as a float64 array (numpy) or as a constant tensor of ``like``'s dtype and device (torch)."""
+    if xp is np:
+        return np.asarray(array, dtype=np.float64)
+    return xp.tensor(np.array(array), dtype=like.dtype, device=like.device)
+
+
+def as_numpy(policy: Any) -> np.ndarray:
+    """A policy (array or tensor) as a numpy array, detached from any autograd graph."""
+    return policy.detach().cpu().numpy() if is_tensor(policy) else np.asarray(policy)
+
+
+def checked_policy(mdp: TabularMDP, policy: Any):
+    """``mdp.check_policy(policy)``; a tensor is checked through a numpy copy and returned as it is (for autograd)."""
+    if is_tensor(policy):
+        mdp.check_policy(as_numpy(policy))
+        return policy
+    return mdp.check_policy(policy)
+
+
+#: Up to this many unknowns a sparse linear system is solved with dense LAPACK (the book's worlds); above it,
+#: with a sparse LU factorisation (scipy.sparse.linalg.splu) unless the system is dense (see DENSE_SOLVE_FILL).
+DENSE_SOLVE_LIMIT = 100
+#: A system with more than this fraction of its entries nonzero is solved with dense LAPACK at any size.
+DENSE_SOLVE_FILL = 0.1
+
+
+def solve_on_states(matrix, rhs, states: np.ndarray, transpose: bool = False):
+    """Solve ``matrix[states, states] x = rhs[states]`` (or the transposed system); ``x`` is zero off ``states``.
+
+    ``matrix`` (n, n) and ``rhs`` (n,) are numpy arrays, a scipy.sparse matrix and a numpy ``rhs``, or torch
+    tensors; a tensor result stays differentiable.  A sparse system of more than :data:`DENSE_SOLVE_LIMIT`
+    unknowns and at most :data:`DENSE_SOLVE_FILL` nonzero is solved by sparse LU.  The one linear solve of the
+    package's exact solvers.
+    """
+    states = np.asarray(states, dtype=np.int64)
+    n = rhs.shape[0]
+    if sp.issparse(matrix) and n <= DENSE_SOLVE_LIMIT:  # a small system: slicing a sparse matrix costs more
+        matrix = matrix.toarray()
+    if sp.issparse(matrix):
+        out = np.zeros(n)
+        if len(states):
+            block = sp.csc_array(sp.csr_array(matrix)[states][:, states])
+            block = block.T if transpose else block
+            if len(states) <= DENSE_SOLVE_LIMIT or block.nnz > DENSE_SOLVE_FILL * len(states) ** 2:
+                out[states] = scipy.linalg.solve(block.toarray(), rhs[states], check_finite=False)
+            else:
+                out[states] = spla.splu(sp.csc_array(block)).solve(np.asarray(rhs[states], dtype=np.float64))
+        return out
+    if not is_tensor(matrix):
+        out = np.zeros(n)
+        block = matrix[np.ix_(states, states)]
+        if len(states):
+            out[states] = np.linalg.solve(block.T if transpose else block, rhs[states])
+        return out
+    torch = _array_module(matrix)
+    idx = torch.as_tensor(states, dtype=torch.long)
+    block = matrix[idx][:, idx]
+    out = torch.zeros(n, dtype=matrix.dtype, device=matrix.device)
+    if len(states):
+        out = out.index_put((idx,), torch.linalg.solve(block.T if transpose else block, rhs[idx]))
+    return out
+
+
+def transition_operators(mdp: TabularMDP, like=None):
+    r"""``(forward, backward)``: :math:`P` as an ``(S*A, S)`` operator and :math:`P^\top` as ``(S, S*A)``.
+
+    ``forward @ values`` is :math:`\sum_{s'} P(s' \mid s, a) V(s')` flattened over ``(s, a)`` (also for a
+    ``(S, k)`` block of value columns); ``backward @ x`` pushes a flattened ``(S, A)`` state-action mass one
+    step forward.  For numpy (``like`` None or an array) they are the MDP's cached scipy CSR matrices; for a
+    tensor ``like`` they are constant torch tensors of its dtype and device: dense when the dense array is
+    allowed (:data:`~reinforce_edu.mdp.DENSE_ENTRY_LIMIT`), sparse COO otherwise (autograd flows through
+    ``@`` into the dense operand).
+    """
+    if like is None or not is_tensor(like):
+        return mdp.transition_matrix, mdp.transposed_transition_matrix
+    torch = _array_module(like)
+    matrix = mdp.transition_matrix
+    if mdp.n_states * mdp.n_actions * mdp.n_states <= DENSE_ENTRY_LIMIT:
+        forward = torch.tensor(matrix.toarray(), dtype=like.dtype, device=like.device)
+        return forward, forward.T
+    coo = matrix.tocoo()
+
+    def sparse(rows, cols, shape):
+        index = torch.as_tensor(np.vstack([rows, cols]).astype(np.int64))
+        values = torch.tensor(np.array(coo.data), dtype=like.dtype)  # a copy: the MDP's arrays are read-only
+        return torch.sparse_coo_tensor(index, values, shape, check_invariants=True).coalesce().to(like.device)
+
+    return sparse(coo.row, coo.col, matrix.shape), sparse(coo.col, coo.row, matrix.shape[::-1])
+
+
+def live_policy_matrix(mdp: TabularMDP, policy: np.ndarray) -> sp.csr_array:
+    r""":math:`P_\pi` (CSR, (S, S)) with the rows of terminal states zeroed: nothing flows out of a terminal."""
+    matrix = mdp.policy_matrix(policy)
+    if mdp.terminal.any():
+        matrix = sp.csr_array(sp.diags_array((~mdp.terminal).astype(np.float64)) @ matrix)
+        matrix.eliminate_zeros()
+    return matrix
+
+
+def policy_step(forward, policy, values, n_states: int, n_actions: int):
+    r""":math:`P_\pi V`, i.e. :math:`\sum_a \pi(a \mid s) \sum_{s'} P(s' \mid s, a) V(s')`, shape (S,).
+
+    ``forward`` is the first of :func:`transition_operators`; numpy or torch alike.
+    """
+    return (policy * (forward @ values).reshape(n_states, n_actions)).sum(1)
+
+
+# ------------------------------------------------------------- termination
+def check_terminates(world, policy, what: str, states=None) -> None:
+    """Raise the one ``ValueError`` when, from one of ``states``, the policy can loop forever.
+
+    Parameters
+    ----------
+    world : TabularMDP or GridWorld
+    policy : array_like, shape (S, A)
+    what : str
+        What needs the episodes to end, for the message, e.g. ``"policy_evaluation with gamma = 1 and no horizon"``.
+    states : array_like of int, optional
+        The state indices that matter (default: every state).
+
+    Raises
+    ------
+    ValueError
+        Naming the first such state (by name and index) and a loop the policy can follow there.
+    """
+    mdp = as_mdp(world)
+    policy = as_numpy(policy)
+    doomed = non_terminating_states(mdp, policy)
+    if states is not None:
+        wanted = np.zeros(mdp.n_states, dtype=bool)
+        wanted[np.asarray(states, dtype=np.int64)] = True
+        doomed &= wanted
+    if doomed.any():
+        s = int(np.argmax(doomed))
+        raise ValueError(
+            f"{what} needs every episode to end with probability 1, but from state {mdp.state_names[s]} (index {s}) "
+            f"the policy can loop forever: {describe_loop(mdp, policy, s)}. Its value would be undefined or infinite. "
+            "Pass a finite horizon=, use a policy that reaches a terminal state, or (where gamma = 1 requires it) "
+            "use gamma < 1"
+        )
+
+
+def solvable_states(world, policy, what: str | None = None) -> np.ndarray:
+    """Indices of the live (non-terminal) states the policy reaches from the start: the ones an objective needs.
+
+    With ``what``, first :func:`check_terminates` on them (``what`` goes into its message).
+    """
+    mdp = as_mdp(world)
+    policy = as_numpy(policy)
+    index = np.flatnonzero(reachable_states(mdp, policy) & ~mdp.terminal)
+    if what is not None:
+        check_terminates(mdp, policy, what, index)
+    return index
 
 
 def q_from_v(world, values) -> np.ndarray:
@@ -52,8 +224,9 @@ def q_from_v(world, values) -> np.ndarray:
     values = np.asarray(values, dtype=np.float64)
     if values.shape != (mdp.n_states,):
         raise ValueError(f"values must have shape (S,) = ({mdp.n_states},), got {values.shape}")
-    # Q(s, a) = sum_{s'} P(s'|s,a) [R(s,a,s') + gamma V(s')]
-    action_values = mdp.expected_rewards + mdp.gamma * mdp.transitions @ values
+    # Q(s, a) = sum_{s'} P(s'|s,a) [R(s,a,s') + gamma V(s')]: one sparse mat-vec
+    next_values = (mdp.transition_matrix @ values).reshape(mdp.n_states, mdp.n_actions)
+    action_values = mdp.expected_rewards + mdp.gamma * next_values
     action_values[mdp.terminal] = 0.0
     return action_values
 
@@ -63,7 +236,9 @@ def v_from_q(policy, action_values) -> np.ndarray:
     policy = np.asarray(policy, dtype=np.float64)
     action_values = np.asarray(action_values, dtype=np.float64)
     if policy.shape != action_values.shape or policy.ndim != 2:
-        raise ValueError(f"policy and action_values must both have shape (S, A), got {policy.shape} and {action_values.shape}")
+        raise ValueError(
+            f"policy and action_values must both have shape (S, A), got {policy.shape} and {action_values.shape}"
+        )
     return np.einsum("sa,sa->s", policy, action_values)
 
 
@@ -80,71 +255,96 @@ def bellman_backup(world, values, state: int, action: int) -> float:
         raise ValueError(f"(state, action) = ({state}, {action}) is outside ({mdp.n_states}, {mdp.n_actions})")
     if mdp.terminal[state]:
         return 0.0
+    matrix = mdp.transition_matrix
+    row = state * mdp.n_actions + action
+    lo, hi = matrix.indptr[row], matrix.indptr[row + 1]  # the support of P(. | s, a), in next-state order
     total = 0.0
-    for s_next in np.flatnonzero(mdp.transitions[state, action]):
-        total += mdp.transitions[state, action, s_next] * (mdp.rewards[state, action, s_next] + mdp.gamma * values[s_next])
+    for s_next, probability, reward in zip(matrix.indices[lo:hi], matrix.data[lo:hi], mdp.transition_rewards[lo:hi]):
+        total += probability * (reward + mdp.gamma * values[s_next])
     return float(total)
 
 
-def _require_termination(mdp: TabularMDP, policy: np.ndarray, what: str) -> None:
-    doomed = non_terminating_states(mdp, policy)
-    if doomed.any():
-        s = int(np.argmax(doomed))
-        raise ValueError(
-            f"{what} with gamma = 1 and no horizon needs every episode to end with probability 1, but from state "
-            f"{mdp.state_names[s]} (index {s}) the policy can loop forever: {describe_loop(mdp, policy, s)}. "
-            "Its value would be undefined or infinite. Use gamma < 1, pass a finite horizon=, or use a policy "
-            "that reaches a terminal state"
-        )
+def policy_evaluation(world, policy, horizon: int | None = None, states=None, every_step: bool = False):
+    r"""Exact :math:`V^\pi`, shape (S,): the package's one solver of the Bellman expectation equation.
 
-
-def policy_evaluation(world, policy, horizon: int | None = None) -> np.ndarray:
-    r"""Exact :math:`V^\pi`, shape (S,).
+    Equation ``eq-v-def``, solved as :math:`V = r_\pi + \gamma P_\pi V` with
+    :math:`r_\pi(s) = \sum_a \pi(a|s) \sum_{s'} P(s'|s,a) R(s,a,s')` and
+    :math:`P_\pi(s, s') = \sum_a \pi(a|s) P(s'|s,a)` (zero out of terminals).
 
     Parameters
     ----------
     world : TabularMDP or GridWorld
-    policy : array_like, shape (S, A)
-        ``policy[s, a]`` is :math:`\pi(a \mid s)`.
+    policy : array_like or torch.Tensor, shape (S, A)
+        ``policy[s, a]`` is :math:`\pi(a \mid s)`.  A tensor gives a differentiable tensor result
+        (autograd through it is exact).
     horizon : int, optional
         With a horizon ``H``, the expected return of at most ``H`` more steps,
-        :math:`V_H = r_\pi + \gamma P_\pi V_{H-1}`, :math:`V_0 = 0`.  Without,
-        the infinite-horizon value from the linear solve
+        :math:`V_H = r_\pi + \gamma P_\pi V_{H-1}`, :math:`V_0 = 0`.
+        Without, the infinite-horizon value from the linear solve
         :math:`(I - \gamma P_\pi) V = r_\pi` over the non-terminal states.
+    states : array_like of int, optional
+        Without a horizon: solve only on these live states (the others get 0), e.g. the
+        :func:`solvable_states` an objective depends on.  The caller has checked that the policy ends
+        from them; without ``states`` every live state is solved, after :func:`check_terminates` when
+        ``gamma = 1``.
+    every_step : bool
+        With a horizon, return all of :math:`V_0, \dots, V_H` as an array of shape (H + 1, S).
 
     Raises
     ------
     ValueError
-        With ``gamma = 1`` and no horizon, when some state can loop forever.
+        With ``gamma = 1``, no horizon and no ``states``, when some state can loop forever.
     """
     mdp = as_mdp(world)
-    policy = mdp.check_policy(policy)
-    horizon = _check_horizon(horizon)
-    # r_pi(s) = sum_a pi(a|s) sum_s' P(s'|s,a) R(s,a,s');  P_pi(s, s') = sum_a pi(a|s) P(s'|s,a)
-    reward_pi = np.einsum("sa,sa->s", policy, mdp.expected_rewards)
-    transition_pi = np.einsum("sa,sak->sk", policy, mdp.transitions)
-    live = ~mdp.terminal
-    reward_pi[~live] = 0.0
+    xp = _array_module(policy)
+    policy = checked_policy(mdp, policy)
+    horizon = check_horizon(horizon)
+    expected_rewards = _constant(xp, mdp.expected_rewards, policy)
+    live = _constant(xp, (~mdp.terminal).astype(np.float64), policy)
+    reward_pi = (policy * expected_rewards).sum(1) * live  # r_pi(s), zero on terminals
     if horizon is not None:
-        values = np.zeros(mdp.n_states)
-        for _ in range(horizon):
-            values = np.where(live, reward_pi + mdp.gamma * transition_pi @ values, 0.0)
-        return values
-    if mdp.gamma == 1.0:
-        _require_termination(mdp, policy, "policy_evaluation")
-    # Solve (I - gamma P_pi) V = r_pi on the non-terminal states; V = 0 on terminals.
-    index = np.flatnonzero(live)
-    system = np.eye(len(index)) - mdp.gamma * transition_pi[np.ix_(index, index)]
-    values = np.zeros(mdp.n_states)
-    values[index] = np.linalg.solve(system, reward_pi[index])
-    return values
+        # V_h = r_pi + gamma P_pi V_{h-1}, P_pi zero out of terminals: one sparse mat-vec per step.
+        values = [xp.zeros_like(reward_pi)]
+        if xp is np and mdp.n_states <= DENSE_SOLVE_LIMIT:  # a small world: dense P_pi beats scipy.sparse's overhead
+            transition_pi = np.einsum("sa,sak->sk", policy, mdp.transitions) * live[:, None]
+            for _ in range(horizon):
+                values.append(reward_pi + mdp.gamma * (transition_pi @ values[-1]))
+        elif xp is np:
+            transition_pi = live_policy_matrix(mdp, policy)
+            for _ in range(horizon):
+                values.append(reward_pi + mdp.gamma * (transition_pi @ values[-1]))
+        else:  # a tensor policy: P_pi V as sum_a pi(a|s) (P V)(s, a), differentiable in pi
+            forward, _ = transition_operators(mdp, policy)
+            for _ in range(horizon):
+                values.append(reward_pi + mdp.gamma * live * policy_step(forward, policy, values[-1], *policy.shape))
+        return xp.stack(values) if every_step else values[-1]
+    if every_step:
+        raise ValueError("every_step=True needs a finite horizon")
+    if states is None:
+        if mdp.gamma == 1.0:
+            check_terminates(mdp, policy, "policy_evaluation with gamma = 1 and no horizon")
+        states = np.flatnonzero(~mdp.terminal)
+    # Solve (I - gamma P_pi) V = r_pi on the chosen live states; V = 0 elsewhere.
+    if xp is np and mdp.n_states <= DENSE_SOLVE_LIMIT:  # a small world (the book's): dense P_pi and LAPACK
+        transition_pi = np.einsum("sa,sak->sk", policy, mdp.transitions) * live[:, None]
+        return solve_on_states(np.eye(mdp.n_states) - mdp.gamma * transition_pi, reward_pi, states)
+    if xp is np:  # sparse: P_pi as a CSR (S, S), the system sliced to the live states
+        system = sp.identity(mdp.n_states, format="csr") - mdp.gamma * mdp.policy_matrix(policy)
+        return solve_on_states(system, reward_pi, states)
+    transitions = _constant(xp, mdp.transitions, policy)  # a tensor policy: dense, differentiable (small worlds)
+    transition_pi = xp.einsum("sa,sak->sk", policy, transitions) * live[:, None]  # P_pi(s, s'), zero out of terminals
+    system = _constant(xp, np.eye(mdp.n_states), policy) - mdp.gamma * transition_pi
+    return solve_on_states(system, reward_pi, states)
 
 
 def action_values(world, policy, horizon: int | None = None) -> np.ndarray:
-    r""":math:`Q^\pi`, shape (S, A): one backup of :math:`V^\pi` (with ``horizon``, :math:`Q_H` from :math:`V_{H-1}`)."""
+    r""":math:`Q^\pi`, shape (S, A): one backup of :math:`V^\pi` (equation ``eq-q-from-v``).
+
+    With ``horizon``, :math:`Q_H` from :math:`V_{H-1}`.
+    """
     mdp = as_mdp(world)
     if horizon is not None:
-        horizon = _check_horizon(horizon)
+        horizon = check_horizon(horizon)
         if horizon == 0:
             return np.zeros((mdp.n_states, mdp.n_actions))
         return q_from_v(mdp, policy_evaluation(mdp, policy, horizon - 1))
@@ -174,19 +374,6 @@ class SweepResult:
     @property
     def sweeps(self) -> int:
         return len(self.deltas)
-
-
-@dataclass(frozen=True)
-class ValueIterationResult(SweepResult):
-    """:class:`SweepResult` of value iteration, plus ``action_values`` :math:`Q^*` (S, A) and a greedy ``policy`` (S, A)."""
-
-    action_values: np.ndarray = None  # type: ignore[assignment]
-    policy: np.ndarray = None  # type: ignore[assignment]
-
-    @property
-    def greedy_actions(self) -> np.ndarray:
-        """The action the greedy policy takes in each state (shape (S,))."""
-        return np.argmax(self.policy, axis=1)
 
 
 def iterative_policy_evaluation(world, policy, tol: float = 1e-10, max_sweeps: int = 10_000) -> SweepResult:
@@ -227,84 +414,3 @@ def greedy_policy(action_values, terminal=None, atol: float = 1e-9) -> np.ndarra
     if terminal is not None:
         policy[np.asarray(terminal, dtype=bool)] = 1.0 / action_values.shape[1]
     return policy
-
-
-def _steps_to_end(mdp: TabularMDP, allowed: np.ndarray, max_sweeps: int = 10_000) -> np.ndarray:
-    r"""Least expected number of steps to a terminal using only ``allowed[s, a]`` actions, shape (S, A).
-
-    Value iteration on the stochastic shortest-path problem
-    :math:`D(s) = \min_{a \text{ allowed}} 1 + \sum_{s'} P(s' \mid s, a) D(s')`, :math:`D = 0` on
-    terminals; the returned array is the action form :math:`1 + \sum_{s'} P D` (``inf`` where an action
-    cannot end the episode).
-    """
-    steps = np.zeros(mdp.n_states)
-    cap = 1e9
-    for _ in range(max_sweeps):
-        per_action = 1.0 + mdp.transitions @ steps
-        new = np.where(allowed, per_action, np.inf).min(axis=1)
-        new = np.where(mdp.terminal, 0.0, np.minimum(new, cap))
-        if np.max(np.abs(new - steps)) <= 1e-9:
-            break
-        steps = new
-    per_action = 1.0 + mdp.transitions @ steps
-    per_action[per_action >= cap / 2] = np.inf
-    return np.where(allowed, per_action, np.inf)
-
-
-def value_iteration(world, tol: float = 1e-10, max_sweeps: int = 10_000) -> ValueIterationResult:
-    r"""Solve the Bellman optimality equation by synchronous sweeps.
-
-    Sweep ``k``: :math:`V_{k+1}(s) = \max_a \sum_{s'} P(s'|s,a)[R(s,a,s') + \gamma V_k(s')]`.
-
-    Returns
-    -------
-    ValueIterationResult
-        ``values`` :math:`V^*`, ``action_values`` :math:`Q^*`, a greedy
-        deterministic ``policy``, and the sweep ``history``.  Among actions
-        that tie for the best value the policy takes one that ends the episode
-        in the fewest expected steps (then the lowest action index), so that
-        with ``gamma = 1`` and no step cost it does not bump into a wall for
-        ever.
-
-    Raises
-    ------
-    ValueError
-        When the sweeps have not converged after ``max_sweeps`` (with
-        ``gamma = 1`` and a loop of positive reward the values grow without
-        bound).
-    """
-    mdp = as_mdp(world)
-    if max_sweeps < 1:
-        raise ValueError(f"max_sweeps must be at least 1, got {max_sweeps}")
-    values = np.zeros(mdp.n_states)
-    history, deltas = [values], []
-    for _ in range(max_sweeps):
-        action_values_now = q_from_v(mdp, values)
-        new = action_values_now.max(axis=1)  # V(s) = max_a Q(s, a)
-        deltas.append(float(np.max(np.abs(new - values))))
-        values = new
-        history.append(values)
-        if deltas[-1] <= tol:
-            final_q = q_from_v(mdp, values)
-            # Among the actions that tie for the best value, take one that ends the episode soonest:
-            # with gamma = 1 and no step cost, a tie can otherwise pick a bump that loops forever.
-            best = final_q >= final_q.max(axis=1, keepdims=True) - 1e-9
-            steps = _steps_to_end(mdp, best)
-            fastest = steps <= steps.min(axis=1, keepdims=True)  # all inf where no tied action can end
-            choice = np.argmax(np.where(np.isfinite(steps).any(axis=1, keepdims=True), fastest, best), axis=1)
-            policy = np.zeros_like(final_q)
-            policy[np.arange(mdp.n_states), choice] = 1.0
-            policy[mdp.terminal] = 1.0 / mdp.n_actions
-            return ValueIterationResult(
-                values, np.array(history), np.array(deltas), True, action_values=final_q, policy=policy,
-            )
-    raise ValueError(
-        f"value_iteration did not converge in {max_sweeps} sweeps (last change {deltas[-1]:.3g} > tol = {tol:g}). "
-        "With gamma = 1 this happens when some loop pays positive reward forever; use gamma < 1 or raise max_sweeps"
-    )
-
-
-def optimal_return(world) -> float:
-    r"""The optimum :math:`J^* = \sum_s \rho_0(s) V^*(s)` (what a trained policy is compared with)."""
-    mdp = as_mdp(world)
-    return float(mdp.initial @ value_iteration(mdp).values)

@@ -22,7 +22,8 @@ Select a profile with the environment variable
 Without either, ``ci`` is loaded, whether or not ``CI=true`` is set.
 
 The tests directory is put on ``sys.path`` so that test modules can import
-the shared helpers (``strategies``, ``properties``, ``broken_implementations``)
+the shared helpers (``helpers``, ``properties``, ``broken_implementations``; the Hypothesis strategies are
+the public module :mod:`reinforce_edu.strategies`)
 whichever pytest import mode is used.
 """
 

@@ -25,8 +25,8 @@ from reinforce_edu.baselines import (
     rloo_baseline,
     rloo_group_advantages,
 )
+from reinforce_edu.loss import reinforce_loss
 from reinforce_edu.policy_models import PolicyNetwork, TabularSoftmaxPolicy
-from reinforce_edu.trainer import reinforce_loss
 from reinforce_edu.trajectories import enumerate_trajectories
 
 
@@ -101,7 +101,7 @@ def test_bad_inputs():
         batch_mean_baseline(np.zeros((2, 3)), np.ones((2, 2), dtype=bool))
     with pytest.raises(ValueError, match=r"learning_rate of the value baseline must lie in \(0, 1\]"):
         StateValueBaseline(4, learning_rate=1.5)
-    assert BASELINES == ("none", "mean", "mean-overall", "learned", "rloo")
+    assert BASELINES == ("none", "mean", "mean-overall", "rloo", "learned")
 
 
 # ------------------------------------------------ variance of the gradient
@@ -166,15 +166,18 @@ def variance_setup():
     pairs = list(enumerate_trajectories(mdp, table, HORIZON))
     probabilities = np.array([p for _, p in pairs])
     arrays = _padded([t for t, _ in pairs])
-    return dict(mdp=mdp, table=table, policy=policy, learned=learned.values.copy(), probabilities=probabilities, arrays=arrays)
+    return dict(mdp=mdp, table=table, policy=policy, learned=learned.values.copy(), probabilities=probabilities,
+                arrays=arrays)
 
 
 def test_closed_form_gradient_is_the_trainers_gradient(variance_setup):
     s = variance_setup
     for seed in range(3):
         batch = rollout_batch(s["mdp"], s["table"], 1, seed=seed, horizon=HORIZON)
-        closed = _closed_form_gradients(s["table"], batch.states, batch.actions, batch.rewards, batch.mask, s["learned"])
-        np.testing.assert_allclose(_trainer_gradient(s["policy"], batch, s["learned"]), closed[0], rtol=1e-10, atol=1e-12)
+        closed = _closed_form_gradients(s["table"], batch.states, batch.actions, batch.rewards, batch.mask,
+                                        s["learned"])
+        np.testing.assert_allclose(_trainer_gradient(s["policy"], batch, s["learned"]), closed[0],
+                                   rtol=1e-10, atol=1e-12)
 
 
 def test_learned_baseline_keeps_the_mean_and_reduces_the_exact_variance(variance_setup):

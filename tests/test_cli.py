@@ -32,8 +32,9 @@ def test_notes_trainer_from_the_command_line(capsys):
 
 def test_options_reach_the_trainer(capsys):
     code = main(["train", "--world", "figure1-slippery", "--updates", "3", "--episodes-per-update", "8", "--lr", "0.01",
-                 "--baseline", "rloo", "--group-size", "4", "--full-return", "--gamma-t", "--normalize", "--entropy", "0.1",
-                 "--max-grad-norm", "2", "--model", "tabular", "--gamma", "0.9", "--max-steps", "50", "--no-progress"])
+                 "--baseline", "rloo", "--group-size", "4", "--full-return", "--gamma-t", "--normalize",
+                 "--entropy", "0.1", "--max-grad-norm", "2", "--model", "tabular", "--gamma", "0.9",
+                 "--max-steps", "50", "--no-progress"])
     out = capsys.readouterr().out
     assert code == 0
     assert ("3 updates x 8 episodes, Adam lr 0.01, gamma 0.9, model tabular, full return, baseline rloo, gamma^t, "
@@ -56,9 +57,11 @@ def test_gymnasium_world_from_the_command_line(capsys):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["train", "--world", "figure2"], "invalid choice: 'figure2' (choose from 'figure1', 'figure1-slippery', 'maze'"),
+        (["train", "--world", "figure2"],
+         "invalid choice: 'figure2' (choose from 'figure1', 'figure1-slippery', 'maze'"),
         (["train", "--updates", "0"], "argument --updates: must be a positive integer, got 0"),
-        (["train", "--episodes-per-update", "-4"], "argument --episodes-per-update: must be a positive integer, got -4"),
+        (["train", "--episodes-per-update", "-4"],
+         "argument --episodes-per-update: must be a positive integer, got -4"),
         (["train", "--lr", "inf"], "argument --lr: must be a finite positive number, got inf"),
         (["train", "--lr", "nan"], "argument --lr: must be a finite positive number, got nan"),
         (["train", "--baseline", "median"], "invalid choice: 'median'"),
@@ -76,11 +79,12 @@ def test_errors_from_the_trainer_are_reported_without_a_traceback(capsys):
     code = main(["train", "--updates", "3", "--episodes-per-update", "6", "--baseline", "rloo", "--group-size", "4",
                  "--no-progress"])
     assert code == 2
-    assert "reinforce-edu train: error: episodes_per_update (6) must be a multiple of group_size (4)" in capsys.readouterr().err
+    message = "reinforce-edu train: error: episodes_per_update (6) must be a multiple of group_size (4)"
+    assert message in capsys.readouterr().err
 
 
 def test_grade_subcommand_is_registered_when_the_grader_is_present():
-    from reinforce_edu.grading import cli as grading_cli
+    from reinforce_edu.grading import cli as grading_cli  # the grader is an optional part: only this test needs it
 
     args = build_parser().parse_args(["grade", "--list"])
     assert args.func is grading_cli.run

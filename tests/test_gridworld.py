@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from reinforce_edu import GridWorld, corridor_world, figure1_world, make_world, maze_world, seed_world, slippery_world
 from reinforce_edu.gridworld import (
     ACTION_ARROWS,
     DOWN,
@@ -17,15 +16,25 @@ from reinforce_edu.gridworld import (
     SLIP_RULES,
     UP,
     WORLDS,
+    GridWorld,
     action_index,
+    corridor_world,
+    figure1_world,
+    grid_text,
+    make_world,
+    maze_world,
+    open_grid_world,
+    plus_four_trap_policy,
+    slippery_world,
 )
+from reinforce_edu.objective import expected_return
+from reinforce_edu.occupancy import final_state_distribution
 from reinforce_edu.trajectories import Trajectory
 
 
 # ------------------------------------------------------------------ Figure 1
 def test_figure1_world_cells_and_terminals():
     world = figure1_world()
-    assert seed_world is figure1_world
     assert (world.width, world.height, world.n_states, world.n_actions) == (4, 4, 16, 4)
     assert world.start == (0, 0)
     assert world.terminal_cells == {(3, 1): 5.0, (1, 3): 4.0, (0, 3): -1.0}
@@ -100,7 +109,7 @@ def test_bumping_into_the_border_stays_and_pays_the_step_cost():
 def test_bumping_into_a_wall_stays():
     world = maze_world()
     # (2, 0) is a wall in the maze's bottom row "S.###...", so moving right from (1, 0) bumps.
-    assert not (2, 0) in world.cells
+    assert (2, 0) not in world.cells
     assert world.intended_next_cell((1, 0), RIGHT) == (1, 0)
     s = world.state_index((1, 0))
     assert world.to_mdp().transitions[s, RIGHT, s] == 1.0
@@ -221,7 +230,8 @@ def test_bad_slip_is_rejected(slip):
 
 
 def test_unknown_slip_rule_lists_the_valid_ones():
-    with pytest.raises(ValueError, match=r"unknown slip_rule 'diagonal'; valid rules are \('perpendicular', 'veer_left'\)"):
+    message = r"unknown slip_rule 'diagonal'; valid slip_rules are \('perpendicular', 'veer_left'\)"
+    with pytest.raises(ValueError, match=message):
         figure1_world(slip=0.1, slip_rule="diagonal")
     assert SLIP_RULES == ("perpendicular", "veer_left")
 
@@ -255,7 +265,8 @@ def test_make_world_and_unknown_names():
     assert make_world("figure1").terminal_cells == figure1_world().terminal_cells
     assert make_world("figure1-slippery", slip=0.3).slip == 0.3
     assert make_world("maze").n_states == maze_world().n_states
-    with pytest.raises(ValueError, match=r"unknown world 'moon'; known worlds are \['figure1', 'figure1-slippery', 'maze'\]"):
+    message = r"unknown world 'moon'; valid worlds are \['figure1', 'figure1-slippery', 'maze'\]"
+    with pytest.raises(ValueError, match=message):
         make_world("moon")
     assert sorted(WORLDS) == ["figure1", "figure1-slippery", "maze"]
 
@@ -294,3 +305,55 @@ def test_grid_world_is_frozen():
 def test_walk_returns_a_trajectory():
     assert isinstance(figure1_world().walk(""), Trajectory)
     assert figure1_world().walk("").states == (0,)
+
+
+def test_grid_text_centres_every_cell_in_the_widest():
+    assert grid_text([["a", "bbb"], ["cc", "d"]]) == " a  bbb\n cc  d "  # str.center: width 3 each, one space between
+    assert grid_text([["+5"]]) == "+5"
+    assert figure1_world().render() == grid_text(
+        [["-1", "+4", ".", "."], [".", ".", ".", "."], [".", ".", ".", "+5"], ["S", ".", ".", "."]]
+    )
+
+
+def test_with_start_is_the_mdp_started_in_a_cell():
+    world = figure1_world()
+    moved = world.with_start((2, 3))
+    np.testing.assert_array_equal(moved.initial, np.eye(16)[world.state_index((2, 3))])
+    np.testing.assert_array_equal(moved.transitions, world.to_mdp().transitions)
+
+
+def test_an_open_grid_has_its_start_and_goal_in_opposite_corners_and_a_sparse_mdp():
+    world = open_grid_world(5, 3, slip=0.2, gamma=0.9)
+    assert (world.width, world.height, world.n_states) == (5, 3, 15)
+    assert world.start == (0, 0) and world.terminal_cells == {(4, 2): 10.0}
+    mdp = world.to_mdp()
+    assert mdp.is_sparse and mdp.gamma == 0.9 and world.to_mdp() is mdp
+    # right from (3, 2) enters the goal with 0.8, slips up (a bump: stays) 0.1 or down to (3, 1) 0.1
+    s, goal, below = world.state_index((3, 2)), world.state_index((4, 2)), world.state_index((3, 1))
+    np.testing.assert_allclose(mdp.transitions[s, RIGHT, [goal, s, below]], [0.8, 0.1, 0.1])
+    assert mdp.expected_rewards[s, RIGHT] == pytest.approx(0.8 * 10.0 - 0.2)
+    assert open_grid_world(4).n_states == 16
+    with pytest.raises(ValueError, match="at least two cells"):
+        open_grid_world(1, 1)
+
+
+# ---------------------------------------------------------------- the +4 trap policy of chapters 7 and 8
+def test_plus_four_trap_policy_walks_to_the_plus_four_and_never_sees_the_plus_five():
+
+    world = figure1_world()
+    trap = plus_four_trap_policy(world)
+    assert trap.shape == (16, 4) and np.all(trap.sum(axis=1) == 1.0)
+    for s, (x, _) in enumerate(world.cells):
+        assert trap[s, RIGHT if x == 0 else UP if x == 1 else LEFT] == 1.0
+    assert expected_return(world, trap) == 1.0  # three paid moves and the +4
+    assert final_state_distribution(world, trap)[world.state_index((1, 3))] == 1.0
+    assert np.array_equal(plus_four_trap_policy(), trap)
+    assert np.array_equal(plus_four_trap_policy(figure1_world(slip=0.2)), trap)  # same layout, same table
+
+
+def test_plus_four_trap_policy_refuses_other_layouts():
+
+    with pytest.raises(ValueError, match="the \\+4 trap is defined on the Figure 1 layout"):
+        plus_four_trap_policy(corridor_world())
+    with pytest.raises(TypeError, match="world must be a GridWorld, got str"):
+        plus_four_trap_policy("figure1")

@@ -1,7 +1,6 @@
 """Tests of reinforce_edu.gym_training: training through the Gymnasium API, scored exactly from env.unwrapped.P."""
 
 import math
-import sys
 
 import gymnasium  # noqa: F401  (an optional dependency of the package; the test extra installs it)
 import numpy as np
@@ -9,37 +8,13 @@ import pytest
 
 from reinforce_edu import expected_return, value_iteration
 from reinforce_edu.gym_training import (
-    GymnasiumGrid,
-    gymnasium_world,
     make_vector_env,
-    require_gymnasium,
     rollout_gymnasium_loop,
     rollout_gymnasium_vector,
     train_gymnasium,
 )
+from reinforce_edu.gymnasium_grid import GymnasiumGrid, gymnasium_world
 from reinforce_edu.trainer import recommended_config, train
-
-
-def test_frozen_lake_read_from_P():
-    world = gymnasium_world("FrozenLake-v1")
-    assert isinstance(world, GymnasiumGrid) and world.shape == (4, 4)
-    mdp = world.to_mdp()
-    assert mdp.n_states == 16 and mdp.n_actions == 4
-    np.testing.assert_array_equal(np.flatnonzero(mdp.terminal), [5, 7, 11, 12, 15])  # the four holes and the goal
-    assert world.labels[0] == "S" and world.labels[5] == "H" and world.labels[15] == "G"
-    assert world.cells[0] == (0, 3) and world.cells[15] == (3, 0)  # row 0 is the top row
-    assert world.action_arrows == ("←", "↓", "→", "↑")
-    assert world.render().splitlines()[1].split() == [".", "H", ".", "H"]
-    assert 0.82 < value_iteration(mdp).values[0] < 0.83  # the known optimum of 4x4 FrozenLake, gamma = 1
-
-
-def test_cliff_walking_read_from_P():
-    world = gymnasium_world("CliffWalking-v1")
-    mdp = world.to_mdp()
-    assert world.shape == (4, 12) and mdp.n_states == 48
-    assert world.labels.count("C") == 10 and world.labels[36] == "S" and world.labels[47] == "G"
-    assert np.flatnonzero(mdp.terminal).tolist() == [47]  # the cliff is not terminal: it sends you back to start
-    assert mdp.initial @ value_iteration(mdp).values == pytest.approx(-13.0)
 
 
 @pytest.mark.parametrize("env_id", ["FrozenLake-v1", "CliffWalking-v1"])
@@ -104,15 +79,7 @@ def test_cliff_walking_trains_through_the_plain_loop():
 def test_names_work_in_train_and_bad_names_fail():
     result = train("FrozenLake-v1", num_updates=2, model="tabular")
     assert isinstance(result.world, GymnasiumGrid)
-    with pytest.raises(ValueError, match=r"unknown Gymnasium environment 'Taxi-v3'; supported are \['CliffWalking-v1', 'FrozenLake-v1'\]"):
-        gymnasium_world("Taxi-v3")
     with pytest.raises(ValueError, match=r"unknown backend 'gpu'; valid backends are \('vector', 'loop', 'table'\)"):
         train_gymnasium("FrozenLake-v1", backend="gpu")
 
 
-def test_missing_gymnasium_gives_an_install_hint(monkeypatch):
-    monkeypatch.setitem(sys.modules, "gymnasium", None)  # makes `import gymnasium` fail
-    with pytest.raises(ImportError, match=r"pip install 'reinforce-edu\[gym\]'"):
-        require_gymnasium()
-    with pytest.raises(ImportError, match="optional dependency gymnasium"):
-        gymnasium_world("FrozenLake-v1")

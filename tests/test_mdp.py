@@ -8,17 +8,18 @@ import gymnasium
 import numpy as np
 import pytest
 
-from reinforce_edu import TabularMDP, expected_return, figure1_world, uniform_policy
-from reinforce_edu.gridworld import LEFT, RIGHT
+from reinforce_edu.gridworld import LEFT, RIGHT, corridor_world, figure1_world
 from reinforce_edu.mdp import (
     PROBABILITY_TOLERANCE,
+    TabularMDP,
     as_mdp,
     describe_loop,
     non_terminating_states,
     reachable_states,
 )
-from reinforce_edu.policies import deterministic_policy
-from reinforce_edu.values import value_iteration
+from reinforce_edu.objective import expected_return
+from reinforce_edu.policies import deterministic_policy, uniform_policy
+from reinforce_edu.solvers import value_iteration
 
 
 def chain_arrays():
@@ -170,7 +171,8 @@ def test_transitions_with_no_actions_are_rejected():
 
 @pytest.mark.parametrize("shape", [(3, 3), (2, 2, 3), (3, 2, 2), (3,)])
 def test_rewards_of_wrong_shape_are_rejected(shape):
-    with pytest.raises(ValueError, match=r"rewards must have shape \(S, A, S\) = \(3, 2, 3\) or \(S, A\) = \(3, 2\), got"):
+    message = r"rewards must have shape \(S, A, S\) = \(3, 2, 3\) or \(S, A\) = \(3, 2\), got"
+    with pytest.raises(ValueError, match=message):
         build(rewards=np.zeros(shape))
 
 
@@ -227,7 +229,8 @@ def test_initial_distribution_not_summing_to_one_is_rejected():
 
 
 def test_negative_initial_probability_is_rejected():
-    with pytest.raises(ValueError, match=r"initial probabilities must be non-negative, but initial\[1\] \(s1\) = -0\.5"):
+    message = r"initial probabilities must be non-negative, but initial\[1\] \(s1\) = -0\.5"
+    with pytest.raises(ValueError, match=message):
         build(initial=np.array([1.5, -0.5, 0.0]))
 
 
@@ -463,3 +466,40 @@ def test_from_gymnasium_errors():
         TabularMDP.from_gymnasium(_FakeToyText(table, 1, 1))
     mdp = TabularMDP.from_gymnasium(_FakeToyText(table, 1, 1), gamma=0.5, initial=[1.0])
     assert mdp.n_states == 1
+
+
+# ------------------------------------------------------------------ with_initial (was studies.with_start)
+def test_with_initial_moves_rho_0_and_keeps_the_dynamics():
+    world = figure1_world()
+    mdp = world.to_mdp()
+    moved = world.with_start((2, 3))
+    s = world.state_index((2, 3))
+    assert moved.initial[s] == 1.0 and moved.initial.sum() == 1.0
+    np.testing.assert_array_equal(moved.transitions, mdp.transitions)
+    np.testing.assert_array_equal(moved.rewards, mdp.rewards)
+    np.testing.assert_array_equal(mdp.with_initial(s).initial, moved.initial)
+    assert (moved.gamma, moved.state_names, moved.action_names) == (mdp.gamma, mdp.state_names, mdp.action_names)
+    np.testing.assert_array_equal(moved.terminal, mdp.terminal)
+
+
+def test_with_initial_takes_a_whole_start_distribution():
+    mdp = figure1_world().to_mdp()
+    initial = np.zeros(16)
+    initial[:4] = [0.4, 0.3, 0.2, 0.1]
+    np.testing.assert_array_equal(mdp.with_initial(initial).initial, initial)
+    np.testing.assert_array_equal(mdp.with_initial(list(initial)).initial, initial)
+    with pytest.raises(ValueError, match=r"initial must sum to 1"):
+        mdp.with_initial(initial / 2)
+
+
+def test_with_initial_rejects_bad_starts():
+    with pytest.raises(ValueError, match=r"start must be a state index in \[0, 16\), got 16"):
+        figure1_world().to_mdp().with_initial(16)
+    with pytest.raises(TypeError, match="needs a grid world"):
+        figure1_world().to_mdp().with_initial((0, 0))
+    with pytest.raises(ValueError, match=r"cell \(4, 0\) is not a cell of this grid"):
+        figure1_world().with_start((4, 0))
+
+
+def test_with_initial_mdp_is_a_valid_tabular_mdp():
+    assert isinstance(corridor_world(3).to_mdp().with_initial(1), TabularMDP)

@@ -1,4 +1,7 @@
-"""Tests of reinforce_edu.objective: J and the notes' surrogate, by enumeration, by DP and by Monte Carlo."""
+"""Tests of reinforce_edu.objective: J and the notes' surrogate, by enumeration and by DP.
+
+Their Monte Carlo estimates are tested in test_monte_carlo.py.
+"""
 
 from __future__ import annotations
 
@@ -8,59 +11,26 @@ import time
 import numpy as np
 import pytest
 import torch
+from helpers import random_logits, random_mdp, random_policy
 
-from reinforce_edu.studies import policy_with_probabilities
-from reinforce_edu import (
-    Estimate,
-    GridWorld,
-    TabularMDP,
-    corridor_world,
-    enumerate_trajectories,
-    estimate_expected_return,
-    estimate_surrogate_objective,
+from reinforce_edu.gridworld import LEFT, RIGHT, UP, GridWorld, corridor_world, figure1_world, slippery_world
+from reinforce_edu.mdp import TabularMDP
+from reinforce_edu.objective import (
     expected_return,
     expected_return_by_enumeration,
     expected_return_gradient,
-    figure1_world,
-    policy_evaluation,
+    fixed_sample_surrogate,
     return_moments,
-    rollout_batch,
-    slippery_world,
-    softmax_policy,
     surrogate_gradient_fixed_sampling,
     surrogate_moments,
     surrogate_objective,
     surrogate_objective_by_enumeration,
+    trajectory_moments,
     trajectory_surrogate,
-    uniform_policy,
 )
-from reinforce_edu.gridworld import LEFT, RIGHT, UP
-from reinforce_edu.policies import deterministic_policy
-from reinforce_edu.objective import trajectory_moments
-
-
-def random_logits(mdp, seed: int = 1, scale: float = 1.0):
-    return np.random.default_rng(seed).normal(size=(mdp.n_states, mdp.n_actions)) * scale
-
-
-def random_policy(mdp, seed: int = 1):
-    return softmax_policy(random_logits(mdp, seed))
-
-
-def random_mdp(seed: int = 0, n_states: int = 5, n_actions: int = 3, gamma: float = 0.7) -> TabularMDP:
-    """A small random MDP: two next states per (s, a), the last state terminal, a random start (terminal included)."""
-    rng = np.random.default_rng(seed)
-    transitions = np.zeros((n_states, n_actions, n_states))
-    for s in range(n_states - 1):
-        for a in range(n_actions):
-            targets = rng.choice(n_states, size=2, replace=False)
-            transitions[s, a, targets] = rng.dirichlet([1.0, 1.0])
-    transitions[-1, :, -1] = 1.0
-    rewards = rng.normal(size=(n_states, n_actions, n_states))
-    rewards[-1] = 0.0
-    terminal = np.zeros(n_states, dtype=bool)
-    terminal[-1] = True
-    return TabularMDP(transitions, rewards, gamma, rng.dirichlet(np.ones(n_states)), terminal)
+from reinforce_edu.policies import deterministic_policy, policy_with_probabilities, softmax_policy, uniform_policy
+from reinforce_edu.trajectories import enumerate_trajectories
+from reinforce_edu.values import policy_evaluation
 
 
 def sparse_policy(mdp):
@@ -105,8 +75,9 @@ def test_single_trajectory_sum_with_discounting_and_gamma_t():
     gamma = 0.9
     returns = [-1 - gamma - gamma**2 + 5 * gamma**3, -1 - gamma + 5 * gamma**2, -1 + 5 * gamma, 5.0]
     logs = [math.log(p) for p in (0.4, 0.3, 0.5, 0.7)]
-    assert trajectory_surrogate(walk, policy, gamma) == pytest.approx(sum(g * l for g, l in zip(returns, logs)), abs=1e-12)
-    weighted = sum(gamma**t * g * l for t, (g, l) in enumerate(zip(returns, logs)))
+    plain = sum(g * log for g, log in zip(returns, logs))
+    assert trajectory_surrogate(walk, policy, gamma) == pytest.approx(plain, abs=1e-12)
+    weighted = sum(gamma**t * g * log for t, (g, log) in enumerate(zip(returns, logs)))
     assert trajectory_surrogate(walk, policy, gamma, gamma_t=True) == pytest.approx(weighted, abs=1e-12)
 
 
@@ -141,8 +112,10 @@ CASES = [
     ("figure1 sparse", lambda: figure1_world().to_mdp(), sparse_policy, 6),
     ("figure1 random gamma 0.9", lambda: figure1_world(gamma=0.9).to_mdp(), random_policy, 4),
     ("slippery random", lambda: slippery_world().to_mdp(), random_policy, 3),
-    ("veer left gamma 0.95", lambda: figure1_world(slip=0.2, slip_rule="veer_left", gamma=0.95).to_mdp(), random_policy, 3),
-    ("slippery corridor gamma 0.8", lambda: corridor_world(4, slip=0.3, step_cost=-0.5, gamma=0.8).to_mdp(), random_policy, 4),
+    ("veer left gamma 0.95",
+     lambda: figure1_world(slip=0.2, slip_rule="veer_left", gamma=0.95).to_mdp(), random_policy, 3),
+    ("slippery corridor gamma 0.8",
+     lambda: corridor_world(4, slip=0.3, step_cost=-0.5, gamma=0.8).to_mdp(), random_policy, 4),
     ("random mdp", lambda: random_mdp(0), random_policy, 4),
     ("random mdp gamma 1", lambda: random_mdp(2, gamma=1.0), random_policy, 4),
 ]
@@ -202,7 +175,8 @@ def test_expected_return_refuses_a_reachable_loop_with_gamma_1():
     world = figure1_world()
     always_left = deterministic_policy(world, [LEFT] * 16)
     start = time.perf_counter()
-    with pytest.raises(ValueError, match=r"expected_return with gamma = 1 without a horizon.*state \(0,0\) \(index 0\).*loop forever"):
+    refusal = r"expected_return with gamma = 1 and no horizon.*state \(0,0\) \(index 0\).*loop forever"
+    with pytest.raises(ValueError, match=refusal):
         expected_return(world, always_left)
     with pytest.raises(ValueError, match=r"surrogate_objective without a horizon.*state \(0,0\).*--←--> \(0,0\)"):
         surrogate_objective(world, always_left)
@@ -251,7 +225,8 @@ def test_tensor_policies_give_the_same_numbers_as_arrays():
         assert value.detach().item() == pytest.approx(expected_return(mdp, policy, horizon), abs=1e-12)
         for gamma_t in (False, True):
             surrogate = surrogate_objective(mdp, tensor, horizon, gamma_t=gamma_t)
-            assert surrogate.detach().item() == pytest.approx(surrogate_objective(mdp, policy, horizon, gamma_t=gamma_t), abs=1e-10)
+            exact = surrogate_objective(mdp, policy, horizon, gamma_t=gamma_t)
+            assert surrogate.detach().item() == pytest.approx(exact, abs=1e-10)
 
 
 def test_surrogate_gradient_is_finite_at_zero_probabilities():
@@ -281,7 +256,8 @@ def test_expected_return_gradient_matches_finite_differences(horizon):
 
 
 def test_expected_return_gradient_equals_the_score_function_sum_over_trajectories():
-    # grad J = sum_tau P(tau) G_0(tau) sum_t grad log pi(a_t|s_t), with grad_theta_s log softmax(theta_s)_a = e_a - pi(.|s)
+    # grad J = sum_tau P(tau) G_0(tau) sum_t grad log pi(a_t|s_t),
+    # with grad_theta_s log softmax(theta_s)_a = e_a - pi(.|s)
     mdp = corridor_world(4, slip=0.3, step_cost=-0.5, gamma=0.8).to_mdp()
     logits = random_logits(mdp, seed=5)
     policy = softmax_policy(logits)
@@ -300,7 +276,8 @@ def test_fixed_sampling_surrogate_gradient_with_gamma_t_is_the_policy_gradient(h
     mdp = slippery_world(gamma=0.9).to_mdp()
     logits = random_logits(mdp, seed=7)
     true_gradient = expected_return_gradient(mdp, logits, horizon)
-    torch.testing.assert_close(surrogate_gradient_fixed_sampling(mdp, logits, horizon, gamma_t=True), true_gradient, atol=1e-10, rtol=0)
+    fixed = surrogate_gradient_fixed_sampling(mdp, logits, horizon, gamma_t=True)
+    torch.testing.assert_close(fixed, true_gradient, atol=1e-10, rtol=0)
     # Without the gamma^t weights (the notes' loop) it is a different vector when gamma < 1.
     other = surrogate_gradient_fixed_sampling(mdp, logits, horizon, gamma_t=False)
     assert float((other - true_gradient).abs().max()) > 1e-3
@@ -311,6 +288,59 @@ def test_fixed_sampling_gradient_with_gamma_1_needs_no_weights():
     logits = random_logits(mdp, seed=8)
     a = surrogate_gradient_fixed_sampling(mdp, logits, None, gamma_t=False)
     torch.testing.assert_close(a, expected_return_gradient(mdp, logits), atol=1e-9, rtol=0)
+
+
+@pytest.mark.parametrize("horizon", [None, 4])
+@pytest.mark.parametrize("gamma_t", [False, True])
+def test_fixed_sample_surrogate_at_its_own_sampling_policy_is_the_surrogate(horizon, gamma_t):
+    mdp = slippery_world(gamma=0.9).to_mdp()
+    policy = random_policy(mdp, seed=9)
+    value = fixed_sample_surrogate(mdp, policy, np.log(policy), horizon, gamma_t=gamma_t)
+    assert isinstance(value, float)
+    assert value == pytest.approx(surrogate_objective(mdp, policy, horizon, gamma_t=gamma_t), abs=1e-12)
+
+
+@pytest.mark.parametrize("gamma_t", [False, True])
+def test_fixed_sample_surrogate_of_another_policy_equals_enumeration(gamma_t):
+    mdp = corridor_world(4, slip=0.3, step_cost=-0.5, gamma=0.8).to_mdp()
+    sampling, scored = random_policy(mdp, seed=1), random_policy(mdp, seed=2)
+    horizon = 4
+    by_enumeration = math.fsum(
+        p * trajectory_surrogate(t, scored, mdp.gamma, gamma_t)
+        for t, p in enumerate_trajectories(mdp, sampling, horizon)
+    )
+    value = fixed_sample_surrogate(mdp, sampling, np.log(scored), horizon, gamma_t=gamma_t)
+    assert value == pytest.approx(by_enumeration, abs=1e-10)
+    assert abs(value - surrogate_objective(mdp, scored, horizon, gamma_t=gamma_t)) > 1e-3  # the sampling matters
+
+
+@pytest.mark.parametrize("horizon", [None, 6])
+def test_the_gradient_of_the_fixed_sample_surrogate_is_the_fixed_sampling_gradient(horizon):
+    mdp = slippery_world(gamma=0.9).to_mdp()
+    logits = random_logits(mdp, seed=7)
+    theta = torch.tensor(logits, requires_grad=True)
+    value = fixed_sample_surrogate(mdp, softmax_policy(logits), torch.log_softmax(theta, dim=1), horizon, gamma_t=True)
+    assert isinstance(value, torch.Tensor)
+    value.backward()
+    expected = surrogate_gradient_fixed_sampling(mdp, logits, horizon, gamma_t=True)
+    torch.testing.assert_close(theta.grad, expected, atol=1e-12, rtol=0)
+    # a tensor sampling policy is held fixed: no gradient flows into it
+    sampling = torch.tensor(softmax_policy(logits), requires_grad=True)
+    held = fixed_sample_surrogate(mdp, sampling, np.log(softmax_policy(logits)), horizon)
+    assert isinstance(held, torch.Tensor) and not held.requires_grad
+    plain = fixed_sample_surrogate(mdp, softmax_policy(logits), np.log(softmax_policy(logits)), horizon)
+    assert held.item() == pytest.approx(plain, abs=1e-12)
+
+
+def test_fixed_sample_surrogate_rejects_bad_input():
+    world = figure1_world()
+    policy = uniform_policy(world)
+    with pytest.raises(ValueError, match=r"log_policy must have the shape of the policy, \(16, 4\), got \(16, 3\)"):
+        fixed_sample_surrogate(world, policy, np.zeros((16, 3)))
+    with pytest.raises(ValueError, match=r"fixed_sample_surrogate without a horizon.*loop forever"):
+        fixed_sample_surrogate(world, deterministic_policy(world, [LEFT] * 16), np.log(policy))
+    with pytest.raises(ValueError, match=r"row of state \(0,0\) \(index 0\) sums to 0\.5"):
+        fixed_sample_surrogate(world, policy / 2, np.log(policy))
 
 
 # ------------------------------------------------------------------ polynomial DP on a big grid
@@ -341,109 +371,6 @@ def test_dp_is_polynomial_on_a_20x20_grid_with_horizon_100_where_enumeration_is_
     with pytest.raises(ValueError, match=r"would list [\d,]+ trajectories .*more than limit"):
         enumerate_trajectories(mdp, policy, 100)
     assert time.perf_counter() - start < 1.0
-
-
-# ------------------------------------------------------------------ Monte Carlo
-# False-failure probabilities: each statistical check below uses a Bernstein bound with the EXACT variance
-# (from enumeration) and the exact range of the statistic, at delta = 1e-7 per check; with at most ten checks
-# per test (union bound) a test fails by bad luck with probability <= 1e-6.  Seeds are fixed, so every run
-# draws the same samples: the tests are deterministic.
-DELTA = 1e-7
-
-
-def bernstein_radius(variance: float, bound: float, n: int, delta: float = DELTA) -> float:
-    """t with P(|mean of n draws - mu| >= t) <= delta when Var X = variance and |X - mu| <= bound (Bernstein)."""
-    log_term = math.log(2 / delta)
-    a = 2 * bound * log_term / 3
-    return (a + math.sqrt(a * a + 8 * n * variance * log_term)) / (2 * n)
-
-
-def exact_distribution(mdp, policy, horizon, statistic):
-    values, probabilities = [], []
-    for trajectory, probability in enumerate_trajectories(mdp, policy, horizon):
-        values.append(statistic(trajectory))
-        probabilities.append(probability)
-    return np.array(values), np.array(probabilities)
-
-
-def check_mean_and_standard_error(estimate: Estimate, values: np.ndarray, probabilities: np.ndarray):
-    mean = float(probabilities @ values)
-    deviation = values - mean
-    variance = float(probabilities @ deviation**2)
-    bound = float(np.abs(deviation).max())
-    n = estimate.n
-    # the mean
-    radius = bernstein_radius(variance, bound, n)
-    assert variance > 1e-3  # a statistic with spread, or the check would be empty
-    assert abs(estimate.value - mean) <= radius + 1e-12, (estimate, mean, radius)
-    # the standard error: s^2 = n/(n-1) [mean of (X - mu)^2 - (mean - mu)^2], each piece bounded by Bernstein
-    squared = deviation**2
-    variance_of_squared = float(probabilities @ (squared - variance) ** 2)
-    radius_squared = bernstein_radius(variance_of_squared, float(np.abs(squared - variance).max()), n)
-    low = n / (n - 1) * (variance - radius_squared - radius**2)
-    high = n / (n - 1) * (variance + radius_squared)
-    assert low <= estimate.standard_error**2 * n <= high, (estimate.standard_error**2 * n, low, high)
-
-
-MONTE_CARLO = [
-    ("figure1 uniform", lambda: figure1_world().to_mdp(), uniform_policy, 6),
-    ("slippery gamma 0.9", lambda: slippery_world(gamma=0.9).to_mdp(), random_policy, 4),
-    ("random mdp", lambda: random_mdp(1), random_policy, 4),
-]
-
-
-@pytest.mark.parametrize("name, make_mdp, make_policy, horizon", MONTE_CARLO, ids=[c[0] for c in MONTE_CARLO])
-def test_monte_carlo_expected_return_agrees_with_the_exact_value(name, make_mdp, make_policy, horizon):
-    mdp = make_mdp()
-    policy = make_policy(mdp)
-    estimate = estimate_expected_return(mdp, policy, 20_000, seed=12345, horizon=horizon)
-    assert estimate.n == 20_000 and estimate.samples.shape == (20_000,)
-    values, probabilities = exact_distribution(mdp, policy, horizon, lambda t: t.total_return(mdp.gamma))
-    assert float(probabilities @ values) == pytest.approx(expected_return(mdp, policy, horizon), abs=1e-9)
-    check_mean_and_standard_error(estimate, values, probabilities)
-
-
-@pytest.mark.parametrize("name, make_mdp, make_policy, horizon", MONTE_CARLO, ids=[c[0] for c in MONTE_CARLO])
-@pytest.mark.parametrize("gamma_t", [False, True])
-def test_monte_carlo_surrogate_agrees_with_the_exact_value(name, make_mdp, make_policy, horizon, gamma_t):
-    mdp = make_mdp()
-    policy = make_policy(mdp)
-    estimate = estimate_surrogate_objective(mdp, policy, 20_000, seed=777, horizon=horizon, gamma_t=gamma_t)
-    values, probabilities = exact_distribution(
-        mdp, policy, horizon, lambda t: trajectory_surrogate(t, policy, mdp.gamma, gamma_t)
-    )
-    assert float(probabilities @ values) == pytest.approx(surrogate_objective(mdp, policy, horizon, gamma_t=gamma_t), abs=1e-9)
-    check_mean_and_standard_error(estimate, values, probabilities)
-
-
-def test_monte_carlo_samples_are_the_statistics_of_the_sampled_trajectories():
-    mdp = slippery_world(gamma=0.9).to_mdp()
-    policy = random_policy(mdp)
-    trajectories = rollout_batch(mdp, policy, 50, seed=4).to_trajectories()
-    returns = estimate_expected_return(mdp, policy, 50, seed=4)
-    np.testing.assert_allclose(returns.samples, [t.total_return(0.9) for t in trajectories], atol=1e-12)
-    assert returns.value == pytest.approx(float(np.mean(returns.samples)))
-    assert returns.standard_error == pytest.approx(float(np.std(returns.samples, ddof=1) / math.sqrt(50)))
-    surrogate = estimate_surrogate_objective(mdp, policy, 50, seed=4, gamma_t=True)
-    np.testing.assert_allclose(surrogate.samples, [trajectory_surrogate(t, policy, 0.9, True) for t in trajectories], atol=1e-10)
-    # the same seed gives the same estimate; another seed another one
-    assert estimate_expected_return(mdp, policy, 50, seed=4).value == returns.value
-    assert estimate_expected_return(mdp, policy, 50, seed=5).value != returns.value
-
-
-def test_estimate_record():
-    estimate = Estimate(2.0, 0.5, 10, np.zeros(10))
-    assert estimate.interval() == pytest.approx((2.0 - 0.98, 2.0 + 0.98))
-    assert estimate.interval(2.0) == pytest.approx((1.0, 3.0))
-    assert "Estimate(2 ± 0.5, n=10)" == repr(estimate)
-    single = estimate_expected_return(figure1_world(), uniform_policy(figure1_world()), 1, seed=0, horizon=3)
-    assert single.n == 1 and math.isnan(single.standard_error)
-
-
-def test_monte_carlo_of_a_looping_policy_without_horizon_raises():
-    world = figure1_world()
-    with pytest.raises(ValueError, match=r"did not terminate within max_steps = 100"):
-        estimate_expected_return(world, deterministic_policy(world, [LEFT] * 16), 10, seed=0, max_steps=100)
 
 
 def test_trajectory_moments_of_any_statistic():

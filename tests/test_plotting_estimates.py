@@ -10,7 +10,8 @@ import pytest  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from reinforce_edu import corridor_world, enumerate_trajectories, figure1_world, uniform_policy  # noqa: E402
+from reinforce_edu.gridworld import corridor_world, figure1_world  # noqa: E402
+from reinforce_edu.monte_carlo import MonteCarloStudy, monte_carlo_study  # noqa: E402
 from reinforce_edu.plotting import estimates as estimates_module  # noqa: E402
 from reinforce_edu.plotting.estimates import (  # noqa: E402
     plot_mc_convergence,
@@ -22,7 +23,8 @@ from reinforce_edu.plotting.estimates import (  # noqa: E402
     plot_variance_comparison,
 )
 from reinforce_edu.plotting.grid import artists_with_gid  # noqa: E402
-from reinforce_edu.studies import MonteCarloStudy, monte_carlo_study  # noqa: E402
+from reinforce_edu.policies import uniform_policy  # noqa: E402
+from reinforce_edu.trajectories import enumerate_trajectories  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
@@ -131,7 +133,8 @@ def test_policy_bars_group_several_distributions():
 @pytest.mark.parametrize(
     "probs, match",
     [([0.5, 0.5], r"must have shape \(4,\)"), ([0.5, 0.6, 0.0, 0.0], "must sum to 1"),
-     ([1.5, -0.5, 0.0, 0.0], "entry 1 is -0.5"), ({"x": [1, 0, 0]}, r"distribution 'x' must have shape \(4,\)"), ({}, "at least one")],
+     ([1.5, -0.5, 0.0, 0.0], "entry 1 is -0.5"), ({"x": [1, 0, 0]}, r"distribution 'x' must have shape \(4,\)"),
+     ({}, "at least one")],
 )
 def test_policy_bars_reject_what_is_not_a_distribution(probs, match):
     with pytest.raises(ValueError, match=match):

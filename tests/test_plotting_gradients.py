@@ -11,8 +11,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from reinforce_edu.gridworld import figure1_world  # noqa: E402
-from reinforce_edu.plotting.grid import artists_with_gid  # noqa: E402
 from reinforce_edu.plotting.gradients import plot_estimate_vs_exact, plot_gradient_field  # noqa: E402
+from reinforce_edu.plotting.grid import artists_with_gid  # noqa: E402
 
 
 def test_gradient_field_draws_one_arrow_per_nonzero_live_component():

@@ -12,15 +12,9 @@ import pytest  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from reinforce_edu import (  # noqa: E402
-    GridWorld,
-    figure1_world,
-    iterative_policy_evaluation,
-    maze_world,
-    sample_trajectory,
-    uniform_policy,
-    value_iteration,
-)
+import reinforce_edu.plotting as plotting  # noqa: E402
+from reinforce_edu.gridworld import GridWorld, figure1_world, maze_world  # noqa: E402
+from reinforce_edu.plotting import diagrams, estimates, gradients, groups, prefix_tree, training  # noqa: E402
 from reinforce_edu.plotting import grid as grid_module  # noqa: E402
 from reinforce_edu.plotting.grid import (  # noqa: E402
     artists_with_gid,
@@ -31,6 +25,10 @@ from reinforce_edu.plotting.grid import (  # noqa: E402
     plot_q_heatmap,
     plot_value_heatmap,
 )
+from reinforce_edu.policies import uniform_policy  # noqa: E402
+from reinforce_edu.sampling import sample_trajectory  # noqa: E402
+from reinforce_edu.solvers import value_iteration  # noqa: E402
+from reinforce_edu.values import iterative_policy_evaluation  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
@@ -46,7 +44,7 @@ def world():
 
 @pytest.fixture(scope="module")
 def solved(world):
-    return value_iteration(world)
+    return value_iteration(world, keep_history=True)
 
 
 def texts(ax, gid):
@@ -150,7 +148,8 @@ def test_draw_on_a_given_axes_and_title(world):
     [
         (dict(values=np.zeros(3)), ValueError, r"values must have shape \(S,\) = \(16,\), got \(3,\)"),
         (dict(values=np.full(16, np.nan)), ValueError, r"values must be finite, but values\[0\]"),
-        (dict(policy=np.ones((16, 4))), ValueError, r"must sum to 1, but the row of cell \(0, 0\) \(state 0\) sums to 4.0"),
+        (dict(policy=np.ones((16, 4))), ValueError,
+         r"must sum to 1, but the row of cell \(0, 0\) \(state 0\) sums to 4.0"),
         (dict(policy=np.zeros((16, 3))), ValueError, r"policy must have shape \(S, A\) = \(16, 4\), got \(16, 3\)"),
         (dict(path=[0, 1, 99]), ValueError, r"path\[2\] = 99 is not a state index"),
         (dict(path=[0, 1.5]), TypeError, r"path entries must be state indices \(int\), but path\[1\] = 1.5"),
@@ -180,7 +179,8 @@ def test_value_heatmap_colours_live_cells_and_draws_greedy_arrows(world, solved)
     assert "2" in texts(ax, "value") and "5" in texts(ax, "value")  # whole numbers are written without decimals
     assert len(artists_with_gid(ax, "policy")) == 13
     colours = {tuple(p.get_facecolor()) for p in artists_with_gid(ax, "cell")}
-    assert len(colours) == len(set(np.round(solved.values[~world.to_mdp().terminal], 9)))  # one colour per distinct value
+    live_values = solved.values[~world.to_mdp().terminal]
+    assert len(colours) == len(set(np.round(live_values, 9)))  # one colour per distinct value
     assert len(ax.figure.axes) == 2  # the heatmap and its colour bar
 
 
@@ -205,7 +205,8 @@ def test_q_heatmap_has_four_triangles_and_numbers_per_live_cell(world, solved):
     assert texts(ax, "start") == []  # the start keeps its outline; a label would hide the ↑ number
     # (2, 3): Q* = (3, 3, 4, 3), only ← is best; (0, 0): → and ↑ tie at 2.
     best = artists_with_gid(ax, "best-action")
-    n_best = int(sum((q >= q.max() - 1e-9).sum() for q, t in zip(solved.action_values, world.to_mdp().terminal) if not t))
+    terminal = world.to_mdp().terminal
+    n_best = int(sum((q >= q.max() - 1e-9).sum() for q, t in zip(solved.action_values, terminal) if not t))
     assert len(best) == n_best
     ax = plot_q_heatmap(world, solved.action_values, show_values=False, show_best=False, colorbar=False)
     assert texts(ax, "q-value") == [] and artists_with_gid(ax, "best-action") == []
@@ -253,7 +254,8 @@ def test_discount_weights_marks_the_horizons():
     ax = plot_discount_weights([0.9, 0.99, 1.0], length=250)
     weight_lines = [line for line in ax.get_lines() if line.get_label().startswith("$\\gamma")]
     assert len(weight_lines) == 3
-    vertical = [line for line in ax.get_lines() if len(set(line.get_xdata())) == 1 and not line.get_label().startswith("$")]
+    vertical = [line for line in ax.get_lines()
+                if len(set(line.get_xdata())) == 1 and not line.get_label().startswith("$")]
     assert sorted(round(float(line.get_xdata()[0]), 6) for line in vertical) == [10.0, 100.0]
     with pytest.raises(ValueError, match=r"gammas\[1\] = 1.5"):
         plot_discount_weights([0.9, 1.5])
@@ -277,7 +279,8 @@ def test_same_input_gives_the_same_picture(world, solved):
     second = png_bytes(plot_value_heatmap(world, solved.values, solved.policy).figure)
     assert first == second
     walk = world.walk("→↑→→")
-    assert png_bytes(draw_grid(world, path=walk, returns=True).figure) == png_bytes(draw_grid(world, path=walk, returns=True).figure)
+    first = png_bytes(draw_grid(world, path=walk, returns=True).figure)
+    assert first == png_bytes(draw_grid(world, path=walk, returns=True).figure)
 
 
 def test_never_shows(monkeypatch, world, solved):
@@ -292,7 +295,22 @@ def test_never_shows(monkeypatch, world, solved):
 
 
 def test_public_names():
-    import reinforce_edu.plotting as plotting
-
     for name in grid_module.__all__:
         assert getattr(plotting, name) is getattr(grid_module, name)
+
+
+def test_the_package_re_exports_every_plotting_module_explicitly():
+    modules = (grid_module, estimates, gradients, training, groups, prefix_tree, diagrams)
+    assert sorted(plotting.__all__) == sorted(name for module in modules for name in module.__all__)
+    for module in modules:
+        for name in module.__all__:
+            assert getattr(plotting, name) is getattr(module, name), name
+
+
+def test_a_new_figure_has_constrained_layout_and_a_given_axes_is_drawn_on(world):
+    for picture in (draw_grid(world), plot_discount_weights([0.9]), plot_action_bars([1.0, 2.0, 3.0, 4.0])):
+        assert picture.figure.get_layout_engine().__class__.__name__ == "ConstrainedLayoutEngine"
+    _, given = plt.subplots()
+    assert draw_grid(world, ax=given) is given and plot_value_heatmap(world, np.zeros(16), ax=given) is given
+    with pytest.raises(TypeError, match="ax must be a matplotlib Axes or None, got str"):
+        plot_discount_weights([0.9], ax="not an axes")

@@ -96,7 +96,8 @@ def test_moving_average():
 
 
 def test_bad_inputs(batched):
-    with pytest.raises(ValueError, match=r"unknown x 'time'; valid choices are \['episodes', 'seconds', 'steps', 'updates'\]"):
+    valid = r"\['episodes', 'seconds', 'steps', 'updates'\]"
+    with pytest.raises(ValueError, match=r"unknown x 'time'; valid choices are " + valid):
         plot_learning_curve(batched, x="time")
     with pytest.raises(TypeError, match="expected a TrainingResult or a TrainingHistory, got dict"):
         plot_learning_curve({})

@@ -9,8 +9,16 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from reinforce_edu import deterministic_policy, figure1_world, policy_entropy, softmax, softmax_policy, uniform_policy
-from reinforce_edu.policies import epsilon_greedy
+from reinforce_edu.gridworld import figure1_world
+from reinforce_edu.policies import (
+    deterministic_policy,
+    epsilon_greedy,
+    policy_entropy,
+    policy_with_probabilities,
+    softmax,
+    softmax_policy,
+    uniform_policy,
+)
 
 
 def test_uniform_policy():
@@ -105,3 +113,25 @@ def test_policy_entropy():
     entropy = policy_entropy(policy)
     expected_last = -sum(p * math.log(p) for p in (0.4, 0.3, 0.2, 0.1))
     np.testing.assert_allclose(entropy, [math.log(4), 0.0, math.log(2), expected_last], atol=1e-15)
+
+
+# ------------------------------------------------------------------ policy_with_probabilities (was studies)
+def test_policy_with_probabilities_sets_the_chosen_entries_and_spreads_the_rest():
+    world = figure1_world()
+    s = world.state_index((0, 0))
+    policy = policy_with_probabilities(world, {s: (0, 0.4)})
+    np.testing.assert_allclose(policy[s], [0.4, 0.2, 0.2, 0.2])
+    np.testing.assert_allclose(np.delete(policy, s, axis=0), 0.25)
+    base = softmax_policy(np.arange(64.0).reshape(16, 4) / 10)
+    np.testing.assert_allclose(np.delete(policy_with_probabilities(world, {s: (1, 1.0)}, base=base), s, axis=0),
+                               np.delete(base, s, axis=0))
+
+
+@pytest.mark.parametrize(
+    "choices, match",
+    [({16: (0, 0.5)}, "state 16 is not a state index"), ({0: (4, 0.5)}, "action 4 of state 0"),
+     ({0: (0, 1.5)}, r"must lie in \[0, 1\], got 1.5")],
+)
+def test_policy_with_probabilities_rejects_bad_choices(choices, match):
+    with pytest.raises(ValueError, match=match):
+        policy_with_probabilities(figure1_world(), choices)

@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 import torch
 
-from reinforce_edu import expected_return, expected_return_gradient, figure1_world, maze_world, softmax_policy, value_iteration
+from reinforce_edu import (
+    expected_return,
+    expected_return_gradient,
+    figure1_world,
+    maze_world,
+    softmax_policy,
+    value_iteration,
+)
+from reinforce_edu.gridworld import RIGHT, UP, open_grid_world
 from reinforce_edu.policy_models import (
     DTYPE,
     PolicyNetwork,
@@ -42,7 +50,8 @@ def test_probs_log_prob_and_table_agree(world, kind):
     states = np.array([[0, 5, 9], [3, 3, 14]])
     actions = np.array([[1, 0, 3], [2, 2, 0]])
     np.testing.assert_allclose(policy.probs(states).detach().numpy(), table[states], rtol=1e-12)
-    np.testing.assert_allclose(policy.log_prob(states, actions).detach().numpy(), np.log(table[states, actions]), rtol=1e-12)
+    np.testing.assert_allclose(policy.log_prob(states, actions).detach().numpy(), np.log(table[states, actions]),
+                               rtol=1e-12)
     np.testing.assert_allclose(policy.probs(5).detach().numpy(), table[5], rtol=1e-12)
     entropy = -(table * np.log(table)).sum(axis=1)
     np.testing.assert_allclose(policy.entropy(np.arange(16)).detach().numpy(), entropy, rtol=1e-12)
@@ -117,6 +126,20 @@ def test_greedy_path_of_the_optimal_policy_is_a_shortest_path_to_plus_five(world
     assert len(path) == 5  # four moves
     assert world.cell(path[-1]) == (3, 1)
     assert greedy_path(world, TabularSoftmaxPolicy(world))[:2] == [0, 1]  # ties go to the first action, right
+
+
+def test_greedy_path_on_a_sparse_world_too_big_for_dense_arrays():
+    world = open_grid_world(50)  # 2,500 states: the dense (S, A, S) arrays would have 2.5e7 entries
+    policy = np.zeros((world.n_states, 4))
+    for s in range(world.n_states):
+        x, _ = world.cell(s)
+        policy[s, RIGHT if x < 49 else UP] = 1.0  # along the bottom row, then up the right edge
+    path = greedy_path(world, policy, max_steps=200)
+    assert len(path) == 99  # 98 moves, the shortest path from (0, 0) to the goal at (49, 49)
+    assert [world.cell(s) for s in path[:2]] == [(0, 0), (1, 0)]
+    assert world.cell(path[49]) == (49, 0) and world.cell(path[-1]) == (49, 49)
+    with pytest.raises(ValueError, match="DENSE_ENTRY_LIMIT"):
+        world.to_mdp().transitions  # noqa: B018 - never built, so greedy_path cannot have read it
 
 
 def test_bad_inputs(world):

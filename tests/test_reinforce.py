@@ -1,5 +1,7 @@
 """Tests of reinforce_edu.reinforce: the notes' loop learns the Figure 1 world, reproducibly, and checks its input."""
 
+import ast
+import dataclasses
 import inspect
 
 import numpy as np
@@ -7,9 +9,9 @@ import pytest
 import torch
 
 from reinforce_edu import discounted_returns, expected_return, figure1_world
+from reinforce_edu.loss import reinforce_loss
 from reinforce_edu.policy_models import PolicyNetwork, TabularSoftmaxPolicy
-from reinforce_edu.reinforce import FIGURE1_EPISODES_TO_1_PERCENT, train_notes_loop
-from reinforce_edu.trainer import reinforce_loss
+from reinforce_edu.reinforce import FIGURE1_EPISODES_TO_1_PERCENT, NotesLoopConfig, train_notes_loop
 
 
 @pytest.fixture(scope="module")
@@ -75,14 +77,17 @@ def test_one_notes_step_is_the_batched_loss_with_one_episode():
 
 def test_the_loop_the_book_shows_is_the_notes_loop():
     source = inspect.getsource(train_notes_loop)
-    for line in ("# 1. Roll out a trajectory", "env.step(action)", "terminated or truncated", "for r in reversed(rewards):",
-                 "G = r + gamma * G", "loss = loss - G_t * log_probs[a_t]", "optimizer.zero_grad()", "loss.backward()",
-                 "optimizer.step()", "torch.optim.Adam(policy.parameters(), lr=learning_rate)"):
+    for line in ("# 1. Roll out a trajectory", "env.step(action)", "terminated or truncated",
+                 "for r in reversed(rewards):", "G = r + gamma * G", "loss = loss - G_t * log_probs[a_t]",
+                 "optimizer.zero_grad()", "loss.backward()", "optimizer.step()",
+                 "torch.optim.Adam(policy.parameters(), lr=learning_rate)"):
         assert line in source
     signature = inspect.signature(train_notes_loop)
-    assert signature.parameters["learning_rate"].default == 1e-3
-    assert signature.parameters["gamma"].default == 0.99
-    assert signature.parameters["num_episodes"].default == 10_000
+    assert signature.parameters["config"].default is None  # None means NotesLoopConfig(): the notes' settings
+    defaults = NotesLoopConfig()
+    assert defaults.learning_rate == 1e-3
+    assert defaults.gamma == 0.99
+    assert defaults.num_episodes == 10_000
 
 
 def test_a_tabular_policy_can_be_passed_in():
@@ -106,7 +111,7 @@ def test_diverging_notes_loop_names_the_episode():
         (dict(learning_rate=None), TypeError, "learning_rate must be a number, got None"),
         (dict(gamma=-0.1), ValueError, r"gamma must lie in \[0, 1\]"),
         (dict(max_steps=0), ValueError, "max_steps must be a positive integer, got 0"),
-        (dict(world="figure3"), ValueError, r"unknown world 'figure3'; known worlds are \['figure1'"),
+        (dict(world="figure3"), ValueError, r"unknown world 'figure3'; valid worlds are \['figure1'"),
         (dict(policy=TabularSoftmaxPolicy(3, 4)), ValueError, r"the policy has \(S, A\) = \(3, 4\)"),
     ],
 )
@@ -114,3 +119,14 @@ def test_bad_input(options, error, message):
     world = options.pop("world", "figure1")
     with pytest.raises(error, match=message):
         train_notes_loop(world, num_episodes=options.pop("num_episodes", 5), **options)
+
+
+def test_every_notes_loop_setting_has_a_docstring():
+    tree = ast.parse(inspect.getsource(NotesLoopConfig))
+    body = tree.body[0].body
+    documented = {
+        node.target.id for node, following in zip(body, body[1:])
+        if isinstance(node, ast.AnnAssign) and isinstance(following, ast.Expr)
+        and isinstance(following.value, ast.Constant)
+    }
+    assert documented == {f.name for f in dataclasses.fields(NotesLoopConfig)}

@@ -10,7 +10,8 @@ import torch
 from hypothesis import given
 from hypothesis import strategies as st
 
-from reinforce_edu import discount_powers, discounted_returns, discounted_returns_batch, figure1_world, net_return
+from reinforce_edu.gridworld import figure1_world
+from reinforce_edu.returns import discount_powers, discounted_returns, discounted_returns_batch, net_return
 
 
 def returns_by_definition(rewards, gamma):
@@ -42,6 +43,8 @@ def test_the_notes_discounted_reward_of_5_in_3_and_10_steps():
 def test_net_return_rejects_negative_steps():
     with pytest.raises(ValueError, match="steps must be non-negative, got -1"):
         net_return(5, -1)
+    with pytest.raises(TypeError, match="steps must be an integer, got 2.5"):  # validation's one rule for a count
+        net_return(5, 2.5)
 
 
 @pytest.mark.parametrize("gamma", [0.0, 0.5, 0.9, 0.99, 1.0])
@@ -118,7 +121,8 @@ def test_tensor_returns_are_differentiable():
 
 # ------------------------------------------------------------------ bad input
 def test_two_dimensional_rewards_are_rejected():
-    with pytest.raises(ValueError, match=r"rewards must be one-dimensional, got shape \(2, 2\); use discounted_returns_batch"):
+    message = r"rewards must be one-dimensional, got shape \(2, 2\); use discounted_returns_batch"
+    with pytest.raises(ValueError, match=message):
         discounted_returns(np.ones((2, 2)))
     with pytest.raises(ValueError, match=r"one-dimensional, got shape \(2, 2\)"):
         discounted_returns(torch.ones(2, 2))
@@ -204,7 +208,8 @@ def test_batch_errors():
         discounted_returns_batch(np.ones(3))
     with pytest.raises(ValueError, match=r"mask must have the shape of rewards \(2, 3\), got \(2, 2\)"):
         discounted_returns_batch(np.ones((2, 3)), np.ones((2, 2)))
-    with pytest.raises(ValueError, match=r"prefix of each row, but episode 1 has a real step at t = 2 after padding at t = 1"):
+    message = r"prefix of each row, but episode 1 has a real step at t = 2 after padding at t = 1"
+    with pytest.raises(ValueError, match=message):
         discounted_returns_batch(np.ones((2, 3)), np.array([[1, 1, 1], [1, 0, 1]]))
     with pytest.raises(ValueError, match=r"prefix of each row"):
         discounted_returns_batch(torch.ones(2, 3), torch.tensor([[1, 1, 1], [1, 0, 1]]))

@@ -1,24 +1,26 @@
 """Tests of reinforce_edu.trainer: the batched REINFORCE trainer learns, is deterministic, and checks its input."""
 
+import ast
 import dataclasses
+import inspect
 
 import numpy as np
 import pytest
-import torch
 
-from reinforce_edu import discounted_returns, expected_return, figure1_world, rollout_batch, slippery_world, uniform_policy
-from reinforce_edu.policy_models import PolicyNetwork, TabularSoftmaxPolicy
+from reinforce_edu import (
+    expected_return,
+    figure1_world,
+    rollout_batch,
+    slippery_world,
+    uniform_policy,
+)
+from reinforce_edu.policy_models import TabularSoftmaxPolicy
+from reinforce_edu.runs import TrainingResult
 from reinforce_edu.trainer import (
     RECOMMENDED,
-    Scorer,
     TrainerConfig,
-    TrainingResult,
     make_config,
     recommended_config,
-    reinforce_loss,
-    relative_gap,
-    show_progress,
-    step_weights,
     train,
 )
 
@@ -96,53 +98,6 @@ def test_evaluate_every_and_stop_within():
 
 
 # ----------------------------------------------------------- the options
-def test_step_weights_reward_to_go_full_return_and_gamma_t():
-    rewards = np.array([[-1.0, -1.0, 5.0], [-1.0, 0.0, 0.0]])
-    mask = np.array([[True, True, True], [True, False, False]])
-    gamma = 0.5
-    to_go = step_weights(rewards, mask, gamma)
-    np.testing.assert_allclose(to_go, [[-1 - 0.5 + 1.25, -1 + 2.5, 5.0], [-1.0, 0.0, 0.0]])
-    full = step_weights(rewards, mask, gamma, reward_to_go=False)
-    np.testing.assert_allclose(full, [[-0.25, -0.25, -0.25], [-1.0, 0.0, 0.0]])
-    discounted = step_weights(rewards, mask, gamma, gamma_t=True)
-    np.testing.assert_allclose(discounted, to_go * np.array([1.0, 0.5, 0.25]))
-    baselined = step_weights(rewards, mask, gamma, baseline=np.array([1.0, 2.0]))
-    np.testing.assert_allclose(baselined, np.where(mask, to_go - np.array([[1.0], [2.0]]), 0.0))
-    normalized = step_weights(rewards, mask, gamma, normalize=True)
-    assert normalized[mask].mean() == pytest.approx(0.0, abs=1e-12)
-    assert normalized[mask].std() == pytest.approx(1.0, rel=1e-6)
-    assert (normalized[~mask] == 0).all()
-
-
-def test_reinforce_loss_with_one_episode_is_the_notes_loss():
-    """N = 1, reward-to-go, no baseline: -sum_t G_t log pi(a_t|s_t), as in the notes' loop."""
-    world = figure1_world()
-    policy = PolicyNetwork(world, seed=3)
-    trajectory = world.walk("→↑→→")
-    gamma = 0.99
-    returns = discounted_returns(list(trajectory.rewards), gamma)  # G_t, computed backward
-    notes_loss = 0
-    for s_t, a_t, G_t in zip(trajectory.states[:-1], trajectory.actions, returns):
-        notes_loss = notes_loss - G_t * torch.log_softmax(policy(s_t), dim=-1)[a_t]
-    states = np.array([trajectory.states[:-1]])
-    loss = reinforce_loss(policy.log_prob(states, np.array([trajectory.actions])), np.array([trajectory.rewards]),
-                          np.ones((1, 4), dtype=bool), gamma)
-    assert loss.item() == pytest.approx(notes_loss.item(), rel=1e-12)
-    grads = torch.autograd.grad(loss, list(policy.parameters()))
-    notes_grads = torch.autograd.grad(notes_loss, list(policy.parameters()))
-    for ours, theirs in zip(grads, notes_grads):
-        np.testing.assert_allclose(ours.numpy(), theirs.numpy(), rtol=1e-10, atol=1e-14)
-
-
-def test_loss_is_a_mean_over_episodes_and_a_sum_over_time():
-    log_probs = torch.tensor([[-1.0, -2.0], [-0.5, 0.0]], dtype=torch.float64)
-    rewards = np.array([[1.0, 1.0], [3.0, 0.0]])
-    mask = np.array([[True, True], [True, False]])
-    # weights (gamma = 1): episode 0: G = (2, 1); episode 1: G = (3,)
-    expected = -((2 * -1.0 + 1 * -2.0) + 3 * -0.5) / 2
-    assert float(reinforce_loss(log_probs, rewards, mask, 1.0)) == pytest.approx(expected)
-
-
 @pytest.mark.parametrize("baseline", ["mean", "mean-overall", "learned", "rloo"])
 @pytest.mark.parametrize("reward_to_go", [True, False])
 def test_every_baseline_runs_and_improves(baseline, reward_to_go):
@@ -186,25 +141,6 @@ def test_custom_sampler_receives_the_policy_table():
     np.testing.assert_allclose(seen[1], result.history.tables[1])
 
 
-def test_scorer_equals_the_core_expected_return():
-    world = slippery_world()
-    scorer = Scorer(world.to_mdp(), 0.99)
-    table = np.random.default_rng(0).dirichlet(np.ones(4), size=16)
-    exact, discounted = scorer.score(table)
-    assert exact == pytest.approx(expected_return(world, table), rel=1e-10)
-    assert discounted == pytest.approx(expected_return(world.to_mdp().with_gamma(0.99), table), rel=1e-10)
-    # A policy that (almost) never finishes: with gamma = 1 its J is not computable, so it is NaN, not garbage.
-    stuck = np.tile([0.0, 0.0, 1.0 - 1e-13, 1e-13], (16, 1))
-    assert np.isnan(Scorer(figure1_world().to_mdp(), 0.99).score(stuck)[0])
-    assert relative_gap(1.98, 2.0) == pytest.approx(0.01)
-    assert relative_gap(-13.13, -13.0) == pytest.approx(0.01)
-
-
-def test_progress_is_off_when_not_a_terminal():
-    assert show_progress(None) is False  # pytest captures stderr
-    assert show_progress(True) is True and show_progress(False) is False
-
-
 # ------------------------------------------------------------- bad input
 def test_diverging_policy_gives_a_clear_error():
     """A finite but absurd learning rate: the logits overflow, and the error names the update and what to try."""
@@ -226,11 +162,13 @@ def test_diverging_policy_gives_a_clear_error():
         (dict(gamma=1.5), ValueError, r"gamma must lie in \[0, 1\], got 1.5"),
         (dict(baseline="median"), ValueError, r"unknown baseline 'median'; valid baselines are \('none', 'mean'"),
         (dict(model="linear"), ValueError, r"unknown model 'linear'; valid models are \('network', 'tabular'\)"),
-        (dict(baseline="rloo", episodes_per_update=30, group_size=8), ValueError, r"must be a multiple of group_size \(8\)"),
+        (dict(baseline="rloo", episodes_per_update=30, group_size=8), ValueError,
+         r"must be a multiple of group_size \(8\)"),
         (dict(baseline="rloo", episodes_per_update=1), ValueError, "groups of at least 2 episodes"),
         (dict(entropy_coef=-1.0), ValueError, "entropy_coef must be a finite non-negative number"),
         (dict(stop_within=2.0), ValueError, r"stop_within must lie in \[0, 1\)"),
-        (dict(episodes=10), TypeError, r"unknown trainer option\(s\) \['episodes'\]; valid options are \['num_updates'"),
+        (dict(episodes=10), TypeError,
+         r"unknown trainer option\(s\) \['episodes'\]; valid options are \['num_updates'"),
     ],
 )
 def test_bad_settings(options, error, message):
@@ -239,7 +177,8 @@ def test_bad_settings(options, error, message):
 
 
 def test_unknown_world_lists_the_known_ones():
-    with pytest.raises(ValueError, match=r"unknown world 'figure2'; known worlds are \['figure1', 'figure1-slippery', 'maze', 'FrozenLake-v1'"):
+    message = r"unknown world 'figure2'; valid worlds are \['figure1', 'figure1-slippery', 'maze', 'FrozenLake-v1'"
+    with pytest.raises(ValueError, match=message):
         train("figure2")
 
 
@@ -259,15 +198,11 @@ def test_make_config_and_result_types():
 
 
 def test_every_config_field_has_a_docstring():
-    import ast
-    import inspect
-
-    import reinforce_edu.trainer as module
-
-    tree = ast.parse(inspect.getsource(module.TrainerConfig))
+    tree = ast.parse(inspect.getsource(TrainerConfig))
     body = tree.body[0].body
     documented = {
         node.target.id for node, following in zip(body, body[1:])
-        if isinstance(node, ast.AnnAssign) and isinstance(following, ast.Expr) and isinstance(following.value, ast.Constant)
+        if isinstance(node, ast.AnnAssign) and isinstance(following, ast.Expr)
+        and isinstance(following.value, ast.Constant)
     }
     assert documented == {f.name for f in dataclasses.fields(TrainerConfig)}

@@ -7,56 +7,23 @@ import time
 
 import numpy as np
 import pytest
+from helpers import random_mdp, random_policy
 
-from reinforce_edu.studies import policy_with_probabilities
-from reinforce_edu import (
-    GridWorld,
-    TabularMDP,
+from reinforce_edu.gridworld import RIGHT, UP, GridWorld, corridor_world, figure1_world, slippery_world
+from reinforce_edu.policies import deterministic_policy, policy_with_probabilities, uniform_policy
+from reinforce_edu.sampling import rollout_batch
+from reinforce_edu.trajectories import (
+    ENUMERATION_LIMIT,
     Trajectory,
-    corridor_world,
+    TrajectoryBatch,
+    check_trajectory,
     count_trajectories,
     enumerate_trajectories,
-    figure1_world,
-    rollout_batch,
-    sample_trajectories,
-    sample_trajectory,
-    slippery_world,
-    softmax_policy,
+    sum_probabilities,
     trajectory_log_probability,
     trajectory_probability,
-    uniform_policy,
-)
-from reinforce_edu.gridworld import LEFT, RIGHT, UP
-from reinforce_edu.policies import deterministic_policy
-from reinforce_edu.trajectories import (
-    DEFAULT_MAX_STEPS,
-    ENUMERATION_LIMIT,
-    check_trajectory,
-    sum_probabilities,
     trajectory_table,
 )
-
-
-def random_mdp(seed: int = 0, n_states: int = 5, n_actions: int = 3, gamma: float = 0.7) -> TabularMDP:
-    """A small random MDP: each (s, a) has two next states; the last state is terminal; the start is random,
-    and may be the terminal state itself (a zero-length episode)."""
-    rng = np.random.default_rng(seed)
-    transitions = np.zeros((n_states, n_actions, n_states))
-    for s in range(n_states - 1):
-        for a in range(n_actions):
-            targets = rng.choice(n_states, size=2, replace=False)
-            transitions[s, a, targets] = rng.dirichlet([1.0, 1.0])
-    transitions[-1, :, -1] = 1.0
-    rewards = rng.normal(size=(n_states, n_actions, n_states))
-    rewards[-1] = 0.0
-    initial = rng.dirichlet(np.ones(n_states))
-    terminal = np.zeros(n_states, dtype=bool)
-    terminal[-1] = True
-    return TabularMDP(transitions, rewards, gamma, initial, terminal)
-
-
-def random_policy(mdp, seed: int = 1):
-    return softmax_policy(np.random.default_rng(seed).normal(size=(mdp.n_states, mdp.n_actions)))
 
 
 def notes_policy(world):
@@ -90,6 +57,27 @@ def test_trajectory_record_rejects_inconsistent_lengths_and_flags():
         Trajectory((0, 1, 2), (0, 1), (0.0,))
     with pytest.raises(ValueError, match="cannot be both terminated and truncated"):
         Trajectory((0,), (), (), terminated=True, truncated=True)
+
+
+def test_trajectory_batch_record_unpads_into_trajectories():
+    # two episodes, padded to T = 2: the second ended after one step (its last state repeated, zero padding)
+    batch = TrajectoryBatch(
+        states=np.array([[0, 1, 5], [0, 4, 4]]),
+        actions=np.array([[0, 1], [1, 0]]),
+        rewards=np.array([[-1.0, -1.0], [-1.0, 0.0]]),
+        mask=np.array([[True, True], [True, False]]),
+        terminated=np.array([False, True]),
+        lengths=np.array([2, 1]),
+    )
+    assert batch.n == 2
+    assert batch.to_trajectories() == [
+        Trajectory((0, 1, 5), (0, 1), (-1.0, -1.0), truncated=True),
+        Trajectory((0, 4), (1,), (-1.0,), terminated=True),
+    ]
+    np.testing.assert_array_equal(batch.returns(1.0), [[-2.0, -1.0], [-1.0, 0.0]])
+    policy = np.full((16, 4), 0.25)
+    np.testing.assert_allclose(batch.log_probs(policy), [[np.log(0.25)] * 2, [np.log(0.25), 0.0]])
+    assert rollout_batch(figure1_world(), policy, 3, seed=0).to_trajectories()[0].terminated
 
 
 # ------------------------------------------------------------------ probability
@@ -136,87 +124,11 @@ def test_probability_rejects_bad_indices_and_bad_policies():
 def test_check_trajectory():
     world = figure1_world()
     check_trajectory(world, world.walk("→↑→→"))  # a real one passes
-    with pytest.raises(ValueError, match=r"step 3: the reward of \(2,1\) --→--> \(3,1\) is 5\.0, the trajectory says 4\.0"):
+    message = r"step 3: the reward of \(2,1\) --→--> \(3,1\) is 5\.0, the trajectory says 4\.0"
+    with pytest.raises(ValueError, match=message):
         check_trajectory(world, Trajectory((0, 1, 5, 6, 7), (0, 1, 0, 0), (-1, -1, -1, 4)))
     with pytest.raises(ValueError, match=r"step 0: \(0,0\) --→--> \(2,0\) has probability 0"):
         check_trajectory(world, Trajectory((0, 2), (0,), (-1,)))
-
-
-# ------------------------------------------------------------------ sampling
-def test_sampling_is_reproducible_with_a_seed_and_follows_a_deterministic_policy():
-    world = slippery_world()
-    policy = uniform_policy(world)
-    assert sample_trajectory(world, policy, 3) == sample_trajectory(world, policy, 3)
-    assert sample_trajectory(world, policy, np.random.default_rng(3)) == sample_trajectory(world, policy, 3)
-    assert len({sample_trajectory(world, policy, seed).actions for seed in range(10)}) > 1
-    # A deterministic policy on the deterministic world walks exactly the notes' path.
-    figure1 = figure1_world()
-    path = {(0, 0): RIGHT, (1, 0): UP, (1, 1): RIGHT, (2, 1): RIGHT}
-    policy = deterministic_policy(figure1, {figure1.state_index(c): a for c, a in path.items()})
-    assert sample_trajectory(figure1, policy, 0) == figure1.walk("→↑→→")
-
-
-def test_sampled_trajectories_are_possible_and_consistent():
-    world = slippery_world()
-    policy = random_policy(world.to_mdp())
-    for seed in range(20):
-        trajectory = sample_trajectory(world, policy, seed)
-        check_trajectory(world, trajectory)
-        assert trajectory_probability(world, policy, trajectory) > 0
-        assert trajectory.terminated and not trajectory.truncated
-
-
-def test_horizon_truncates():
-    world = figure1_world()
-    policy = uniform_policy(world)
-    for seed in range(10):
-        trajectory = sample_trajectory(world, policy, seed, horizon=3)
-        assert trajectory.length <= 3
-        assert trajectory.truncated == (not trajectory.terminated)
-        if trajectory.truncated:
-            assert trajectory.length == 3
-    assert sample_trajectory(world, policy, 0, horizon=0) == Trajectory((0,), (), (), truncated=True)
-
-
-def test_sampling_a_looping_policy_without_horizon_raises_after_max_steps():
-    world = figure1_world()
-    always_left = deterministic_policy(world, [LEFT] * 16)
-    start = time.perf_counter()
-    with pytest.raises(ValueError, match=r"did not terminate within max_steps = 50 steps \(it is at \(0,0\)\); pass horizon="):
-        sample_trajectory(world, always_left, 0, max_steps=50)
-    with pytest.raises(ValueError, match=rf"max_steps = {DEFAULT_MAX_STEPS} steps"):
-        sample_trajectory(world, always_left, 0)  # the default limit: an error, not a hang
-    with pytest.raises(ValueError, match=r"episode 0 did not terminate within max_steps = 50 steps"):
-        sample_trajectories(world, always_left, 3, seed=0, max_steps=50)
-    assert time.perf_counter() - start < 5.0
-
-
-def test_sampling_rejects_bad_horizons():
-    world = figure1_world()
-    with pytest.raises(ValueError, match="horizon must be non-negative, got -1"):
-        sample_trajectory(world, uniform_policy(world), 0, horizon=-1)
-    with pytest.raises(TypeError, match="horizon must be an integer, got 2.5"):
-        sample_trajectory(world, uniform_policy(world), 0, horizon=2.5)
-
-
-@pytest.mark.parametrize("horizon", [None, 4])
-def test_sample_trajectory_uses_the_same_draws_as_rollout_batch_with_one_episode(horizon):
-    for mdp in (slippery_world().to_mdp(), random_mdp(3, gamma=1.0)):
-        policy = random_policy(mdp, seed=2)
-        for seed in range(25):
-            single = sample_trajectory(mdp, policy, seed, horizon=horizon)
-            batched = rollout_batch(mdp, policy, 1, seed=seed, horizon=horizon).to_trajectories()[0]
-            assert single == batched, seed
-
-
-def test_sample_trajectories_is_rollout_batch():
-    world = slippery_world()
-    policy = uniform_policy(world)
-    trajectories = sample_trajectories(world, policy, 7, seed=11, horizon=6)
-    assert trajectories == rollout_batch(world, policy, 7, seed=11, horizon=6).to_trajectories()
-    assert len(trajectories) == 7 and all(t.length <= 6 for t in trajectories)
-    for t in trajectories:
-        check_trajectory(world, t)
 
 
 # ------------------------------------------------------------------ enumeration
@@ -230,7 +142,9 @@ ENUMERATION_CASES = [
 ]
 
 
-@pytest.mark.parametrize("name, make_mdp, make_policy, horizon", ENUMERATION_CASES, ids=[c[0] for c in ENUMERATION_CASES])
+@pytest.mark.parametrize(
+    "name, make_mdp, make_policy, horizon", ENUMERATION_CASES, ids=[c[0] for c in ENUMERATION_CASES]
+)
 def test_enumerated_probabilities_sum_to_one_and_match_the_count(name, make_mdp, make_policy, horizon):
     mdp = make_mdp()
     policy = make_policy(mdp)
@@ -304,7 +218,8 @@ def test_enumeration_refuses_before_doing_any_work():
     count = count_trajectories(world, policy, 20)
     assert count > ENUMERATION_LIMIT
     start = time.perf_counter()
-    with pytest.raises(ValueError, match=rf"would list {count:,} trajectories.*4\^20 = 1,099,511,627,776.*more than limit = 1,000,000"):
+    message = rf"would list {count:,} trajectories.*4\^20 = 1,099,511,627,776.*more than limit = 1,000,000"
+    with pytest.raises(ValueError, match=message):
         enumerate_trajectories(world, policy, 20)  # the call itself raises: nothing is iterated
     with pytest.raises(ValueError, match=r"expected_return, surrogate_objective\) or Monte Carlo"):
         enumerate_trajectories(world, policy, 20)

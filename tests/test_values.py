@@ -3,61 +3,36 @@
 from __future__ import annotations
 
 import time
-from collections import deque
 
 import numpy as np
 import pytest
+import torch
+from helpers import random_mdp, random_policy
 
-from reinforce_edu import (
-    GridWorld,
-    TabularMDP,
-    action_values,
-    bellman_backup,
+from reinforce_edu.gridworld import (
+    LEFT,
+    RIGHT,
+    UP,
     corridor_world,
     figure1_world,
+    maze_world,
+    slippery_world,
+)
+from reinforce_edu.mdp import TabularMDP
+from reinforce_edu.policies import deterministic_policy, epsilon_greedy, uniform_policy
+from reinforce_edu.solvers import value_iteration
+from reinforce_edu.values import (
+    action_values,
+    bellman_backup,
+    check_terminates,
     greedy_policy,
     iterative_policy_evaluation,
-    maze_world,
-    optimal_return,
     policy_evaluation,
     q_from_v,
-    slippery_world,
-    softmax_policy,
-    uniform_policy,
+    solvable_states,
+    solve_on_states,
     v_from_q,
-    value_iteration,
 )
-from reinforce_edu.gridworld import FIGURE1_LAYOUT, FIGURE1_REWARDS, LEFT, RIGHT, UP
-from reinforce_edu.policies import deterministic_policy, epsilon_greedy
-
-
-def random_policy(mdp, seed: int = 1):
-    return softmax_policy(np.random.default_rng(seed).normal(size=(mdp.n_states, mdp.n_actions)))
-
-
-def follow_greedy(world, result, start=None, limit=100):
-    """Cells visited by the greedy policy of a deterministic world, from ``start`` until a terminal."""
-    mdp = world.to_mdp()
-    s = world.state_index(world.start if start is None else start)
-    cells = [world.cell(s)]
-    while not mdp.terminal[s] and len(cells) <= limit:
-        s = int(np.argmax(mdp.transitions[s, result.greedy_actions[s]]))
-        cells.append(world.cell(s))
-    return cells
-
-
-def shortest_distance(world, goal):
-    """Breadth-first distance (in moves) from every cell to ``goal``, not passing through other terminals."""
-    distance = {goal: 0}
-    queue = deque([goal])
-    while queue:
-        cell = queue.popleft()
-        for dx, dy in ((1, 0), (0, 1), (-1, 0), (0, -1)):
-            neighbour = (cell[0] + dx, cell[1] + dy)
-            if neighbour in world.cells and neighbour not in distance and not world.is_terminal(neighbour):
-                distance[neighbour] = distance[cell] + 1
-                queue.append(neighbour)
-    return distance
 
 
 # ------------------------------------------------------------------ the Bellman backup
@@ -199,8 +174,11 @@ def test_evaluating_a_looping_policy_with_gamma_1_raises_and_names_a_state():
     world = figure1_world()
     always_left = deterministic_policy(world, [LEFT] * 16)
     start = time.perf_counter()
-    with pytest.raises(ValueError, match=r"from state \(0,0\) \(index 0\) the policy can loop forever: \(0,0\) --←--> \(0,0\)"):
+    loop = r"from state \(0,0\) \(index 0\) the policy can loop forever: \(0,0\) --←--> \(0,0\)"
+    with pytest.raises(ValueError, match=loop):
         policy_evaluation(world, always_left)
+    with pytest.raises(ValueError, match=r"^policy_evaluation with gamma = 1 and no horizon needs every episode"):
+        policy_evaluation(world, always_left)  # the first sentence chapter 4 prints
     assert time.perf_counter() - start < 1.0
     # With discounting the same policy has a finite value: -1 forever, -1 / (1 - gamma).
     discounted = policy_evaluation(world.to_mdp().with_gamma(0.9), always_left)
@@ -226,7 +204,8 @@ def test_a_loop_anywhere_blocks_policy_evaluation_even_off_the_start_path():
     only_corner[world.state_index((2, 3))] = np.eye(4)[LEFT]
     only_corner[world.state_index((3, 2))] = np.eye(4)[3]
     only_corner[corner] = np.eye(4)[RIGHT]
-    with pytest.raises(ValueError, match=r"from state \(3,3\) \(index 15\) the policy can loop forever: \(3,3\) --→--> \(3,3\)"):
+    loop = r"from state \(3,3\) \(index 15\) the policy can loop forever: \(3,3\) --→--> \(3,3\)"
+    with pytest.raises(ValueError, match=loop):
         policy_evaluation(mdp, only_corner)
 
 
@@ -250,107 +229,91 @@ def test_policy_evaluation_rejects_bad_input():
         policy_evaluation(world, uniform_policy(world), horizon=2.0)
 
 
-# ------------------------------------------------------------------ value iteration
-def test_value_iteration_on_figure1_walks_a_shortest_path_to_plus_5():
+# ------------------------------------------------------------------ one solver: tensors, every step, chosen states
+@pytest.mark.parametrize("horizon", [None, 0, 5])
+def test_a_tensor_policy_gives_the_array_values_as_a_differentiable_tensor(horizon):
+    mdp = slippery_world(gamma=0.9).to_mdp()
+    policy = random_policy(mdp, seed=3)
+    tensor = torch.tensor(policy, requires_grad=True)
+    values = policy_evaluation(mdp, tensor, horizon)
+    assert isinstance(values, torch.Tensor) and values.shape == (16,)
+    np.testing.assert_allclose(values.detach().numpy(), policy_evaluation(mdp, policy, horizon), rtol=0, atol=1e-12)
+    if horizon != 0:
+        values.sum().backward()
+        assert tensor.grad is not None and torch.isfinite(tensor.grad).all() and tensor.grad.abs().max() > 0
+
+
+def test_a_tensor_policy_is_checked_like_an_array():
     world = figure1_world()
-    result = value_iteration(world)
-    assert result.converged
-    start = world.state_index((0, 0))
-    assert result.values[start] == pytest.approx(2.0, abs=1e-12)
-    path = follow_greedy(world, result)
-    assert path[-1] == (3, 1) and len(path) - 1 == 4
-    # every step of the greedy path moves one cell closer (Manhattan) to the +5
-    distances = [abs(3 - x) + abs(1 - y) for x, y in path]
-    assert distances == [4, 3, 2, 1, 0]
-    assert optimal_return(world) == pytest.approx(2.0, abs=1e-12)
+    bad = torch.tensor(uniform_policy(world))
+    bad[2, 1] = float("nan")
+    with pytest.raises(ValueError, match=r"policy\[2, 1\] = pi\(↑ \| \(2,0\)\) = nan"):
+        policy_evaluation(world, bad)
 
 
-def test_value_iteration_on_figure1_with_gamma_099_also_goes_to_plus_5():
-    gamma = 0.99
-    world = figure1_world(gamma=gamma)
-    result = value_iteration(world)
-    path = follow_greedy(world, result)
-    assert path[-1] == (3, 1) and len(path) - 1 == 4
-    assert result.values[world.state_index((0, 0))] == pytest.approx(-1 - gamma - gamma**2 + 5 * gamma**3, abs=1e-12)
+def test_every_step_stacks_the_finite_horizon_values():
+    mdp = slippery_world(gamma=0.9).to_mdp()
+    policy = random_policy(mdp, seed=6)
+    stack = policy_evaluation(mdp, policy, horizon=7, every_step=True)
+    assert stack.shape == (8, 16)
+    for h in range(8):
+        np.testing.assert_array_equal(stack[h], policy_evaluation(mdp, policy, horizon=h))
+    with pytest.raises(ValueError, match="every_step=True needs a finite horizon"):
+        policy_evaluation(mdp, policy, every_step=True)
 
 
-def test_every_cell_of_figure1_has_the_value_of_its_best_terminal():
-    # V*(cell) = max over terminals of (reward - (distance - 1)), with distance the number of moves to it.
+def test_states_restrict_the_solve_to_the_states_the_policy_reaches():
     world = figure1_world()
-    values = value_iteration(world).values
-    best = {}
-    for goal, reward in world.terminal_cells.items():
-        for cell, d in shortest_distance(world, goal).items():
-            if cell != goal:
-                best[cell] = max(best.get(cell, -np.inf), reward - (d - 1))
-    for cell, value in best.items():
-        assert values[world.state_index(cell)] == pytest.approx(value, abs=1e-12), cell
+    path = {(0, 0): RIGHT, (1, 0): UP, (1, 1): RIGHT, (2, 1): RIGHT}
+    actions = {world.state_index(c): a for c, a in path.items()}
+    actions[world.state_index((3, 3))] = RIGHT  # bumps forever, but the walk never goes there
+    policy = deterministic_policy(world, actions)
+    reached = solvable_states(world, policy, "this test")
+    np.testing.assert_array_equal(reached, sorted(world.state_index(c) for c in path))
+    values = policy_evaluation(world, policy, states=reached)
+    assert [values[world.state_index(c)] for c in path] == pytest.approx([2.0, 3.0, 4.0, 5.0])
+    np.testing.assert_array_equal(np.delete(values, reached), 0.0)
+    # on a policy that ends from everywhere, the restricted solve agrees with the full one where it solves
+    mdp = random_mdp(2, gamma=1.0)
+    full = policy_evaluation(mdp, random_policy(mdp, seed=2))
+    some = solvable_states(mdp, random_policy(mdp, seed=2))
+    restricted = policy_evaluation(mdp, random_policy(mdp, seed=2), states=some)
+    np.testing.assert_allclose(restricted[some], full[some], atol=1e-12)
 
 
-@pytest.mark.parametrize("gamma", [1.0, 0.99])
-def test_plus_4_is_a_strictly_worse_goal_than_plus_5_from_the_start(gamma):
-    with_goal = value_iteration(figure1_world(gamma=gamma)).values[0]
-    # The same world with the +5 removed: the best the agent can then do is the +4 (or the -1).
-    layout = tuple(row.replace("G", ".") for row in FIGURE1_LAYOUT)
-    without = GridWorld(layout, FIGURE1_REWARDS, gamma=gamma)
-    result = value_iteration(without)
-    assert follow_greedy(without, result)[-1] == (1, 3)  # it heads for the +4 ...
-    assert result.values[0] < with_goal - 0.5  # ... which is worth strictly less
-    if gamma == 1.0:
-        assert (with_goal, result.values[0]) == pytest.approx((2.0, 1.0))
+def test_the_one_termination_message():
+    world = figure1_world()
+    always_left = deterministic_policy(world, [LEFT] * 16)
+    message = (
+        "expected_visits without a horizon needs every episode to end with probability 1, but from state (0,0) "
+        "(index 0) the policy can loop forever: (0,0) --←--> (0,0). Its value would be undefined or infinite. "
+        "Pass a finite horizon=, use a policy that reaches a terminal state, or (where gamma = 1 requires it) "
+        "use gamma < 1"
+    )
+    with pytest.raises(ValueError) as error:
+        check_terminates(world, always_left, "expected_visits without a horizon")
+    assert str(error.value) == message
+    check_terminates(world, always_left, "unused", states=[world.state_index((3, 1))])  # a terminal: nothing loops
+    with pytest.raises(ValueError, match=r"^x needs every episode.*from state \(1,0\) \(index 1\)"):
+        check_terminates(world, always_left, "x", states=[1, 2])
+    with pytest.raises(ValueError, match=r"^solvable needs every episode .* \(0,0\) --←--> \(0,0\)\."):
+        solvable_states(world, always_left, "solvable")
+    np.testing.assert_array_equal(solvable_states(world, always_left), [0])  # without `what`, no check
 
 
-def test_plus_4_at_0_3_would_tie_at_gamma_1_and_win_at_gamma_099():
-    # Why the world puts the +4 at (1, 3): at (0, 3) it would be as good as the +5 (see figure1_world's docstring).
-    layout = ("F...", "....", "...G", "S...")
-    tie = value_iteration(GridWorld(layout, FIGURE1_REWARDS, gamma=1.0)).action_values[0]
-    assert tie[UP] == pytest.approx(tie[RIGHT])
-    discounted = value_iteration(GridWorld(layout, FIGURE1_REWARDS, gamma=0.99)).action_values[0]
-    assert discounted[UP] > discounted[RIGHT]
-
-
-def test_value_iteration_satisfies_the_bellman_optimality_equation_on_slippery_worlds():
-    for world in (slippery_world(), slippery_world(gamma=0.9), maze_world(slip=0.1, gamma=0.95)):
-        mdp = world.to_mdp()
-        result = value_iteration(mdp, tol=1e-12)
-        q = q_from_v(mdp, result.values)
-        np.testing.assert_allclose(result.values, q.max(axis=1), atol=1e-9)
-        np.testing.assert_allclose(result.action_values, q, atol=1e-9)
-        # the greedy policy achieves V*, and V* beats other policies
-        np.testing.assert_allclose(policy_evaluation(mdp, result.policy), result.values, atol=1e-8)
-        for seed in range(3):
-            assert (policy_evaluation(mdp, random_policy(mdp, seed)) <= result.values + 1e-9).all()
-
-
-def test_maze_optimum_is_the_shortest_path():
-    world = maze_world()
-    result = value_iteration(world)
-    distance = shortest_distance(world, (7, 7))
-    d = distance[world.start]
-    assert result.values[world.state_index(world.start)] == pytest.approx(10 - (d - 1))
-    path = follow_greedy(world, result)
-    assert path[-1] == (7, 7) and len(path) - 1 == d
-
-
-def test_value_iteration_history_and_deltas():
-    mdp = figure1_world(gamma=0.9).to_mdp()
-    result = value_iteration(mdp)
-    np.testing.assert_array_equal(result.history[0], 0.0)
-    np.testing.assert_array_equal(result.history[-1], result.values)
-    np.testing.assert_allclose(result.deltas, np.abs(np.diff(result.history, axis=0)).max(axis=1))
-    # a gamma-contraction: the change never grows from one sweep to the next
-    assert np.all(np.diff(result.deltas) <= 1e-12)
-    assert result.greedy_actions.shape == (16,)
-    np.testing.assert_array_equal(result.policy[mdp.terminal], 0.25)
-
-
-def test_value_iteration_without_a_fixed_point_raises():
-    paid_to_wander = GridWorld(("S.",), {}, step_cost=1.0)  # +1 forever, gamma = 1: values grow without bound
-    with pytest.raises(ValueError, match=r"did not converge in 50 sweeps \(last change 1 > tol = 1e-10\)"):
-        value_iteration(paid_to_wander, max_sweeps=50)
-    with pytest.raises(ValueError, match="max_sweeps must be at least 1, got 0"):
-        value_iteration(figure1_world(), max_sweeps=0)
-    assert value_iteration(GridWorld(("S.",), {}, step_cost=1.0, gamma=0.5)).values == pytest.approx([2.0, 2.0])
+def test_solve_on_states_solves_a_block_and_leaves_zeros_elsewhere():
+    rng = np.random.default_rng(0)
+    matrix = np.eye(5) + 0.1 * rng.normal(size=(5, 5))
+    rhs = rng.normal(size=5)
+    states = np.array([0, 2, 3])
+    for transpose in (False, True):
+        block = matrix[np.ix_(states, states)]
+        x = solve_on_states(matrix, rhs, states, transpose=transpose)
+        np.testing.assert_allclose((block.T if transpose else block) @ x[states], rhs[states], atol=1e-12)
+        np.testing.assert_array_equal(x[[1, 4]], 0.0)
+        tensor = solve_on_states(torch.tensor(matrix), torch.tensor(rhs), states, transpose=transpose)
+        np.testing.assert_allclose(tensor.numpy(), x, atol=1e-12)
+    np.testing.assert_array_equal(solve_on_states(matrix, rhs, np.array([], dtype=int)), 0.0)
 
 
 def test_greedy_policy_breaks_ties_toward_the_lower_action():

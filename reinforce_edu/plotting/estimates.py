@@ -10,7 +10,7 @@ As in :mod:`reinforce_edu.plotting.grid`: each function draws on an ``ax`` you
 pass (or on a new figure), returns what it drew on, never calls
 ``plt.show()``, and uses no randomness, so the same arguments give the same
 picture.  The numbers come from the library (for instance
-:func:`reinforce_edu.studies.monte_carlo_study`); nothing is computed here
+:func:`reinforce_edu.monte_carlo.monte_carlo_study`); nothing is computed here
 beyond arranging them.  Artists that carry meaning have a ``gid`` (find them
 with :func:`reinforce_edu.plotting.grid.artists_with_gid`):
 
@@ -41,9 +41,10 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from ..gridworld import ACTION_ARROWS
+from ..monte_carlo import MonteCarloStudy
 from ..returns import discounted_returns
-from ..studies import MonteCarloStudy
 from ..trajectories import Trajectory
+from ._axes import finish, new_or_given_ax
 
 __all__ = [
     "plot_mc_histograms",
@@ -67,19 +68,11 @@ PALETTE = {
 
 
 # ---------------------------------------------------------------- validation
-def _new_or_given_ax(ax: Any, figsize: tuple[float, float]) -> Axes:
-    if ax is None:
-        _, ax = plt.subplots(figsize=figsize, layout="constrained")
-        return ax
-    if not isinstance(ax, Axes):
-        raise TypeError(f"ax must be a matplotlib Axes or None, got {type(ax).__name__}")
-    return ax
-
-
 def _check_study(study: Any) -> MonteCarloStudy:
     if not isinstance(study, MonteCarloStudy):
         raise TypeError(
-            f"study must be a MonteCarloStudy (from reinforce_edu.studies.monte_carlo_study), got {type(study).__name__}"
+            f"study must be a MonteCarloStudy (from reinforce_edu.monte_carlo.monte_carlo_study), "
+            f"got {type(study).__name__}"
         )
     return study
 
@@ -121,7 +114,7 @@ def plot_mc_histograms(
     Parameters
     ----------
     study : MonteCarloStudy
-        From :func:`reinforce_edu.studies.monte_carlo_study`.
+        From :func:`reinforce_edu.monte_carlo.monte_carlo_study`.
     bins : int
         Number of equal-width bins of every panel, over that panel's range
         (its estimates and its band); the x axis is shared.
@@ -193,7 +186,7 @@ def plot_mc_convergence(
     matplotlib.axes.Axes
     """
     study = _check_study(study)
-    ax = _new_or_given_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     ns = np.asarray(study.ns, dtype=np.float64)
     if show_runs:
         for i, n in enumerate(ns):
@@ -215,9 +208,7 @@ def plot_mc_convergence(
     ax.set_ylabel(r"error $|\hat J_N - J|$")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return finish(ax, title)
 
 
 # ------------------------------------------------------------ distributions
@@ -255,14 +246,16 @@ def plot_policy_bars(
         p = np.asarray(p, dtype=np.float64)
         where = "" if name is None else f" {name!r}"
         if p.ndim != 1 or len(p) != len(labels):
-            raise ValueError(f"distribution{where} must have shape ({len(labels)},) (one entry per label), got {p.shape}")
+            raise ValueError(
+                f"distribution{where} must have shape ({len(labels)},) (one entry per label), got {p.shape}"
+            )
         if not np.isfinite(p).all() or (p < 0).any():
             a = int(np.argmax(~np.isfinite(p) | (p < 0)))
             raise ValueError(f"distribution{where} must be finite and non-negative, but entry {a} is {p[a]}")
         if abs(p.sum() - 1.0) > 1e-6:
             raise ValueError(f"distribution{where} must sum to 1, got a sum of {p.sum()!r}")
         arrays[name] = p
-    ax = _new_or_given_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     positions = np.arange(len(labels))
     width = 0.8 / len(arrays)
     for k, (name, p) in enumerate(arrays.items()):
@@ -280,9 +273,7 @@ def plot_policy_bars(
     ax.grid(alpha=0.3, axis="y")
     if len(arrays) > 1 or None not in arrays:
         ax.legend(fontsize=8)
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return finish(ax, title)
 
 
 def plot_trajectory_distribution(
@@ -349,7 +340,7 @@ def plot_trajectory_distribution(
         g0 = returns[0] if returns else 0.0
         labels.append(f"{path}   $G_0 = {_format(g0)}$")
         heights.append(float(probability))
-    ax = _new_or_given_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     positions = np.arange(len(heights))
     bars = ax.barh(positions, heights, color=PALETTE["sample"], edgecolor=PALETTE["sample_edge"])
     for bar in bars:
@@ -360,7 +351,8 @@ def plot_trajectory_distribution(
         labels.append(f"the other {len(order) - len(shown)}")
         heights.append(rest)
     for y, value in enumerate(heights):
-        text = ax.annotate(f"{value:.3f}", (value, y), xytext=(3, 0), textcoords="offset points", va="center", fontsize=8)
+        text = ax.annotate(f"{value:.3f}", (value, y), xytext=(3, 0), textcoords="offset points", va="center",
+                           fontsize=8)
         text.set_gid("bar-label")
     ax.set_yticks(np.arange(len(labels)))
     ax.set_yticklabels(labels, fontsize=9)
@@ -368,9 +360,7 @@ def plot_trajectory_distribution(
     ax.set_xlim(0, max(heights) * 1.2)
     ax.set_xlabel(r"probability $P(\tau)$")
     ax.grid(alpha=0.3, axis="x")
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return finish(ax, title)
 
 
 def plot_outcome_frequencies(
@@ -411,12 +401,16 @@ def plot_outcome_frequencies(
         raise ValueError(f"group {groups[0]!r} has no outcomes")
     for g in groups:
         if list(frequencies[g]) != outcomes:
-            raise ValueError(f"every group must have the outcomes {outcomes}, but group {g!r} has {list(frequencies[g])}")
+            raise ValueError(
+                f"every group must have the outcomes {outcomes}, but group {g!r} has {list(frequencies[g])}"
+            )
     if exact is not None:
         for g in groups:
             if g not in exact or list(exact[g]) != outcomes:
-                raise ValueError(f"exact must have the groups {groups} with the outcomes {outcomes}; group {g!r} differs")
-    ax = _new_or_given_ax(ax, figsize)
+                raise ValueError(
+                    f"exact must have the groups {groups} with the outcomes {outcomes}; group {g!r} differs"
+                )
+    ax = new_or_given_ax(ax, figsize)
     positions = np.arange(len(groups))
     width = 0.8 / len(outcomes)
     for k, outcome in enumerate(outcomes):
@@ -442,9 +436,7 @@ def plot_outcome_frequencies(
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8, loc="upper center", ncols=min(len(outcomes) + (exact is not None), 5))
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return finish(ax, title)
 
 
 def plot_variance_comparison(
@@ -482,7 +474,7 @@ def plot_variance_comparison(
         values.append(value)
     if log and min(values) <= 0:
         raise ValueError("log=True needs every variance to be positive")
-    ax = _new_or_given_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     positions = np.arange(len(names))
     colors = [PALETTE["groups"][k % len(PALETTE["groups"])] for k in range(len(names))]
     bars = ax.bar(positions, values, color=colors, alpha=0.85)
@@ -497,9 +489,7 @@ def plot_variance_comparison(
         ax.set_ylim(0, max(values) * 1.15 if max(values) > 0 else 1.0)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, axis="y")
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return finish(ax, title)
 
 
 def plot_objective_curves(
@@ -532,7 +522,7 @@ def plot_objective_curves(
         raise ValueError(f"x must be a 1-d sequence of at least 2 values, got shape {x.shape}")
     if not curves:
         raise ValueError("curves must have at least one curve")
-    ax = _new_or_given_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     for k, (label, y) in enumerate(curves.items()):
         y = np.asarray(y, dtype=np.float64)
         if y.shape != x.shape:
@@ -548,6 +538,4 @@ def plot_objective_curves(
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return finish(ax, title)

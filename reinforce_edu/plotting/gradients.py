@@ -21,26 +21,18 @@ from __future__ import annotations
 
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.patches import FancyArrow
 
 from ..gridworld import ACTION_MOVES, GridWorld
+from ._axes import finish, new_or_given_ax
 from .grid import draw_grid
 
 __all__ = ["plot_gradient_field", "plot_estimate_vs_exact"]
 
 #: Colours: raising the logit helps (green) or hurts (red).
 GRADIENT_COLORS = {"up": "#2e7d32", "down": "#c62828", "estimate": "#1565c0", "diagonal": "#000000"}
-
-
-def _new_ax(ax: Any, figsize: tuple[float, float]) -> Axes:
-    if ax is None:
-        _, ax = plt.subplots(figsize=figsize)
-    elif not isinstance(ax, Axes):
-        raise TypeError(f"ax must be a matplotlib Axes, got {type(ax).__name__}")
-    return ax
 
 
 def _finite_array(name: str, value: Any) -> np.ndarray:
@@ -66,7 +58,7 @@ def plot_gradient_field(
     world : GridWorld
     gradient : array_like, shape (S, A)
         For example :math:`\nabla_\theta J` from
-        :func:`reinforce_edu.analysis.exact_gradient`.
+        :func:`reinforce_edu.gradient_variance.exact_gradient`.
     scale : float, optional
         The magnitude drawn as an arrow of 0.38 cell; default the largest
         :math:`|g_{s,a}|` (so several panels can share one scale).
@@ -75,11 +67,13 @@ def plot_gradient_field(
         raise TypeError(f"world must be a GridWorld, got {type(world).__name__}")
     gradient = _finite_array("gradient", gradient)
     if gradient.shape != (world.n_states, world.n_actions):
-        raise ValueError(f"gradient must have shape (S, A) = ({world.n_states}, {world.n_actions}), got {gradient.shape}")
+        raise ValueError(
+            f"gradient must have shape (S, A) = ({world.n_states}, {world.n_actions}), got {gradient.shape}"
+        )
     largest = float(np.abs(gradient).max()) if scale is None else float(scale)
     if not largest > 0:
         largest = 1.0
-    ax = draw_grid(world, ax=_new_ax(ax, figsize), show_coordinates=False)
+    ax = draw_grid(world, ax=new_or_given_ax(ax, figsize), show_coordinates=False)
     for s, cell in enumerate(world.cells):
         if world.is_terminal(cell):
             continue
@@ -96,9 +90,7 @@ def plot_gradient_field(
                 length_includes_head=True, color=GRADIENT_COLORS["up" if positive else "down"],
                 gid="gradient-up" if positive else "gradient-down", alpha=0.9,
             ))
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return finish(ax, title)
 
 
 def plot_estimate_vs_exact(
@@ -112,7 +104,7 @@ def plot_estimate_vs_exact(
     ylabel: str = "Monte Carlo estimate",
     figsize: tuple[float, float] = (4.6, 4.2),
 ) -> Axes:
-    r"""Every component of an estimate against its exact value, with :math:`\pm z` standard-error bars and the line y = x.
+    r"""Every component of an estimate against its exact value, with :math:`\pm z` standard-error bars and y = x.
 
     Parameters
     ----------
@@ -124,25 +116,27 @@ def plot_estimate_vs_exact(
     exact = _finite_array("exact", exact).ravel()
     estimate = _finite_array("estimate", estimate).ravel()
     if exact.shape != estimate.shape:
-        raise ValueError(f"exact and estimate must have the same number of entries, got {exact.size} and {estimate.size}")
-    ax = _new_ax(ax, figsize)
+        raise ValueError(
+            f"exact and estimate must have the same number of entries, got {exact.size} and {estimate.size}"
+        )
+    ax = new_or_given_ax(ax, figsize)
     errors = None
     if standard_error is not None:
         errors = z * _finite_array("standard_error", standard_error).ravel()
         if errors.shape != exact.shape:
             raise ValueError(f"standard_error must have {exact.size} entries, got {errors.size}")
+    label = "estimate" + (f" ± {z:g} s.e." if errors is not None else "")
     container = ax.errorbar(exact, estimate, yerr=errors, fmt="o", ms=3.5, color=GRADIENT_COLORS["estimate"],
-                            ecolor="#90caf9", elinewidth=1, capsize=0, label="estimate" + (f" ± {z:g} s.e." if errors is not None else ""))
+                            ecolor="#90caf9", elinewidth=1, capsize=0, label=label)
     container.lines[0].set_gid("estimate")
     low = min(exact.min(), estimate.min())
     high = max(exact.max(), estimate.max())
     pad = 0.05 * (high - low if high > low else 1.0)
-    (line,) = ax.plot([low - pad, high + pad], [low - pad, high + pad], color=GRADIENT_COLORS["diagonal"], lw=1, label="estimate = exact")
+    (line,) = ax.plot([low - pad, high + pad], [low - pad, high + pad], color=GRADIENT_COLORS["diagonal"], lw=1,
+                      label="estimate = exact")
     line.set_gid("diagonal")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return finish(ax, title)

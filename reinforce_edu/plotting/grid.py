@@ -39,16 +39,16 @@ from __future__ import annotations
 import math
 from typing import Any, Iterable, Sequence
 
-import matplotlib.colors as mcolors
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.cm import ScalarMappable
 from matplotlib.figure import Figure
 from matplotlib.patches import FancyArrow, FancyArrowPatch, Polygon, Rectangle
 
 from ..gridworld import ACTION_ARROWS, ACTION_MOVES, UP, GridWorld
+from ..returns import discount_powers
 from ..trajectories import Trajectory
+from ._axes import add_colorbar, color_scale, finish, new_or_given_ax
 
 __all__ = [
     "artists_with_gid",
@@ -96,15 +96,6 @@ def _check_world(world: Any) -> GridWorld:
     return world
 
 
-def _check_ax(ax: Any, figsize: tuple[float, float]) -> Axes:
-    if ax is None:
-        _, ax = plt.subplots(figsize=figsize)
-        return ax
-    if not isinstance(ax, Axes):
-        raise TypeError(f"ax must be a matplotlib Axes or None, got {type(ax).__name__}")
-    return ax
-
-
 def _check_state_array(world: GridWorld, values: Any, name: str) -> np.ndarray:
     try:
         array = np.asarray(values, dtype=np.float64)
@@ -129,7 +120,9 @@ def _check_state_action_array(world: GridWorld, table: Any, name: str) -> np.nda
     bad = ~np.isfinite(array)
     if bad.any():
         s, a = (int(i) for i in np.argwhere(bad)[0])
-        raise ValueError(f"{name} must be finite, but {name}[{s}, {a}] (cell {world.cell(s)}, {ACTION_ARROWS[a]}) = {array[s, a]}")
+        raise ValueError(
+            f"{name} must be finite, but {name}[{s}, {a}] (cell {world.cell(s)}, {ACTION_ARROWS[a]}) = {array[s, a]}"
+        )
     return array
 
 
@@ -137,11 +130,16 @@ def _check_policy(world: GridWorld, policy: Any) -> np.ndarray:
     array = _check_state_action_array(world, policy, "policy")
     if (array < 0).any():
         s, a = (int(i) for i in np.argwhere(array < 0)[0])
-        raise ValueError(f"policy probabilities must be non-negative, but policy[{s}, {a}] (cell {world.cell(s)}) = {array[s, a]}")
+        raise ValueError(
+            f"policy probabilities must be non-negative, but policy[{s}, {a}] (cell {world.cell(s)}) = {array[s, a]}"
+        )
     sums = array.sum(axis=1)
     for s, cell in enumerate(world.cells):
         if not world.is_terminal(cell) and abs(sums[s] - 1.0) > 1e-6:
-            raise ValueError(f"each row policy[s, :] of a non-terminal cell must sum to 1, but the row of cell {cell} (state {s}) sums to {float(sums[s])!r}")
+            raise ValueError(
+                f"each row policy[s, :] of a non-terminal cell must sum to 1, "
+                f"but the row of cell {cell} (state {s}) sums to {float(sums[s])!r}"
+            )
     return array
 
 
@@ -197,26 +195,32 @@ def _draw_board(
         for x in range(world.width):
             cell = (x, y)
             if cell not in world.cells:
-                ax.add_patch(Rectangle(cell, 1, 1, facecolor=COLORS["wall"], edgecolor=COLORS["grid"], lw=1, gid="wall"))
+                ax.add_patch(Rectangle(cell, 1, 1, facecolor=COLORS["wall"], edgecolor=COLORS["grid"], lw=1,
+                                       gid="wall"))
                 continue
             if world.is_terminal(cell):
                 reward = world.terminal_cells[cell]
-                face, edge = (
-                    (COLORS["positive"], COLORS["positive_edge"]) if reward >= 0 else (COLORS["negative"], COLORS["negative_edge"])
-                )
+                if reward >= 0:
+                    face, edge = COLORS["positive"], COLORS["positive_edge"]
+                else:
+                    face, edge = COLORS["negative"], COLORS["negative_edge"]
                 ax.add_patch(Rectangle(cell, 1, 1, facecolor=face, edgecolor=COLORS["grid"], lw=1, gid="terminal"))
                 ax.add_patch(Rectangle((x + 0.04, y + 0.04), 0.92, 0.92, fill=False, edgecolor=edge, lw=2))
                 ax.text(x + 0.5, y + 0.5, f"{reward:+g}".replace("-", "\u2212"), ha="center", va="center",
                         fontsize=reward_fontsize, fontweight="bold", color=edge, gid="reward")
             else:
-                ax.add_patch(Rectangle(cell, 1, 1, facecolor=fill.get(cell, COLORS["cell"]), edgecolor=COLORS["grid"], lw=1, gid="cell"))
+                ax.add_patch(Rectangle(cell, 1, 1, facecolor=fill.get(cell, COLORS["cell"]), edgecolor=COLORS["grid"],
+                                       lw=1, gid="cell"))
             if show_coordinates:
-                ax.text(x + 0.05, y + 0.95, f"({x}, {y})", ha="left", va="top", fontsize=7, color="#555555", gid="coordinate")
+                ax.text(x + 0.05, y + 0.95, f"({x}, {y})", ha="left", va="top", fontsize=7, color="#555555",
+                        gid="coordinate")
     if show_start:
         x, y = world.start
-        ax.add_patch(Rectangle((x + 0.03, y + 0.03), 0.94, 0.94, fill=False, edgecolor=COLORS["start"], lw=2.5, zorder=5))
+        ax.add_patch(Rectangle((x + 0.03, y + 0.03), 0.94, 0.94, fill=False, edgecolor=COLORS["start"], lw=2.5,
+                               zorder=5))
         if start_label:
-            ax.text(x + 0.94, y + 0.94, "start", ha="right", va="top", fontsize=7, color=COLORS["start"], fontweight="bold", gid="start",
+            ax.text(x + 0.94, y + 0.94, "start", ha="right", va="top", fontsize=7, color=COLORS["start"],
+                    fontweight="bold", gid="start",
                     bbox=dict(boxstyle="round,pad=0.12", facecolor="white", edgecolor="none", alpha=0.9))
     ax.set_xlim(0, world.width)
     ax.set_ylim(0, world.height)
@@ -227,7 +231,8 @@ def _draw_board(
         spine.set_visible(False)
 
 
-def _draw_policy(ax: Axes, world: GridWorld, policy: np.ndarray, colors: dict | None = None, length: float = 0.3) -> None:
+def _draw_policy(ax: Axes, world: GridWorld, policy: np.ndarray, colors: dict | None = None,
+                 length: float = 0.3) -> None:
     """One arrow per action with positive probability, its length proportional to :math:`\\pi(a \\mid s)`.
 
     ``colors`` maps a cell to its arrow colour (default dark grey everywhere).
@@ -342,35 +347,59 @@ def draw_grid(
     trajectory = None
     if path is not None:
         states, trajectory = _path_states(world, path)
-    returns_list: list[float] | None = None
-    if returns is True:
-        if trajectory is None:
-            raise ValueError("returns=True computes G_t from a Trajectory, but path is not a Trajectory; pass the returns as a list")
-        returns_list = trajectory.returns(world.gamma if gamma is None else gamma)
-    elif returns is not None and returns is not False:
-        returns_list = [float(g) for g in returns]
-        if path is None:
-            raise ValueError("returns are written in the cells of a path; pass path= as well")
-        if len(returns_list) != len(states) - 1:
-            raise ValueError(
-                f"returns must have one entry per move of the path (G_t for t = 0..T-1): the path has "
-                f"{len(states) - 1} moves, got {len(returns_list)} returns"
-            )
-    ax = _check_ax(ax, figsize)
+    returns_list = _check_returns(world, returns, path, states, trajectory, gamma)
+    ax = new_or_given_ax(ax, figsize)
     _draw_board(ax, world, show_coordinates=show_coordinates, show_start=show_start)
-
     if values_array is not None:
-        for s, cell in enumerate(world.cells):
-            if not world.is_terminal(cell):
-                ax.text(cell[0] + 0.5, cell[1] + 0.1, _format_number(values_array[s]), ha="center", va="bottom",
-                        fontsize=9, color="#333333", gid="value")
+        _draw_values(ax, world, values_array)
     if policy_array is not None:
         # Under a path, the policy's arrows step back to light grey so the path stays readable.
         faint = {cell: COLORS["policy_faint"] for cell in world.cells} if path is not None else None
         _draw_policy(ax, world, policy_array, colors=faint)
+    _draw_path(ax, world, states, trajectory, path_color)
+    if returns_list is not None:
+        _draw_returns(ax, world, states, returns_list, path_color)
+    _draw_highlight(ax, world, highlight)
+    return finish(ax, title)
 
-    # The path: one arrow per move s_t -> s_{t+1}, drawn across the border between the two cells so
-    # that the middle of every cell stays free for its G_t label.  A move made again is shifted sideways.
+
+def _check_returns(
+    world: GridWorld, returns: Any, path: Any, states: list[int], trajectory: Trajectory | None, gamma: float | None,
+) -> list[float] | None:
+    """The :math:`G_t` labels of :func:`draw_grid`: computed (``returns=True``), given and checked, or None."""
+    if returns is True:
+        if trajectory is None:
+            raise ValueError(
+                "returns=True computes G_t from a Trajectory, but path is not a Trajectory; pass the returns as a list"
+            )
+        return trajectory.returns(world.gamma if gamma is None else gamma)
+    if returns is None or returns is False:
+        return None
+    returns_list = [float(g) for g in returns]
+    if path is None:
+        raise ValueError("returns are written in the cells of a path; pass path= as well")
+    if len(returns_list) != len(states) - 1:
+        raise ValueError(
+            f"returns must have one entry per move of the path (G_t for t = 0..T-1): the path has "
+            f"{len(states) - 1} moves, got {len(returns_list)} returns"
+        )
+    return returns_list
+
+
+def _draw_values(ax: Axes, world: GridWorld, values: np.ndarray) -> None:
+    """``values[s]`` written at the bottom of each non-terminal cell."""
+    for s, cell in enumerate(world.cells):
+        if not world.is_terminal(cell):
+            ax.text(cell[0] + 0.5, cell[1] + 0.1, _format_number(values[s]), ha="center", va="bottom",
+                    fontsize=9, color="#333333", gid="value")
+
+
+def _draw_path(
+    ax: Axes, world: GridWorld, states: list[int], trajectory: Trajectory | None, path_color: str,
+) -> None:
+    """One arrow per move :math:`s_t \\to s_{t+1}` of a path, a short barred arrow for a bump."""
+    # Each arrow is drawn across the border between the two cells, so that the middle of every
+    # cell stays free for its G_t label.  A move made again is shifted sideways.
     traversals: dict[tuple[int, int], int] = {}
     for t in range(len(states) - 1):
         here, there = world.cell(states[t]), world.cell(states[t + 1])
@@ -394,24 +423,23 @@ def draw_grid(
         else:
             ax.add_patch(FancyArrowPatch(
                 tuple(center + 0.3 * direction + side), tuple(_cell_center(there) - 0.3 * direction + side),
-                arrowstyle="-|>", mutation_scale=13, shrinkA=0, shrinkB=0, color=path_color, lw=1.8, gid="path", zorder=4,
+                arrowstyle="-|>", mutation_scale=13, shrinkA=0, shrinkB=0, color=path_color, lw=1.8, gid="path",
+                zorder=4,
             ))
 
-    if returns_list is not None:
-        labels: dict[int, list[str]] = {}
-        for t, g in enumerate(returns_list):
-            labels.setdefault(states[t], []).append(f"$G_{{{t}}} = {_format_number(g)}$".replace("\u2212", "-"))
-        for s, texts in labels.items():
-            x, y = world.cell(s)
-            shown = texts if len(texts) <= 3 else texts[:2] + [f"(+{len(texts) - 2} more)"]
-            for i, text in enumerate(shown):
-                offset = 0.12 * ((len(shown) - 1) / 2 - i)
-                ax.text(x + 0.5, y + 0.5 + offset, text, ha="center", va="center", fontsize=9 if len(shown) == 1 else 7.5,
-                        color=path_color, gid="return" if not text.startswith("(+") else "return-more", zorder=6)
-    _draw_highlight(ax, world, highlight)
-    if title is not None:
-        ax.set_title(title)
-    return ax
+
+def _draw_returns(ax: Axes, world: GridWorld, states: list[int], returns: list[float], path_color: str) -> None:
+    """``G_t = ...`` written in the cell :math:`s_t`; a cell visited more than three times lists two and a count."""
+    labels: dict[int, list[str]] = {}
+    for t, g in enumerate(returns):
+        labels.setdefault(states[t], []).append(f"$G_{{{t}}} = {_format_number(g)}$".replace("\u2212", "-"))
+    for s, texts in labels.items():
+        x, y = world.cell(s)
+        shown = texts if len(texts) <= 3 else texts[:2] + [f"(+{len(texts) - 2} more)"]
+        for i, text in enumerate(shown):
+            offset = 0.12 * ((len(shown) - 1) / 2 - i)
+            ax.text(x + 0.5, y + 0.5 + offset, text, ha="center", va="center", fontsize=9 if len(shown) == 1 else 7.5,
+                    color=path_color, gid="return" if not text.startswith("(+") else "return-more", zorder=6)
 
 
 def _contrast_color(rgba: Sequence[float]) -> str:
@@ -471,15 +499,9 @@ def plot_value_heatmap(
     world = _check_world(world)
     values = _check_state_array(world, values, "values")
     policy_array = None if policy is None else _check_policy(world, policy)
-    ax = _check_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     live = [s for s, cell in enumerate(world.cells) if not world.is_terminal(cell)]
-    live_values = values[live] if live else np.zeros(1)
-    low = float(live_values.min()) if vmin is None else float(vmin)
-    high = float(live_values.max()) if vmax is None else float(vmax)
-    if high <= low:  # a flat map (all values equal): widen so every cell gets the middle colour
-        low, high = low - 1.0, high + 1.0
-    norm = mcolors.Normalize(vmin=low, vmax=high)
-    colormap = plt.get_cmap(cmap)
+    norm, colormap = color_scale(values[live] if live else np.zeros(1), vmin, vmax, cmap)
     fill = {world.cell(s): colormap(norm(values[s])) for s in live}
     _draw_board(ax, world, fill=fill, show_coordinates=False)
     if show_values:
@@ -493,11 +515,8 @@ def plot_value_heatmap(
         _draw_policy(ax, world, policy_array, colors={cell: _contrast_color(color) for cell, color in fill.items()})
     _draw_highlight(ax, world, highlight)
     if colorbar:
-        mappable = ScalarMappable(norm=norm, cmap=colormap)
-        ax.figure.colorbar(mappable, ax=ax, fraction=0.046, pad=0.04, label=r"$V(s)$")
-    if title is not None:
-        ax.set_title(title)
-    return ax
+        add_colorbar(ax, norm, colormap, r"$V(s)$")
+    return finish(ax, title)
 
 
 def plot_q_heatmap(
@@ -543,15 +562,9 @@ def plot_q_heatmap(
     """
     world = _check_world(world)
     action_values = _check_state_action_array(world, action_values, "action_values")
-    ax = _check_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     live = [s for s, cell in enumerate(world.cells) if not world.is_terminal(cell)]
-    live_q = action_values[live] if live else np.zeros((1, 4))
-    low = float(live_q.min()) if vmin is None else float(vmin)
-    high = float(live_q.max()) if vmax is None else float(vmax)
-    if high <= low:
-        low, high = low - 1.0, high + 1.0
-    norm = mcolors.Normalize(vmin=low, vmax=high)
-    colormap = plt.get_cmap(cmap)
+    norm, colormap = color_scale(action_values[live] if live else np.zeros((1, 4)), vmin, vmax, cmap)
     # The start cell keeps its blue outline but no label, which would cover the number of its ↑ triangle.
     _draw_board(ax, world, show_coordinates=False, reward_fontsize=12, start_label=False)
     for s in live:
@@ -571,11 +584,8 @@ def plot_q_heatmap(
                 ax.text(x + 0.5 + 0.3 * dx, y + 0.5 + 0.3 * dy, _format_number(action_values[s, a], decimals),
                         ha="center", va="center", fontsize=7, color=_contrast_color(color), gid="q-value", zorder=4)
     if colorbar:
-        mappable = ScalarMappable(norm=norm, cmap=colormap)
-        ax.figure.colorbar(mappable, ax=ax, fraction=0.046, pad=0.04, label=r"$Q(s, a)$")
-    if title is not None:
-        ax.set_title(title)
-    return ax
+        add_colorbar(ax, norm, colormap, r"$Q(s, a)$")
+    return finish(ax, title)
 
 
 def plot_bellman_sweeps(
@@ -596,8 +606,9 @@ def plot_bellman_sweeps(
 
     Parameters
     ----------
-    result : SweepResult or ValueIterationResult
-        From :func:`~reinforce_edu.values.value_iteration` or
+    result : SweepResult or SolveResult
+        From :func:`~reinforce_edu.solvers.value_iteration` with ``keep_history=True`` (or
+        :func:`~reinforce_edu.solvers.solve` with it) or
         :func:`~reinforce_edu.values.iterative_policy_evaluation`.
     world : GridWorld, optional
         Used to name states by their cells; also lets ``states`` be cells.
@@ -617,14 +628,15 @@ def plot_bellman_sweeps(
     deltas = getattr(result, "deltas", None)
     if history is None or deltas is None:
         raise TypeError(
-            f"result must have .history and .deltas (a SweepResult from value_iteration or "
+            f"result must have .history and .deltas (a SweepResult from value_iteration(..., keep_history=True) or "
             f"iterative_policy_evaluation), got {type(result).__name__}"
         )
     history = np.asarray(history, dtype=np.float64)
     deltas = np.asarray(deltas, dtype=np.float64)
     if history.ndim != 2 or len(history) != len(deltas) + 1:
         raise ValueError(
-            f"result.history must have shape (K + 1, S) with K = len(result.deltas) = {len(deltas)}, got {history.shape}"
+            f"result.history must have shape (K + 1, S) with K = len(result.deltas) = {len(deltas)}, "
+            f"got {history.shape}"
         )
     n_states = history.shape[1]
     if world is not None:
@@ -699,8 +711,6 @@ def plot_discount_weights(
     -------
     matplotlib.axes.Axes
     """
-    from ..returns import discount_powers
-
     gammas = [float(g) for g in gammas]
     if not gammas:
         raise ValueError("gammas must contain at least one discount factor")
@@ -709,7 +719,7 @@ def plot_discount_weights(
             raise ValueError(f"every gamma must lie in [0, 1], but gammas[{i}] = {g}")
     if isinstance(length, bool) or not isinstance(length, (int, np.integer)) or length < 1:
         raise ValueError(f"length must be a positive integer, got {length!r}")
-    ax = _check_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     k = np.arange(length)
     for g in gammas:
         (line,) = ax.plot(k, discount_powers(length, g), lw=1.8, label=rf"$\gamma = {g:g}$")
@@ -724,9 +734,7 @@ def plot_discount_weights(
     ax.set_xlim(0, length - 1)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return finish(ax, title)
 
 
 def plot_action_bars(
@@ -766,7 +774,7 @@ def plot_action_bars(
     for name, other in (("errors", errors), ("exact", exact)):
         if other is not None and np.asarray(other).shape != values.shape:
             raise ValueError(f"{name} must have the shape of values {values.shape}, got {np.asarray(other).shape}")
-    ax = _check_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     positions = np.arange(len(values))
     ax.bar(positions, values, yerr=None if errors is None else np.asarray(errors, dtype=float), capsize=5,
            color="#90caf9", edgecolor="#1565c0", label="sampled average" if exact is not None else None)
@@ -778,6 +786,4 @@ def plot_action_bars(
     ax.set_xticklabels(list(labels), fontsize=13)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, axis="y")
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    return finish(ax, title)

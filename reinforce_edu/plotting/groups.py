@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from typing import Mapping, Sequence
 
-
 import matplotlib.pyplot as plt
 import numpy as np
 
 __all__ = ["plot_estimator_curves", "plot_bias_variance"]
 
 
-def plot_estimator_curves(curves: Mapping[str, np.ndarray], optimum: float | None = None, ax=None, title: str | None = None):
+def plot_estimator_curves(curves: Mapping[str, np.ndarray], optimum: float | None = None, ax=None,
+                          title: str | None = None):
     """Exact expected reward against updates, one line per estimator (mean over seeds, band = min..max).
 
     ``curves[name]`` has shape (seeds, updates + 1), as returned by
@@ -36,7 +36,10 @@ def plot_estimator_curves(curves: Mapping[str, np.ndarray], optimum: float | Non
 
 
 def plot_bias_variance(rows: Sequence[dict], axes=None, title: str | None = None):
-    """Two bar charts from :func:`reinforce_edu.group_estimators.bias_variance_table`: relative bias and total variance."""
+    """Two bar charts from :func:`reinforce_edu.group_estimators.bias_variance_table`.
+
+    Left the relative bias, right the total variance.
+    """
     if axes is None:
         _, axes = plt.subplots(1, 2, figsize=(9, 3.5))
     names = [row["estimator"] for row in rows]

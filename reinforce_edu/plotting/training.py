@@ -1,7 +1,7 @@
 r"""Pictures of training runs: learning curves, action probabilities over training, diagnostics.
 
-Every function takes a :class:`~reinforce_edu.trainer.TrainingResult` (or its
-:class:`~reinforce_edu.trainer.TrainingHistory`, with the optimum passed in),
+Every function takes a :class:`~reinforce_edu.runs.TrainingResult` (or its
+:class:`~reinforce_edu.runs.TrainingHistory`, with the optimum passed in),
 draws with matplotlib on an ``ax`` you pass (or on a new figure), returns what
 it drew on, and never calls ``plt.show()``.  Nothing here is random.
 
@@ -37,6 +37,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from ..gridworld import ACTION_ARROWS, ACTION_NAMES
+from ._axes import new_or_given_ax
 
 __all__ = [
     "X_AXES",
@@ -48,7 +49,8 @@ __all__ = [
 ]
 
 #: Valid values of ``x=``: the quantity on the horizontal axis.
-X_AXES = {"episodes": "episodes trained on", "updates": "updates", "steps": "environment steps", "seconds": "wall time (s)"}
+X_AXES = {"episodes": "episodes trained on", "updates": "updates", "steps": "environment steps",
+          "seconds": "wall time (s)"}
 
 COLORS = {"exact": "#1565c0", "sample": "#90caf9", "optimum": "#000000", "grad": "#6a1b9a", "entropy": "#2e7d32"}
 ACTION_COLORS = ("#1565c0", "#2e7d32", "#ef6c00", "#c62828", "#6a1b9a", "#00838f")
@@ -56,7 +58,7 @@ ACTION_COLORS = ("#1565c0", "#2e7d32", "#ef6c00", "#c62828", "#6a1b9a", "#00838f
 
 def _history_and_optima(run: Any, optimum: float | None, discounted: bool):
     """``(history, optimum)`` from a TrainingResult or a TrainingHistory."""
-    from ..trainer import TrainingHistory, TrainingResult
+    from ..runs import TrainingHistory, TrainingResult  # runs imports torch: keep the grid pictures torch-free
 
     if isinstance(run, TrainingResult):
         if optimum is None:
@@ -65,15 +67,6 @@ def _history_and_optima(run: Any, optimum: float | None, discounted: bool):
     if isinstance(run, TrainingHistory):
         return run, optimum, None
     raise TypeError(f"expected a TrainingResult or a TrainingHistory, got {type(run).__name__}")
-
-
-def _new_ax(ax: Any, figsize: tuple[float, float]) -> Axes:
-    if ax is None:
-        _, ax = plt.subplots(figsize=figsize, layout="constrained")
-        return ax
-    if not isinstance(ax, Axes):
-        raise TypeError(f"ax must be a matplotlib Axes or None, got {type(ax).__name__}")
-    return ax
 
 
 def _x_values(history: Any, x: str) -> np.ndarray:
@@ -135,7 +128,7 @@ def plot_learning_curve(
     Axes
     """
     history, optimum, result = _history_and_optima(run, optimum, discounted)
-    ax = _new_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     xs = _x_values(history, x)
     exact = history.exact_discounted_return if discounted else history.exact_return
     color = color or COLORS["exact"]
@@ -170,7 +163,8 @@ def plot_learning_curve(
     if title is not None:
         ax.set_title(title)
     elif result is not None:
-        ax.set_title(f"{'notes loop' if result.trainer == 'notes' else 'batched REINFORCE'}: exact return during training")
+        trainer = "notes loop" if result.trainer == "notes" else "batched REINFORCE"
+        ax.set_title(f"{trainer}: exact return during training")
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3)
     return ax
@@ -190,7 +184,7 @@ def plot_learning_curves(
     """
     if not runs:
         raise ValueError("runs must contain at least one TrainingResult")
-    ax = _new_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     for i, (label, run) in enumerate(runs.items()):
         plot_learning_curve(run, ax=ax, x=x, discounted=discounted, show_samples=False, show_optimum=(i == 0),
                             label=label, color=ACTION_COLORS[i % len(ACTION_COLORS)],
@@ -221,7 +215,7 @@ def plot_action_probabilities(
     """
     history, _, result = _history_and_optima(run, None, False)
     probabilities = history.action_probabilities(state)
-    ax = _new_ax(ax, figsize)
+    ax = new_or_given_ax(ax, figsize)
     xs = _x_values(history, x)
     recorded = np.isfinite(probabilities).all(axis=1)
     n_actions = probabilities.shape[1]

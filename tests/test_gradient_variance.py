@@ -1,4 +1,4 @@
-"""Tests of reinforce_edu.analysis: the exact statistics of the REINFORCE gradient estimator."""
+"""Tests of reinforce_edu.gradient_variance: the exact statistics of the REINFORCE gradient estimator."""
 
 from __future__ import annotations
 
@@ -8,12 +8,13 @@ import math
 import numpy as np
 import pytest
 import torch
+from helpers import random_logits
 
-from reinforce_edu import analysis
-from reinforce_edu.envs import rollout_batch
+from reinforce_edu import gradient_variance
 from reinforce_edu.gridworld import corridor_world, figure1_world
 from reinforce_edu.objective import expected_return_gradient, surrogate_gradient_fixed_sampling, surrogate_objective
 from reinforce_edu.policies import softmax_policy
+from reinforce_edu.sampling import rollout_batch
 from reinforce_edu.trajectories import enumerate_trajectories
 from reinforce_edu.values import policy_evaluation
 
@@ -21,11 +22,6 @@ OPTIONS = [
     dict(reward_to_go=rtg, gamma_t=gt, baseline=b)
     for rtg in (True, False) for gt in (True, False) for b in (None, "value")
 ]
-
-
-def random_logits(world, seed):
-    mdp = world.to_mdp()
-    return np.random.default_rng(seed).normal(size=(mdp.n_states, mdp.n_actions))
 
 
 def autograd_surrogate_gradient(logits, trajectory, gamma, reward_to_go=True, gamma_t=False, baseline=None):
@@ -48,7 +44,7 @@ def test_log_softmax_gradients_match_autograd():
     world = figure1_world()
     logits = random_logits(world, 1)
     trajectory = world.walk("→↑→→")
-    scores = analysis.log_softmax_gradients(logits, trajectory)
+    scores = gradient_variance.log_softmax_gradients(logits, trajectory)
     assert scores.shape == (4, 16, 4)
     for t, (s, a) in enumerate(zip(trajectory.states[:-1], trajectory.actions)):
         theta = torch.tensor(logits, requires_grad=True)
@@ -63,7 +59,7 @@ def test_figure1_example_logit_gradient_is_g_times_pi_minus_onehot():
     s = world.state_index((2, 3))
     logits[s] = np.log([0.4, 0.3, 0.2, 0.1])
     trajectory = world.walk("→↓↓", start=(2, 3))
-    scores = analysis.log_softmax_gradients(logits, trajectory)
+    scores = gradient_variance.log_softmax_gradients(logits, trajectory)
     np.testing.assert_allclose(-2.0 * scores[0, s], 2.0 * (np.array([0.4, 0.3, 0.2, 0.1]) - np.eye(4)[0]), atol=1e-12)
 
 
@@ -72,9 +68,9 @@ def test_trajectory_gradient_matches_autograd(options):
     world = figure1_world(gamma=0.9)
     logits = random_logits(world, 2)
     horizon = 7
-    table = analysis.baseline_table(world, logits, options["baseline"], horizon)
+    table = gradient_variance.baseline_table(world, logits, options["baseline"], horizon)
     for trajectory in rollout_batch(world, softmax_policy(logits), 5, seed=3, horizon=horizon).to_trajectories():
-        got = analysis.trajectory_gradient(world, logits, trajectory, horizon=horizon, **options)
+        got = gradient_variance.trajectory_gradient(world, logits, trajectory, horizon=horizon, **options)
         want = autograd_surrogate_gradient(logits, trajectory, 0.9, options["reward_to_go"], options["gamma_t"], table)
         np.testing.assert_allclose(got, want, atol=1e-10)
 
@@ -84,26 +80,27 @@ def test_batch_gradients_equal_the_per_trajectory_loop(options):
     world = figure1_world(gamma=0.95)
     logits = random_logits(world, 4)
     batch = rollout_batch(world, softmax_policy(logits), 40, seed=5, horizon=9)
-    got = analysis.batch_gradients(world, logits, batch, horizon=9, **options)
+    got = gradient_variance.batch_gradients(world, logits, batch, horizon=9, **options)
     for i, trajectory in enumerate(batch.to_trajectories()):
-        np.testing.assert_allclose(got[i], analysis.trajectory_gradient(world, logits, trajectory, horizon=9, **options), atol=1e-10)
+        one = gradient_variance.trajectory_gradient(world, logits, trajectory, horizon=9, **options)
+        np.testing.assert_allclose(got[i], one, atol=1e-10)
 
 
 def test_value_baseline_is_the_value_of_the_remaining_steps():
     world = figure1_world()
     logits = random_logits(world, 6)
-    table = analysis.baseline_table(world, logits, "value", horizon=5)
+    table = gradient_variance.baseline_table(world, logits, "value", horizon=5)
     assert table.shape == (5, 16)
     for t in range(5):
         np.testing.assert_allclose(table[t], policy_evaluation(world, softmax_policy(logits), horizon=5 - t))
-    untruncated = analysis.baseline_table(world, logits, "value", None, length=3)
+    untruncated = gradient_variance.baseline_table(world, logits, "value", None, length=3)
     np.testing.assert_allclose(untruncated[2], policy_evaluation(world, softmax_policy(logits)))
 
 
 def test_batch_of_round_trips_a_rollout():
     world = figure1_world()
     batch = rollout_batch(world, softmax_policy(random_logits(world, 7)), 12, seed=8)
-    again = analysis.batch_of(batch.to_trajectories())
+    again = gradient_variance.batch_of(batch.to_trajectories())
     for name in ("states", "actions", "rewards", "mask", "terminated", "lengths"):
         np.testing.assert_array_equal(getattr(again, name), getattr(batch, name))
 
@@ -115,14 +112,15 @@ def test_exact_mean_is_the_exact_gradient(baseline, reward_to_go):
     world = figure1_world(gamma=0.9)
     logits = random_logits(world, 9)
     # Unbiased forms: gamma^t G_t (reward-to-go) and G_0 on every step without gamma^t (full return).
-    moments = analysis.gradient_moments(world, logits, 5, reward_to_go=reward_to_go, gamma_t=reward_to_go, baseline=baseline)
+    moments = gradient_variance.gradient_moments(world, logits, 5, reward_to_go=reward_to_go, gamma_t=reward_to_go,
+                                                 baseline=baseline)
     np.testing.assert_allclose(moments.mean, expected_return_gradient(world, logits, 5).numpy(), atol=1e-12)
 
 
 def test_exact_mean_without_gamma_t_is_the_notes_expected_update():
     world = figure1_world(gamma=0.9)
     logits = random_logits(world, 10)
-    moments = analysis.gradient_moments(world, logits, 5, gamma_t=False)
+    moments = gradient_variance.gradient_moments(world, logits, 5, gamma_t=False)
     want = surrogate_gradient_fixed_sampling(world, logits, horizon=5, gamma_t=False).numpy()
     np.testing.assert_allclose(moments.mean, want, atol=1e-12)
     true = expected_return_gradient(world, logits, 5).numpy()
@@ -133,9 +131,9 @@ def test_moments_match_a_direct_sum_over_trajectories():
     world = corridor_world(3, reward=1.0, step_cost=-0.5, gamma=0.9)
     logits = random_logits(world, 11)
     pairs = list(enumerate_trajectories(world, softmax_policy(logits), 4))
-    values = np.array([analysis.trajectory_gradient(world, logits, t).ravel() for t, _ in pairs])
+    values = np.array([gradient_variance.trajectory_gradient(world, logits, t).ravel() for t, _ in pairs])
     p = np.array([q for _, q in pairs])
-    moments = analysis.gradient_moments(world, logits, 4)
+    moments = gradient_variance.gradient_moments(world, logits, 4)
     np.testing.assert_allclose(moments.mean.ravel(), p @ values, atol=1e-14)
     np.testing.assert_allclose(moments.variance.ravel(), p @ (values - p @ values) ** 2, atol=1e-14)
     assert moments.count == len(pairs)
@@ -145,9 +143,9 @@ def test_moments_match_a_direct_sum_over_trajectories():
 def test_reward_to_go_and_value_baseline_reduce_variance_on_figure1():
     world = figure1_world()
     logits = random_logits(world, 0)
-    full = analysis.gradient_moments(world, logits, 6, reward_to_go=False).total_variance
-    to_go = analysis.gradient_moments(world, logits, 6).total_variance
-    value = analysis.gradient_moments(world, logits, 6, baseline="value").total_variance
+    full = gradient_variance.gradient_moments(world, logits, 6, reward_to_go=False).total_variance
+    to_go = gradient_variance.gradient_moments(world, logits, 6).total_variance
+    value = gradient_variance.gradient_moments(world, logits, 6, baseline="value").total_variance
     assert value < to_go < full
 
 
@@ -160,7 +158,7 @@ def _brute_force_group(world, logits, horizon, k, group_baseline, reward_to_go, 
     scores, psis = [], []
     for trajectory, _ in pairs:
         z = np.zeros((horizon, logits.size))
-        x = analysis.log_softmax_gradients(logits, trajectory).reshape(trajectory.length, -1)
+        x = gradient_variance.log_softmax_gradients(logits, trajectory).reshape(trajectory.length, -1)
         for t in range(trajectory.length):
             z[t] = (mdp.gamma ** t if gamma_t else 1.0) * x[t]
         psi = np.zeros(horizon)
@@ -178,7 +176,7 @@ def _brute_force_group(world, logits, horizon, k, group_baseline, reward_to_go, 
         group = psis[list(combo)]
         total = np.zeros(logits.size)
         for i, index in enumerate(combo):
-            b = (group.sum(0) - group[i]) / (k - 1) if group_baseline == "leave_one_out" else group.mean(0)
+            b = (group.sum(0) - group[i]) / (k - 1) if group_baseline == "rloo" else group.mean(0)
             total += np.einsum("t,td->d", psis[index] - b, scores[index])
         estimates.append(total / k)
         weights.append(np.prod(probabilities[list(combo)]))
@@ -187,13 +185,14 @@ def _brute_force_group(world, logits, horizon, k, group_baseline, reward_to_go, 
     return mean, weights @ (estimates - mean) ** 2
 
 
-@pytest.mark.parametrize("group_baseline", analysis.GROUP_BASELINES)
+@pytest.mark.parametrize("group_baseline", gradient_variance.GROUP_BASELINES)
 @pytest.mark.parametrize("reward_to_go,gamma_t,k", [(True, False, 2), (False, True, 2), (True, True, 3)])
 def test_group_moments_match_brute_force_over_every_group(group_baseline, reward_to_go, gamma_t, k):
     world = corridor_world(3, reward=1.0, step_cost=-0.5, gamma=0.9)
     logits = random_logits(world, 12)
     horizon = 2 if k == 3 else 3
-    moments = analysis.group_gradient_moments(world, logits, horizon, k, group_baseline, reward_to_go=reward_to_go, gamma_t=gamma_t)
+    moments = gradient_variance.group_gradient_moments(world, logits, horizon, k, group_baseline,
+                                                       reward_to_go=reward_to_go, gamma_t=gamma_t)
     mean, variance = _brute_force_group(world, logits, horizon, k, group_baseline, reward_to_go, gamma_t)
     np.testing.assert_allclose(moments.mean.ravel(), mean, atol=1e-13)
     np.testing.assert_allclose(moments.variance.ravel(), variance, atol=1e-13)
@@ -203,8 +202,8 @@ def test_leave_one_out_is_unbiased_and_the_batch_mean_is_scaled():
     world = figure1_world()
     logits = random_logits(world, 13)
     exact = expected_return_gradient(world, logits, 4).numpy()
-    loo = analysis.group_gradient_moments(world, logits, 4, 4, "leave_one_out", reward_to_go=False)
-    mean = analysis.group_gradient_moments(world, logits, 4, 4, "mean", reward_to_go=False)
+    loo = gradient_variance.group_gradient_moments(world, logits, 4, 4, "rloo", reward_to_go=False)
+    mean = gradient_variance.group_gradient_moments(world, logits, 4, 4, "mean", reward_to_go=False)
     np.testing.assert_allclose(loo.mean, exact, atol=1e-12)
     # Full return, gamma = 1: the batch mean is (K - 1)/K times the leave-one-out estimator.
     np.testing.assert_allclose(mean.mean, 0.75 * exact, atol=1e-12)
@@ -219,8 +218,8 @@ def test_monte_carlo_gradient_is_within_six_standard_errors_of_the_exact_mean():
     world = figure1_world()
     logits = random_logits(world, 14)
     horizon, n = 6, 4000
-    exact = analysis.gradient_moments(world, logits, horizon)
-    estimate = analysis.estimate_gradient(world, logits, n, seed=15, horizon=horizon)
+    exact = gradient_variance.gradient_moments(world, logits, horizon)
+    estimate = gradient_variance.estimate_gradient(world, logits, n, seed=15, horizon=horizon)
     bound = 6.0 * np.sqrt(exact.variance / n) + 1e-12
     assert np.all(np.abs(estimate.mean - exact.mean) <= bound)
     assert estimate.samples.shape == (n, 16, 4)
@@ -230,8 +229,8 @@ def test_monte_carlo_gradient_is_within_six_standard_errors_of_the_exact_mean():
 def test_monte_carlo_catches_a_flipped_sign():
     world = figure1_world()
     logits = random_logits(world, 14)
-    exact = analysis.gradient_moments(world, logits, 6)
-    estimate = analysis.estimate_gradient(world, logits, 4000, seed=15, horizon=6)
+    exact = gradient_variance.gradient_moments(world, logits, 6)
+    estimate = gradient_variance.estimate_gradient(world, logits, 4000, seed=15, horizon=6)
     bound = 6.0 * np.sqrt(exact.variance / 4000) + 1e-12
     assert not np.all(np.abs(-estimate.mean - exact.mean) <= bound)
 
@@ -239,7 +238,7 @@ def test_monte_carlo_catches_a_flipped_sign():
 def test_z_scores():
     world = figure1_world()
     logits = random_logits(world, 16)
-    estimate = analysis.estimate_gradient(world, logits, 50, seed=1, horizon=5)
+    estimate = gradient_variance.estimate_gradient(world, logits, 50, seed=1, horizon=5)
     z = estimate.z_scores(estimate.mean)
     np.testing.assert_array_equal(z, np.zeros_like(z))
 
@@ -248,34 +247,35 @@ def test_z_scores():
 def test_update_field_with_gamma_t_is_the_gradient_and_its_jacobian_is_symmetric():
     world = corridor_world(3, reward=1.0, step_cost=-0.2, gamma=0.8)
     logits = random_logits(world, 17)
-    np.testing.assert_allclose(analysis.update_field(world, logits, gamma_t=True), analysis.exact_gradient(world, logits), atol=1e-12)
-    hessian = analysis.update_field_jacobian(world, logits, gamma_t=True)
-    assert analysis.asymmetry(hessian) < 1e-6
+    np.testing.assert_allclose(gradient_variance.update_field(world, logits, gamma_t=True),
+                               gradient_variance.exact_gradient(world, logits), atol=1e-12)
+    hessian = gradient_variance.update_field_jacobian(world, logits, gamma_t=True)
+    assert gradient_variance.asymmetry(hessian) < 1e-6
 
 
 def test_notes_update_field_is_not_a_gradient_below_gamma_one():
     world = corridor_world(3, reward=1.0, step_cost=-0.2, gamma=0.8)
     logits = random_logits(world, 17)
-    assert analysis.asymmetry(analysis.update_field_jacobian(world, logits, gamma_t=False)) > 1e-3
+    assert gradient_variance.asymmetry(gradient_variance.update_field_jacobian(world, logits, gamma_t=False)) > 1e-3
     at_one = corridor_world(3, reward=1.0, step_cost=-0.2, gamma=1.0)
-    assert analysis.asymmetry(analysis.update_field_jacobian(at_one, logits, gamma_t=False)) < 1e-6
+    assert gradient_variance.asymmetry(gradient_variance.update_field_jacobian(at_one, logits, gamma_t=False)) < 1e-6
 
 
 def test_fixed_sample_surrogate_value_and_gradient_at_the_sampling_point():
     world = figure1_world(gamma=0.9)
     logits = random_logits(world, 18)
-    value = analysis.fixed_sample_surrogate(world, logits, logits)
+    value = gradient_variance.fixed_sample_surrogate(world, logits, logits)
     assert math.isclose(value, surrogate_objective(world, softmax_policy(logits)), rel_tol=1e-10)
     theta = torch.tensor(logits, requires_grad=True)
-    (gradient,) = torch.autograd.grad(analysis.fixed_sample_surrogate(world, logits, theta), theta)
+    (gradient,) = torch.autograd.grad(gradient_variance.fixed_sample_surrogate(world, logits, theta), theta)
     want = surrogate_gradient_fixed_sampling(world, logits, gamma_t=False).numpy()
     np.testing.assert_allclose(gradient.numpy(), want, atol=1e-10)
     other = random_logits(world, 19)
-    assert analysis.fixed_sample_surrogate(world, logits, other) != value
+    assert gradient_variance.fixed_sample_surrogate(world, logits, other) != value
 
 
 def test_compare_directions():
-    comparison = analysis.compare_directions([1.0, 0.0], [1.0, 1.0])
+    comparison = gradient_variance.compare_directions([1.0, 0.0], [1.0, 1.0])
     assert math.isclose(comparison.angle_degrees, 45.0)
     assert math.isclose(comparison.difference_norm, 1.0)
     assert math.isclose(comparison.relative_difference, 1.0)
@@ -287,24 +287,25 @@ def test_bad_input_messages():
     world = figure1_world()
     trajectory = world.walk("→↑→→")
     with pytest.raises(ValueError, match=r"logits must have shape \(S, A\) = \(16, 4\), got \(3, 4\)"):
-        analysis.trajectory_gradient(world, np.zeros((3, 4)), trajectory)
+        gradient_variance.trajectory_gradient(world, np.zeros((3, 4)), trajectory)
     bad = np.zeros((16, 4))
     bad[2, 1] = np.nan
     with pytest.raises(ValueError, match=r"logits\[2, 1\] = nan"):
-        analysis.gradient_moments(world, bad, 3)
-    with pytest.raises(ValueError, match=r"unknown baseline 'mean'; valid baselines are \(None, 'value'\)"):
-        analysis.trajectory_gradient(world, np.zeros((16, 4)), trajectory, baseline="mean")
+        gradient_variance.gradient_moments(world, bad, 3)
+    with pytest.raises(ValueError, match=r"unknown baseline 'mean'; valid baselines are \('none', 'value'\)"):
+        gradient_variance.trajectory_gradient(world, np.zeros((16, 4)), trajectory, baseline="mean")
     with pytest.raises(ValueError, match=r"baseline array must have shape \(S,\) = \(16,\)"):
-        analysis.trajectory_gradient(world, np.zeros((16, 4)), trajectory, baseline=np.zeros(5))
+        gradient_variance.trajectory_gradient(world, np.zeros((16, 4)), trajectory, baseline=np.zeros(5))
     with pytest.raises(ValueError, match="group_size must be at least 2"):
-        analysis.group_gradient_moments(world, np.zeros((16, 4)), 3, 1)
+        gradient_variance.group_gradient_moments(world, np.zeros((16, 4)), 3, 1)
     with pytest.raises(TypeError, match="group_size must be an integer"):
-        analysis.group_gradient_moments(world, np.zeros((16, 4)), 3, 2.5)
-    with pytest.raises(ValueError, match=r"unknown group_baseline 'median'; valid group baselines are \('mean', 'leave_one_out'\)"):
-        analysis.group_gradient_moments(world, np.zeros((16, 4)), 3, 2, "median")
+        gradient_variance.group_gradient_moments(world, np.zeros((16, 4)), 3, 2.5)
+    message = r"unknown group_baseline 'median'; valid group_baselines are \('mean', 'rloo'\)"
+    with pytest.raises(ValueError, match=message):
+        gradient_variance.group_gradient_moments(world, np.zeros((16, 4)), 3, 2, "median")
     with pytest.raises(ValueError, match="the same number of entries, got 2 and 3"):
-        analysis.compare_directions([1, 2], [1, 2, 3])
+        gradient_variance.compare_directions([1, 2], [1, 2, 3])
     with pytest.raises(ValueError, match="the baseline table has 2 rows"):
-        analysis.trajectory_gradient(world, np.zeros((16, 4)), trajectory, baseline=np.zeros((2, 16)))
+        gradient_variance.trajectory_gradient(world, np.zeros((16, 4)), trajectory, baseline=np.zeros((2, 16)))
     with pytest.raises(ValueError, match="at least one trajectory"):
-        analysis.batch_of([])
+        gradient_variance.batch_of([])

@@ -1,10 +1,12 @@
-r"""Exact statistics of the REINFORCE gradient estimator (chapters 12 to 14 of the book).
+r"""Gradient variance: exact statistics of the REINFORCE gradient estimator (chapters 12 to 14 of the book).
 
 The object of study is the *per-trajectory estimator* of the policy gradient of
 a tabular softmax policy :math:`\pi_\theta(a \mid s) = \mathrm{softmax}(\theta_s)_a`
 (``logits`` of shape (S, A), one row per state):
 
-.. math:: \hat g(\tau) = \sum_{t=0}^{T-1} w_t\, \big(\Psi_t - b_t(s_t)\big)\, \nabla_\theta \log \pi_\theta(a_t \mid s_t),
+.. math::
+
+    \hat g(\tau) = \sum_{t=0}^{T-1} w_t\, \big(\Psi_t - b_t(s_t)\big)\, \nabla_\theta \log \pi_\theta(a_t \mid s_t),
 
 with
 
@@ -12,12 +14,16 @@ with
   :math:`\Psi_t = G_0` (the full return of the episode);
 * :math:`w_t = \gamma^t` (the factor the policy gradient theorem has,
   ``eq-policy-gradient``) or :math:`w_t = 1` (what the notes' loop does);
-* a baseline :math:`b_t(s)` (equation ``eq-baseline``): none, the state value
-  of the current policy, or any array the caller gives.
+* a baseline :math:`b_t(s)` (equation ``eq-baseline``): ``"none"``, ``"value"``
+  (the state value of the current policy), or any array the caller gives; group
+  estimators subtract ``"mean"`` or ``"rloo"`` (the names of :mod:`reinforce_edu.baselines`).
 
 The score of a softmax row is (equation ``eq-softmax-gradient``)
 
-.. math:: \frac{\partial \log \pi_\theta(a \mid s)}{\partial \theta_{s', b}} = [s' = s]\,\big([a = b] - \pi_\theta(b \mid s)\big),
+.. math::
+
+    \frac{\partial \log \pi_\theta(a \mid s)}{\partial \theta_{s', b}}
+    = [s' = s]\,\big([a = b] - \pi_\theta(b \mid s)\big),
 
 so :math:`\hat g` is a sum of rows ``onehot(a_t) - policy[s_t]`` placed in row
 ``s_t`` and weighted by :math:`w_t(\Psi_t - b_t(s_t))`.
@@ -26,12 +32,15 @@ On a world small enough to enumerate every trajectory (with its exact
 probability, :func:`reinforce_edu.trajectories.enumerate_trajectories`) the
 mean and the variance of :math:`\hat g` are exact numbers, not estimates:
 :func:`gradient_moments`.  The *group* estimators used with batches (the batch
-mean baseline and the leave-one-out baseline, RLOO) average ``K`` independent
+mean baseline and the leave-one-out baseline, RLOO) average ``K = group_size`` independent
 trajectories; their exact moments follow from single-trajectory moments
 (:func:`group_gradient_moments`, derivation in its docstring).
 
 Everything here is measured against the exact gradients of
-:mod:`reinforce_edu.objective` (autograd through the dynamic programme).
+:mod:`reinforce_edu.objective` (autograd through the dynamic programme).  The
+weights :math:`w_t(\Psi_t - b_t)` of a batch are those of the training loss,
+:func:`reinforce_edu.loss.weights_from_returns`; :func:`estimator_weights` is the
+plain per-trajectory loop, tested equal to it.
 """
 
 from __future__ import annotations
@@ -40,19 +49,26 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
-from .envs import TrajectoryBatch, rollout_batch
+from . import objective
+from .baselines import EXACT_BASELINES, GROUP_BASELINES
+from .loss import step_returns, weights_from_returns
 from .mdp import as_mdp
 from .objective import expected_return_gradient, surrogate_gradient_fixed_sampling
+from .occupancy import expected_visits
 from .policies import softmax_policy
-from .studies import expected_visits
-from .trajectories import ENUMERATION_LIMIT, Trajectory, enumerate_trajectories
+from .sampling import rollout_batch
+from .trajectories import ENUMERATION_LIMIT, Trajectory, TrajectoryBatch, enumerate_trajectories
+from .validation import check_choice
 from .values import action_values, policy_evaluation
 
-#: The baselines :func:`trajectory_gradient` understands by name.
-BASELINES = (None, "value")
-#: The group baselines of :func:`group_gradient_moments`.
-GROUP_BASELINES = ("mean", "leave_one_out")
+__all__ = [
+    "GROUP_BASELINES", "DirectionComparison", "GradientEstimate", "GradientMoments", "asymmetry", "baseline_table",
+    "batch_gradients", "batch_of", "compare_directions", "enumerated_batch", "estimate_gradient", "estimator_weights",
+    "exact_gradient", "fixed_sample_surrogate", "gradient_moments", "group_gradient_moments", "log_softmax_gradients",
+    "optimal_baseline", "trajectory_gradient", "update_field", "update_field_jacobian",
+]
 
 
 # ------------------------------------------------------------------ validation
@@ -70,19 +86,23 @@ def _check_group_size(group_size) -> int:
     if isinstance(group_size, bool) or not isinstance(group_size, (int, np.integer)):
         raise TypeError(f"group_size must be an integer, got {group_size!r}")
     if group_size < 2:
-        raise ValueError(f"group_size must be at least 2 (a leave-one-out baseline needs another episode), got {group_size}")
+        raise ValueError(
+            f"group_size must be at least 2 (a leave-one-out baseline needs another episode), got {group_size}"
+        )
     return int(group_size)
 
 
-def baseline_table(world, logits, baseline, horizon: int | None = None, length: int | None = None) -> np.ndarray | None:
+def baseline_table(
+    world, logits, baseline, horizon: int | None = None, length: int | None = None,
+) -> np.ndarray | None:
     r"""The baseline as a table ``table[t, s]`` :math:`= b_t(s)`, shape (L, S), or ``None``.
 
     Parameters
     ----------
     world : TabularMDP or GridWorld
     logits : array_like, shape (S, A)
-    baseline : None, "value", or array_like of shape (S,) or (L, S)
-        ``"value"`` is the state value of the current policy: with a
+    baseline : None, "none", "value", or array_like of shape (S,) or (L, S)
+        ``None`` and ``"none"`` subtract nothing.  ``"value"`` is the state value of the current policy: with a
         ``horizon`` ``H``, the value of the steps that are left,
         :math:`b_t(s) = V^\pi_{H - t}(s)` (a time-dependent baseline is still a
         function of the state at time ``t`` only, so it is unbiased); without
@@ -95,12 +115,15 @@ def baseline_table(world, logits, baseline, horizon: int | None = None, length: 
     """
     mdp = as_mdp(world)
     logits = _check_logits(mdp, logits)
-    if baseline is None:
+    if baseline is None or (isinstance(baseline, str) and baseline == "none"):
         return None
     rows = length if length is not None else horizon
     if isinstance(baseline, str):
-        if baseline != "value":
-            raise ValueError(f"unknown baseline {baseline!r}; valid baselines are {BASELINES} or an array of shape (S,) or (T, S)")
+        if baseline not in EXACT_BASELINES:
+            raise ValueError(
+                f"unknown baseline {baseline!r}; valid baselines are {EXACT_BASELINES} or an array of shape (S,) "
+                "or (T, S)"
+            )
         policy = softmax_policy(logits)
         if horizon is None:
             values = policy_evaluation(mdp, policy)
@@ -110,10 +133,14 @@ def baseline_table(world, logits, baseline, horizon: int | None = None, length: 
     table = np.asarray(baseline, dtype=np.float64)
     if table.ndim == 1:
         if table.shape != (mdp.n_states,):
-            raise ValueError(f"a baseline array must have shape (S,) = ({mdp.n_states},) or (T, S), got {table.shape}")
+            raise ValueError(
+                f"a baseline array must have shape (S,) = ({mdp.n_states},) or (T, S), got {table.shape}"
+            )
         return np.tile(table, (max(int(rows or 1), 1), 1))
     if table.ndim != 2 or table.shape[1] != mdp.n_states:
-        raise ValueError(f"a baseline array must have shape (S,) = ({mdp.n_states},) or (T, S), got {table.shape}")
+        raise ValueError(
+            f"a baseline array must have shape (S,) = ({mdp.n_states},) or (T, S), got {table.shape}"
+        )
     if not np.isfinite(table).all():
         t, s = (int(i) for i in np.argwhere(~np.isfinite(table))[0])
         raise ValueError(f"baseline must be finite, but baseline[{t}, {s}] = {table[t, s]}")
@@ -122,7 +149,9 @@ def baseline_table(world, logits, baseline, horizon: int | None = None, length: 
 
 def _table_lookup(table: np.ndarray, t: int, s: int) -> float:
     if t >= table.shape[0]:
-        raise ValueError(f"the baseline table has {table.shape[0]} rows (time steps) but the trajectory reaches t = {t}")
+        raise ValueError(
+            f"the baseline table has {table.shape[0]} rows (time steps) but the trajectory reaches t = {t}"
+        )
     return float(table[t, s])
 
 
@@ -148,12 +177,15 @@ def estimator_weights(
 ) -> np.ndarray:
     r"""The weights :math:`w_t(\Psi_t - b_t(s_t))` of the estimator on one trajectory, shape (T,).
 
-    Parameters are those of :func:`trajectory_gradient`.
+    The plain loop over the steps (equations ``eq-reward-to-go`` and ``eq-baseline``),
+    the reference for the batched :func:`batch_gradients`.  Parameters are those of
+    :func:`trajectory_gradient`.
     """
     mdp = as_mdp(world)
     logits = _check_logits(mdp, logits)
     returns = trajectory.returns(mdp.gamma)  # G_t, computed backward (eq-return)
-    table = baseline_table(mdp, logits, baseline, horizon, length=max(trajectory.length, 1) if horizon is None else None)
+    length = max(trajectory.length, 1) if horizon is None else None
+    table = baseline_table(mdp, logits, baseline, horizon, length=length)
     weights = np.zeros(trajectory.length)
     for t, s in enumerate(trajectory.states[:-1]):
         psi = returns[t] if reward_to_go else returns[0]  # Psi_t = G_t or G_0
@@ -168,6 +200,8 @@ def trajectory_gradient(
     baseline=None, horizon: int | None = None,
 ) -> np.ndarray:
     r"""The per-trajectory REINFORCE estimate :math:`\hat g(\tau)` of a tabular softmax policy, shape (S, A).
+
+    Equation ``eq-policy-gradient``.
 
     Parameters
     ----------
@@ -186,7 +220,7 @@ def trajectory_gradient(
         gamma_t=True`` (:math:`\gamma^t G_t`) and ``reward_to_go=False,
         gamma_t=False`` (:math:`G_0` on every step); at :math:`\gamma = 1` the
         factor is 1 anyway.
-    baseline : None, "value", or array_like of shape (S,) or (T, S)
+    baseline : None, "none", "value", or array_like of shape (S,) or (T, S)
         Subtracted from :math:`\Psi_t`; see :func:`baseline_table`.
     horizon : int, optional
         The truncation the trajectory was sampled with (used by ``"value"``).
@@ -211,22 +245,27 @@ def batch_gradients(
 ) -> np.ndarray:
     r""":func:`trajectory_gradient` of every episode of a padded batch at once, shape (N, S, A).
 
-    Vectorised over episodes and time (tested equal to the per-trajectory loop).
+    Equation ``eq-policy-gradient``.
+
+    Vectorised over episodes and time (tested equal to the per-trajectory loop); the
+    weights :math:`w_t(\Psi_t - b_t(s_t))` are the training loss's
+    (:func:`~reinforce_edu.loss.step_returns`, :func:`~reinforce_edu.loss.weights_from_returns`).
     """
     mdp = as_mdp(world)
     logits = _check_logits(mdp, logits)
     policy = softmax_policy(logits)
     n, steps = batch.actions.shape
-    returns = batch.returns(mdp.gamma)  # (N, T): G_t, zero on padding
-    psi = returns if reward_to_go else np.repeat(returns[:, :1], steps, axis=1) if steps else returns
+    returns = step_returns(batch.rewards, batch.mask, mdp.gamma, reward_to_go)  # (N, T): G_t or G_0
     states = batch.states[:, :-1]
     table = baseline_table(mdp, logits, baseline, horizon, length=max(steps, 1) if horizon is None else None)
+    per_step = None
     if table is not None and steps:
         if steps > table.shape[0]:
-            raise ValueError(f"the baseline table has {table.shape[0]} rows (time steps) but the batch has {steps} steps")
-        psi = psi - table[np.arange(steps)[None, :], states]  # Psi_t - b_t(s_t)
-    discount = mdp.gamma ** np.arange(steps) if gamma_t else np.ones(steps)
-    weights = np.where(batch.mask, discount[None, :] * psi, 0.0)  # (N, T)
+            raise ValueError(
+                f"the baseline table has {table.shape[0]} rows (time steps) but the batch has {steps} steps"
+            )
+        per_step = table[np.arange(steps)[None, :], states]  # b_t(s_t), (N, T)
+    weights = weights_from_returns(returns, batch.mask, mdp.gamma, per_step, gamma_t)  # w_t (Psi_t - b_t(s_t))
     gradients = np.zeros((n, mdp.n_states, mdp.n_actions))
     episode = np.repeat(np.arange(n), steps)
     flat_states, flat_weights = states.ravel(), weights.ravel()
@@ -262,7 +301,8 @@ class GradientMoments:
 
 
 def batch_of(trajectories) -> TrajectoryBatch:
-    """Pad a list of :class:`~reinforce_edu.trajectories.Trajectory` into a :class:`~reinforce_edu.envs.TrajectoryBatch`."""
+    """Pad a list of :class:`~reinforce_edu.trajectories.Trajectory` into a padded
+    :class:`~reinforce_edu.trajectories.TrajectoryBatch`."""
     trajectories = list(trajectories)
     if not trajectories:
         raise ValueError("batch_of needs at least one trajectory")
@@ -282,7 +322,9 @@ def batch_of(trajectories) -> TrajectoryBatch:
     return TrajectoryBatch(states, actions, rewards, mask, terminated, mask.sum(axis=1))
 
 
-def enumerated_batch(world, logits, horizon: int, limit: int = ENUMERATION_LIMIT) -> tuple[TrajectoryBatch, np.ndarray]:
+def enumerated_batch(
+    world, logits, horizon: int, limit: int = ENUMERATION_LIMIT,
+) -> tuple[TrajectoryBatch, np.ndarray]:
     """Every trajectory of at most ``horizon`` steps as one padded batch, with the probabilities, shape (n,)."""
     mdp = as_mdp(world)
     logits = _check_logits(mdp, logits)
@@ -296,8 +338,11 @@ def gradient_moments(
 ) -> GradientMoments:
     r"""Exact mean and variance of :math:`\hat g(\tau)` by enumerating every trajectory.
 
+    Equation ``eq-policy-gradient``.
+
     .. math:: \mathbb{E}[\hat g] = \sum_\tau P(\tau)\, \hat g(\tau), \qquad
-              \mathrm{Var}[\hat g_{s,a}] = \sum_\tau P(\tau)\, \big(\hat g_{s,a}(\tau) - \mathbb{E}[\hat g_{s,a}]\big)^2 .
+              \mathrm{Var}[\hat g_{s,a}]
+              = \sum_\tau P(\tau)\, \big(\hat g_{s,a}(\tau) - \mathbb{E}[\hat g_{s,a}]\big)^2 .
 
     Episodes are truncated after ``horizon`` steps.  With ``gamma_t=True`` (or
     :math:`\gamma = 1`) and any baseline the mean is the exact gradient of the
@@ -316,17 +361,19 @@ def gradient_moments(
 
 
 def group_gradient_moments(
-    world, logits, horizon: int, group_size: int, group_baseline: str = "leave_one_out", *,
+    world, logits, horizon: int, group_size: int, group_baseline: str = "rloo", *,
     reward_to_go: bool = True, gamma_t: bool = False, limit: int = ENUMERATION_LIMIT,
 ) -> GradientMoments:
     r"""Exact mean and variance of a group estimator over ``K = group_size`` independent trajectories.
+
+    Equation ``eq-group-update``.
 
     The group estimator subtracts from each episode's :math:`\Psi_t` a baseline
     made of the *other* episodes of its group:
 
     .. math:: \hat g = \frac1K \sum_{i=1}^K \sum_t w_t \big(\Psi^i_t - B^i_t\big) \nabla \log \pi(a^i_t \mid s^i_t),
 
-    with :math:`B^i_t = \frac{1}{K-1} \sum_{j \ne i} \Psi^j_t` (``"leave_one_out"``,
+    with :math:`B^i_t = \frac{1}{K-1} \sum_{j \ne i} \Psi^j_t` (``"rloo"``,
     RLOO) or :math:`B^i_t = \frac1K \sum_j \Psi^j_t` (``"mean"``, the batch
     mean, which includes episode ``i`` itself).  :math:`\Psi^j_t` is
     :math:`G_t` of episode ``j`` (zero after it ended) with reward-to-go, and
@@ -362,9 +409,8 @@ def group_gradient_moments(
     mdp = as_mdp(world)
     logits = _check_logits(mdp, logits)
     k = _check_group_size(group_size)
-    if group_baseline not in GROUP_BASELINES:
-        raise ValueError(f"unknown group_baseline {group_baseline!r}; valid group baselines are {GROUP_BASELINES}")
-    batch, p = enumerated_batch(mdp, logits, horizon, limit)
+    check_choice(group_baseline, "group_baseline", GROUP_BASELINES)
+    batch, probabilities = enumerated_batch(mdp, logits, horizon, limit)
     policy = softmax_policy(logits)
     n, steps = batch.actions.shape
     dim = mdp.n_states * mdp.n_actions
@@ -376,27 +422,30 @@ def group_gradient_moments(
     scores[episode, time, states, batch.actions] += 1.0
     scores = np.where(batch.mask[:, :, None, None], scores, 0.0).reshape(n, steps, dim)
     discount = mdp.gamma ** np.arange(steps) if gamma_t else np.ones(steps)
-    z = discount[None, :, None] * scores  # Z_t = w_t x_t
+    weighted_scores = discount[None, :, None] * scores  # Z_t = w_t x_t
     returns = batch.returns(mdp.gamma)  # G_t, zero after the end
-    r = returns if reward_to_go else np.repeat(returns[:, :1], steps, axis=1)  # R_t = G_t, or G_0 for every t
-    y = np.einsum("it,itd->id", r, z)  # Y = sum_t w_t Psi_t x_t
+    # R_t = G_t, or G_0 for every t (also after the end: the others' baseline at t uses it)
+    psi = returns if reward_to_go else np.repeat(returns[:, :1], steps, axis=1)
+    estimate = np.einsum("it,itd->id", psi, weighted_scores)  # Y = sum_t w_t Psi_t x_t
     # Single-trajectory moments (exact, weighted by P(tau)).
-    n_rz = np.einsum("i,iu,itd->utd", p, r, z)  # n_{ut} = E[R_u Z_t]
+    return_score = np.einsum("i,iu,itd->utd", probabilities, psi, weighted_scores)  # n_{ut} = E[R_u Z_t]
     if group_baseline == "mean":
-        y = y - np.einsum("it,itd->id", r, z) / k  # Y' = Y - (1/K) sum_t R_t Z_t
+        estimate = estimate - np.einsum("it,itd->id", psi, weighted_scores) / k  # Y' = Y - (1/K) sum_t R_t Z_t
         scale = (k - 1) / k
     else:
         scale = 1.0
-    mu = p @ r
-    cov = np.einsum("i,it,iu->tu", p, r - mu, r - mu)
-    m = p @ y
+    psi_mean = probabilities @ psi  # mu_t
+    psi_cov = np.einsum("i,it,iu->tu", probabilities, psi - psi_mean, psi - psi_mean)  # C_tu
+    mean = probabilities @ estimate  # m
     # E||g||^2 = own / k + (k - 1) / k * cross; the same identities hold coordinate by coordinate:
-    own_c = (p @ (y * y) - 2 * scale * np.einsum("t,i,id,itd->d", mu, p, y, z)
-             + scale ** 2 * np.einsum("tu,i,itd,iud->d", np.outer(mu, mu) + cov / (k - 1), p, z, z, optimize=True))
-    cross_c = m * m + scale ** 2 / (k - 1) ** 2 * np.einsum("utd,tud->d", n_rz, n_rz)
-    variance = own_c / k + (k - 1) / k * cross_c - m * m
+    own = (probabilities @ (estimate * estimate)
+           - 2 * scale * np.einsum("t,i,id,itd->d", psi_mean, probabilities, estimate, weighted_scores)
+           + scale ** 2 * np.einsum("tu,i,itd,iud->d", np.outer(psi_mean, psi_mean) + psi_cov / (k - 1),
+                                    probabilities, weighted_scores, weighted_scores, optimize=True))
+    cross = mean * mean + scale ** 2 / (k - 1) ** 2 * np.einsum("utd,tud->d", return_score, return_score)
+    variance = own / k + (k - 1) / k * cross - mean * mean
     shape = (mdp.n_states, mdp.n_actions)
-    return GradientMoments(m.reshape(shape), np.maximum(variance, 0.0).reshape(shape), len(p))
+    return GradientMoments(mean.reshape(shape), np.maximum(variance, 0.0).reshape(shape), len(probabilities))
 
 
 # --------------------------------------------------------------- Monte Carlo
@@ -423,11 +472,14 @@ def estimate_gradient(
     world, logits, n: int, seed: int | np.random.Generator | None = None, horizon: int | None = None, *,
     reward_to_go: bool = True, gamma_t: bool = False, baseline=None,
 ) -> GradientEstimate:
-    r"""Monte Carlo mean of :math:`\hat g(\tau)` over ``n`` episodes sampled by :func:`~reinforce_edu.envs.rollout_batch`."""
+    r"""Monte Carlo mean of :math:`\hat g(\tau)` over ``n`` episodes sampled by
+    :func:`~reinforce_edu.sampling.rollout_batch` (equation ``eq-monte-carlo``)."""
     mdp = as_mdp(world)
     logits = _check_logits(mdp, logits)
     batch = rollout_batch(mdp, softmax_policy(logits), n, seed=seed, horizon=horizon)
-    samples = batch_gradients(mdp, logits, batch, reward_to_go=reward_to_go, gamma_t=gamma_t, baseline=baseline, horizon=horizon)
+    samples = batch_gradients(
+        mdp, logits, batch, reward_to_go=reward_to_go, gamma_t=gamma_t, baseline=baseline, horizon=horizon,
+    )
     mean = samples.mean(axis=0)
     se = samples.std(axis=0, ddof=1) / math.sqrt(n) if n > 1 else np.full(mean.shape, np.nan)
     return GradientEstimate(mean, se, n, samples)
@@ -465,7 +517,9 @@ def compare_directions(a, b) -> DirectionComparison:
 
 
 def update_field(world, logits, gamma_t: bool = False, horizon: int | None = None) -> np.ndarray:
-    r"""The expected update :math:`u(\theta) = \mathbb{E}[\sum_t w_t G_t \nabla \log \pi_\theta(a_t|s_t)]`, shape (S, A).
+    r"""The expected update :math:`u(\theta) = \mathbb{E}[\sum_t w_t G_t \nabla \log \pi_\theta(a_t|s_t)]`, (S, A).
+
+    Equation ``eq-policy-gradient``.
 
     With ``gamma_t=True`` this is :math:`\nabla_\theta J`; without (the notes'
     loop) it is a vector field that need not be the gradient of any function
@@ -510,47 +564,161 @@ def asymmetry(matrix) -> float:
     return float(np.linalg.norm(matrix - matrix.T) / symmetric) if symmetric > 0 else 0.0
 
 
-def surrogate_weights(world, sampling_logits) -> np.ndarray:
-    r"""``weights[s, a]`` :math:`= \eta(s)\, \bar\pi(a \mid s)\, Q^{\bar\pi}(s, a)`, shape (S, A), for the sampling policy :math:`\bar\pi`.
+def fixed_sample_surrogate(world, sampling_logits, logits):
+    r"""The notes' surrogate with the sampling frozen at :math:`\bar\theta`, as a function of :math:`\theta`.
 
-    :math:`\eta(s)` is the expected number of visits of ``s``
-    (:func:`~reinforce_edu.studies.expected_visits`) and :math:`Q^{\bar\pi}`
-    the action values (:func:`~reinforce_edu.values.action_values`), both of
-    :math:`\bar\pi = \mathrm{softmax}(\bar\theta)`.  Because
-    :math:`\mathbb{E}[G_t \mid s_t, a_t] = Q(s_t, a_t)`, the notes' surrogate
-    with the sampling held at :math:`\bar\theta` is linear in the log-probabilities
-    (see :func:`fixed_sample_surrogate`).  Infinite horizon, :math:`w_t = 1`.
+    .. math:: \tilde J(\theta; \bar\theta)
+              = \mathbb{E}_{\tau \sim \pi_{\bar\theta}}\Big[\sum_t G_t \log \pi_\theta(a_t \mid s_t)\Big]
+
+    (equation ``eq-notes-objective``): :func:`reinforce_edu.objective.fixed_sample_surrogate` for
+    softmax logits.  This is what one gradient step of the notes' loop differentiates (in
+    expectation): at :math:`\theta = \bar\theta` its value is the surrogate
+    :func:`~reinforce_edu.objective.surrogate_objective` and its gradient the notes' expected
+    update.  ``logits`` may be a ``torch.Tensor`` (then the result is a differentiable tensor).
+    Infinite horizon, no :math:`\gamma^t`.
     """
     mdp = as_mdp(world)
     sampling = softmax_policy(_check_logits(mdp, sampling_logits))
-    visits = expected_visits(mdp, sampling)  # eta(s) = E[number of t with s_t = s]
-    return visits[:, None] * sampling * action_values(mdp, sampling)  # eta(s) pi(a|s) Q(s, a)
-
-
-def fixed_sample_surrogate(world, sampling_logits, logits):
-    r"""The notes' surrogate with the sampling distribution frozen at :math:`\bar\theta`, as a function of :math:`\theta`.
-
-    .. math:: \tilde J(\theta; \bar\theta) = \mathbb{E}_{\tau \sim \pi_{\bar\theta}}\Big[\sum_t G_t \log \pi_\theta(a_t \mid s_t)\Big]
-              = \sum_{s,a} \eta(s)\, \pi_{\bar\theta}(a \mid s)\, Q^{\pi_{\bar\theta}}(s, a) \log \pi_\theta(a \mid s).
-
-    This is what one gradient step of the notes' loop differentiates (in
-    expectation): at :math:`\theta = \bar\theta` its value is the surrogate
-    :func:`~reinforce_edu.objective.surrogate_objective` and its gradient the
-    notes' expected update.  ``logits`` may be a ``torch.Tensor`` (then the
-    result is a differentiable tensor).  Infinite horizon, no :math:`\gamma^t`.
-    """
-    weights = surrogate_weights(world, sampling_logits)
-    try:
-        import torch
-    except ImportError:  # pragma: no cover
-        torch = None
-    if torch is not None and isinstance(logits, torch.Tensor):
-        return (torch.as_tensor(weights, dtype=logits.dtype) * torch.log_softmax(logits, dim=1)).sum()
-    mdp = as_mdp(world)
-    log_policy = np.log(softmax_policy(_check_logits(mdp, logits)))
-    return float((weights * log_policy).sum())
+    if isinstance(logits, torch.Tensor):
+        log_policy = torch.log_softmax(logits, dim=1)
+    else:
+        log_policy = np.log(softmax_policy(_check_logits(mdp, logits)))
+    return objective.fixed_sample_surrogate(mdp, sampling, log_policy)
 
 
 def exact_gradient(world, logits, horizon: int | None = None) -> np.ndarray:
-    r""":math:`\nabla_\theta J` as a numpy array (S, A): autograd through the exact expected return."""
+    r""":math:`\nabla_\theta J` as a numpy array (S, A): autograd through the exact expected return.
+
+    Equation ``eq-expected-return``.
+    """
     return expected_return_gradient(world, logits, horizon).numpy()
+
+
+# ------------------------------------------------- the closed-form gradient and the total surrogate gradient
+def discounted_visits(world, logits) -> np.ndarray:
+    r"""Discounted expected visits :math:`\eta_\gamma(s) = \sum_{t \ge 0} \gamma^t d_t(s)`, shape (S,).
+
+    Equation ``eq-tabular-softmax-gradient``.
+
+    :math:`d_t(s) = P(s_t = s,\ t < T)` is the probability that the episode is
+    at the live state ``s`` at time ``t`` and acts there (terminal states get 0).
+    With the world's :math:`\gamma = 1` this is
+    :func:`~reinforce_edu.occupancy.expected_visits`; with :math:`\gamma < 1` it
+    solves :math:`\eta_\gamma^\top (I - \gamma P_\pi) = \rho_0^\top` on the live
+    states, where :math:`P_\pi` stops at terminal states.
+    """
+    mdp = as_mdp(world)
+    policy = softmax_policy(_check_logits(mdp, logits))
+    if mdp.gamma == 1.0:
+        return expected_visits(mdp, policy)
+    transition_pi = mdp.policy_matrix(policy).toarray()  # P_pi(s, s'); the book's worlds are small
+    transition_pi[mdp.terminal] = 0.0  # an episode stops in a terminal state
+    live = ~mdp.terminal
+    visits = np.zeros(mdp.n_states)
+    # eta^T (I - gamma P_pi) = rho_0^T on the live states (invertible for gamma < 1)
+    system = np.eye(int(live.sum())) - mdp.gamma * transition_pi[np.ix_(live, live)]
+    visits[live] = np.linalg.solve(system.T, mdp.initial[live])
+    return visits
+
+
+def tabular_softmax_gradient(world, logits) -> np.ndarray:
+    r"""The policy gradient of a tabular softmax policy in closed form, shape (S, A).
+
+    .. math:: \frac{\partial J_\gamma}{\partial \theta_{s,a}}
+              = \sum_{t \ge 0} \gamma^t d_t(s)\; \pi_\theta(a \mid s)\, \big(Q^\pi(s, a) - V^\pi(s)\big),
+
+    the policy gradient theorem (``eq-policy-gradient``) with
+    :math:`\mathbb{E}[G_t \mid s_t, a_t] = Q^\pi(s_t, a_t)` and the softmax score
+    ``onehot(a) - policy[s]`` (``eq-softmax-gradient``): row ``s`` collects
+    :math:`\sum_b \pi(b|s) Q(s,b) ([b = a] - \pi(a|s)) = \pi(a|s)(Q(s,a) - V(s))`.
+    Infinite horizon, the world's own discount; every episode must end with
+    probability one when :math:`\gamma = 1`.  The tests check it against
+    :func:`exact_gradient` (autograd through the dynamic programme).
+    """
+    mdp = as_mdp(world)
+    logits = _check_logits(mdp, logits)
+    policy = softmax_policy(logits)
+    visits = discounted_visits(mdp, logits)  # sum_t gamma^t d_t(s)
+    q = action_values(mdp, policy)  # Q^pi(s, a)
+    v = policy_evaluation(mdp, policy)  # V^pi(s) = sum_a pi(a|s) Q^pi(s, a)
+    return visits[:, None] * policy * (q - v[:, None])
+
+
+def total_surrogate_gradient(world, logits, horizon: int | None = None) -> np.ndarray:
+    r"""The *total* gradient of the notes' surrogate, sampling distribution included, shape (S, A).
+
+    Equation ``eq-notes-objective-expectation``.
+
+    .. math:: \nabla_\theta \tilde J(\theta; \theta), \qquad
+              \tilde J(\theta; \bar\theta)
+              = \mathbb{E}_{\tau \sim \pi_{\bar\theta}}\Big[\sum_t G_t \log \pi_\theta(a_t \mid s_t)\Big],
+
+    computed by autograd through the exact dynamic programme of
+    :func:`~reinforce_edu.objective.surrogate_objective` with the policy
+    :math:`\mathrm{softmax}(\theta)` as a tensor.  This is what "differentiating
+    the value of :math:`\tilde J`" gives; chapter 14 shows it is not the policy
+    gradient (the fixed-sample gradient,
+    :func:`~reinforce_edu.objective.surrogate_gradient_fixed_sampling`, is).
+    """
+    mdp = as_mdp(world)
+    theta = torch.tensor(_check_logits(mdp, logits), requires_grad=True)
+    value = objective.surrogate_objective(mdp, torch.softmax(theta, dim=1), horizon=horizon)
+    (gradient,) = torch.autograd.grad(value, theta)
+    return gradient.numpy()
+
+
+def optimal_baseline(
+    world, logits, horizon: int, *, reward_to_go: bool = True, gamma_t: bool = False, cross_terms: bool = True,
+    limit: int = ENUMERATION_LIMIT,
+) -> np.ndarray:
+    r"""The variance-optimal baseline :math:`b^*(s)` among baselines constant in time, shape (S,), exactly.
+
+    The estimator with a baseline :math:`b` (one number per state, the same at every step) is
+    :math:`\hat g_b = \hat g_0 - \sum_s b(s)\, Y_s` with
+    :math:`Y_s(\tau) = \sum_{t:\, s_t = s} w_t \nabla_\theta \log \pi_\theta(a_t \mid s_t)`
+    (:math:`w_t = \gamma^t` or 1). Every :math:`Y_s` has mean zero (equation ``eq-baseline``), so the mean does
+    not depend on :math:`b`, and the :math:`Y_s` of different states live in different rows of the
+    tabular score, so they are orthogonal. The total variance is therefore a sum of one-dimensional
+    quadratics, minimised state by state at
+
+    .. math:: b^*(s) = \frac{\mathbb{E}[\hat g_0 \cdot Y_s]}{\mathbb{E}\,\lVert Y_s \rVert^2}.
+
+    With ``cross_terms=False`` the products between two visits of the same state are left out, which
+    gives the textbook formula
+    :math:`\mathbb{E}\big[\sum_{t: s_t = s} w_t^2\, \Psi_t \lVert \nabla \log \pi_t \rVert^2\big] /
+    \mathbb{E}\big[\sum_{t: s_t = s} w_t^2 \lVert \nabla \log \pi_t \rVert^2\big]`
+    (with :math:`\gamma = 1`: :math:`\mathbb{E}[G_t \lVert\nabla\log\pi\rVert^2 \mid s]
+    / \mathbb{E}[\lVert\nabla\log\pi\rVert^2 \mid s]`, visits weighted by their probability). The two agree
+    when no state is visited twice in an episode.
+
+    Both are computed by enumerating every trajectory of at most ``horizon`` steps
+    (:func:`enumerated_batch`). A state that is never left before the horizon (or only with a
+    deterministic policy row) has :math:`\lVert Y_s \rVert = 0`: any baseline value is optimal there and
+    0 is returned.
+    """
+    mdp = as_mdp(world)
+    logits = _check_logits(mdp, logits)
+    batch, probabilities = enumerated_batch(mdp, logits, horizon, limit)
+    options = {"reward_to_go": reward_to_go, "gamma_t": gamma_t, "horizon": horizon}
+    plain = batch_gradients(mdp, logits, batch, **options)  # g_0(tau), (n, S, A)
+    best = np.zeros(mdp.n_states)
+    if not cross_terms:
+        policy = softmax_policy(logits)
+        returns = step_returns(batch.rewards, batch.mask, mdp.gamma, reward_to_go)  # Psi_t, (n, T)
+        steps = batch.actions.shape[1]
+        states = batch.states[:, :steps]
+        squared = 1.0 - 2.0 * policy[states, batch.actions] + (policy[states] ** 2).sum(axis=2)  # |onehot - pi|^2
+        weight = (mdp.gamma ** np.arange(steps) if gamma_t else np.ones(steps))[None, :] ** 2 * squared * batch.mask
+        numerator = np.zeros(mdp.n_states)
+        denominator = np.zeros(mdp.n_states)
+        np.add.at(numerator, states, probabilities[:, None] * weight * returns)
+        np.add.at(denominator, states, probabilities[:, None] * weight)
+        return np.divide(numerator, denominator, out=best, where=denominator > 0)
+    for s in range(mdp.n_states):
+        unit = np.zeros(mdp.n_states)
+        unit[s] = 1.0
+        y = plain - batch_gradients(mdp, logits, batch, baseline=unit, **options)  # Y_s(tau)
+        second = float(probabilities @ (y * y).sum(axis=(1, 2)))
+        if second > 0:
+            best[s] = float(probabilities @ (plain * y).sum(axis=(1, 2))) / second
+    return best

@@ -1,0 +1,791 @@
+r"""Solvers of the Bellman optimality equation: policy iteration, modified policy iteration, value iteration.
+
+The optimal values solve (equation ``eq-bellman-general``)
+
+.. math:: V^*(s) = \max_a \Big[r(s, a) + \gamma \sum_{s'} P(s' \mid s, a)\, V^*(s')\Big],
+    \qquad r(s, a) = \sum_{s'} P(s' \mid s, a) R(s, a, s').
+
+:func:`solve` is the one entry point; it names the method:
+
+``"policy_iteration"`` (Howard 1960)
+    Evaluate the current deterministic policy exactly (one sparse or dense linear solve of
+    :math:`(I - \gamma P_\sigma) V = r_\sigma` on the live states), switch every state to a greedy action that
+    is strictly better, and stop when no state switches.  Exact (up to roundoff): a finite number of
+    iterations, no tolerance.
+``"modified_policy_iteration"`` (Puterman and Shin 1978)
+    A greedy step, then ``evaluation_sweeps`` backups of the greedy policy instead of the exact solve;
+    the same stopping rule and guarantee as value iteration.
+``"value_iteration"``
+    Synchronous sweeps :math:`V_{k+1} = T V_k` from :math:`V_0 = 0`.
+
+**Stopping rule and guarantee** (value iteration and modified policy iteration, :math:`\gamma < 1`).  With
+:math:`d = T V_k - V_k` and :math:`\operatorname{sp}(d) = \max_s d(s) - \min_s d(s)`, every state satisfies
+:math:`T V_k(s) + \frac{\gamma}{1-\gamma}\min d \le V^*(s) \le T V_k(s) + \frac{\gamma}{1-\gamma}\max d`
+(Puterman 1994, *Markov Decision Processes*, section 6.6.3, Theorem 6.6.6 and Proposition 6.6.5).  The
+solvers stop at the first :math:`k` with :math:`\frac{\gamma}{1-\gamma} \operatorname{sp}(d) / 2 \le \epsilon` and
+return the midpoint :math:`T V_k + \frac{\gamma}{1-\gamma} \frac{\max d + \min d}{2}` on the live states, so that
+:math:`\lVert V - V^* \rVert_\infty \le \epsilon` (the ``bound`` of the result; terminal values are exactly 0).
+The span contracts at least as fast as :math:`\gamma` and often much faster, which is what lets value
+iteration solve :math:`\gamma = 0.999`.  When floating-point roundoff stops the span from shrinking before the
+rule is met, the sweeps stop at the roundoff floor and ``bound`` reports what was reached.
+
+With :math:`\gamma = 1` (episodic MDPs) the factor :math:`\gamma / (1 - \gamma)` is infinite and there is no
+such bound: value iteration and modified policy iteration then stop when no value changes by more than
+``epsilon`` (``bound`` is ``nan``), and value iteration's error says so when the values grow without bound.
+Policy iteration is exact at :math:`\gamma = 1` too: it starts from a policy that ends every episode (found by
+a backward search from the terminals) and raises :func:`~reinforce_edu.values.check_terminates`'s error when
+the optimum is to loop forever.
+
+**Tie-break.**  Among actions whose :math:`Q^*` ties for the best (within ``1e-9``), the returned policy takes
+one that ends the episode in the fewest expected steps, then the lowest action index, so that with
+:math:`\gamma = 1` and no step cost it does not bump into a wall for ever.  The expected steps come from a few
+linear solves on the tied actions only; an MDP without terminal states, or without ties, skips them.
+
+The tie-broken policy and :math:`Q^*` are computed on first access to ``result.policy`` or
+``result.action_values``: a caller who wants :math:`V^*` only does not pay for them.
+
+Every sweep is one matrix-vector product with the state-action by next-state matrix
+(``mdp.transition_matrix``, CSR, restricted to the live states, rows in action-major order, the factor
+:math:`\gamma` folded in; dense when the MDP is dense) and the cached expected rewards ``mdp.expected_rewards``.
+That kernel is built on an MDP's first solve and kept in the MDP's cache of derived forms (the MDP is
+immutable), so that solving one MDP again, by another method, costs only the iterations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sparse
+from scipy.linalg import lapack
+from scipy.sparse.csgraph import breadth_first_order
+from scipy.sparse.linalg import splu
+
+try:  # scipy's C++ kernel behind ``csr @ x``, called directly: no dispatch, and it adds into a given output
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # a scipy without it: the public product
+    _csr_matvec = None
+
+from .mdp import DENSE_ENTRY_LIMIT, TabularMDP, as_mdp
+from .validation import check_choice, check_positive_int
+from .values import check_terminates
+
+#: The methods :func:`solve` accepts.
+METHODS = ("policy_iteration", "modified_policy_iteration", "value_iteration")
+
+#: Two action values within this of each other tie (the tie-break then prefers ending soonest).
+TIE_TOLERANCE = 1e-9
+
+#: A transition matrix with at least this fraction of nonzeros is solved with dense linear algebra.
+DENSE_FRACTION = 0.05
+
+#: Dense matrix-vector products with at least this many entries avoid BLAS (see :func:`_dense_product`).
+EINSUM_ENTRIES = 1 << 18
+
+#: Where :func:`solve` keeps an MDP's kernel in the MDP's cache of derived forms.
+_KERNEL_KEY = "solvers.kernel"
+
+
+# ------------------------------------------------------------------ the result record
+@dataclass(frozen=True, eq=False)
+class SolveResult:
+    r"""What :func:`solve` returns, whatever the method.
+
+    Attributes
+    ----------
+    values : ndarray, shape (S,)
+        :math:`V^*` (within ``bound``).
+    action_values : ndarray, shape (S, A)
+        :math:`Q^*`, one backup of ``values`` (terminal rows zero).  Computed on first access.
+    policy : ndarray, shape (S, A)
+        A deterministic greedy policy (one-hot rows; uniform rows on terminals), ties broken toward ending soonest.
+        Computed on first access (with ``action_values``), so that a caller who wants only :math:`V^*` does not
+        pay for the tie-break.
+    method : str
+        One of :data:`METHODS`.
+    iterations : int
+        Sweeps (value iteration), greedy steps (modified policy iteration) or policy evaluations
+        (policy iteration).
+    bound : float
+        A guaranteed :math:`\lVert V - V^* \rVert_\infty` bound: 0 for policy iteration (exact up to roundoff),
+        the span bound for the other two methods, ``nan`` when :math:`\gamma = 1` gives none.
+    deltas : ndarray, shape (K,)
+        ``deltas[k]`` is :math:`\max_s |V_{k+1}(s) - V_k(s)|` between successive iterates.
+    converged : bool
+    history : ndarray, shape (K + 1, S), or None
+        ``history[k]`` is the iterate after ``k`` iterations (``history[0]`` the start), only when asked for
+        with ``keep_history=True``.
+    """
+
+    values: np.ndarray
+    method: str
+    iterations: int
+    bound: float
+    deltas: np.ndarray
+    converged: bool = True
+    history: np.ndarray | None = None
+    _kernel: _Kernel | None = field(default=None, repr=False)
+    _live: tuple | None = field(default=None, repr=False)  # (live values, live Q or None)
+
+    def _greedy_parts(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(Q*, policy)``, built once from the solve's kernel, which is then released."""
+        cache = self.__dict__.get("_parts")
+        if cache is None:
+            kernel, (live_values, live_q) = self._kernel, self._live
+            if live_q is None:
+                live_q = kernel.q(live_values)
+            choice = _tie_break(kernel, live_q)
+            policy = np.zeros((kernel.n_states, kernel.n_actions))
+            policy[kernel.live, choice] = 1.0
+            policy[kernel.terminal] = 1.0 / kernel.n_actions
+            cache = self.__dict__["_parts"] = (kernel.expand_q(live_q), policy)
+            object.__setattr__(self, "_kernel", None)
+            object.__setattr__(self, "_live", None)
+        return cache
+
+    @cached_property
+    def action_values(self) -> np.ndarray:
+        return self._greedy_parts()[0]
+
+    @cached_property
+    def policy(self) -> np.ndarray:
+        return self._greedy_parts()[1]
+
+    @property
+    def sweeps(self) -> int:
+        """The number of iterations (for value iteration: Bellman sweeps), ``len(deltas)``."""
+        return len(self.deltas)
+
+    @property
+    def greedy_actions(self) -> np.ndarray:
+        """The action the greedy policy takes in each state (shape (S,))."""
+        return np.argmax(self.policy, axis=1)
+
+
+# ------------------------------------------------------------------ the kernel: P and r on the live states
+def _gather_rows(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, rows: np.ndarray):
+    """``(indptr, indices, data)`` of the CSR rows ``rows`` of a CSR matrix, in that order (one vectorised gather)."""
+    starts = indptr[rows]
+    counts = indptr[rows + 1] - starts
+    new_indptr = np.zeros(len(rows) + 1, dtype=np.int64)
+    np.cumsum(counts, out=new_indptr[1:])
+    take = np.repeat(starts - new_indptr[:-1], counts) + np.arange(new_indptr[-1])
+    return new_indptr, indices[take], data[take]
+
+
+def _csr(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, shape: tuple[int, int]) -> sparse.csr_array:
+    """A CSR array from arrays already in canonical form (sorted, no duplicates): no checks, no copies."""
+    out = sparse.csr_array((data, indices, indptr), shape=shape, copy=False)
+    out.has_sorted_indices = True
+    out.has_canonical_format = True
+    return out
+
+
+def _dense_product(matrix: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``matrix @ x`` for a dense matrix; above :data:`EINSUM_ENTRIES` entries by numpy's own single-threaded loop.
+
+    A matrix-vector product is memory-bound: threads buy little, and on a shared machine OpenBLAS's threaded gemv
+    can stall (measured here under load: 27 ms instead of 0.3 ms for 1000 x 1000), while ``einsum`` stays at memory
+    speed (0.4 ms).
+    """
+    if matrix.size >= EINSUM_ENTRIES:
+        return np.einsum("ij,j->i", matrix, x)
+    return matrix @ x
+
+
+def _add_product(matrix: sparse.csr_array, x: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``out += matrix @ x`` in place (``x`` and ``out`` contiguous float64)."""
+    if _csr_matvec is not None and matrix.indptr.dtype == matrix.indices.dtype:
+        _csr_matvec(matrix.shape[0], matrix.shape[1], matrix.indptr, matrix.indices, matrix.data, x, out)
+    else:
+        out += matrix @ x
+    return out
+
+
+class _Kernel:
+    """The live part of an MDP, built once per solve: ``matrix`` (L*A, L) and ``rewards`` (L, A).
+
+    Terminal states have value 0, so they drop out: ``matrix`` keeps the rows and columns of the live
+    states only, ``exits`` (L, A) is the probability of entering a terminal.  ``matrix`` is a dense array
+    (row ``s*A + a``) when the MDP is dense enough, else CSR with its rows in action-major order (row
+    ``a*L + s``), so that the maximum over actions runs over contiguous memory.
+    """
+
+    def __init__(self, mdp: TabularMDP):
+        self.mdp = mdp
+        self.n_states, self.n_actions, self.gamma = mdp.n_states, mdp.n_actions, float(mdp.gamma)
+        self.terminal = np.asarray(mdp.terminal, dtype=bool)
+        self.live = np.flatnonzero(~self.terminal)
+        self.has_terminals = len(self.live) < self.n_states
+        self.n_live = n_live = len(self.live)
+        n, a, live = self.n_states, self.n_actions, self.live
+        rewards = np.asarray(mdp.expected_rewards, dtype=np.float64)
+        rewards = rewards[live] if self.has_terminals else rewards
+        matrix = mdp.transition_matrix
+        self.dense = matrix.nnz >= DENSE_FRACTION * n * a * n and n * a * n <= DENSE_ENTRY_LIMIT
+        self.exits = np.zeros((n_live, a))
+        if self.dense:
+            full = mdp.transitions  # built once and kept by the MDP
+            if self.has_terminals:
+                block = full[live]
+                self.exits = block[:, :, self.terminal].sum(axis=2)
+                full = block[:, :, live]
+            self.matrix = np.ascontiguousarray(full).reshape(n_live * a, n_live)
+            self.rewards = rewards
+            self.rows = np.arange(n_live) * a  # row of (s, a) is rows[s] + a
+            self.step = 1
+        else:
+            order = (np.arange(a)[:, None] + live[None, :] * a).reshape(-1)  # action-major rows
+            indptr, indices, data = _gather_rows(matrix.indptr, matrix.indices, matrix.data, order)
+            if self.has_terminals:  # drop the terminal columns (their values are 0), keeping what they held
+                into = self.terminal[indices]
+                entry_rows = np.repeat(np.arange(len(order)), np.diff(indptr))
+                self.exits = np.bincount(entry_rows[into], weights=data[into], minlength=len(order))
+                self.exits = self.exits.reshape(a, n_live).T
+                kept = ~into
+                indptr = np.concatenate(([0], np.cumsum(np.bincount(entry_rows[kept], minlength=len(order)))))
+                renumber = np.cumsum(~self.terminal) - 1  # increasing: the column indices stay sorted
+                indices, data = renumber[indices[kept]], data[kept]
+            self.matrix = _csr(indptr, indices, data, (len(order), n_live))
+            self._scaled = _csr(indptr, indices, self.gamma * data, (len(order), n_live))  # gamma P: one pass less
+            # gamma P padded to K entries a row (when that wastes little): a policy's rows are then one np.take
+            counts = np.diff(indptr)
+            width = int(counts.max(initial=0))
+            self._padded = None
+            if width * len(counts) <= 1.25 * len(data) + len(counts):
+                inside = np.arange(width)[None, :] < counts[:, None]
+                padded_indices = np.zeros((len(counts), width), dtype=indices.dtype)
+                padded_data = np.zeros((len(counts), width))
+                padded_indices[inside], padded_data[inside] = indices, self._scaled.data
+                padded_indptr = np.arange(0, n_live * width + 1, width, dtype=indices.dtype)
+                self._padded = (padded_indices, padded_data, padded_indptr)
+            self._rewards_by_action = np.ascontiguousarray(rewards.T)
+            self.rewards = self._rewards_by_action.T
+            self.rows = np.arange(n_live)  # row of (s, a) is rows[s] + a * L
+            self.step = n_live
+        self._edges = None
+
+    def policy_rows(self, actions: np.ndarray) -> np.ndarray:
+        """The rows of ``matrix`` of a deterministic policy's pairs ``(s, actions[s])``."""
+        return self.rows + actions * self.step
+
+    def policy_rewards(self, actions: np.ndarray) -> np.ndarray:
+        return self.rewards[np.arange(self.n_live), actions]
+
+    @property
+    def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(state, action, next_state)`` of the positive entries of ``matrix`` (live indices), built once."""
+        if self._edges is None:
+            if self.dense:
+                rows, cols = np.nonzero(self.matrix)
+                states, actions = rows // self.n_actions, rows % self.n_actions
+            else:
+                rows = np.repeat(np.arange(self.matrix.shape[0]), np.diff(self.matrix.indptr))
+                positive = self.matrix.data > 0
+                rows, cols = rows[positive], self.matrix.indices[positive]
+                states, actions = rows % self.n_live, rows // self.n_live
+            self._edges = (states.astype(np.int64), actions.astype(np.int64), np.asarray(cols, dtype=np.int64))
+        return self._edges
+
+    # ---------------------------------------------------------- backups
+    def expected_next(self, values: np.ndarray) -> np.ndarray:
+        """``P v`` on the live states, shape (L, A) (a transposed view in the action-major layout)."""
+        if self.dense:
+            return _dense_product(self.matrix, values).reshape(self.n_live, self.n_actions)
+        return (self.matrix @ values).reshape(self.n_actions, self.n_live).T
+
+    def q(self, values: np.ndarray) -> np.ndarray:
+        """``r + gamma P v`` on the live states, shape (L, A) (a transposed view in the action-major layout)."""
+        if self.dense:
+            pv = _dense_product(self.matrix, values).reshape(self.n_live, self.n_actions)
+            pv *= self.gamma
+            pv += self.rewards
+            return pv
+        # r + gamma (P v), in this order: from a constant start every action ties up to roundoff, and this
+        # roundoff is QuantEcon's (the same greedy steps); the sweeps of value iteration use gamma P (backup)
+        pv = _add_product(self.matrix, values, np.zeros(self.matrix.shape[0])).reshape(self.n_actions, self.n_live)
+        pv *= self.gamma
+        pv += self._rewards_by_action
+        return pv.T
+
+    def backup(self, values: np.ndarray) -> np.ndarray:
+        """``max_a [r + gamma P v]`` on the live states, shape (L,): one Bellman sweep."""
+        if self.dense:
+            return self.q(values).max(axis=1)
+        pv = _add_product(self._scaled, values, self._rewards_by_action.copy().reshape(-1))  # r + (gamma P) v
+        return pv.reshape(self.n_actions, self.n_live).max(axis=0)  # over the contiguous action-major rows
+
+    def policy_operator(self, actions: np.ndarray) -> tuple:
+        """``(P_sigma, factor, r_sigma)`` of a deterministic policy, for :meth:`sweep_policy` (once per policy).
+
+        Sparse: ``P_sigma`` already holds the factor gamma (``factor`` None); dense: ``factor`` is gamma.
+        """
+        rows = self.policy_rows(actions)
+        if self.dense:  # scaling the vector each sweep is cheaper than scaling this (L, L) block once
+            block, scale = np.take(self.matrix, rows, axis=0), self.gamma
+        else:
+            matrix, scale = self._scaled, None
+            if self._padded is not None:  # explicit zeros pad the rows: harmless in a product
+                padded_indices, padded_data, padded_indptr = self._padded
+                block = _csr(padded_indptr, np.take(padded_indices, rows, axis=0).reshape(-1),
+                             np.take(padded_data, rows, axis=0).reshape(-1), (len(rows), self.n_live))
+            else:
+                block = _csr(*_gather_rows(matrix.indptr, matrix.indices, matrix.data, rows), (len(rows), self.n_live))
+        return block, scale, self.policy_rewards(actions)
+
+    @staticmethod
+    def sweep_policy(operator: tuple, values: np.ndarray, sweeps: int) -> np.ndarray:
+        """``sweeps`` backups ``V <- r_sigma + gamma P_sigma V`` of a deterministic policy (partial evaluation)."""
+        block, scale, reward = operator
+        values = np.array(values, dtype=np.float64)
+        if scale is not None:  # dense: P_sigma v, then the factor
+            if block.size >= EINSUM_ENTRIES:
+                for _ in range(sweeps):
+                    values = _dense_product(block, values)
+                    values *= scale
+                    values += reward
+                return values
+            buffer = np.empty_like(values)
+            for _ in range(sweeps):
+                np.matmul(block, values, out=buffer)
+                buffer *= scale
+                buffer += reward
+                values, buffer = buffer, values
+            return values
+        buffer = np.empty_like(values)
+        for _ in range(sweeps):  # sparse: r_sigma + (gamma P_sigma) v, one pass
+            np.copyto(buffer, reward)
+            values, buffer = _add_product(block, values, buffer), values
+        return values
+
+    def solve(self, actions: np.ndarray, rhs: np.ndarray, gamma: float, states: np.ndarray | None = None):
+        """Solve ``(I - gamma P_sigma) x = rhs`` on the live states (or on a subset ``states`` of them)."""
+        rows = self.policy_rows(actions)
+        if states is not None:
+            rows = rows[states]
+        if self.dense:
+            block = np.take(self.matrix, rows, axis=0) if states is None else self.matrix[np.ix_(rows, states)]
+            system = -gamma * block
+            system.flat[:: len(rows) + 1] += 1.0
+            _, _, x, info = lapack.dgesv(system, np.array(rhs, dtype=np.float64), overwrite_a=True, overwrite_b=True)
+            if info != 0:
+                raise np.linalg.LinAlgError(f"the policy's linear system is singular (LAPACK dgesv info = {info})")
+            return x
+        matrix = self.matrix
+        block = _csr(*_gather_rows(matrix.indptr, matrix.indices, matrix.data, rows), (len(rows), self.n_live))
+        if states is not None:
+            block = block[:, states]
+        system = sparse.eye_array(len(rows), format="csc") - gamma * sparse.csc_array(block)
+        return splu(system, permc_spec="COLAMD").solve(np.asarray(rhs, dtype=np.float64))
+
+    def expand(self, live_values: np.ndarray) -> np.ndarray:
+        """Live values (L,) as values of every state (S,), zero on terminals."""
+        if not self.has_terminals:
+            return live_values
+        out = np.zeros(self.n_states)
+        out[self.live] = live_values
+        return out
+
+    def expand_q(self, live_q: np.ndarray) -> np.ndarray:
+        if not self.has_terminals:
+            return live_q
+        out = np.zeros((self.n_states, self.n_actions))
+        out[self.live] = live_q
+        return out
+
+
+def _kernel_of(mdp: TabularMDP) -> _Kernel:
+    """The MDP's kernel, built on its first solve and kept in the (immutable) MDP's cache of derived forms.
+
+    Like ``mdp.transition_matrix`` and QuantEcon's ``DiscreteDP`` constructor, the live-state, action-major form is
+    a one-off cost per MDP rather than per solve.  A dense kernel that copies its block (dense with terminals) is
+    not kept, so that the cache never doubles a big dense array.
+    """
+    cache = getattr(mdp, "_cache", None)
+    kernel = cache.get(_KERNEL_KEY) if isinstance(cache, dict) else None
+    if kernel is None:
+        kernel = _Kernel(mdp)
+        if isinstance(cache, dict) and not (kernel.dense and kernel.has_terminals):
+            cache[_KERNEL_KEY] = kernel
+    return kernel
+
+
+# ------------------------------------------------------------------ helpers
+def _best(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(argmax, max)`` over the actions of ``q`` (L, A): the first best action, as :func:`numpy.argmax`.
+
+    On the action-major layout (``q`` a transposed view of a contiguous (A, L) array) it runs over contiguous rows:
+    a maximum, then the lowest action that attains it, A - 1 vector passes instead of a strided ``argmax``.
+    """
+    by_action = q.T
+    if not by_action.flags.c_contiguous or by_action.shape[0] > 16:
+        return np.argmax(q, axis=1), q.max(axis=1)
+    high = by_action.max(axis=0)
+    best = np.full(len(high), by_action.shape[0] - 1, dtype=np.intp)
+    for action in range(by_action.shape[0] - 2, -1, -1):
+        np.copyto(best, action, where=by_action[action] == high)
+    return best, high
+
+
+def _greedy(q: np.ndarray, current: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Howard's improvement: the first best action where it beats the current one by more than ``tolerance``.
+
+    Returns ``(actions, best values)``: the new actions and ``max_a q`` (with ``tolerance = 0``, ``q`` at them).
+    """
+    best, high = _best(q)
+    keep = high <= q[np.arange(len(q)), current] + tolerance
+    return np.where(keep, current, best), high
+
+
+def _leaving(kernel: _Kernel, inside: np.ndarray) -> np.ndarray:
+    """``(L, A)`` mask of the state-action pairs with positive probability of leaving the live states ``inside``."""
+    states, actions, targets = kernel.edges
+    n, a = kernel.n_live, kernel.n_actions
+    counts = np.bincount(states * a + actions, weights=~inside[targets], minlength=n * a)
+    return counts.reshape(n, a) > 0
+
+
+def _proper_actions(kernel: _Kernel, allowed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A policy over ``allowed`` (L, A) actions that ends every episode from as many live states as possible.
+
+    Returns ``(actions, winning)``: ``winning`` (L,) marks the states from which some policy using only
+    allowed actions ends with probability 1 (the almost-sure reachability set: a greatest fixed point of
+    backward breadth-first searches from the terminals), ``actions`` one such policy there: each state takes
+    the lowest allowed action that can move it one level closer to a terminal (elsewhere the lowest allowed
+    action).  Each search is one :func:`scipy.sparse.csgraph.breadth_first_order`.
+    """
+    n, a = kernel.n_live, kernel.n_actions
+    edge_states, edge_actions, edge_targets = kernel.edges
+    exits = kernel.exits > 0
+    winning = np.ones(n, dtype=bool)
+    actions = np.argmax(allowed, axis=1)
+    while True:
+        usable = allowed & ~_leaving(kernel, winning)  # actions that stay inside the winning set for sure
+        keep = usable[edge_states, edge_actions]
+        sources, targets, moves = edge_states[keep], edge_targets[keep], edge_actions[keep]
+        exiting = np.flatnonzero((usable & exits).any(axis=1))
+        # the reversed graph: an edge target -> source for each usable move; node n is "a terminal"
+        graph = sparse.csr_array(
+            (np.ones(len(sources) + len(exiting)),
+             (np.concatenate([targets, np.full(len(exiting), n)]), np.concatenate([sources, exiting]))),
+            shape=(n + 1, n + 1),
+        )
+        order, parent = breadth_first_order(graph, n, directed=True, return_predecessors=True)
+        attractor = np.zeros(n + 1, dtype=bool)
+        attractor[order] = True
+        attractor = attractor[:n]
+        # the lowest usable action of each state that reaches its parent (or a terminal when the parent is n)
+        parent = parent[:n]
+        toward = np.zeros((n, a), dtype=bool)
+        hit = parent[sources] == targets
+        toward[sources[hit], moves[hit]] = True
+        toward |= usable & exits & (parent == n)[:, None]
+        actions = np.where(attractor, np.argmax(toward, axis=1), actions)
+        if np.array_equal(attractor, winning):
+            return actions, winning
+        winning = attractor
+
+
+def _tie_break(kernel: _Kernel, live_q: np.ndarray) -> np.ndarray:
+    """Greedy actions (L,), ties broken toward the fewest expected steps to a terminal, then the lowest index."""
+    best = live_q >= live_q.max(axis=1, keepdims=True) - TIE_TOLERANCE
+    first = np.argmax(best, axis=1)
+    if not kernel.has_terminals or kernel.n_live == 0 or not (best.sum(axis=1) > 1).any():
+        return first  # nothing to break: costless
+    actions, winning = _proper_actions(kernel, best)
+    if not winning.any():
+        return first
+    states = np.flatnonzero(winning)
+    n = kernel.n_live
+    # Policy iteration on the expected steps D = 1 + P D (minimised) over the tied actions that keep to `winning`.
+    valid = best & ~_leaving(kernel, winning)
+    steps = np.zeros(n)
+    for _ in range(10 * n + 10):
+        steps[states] = kernel.solve(actions, np.ones(len(states)), 1.0, states)
+        per_action = np.where(valid, 1.0 + kernel.expected_next(steps), np.inf)
+        improved = _greedy(-per_action, actions, TIE_TOLERANCE * max(1.0, float(steps.max())))[0]
+        improved = np.where(winning, improved, actions)
+        if np.array_equal(improved, actions):
+            break
+        actions = improved
+    fastest = per_action <= per_action.min(axis=1, keepdims=True) + TIE_TOLERANCE * np.maximum(1.0, steps)[:, None]
+    return np.where(winning, np.argmax(fastest & valid, axis=1), first)
+
+
+def _finish(kernel: _Kernel, live_values: np.ndarray, method: str, iterations: int, bound: float,
+            deltas: list, converged: bool, history: list | None, live_q: np.ndarray | None = None) -> SolveResult:
+    """The result record; ``action_values`` and ``policy`` (the tie-break) are left to first access."""
+    return SolveResult(
+        values=kernel.expand(live_values), method=method, iterations=iterations, bound=bound,
+        deltas=np.array(deltas, dtype=np.float64), converged=converged,
+        history=None if history is None else np.array([kernel.expand(h) for h in history]),
+        _kernel=kernel, _live=(live_values, live_q),
+    )
+
+
+def _span_bound(gamma: float, diff: np.ndarray, has_terminals: bool, high=None, low=None) -> tuple[float, float]:
+    """``(bound, shift)``: the span bound on ``||V - V*||`` and the midpoint shift (Puterman 1994, section 6.6.3)."""
+    if high is None:
+        high, low = float(diff.max()), float(diff.min())
+    if has_terminals:  # terminal states change by 0: they belong to the span
+        high, low = max(high, 0.0), min(low, 0.0)
+    factor = gamma / (1.0 - gamma)
+    return factor * (high - low) / 2.0, factor * (high + low) / 2.0
+
+
+def _roundoff_floor(values: np.ndarray) -> float:
+    """A change this small is floating-point noise for values of this size."""
+    return 64.0 * np.finfo(np.float64).eps * max(1.0, float(np.max(np.abs(values), initial=0.0)))
+
+
+# ------------------------------------------------------------------ the three methods
+def _value_iteration(kernel: _Kernel, epsilon: float, max_iterations: int, keep_history: bool) -> SolveResult:
+    gamma = kernel.gamma
+    values = np.zeros(kernel.n_live)
+    history = [values] if keep_history else None
+    deltas: list[float] = []
+    bound = math.nan
+    for _ in range(max_iterations):
+        new = kernel.backup(values) if kernel.n_live else values  # V(s) = max_a Q(s, a)
+        diff = new - values
+        high, low = (float(diff.max()), float(diff.min())) if kernel.n_live else (0.0, 0.0)
+        deltas.append(max(abs(high), abs(low)))
+        values = new
+        if keep_history:
+            history.append(values)
+        if gamma < 1.0:
+            bound, shift = _span_bound(gamma, diff, kernel.has_terminals, high, low)
+            if bound <= epsilon or (bound <= 1e-6 and bound <= gamma / (1.0 - gamma) * _roundoff_floor(values)):
+                return _finish(kernel, values + shift, "value_iteration", len(deltas), bound, deltas, True, history)
+        elif deltas[-1] <= epsilon:
+            return _finish(kernel, values, "value_iteration", len(deltas), math.nan, deltas, True, history)
+    if gamma < 1.0:
+        what = f"bound {bound:.3g} > epsilon = {epsilon:g}"
+    else:
+        what = f"last change {deltas[-1]:.3g} > tol = {epsilon:g}"
+    raise ValueError(
+        f"value_iteration did not converge in {max_iterations} sweeps ({what}). "
+        "With gamma = 1 this happens when some loop pays positive reward forever; use gamma < 1 or raise max_sweeps"
+    )
+
+
+def _lower_start(kernel: _Kernel) -> np.ndarray:
+    """``min(r, 0) / (1 - gamma)`` everywhere: below V*, so that T V >= V (Puterman 1994, Theorem 6.5.5)."""
+    return np.full(kernel.n_live, min(float(kernel.rewards.min()), 0.0) / (1.0 - kernel.gamma))
+
+
+def _warm_start(kernel: _Kernel, evaluation_sweeps: int, relative: float = 1e-6, max_steps: int = 100_000):
+    """The greedy actions of a coarse modified policy iteration (span bound <= ``relative * max |V|``)."""
+    values = _lower_start(kernel)
+    actions = np.zeros(kernel.n_live, dtype=np.int64)
+    for _ in range(max_steps):
+        q = kernel.q(values)
+        actions, new = _greedy(q, actions, 0.0)  # new = T V
+        bound, _ = _span_bound(kernel.gamma, new - values, kernel.has_terminals)
+        if bound <= relative * max(1.0, float(np.max(np.abs(new)))):
+            break
+        values = kernel.sweep_policy(kernel.policy_operator(actions), new, evaluation_sweeps)
+    return actions
+
+
+def _initial_policy(kernel: _Kernel, evaluation_sweeps: int = 20) -> np.ndarray:
+    """Where policy iteration starts.
+
+    With gamma = 1: a policy that ends every episode (where one exists).  With gamma < 1: on a dense MDP
+    the greedy policy of the best immediate reward's backup (as QuantEcon's DiscreteDP); on a sparse one, where an exact
+    evaluation costs far more than a sweep, the greedy policy of a coarse modified policy iteration.
+    """
+    if kernel.gamma == 1.0:
+        return _proper_actions(kernel, np.ones((kernel.n_live, kernel.n_actions), dtype=bool))[0]
+    if kernel.dense:
+        return np.argmax(kernel.q(kernel.rewards.max(axis=1)), axis=1)
+    return _warm_start(kernel, evaluation_sweeps)
+
+
+def _check_terminates(kernel: _Kernel, actions: np.ndarray) -> None:
+    """With gamma = 1: :func:`~reinforce_edu.values.check_terminates`'s error when the policy can loop forever."""
+    policy = np.zeros((kernel.n_states, kernel.n_actions))
+    policy[kernel.live, actions] = 1.0
+    policy[kernel.terminal] = 1.0 / kernel.n_actions
+    check_terminates(kernel.mdp, policy, "policy_iteration with gamma = 1")
+
+
+def _evaluate(kernel: _Kernel, actions: np.ndarray) -> np.ndarray:
+    """Exact live values of a deterministic policy; with gamma = 1 the clear error when it can loop forever.
+
+    With gamma = 1 a policy that can loop forever makes the system singular: the termination check runs when the
+    solve fails or gives absurd values (and once on the final policy), not on every iteration.
+    """
+    rhs = kernel.policy_rewards(actions)
+    if kernel.gamma < 1.0:
+        return kernel.solve(actions, rhs, kernel.gamma)
+    try:
+        values = kernel.solve(actions, rhs, 1.0)
+    except (np.linalg.LinAlgError, RuntimeError):
+        values = None
+    if values is None or not np.all(np.isfinite(values)) or np.max(np.abs(values)) > 1e12 * max(1.0, len(values)):
+        _check_terminates(kernel, actions)
+        raise np.linalg.LinAlgError("policy_iteration: the policy's linear system is singular")
+    return values
+
+
+def _policy_iteration(kernel: _Kernel, max_iterations: int, keep_history: bool) -> SolveResult:
+    if kernel.n_live == 0:
+        return _finish(kernel, np.zeros(0), "policy_iteration", 0, 0.0, [], True, [np.zeros(0)] * keep_history)
+    actions = _initial_policy(kernel)
+    values = np.zeros(kernel.n_live)
+    history = [values] if keep_history else None
+    deltas: list[float] = []
+    for _ in range(max_iterations):
+        new = _evaluate(kernel, actions)
+        deltas.append(float(np.max(np.abs(new - values))))
+        values = new
+        if keep_history:
+            history.append(values)
+        q = kernel.q(values)
+        # A gain below the solve's roundoff (about eps * max|V| / (1 - gamma)) is noise: switching on it would
+        # cycle among tied actions for ever.
+        noise = _roundoff_floor(values) * (min(1.0 / (1.0 - kernel.gamma), 1e4) if kernel.gamma < 1.0 else 1e4)
+        improved, high = _greedy(q, actions, noise)
+        if np.array_equal(improved, actions):
+            if kernel.gamma == 1.0:
+                _check_terminates(kernel, actions)
+                bound = 0.0
+            else:  # V^sigma <= V* <= V^sigma + max(T V^sigma - V^sigma) / (1 - gamma)
+                gain = high - q[np.arange(kernel.n_live), actions]
+                bound = float(gain.max(initial=0.0)) / (1.0 - kernel.gamma)
+            return _finish(kernel, values, "policy_iteration", len(deltas), bound, deltas, True, history, q)
+        actions = improved
+    raise ValueError(f"policy_iteration did not converge in {max_iterations} iterations (a policy still improved)")
+
+
+def _modified_policy_iteration(
+    kernel: _Kernel, epsilon: float, max_iterations: int, evaluation_sweeps: int, keep_history: bool
+) -> SolveResult:
+    gamma = kernel.gamma
+    if kernel.n_live == 0:
+        return _finish(kernel, np.zeros(0), "modified_policy_iteration", 0, 0.0, [], True, None)
+    if gamma < 1.0:  # start below V*, so that the iterates increase to it
+        values = _lower_start(kernel)
+    else:  # the exact value of a policy that ends every episode: also below V*
+        values = _evaluate(kernel, _initial_policy(kernel))
+    history = [values] if keep_history else None
+    deltas: list[float] = []
+    bound = math.nan
+    actions = np.zeros(kernel.n_live, dtype=np.intp)
+    evaluator = None
+    for _ in range(max_iterations):
+        previous = actions
+        actions, new = _greedy(kernel.q(values), actions, 0.0)  # new = T V
+        diff = new - values
+        if gamma < 1.0:
+            bound, shift = _span_bound(gamma, diff, kernel.has_terminals)
+            done = bound <= epsilon or bound <= gamma / (1.0 - gamma) * _roundoff_floor(new)
+        else:
+            shift, done = 0.0, float(np.max(np.abs(diff))) <= epsilon
+        if done:
+            deltas.append(float(np.max(np.abs(diff))))
+            if keep_history:
+                history.append(new + shift)
+            return _finish(kernel, new + shift, "modified_policy_iteration", len(deltas), bound, deltas, True,
+                           history)
+        if evaluator is None or not np.array_equal(actions, previous):  # P_sigma is rebuilt only when sigma moves
+            evaluator = kernel.policy_operator(actions)
+        new = kernel.sweep_policy(evaluator, new, evaluation_sweeps)  # partial evaluation of the greedy policy
+        deltas.append(float(np.max(np.abs(new - values))))
+        values = new
+        if keep_history:
+            history.append(values)
+    what = f"bound {bound:.3g}" if gamma < 1.0 else f"last change {deltas[-1]:.3g}"
+    raise ValueError(
+        f"modified_policy_iteration did not converge in {max_iterations} iterations ({what} > epsilon = "
+        f"{epsilon:g}). With gamma = 1 this happens when some loop pays positive reward forever"
+    )
+
+
+# ------------------------------------------------------------------ the entry point
+def solve(
+    world,
+    method: str = "policy_iteration",
+    *,
+    epsilon: float = 1e-10,
+    max_iterations: int | None = None,
+    evaluation_sweeps: int = 20,
+    keep_history: bool = False,
+) -> SolveResult:
+    r"""Solve the Bellman optimality equation (``eq-bellman-general``) by the named method.
+
+    Parameters
+    ----------
+    world : TabularMDP or GridWorld
+    method : {"policy_iteration", "modified_policy_iteration", "value_iteration"}
+        See the module docstring for each method and its guarantee.
+    epsilon : float
+        Value iteration and modified policy iteration stop once :math:`\lVert V - V^* \rVert_\infty \le \epsilon`
+        is guaranteed (span rule, :math:`\gamma < 1`; Puterman 1994, section 6.6.3); with :math:`\gamma = 1`,
+        once no value changes by more than ``epsilon``.  Policy iteration is exact and ignores it.
+    max_iterations : int, optional
+        Default 10,000 sweeps (value iteration), 100,000 greedy steps (modified policy iteration) or
+        ``10 * S + 10`` evaluations (policy iteration).
+    evaluation_sweeps : int
+        Modified policy iteration: backups of the greedy policy between greedy steps (Puterman's ``m``).
+    keep_history : bool
+        Keep every iterate in ``history`` (memory ``K * S``; off by default).
+
+    Returns
+    -------
+    SolveResult
+
+    Raises
+    ------
+    ValueError
+        An unknown method; no convergence within ``max_iterations`` (with ``gamma = 1``: a loop that pays
+        positive reward forever); with ``gamma = 1``, policy iteration reaching a policy that can loop forever
+        (the message of :func:`~reinforce_edu.values.check_terminates`).
+    """
+    mdp = as_mdp(world)
+    check_choice(method, "method", METHODS)
+    epsilon = float(epsilon)
+    if not epsilon > 0 or not math.isfinite(epsilon):
+        raise ValueError(f"epsilon must be a positive finite number, got {epsilon}")
+    evaluation_sweeps = check_positive_int(evaluation_sweeps, "evaluation_sweeps")
+    if max_iterations is not None and (isinstance(max_iterations, bool) or int(max_iterations) != max_iterations
+                                       or max_iterations < 1):
+        raise ValueError(f"max_iterations must be at least 1, got {max_iterations}")
+    kernel = _kernel_of(mdp)
+    if method == "value_iteration":
+        return _value_iteration(kernel, epsilon, int(max_iterations or 10_000), keep_history)
+    if method == "modified_policy_iteration":
+        return _modified_policy_iteration(kernel, epsilon, int(max_iterations or 100_000), evaluation_sweeps,
+                                          keep_history)
+    return _policy_iteration(kernel, int(max_iterations or 10 * mdp.n_states + 10), keep_history)
+
+
+def value_iteration(world, tol: float = 1e-10, max_sweeps: int = 10_000, *, keep_history: bool = False) -> SolveResult:
+    r"""Value iteration: ``solve(world, "value_iteration", epsilon=tol, max_iterations=max_sweeps)``.
+
+    Sweep ``k``: :math:`V_{k+1}(s) = \max_a \sum_{s'} P(s'|s,a)[R(s,a,s') + \gamma V_k(s')]`, from
+    :math:`V_0 = 0`.  With :math:`\gamma < 1` it stops once :math:`\lVert V - V^* \rVert_\infty \le` ``tol`` is
+    guaranteed by the span rule; with :math:`\gamma = 1`, once no value moves by more than ``tol``.  The
+    ``history`` of the sweeps is kept only with ``keep_history=True`` (the ``deltas`` always are).
+
+    Raises
+    ------
+    ValueError
+        When the sweeps have not converged after ``max_sweeps`` (with ``gamma = 1`` and a loop of positive
+        reward the values grow without bound).
+    """
+    if isinstance(max_sweeps, bool) or int(max_sweeps) != max_sweeps or max_sweeps < 1:
+        raise ValueError(f"max_sweeps must be at least 1, got {max_sweeps}")
+    return solve(world, "value_iteration", epsilon=tol, max_iterations=int(max_sweeps), keep_history=keep_history)
+
+
+def optimal_return(world) -> float:
+    r"""The optimum :math:`J^* = \sum_s \rho_0(s) V^*(s)` (what a trained policy is compared with).
+
+    By policy iteration (exact).
+    """
+    mdp = as_mdp(world)
+    return float(mdp.initial @ solve(mdp, "policy_iteration").values)

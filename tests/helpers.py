@@ -1,0 +1,41 @@
+"""Small random objects shared by the test modules (one copy of each, imported as ``from helpers import ...``).
+
+Every helper takes a seed, so a test that uses it is deterministic.  A ``world`` argument may be a
+grid world or a :class:`~reinforce_edu.mdp.TabularMDP` (anything :func:`~reinforce_edu.mdp.as_mdp` accepts).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from reinforce_edu.mdp import TabularMDP, as_mdp
+from reinforce_edu.policies import softmax_policy
+
+
+def random_logits(world, seed: int = 1, scale: float = 1.0) -> np.ndarray:
+    """Standard normal logits ``theta[s, a]`` (times ``scale``), shape (S, A)."""
+    mdp = as_mdp(world)
+    return np.random.default_rng(seed).normal(size=(mdp.n_states, mdp.n_actions)) * scale
+
+
+def random_policy(world, seed: int = 1) -> np.ndarray:
+    """The softmax policy of :func:`random_logits`: every action has positive probability, shape (S, A)."""
+    return softmax_policy(random_logits(world, seed))
+
+
+def random_mdp(seed: int = 0, n_states: int = 5, n_actions: int = 3, gamma: float = 0.7) -> TabularMDP:
+    """A small random MDP: each (s, a) has two next states; the last state is terminal; the start is random,
+    and may be the terminal state itself (a zero-length episode)."""
+    rng = np.random.default_rng(seed)
+    transitions = np.zeros((n_states, n_actions, n_states))
+    for s in range(n_states - 1):
+        for a in range(n_actions):
+            targets = rng.choice(n_states, size=2, replace=False)
+            transitions[s, a, targets] = rng.dirichlet([1.0, 1.0])
+    transitions[-1, :, -1] = 1.0
+    rewards = rng.normal(size=(n_states, n_actions, n_states))
+    rewards[-1] = 0.0
+    initial = rng.dirichlet(np.ones(n_states))
+    terminal = np.zeros(n_states, dtype=bool)
+    terminal[-1] = True
+    return TabularMDP(transitions, rewards, gamma, initial, terminal)

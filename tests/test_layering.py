@@ -1,0 +1,286 @@
+"""The package's layering, checked on its import graph.
+
+The library is built in floors, and an import may only point down (or sideways inside one floor, as long as
+no circle forms):
+
+1. the data model and its validation (``validation``, ``mdp``, ``returns``, ``gridworld``, ``sequences``);
+2. exact solvers, enumeration and sampling (``policies``, ``trajectories``, ``sampling``, ``values``,
+   ``objective``, ...);
+3. estimators, losses and trainers (``baselines``, ``loss``, ``runs``, ``trainer``, ``symbolic`` ...);
+4. plotting, strategies, grading and the command line.
+
+The book sits on top of all of them.  The graph is read from the source with :mod:`ast` (no import is
+executed), so a test here fails the day a module imports upward, a circle appears, or an import is hidden
+inside a function without a reason.  ``python tests/test_layering.py`` prints the graph's size.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "reinforce_edu"
+
+#: The floor of every module (a package's modules share the floor of the package).
+LAYERS: dict[str, int] = {
+    # 1. data model
+    "validation": 0,
+    "mdp": 1,
+    "returns": 1,
+    "sequences": 1,
+    # 2. exact solvers, enumeration, sampling
+    "gridworld": 2,  # GridWorld.walk returns a Trajectory
+    "policies": 2,
+    "trajectories": 2,
+    "sampling": 2,
+    "values": 2,
+    "objective": 2,
+    "envs": 2,
+    "gymnasium_grid": 2,
+    "worlds": 2,
+    "monte_carlo": 2,
+    "occupancy": 2,
+    "solvers": 2,
+    # 3. estimators, losses, trainers, derivations
+    "baselines": 3,
+    "loss": 3,
+    "runs": 3,
+    "policy_models": 3,
+    "trainer": 3,
+    "reinforce": 3,
+    "gym_training": 3,
+    "group_estimators": 3,
+    "gradient_variance": 3,
+    "sequence_training": 3,
+    "trl_grpo": 3,
+    "symbolic": 3,
+    # 4. plotting, strategies, grading, command line
+    "plotting": 4,
+    "strategies": 4,
+    "grading": 4,
+    "cli": 4,
+    "display": 4,
+    "__main__": 4,
+}
+
+#: Third-party modules that may be imported inside a function (an optional dependency, or a heavy one that a
+#: torch-free or matplotlib-free path must not pay for); each such import carries a comment saying why.
+OPTIONAL_IMPORTS = {
+    "gymnasium", "torch", "matplotlib", "tqdm", "trl", "transformers", "tokenizers", "datasets", "IPython",
+}
+#: Standard-library modules that exist on POSIX only (the grader's sandbox imports them where it needs them).
+POSIX_ONLY = {"fcntl", "resource", "ctypes"}  # ctypes: prctl, a Linux call
+
+#: What ``import reinforce_edu`` must not pull in.
+HEAVY_MODULES = ("torch", "matplotlib", "sympy", "hypothesis", "gymnasium")
+
+
+def module_name(path: Path) -> str:
+    """``reinforce_edu/grading/engine.py`` -> ``grading.engine``; a package's ``__init__`` is the package."""
+    parts = list(path.relative_to(PACKAGE).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def modules() -> dict[str, Path]:
+    return {module_name(path): path for path in sorted(PACKAGE.rglob("*.py")) if module_name(path)}
+
+
+def _resolve(current: str, is_package: bool, node: ast.ImportFrom) -> list[str]:
+    """The package modules an ``ImportFrom`` node names (relative or absolute)."""
+    if node.level == 0:
+        if not (node.module or "").startswith("reinforce_edu"):
+            return []
+        base = node.module.split(".")[1:]
+    else:
+        here = current.split(".") if current else []
+        package = here if is_package else here[:-1]
+        base = package[: len(package) - (node.level - 1)] + (node.module.split(".") if node.module else [])
+    known = modules()
+    targets = []
+    for alias in node.names:
+        candidate = ".".join(base + [alias.name])
+        targets.append(candidate if candidate in known else ".".join(base))
+    return [t for t in targets if t != current]
+
+
+def imports_of(name: str, path: Path) -> list[tuple[str, ast.stmt, bool]]:
+    """``(target, node, at_top)`` for every import in a module; ``target`` is a package module or a
+    third-party top-level name; ``at_top`` is False for an import inside a function or class body."""
+    tree = ast.parse(path.read_text())
+    is_package = path.name == "__init__.py"
+    top = {id(node) for node in tree.body}
+    # an import under a top-level ``if``/``try`` (e.g. TYPE_CHECKING) still counts as a top-level import
+    for node in tree.body:
+        if isinstance(node, (ast.If, ast.Try)):
+            top.update(id(child) for child in ast.walk(node))
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            at_top = id(node) in top
+            targets = _resolve(name, is_package, node)
+            if not targets and node.level == 0:
+                targets = [(node.module or "").split(".")[0]]
+            found.extend((target, node, at_top) for target in targets)
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                parts = alias.name.split(".")
+                target = ".".join(parts[1:]) if parts[0] == "reinforce_edu" else parts[0]
+                found.append((target, node, id(node) in top))
+    return found
+
+
+def internal_graph() -> dict[str, set[str]]:
+    known = modules()
+    graph: dict[str, set[str]] = {name: set() for name in known}
+    for name, path in known.items():
+        for target, _, _ in imports_of(name, path):
+            if target in known and target != name:
+                graph[name].add(target)
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for nxt in sorted(graph[node]):
+            if nxt not in index:
+                visit(nxt)
+                low[node] = min(low[node], low[nxt])
+            elif nxt in on_stack:
+                low[node] = min(low[node], index[nxt])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                component.append(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return found
+
+
+def layer(name: str) -> int:
+    top = name.split(".")[0] if name else ""
+    if top not in LAYERS:
+        raise KeyError(f"module {name!r} has no floor in LAYERS (tests/test_layering.py): give it one")
+    return LAYERS[top]
+
+
+def summary() -> str:
+    graph = internal_graph()
+    arrows = sum(len(targets) for targets in graph.values())
+    return f"{len(graph)} modules, {arrows} import arrows, {len(circles(graph))} circles"
+
+
+# --------------------------------------------------------------------------------------------------- tests
+def test_every_module_has_a_floor():
+    for name in modules():
+        if name:
+            layer(name)
+
+
+def test_no_import_circles():
+    assert circles(internal_graph()) == []
+
+
+def test_imports_point_down():
+    upward = [
+        f"{name} (floor {layer(name)}) imports {target} (floor {layer(target)})"
+        for name, targets in internal_graph().items()
+        if name
+        for target in targets
+        if target and layer(target) > layer(name)
+    ]
+    assert upward == []
+
+
+def heavy_modules() -> set[str]:
+    """Package modules that import an optional dependency at module level, directly or through another module:
+    importing one of them inside a function is importing that dependency late."""
+    known = modules()
+    direct = {
+        name
+        for name, path in known.items()
+        if any(at_top and target.split(".")[0] in OPTIONAL_IMPORTS for target, _, at_top in imports_of(name, path))
+    }
+    graph = internal_graph()
+    heavy = set(direct)
+    changed = True
+    while changed:
+        changed = False
+        for name, targets in graph.items():
+            if name not in heavy and targets & heavy:
+                heavy.add(name)
+                changed = True
+    return heavy
+
+
+def test_no_hidden_imports():
+    """An import inside a function is only of an optional dependency (or of a package module that imports one, or
+    of a POSIX-only module), with a comment on its line or the one above saying why."""
+    allowed = OPTIONAL_IMPORTS | POSIX_ONLY | heavy_modules()
+    bad = []
+    for name, path in modules().items():
+        lines = path.read_text().splitlines()
+        for target, node, at_top in imports_of(name, path):
+            if at_top:
+                continue
+            line = lines[node.lineno - 1]
+            above = lines[node.lineno - 2] if node.lineno >= 2 else ""
+            commented = "#" in line or above.strip().startswith("#")
+            if not (target in allowed or target.split(".")[0] in allowed) or not commented:
+                bad.append(f"{path.relative_to(PACKAGE.parent)}:{node.lineno}: {line.strip()}")
+    assert bad == []
+
+
+def test_the_layering_test_sees_a_circle_and_an_upward_arrow():
+    """The checks above can fail: a made-up graph with a circle and an upward arrow is caught."""
+    graph = {"mdp": {"values"}, "values": {"mdp", "trainer"}, "trainer": set()}
+    assert circles(graph) == [["mdp", "values"]]
+    assert layer("trainer") > layer("values")
+
+
+@pytest.mark.parametrize("heavy", HEAVY_MODULES)
+def test_import_is_light(heavy):
+    """``import reinforce_edu`` loads the exact core only: no torch, matplotlib, sympy, hypothesis or gymnasium."""
+    code = f"import sys, reinforce_edu; print({heavy!r} in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "False", f"import reinforce_edu imported {heavy}"
+
+
+def test_top_level_names_exist_and_are_exactly_all():
+    import reinforce_edu
+
+    public = {n for n in vars(reinforce_edu) if not n.startswith("_")} - {
+        name for name in modules() if name and "." not in name
+    }
+    assert sorted(public) == sorted(reinforce_edu.__all__)
+    for name in reinforce_edu.__all__:
+        assert getattr(reinforce_edu, name) is not None
+
+
+if __name__ == "__main__":
+    print(summary())
+    for component in circles(internal_graph()):
+        print("circle:", " <-> ".join(component))
