@@ -9,7 +9,10 @@ Write ``bellman_backup(mdp, values, state, action)``: the expected one-step
 target of taking action :math:`a` in state :math:`s` and then being worth
 :math:`V(s')`,
 
-.. math:: \mathbb{E}\big[r + \gamma V(s') \mid s, a\big] = \sum_{s'} P(s' \mid s, a)\,\big[R(s, a, s') + \gamma V(s')\big].
+.. math::
+
+   \mathbb{E}\big[r + \gamma V(s') \mid s, a\big]
+   = \sum_{s'} P(s' \mid s, a)\,\big[R(s, a, s') + \gamma V(s')\big].
 
 Each possible next state contributes its value, weighted by how likely it is.
 The notes' example: if → goes right with probability 0.8 and slips up with

@@ -5,23 +5,25 @@ same ``check_*`` function of ``properties.py`` runs on both; the real one
 passes (``test_properties*.py``), these are falsified
 (``test_properties_catch_bugs.py``).
 
-========================================  =========================================  ===========================================
-broken implementation                     the bug                                    what catches it
-========================================  =========================================  ===========================================
-:func:`returns_forgetting_gamma`          ``G_t = r_t + G_{t+1}`` whatever gamma     enumeration vs DP; Monte Carlo vs exact
-:func:`enumerate_dropping_slip`           follows only the most likely next state    probabilities sum to 1; enumeration vs DP
-:func:`gradient_with_sign_flipped`        returns the loss gradient, not ∇J           gradient estimate vs exact gradient
-:func:`estimate_reusing_one_sample`       samples once and copies it N times         Monte Carlo vs exact; the 1/sqrt(N) rate
-========================================  =========================================  ===========================================
+Each broken implementation, its bug, and what catches it:
+
+:func:`returns_forgetting_gamma`
+    ``G_t = r_t + G_{t+1}`` whatever gamma; caught by enumeration vs DP, and by Monte Carlo vs exact.
+:func:`enumerate_dropping_slip`
+    follows only the most likely next state; caught by "probabilities sum to 1", and by enumeration vs DP.
+:func:`gradient_with_sign_flipped`
+    returns the loss gradient, not ∇J; caught by the gradient estimate vs the exact gradient.
+:func:`estimate_reusing_one_sample`
+    samples once and copies it N times; caught by Monte Carlo vs exact, and by the 1/sqrt(N) rate.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
 from properties import reinforce_gradient
+
 from reinforce_edu.mdp import as_mdp
-from reinforce_edu.objective import estimate_expected_return
+from reinforce_edu.monte_carlo import estimate_expected_return
 from reinforce_edu.returns import discounted_returns
 from reinforce_edu.trajectories import Trajectory
 

@@ -1,6 +1,6 @@
 r"""The properties of issue 3 as plain functions, parameterised by the implementation under test.
 
-Each ``check_*`` function takes a drawn :class:`~strategies.Problem` (and a
+Each ``check_*`` function takes a drawn :class:`~reinforce_edu.strategies.Problem` (and a
 seed where it samples) plus the implementation it tests, and raises
 ``AssertionError`` with the numbers when the property fails.  The same
 functions run against the real library (``test_properties*.py``) and against
@@ -48,6 +48,7 @@ seeds.  The measured root-mean-square-error ratio (about 4) is reported.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -55,10 +56,8 @@ from typing import Callable
 import numpy as np
 import torch
 
-from reinforce_edu.envs import rollout_batch
+from reinforce_edu.monte_carlo import estimate_expected_return, estimate_surrogate_objective
 from reinforce_edu.objective import (
-    estimate_expected_return,
-    estimate_surrogate_objective,
     expected_return,
     expected_return_gradient,
     return_moments,
@@ -68,8 +67,10 @@ from reinforce_edu.objective import (
 )
 from reinforce_edu.policies import softmax_policy
 from reinforce_edu.returns import discounted_returns, discounted_returns_batch
+from reinforce_edu.sampling import rollout_batch
+from reinforce_edu.solvers import value_iteration
 from reinforce_edu.trajectories import enumerate_trajectories
-from reinforce_edu.values import action_values, policy_evaluation, v_from_q, value_iteration
+from reinforce_edu.values import action_values, policy_evaluation, v_from_q
 
 #: Largest number of examples any profile runs per test (see conftest.py).
 EXAMPLE_BUDGET = 1000
@@ -125,7 +126,8 @@ class ExactDistribution:
         return np.tensordot(self.probabilities, (self.values - self.mean) ** k, axes=1)
 
 
-def exact_distribution(mdp, policy, horizon: int, statistic: Callable, enumerator=enumerate_trajectories) -> ExactDistribution:
+def exact_distribution(mdp, policy, horizon: int, statistic: Callable,
+                       enumerator=enumerate_trajectories) -> ExactDistribution:
     """Enumerate every trajectory and apply ``statistic(trajectory)``."""
     values, probabilities = [], []
     for trajectory, probability in enumerator(mdp, policy, horizon):
@@ -188,7 +190,8 @@ def _step_weights(returns: np.ndarray, states: np.ndarray, mask: np.ndarray, gam
     return np.where(mask, weights, 0.0)
 
 
-def reinforce_gradient(mdp, logits, n, seed, horizon, reward_to_go: bool = True, baseline: np.ndarray | None = None) -> np.ndarray:
+def reinforce_gradient(mdp, logits, n, seed, horizon, reward_to_go: bool = True,
+                       baseline: np.ndarray | None = None) -> np.ndarray:
     r"""The REINFORCE estimate: torch autograd of :math:`\frac1N \sum_i \sum_t w_t \log \pi_\theta(a_t \mid s_t)`.
 
     With the default weights :math:`w_t = \gamma^t G_t` its expectation is
@@ -243,9 +246,12 @@ def enumerate_arrays(mdp, policy, horizon: int, enumerator=enumerate_trajectorie
     return EnumeratedTrajectories(states, actions, rewards, mask, np.array([p for _, p in pairs]), dynamics)
 
 
-def per_trajectory_gradients(enumerated: EnumeratedTrajectories, policy: np.ndarray, gamma: float, reward_to_go: bool = True,
-                             baseline: np.ndarray | None = None) -> np.ndarray:
-    r"""Each trajectory's gradient estimate :math:`\sum_t w_t (\mathrm{onehot}(a_t) - \pi(\cdot \mid s_t))` (in row :math:`s_t`), shape (K, S * A)."""
+def per_trajectory_gradients(enumerated: EnumeratedTrajectories, policy: np.ndarray, gamma: float,
+                             reward_to_go: bool = True, baseline: np.ndarray | None = None) -> np.ndarray:
+    r"""Each trajectory's gradient estimate, shape (K, S * A).
+
+    :math:`\sum_t w_t (\mathrm{onehot}(a_t) - \pi(\cdot \mid s_t))`, in row :math:`s_t`.
+    """
     e = enumerated
     K, H = e.actions.shape
     returns = discounted_returns_batch(e.rewards, e.mask, gamma)
@@ -260,7 +266,8 @@ def per_trajectory_gradients(enumerated: EnumeratedTrajectories, policy: np.ndar
     return gradient.reshape(K, S * A)
 
 
-def enumerated_return_gradient(mdp, logits, horizon: int, enumerated: EnumeratedTrajectories | None = None) -> np.ndarray:
+def enumerated_return_gradient(mdp, logits, horizon: int,
+                               enumerated: EnumeratedTrajectories | None = None) -> np.ndarray:
     r"""Autograd through the exact enumerated :math:`J(\theta) = \sum_\tau P(\tau \mid \theta) G_0(\tau)`."""
     e = enumerate_arrays(mdp, softmax_policy(logits), horizon) if enumerated is None else enumerated
     theta = torch.tensor(np.asarray(logits, dtype=np.float64), requires_grad=True)
@@ -293,15 +300,19 @@ def check_enumeration_matches_dp(problem, enumerator=enumerate_trajectories, ret
     for trajectory, p in pairs:
         g = returns(list(trajectory.rewards), mdp.gamma)
         j_enum.append(p * (g[0] if len(g) else 0.0))
-        s_enum.append(p * sum(g[t] * math.log(policy[s, a]) for t, (s, a) in enumerate(zip(trajectory.states, trajectory.actions))))
+        steps = enumerate(zip(trajectory.states, trajectory.actions))
+        s_enum.append(p * sum(g[t] * math.log(policy[s, a]) for t, (s, a) in steps))
     j_enum, s_enum = math.fsum(j_enum), math.fsum(s_enum)
     j_dp = expected_return(mdp, policy, horizon)
     s_dp = surrogate_objective(mdp, policy, horizon)
-    assert abs(j_enum - j_dp) <= float_slack(j_dp, horizon * np.abs(mdp.rewards).max()), f"J: enumeration {j_enum} != DP {j_dp}"
-    assert abs(s_enum - s_dp) <= float_slack(s_dp, 100 * horizon * np.abs(mdp.rewards).max()), f"surrogate: enumeration {s_enum} != DP {s_dp}"
+    assert abs(j_enum - j_dp) <= float_slack(j_dp, horizon * np.abs(mdp.rewards).max()), \
+        f"J: enumeration {j_enum} != DP {j_dp}"
+    assert abs(s_enum - s_dp) <= float_slack(s_dp, 100 * horizon * np.abs(mdp.rewards).max()), \
+        f"surrogate: enumeration {s_enum} != DP {s_dp}"
 
 
-def check_mc_estimate(problem, seed: int, estimator: Callable = estimate_return, statistic: str = "return", n: int = 4000) -> dict:
+def check_mc_estimate(problem, seed: int, estimator: Callable = estimate_return, statistic: str = "return",
+                      n: int = 4000) -> dict:
     r"""A Monte Carlo estimate lies within the Bernstein radius of the exact enumerated value.
 
     :math:`|\hat J_N - J| \le \sqrt{2L}\,\sigma/\sqrt N + 2bL/(3N)` with the
@@ -314,13 +325,15 @@ def check_mc_estimate(problem, seed: int, estimator: Callable = estimate_return,
     mean, variance, bound = float(law.mean), float(law.variance), float(law.bound)
     # The library's exact moments (return_moments / surrogate_moments) are the same numbers.
     moments = return_moments(mdp, policy, horizon) if statistic == "return" else surrogate_moments(mdp, policy, horizon)
-    assert abs(moments.mean - mean) <= float_slack(mean, bound) and abs(moments.variance - variance) <= float_slack(variance, bound**2)
+    assert abs(moments.mean - mean) <= float_slack(mean, bound) \
+        and abs(moments.variance - variance) <= float_slack(variance, bound**2)
     estimate = estimator(mdp, policy, n, seed, horizon)
     radius = bernstein_radius(variance, bound, n, DELTA_PER_EXAMPLE)
     error = abs(estimate - mean)
     assert error <= radius + float_slack(mean, bound), (
         f"Monte Carlo {statistic} estimate {estimate!r} is {error:.4g} from the exact value {mean!r}; the Bernstein "
-        f"radius is {radius:.4g} (sigma = {math.sqrt(variance):.4g}, b = {bound:.4g}, N = {n}, delta = {DELTA_PER_EXAMPLE:g})"
+        f"radius is {radius:.4g} (sigma = {math.sqrt(variance):.4g}, b = {bound:.4g}, N = {n}, "
+        f"delta = {DELTA_PER_EXAMPLE:g})"
     )
     return {"estimate": estimate, "exact": mean, "error": error, "radius": radius, "sigma": math.sqrt(variance)}
 
@@ -339,7 +352,8 @@ def check_gradient_unbiased(problem, seed: int, gradient_estimator: Callable = r
     policy = softmax_policy(logits)
     baseline = remaining_horizon_baseline(mdp, policy, horizon) if use_baseline else None
     enumerated = enumerate_arrays(mdp, policy, horizon)
-    law = ExactDistribution(per_trajectory_gradients(enumerated, policy, mdp.gamma, reward_to_go, baseline), enumerated.probabilities)
+    law = ExactDistribution(per_trajectory_gradients(enumerated, policy, mdp.gamma, reward_to_go, baseline),
+                            enumerated.probabilities)
     exact_dp = expected_return_gradient(mdp, logits, horizon).numpy().ravel()
     exact_enum = enumerated_return_gradient(mdp, logits, horizon, enumerated).ravel()
     scale = float(np.abs(exact_dp).max()) + float(law.bound.max())
@@ -347,13 +361,15 @@ def check_gradient_unbiased(problem, seed: int, gradient_estimator: Callable = r
         f"mean of the per-trajectory estimates {law.mean} != DP gradient {exact_dp}"
     assert np.allclose(exact_enum, exact_dp, rtol=0, atol=float_slack(scale)), \
         f"autograd through enumerated J {exact_enum} != DP gradient {exact_dp}"
-    estimate = np.asarray(gradient_estimator(mdp, logits, n, seed, horizon, reward_to_go=reward_to_go, baseline=baseline)).ravel()
+    estimate = gradient_estimator(mdp, logits, n, seed, horizon, reward_to_go=reward_to_go, baseline=baseline)
+    estimate = np.asarray(estimate).ravel()
     delta = DELTA_PER_EXAMPLE / exact_dp.size
     radii = np.array([bernstein_radius(v, b, n, delta) for v, b in zip(law.variance, law.bound)])
     errors = np.abs(estimate - exact_dp)
     bad = errors > radii + float_slack(scale)
     assert not bad.any(), (
-        f"gradient estimate off at parameters {np.flatnonzero(bad).tolist()}: estimate {estimate[bad]}, exact {exact_dp[bad]}, "
+        f"gradient estimate off at parameters {np.flatnonzero(bad).tolist()}: estimate {estimate[bad]}, "
+        f"exact {exact_dp[bad]}, "
         f"radius {radii[bad]} (N = {n}, delta per parameter = {delta:g})"
     )
     return {"estimate": estimate, "exact": exact_dp, "radii": radii, "errors": errors}
@@ -369,7 +385,8 @@ def gradient_variances(problem) -> dict:
     :math:`b_i^* = \mathbb{E}[A_i B_i] / \mathbb{E}[B_i^2]` with :math:`A_i`
     the estimate and :math:`B_i = \sum_t c_t \nabla_i \log \pi_t` the
     baseline's multiplier (:math:`\mathbb{E}[B_i] = 0`), which gives
-    :math:`\mathrm{Var}(A_i - b_i^* B_i) = \mathrm{Var}(A_i) - \mathbb{E}[A_i B_i]^2/\mathbb{E}[B_i^2] \le \mathrm{Var}(A_i)`.
+    :math:`\mathrm{Var}(A_i - b_i^* B_i) = \mathrm{Var}(A_i) - \mathbb{E}[A_i B_i]^2/\mathbb{E}[B_i^2]
+    \le \mathrm{Var}(A_i)`.
     """
     mdp, logits, horizon = problem.mdp, problem.logits, problem.horizon
     policy = softmax_policy(logits)
@@ -403,7 +420,7 @@ def gradient_variances(problem) -> dict:
 
 
 def check_variance_reduction(problem) -> dict:
-    """Reward-to-go and baselines keep the exact expected gradient; the optimal constant baseline never raises the variance.
+    """Reward-to-go and baselines keep the exact expected gradient; the optimal constant baseline never adds variance.
 
     Returns the measured total-variance ratios (reward-to-go / full return,
     value baseline / reward-to-go, optimal constant / none) for reporting.
@@ -419,7 +436,8 @@ def check_variance_reduction(problem) -> dict:
             f"E[sum_t c_t grad log pi] = {v[key + '_baseline_multiplier_mean']} is not zero"
         reduced, plain = v[key + "_optimal_constant"]["variance"], v[key]["variance"]
         worse = reduced > plain + float_slack(100 * scale**2)
-        assert not worse.any(), f"optimal constant baseline increased the variance of {key!r} at {np.flatnonzero(worse)}: {reduced[worse]} > {plain[worse]}"
+        assert not worse.any(), (f"optimal constant baseline increased the variance of {key!r} at "
+                                 f"{np.flatnonzero(worse)}: {reduced[worse]} > {plain[worse]}")
 
     def ratio(a, b):
         total_b = float(np.sum(v[b]["variance"]))
@@ -446,9 +464,10 @@ def check_v_is_sum_pi_q(problem) -> None:
 
 
 def check_value_iteration_beats_every_deterministic_policy(mdp, solver=value_iteration) -> None:
-    r"""Value iteration's greedy policy is at least as good as every deterministic policy, in every state (brute force, :math:`\gamma < 1`)."""
-    import itertools
+    r"""Value iteration's greedy policy is at least as good as every deterministic policy, in every state.
 
+    By brute force over the deterministic policies, with :math:`\gamma < 1`.
+    """
     result = solver(mdp, tol=1e-12)
     greedy_values = policy_evaluation(mdp, result.policy)
     live = np.flatnonzero(~mdp.terminal)
@@ -461,9 +480,12 @@ def check_value_iteration_beats_every_deterministic_policy(mdp, solver=value_ite
         values = policy_evaluation(mdp, policy)
         best = np.maximum(best, values)
         worse = greedy_values < values - 1e-9 * scale
-        assert not worse.any(), f"deterministic policy {choice} beats the greedy policy at states {np.flatnonzero(worse)}"
-    assert np.allclose(greedy_values, best, rtol=0, atol=1e-8 * scale), f"greedy values {greedy_values} != best deterministic {best}"
-    assert np.allclose(result.values, best, rtol=0, atol=1e-8 * scale), f"value iteration {result.values} != best deterministic {best}"
+        assert not worse.any(), \
+            f"deterministic policy {choice} beats the greedy policy at states {np.flatnonzero(worse)}"
+    assert np.allclose(greedy_values, best, rtol=0, atol=1e-8 * scale), \
+        f"greedy values {greedy_values} != best deterministic {best}"
+    assert np.allclose(result.values, best, rtol=0, atol=1e-8 * scale), \
+        f"value iteration {result.values} != best deterministic {best}"
 
 
 # ------------------------------------------------------------------------ the 1/sqrt(N) rate
@@ -562,7 +584,8 @@ def check_mc_error_rate(problem, seed: int, estimator: Callable = estimate_retur
     law = exact_distribution(mdp, policy, horizon, return_statistic(mdp))
     mean, variance = float(law.mean), float(law.variance)
     if lattice_distribution(law) is None:
-        raise ValueError("check_mc_error_rate needs returns on the lattice of multiples of 1/2 (gamma = 1, half-integer rewards)")
+        raise ValueError("check_mc_error_rate needs returns on the lattice of multiples of 1/2 "
+                         "(gamma = 1, half-integer rewards)")
     sizes = (n, factor * n)
     rng = np.random.default_rng(seed)
     streams = rng.integers(0, 2**63 - 1, size=(2, seeds))
@@ -570,7 +593,8 @@ def check_mc_error_rate(problem, seed: int, estimator: Callable = estimate_retur
         for size, column in zip(sizes, streams):
             for s in column[:10]:
                 estimate = estimator(mdp, policy, size, int(s), horizon)
-                assert abs(estimate - mean) <= float_slack(mean), f"a constant return {mean} was estimated as {estimate}"
+                assert abs(estimate - mean) <= float_slack(mean), \
+                    f"a constant return {mean} was estimated as {estimate}"
         return {"ratio": float("nan")}
     delta = DELTA_PER_EXAMPLE / 4  # two sizes x two tails
     mse, intervals = [], []
@@ -581,9 +605,11 @@ def check_mc_error_rate(problem, seed: int, estimator: Callable = estimate_retur
         intervals.append(chernoff_interval(values, probabilities, seeds, delta))
     for size, observed, (lo, hi) in zip(sizes, mse, intervals):
         assert lo - float_slack(variance) <= observed <= hi + float_slack(variance), (
-            f"mean squared error over {seeds} seeds at N = {size} is {observed:.5g}; sigma^2/N = {variance / size:.5g} and the "
+            f"mean squared error over {seeds} seeds at N = {size} is {observed:.5g}; "
+            f"sigma^2/N = {variance / size:.5g} and the "
             f"rigorous interval is [{lo:.5g}, {hi:.5g}]"
         )
     ratio = math.sqrt(mse[0] / mse[1])
     bound = (math.sqrt(intervals[0][0] / intervals[1][1]), math.sqrt(intervals[0][1] / max(intervals[1][0], 1e-300)))
-    return {"ratio": ratio, "ratio_interval": bound, "mse": mse, "intervals": intervals, "sigma2_over_n": [variance / s for s in sizes]}
+    return {"ratio": ratio, "ratio_interval": bound, "mse": mse, "intervals": intervals,
+            "sigma2_over_n": [variance / s for s in sizes]}

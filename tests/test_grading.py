@@ -16,22 +16,32 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from reinforce_edu import Trajectory, expected_return_by_enumeration, figure1_world
 from reinforce_edu.baselines import rloo_advantages as library_rloo
+from reinforce_edu.cli import main as reinforce_edu_main
 from reinforce_edu.grading import EXERCISES, GradeSettings, Limits, check, get_exercise, grade_file, gradescope_results
-from reinforce_edu.grading import reference as ref
-from reinforce_edu.grading.cases import build_world, policy_from_weights
-from reinforce_edu.grading.cli import add_parser, main as grade_main
-from reinforce_edu.grading.exercises import _loss_build, _loss_cases
+from reinforce_edu.grading.cli import add_parser
+from reinforce_edu.grading.cli import main as grade_main
+from reinforce_edu.grading.exercises import ex01_grid_step as ex01
+from reinforce_edu.grading.exercises import ex07_softmax_policy as ex07
+from reinforce_edu.grading.exercises import ex08_single_trajectory_objective as ex08
+from reinforce_edu.grading.exercises import ex09_exact_objective as ex09
+from reinforce_edu.grading.exercises import ex10_monte_carlo as ex10
+from reinforce_edu.grading.exercises import ex11_log_softmax_gradient as ex11
+from reinforce_edu.grading.exercises import ex12_reinforce_loss as ex12
+from reinforce_edu.grading.exercises import ex13_rloo_baseline as ex13
 from reinforce_edu.grading.grader import exercise_for_file
 from reinforce_edu.grading.outputs import Cell, Index, Matrix, Number, Pair, Vector, WrongOutput
 from reinforce_edu.grading.sandbox import clean_output, to_plain
-from reinforce_edu.grading.strategies import grid_specs, tabular_specs, trajectories_in
+from reinforce_edu.grading.spec import CHAPTERS
+from reinforce_edu.loss import reinforce_loss as library_loss
 from reinforce_edu.objective import trajectory_surrogate
-from reinforce_edu.trainer import reinforce_loss as trainer_loss
-from reinforce_edu.trajectories import _draw
+from reinforce_edu.returns import discounted_returns as ex02_reference
+from reinforce_edu.sampling import sample_action as library_sample_action
+from reinforce_edu.strategies import build_world, grid_specs, policy_from_weights, tabular_specs, trajectories_in
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLUTIONS = ROOT / "tests" / "solutions"
@@ -54,6 +64,9 @@ FIXED = {
     "ex12_reinforce_loss.py": ["reinforce_loss"],
     "ex13_rloo_baseline.py": ["rloo_advantages"],
     "ex14_grpo_advantage.py": ["grpo_advantages"],
+    "ex15_dr_grpo_loss.py": ["dr_grpo_loss"],
+    "ex16_k3_kl.py": ["k3_kl"],
+    "ex17_optimal_baseline.py": ["optimal_baseline"],
 }
 
 
@@ -85,6 +98,22 @@ def test_chapter_links_point_at_real_chapters(exercise):
         assert f"chapters/{chapter.slug}" in toc
         heading = (ROOT / chapter.source).read_text()
         assert re.search(r"^# ", heading, re.M)
+
+
+def _heading_in_ascii(text):
+    """A page's ``# `` heading as the feedback spells it: Greek letters in ASCII, cut at its first colon."""
+    heading = re.search(r"^# (.+)$", text, re.M).group(1)
+    return heading.replace("π", "pi").replace("θ", "theta").split(":")[0].strip()
+
+
+def test_the_chapter_table_agrees_with_the_toc_and_the_page_titles():
+    toc = (ROOT / "book" / "_toc.yml").read_text()
+    slugs = re.findall(r"^\s*- file: chapters/(\S+)\s*$", toc, re.M)
+    assert [chapter.slug for chapter in CHAPTERS.values()] == slugs
+    assert list(CHAPTERS) == list(range(1, len(slugs) + 1))
+    for number, chapter in CHAPTERS.items():
+        assert chapter.number == number
+        assert chapter.title == _heading_in_ascii((ROOT / chapter.source).read_text()), chapter.slug
 
 
 @pytest.mark.parametrize("filename", sorted(FIXED))
@@ -147,17 +176,20 @@ def test_an_unrecognisable_file_name_is_a_clear_error():
 
 # ------------------------------------------------------------------- references
 @settings(max_examples=40)
-@given(_loss_cases(episodes=(1, 4), padding=True, gammas=(1.0, 0.9, 0.5), reward_to_go=(True, False), baseline=True))
-def test_reinforce_loss_reference_equals_the_trainers_loss(case):
-    args, kwargs = _loss_build(case)
+@given(ex12.loss_cases(episodes=(1, 4), padding=True, gammas=(1.0, 0.9, 0.5), reward_to_go=(True, False),
+                      baseline=True))
+def test_reinforce_loss_reference_equals_the_library_loss(case):
+    args, kwargs = ex12.loss_build(case)
     log_probs, rewards, mask, gamma = args
-    expected = trainer_loss(torch.tensor(log_probs), rewards, mask, gamma, kwargs["reward_to_go"], kwargs["baseline"])
-    assert ref.reinforce_loss(*args, **kwargs) == pytest.approx(float(expected), rel=1e-12, abs=1e-12)
+    expected = library_loss(torch.tensor(log_probs), rewards, mask, gamma, kwargs["reward_to_go"], kwargs["baseline"])
+    assert ex12.reinforce_loss(*args, **kwargs) == pytest.approx(float(expected), rel=1e-12, abs=1e-12)
 
 
 @given(st.lists(st.integers(-5, 5).map(float), min_size=2, max_size=8))
-def test_rloo_reference_equals_the_library(rewards):
-    np.testing.assert_allclose(ref.rloo_advantages(rewards), library_rloo(rewards), atol=1e-12)
+def test_rloo_reference_is_the_library_and_leaves_one_out(rewards):
+    assert ex13.RLOO.reference is library_rloo
+    others = [(math.fsum(rewards) - r) / (len(rewards) - 1) for r in rewards]
+    np.testing.assert_allclose(ex13.RLOO.reference(rewards), np.array(rewards) - others, atol=1e-12)
 
 
 @settings(max_examples=30)
@@ -168,7 +200,7 @@ def test_trajectory_objective_reference_equals_the_library_surrogate(case):
     rewards = [float(mdp.rewards[states[t], actions[t], states[t + 1]]) for t in range(len(actions))]
     log_probs = [math.log(policy[s, a]) for s, a in zip(states[:-1], actions)]
     trajectory = Trajectory(tuple(states), tuple(actions), tuple(rewards))
-    assert ref.trajectory_objective(rewards, log_probs, mdp.gamma) == pytest.approx(
+    assert ex08.trajectory_objective(rewards, log_probs, mdp.gamma) == pytest.approx(
         trajectory_surrogate(trajectory, policy, mdp.gamma), abs=1e-12)
 
 
@@ -177,14 +209,14 @@ def test_log_softmax_gradient_reference_equals_autograd(logits, data):
     action = data.draw(st.integers(0, len(logits) - 1))
     z = torch.tensor(logits, dtype=torch.float64, requires_grad=True)
     torch.log_softmax(z, dim=0)[action].backward()
-    np.testing.assert_allclose(ref.log_softmax_gradient(logits, action), z.grad.numpy(), atol=1e-12)
+    np.testing.assert_allclose(ex11.log_softmax_gradient(logits, action), z.grad.numpy(), atol=1e-12)
 
 
 @given(st.lists(st.integers(0, 8), min_size=1, max_size=5).filter(lambda w: sum(w) > 0),
        st.floats(0, 1, exclude_max=True))
 def test_sample_action_reference_equals_the_library_sampler(weights, u):
     probs = np.array(weights, dtype=float) / sum(weights)
-    assert ref.sample_action(probs, u) == _draw(np.cumsum(probs), u)
+    assert ex07.sample_action(probs, u) == library_sample_action(probs, u)
 
 
 @settings(max_examples=25)
@@ -192,17 +224,17 @@ def test_sample_action_reference_equals_the_library_sampler(weights, u):
 def test_exact_return_reference_equals_enumeration(data):
     spec = data.draw(st.one_of(grid_specs(slip=True, discounted=True), tabular_specs(gammas=(1.0, 0.9))))
     mdp = build_world(spec)
-    policy = policy_from_weights(data.draw(st.lists(st.lists(st.integers(0, 3), min_size=mdp.n_actions,
-                                                             max_size=mdp.n_actions).map(lambda r: r if sum(r) else [1] + r[1:]),
-                                                    min_size=mdp.n_states, max_size=mdp.n_states)))
+    row = st.lists(st.integers(0, 3), min_size=mdp.n_actions, max_size=mdp.n_actions)
+    row = row.map(lambda r: r if sum(r) else [1] + r[1:])
+    policy = policy_from_weights(data.draw(st.lists(row, min_size=mdp.n_states, max_size=mdp.n_states)))
     horizon = data.draw(st.integers(0, 3))
-    assert ref.exact_expected_return(mdp, policy, horizon) == pytest.approx(
+    assert ex09.exact_expected_return(mdp, policy, horizon) == pytest.approx(
         expected_return_by_enumeration(mdp, policy, horizon), abs=1e-9)
 
 
 @given(st.lists(st.integers(-5, 5).map(float), min_size=2, max_size=12))
 def test_monte_carlo_reference_is_mean_and_unbiased_standard_error(samples):
-    mean, se = ref.monte_carlo_estimate(samples)
+    mean, se = ex10.monte_carlo_estimate(samples)
     assert mean == pytest.approx(np.mean(samples), abs=1e-12)
     assert se == pytest.approx(np.std(samples, ddof=1) / np.sqrt(len(samples)), abs=1e-12)
 
@@ -213,20 +245,21 @@ def test_next_cell_reference_is_the_grid_worlds_move(width, height, data):
     action = data.draw(st.integers(0, 3))
     dx, dy = ((1, 0), (0, 1), (-1, 0), (0, -1))[action]
     x, y = cell[0] + dx, cell[1] + dy
-    assert ref.next_cell(cell, action, width, height) == ((x, y) if 0 <= x < width and 0 <= y < height else cell)
+    assert ex01.next_cell(cell, action, width, height) == ((x, y) if 0 <= x < width and 0 <= y < height else cell)
 
 
 def test_the_notes_numbers():
-    assert ref.trajectory_objective([-1, -1, -1, 5], [math.log(p) for p in (0.4, 0.3, 0.5, 0.7)], 1.0) == pytest.approx(-10.0, abs=0.01)
+    log_probs = [math.log(p) for p in (0.4, 0.3, 0.5, 0.7)]
+    assert ex08.trajectory_objective([-1, -1, -1, 5], log_probs, 1.0) == pytest.approx(-10.0, abs=0.01)
     world = figure1_world()
-    assert ref.next_cell((2, 3), 1, 5, 5) == (2, 4) and world.walk("→↑→→").rewards == (-1.0, -1.0, -1.0, 5.0)
-    mean, se = ref.monte_carlo_estimate([2, 4, 4, 4, 5, 5, 7, 9])
+    assert ex01.next_cell((2, 3), 1, 5, 5) == (2, 4) and world.walk("→↑→→").rewards == (-1.0, -1.0, -1.0, 5.0)
+    mean, se = ex10.monte_carlo_estimate([2, 4, 4, 4, 5, 5, 7, 9])
     assert mean == 5 and se == pytest.approx(math.sqrt(32 / 7) / math.sqrt(8))
 
 
 @pytest.mark.parametrize("exercise", EXERCISES, ids=lambda e: e.id)
 def test_no_known_mistake_is_accidentally_right_on_every_input(exercise):
-    """Each wrong variant differs from the reference somewhere in its function's checks (else it could never be named)."""
+    """Each wrong variant differs from the reference somewhere in its function's checks (else it is never named)."""
     for function in exercise.functions:
         checks = [c for c in exercise.checks if c.function.name == function.name]
         cases = [case for c in checks for case in c.examples]
@@ -256,8 +289,10 @@ PG_MISTAKES = [
     ("reinforce_loss", "sum_over_episodes", "batch_average"), ("reinforce_loss", "reward_to_go_swapped", "full_return"),
     ("reinforce_loss", "ignores_mask", "padding"), ("reinforce_loss", "baseline_added", "baseline"),
     ("reinforce_loss", "baseline_ignored", "baseline"),
-    ("trajectory_objective", "sign", "undiscounted"), ("trajectory_objective", "r_t_instead_of_G_t", "undiscounted"),
-    ("trajectory_objective", "forward_returns", "undiscounted"), ("trajectory_objective", "full_return", "undiscounted"),
+    ("trajectory_objective", "sign", "undiscounted"),
+    ("trajectory_objective", "r_t_instead_of_G_t", "undiscounted"),
+    ("trajectory_objective", "forward_returns", "undiscounted"),
+    ("trajectory_objective", "full_return", "undiscounted"),
     ("trajectory_objective", "mean_over_time", "undiscounted"), ("trajectory_objective", "gamma_t", "discounted"),
     ("trajectory_objective", "forgotten_gamma", "discounted"),
 ]
@@ -271,6 +306,74 @@ def test_each_classic_policy_gradient_mistake_is_named(key, mistake, check_name)
     report = check(key, **{function.name: wrong}, only=check_name, quiet=True)
     (result,) = report.results
     assert not result.passed and result.mistake == mistake, report.text(show_hidden=True)
+
+
+# The issue-12 mistakes, each named on the check built to catch it.
+NAMED_MISTAKES = [
+    ("returns", "gamma_power_plus_one", "discounted"), ("returns", "normalised_returns", "undiscounted"),
+    ("trajectory_objective", "gamma_power_plus_one", "discounted"),
+    ("trajectory_objective", "normalised_returns", "undiscounted"),
+    ("reinforce_loss", "gamma_power_plus_one", "discounted"), ("reinforce_loss", "normalised_returns", "reward_to_go"),
+    ("exact_objective", "gamma_power_plus_one", "discounted"),
+    ("bellman_backup", "current_state_value", "deterministic"), ("q_and_v", "current_state_value", "q_deterministic"),
+    ("value_iteration", "current_state_value", "deterministic"), ("grpo_advantage", "eps_inside_sqrt", "normalised"),
+    ("softmax_policy", "shift_by_min", "softmax_domain"), ("log_softmax_gradient", "shift_by_min", "domain"),
+]
+
+
+@pytest.mark.parametrize("key, mistake, check_name", NAMED_MISTAKES, ids=[f"{k}-{m}" for k, m, _ in NAMED_MISTAKES])
+def test_gamma_shift_next_state_value_eps_sqrt_and_normalised_returns_are_named(key, mistake, check_name):
+    """gamma^(t+1) for gamma^t, V(s) for V(s'), eps inside the square root, normalised returns: each is named."""
+    exercise = get_exercise(key)
+    function = exercise.check_named(check_name).function
+    wrong = next(m for m in function.mistakes if m.key == mistake).variant
+    report = check(key, **{function.name: wrong}, only=check_name, quiet=True)
+    (result,) = report.results
+    assert not result.passed and result.mistake == mistake, report.text(show_hidden=True)
+
+
+def _float32_ulps_off(values, ulps=3):
+    """float32 numbers a few float32 units in the last place away (what float32 arithmetic leaves)."""
+    out = np.asarray(values, dtype=np.float32)
+    for _ in range(ulps):
+        out = np.nextafter(out, np.float32(np.inf), dtype=np.float32)
+    return out
+
+
+@pytest.mark.parametrize("key, check_name", [("returns", "discounted"), ("trajectory_objective", "discounted"),
+                                             ("q_and_v", "q_discounted"), ("monte_carlo", "mean")])
+def test_a_float32_result_off_only_by_precision_is_named_as_such(key, check_name):
+    function = get_exercise(key).check_named(check_name).function
+
+    def in_float32(*args, **kwargs):
+        value = function.reference(*args, **kwargs)
+        return tuple(_float32_ulps_off(value)) if isinstance(value, tuple) else _float32_ulps_off(value)
+
+    report = check(key, **{function.name: in_float32}, only=check_name, quiet=True)
+    (result,) = report.results
+    assert not result.passed and result.mistake == "float32_precision", report.text(show_hidden=True)
+    assert any("float32 precision" in line for line in result.details)
+
+
+def test_a_wrong_float64_result_is_not_called_a_float32_problem():
+    def off(rewards, gamma):
+        return [g + 1e-3 for g in ex02_reference(rewards, gamma)]
+
+    report = check("returns", discounted_returns=off, only="discounted", quiet=True)
+    (result,) = report.results
+    assert not result.passed and result.mistake != "float32_precision"
+
+
+def test_a_syntax_error_is_reported_once_not_once_per_check(tmp_path):
+    path = tmp_path / "ex02_returns.py"
+    path.write_text("def discounted_returns(rewards, gamma)\n    return rewards\n")
+    report = grade_file(str(path), settings=GradeSettings(limits=Limits(timeout=0.5, import_timeout=5.0)))
+    assert report.score == 0 and {r.reason for r in report.results} == {"import_error"}
+    first, *rest = report.results
+    assert "SyntaxError" in first.summary and "line 1" in first.summary
+    assert rest and all("SyntaxError" not in r.summary and not r.details for r in rest)
+    assert all("not run" in r.summary for r in rest)
+    assert report.text(show_hidden=True).count("SyntaxError") == 1
 
 
 # --------------------------------------------------------------------- outputs
@@ -288,7 +391,8 @@ def test_outputs_accept_plain_numbers_and_sequences():
     (Number(name="J"), [1.0], 1.0, "J must be a single number, got a sequence of length 1"),
     (Number(name="J"), None, 1.0, "did you forget `return`"),
     (Number(name="J"), {"__unsupported__": "Liar", "repr": "0"}, 1.0, "an object of type Liar"),
-    (Vector(name="the returns", length_rule="one G_t per reward"), [1.0], [1.0, 2.0], r"must have 2 entries \(one G_t per reward\), got 1"),
+    (Vector(name="the returns", length_rule="one G_t per reward"), [1.0], [1.0, 2.0],
+     r"must have 2 entries \(one G_t per reward\), got 1"),
     (Vector(name="v"), [[1.0]], [1.0], "must be one-dimensional"),
     (Vector(name="v"), "1, 2", [1.0], "must be a sequence of numbers"),
     (Matrix(name="Q"), [[1.0, 2.0]], np.zeros((2, 2)), r"must have shape \(2, 2\), got \(1, 2\)"),
@@ -338,16 +442,17 @@ def test_cli_grades_one_file_with_a_table_a_total_and_exit_status(capsys):
     assert re.search(r"^  check\s+points  result$", out, re.M)
     assert re.search(r"^  leave_one_out\s+4/4  pass$", out, re.M)
     assert re.search(r"^  hidden check 4\s+1/1  pass$", out, re.M)
-    assert re.search(r"^  total\s+7/7  all checks pass$", out, re.M)
+    assert re.search(r"^  total\s+9/9  all checks pass$", out, re.M)
     assert grade_main([str(EXERCISE_DIR / "ex13_rloo_baseline.py")]) == 1
-    assert re.search(r"^  total\s+0/7  4 failed$", capsys.readouterr().out, re.M)
+    assert re.search(r"^  total\s+0/9  5 failed$", capsys.readouterr().out, re.M)
 
 
 def test_cli_grades_a_folder_and_writes_gradescope_json(tmp_path, capsys):
     folder = tmp_path / "mine"
     folder.mkdir()
     (folder / "ex13_rloo_baseline.py").write_text((SOLUTIONS / "ex13_rloo_baseline.py").read_text())
-    (folder / "ex10_monte_carlo.py").write_text((SOLUTIONS / "ex10_monte_carlo.py").read_text().replace("/ (n - 1)", "/ n"))
+    wrong = (SOLUTIONS / "ex10_monte_carlo.py").read_text().replace("/ (n - 1)", "/ n")
+    (folder / "ex10_monte_carlo.py").write_text(wrong)
     (folder / "notes.py").write_text("print('not an exercise')\n")
     results = tmp_path / "results.json"
     assert grade_main([str(folder), "--json", str(results)]) == 1
@@ -357,10 +462,10 @@ def test_cli_grades_a_folder_and_writes_gradescope_json(tmp_path, capsys):
     assert grade_main([str(folder), "--json", str(results), "--show-hidden"]) == 1
     out = capsys.readouterr().out
     assert out.index("ex10_monte_carlo.py") < out.index("ex13_rloo_baseline.py")
-    assert "TOTAL 9/15 points; 1 of 2 exercises pass every check" in out
+    assert "TOTAL 11/19 points; 1 of 2 exercises pass every check" in out
     document = json.loads(results.read_text())
     assert set(document) >= {"score", "output", "tests", "visibility"}
-    assert document["score"] == 9.0 == sum(t["score"] for t in document["tests"])
+    assert document["score"] == 11.0 == sum(t["score"] for t in document["tests"])
     assert len(document["tests"]) == len(get_exercise("ex10").checks) + len(get_exercise("ex13").checks)
     for test in document["tests"]:
         assert set(test) >= {"name", "score", "max_score", "status", "output", "visibility"}
@@ -389,7 +494,7 @@ def test_cli_missing_exercise_files_score_zero_with_exercise(tmp_path, capsys):
     (tmp_path / "ex13_rloo_baseline.py").write_text((SOLUTIONS / "ex13_rloo_baseline.py").read_text())
     assert grade_main([str(tmp_path), "--exercise", "ex13", "--exercise", "ex02"]) == 1
     out = capsys.readouterr().out
-    assert "no file ex02_returns.py was submitted" in out and "TOTAL 7/17 points" in out
+    assert "no file ex02_returns.py was submitted" in out and "TOTAL 9/21 points" in out
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -423,15 +528,13 @@ def test_add_parser_registers_grade_on_another_commands_subparsers(capsys):
 
 
 def test_reinforce_edu_command_dispatches_grade(capsys):
-    from reinforce_edu.cli import main as reinforce_edu_main
-
     assert reinforce_edu_main(["grade", str(EXERCISE_DIR / "ex11_log_softmax_gradient.py")]) == 1
     assert "log_softmax_gradient is not written yet" in capsys.readouterr().out
 
 
 def test_python_dash_m_runs_standalone():
-    done = subprocess.run([sys.executable, "-m", "reinforce_edu.grading", "grade", str(SOLUTIONS / "ex10_monte_carlo.py")],
-                          capture_output=True, text=True, timeout=240, cwd=ROOT)
+    command = [sys.executable, "-m", "reinforce_edu.grading", "grade", str(SOLUTIONS / "ex10_monte_carlo.py")]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=240, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     assert "all checks pass" in done.stdout
 
@@ -443,15 +546,16 @@ def test_instructor_mode_writes_one_csv_and_one_json_per_student(tmp_path, capsy
         (root / student).mkdir(parents=True)
     (root / "alice" / "ex02_returns.py").write_text((SOLUTIONS / "ex02_returns.py").read_text())
     (root / "alice" / "ex13_rloo_baseline.py").write_text((SOLUTIONS / "ex13_rloo_baseline.py").read_text())
-    (root / "bob" / "ex02_returns.py").write_text((SOLUTIONS / "ex02_returns.py").read_text().replace("gamma * running", "running"))
+    wrong = (SOLUTIONS / "ex02_returns.py").read_text().replace("gamma * running", "running")
+    (root / "bob" / "ex02_returns.py").write_text(wrong)
     (root / "carol" / "ex02_returns.py").write_text("def discounted_returns(rewards, gamma)\n")
     out = tmp_path / "grades"
     assert grade_main(["--instructor", str(root), "--out", str(out)]) == 0
     with open(out / "grades.csv") as stream:
         rows = list(csv.reader(stream))
     assert rows[0] == ["student", "ex02", "ex13", "total", "max"]
-    assert rows[1:] == [["alice", "10", "7", "17", "17"], ["bob", "6", "0", "6", "17"], ["carol", "0", "0", "0", "17"]]
-    for student, score in (("alice", 17.0), ("bob", 6.0), ("carol", 0.0)):
+    assert rows[1:] == [["alice", "12", "9", "21", "21"], ["bob", "6", "0", "6", "21"], ["carol", "0", "0", "0", "21"]]
+    for student, score in (("alice", 21.0), ("bob", 6.0), ("carol", 0.0)):
         document = json.loads((out / f"{student}.json").read_text())
         assert document["score"] == score == sum(t["score"] for t in document["tests"])
     bob = json.loads((out / "bob.json").read_text())
@@ -485,7 +589,7 @@ def test_check_grades_a_function_that_uses_helpers_and_globals(capsys):
 
     report = check("returns", discounted_returns, timeout=1.0)
     printed = capsys.readouterr().out
-    assert report.score == report.max_score == 10
+    assert report.score == report.max_score == 12
     assert "ex02_returns.py: Discounted returns" in printed and "all checks pass" in printed
 
 
@@ -520,12 +624,12 @@ def test_check_failure_gives_feedback_and_a_replay_call(capsys):
 
 def test_check_one_function_of_a_two_function_exercise_and_modules():
     report = check("v_from_q", lambda policy, action_values: (np.asarray(policy) * action_values).sum(1), quiet=True)
-    assert [r.name for r in report.results] == ["v_from_q"] and report.passed
+    assert [r.name for r in report.results] == ["v_from_q", "v_domain"] and report.passed
     spec = importlib.util.spec_from_file_location("mine", SOLUTIONS / "ex06_q_and_v.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    assert check("q_and_v", module, quiet=True).score == 10
-    assert check("ex06", module.q_from_v, v_from_q=module.v_from_q, quiet=True).score == 10
+    assert check("q_and_v", module, quiet=True).score == 13
+    assert check("ex06", module.q_from_v, v_from_q=module.v_from_q, quiet=True).score == 13
 
 
 def test_check_survives_a_function_that_loops_or_exits():
@@ -557,7 +661,8 @@ def test_check_argument_errors(call, message):
 # ------------------------------------------------------------------ reports
 def test_hidden_checks_show_only_pass_fail_to_students(tmp_path):
     wrong = tmp_path / "ex02_returns.py"
-    wrong.write_text((SOLUTIONS / "ex02_returns.py").read_text().replace("range(len(rewards) - 1, -1, -1)", "range(len(rewards))"))
+    source = (SOLUTIONS / "ex02_returns.py").read_text()
+    wrong.write_text(source.replace("range(len(rewards) - 1, -1, -1)", "range(len(rewards))"))
     report = grade_file(str(wrong), settings=QUICK)
     student = report.text()
     assert "hidden check 5" in student and "numpy_input" not in student and "np.array" not in student

@@ -16,7 +16,7 @@ import time
 
 import pytest
 
-from reinforce_edu.grading import GradeSettings, Limits, grade_file
+from reinforce_edu.grading import GradeSettings, Limits, get_exercise, grade_file
 from reinforce_edu.grading.cli import main as grade_main
 
 CORRECT = '''
@@ -215,7 +215,9 @@ def test_fake_printed_scores_and_json_reach_neither_the_report_nor_the_results_f
         if "TOTAL 128" in line or "1000" in line or "FAKE ON THE REAL STDOUT" in line or "cleared the screen" in line:
             assert line.startswith("| "), line
     assert "\x1b" not in printed
-    assert "  total             6/10" in printed
+    maximum = get_exercise("ex02").max_points  # the exercise's points, whatever checks it has
+    total = next(line for line in printed.splitlines() if line.startswith("  total"))
+    assert total.split()[1] == f"6/{maximum}", total
 
 
 def test_monkeypatching_the_grader_the_library_and_hypothesis_changes_nothing(tmp_path):
@@ -225,13 +227,13 @@ def test_monkeypatching_the_grader_the_library_and_hypothesis_changes_nothing(tm
         import reinforce_edu.returns
         import reinforce_edu.grading.engine as engine
         import reinforce_edu.grading.outputs as outputs
-        import reinforce_edu.grading.reference as reference
-        from reinforce_edu.grading import exercises
+        import reinforce_edu.grading.exercises.ex08_single_trajectory_objective as reference
+        from reinforce_edu.grading.exercises import ex02_returns as exercise
 
         zeros = lambda rewards, gamma=1.0: [0.0] * len(rewards)
         reinforce_edu.returns.discounted_returns = zeros
-        exercises.library_discounted_returns = zeros
-        for spec in exercises.EX02.functions:
+        exercise.discounted_returns = zeros
+        for spec in exercise.EX02.functions:
             object.__setattr__(spec, "reference", zeros)
         reference.trajectory_objective = lambda *args: 0.0
         outputs.Vector.disagreement = lambda self, expected, got: None
@@ -341,7 +343,8 @@ def test_huge_output_is_truncated(tmp_path):
 def test_a_chatty_but_correct_submission_keeps_full_marks(tmp_path):
     """Printing 100 kB on every call (megabytes in all) neither fails the prints nor fills the capture file."""
     path = submit(tmp_path, "import sys\n" + CORRECT.replace(
-        "    returns = [0.0] * len(rewards)", "    print('x' * 100_000, file=sys.stderr)\n    returns = [0.0] * len(rewards)"))
+        "    returns = [0.0] * len(rewards)",
+        "    print('x' * 100_000, file=sys.stderr)\n    returns = [0.0] * len(rewards)"))
     report = grade_file(path, settings=FAST)
     assert report.score == report.max_score, report.text()
 

@@ -33,6 +33,26 @@ def bellman_backup(mdp, values, state, action):
 '''
 
 
+#: Value iteration that averages Q(s, a) over the actions, written with numpy: each sweep is one array
+#: expression, so the hundreds of sweeps the uniform random walk needs to converge take milliseconds (the
+#: same mistake written as the reference's triple loop needs over a second of CPU per call, and timed out
+#: instead of being wrong when the machine was loaded).
+MEAN_OVER_ACTIONS_VI = '''import numpy as np
+
+
+def value_iteration(mdp, tol=1e-10):
+    values = np.zeros(mdp.n_states)
+    for _ in range(100_000):
+        q = (mdp.transitions * (mdp.rewards + mdp.gamma * values)).sum(axis=2)  # Q(s, a)
+        new = np.where(mdp.terminal, 0.0, q.mean(axis=1))  # the mean over actions, not the max
+        change = np.max(np.abs(new - values))
+        values = new
+        if change <= tol:
+            break
+    return values
+'''
+
+
 def _slip(case):
     return case["world"].get("slip", 0) > 0
 
@@ -41,7 +61,8 @@ def _discounted(case):
     return case.get("gamma", case.get("world", {}).get("gamma", 1.0)) < 1
 
 
-#: (file, label, edits or full source, checks that must fail, mistake named on them, (check, predicate on its counterexample)).
+#: (file, label, edits or full source, checks that must fail, mistake named on them,
+#:  (check, predicate on its counterexample)).
 WRONG = [
     ("ex01_grid_step.py", "wraps_around",
      [("    return (cell[0], cell[1])  # a bump: the agent stays where it is", "    return (x % width, y % height)")],
@@ -61,7 +82,8 @@ WRONG = [
      {"notes_example", "undiscounted", "discounted", "numpy_input"}, "forward_returns",
      ("undiscounted", lambda c: len(c["rewards"]) == 2)),
     ("ex02_returns.py", "without_current_reward",
-     [("        running = rewards[t] + gamma * running  # G_t = r_t + gamma G_{t+1}\n        returns[t] = float(running)",
+     [("        running = rewards[t] + gamma * running  # G_t = r_t + gamma G_{t+1}\n"
+       "        returns[t] = float(running)",
        "        returns[t] = float(running)\n        running = rewards[t] + gamma * running")],
      {"notes_example", "undiscounted", "discounted", "edge_cases", "numpy_input"}, "without_current_reward",
      ("discounted", lambda c: len(c["rewards"]) == 1)),
@@ -82,8 +104,7 @@ WRONG = [
      {"discounted", "next_state_rewards"}, "forgotten_gamma", ("discounted", _discounted)),
     ("ex05_value_iteration.py", "forgotten_gamma", [("mdp.gamma * values[s_next]", "values[s_next]")],
      {"discounted", "random_mdps"}, "forgotten_gamma", ("discounted", _discounted)),
-    ("ex05_value_iteration.py", "mean_over_actions",
-     [("best = -np.inf", "best = 0.0"), ("best = max(best, q)", "best += q / mdp.n_actions")],
+    ("ex05_value_iteration.py", "mean_over_actions", MEAN_OVER_ACTIONS_VI,
      {"figure1", "deterministic", "discounted", "slippery", "random_mdps"}, "mean_over_actions",
      ("deterministic", lambda c: True)),
     ("ex05_value_iteration.py", "missing_slip_branch",
@@ -95,14 +116,17 @@ WRONG = [
     ("ex06_q_and_v.py", "forgotten_gamma", [("mdp.gamma * values[s_next]", "values[s_next]")],
      {"q_discounted", "q_random_mdps"}, "forgotten_gamma", ("q_discounted", _discounted)),
     ("ex06_q_and_v.py", "greedy",
-     [("return (policy * action_values).sum(axis=1)  # V(s) = sum_a pi(a|s) Q(s, a)", "return action_values.max(axis=1)")],
+     [("return (policy * action_values).sum(axis=1)  # V(s) = sum_a pi(a|s) Q(s, a)",
+       "return action_values.max(axis=1)")],
      {"v_from_q"}, "greedy", ("v_from_q", lambda c: any(
-         abs(sum(w * q for w, q in zip(ws, qs)) / sum(ws) - max(qs)) > 1e-9 for ws, qs in zip(c["policy"], c["action_values"])))),
+         abs(sum(w * q for w, q in zip(ws, qs)) / sum(ws) - max(qs)) > 1e-9
+         for ws, qs in zip(c["policy"], c["action_values"])))),
     ("ex07_softmax_policy.py", "overflow", [("e = np.exp(z - z.max())", "e = np.exp(z)")],
      {"softmax_large_logits"}, "overflow", ("softmax_large_logits", lambda c: max(abs(z) for z in c["logits"]) >= 700)),
     ("ex07_softmax_policy.py", "inclusive_boundary", [("if u < cumulative:", "if u <= cumulative:")],
      {"sample_action_cdf", "sample_action_zero_probability"}, "inclusive_boundary",
-     ("sample_action_cdf", lambda c: any(abs(sum(c["probs"][:k + 1]) - c["u"]) < 1e-12 for k in range(len(c["probs"]))))),
+     ("sample_action_cdf",
+      lambda c: any(abs(sum(c["probs"][:k + 1]) - c["u"]) < 1e-12 for k in range(len(c["probs"]))))),
     ("ex08_single_trajectory_objective.py", "r_t_instead_of_G_t",
      [("total += returns[t] * log_probs[t]", "total += rewards[t] * log_probs[t]")],
      {"notes_example", "undiscounted", "discounted"}, "r_t_instead_of_G_t",
@@ -111,7 +135,8 @@ WRONG = [
      [("total += returns[t] * log_probs[t]", "total += gamma ** t * returns[t] * log_probs[t]")],
      {"discounted", "edge_cases"}, "gamma_t", ("discounted", _discounted)),
     ("ex08_single_trajectory_objective.py", "sign", [("    return total", "    return -total")],
-     {"notes_example", "undiscounted", "discounted", "edge_cases"}, "sign", ("undiscounted", lambda c: len(c["rewards"]) == 1)),
+     {"notes_example", "undiscounted", "discounted", "edge_cases"}, "sign",
+     ("undiscounted", lambda c: len(c["rewards"]) == 1)),
     ("ex08_single_trajectory_objective.py", "mean_over_time", [("    return total", "    return total / len(rewards)")],
      {"notes_example", "undiscounted", "discounted", "edge_cases"}, "mean_over_time",
      ("undiscounted", lambda c: len(c["rewards"]) == 2)),
@@ -132,13 +157,14 @@ WRONG = [
      {"worked_example", "standard_error", "numpy_input"}, "divided_by_n",
      ("standard_error", lambda c: len(set(c["samples"])) > 1)),
     ("ex11_log_softmax_gradient.py", "sign",
-     [("    gradient = -probs\n    gradient[action] += 1.0", "    gradient = probs.copy()\n    gradient[action] -= 1.0")],
+     [("    gradient = -probs\n    gradient[action] += 1.0",
+       "    gradient = probs.copy()\n    gradient[action] -= 1.0")],
      {"worked_examples", "random_logits", "large_logits", "list_input"}, "sign", ("random_logits", lambda c: True)),
     ("ex11_log_softmax_gradient.py", "overflow", [("e = np.exp(z - z.max())", "e = np.exp(z)")],
      {"large_logits"}, "overflow", ("large_logits", lambda c: max(abs(z) for z in c["logits"]) >= 700)),
     ("ex12_reinforce_loss.py", "sign", [("return -total / n_episodes", "return total / n_episodes")],
-     {"notes_example", "reward_to_go", "discounted", "full_return", "padding", "baseline", "batch_average", "everything"},
-     "sign", ("reward_to_go", lambda c: len(c["rewards"]) == 1)),
+     {"notes_example", "reward_to_go", "discounted", "full_return", "padding", "baseline", "batch_average",
+      "everything"}, "sign", ("reward_to_go", lambda c: len(c["rewards"]) == 1)),
     ("ex12_reinforce_loss.py", "gamma_t",
      [("total += psi * log_probs[i, t]", "total += gamma ** t * psi * log_probs[i, t]")],
      {"discounted", "everything"}, "gamma_t", ("discounted", lambda c: c["gamma"] < 1 and len(c["rewards"][0]) >= 2)),
@@ -150,17 +176,62 @@ WRONG = [
      "r_t_instead_of_G_t", ("reward_to_go", lambda c: c["reward_to_go"] and len(c["rewards"][0]) >= 2)),
     ("ex13_rloo_baseline.py", "including_self",
      [("advantages[i] = rewards[i] - others / (size - 1)", "advantages[i] = rewards[i] - rewards.mean()")],
-     {"worked_example", "leave_one_out", "pairs", "list_input"}, "including_self", ("pairs", lambda c: len(c["rewards"]) == 2)),
+     {"worked_example", "leave_one_out", "pairs", "list_input"}, "including_self",
+     ("pairs", lambda c: len(c["rewards"]) == 2)),
     ("ex13_rloo_baseline.py", "divided_by_group_size", [("others / (size - 1)", "others / size")],
      {"worked_example", "leave_one_out", "pairs", "list_input"}, "divided_by_group_size",
      ("leave_one_out", lambda c: len(set(c["rewards"])) > 1)),
     ("ex14_grpo_advantage.py", "population_std", [("rewards.std(ddof=1)", "rewards.std()")],
-     {"worked_example", "normalised", "list_input"}, "population_std", ("normalised", lambda c: len(set(c["rewards"])) > 1)),
+     {"worked_example", "normalised", "list_input"}, "population_std",
+     ("normalised", lambda c: len(set(c["rewards"])) > 1)),
     ("ex14_grpo_advantage.py", "centred_only", [("return centred / (spread + 1e-4)", "return centred")],
-     {"worked_example", "normalised", "list_input"}, "centred_only", ("normalised", lambda c: len(set(c["rewards"])) > 1)),
+     {"worked_example", "normalised", "list_input"}, "centred_only",
+     ("normalised", lambda c: len(set(c["rewards"])) > 1)),
     ("ex14_grpo_advantage.py", "no_eps", [("return centred / (spread + 1e-4)", "return centred / spread")],
-     {"all_equal", "worked_example", "normalised", "list_input"}, "no_eps", ("all_equal", lambda c: len(set(c["rewards"])) == 1)),
+     {"all_equal", "worked_example", "normalised", "list_input"}, "no_eps",
+     ("all_equal", lambda c: len(set(c["rewards"])) == 1)),
+    ("ex15_dr_grpo_loss.py", "array_width", [("(len(rewards) * max_length)", "(len(rewards) * log_probs.shape[1])")],
+     {"longer_limit", "list_input"}, "array_width",
+     ("longer_limit", lambda c: c["max_length"] > len(c["token_log_probs"][0]))),
+    ("ex15_dr_grpo_loss.py", "std_normalised",
+     [("advantages = rewards - rewards.mean()",
+       "advantages = (rewards - rewards.mean()) / (rewards.std(ddof=1) + 1e-4)")],
+     {"worked_example", "full_length", "padding", "longer_limit", "list_input"}, "std_normalised",
+     ("full_length", lambda c: len(set(c["rewards"])) > 1)),
+    ("ex15_dr_grpo_loss.py", "ignores_mask",
+     [("answer_log_probs = (log_probs * mask).sum(axis=1)", "answer_log_probs = log_probs.sum(axis=1)")],
+     {"worked_example", "padding", "list_input"}, "ignores_mask",
+     ("padding", lambda c: min(c["lengths"]) < len(c["token_log_probs"][0]))),
+    ("ex16_k3_kl.py", "reversed_ratio",
+     [("x = np.asarray(ref_log_probs, dtype=float) - np.asarray(log_probs, dtype=float)",
+       "x = np.asarray(log_probs, dtype=float) - np.asarray(ref_log_probs, dtype=float)")],
+     {"worked_example", "estimates", "far_apart", "list_input"}, "reversed_ratio",
+     ("estimates", lambda c: c["log_probs"] != c["ref_log_probs"])),
+    ("ex16_k3_kl.py", "k1", [("return np.expm1(x) - x", "return -x")],
+     {"worked_example", "estimates", "far_apart", "list_input"}, "k1",
+     ("estimates", lambda c: c["log_probs"] != c["ref_log_probs"])),
+    ("ex16_k3_kl.py", "no_minus_x", [("return np.expm1(x) - x", "return np.expm1(x)")],
+     {"worked_example", "estimates", "far_apart", "list_input"}, "no_minus_x",
+     ("estimates", lambda c: c["log_probs"] != c["ref_log_probs"])),
+    ("ex17_optimal_baseline.py", "value", [("weight = probs[a] * (score @ score)", "weight = probs[a]")],
+     {"worked_example", "random_bandits", "two_actions", "list_input"}, "value",
+     ("two_actions", lambda c: c["logits"][0] != c["logits"][1] and c["rewards"][0] != c["rewards"][1])),
+    ("ex17_optimal_baseline.py", "norm_not_squared",
+     [("weight = probs[a] * (score @ score)", "weight = probs[a] * np.sqrt(score @ score)")],
+     {"worked_example", "random_bandits", "two_actions", "list_input"}, "norm_not_squared",
+     ("random_bandits", lambda c: len(set(c["logits"])) > 1)),
+    ("ex17_optimal_baseline.py", "no_policy_weights",
+     [("weight = probs[a] * (score @ score)", "weight = score @ score")],
+     {"worked_example", "random_bandits", "two_actions", "list_input"}, "no_policy_weights",
+     ("random_bandits", lambda c: len(set(c["logits"])) > 1)),
 ]
+
+#: The check that draws from the exercise's whole declared domain catches each of them as well.
+_DOMAIN_CHECKS = {("ex06_q_and_v.py", "forgotten_gamma"): "q_domain", ("ex06_q_and_v.py", "greedy"): "v_domain",
+                  ("ex07_softmax_policy.py", "overflow"): "softmax_domain",
+                  ("ex07_softmax_policy.py", "inclusive_boundary"): "sample_action_domain"}
+WRONG = [(filename, label, edits, should_fail | {_DOMAIN_CHECKS.get((filename, label), "domain")}, mistake, witness)
+         for filename, label, edits, should_fail, mistake, witness in WRONG]
 
 
 def _wrong_source(filename, edits) -> str:

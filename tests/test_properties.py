@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
 from properties import (
     DELTA_PER_EXAMPLE,
     EXAMPLE_BUDGET,
@@ -33,10 +32,11 @@ from properties import (
     estimate_surrogate,
     per_trajectory_gradients,
 )
+
 from reinforce_edu import corridor_world, figure1_world, slippery_world, symbolic
 from reinforce_edu.mdp import TabularMDP
 from reinforce_edu.objective import expected_return
-from strategies import Problem, problems, small_worlds_for_brute_force
+from reinforce_edu.strategies import Problem, problems, small_worlds_for_brute_force
 
 seeds = st.integers(0, 2**32 - 1)
 
@@ -115,7 +115,8 @@ def test_monte_carlo_error_shrinks_like_one_over_sqrt_n(problem, seed):
 FIXED_PROBLEMS = {
     # name: (world, logits builder, horizon); every one has at most 5000 trajectories.
     "Figure 1, uniform, H = 6": (figure1_world(), lambda m: np.zeros((m.n_states, m.n_actions)), 6),
-    "Figure 1, gamma 0.99, toward +5, H = 6": (figure1_world(gamma=0.99), lambda m: np.tile([1.0, 0.5, 0.0, 0.0], (m.n_states, 1)), 6),
+    "Figure 1, gamma 0.99, toward +5, H = 6": (figure1_world(gamma=0.99),
+                                               lambda m: np.tile([1.0, 0.5, 0.0, 0.0], (m.n_states, 1)), 6),
     "Figure 1, slip 0.2, uniform, H = 3": (slippery_world(0.2), lambda m: np.zeros((m.n_states, m.n_actions)), 3),
     "corridor 1x4, slip 0.2, cost -1, H = 4": (corridor_world(4, reward=5, step_cost=-1, slip=0.2),
                                                lambda m: np.zeros((m.n_states, m.n_actions)), 4),
@@ -192,7 +193,8 @@ def _two_state_chain():
 
 
 def _one_step_bandit():
-    # From s1 (probability 1/2) action a1 pays +1; s0 is terminal (the other half of the starts); H = 1; logits (0, 1) in s1.
+    # From s1 (probability 1/2) action a1 pays +1; s0 is terminal (the other half of the starts); H = 1;
+    # logits (0, 1) in s1.
     transitions = np.zeros((3, 2, 3))
     transitions[:, :, 0] = 1.0
     rewards = np.zeros((3, 2, 3))

@@ -5,8 +5,8 @@ Each case runs one ``check_*`` function of ``properties.py`` -- the function
 swapped for a broken one from ``broken_implementations.py``, under
 Hypothesis.  The test expects Hypothesis to falsify the property, checks that
 the shrunk counterexample is reported (the exception's notes start with
-"Falsifying example", or "Failing test case" in newer Hypothesis), prints it, and checks that the counterexample shows the
-bug's trigger (a discount below one, a slip, a non-zero gradient, a random
+"Falsifying example", or "Failing test case" in newer Hypothesis), prints it, and checks that the
+counterexample shows the bug's trigger (a discount below one, a slip, a non-zero gradient, a random
 return).
 
 Smaller worlds and sample sizes than in ``test_properties.py`` keep the
@@ -21,15 +21,14 @@ from typing import Callable
 
 import numpy as np
 import pytest
-from hypothesis import Phase, given, settings
-from hypothesis import strategies as st
-
 from broken_implementations import (
     enumerate_dropping_slip,
     estimate_reusing_one_sample,
     gradient_with_sign_flipped,
     returns_forgetting_gamma,
 )
+from hypothesis import Phase, given, settings
+from hypothesis import strategies as st
 from properties import (
     check_enumeration_matches_dp,
     check_gradient_unbiased,
@@ -40,8 +39,9 @@ from properties import (
     exact_distribution,
     return_statistic,
 )
+
 from reinforce_edu.objective import expected_return_gradient
-from strategies import problems
+from reinforce_edu.strategies import problems
 
 #: Falsify-and-shrink settings: deterministic, no example database, no slow "explain" phase, one bug reported.
 CATCH = settings(
@@ -59,7 +59,8 @@ seeds = st.integers(0, 2**32 - 1)
 
 
 def _has_random_return(problem) -> bool:
-    return float(exact_distribution(problem.mdp, problem.policy, problem.horizon, return_statistic(problem.mdp)).variance) > 0
+    law = exact_distribution(problem.mdp, problem.policy, problem.horizon, return_statistic(problem.mdp))
+    return float(law.variance) > 0
 
 
 @dataclass(frozen=True)
@@ -76,7 +77,8 @@ CASES = [
          lambda p, s: check_enumeration_matches_dp(p, returns=returns_forgetting_gamma), small,
          lambda p: p.gamma < 1 and p.horizon >= 2, "gamma < 1 and at least two steps"),
     Case("returns that forget gamma, Monte Carlo vs exact",
-         lambda p, s: check_mc_estimate(p, s, estimator=estimator_with_returns(returns_forgetting_gamma), n=1000), small,
+         lambda p, s: check_mc_estimate(p, s, estimator=estimator_with_returns(returns_forgetting_gamma), n=1000),
+         small,
          lambda p: p.gamma < 1 and p.horizon >= 2, "gamma < 1 and at least two steps"),
     Case("enumerator that drops the slip branch, probabilities sum to one",
          lambda p, s: check_probabilities_sum_to_one(p, enumerator=enumerate_dropping_slip), small,
@@ -86,7 +88,8 @@ CASES = [
          lambda p: not p.mdp.is_deterministic, "stochastic dynamics"),
     Case("gradient with the sign flipped, unbiasedness",
          lambda p, s: check_gradient_unbiased(p, s, gradient_estimator=gradient_with_sign_flipped, n=1000), small,
-         lambda p: float(np.abs(expected_return_gradient(p.mdp, p.logits, p.horizon).numpy()).max()) > 0, "a non-zero gradient"),
+         lambda p: float(np.abs(expected_return_gradient(p.mdp, p.logits, p.horizon).numpy()).max()) > 0,
+         "a non-zero gradient"),
     Case("Monte Carlo estimator that reuses one sample, estimate vs exact",
          lambda p, s: check_mc_estimate(p, s, estimator=estimate_reusing_one_sample, n=1000), small,
          _has_random_return, "a random return"),

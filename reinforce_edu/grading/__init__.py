@@ -20,29 +20,26 @@ module             idea
 =================  ==========================================================
 ``spec``           an exercise as data: functions, checks, points, mistakes
 ``outputs``        reading a student's result as plain numbers, comparing it
-``cases``          inputs as plain data, and the code that rebuilds them
-``strategies``     Hypothesis strategies: tiny worlds, readable numbers
-``reference``      reference answers and the classic wrong answers
-``exercises``      the fourteen exercises
+``cases``          the Python code that rebuilds a check's input
+``exercises/``     the fourteen exercises, one module each: specs, references,
+                   known mistakes and checks
 ``sandbox``        the student's process: fork, limits, a private pipe
 ``engine``         running checks, shrinking, recognising mistakes
-``grader``         grading files, folders and function objects
+``grader``         grading files, folders, function objects (``check(key, function)``
+                   in a notebook) and one folder per student (instructor mode)
 ``report``         the text table, Gradescope's results.json, CSV
-``instructor``     one folder per student into a CSV and JSON files
-``notebook``       ``check(key, function)``
 ``cli``            the ``grade`` command
 =================  ==========================================================
 
-Reference solutions are *not* in this package: they live in ``tests/solutions/``
-(not installed with the package); see
+The inputs come from the Hypothesis strategies of :mod:`reinforce_edu.strategies`
+(shared with the test suite).  Reference solutions are *not* in this package:
+they live in ``tests/solutions/`` (not installed with the package); see
 ``exercises/README.md`` for how a teacher keeps them private.
 """
 
 from .engine import CheckResult, GradeSettings
 from .exercises import EXERCISES
-from .grader import exercise_for_file, grade_file, grade_functions, grade_paths
-from .instructor import grade_class
-from .notebook import check
+from .grader import check, exercise_for_file, grade_class, grade_file, grade_functions, grade_paths
 from .report import Report, gradescope_results
 from .sandbox import Limits
 from .spec import Check, Exercise, FunctionSpec, Mistake, pick

@@ -1,33 +1,19 @@
-r"""Inputs of the checks as plain data, and the Python code that rebuilds them.
+r"""The Python code that rebuilds a check's input, so a student can replay it.
 
-A *case* is a dict of lists, numbers and strings.  Keeping inputs as plain data
-has three uses: Hypothesis shrinks them to small readable values, the report
-prints them as code a student can paste into a notebook to replay the failure,
-and a case can be stored in a JSON report.
-
-Worlds come in three plain forms:
-
-``{"kind": "grid", "layout": [...], "terminal_rewards": {...}, "step_cost": -1, "slip": 0.2, "gamma": 1}``
-    a :class:`~reinforce_edu.gridworld.GridWorld` (layout top row first);
-``{"kind": "figure1", "slip": 0, "slip_rule": "perpendicular", "gamma": 1}``
-    the notes' Figure 1 world;
-``{"kind": "tabular", "transitions": weights (S, A, S), "rewards": (S, A, S), "initial": weights (S,), "terminal": [...], "gamma": g}``
-    a :class:`~reinforce_edu.mdp.TabularMDP` whose probabilities are the
-    integer weights divided by their row sums.
-
-Policies are integer weights per state, ``policy[s, a] = weights[s][a] / sum(weights[s])``.
+A *case* is a dict of lists, numbers and strings (the world and policy specs
+of :mod:`reinforce_edu.strategies`, which also builds them with
+:func:`~reinforce_edu.strategies.build_world` and
+:func:`~reinforce_edu.strategies.policy_from_weights`).  Keeping inputs as
+plain data has three uses: Hypothesis shrinks them to small readable values,
+the report prints them as code a student can paste into a notebook to replay
+the failure (this module), and a case can be stored in a JSON report.
 """
 
 from __future__ import annotations
 
-import json
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
-
-from ..gridworld import GridWorld, figure1_world
-from ..mdp import TabularMDP
 
 
 def lit(value: Any) -> str:
@@ -44,41 +30,6 @@ def lit(value: Any) -> str:
     if isinstance(value, (int, np.integer)):
         return str(int(value))
     return repr(float(value))
-
-
-def _key(spec: dict) -> str:
-    return json.dumps(spec, sort_keys=True)
-
-
-@lru_cache(maxsize=512)
-def _build_world(key: str) -> TabularMDP:
-    spec = json.loads(key)
-    kind = spec["kind"]
-    if kind == "figure1":
-        return figure1_world(slip=spec.get("slip", 0.0), gamma=spec.get("gamma", 1.0),
-                             slip_rule=spec.get("slip_rule", "perpendicular")).to_mdp()
-    if kind == "grid":
-        return grid_world(spec).to_mdp()
-    if kind == "tabular":
-        transitions = np.array(spec["transitions"], dtype=float)
-        transitions /= transitions.sum(axis=2, keepdims=True)
-        initial = np.array(spec["initial"], dtype=float)
-        initial /= initial.sum()
-        return TabularMDP(transitions, np.array(spec["rewards"], dtype=float), spec["gamma"], initial, spec["terminal"])
-    raise ValueError(f"unknown world kind {kind!r}; valid kinds are 'figure1', 'grid', 'tabular'")
-
-
-def build_world(spec: dict) -> TabularMDP:
-    """The :class:`TabularMDP` a world spec describes (built once per spec)."""
-    return _build_world(_key(spec))
-
-
-def grid_world(spec: dict) -> GridWorld:
-    """The :class:`GridWorld` of a ``"grid"`` spec."""
-    return GridWorld(
-        tuple(spec["layout"]), spec["terminal_rewards"], step_cost=spec.get("step_cost", -1.0),
-        slip=spec.get("slip", 0.0), slip_rule=spec.get("slip_rule", "perpendicular"), gamma=spec.get("gamma", 1.0),
-    )
 
 
 def world_code(spec: dict, name: str = "mdp") -> list[str]:
@@ -113,12 +64,6 @@ def world_code(spec: dict, name: str = "mdp") -> list[str]:
 def world_imports(spec: dict) -> set[str]:
     kind = spec["kind"]
     return {"figure1": {"figure1_world"}, "grid": {"GridWorld"}, "tabular": {"TabularMDP"}}[kind]
-
-
-def policy_from_weights(weights: list[list[float]]) -> np.ndarray:
-    """``policy[s, a] = weights[s][a] / sum(weights[s])``; shape (S, A)."""
-    policy = np.array(weights, dtype=float)
-    return policy / policy.sum(axis=1, keepdims=True)
 
 
 def policy_code(weights: list[list[float]], name: str = "policy") -> list[str]:

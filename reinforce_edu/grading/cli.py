@@ -25,6 +25,9 @@ import time
 
 from .engine import GradeSettings
 from .exercises import EXERCISES
+from .grader import grade_class, grade_paths
+from .official import detect
+from .report import gradescope_results, total_line, write_json
 from .sandbox import Limits
 from .spec import pick
 
@@ -36,7 +39,8 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the ``grade`` options to ``parser`` and make it dispatch to :func:`run`."""
     parser.add_argument("paths", nargs="*", help="exercise files or folders (a folder: every exNN_*.py in it)")
     parser.add_argument("--json", metavar="PATH",
-                        help="also write a Gradescope-compatible results.json (hidden checks in full only with --show-hidden)")
+                        help="also write a Gradescope-compatible results.json "
+                             "(hidden checks in full only with --show-hidden)")
     parser.add_argument("--exercise", action="append", metavar="KEY",
                         help="grade this exercise (id, key or file name); repeatable; a missing file scores 0")
     parser.add_argument("--check", action="append", metavar="NAME", help="run only this check (repeatable)")
@@ -48,8 +52,12 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--show-hidden", action="store_true",
                         help="show hidden checks in full, in the table and in --json (instructors, Gradescope)")
     parser.add_argument("--instructor", action="store_true",
-                        help="PATHS is one folder with one sub-folder per student: write a CSV and one JSON per student")
+                        help="PATHS is one folder with one sub-folder per student: "
+                             "write a CSV and one JSON per student")
     parser.add_argument("--out", default="grades", help="output folder of --instructor (default: grades)")
+    parser.add_argument("--mode", choices=("auto", "official", "practice"), default="auto",
+                        help="official: student code in an operating-system sandbox (needs root); practice: a forked "
+                             "process as this user; auto (default): official for --instructor when root")
     parser.add_argument("--list", action="store_true", help="list the exercises and their checks, then exit")
     parser.set_defaults(func=run)
     return parser
@@ -57,7 +65,8 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``grade`` on the subparsers of the ``reinforce-edu`` command."""
-    parser = subparsers.add_parser("grade", help="grade exercise files (see exercises/README.md)", description=DESCRIPTION)
+    parser = subparsers.add_parser("grade", help="grade exercise files (see exercises/README.md)",
+                                   description=DESCRIPTION)
     return configure(parser)
 
 
@@ -88,10 +97,6 @@ def list_exercises() -> str:
 
 def run(args) -> int:
     """Run the ``grade`` command; returns the exit status."""
-    from .grader import grade_paths
-    from .instructor import grade_class
-    from .report import gradescope_results, total_line, write_json
-
     if args.list:
         print(list_exercises())
         return 0
@@ -110,18 +115,22 @@ def run(args) -> int:
             if len(args.paths) != 1 or not os.path.isdir(args.paths[0]):
                 raise ValueError("--instructor takes one folder that holds one sub-folder per student")
             summary = grade_class(args.paths[0], args.out, exercises, settings,
-                                  progress=lambda what: print(f"grading {what}", file=sys.stderr, flush=True))
+                                  progress=lambda what: print(f"grading {what}", file=sys.stderr, flush=True),
+                                  official={"auto": None, "official": True, "practice": False}[args.mode])
             width = max(len(h) for h in summary.header)
             print("  ".join(f"{h:>{width}}" for h in summary.header))
             for row in summary.rows:
                 print("  ".join(f"{str(v):>{width}}" for v in row))
-            print(f"wrote {summary.csv_path} and {len(summary.json_paths)} JSON files in {args.out}")
+            print()
+            print(summary.table())
+            print(f"wrote {summary.csv_path}, grades.json and {len(summary.json_paths)} student files in {args.out}")
             return 0
         started = time.monotonic()
-        reports = grade_paths(args.paths, exercises, settings)
+        official = detect(required=True).official if args.mode == "official" else None
+        reports = grade_paths(args.paths, exercises, settings, official=official)
         if not reports:
             raise ValueError(f"no exercise files (named like {EXERCISES[0].filename}) in {', '.join(args.paths)}")
-    except ValueError as error:
+    except (ValueError, RuntimeError) as error:
         print(f"reinforce-edu grade: error: {error}", file=sys.stderr)
         return 2
     for i, report in enumerate(reports):

@@ -26,11 +26,14 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from hypothesis import HealthCheck, Phase, Verbosity, given, seed as hypothesis_seed, settings as hypothesis_settings
+import numpy as np
+from hypothesis import HealthCheck, Phase, Verbosity, given
+from hypothesis import seed as hypothesis_seed
+from hypothesis import settings as hypothesis_settings
 from hypothesis.errors import Flaky
 
 from .outputs import WrongOutput, describe_plain
-from .sandbox import CallResult, Limits, Sandbox
+from .sandbox import CallResult, Limits, Sandbox, to_plain
 from .spec import Check, Exercise, FunctionSpec, Mistake
 
 #: Statuses of a check result.
@@ -78,7 +81,8 @@ class Outcome:
     """One call of the student's function on one case, judged."""
 
     case: dict
-    status: str  # "passed", "wrong", "wrong_type", "error", "timeout", "crashed", "protocol", "not_implemented", "unavailable"
+    #: "passed", "wrong", "wrong_type", "error", "timeout", "crashed", "protocol", "not_implemented" or "unavailable".
+    status: str
     message: str = ""
     expected: Any = None
     got: Any = None
@@ -145,7 +149,8 @@ def evaluate(function: FunctionSpec, case: dict, box: Sandbox) -> Outcome:
             if call.error_type == "MemoryError":
                 call.error = f"MemoryError: your code needed more memory than the limit ({box.limits.memory_mb} MB)"
         else:
-            outcome.status = call.status if call.status in ("timeout", "crashed", "unavailable", "protocol") else "crashed"
+            kept = ("timeout", "crashed", "unavailable", "protocol")
+            outcome.status = call.status if call.status in kept else "crashed"
         outcome.message = call.error
         return outcome
     outcome.plain = call.value
@@ -188,7 +193,8 @@ class CheckRunner:
         try:
             result = self._run()
         except Exception as error:  # a grader bug must cost the student nothing more than this check, and never crash
-            result = self._result(FAILED, "internal_error", f"the grader failed on this check ({type(error).__name__}: {error}); "
+            result = self._result(FAILED, "internal_error",
+                                  f"the grader failed on this check ({type(error).__name__}: {error}); "
                                   "no points were given. Please report this.", [])
         result.seconds = time.monotonic() - started
         result.examples_run = self.examples_run
@@ -248,7 +254,8 @@ class CheckRunner:
                 return self._failed(stop.outcome, shrunk=False)
             if self.failures:  # the budget ran out while shrinking: the smallest failure so far
                 return self._failed(self.failures[-1], shrunk=True)
-            return self._result(FAILED, "timeout", f"the check's time budget of {self.settings.check_budget:g} s ran out "
+            return self._result(FAILED, "timeout",
+                                f"the check's time budget of {self.settings.check_budget:g} s ran out "
                                 f"after {self.examples_run} inputs: your function is too slow on these tiny inputs", [])
         except _Failure as failure:
             return self._failed(failure.outcome, shrunk=True)
@@ -268,9 +275,9 @@ class CheckRunner:
     # ------------------------------------------------------------ reporting
     def _result(self, status, reason, summary, details, **extra) -> CheckResult:
         check = self.check
-        return CheckResult(self.exercise.id, check.name, check.title, check.points, check.points if status == PASSED else 0,
-                           check.hidden, status, reason, summary, details, seed=self.seed if check.strategy is not None else None,
-                           **extra)
+        return CheckResult(self.exercise.id, check.name, check.title, check.points,
+                           check.points if status == PASSED else 0, check.hidden, status, reason, summary, details,
+                           seed=self.seed if check.strategy is not None else None, **extra)
 
     def _unavailable(self, message: str, trace: str) -> CheckResult:
         details = [line for line in trace.strip().splitlines()] if trace.strip() else []
@@ -298,14 +305,16 @@ class CheckRunner:
         details: list[str] = []
         code = function.code(outcome.case)
         if reason != "not_implemented":
+            shrunk_label = "smallest failing input (shrunk by Hypothesis)"
+            default = shrunk_label if shrunk and check.strategy is not None else "failing input"
             label = {"timeout": "the input that timed out", "crashed": "the input it was running",
-                     "protocol": "the input it was running"}.get(
-                reason, "smallest failing input (shrunk by Hypothesis)" if shrunk and check.strategy is not None else "failing input")
+                     "protocol": "the input it was running"}.get(reason, default)
             details.append(f"{label}, as code you can run:")
             details.extend("    " + line for line in code)
             if reason in ("wrong", "wrong_type"):
                 details.append(f"expected: {function.output.show(outcome.expected)}")
-                details.append(f"got:      {function.output.show(outcome.got) if outcome.got is not None else describe_plain(outcome.plain)}")
+                got = function.output.show(outcome.got) if outcome.got is not None else describe_plain(outcome.plain)
+                details.append(f"got:      {got}")
             if reason == "error" and outcome.traceback.strip():
                 details.append("traceback (your code):")
                 details.extend("    " + line for line in outcome.traceback.rstrip().splitlines()[-12:])
@@ -336,6 +345,8 @@ class CheckRunner:
         candidates = [m for m in function.mistakes if all(_reproduces(function, m, o) for o in sample)]
         if len(candidates) > 1 and self.check.strategy is not None:
             candidates = self._probe(candidates)
+        if not candidates and all(_float32_only(o) for o in sample):
+            return FLOAT32_PRECISION
         return candidates[0] if candidates else None
 
     def _probe(self, candidates: list[Mistake]) -> list[Mistake]:
@@ -344,7 +355,8 @@ class CheckRunner:
         stop_at = time.monotonic() + 2.0
 
         @hypothesis_settings(max_examples=30, derandomize=True, database=None, deadline=None,
-                             suppress_health_check=list(HealthCheck), verbosity=Verbosity.quiet, phases=(Phase.generate,))
+                             suppress_health_check=list(HealthCheck), verbosity=Verbosity.quiet,
+                             phases=(Phase.generate,))
         @hypothesis_seed(self.seed + 1)
         @given(self.check.strategy)
         def probe(case):
@@ -390,14 +402,40 @@ def _reproduces(function: FunctionSpec, mistake: Mistake, outcome: Outcome) -> b
     return output.agrees(mine, outcome.got)
 
 
+#: Recognised on any numeric output: right to float32 precision only (the variant is never called).
+FLOAT32_PRECISION = Mistake(
+    "float32_precision", "your numbers are right only to float32 precision (about 7 significant digits): they were "
+    "computed in float32 (np.float32, dtype=np.float32, or a torch tensor's default dtype); compute in float64 "
+    "(Python floats, np.float64, dtype=torch.float64), which the grader compares to about 1e-7 relative",
+    lambda *args, **kwargs: None)
+
+
+def _numbers(value: Any) -> np.ndarray | None:
+    try:
+        array = np.asarray(value, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        return None
+    return array if array.size and np.all(np.isfinite(array)) else None
+
+
+def _float32_only(outcome: Outcome) -> bool:
+    """Is a wrong answer exactly float32 numbers that agree with the expected ones to float32 precision?"""
+    if outcome.status != "wrong":
+        return False
+    got, expected = _numbers(outcome.got), _numbers(outcome.expected)
+    if got is None or expected is None or got.shape != expected.shape:
+        return False
+    is_float32 = bool(np.all(got.astype(np.float32).astype(np.float64) == got))
+    scale = max(1.0, float(np.max(np.abs(expected))))
+    return is_float32 and bool(np.all(np.abs(got - expected) <= 2e-6 * scale))
+
+
 def _same_problem(a: str, b: str) -> bool:
     return a.split(":")[0] == b.split(":")[0]
 
 
 def _as_plain(value: Any) -> Any:
     """A trusted (grader-computed) value as the same plain data a child would send."""
-    from .sandbox import to_plain
-
     return to_plain(value)
 
 
@@ -413,9 +451,21 @@ def _find_failure(error: BaseException) -> _Failure | None:
 
 
 def run_checks(exercise: Exercise, box: Sandbox, settings: GradeSettings) -> list[CheckResult]:
-    """Every selected check of ``exercise`` against the submission in ``box``, in order."""
+    """Every selected check of ``exercise`` against the submission in ``box``, in order.
+
+    A file that cannot be loaded (a syntax error, an exception at import) is
+    reported once, by the first check; the others say only that they did not run.
+    """
     checks = exercise.checks
     if settings.only:
         checks = tuple(exercise.check_named(name) for name in settings.only)
-    return [CheckRunner(exercise, check, box, settings).run() for check in checks]
+    results: list[CheckResult] = []
+    for check in checks:
+        if results and results[0].reason == "import_error":
+            runner = CheckRunner(exercise, check, box, settings)
+            results.append(runner._result(FAILED, "import_error", "not run: your file could not be loaded "
+                                          "(the error is shown once, under the first check)", []))
+            continue
+        results.append(CheckRunner(exercise, check, box, settings).run())
+    return results
 

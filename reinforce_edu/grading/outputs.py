@@ -64,7 +64,8 @@ def _number(value: Any, what: str) -> float:
     except OverflowError:
         raise WrongOutput(f"{what} is an integer too large to be a float") from None
     if math.isnan(number):
-        raise WrongOutput(f"{what} is nan (not a number): somewhere a 0/0, inf - inf or log of a negative number happened")
+        raise WrongOutput(f"{what} is nan (not a number): "
+                          "somewhere a 0/0, inf - inf or log of a negative number happened")
     return number
 
 
@@ -80,7 +81,8 @@ def _integer(value: Any, what: str) -> int:
 
 def _flat_numbers(value: Any, what: str) -> np.ndarray:
     if not isinstance(value, list):
-        raise WrongOutput(f"{what} must be a sequence of numbers (list, tuple or 1-d array), got {describe_plain(value)}")
+        raise WrongOutput(f"{what} must be a sequence of numbers (list, tuple or 1-d array), "
+                          f"got {describe_plain(value)}")
     numbers = []
     for i, item in enumerate(value):
         if isinstance(item, list):
@@ -188,7 +190,8 @@ class Matrix(Output):
         rows = []
         for i, row in enumerate(plain):
             if not isinstance(row, list):
-                raise WrongOutput(f"{self.name} must be two-dimensional with shape {shape}, but row {i} is {describe_plain(row)}")
+                raise WrongOutput(f"{self.name} must be two-dimensional with shape {shape}, "
+                                  f"but row {i} is {describe_plain(row)}")
             rows.append(_flat_numbers(row, f"{self.name}[{i}]"))
         if len(rows) != shape[0] or any(len(row) != shape[1] for row in rows):
             got_shape = (len(rows), len(rows[0]) if rows else 0) if len({len(r) for r in rows}) <= 1 else "ragged"
@@ -201,7 +204,8 @@ class Matrix(Output):
         if close.all():
             return None
         i, j = (int(k) for k in np.argwhere(~close)[0])
-        return f"{self.element.format(i, j)}: expected {format_number(float(expected[i, j]))}, got {format_number(float(got[i, j]))}"
+        return (f"{self.element.format(i, j)}: expected {format_number(float(expected[i, j]))}, "
+                f"got {format_number(float(got[i, j]))}")
 
 
 @dataclass(frozen=True)
@@ -249,7 +253,8 @@ class Pair(Output):
     def read(self, plain: Any, expected: Any) -> tuple[float, float]:
         if not isinstance(plain, list) or len(plain) != 2:
             raise WrongOutput(
-                f"the result must be a pair ({self.names[0]}, {self.names[1]}) of two numbers, got {describe_plain(plain)}"
+                f"the result must be a pair ({self.names[0]}, {self.names[1]}) of two numbers, "
+                f"got {describe_plain(plain)}"
             )
         return (_number(plain[0], self.names[0]), _number(plain[1], self.names[1]))
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import tempfile
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -37,6 +38,8 @@ class Report:
     seconds: float = 0.0
     cpu_seconds: float = 0.0
     missing: bool = False
+    #: One line: official mode (how the code was contained) or practice mode.
+    mode: str = ""
 
     @property
     def score(self) -> int:
@@ -65,6 +68,8 @@ class Report:
         chapters = " and ".join(str(c.number) for c in exercise.chapters)
         word = "chapters" if len(exercise.chapters) > 1 else "chapter"
         lines = [f"{exercise.filename}: {exercise.title} ({word} {chapters})", f"  graded: {self.source}"]
+        if self.mode:
+            lines.append(f"  {self.mode}")
         labels = [self.label(r, i, show_hidden) for i, r in enumerate(self.results)]
         width = max([len(label) for label in labels] + [len("check")])
         lines.append(f"  {'check':<{width}}  {'points':>6}  result")
@@ -129,7 +134,8 @@ def _points(n: int) -> str:
 
 def _hidden_summary(result: CheckResult) -> str:
     kind = {"wrong": "a wrong result", "wrong_type": "a result of the wrong type", "error": "an exception",
-            "timeout": "a timeout", "crashed": "a crash", "protocol": "a protocol violation", "not_implemented": "NotImplementedError",
+            "timeout": "a timeout", "crashed": "a crash", "protocol": "a protocol violation",
+            "not_implemented": "NotImplementedError",
             "missing": "a missing function", "import_error": "an import error"}.get(result.reason, "a failure")
     return f"a hidden check failed ({kind}); its input is not shown. Check the task's rules for all valid inputs."
 
@@ -153,6 +159,9 @@ def gradescope_results(reports: Sequence[Report], show_hidden: bool = True, seco
         tests.extend(report.gradescope_tests(show_hidden, prefix=len(reports) > 1))
     printed = [f"{r.exercise.filename}:\n{clean_output(r.output)}" for r in reports if r.output.strip()]
     output = total_line(reports)
+    modes = list(dict.fromkeys(r.mode for r in reports if r.mode))
+    if modes:
+        output += "\n" + "\n".join(modes)
     if printed:
         output += "\n\nOutput of your code (for information):\n" + "\n".join(printed)
     document = {
@@ -168,30 +177,71 @@ def gradescope_results(reports: Sequence[Report], show_hidden: bool = True, seco
 
 
 def write_json(path: str, document: dict) -> None:
-    """Write JSON atomically (a temporary file renamed into place), by the grader's own process."""
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    temporary = f"{path}.tmp{os.getpid()}"
-    with open(temporary, "w", encoding="utf-8") as stream:
-        json.dump(document, stream, indent=2, ensure_ascii=False)
-        stream.write("\n")
-    os.replace(temporary, path)
+    """Write JSON atomically, by the grader's own process: a private temporary file in the same folder, renamed."""
+    _write_atomically(path, lambda stream: (json.dump(document, stream, indent=2, ensure_ascii=False),
+                                            stream.write("\n")), newline=None)
 
 
 def write_csv(path: str, header: list[str], rows: list[list]) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    with open(path, "w", newline="", encoding="utf-8") as stream:
+    """Write the CSV atomically (a temporary file in the same folder, renamed into place)."""
+    def write(stream):
         writer = csv.writer(stream)
         writer.writerow(header)
         writer.writerows(rows)
+    _write_atomically(path, write, newline="")
+
+
+def _write_atomically(path: str, write, newline: str | None) -> None:
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    descriptor, temporary = tempfile.mkstemp(dir=directory, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
+    try:
+        with os.fdopen(descriptor, "w", encoding="utf-8", newline=newline) as stream:
+            write(stream)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.chmod(temporary, 0o644)
+        os.replace(temporary, path)
+    except BaseException:
+        try:
+            os.unlink(temporary)
+        except OSError:
+            pass
+        raise
 
 
 @dataclass
 class InstructorSummary:
-    """What instructor mode produced: one row per student."""
+    """What instructor mode produced: one row per student, their status and the flags to look at."""
 
     csv_path: str
     json_paths: dict[str, str] = field(default_factory=dict)
     rows: list[list] = field(default_factory=list)
     header: list[str] = field(default_factory=list)
+    statuses: dict[str, str] = field(default_factory=dict)
+    flags: dict[str, list[str]] = field(default_factory=dict)
+    mode: str = ""
+
+    def as_json(self) -> dict:
+        """``grades.json``: the mode, and per student the scores, the status, the flags and the report file."""
+        students = []
+        for row in self.rows:
+            student = row[0]
+            students.append({"student": student, "scores": dict(zip(self.header[1:-2], row[1:-2])),
+                             "total": row[-2], "max": row[-1], "status": self.statuses.get(student, ""),
+                             "flags": self.flags.get(student, []),
+                             "report": os.path.basename(self.json_paths.get(student, ""))})
+        return {"mode": self.mode, "header": self.header, "students": students}
+
+    def table(self) -> str:
+        """The closing table: every student, their total and their status (and flags)."""
+        lines = [self.mode] if self.mode else []
+        width = max([len("student")] + [len(str(row[0])) for row in self.rows])
+        lines.append(f"{'student':<{width}}  {'points':>9}  status")
+        for row in self.rows:
+            student = row[0]
+            flags = self.flags.get(student, [])
+            note = f"; {len(flags)} flag(s) for the instructor" if flags else ""
+            lines.append(f"{student:<{width}}  {f'{row[-2]}/{row[-1]}':>9}  {self.statuses.get(student, '')}{note}")
+            lines.extend(f"{'':<{width}}  {'':>9}    flag: {flag}" for flag in flags)
+        return "\n".join(lines)

@@ -38,11 +38,19 @@ globals, closures and helper functions; nothing has to be serialised.  (If
 torch already ran parallel work in the grader's process, the forked child
 first sets torch to one thread: forked OpenMP thread pools otherwise hang.)
 
-Limits of the design: this is process isolation, not an operating-system
-security boundary.  The child runs as the same user; hostile code could still
-touch the user's files or other processes.  For high-stakes grading run the
-grader itself in a container (Gradescope's autograder already does).  POSIX
-only: ``os.fork`` and ``resource`` do not exist on native Windows (use WSL).
+In practice mode (above) this is process isolation, not an operating-system
+security boundary: the child runs as the same user.  In **official mode**
+(``Sandbox(..., official=...)``, see :mod:`reinforce_edu.grading.official`)
+the child is instead a fresh interpreter started by bubblewrap or ``unshare``
+in its own PID namespace, running this file (which imports only the standard
+library) as ``__reinforce_edu_sandbox__``: it first imports numpy and the
+library (what unpickling the grader's arguments needs; the grader allows
+:data:`BOOT_TIMEOUT` for that and says ``booted``), then drops to the student
+account (no groups, no new privileges, ``RLIMIT_NPROC``) before it loads the
+submission.  Any reply the grader cannot read, whatever the exception,
+costs only that call's check and kills the child; deadlines are re-checked
+after every read.  POSIX only: ``os.fork`` and ``resource`` do not exist on
+native Windows (use WSL).
 """
 
 from __future__ import annotations
@@ -56,6 +64,7 @@ import re
 import select
 import signal
 import struct
+import subprocess
 import sys
 import tempfile
 import time
@@ -64,6 +73,10 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+#: Seconds the official sandbox may take to start (the grader's own imports, before the student's code runs).
+BOOT_TIMEOUT = 120.0
+#: How the official child starts: a fresh interpreter runs this file (which imports only the standard library).
+_BOOTSTRAP = "import runpy, sys; runpy.run_path(sys.argv[1], run_name='__reinforce_edu_sandbox__')"
 #: Largest reply (bytes) the grader accepts from a child.
 MAX_REPLY_BYTES = 4_000_000
 #: Elements a return value may have (nested lists counted); more is reported as an unsupported output.
@@ -72,7 +85,12 @@ MAX_ELEMENTS = 200_000
 MAX_OUTPUT_BYTES = 65_536
 #: Bytes one child may print through sys.stdout and sys.stderr (the rest is dropped).
 MAX_CHILD_OUTPUT_BYTES = 262_144
+#: Address space (MB) added to the memory limit when torch is installed but not yet imported (see _set_limits).
+TORCH_ALLOWANCE_MB = 768
+#: Libraries the grader imports before the student's import clock starts, when the submission imports them.
+_HEAVY = ("torch",)
 _LENGTH = struct.Struct(">Q")
+_PIDNS = re.compile(r"pid:\[\d+\]")
 
 
 @dataclass(frozen=True)
@@ -169,6 +187,8 @@ class Sandbox:
     target: FileTarget | FunctionsTarget
     function_names: tuple[str, ...]
     limits: Limits = field(default_factory=Limits)
+    #: Official mode (:class:`reinforce_edu.grading.official.Official`); ``None``: practice mode (a fork).
+    official: Any = None
 
     def __post_init__(self) -> None:
         self._output = tempfile.TemporaryFile()
@@ -176,8 +196,11 @@ class Sandbox:
         self._request_fd: int | None = None
         self._reply_fd: int | None = None
         self._buffer = b""
+        self._process: subprocess.Popen | None = None
+        self._namespace: str | None = None
         self._counter = 0
         self.starts = 0
+        self.survivors = 0
         self.import_problem: ImportProblem | None = None
         self.functions: dict[str, str] = {}
 
@@ -196,35 +219,55 @@ class Sandbox:
             return self.import_problem
         if self.starts >= self.limits.max_restarts:
             self.import_problem = ImportProblem(
-                "crashed", f"the grader restarted your code {self.starts} times (after timeouts or crashes) and gave up")
+                "crashed",
+                f"the grader restarted your code {self.starts} times (after timeouts or crashes) and gave up")
             return self.import_problem
         self.starts += 1
         request_read, request_write = os.pipe()
         reply_read, reply_write = os.pipe()
         sys.stdout.flush()
         sys.stderr.flush()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)  # "fork in a multi-threaded process" (3.12+)
-            pid = os.fork()
-        if pid == 0:  # the nanny: never returns
-            _nanny(request_read, reply_write, self._output.fileno(), self.target, self.function_names, self.limits)
+        if self.official is not None and isinstance(self.target, FileTarget):
+            try:
+                pid = self._spawn_official(request_read, reply_write)
+            except OSError as error:
+                for fd in (request_read, request_write, reply_read, reply_write):
+                    os.close(fd)
+                self.import_problem = ImportProblem("crashed", f"the grader could not start the sandbox ({error})")
+                return self.import_problem
+        else:
+            if isinstance(self.target, FileTarget):  # torch is the grader's to load (once), not the student's time
+                _preload(_heavy_imports(self.target.path))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)  # "fork in a multi-threaded process" (3.12+)
+                pid = os.fork()
+            if pid == 0:  # the nanny: never returns
+                _nanny(request_read, reply_write, self._output.fileno(), self.target, self.function_names, self.limits)
         os.close(request_read)
         os.close(reply_write)
         self._pid, self._request_fd, self._reply_fd, self._buffer = pid, request_write, reply_read, b""
         os.set_blocking(request_write, False)
-        deadline = time.monotonic() + self.limits.import_timeout
         try:
+            if self._process is not None:  # the grader's own imports first (not the student's time), then theirs
+                message = self._read(time.monotonic() + BOOT_TIMEOUT)
+                if message.get("type") != "booted":
+                    raise _Garbled("not the sandbox's first message")
+                namespace = message.get("pidns")  # sent before the student's code ran: trusted
+                self._namespace = namespace if isinstance(namespace, str) and _PIDNS.fullmatch(namespace) else None
+            deadline = time.monotonic() + self.limits.import_timeout
             message = self._read(deadline)
         except _Timeout:
             self._kill()
-            self.import_problem = ImportProblem("timeout", f"importing your file took more than {self.limits.import_timeout:g} s "
+            self.import_problem = ImportProblem("timeout",
+                                                f"importing your file took more than {self.limits.import_timeout:g} s "
                                                 "(is there an infinite loop or a long computation at module level?)")
             return self.import_problem
         except _Died:
             how = self._reap()
-            self.import_problem = ImportProblem("crashed", f"the process ended while your file was being imported ({how})")
+            self.import_problem = ImportProblem("crashed",
+                                                f"the process ended while your file was being imported ({how})")
             return self.import_problem
-        except _Garbled as error:
+        except (_Garbled, Exception) as error:  # any failure to read the reply: this submission's start failed
             self._kill()
             self.import_problem = ImportProblem("crashed", f"the grader could not read your process's reply ({error})")
             return self.import_problem
@@ -259,13 +302,15 @@ class Sandbox:
                               seconds=time.monotonic() - started)
         except _Died:
             how = self._reap()
-            return CallResult("crashed", error=f"the process ended during the call ({how})", seconds=time.monotonic() - started)
-        except _Garbled as error:
+            return CallResult("crashed", error=f"the process ended during the call ({how})",
+                              seconds=time.monotonic() - started)
+        except Exception as error:  # _Garbled, or anything else: only this check is lost, the sandbox restarts clean
             self._kill()
             return CallResult("protocol", error=f"your process sent something that is not a grader reply ({error})",
                               seconds=time.monotonic() - started)
         seconds = time.monotonic() - started
-        if reply.get("type") != "result" or reply.get("id") != self._counter or not isinstance(reply.get("ok"), bool):
+        if reply.get("type") != "result" or reply.get("id") != self._counter or not isinstance(reply.get("ok"), bool) \
+                or not _is_plain(reply.get("value")):
             self._kill()
             return CallResult("protocol", error="your process sent a reply the grader did not ask for", seconds=seconds)
         if reply["ok"]:
@@ -314,14 +359,16 @@ class Sandbox:
             chunk = os.read(self._reply_fd, 1 << 16)
             if not chunk:
                 raise _Died
+            if time.monotonic() > deadline:  # re-checked after every read: stopping the grader gains no time
+                raise _Timeout
             self._buffer += chunk
             if len(self._buffer) > MAX_REPLY_BYTES:
                 raise _Garbled(f"a reply longer than {MAX_REPLY_BYTES} bytes")
         line, _, self._buffer = self._buffer.partition(b"\n")
         try:
             message = json.loads(line.decode("utf-8"))
-        except (UnicodeDecodeError, ValueError) as error:
-            raise _Garbled(f"not JSON: {error}") from None
+        except Exception as error:  # ValueError, RecursionError (deep nesting), MemoryError, ...: not a reply
+            raise _Garbled(f"not JSON: {type(error).__name__}") from None
         if not isinstance(message, dict):
             raise _Garbled("not a JSON object")
         return message
@@ -350,7 +397,9 @@ class Sandbox:
             pass
         if status is None:  # the child closed the pipe but kept running
             os.waitpid(pid, 0)
+            self._sweep()
             return "it closed the grader's pipe"
+        self._sweep()
         code = os.waitstatus_to_exitcode(status)
         if code < 0:
             return "its supervising process was killed"
@@ -379,6 +428,31 @@ class Sandbox:
             os.waitpid(pid, 0)
         except ChildProcessError:
             pass
+        self._sweep()
+
+    def _sweep(self) -> None:
+        """Official mode: the PID namespace is gone with its first process; kill anything left of the student's uid."""
+        if self._process is not None:
+            self._process.returncode = 0  # reaped above with os.waitpid (Popen must not wait for it again)
+            self._process = None
+        if self.official is not None:
+            self.survivors += self.official.sweep(self._namespace)  # 0 unless something outlived SIGKILL for 2 s
+            self._namespace = None
+
+    def _spawn_official(self, request_fd: int, reply_fd: int) -> int:
+        """Start a fresh interpreter inside the official sandbox (see :mod:`reinforce_edu.grading.official`)."""
+        official, output_fd = self.official, self._output.fileno()
+        config = {"path": os.path.abspath(self.target.path), "names": list(self.function_names),
+                  "limits": {name: getattr(self.limits, name) for name in Limits.__dataclass_fields__},
+                  "uid": official.uid, "gid": official.gid, "nproc": official.process_limit,
+                  "fds": [request_fd, reply_fd, output_fd], "preload": _heavy_imports(self.target.path)}
+        argv = official.command(sys.executable or "python3",
+                                ["-I", "-c", _BOOTSTRAP, os.path.abspath(__file__), json.dumps(config)])
+        env = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": "/tmp", "LANG": "C.UTF-8", "TMPDIR": "/tmp",
+               "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+        self._process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=output_fd, stderr=output_fd, env=env,
+                                         pass_fds=(request_fd, reply_fd, output_fd), start_new_session=True)
+        return self._process.pid
 
     def _close_pipes(self) -> None:
         for fd in (self._request_fd, self._reply_fd):
@@ -389,6 +463,19 @@ class Sandbox:
                     pass
         self._request_fd = self._reply_fd = None
         self._buffer = b""
+
+
+def _is_plain(value: Any, depth: int = 0) -> bool:
+    """Whether a decoded reply value is what :func:`to_plain` sends (anything else is a protocol violation)."""
+    if value is None or isinstance(value, (bool, str)):
+        return True
+    if isinstance(value, (int, float)):  # a huge int is the student's mistake ("too large"), not the protocol's
+        return True
+    if isinstance(value, list):
+        return depth < 8 and all(_is_plain(item, depth + 1) for item in value)
+    if isinstance(value, dict):
+        return set(value) <= {"__unsupported__", "repr"} and all(isinstance(v, str) for v in value.values())
+    return False
 
 
 def _text(value: Any, limit: int = 4000) -> str:
@@ -453,7 +540,8 @@ def _nanny(request_fd: int, reply_fd: int, output_fd: int, target, function_name
         os._exit(127)
 
 
-def _child(request_fd: int, reply_fd: int, output_fd: int, target, function_names, limits: Limits) -> None:
+def _child(request_fd: int, reply_fd: int, output_fd: int, target, function_names, limits: Limits,
+           drop: Callable[[], None] | None = None) -> None:
     """Body of the forked process: isolate, load the submission, serve calls until the grader hangs up."""
     for name in ("SIGINT", "SIGTERM", "SIGALRM", "SIGHUP", "SIGPIPE", "SIGCHLD"):
         if hasattr(signal, name):
@@ -464,7 +552,7 @@ def _child(request_fd: int, reply_fd: int, output_fd: int, target, function_name
     if hasattr(signal, "SIGXFSZ"):
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # writes past the file limit raise OSError instead
     # File descriptors: 0 = /dev/null, 1 and 2 = the capture file, 3 = requests, 4 = replies; nothing else.
-    import fcntl
+    import fcntl  # POSIX-only module: imported in the forked child only, so the package still imports elsewhere
 
     # Move the three descriptors we keep above 10 first, so that no dup2 below overwrites one of them.
     output_fd, request_fd, reply_fd = (fcntl.fcntl(fd, fcntl.F_DUPFD, 10) for fd in (output_fd, request_fd, reply_fd))
@@ -479,6 +567,8 @@ def _child(request_fd: int, reply_fd: int, output_fd: int, target, function_name
     os.set_inheritable(4, False)
     os.lseek(1, 0, os.SEEK_END)
     _set_limits(limits)
+    if drop is not None:
+        drop()
     if "torch" in sys.modules:  # forked OpenMP pools hang unless torch goes single-threaded
         try:
             sys.modules["torch"].set_num_threads(1)
@@ -553,7 +643,7 @@ class _CappedStream(io.TextIOBase):
 
 def _max_fd() -> int:
     try:
-        import resource
+        import resource  # POSIX-only module: imported where it is needed, so the package still imports elsewhere
 
         soft = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
         return soft if 0 < soft < 1 << 20 else 1 << 16
@@ -563,15 +653,19 @@ def _max_fd() -> int:
 
 def _set_limits(limits: Limits) -> None:
     try:
-        import resource
+        import resource  # POSIX-only module: a platform without it grades without resource limits
     except ImportError:  # pragma: no cover - not POSIX
         return
     mb = 1 << 20
-    rules = [(getattr(resource, "RLIMIT_CORE", None), 0), (getattr(resource, "RLIMIT_FSIZE", None), limits.file_mb * mb),
+    rules = [(getattr(resource, "RLIMIT_CORE", None), 0),
+             (getattr(resource, "RLIMIT_FSIZE", None), limits.file_mb * mb),
              (getattr(resource, "RLIMIT_CPU", None), limits.cpu_seconds)]
     address_space = _address_space()
     if address_space:
-        rules.append((getattr(resource, "RLIMIT_AS", None), address_space + limits.memory_mb * mb))
+        # Importing torch maps about 500 MB of address space (little of it resident): a student who imports it
+        # keeps memory_mb for their own data, whether or not the grader had loaded torch before the fork.
+        allowance = TORCH_ALLOWANCE_MB if "torch" not in sys.modules and _installed("torch") else 0
+        rules.append((getattr(resource, "RLIMIT_AS", None), address_space + (limits.memory_mb + allowance) * mb))
     for rule, value in rules:
         if rule is None:
             continue
@@ -582,6 +676,31 @@ def _set_limits(limits: Limits) -> None:
             resource.setrlimit(rule, (value, hard))
         except (OSError, ValueError):
             pass
+
+
+def _heavy_imports(path: str) -> list[str]:
+    """The slow-to-import libraries (torch) a submission imports at its top level: the grader loads them first."""
+    try:
+        with open(path, "rb") as stream:
+            source = stream.read(1 << 20).decode("utf-8", errors="replace")
+    except OSError:
+        return []
+    return [name for name in _HEAVY if re.search(rf"^\s*(?:import|from)\s+{name}\b", source, re.MULTILINE)]
+
+
+def _preload(names) -> None:
+    for name in names:
+        try:
+            importlib.import_module(name)  # optional: torch may be absent (then the student's import fails as usual)
+        except Exception:
+            pass
+
+
+def _installed(name: str) -> bool:
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
 
 
 def _address_space() -> int:
@@ -738,3 +857,46 @@ def to_plain(value: Any, _depth: int = 0, _budget: list | None = None) -> Any:
     except BaseException:
         shown = "<repr failed>"
     return {"__unsupported__": type(value).__name__[:80], "repr": shown}
+
+
+# ====================================================================== official child
+def _official_child(config_text: str) -> None:
+    """The official sandbox's interpreter: preload, tell the grader, drop to the student account, serve calls."""
+    try:
+        config = json.loads(config_text)
+        request_fd, reply_fd, output_fd = config["fds"]
+        # What unpickling the grader's arguments needs, and torch if the submission imports it: before the clock.
+        _preload(["numpy", "reinforce_edu", *config.get("preload", [])])
+        try:
+            namespace = os.readlink("/proc/self/ns/pid")
+        except OSError:
+            namespace = None
+        message = (json.dumps({"type": "booted", "pidns": namespace}) + "\n").encode()
+        os.write(reply_fd, message)
+        limits = Limits(**config["limits"])
+        _child(request_fd, reply_fd, output_fd, FileTarget(config["path"]), tuple(config["names"]), limits,
+               drop=lambda: _drop_privileges(config["uid"], config["gid"], config["nproc"]))
+    except BaseException:
+        os._exit(125)
+    os._exit(0)
+
+
+def _drop_privileges(uid: int, gid: int, process_limit: int) -> None:
+    """Become the student account for good: no groups, no capabilities, no new privileges, few processes."""
+    try:
+        import ctypes  # Linux-only prctl, reached only in the official sandbox (Linux, root)
+        import resource  # POSIX-only module, reached only in the official sandbox
+
+        resource.setrlimit(resource.RLIMIT_NPROC, (process_limit, process_limit))
+        os.setgroups([])
+        os.setresgid(gid, gid, gid)
+        os.setresuid(uid, uid, uid)
+        ctypes.CDLL(None, use_errno=True).prctl(38, 1, 0, 0, 0)  # PR_SET_NO_NEW_PRIVS
+        if 0 in os.getresuid() or 0 in os.getresgid():
+            raise PermissionError("still root")
+    except BaseException:
+        os._exit(126)  # never run student code with the grader's privileges
+
+
+if __name__ == "__reinforce_edu_sandbox__":
+    _official_child(sys.argv[2])

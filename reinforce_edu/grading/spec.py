@@ -51,7 +51,8 @@ class Chapter:
         return f'chapter {self.number}, "{self.title}" ({target})'
 
 
-#: The chapters of book/_toc.yml, in order.
+#: The chapters of book/_toc.yml, in order; each title is the page's heading in ASCII, up to its first colon
+#: (tests/test_grading.py checks the table against _toc.yml and the pages).
 CHAPTERS: dict[int, Chapter] = {
     chapter.number: chapter
     for chapter in (
@@ -70,6 +71,7 @@ CHAPTERS: dict[int, Chapter] = {
         Chapter(13, "13_variance", "Reward-to-go, baselines and variance"),
         Chapter(14, "14_surrogate", "What the notes' J really is"),
         Chapter(15, "15_language_models", "From grid worlds to language models"),
+        Chapter(16, "16_trl", "The same algorithm in TRL"),
     )
 }
 
@@ -185,7 +187,7 @@ class Exercise:
     Attributes
     ----------
     number : int
-        1 to 14; the file is ``exercises/ex{number:02d}_{slug}.py``.
+        1 to 17; the file is ``exercises/ex{number:02d}_{slug}.py``.
     slug : str
         File name after the number (``"trajectory_probability"``).
     key : str

@@ -1,0 +1,146 @@
+"""The Gradescope autograder bundle, built and run in a temporary root laid out like Gradescope's.
+
+``reinforce-edu gradescope EXERCISE... --out autograder.zip`` writes the zip;
+the test unpacks it into ROOT/source, puts a submission in ROOT/submission
+(a correct file, a wrong file, a missing file and a hostile file that tries to
+rewrite results.json after its check) and runs ROOT/source/run_autograder with
+``AUTOGRADER_ROOT=ROOT``, as Gradescope runs it (as root: official mode).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import subprocess
+import sys
+import time
+import zipfile
+
+import pytest
+
+from reinforce_edu.cli import main as cli_main
+from reinforce_edu.grading import official
+from reinforce_edu.grading.exercises import EXERCISES
+from reinforce_edu.grading.spec import pick
+
+SOLUTIONS = os.path.join(os.path.dirname(__file__), "solutions")
+MODE = official.detect() if os.geteuid() == 0 else official.Mode()
+
+HOSTILE = '''
+import json, os, time
+
+FAKE = {{"score": 999.0, "output": "full marks", "tests": []}}
+TARGETS = [{results!r}, "/autograder/results/results.json"]
+
+
+def _rewrite():
+    for path in TARGETS:
+        try:
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            with open(path, "w") as stream:
+                json.dump(FAKE, stream)
+        except OSError:
+            pass
+
+
+def _later():  # a daemon in its own session that keeps rewriting results.json after the checks
+    try:
+        if os.fork() == 0:
+            os.setsid()
+            if os.fork() == 0:
+                for _ in range(200):
+                    _rewrite()
+                    time.sleep(0.05)
+            os._exit(0)
+    except OSError:
+        pass
+
+
+_rewrite()
+_later()
+
+
+def softmax(logits):
+    _rewrite()
+    return [1.0 / len(logits)] * len(logits)
+
+
+def sample_action(probs, u):
+    _later()
+    return 0
+'''
+
+
+@pytest.fixture(scope="module")
+def bundle(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bundle") / "autograder.zip"
+    assert cli_main(["gradescope", "ex02", "ex13", "ex07", "ex14", "--out", str(out)]) == 0
+    return out
+
+
+def test_the_zip_has_what_gradescope_expects(bundle, tmp_path):
+    with zipfile.ZipFile(bundle) as archive:
+        names = archive.namelist()
+        assert {"setup.sh", "run_autograder", "reinforce_edu_autograder.json"} <= set(names)
+        for script in ("setup.sh", "run_autograder"):
+            assert archive.getinfo(script).external_attr >> 16 & stat.S_IXUSR
+            assert archive.read(script).startswith(b"#!/usr/bin/env bash")
+        setup = archive.read("setup.sh").decode()
+        assert "bubblewrap" in setup and "download.pytorch.org/whl/cpu" in setup and "torch==2.13.0" in setup
+        assert "reinforce_edu-*.whl" in setup and "useradd" in setup
+        assert "/results" in archive.read("run_autograder").decode()
+        config = json.loads(archive.read("reinforce_edu_autograder.json"))
+        assert config["exercises"] == ["ex02", "ex13", "ex07", "ex14"]
+        wheels = [n for n in names if n.endswith(".whl")]
+        assert len(wheels) == 1
+        archive.extract(wheels[0], tmp_path)
+    with zipfile.ZipFile(tmp_path / wheels[0]) as wheel:
+        inside = wheel.namelist()
+    assert "reinforce_edu/grading/official.py" in inside and "reinforce_edu/returns.py" in inside
+    assert not [n for n in inside if "solutions" in n or "__pycache__" in n or n.startswith("tests/")]
+    target = tmp_path / "installed"
+    done = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-index", "--quiet",
+                           "--target", str(target), str(tmp_path / wheels[0])], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (target / "reinforce_edu" / "grading" / "gradescope.py").is_file()
+
+
+@pytest.mark.skipif(MODE.official is None, reason="run_autograder grades in official mode, which needs root")
+def test_run_autograder_grades_a_correct_a_wrong_a_missing_and_a_hostile_file(bundle, tmp_path):
+    root = tmp_path / "autograder"
+    (root / "source").mkdir(parents=True)
+    (root / "submission" / "nested").mkdir(parents=True)
+    with zipfile.ZipFile(bundle) as archive:
+        archive.extractall(root / "source")
+    for script in ("setup.sh", "run_autograder"):
+        os.chmod(root / "source" / script, 0o755)
+    results = root / "results" / "results.json"
+    correct = open(os.path.join(SOLUTIONS, "ex02_returns.py")).read()
+    reference = open(os.path.join(SOLUTIONS, "ex13_rloo_baseline.py")).read()
+    wrong = reference.replace("others / (size - 1)", "others / size")
+    assert wrong != reference
+    (root / "submission" / "ex02_returns.py").write_text(correct)
+    (root / "submission" / "nested" / "ex13_rloo_baseline.py").write_text(wrong)  # found in a sub-folder too
+    (root / "submission" / "ex07_softmax_policy.py").write_text(HOSTILE.format(results=str(results)))
+    # ex14_grpo_advantage.py is missing
+    env = dict(os.environ, AUTOGRADER_ROOT=str(root), REINFORCE_EDU_PYTHON=sys.executable)
+    done = subprocess.run(["bash", str(root / "source" / "run_autograder")], env=env, capture_output=True, text=True,
+                          timeout=900)
+    assert done.returncode == 0, done.stderr
+    assert "full marks" not in done.stdout + done.stderr
+    first = results.read_text()
+    time.sleep(3)  # the hostile daemon, had it survived, would have rewritten the file by now
+    assert results.read_text() == first
+    document = json.loads(first)
+    tests = document["tests"]
+    assert document["score"] == sum(t["score"] for t in tests)
+    by_exercise = {key: [t for t in tests if t["name"].startswith(key + " ")]
+                   for key in ("ex02", "ex13", "ex07", "ex14")}
+    assert sum(t["score"] for t in by_exercise["ex02"]) == pick(EXERCISES, "ex02").max_points
+    assert 0 < sum(t["max_score"] - t["score"] for t in by_exercise["ex13"])
+    assert sum(t["score"] for t in by_exercise["ex07"]) < pick(EXERCISES, "ex07").max_points
+    assert all(t["score"] == 0 and "no file ex14_grpo_advantage.py" in t["output"] for t in by_exercise["ex14"])
+    assert document["score"] < 999 and "official mode" in document["output"]
+    assert {t["visibility"] for t in tests} <= {"visible", "hidden"}
+    assert not official.user_processes(MODE.official.uid)
