@@ -27,6 +27,8 @@ parts:
     numbered: true
     chapters:
       - file: chapters/15_language_models
+      - file: chapters/16_trl
   - caption: "Back matter"
     chapters:
       - file: notation
+      - file: references

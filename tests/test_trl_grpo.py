@@ -1,0 +1,171 @@
+"""Tests of reinforce_edu.trl_grpo: the token task inside TRL's GRPOTrainer, checked exactly.
+
+trl, transformers, tokenizers and datasets are the package's ``llm`` extra (the test extra installs it).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+
+import numpy as np
+import pytest
+import torch
+import trl  # noqa: F401  (an optional dependency of the package; the test extra installs it)
+
+from reinforce_edu import trl_grpo
+from reinforce_edu.sequences import arithmetic_task, two_prompt_task
+
+TOLERANCE = 1e-6
+
+
+@pytest.fixture(scope="module")
+def check_setup():
+    task = two_prompt_task()
+    return task, trl_grpo.make_tokenizer(task), trl_grpo.fixed_batch(task), trl_grpo.check_models(task)
+
+
+def test_offline_variables_are_set():
+    for name, value in trl_grpo.OFFLINE_VARIABLES.items():
+        assert os.environ[name] == value
+
+
+def test_tokenizer_ids_are_the_task_tokens():
+    task = two_prompt_task()
+    tokenizer = trl_grpo.make_tokenizer(task)
+    for k, token in enumerate(task.vocabulary):
+        assert tokenizer.convert_tokens_to_ids(token) == k
+    assert tokenizer.eos_token_id == task.eos
+    ids = tokenizer("5+7=", add_special_tokens=False)["input_ids"]
+    assert tokenizer.convert_ids_to_tokens(ids) == ["5", "+", "7", "="]
+
+
+def test_model_puts_all_mass_on_the_answers():
+    task = arithmetic_task()
+    tokenizer, model = trl_grpo.make_tokenizer(task), trl_grpo.make_model(task)
+    with torch.no_grad():
+        probabilities = trl_grpo.answer_log_probs(model, tokenizer, task).double().exp()
+    assert len(probabilities) == task.n_answers_per_prompt == 31
+    assert abs(float(probabilities.sum()) - 1.0) < 1e-6
+    # the same seed gives the same model; another seed another one
+    again, other = trl_grpo.make_model(task, seed=0), trl_grpo.make_model(task, seed=1)
+    assert all(torch.equal(a, b) for a, b in zip(model.parameters(), again.parameters()))
+    assert not torch.equal(model.transformer.wte.weight, other.transformer.wte.weight)
+
+
+def test_exact_reward_against_monte_carlo_with_a_bernstein_bound():
+    task = arithmetic_task(verifier="partial")
+    tokenizer, model = trl_grpo.make_tokenizer(task), trl_grpo.make_model(task, seed=3)
+    exact = trl_grpo.exact_expected_reward(model, tokenizer, task)
+    mean, variance = trl_grpo.reward_moments(model, tokenizer, task)
+    assert mean == pytest.approx(exact, abs=1e-12)
+    n = 4000
+    estimate = trl_grpo.monte_carlo_reward(model, tokenizer, task, n, seed=0)
+    # partial credit lies in [0, 1]; false-failure probability 1e-6
+    assert abs(estimate - exact) <= trl_grpo.bernstein_radius(variance, n, 1.0, 1e-6)
+
+
+def test_exact_reward_of_a_model_sure_of_the_answer():
+    task = arithmetic_task()
+    tokenizer, model = trl_grpo.make_tokenizer(task), trl_grpo.make_model(task)
+    with torch.no_grad():  # make "2" then "<eos>" overwhelmingly likely whatever the position
+        model.lm_head.weight.zero_()
+        model.lm_head.bias[1] = 30.0
+        model.lm_head.bias[2] = 0.0
+    # J = P("2") P("<eos>"): the right answer needs the unlikely end token
+    probabilities = trl_grpo.answer_log_probs(model, tokenizer, task).detach().double().exp().numpy()
+    p2 = np.exp(30.0) / (np.exp(30.0) + 2.0)
+    p_other = 1.0 / (np.exp(30.0) + 2.0)
+    expected = p2 * p_other  # "2" then "<eos>"
+    assert trl_grpo.exact_expected_reward(model, tokenizer, task) == pytest.approx(expected, rel=1e-5)
+    assert probabilities.max() == pytest.approx(p2 ** 4, rel=1e-5)  # "2222" is the likeliest answer
+
+
+@pytest.mark.parametrize("num_iterations", [1, 2])
+@pytest.mark.parametrize("scale_rewards", trl_grpo.SCALE_REWARDS)
+@pytest.mark.parametrize("loss_type", trl_grpo.LOSS_TYPES)
+def test_library_loss_equals_trl_loss_and_gradient(check_setup, loss_type, scale_rewards, num_iterations):
+    task, tokenizer, batch, models = check_setup
+    check = trl_grpo.cross_check(task, loss_type, scale_rewards, num_iterations, 0.04, batch, models, tokenizer)
+    assert check.loss_difference <= TOLERANCE
+    assert check.gradient_difference <= TOLERANCE
+    assert check.gradient_norm > 0.1  # the comparison is not between two zeros
+    if num_iterations == 2:  # old and current models differ: ratios leave the clip range on some tokens
+        assert 0.0 < check.clipped_fraction < 1.0
+
+
+def test_cross_check_catches_a_wrong_formula(check_setup):
+    task, tokenizer, batch, models = check_setup
+    right = trl_grpo.cross_check(task, "dr_grpo", "none", 1, 0.04, batch, models, tokenizer)
+    wrong = trl_grpo.cross_check(task, "bnpo", "none", 1, 0.04, batch, models, tokenizer)
+    # dr_grpo divides by B * L_max, bnpo by the number of tokens: on this batch the two must differ
+    assert abs(right.trl_loss - wrong.trl_loss) > 100 * TOLERANCE
+
+
+def test_estimator_table_names_the_book_estimators():
+    rows = trl_grpo.estimator_table(loss_types=("grpo", "bnpo", "dr_grpo"), scale_rewards=("group", "none"))
+    table = {(r["loss_type"], r["scale_rewards"]): r for r in rows}
+    assert table["grpo", "group"]["book estimator"] == "grpo"
+    assert table["grpo", "group"]["scale (batch 1)"] == pytest.approx(1.0, abs=1e-6)
+    assert table["grpo", "none"]["book estimator"] == "grpo_no_std"
+    assert table["dr_grpo", "none"]["book estimator"] == "batch_mean"  # Dr. GRPO: the batch mean, up to scale
+    assert table["dr_grpo", "none"]["constant scale"]
+    assert table["dr_grpo", "none"]["scale (batch 1)"] == pytest.approx(1 / two_prompt_task().max_length, rel=1e-6)
+    assert table["dr_grpo", "group"]["book estimator"] == "grpo_no_length"
+    # bnpo divides by the batch's number of tokens: the same direction, a scale that changes with the batch
+    assert table["bnpo", "none"]["book estimator"] == "batch_mean"
+    assert not table["bnpo", "none"]["constant scale"]
+
+
+def _brute_force_update(table, loss_type, scale_rewards, group_size, max_length):
+    """E[u] and Var[u] by enumerating every ordered group of answers (independent of the class enumeration)."""
+    probabilities, rewards, lengths, scores = table
+    mean = np.zeros(scores.shape[1])
+    second = np.zeros(scores.shape[1])
+    for group in itertools.product(range(len(probabilities)), repeat=group_size):
+        group = list(group)
+        weight = np.prod(probabilities[group])
+        c = trl_grpo.trl_coefficients(rewards[group], lengths[group], loss_type, scale_rewards, max_length)
+        update = c @ scores[group]
+        mean += weight * update
+        second += weight * update ** 2
+    return mean, second - mean ** 2
+
+
+@pytest.mark.parametrize("loss_type,scale_rewards", [("grpo", "group"), ("bnpo", "none"), ("dr_grpo", "group")])
+def test_exact_setting_analysis_against_enumerating_every_group(loss_type, scale_rewards):
+    task = arithmetic_task(verifier="partial", max_length=2)  # 13 answers: 169 ordered pairs, 2197 triples
+    tokenizer, model = trl_grpo.make_tokenizer(task), trl_grpo.make_model(task, seed=2, dtype=torch.float64)
+    table = trl_grpo.answer_scores(model, tokenizer, task)
+    for group_size in (2, 3):
+        analysis = trl_grpo.exact_setting_analysis(model, tokenizer, task, loss_type, scale_rewards, group_size,
+                                                   table=table)
+        mean, variance = _brute_force_update(table, loss_type, scale_rewards, group_size, task.max_length)
+        np.testing.assert_allclose(analysis.expected_update, mean, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(analysis.variance, variance, rtol=1e-7, atol=1e-12)
+
+
+def test_exact_update_table_dr_grpo_follows_the_gradient():
+    task = arithmetic_task()
+    rows = trl_grpo.exact_update_table(task, group_size=4, loss_types=("grpo", "dr_grpo"))
+    table = {(r["loss_type"], r["scale_rewards"]): r for r in rows}
+    dr = table["dr_grpo", "none"]
+    assert dr["follows grad J"] and dr["angle (degrees)"] < 1e-5
+    assert dr["best scale"] == pytest.approx((4 - 1) / (4 * task.max_length), rel=1e-9)  # (K-1)/K / L_max
+    assert not table["grpo", "none"]["follows grad J"]  # 1/|o_i| weighting bends the direction
+    assert table["grpo", "none"]["angle (degrees)"] > 1.0
+
+
+def test_training_is_deterministic_and_records_exact_reward_each_step():
+    task = arithmetic_task()
+    first = trl_grpo.train_grpo(task, steps=3, loss_type="dr_grpo", scale_rewards="none", seed=1)
+    second = trl_grpo.train_grpo(task, steps=3, loss_type="dr_grpo", scale_rewards="none", seed=1)
+    np.testing.assert_array_equal(first.steps, [0, 1, 2, 3])
+    np.testing.assert_array_equal(first.expected_rewards, second.expected_rewards)
+    np.testing.assert_array_equal(first.sampled_rewards, second.sampled_rewards)
+    assert len(first.sampled_rewards) == 3
+    fresh = trl_grpo.make_model(task)
+    tokenizer = trl_grpo.make_tokenizer(task)
+    assert first.expected_rewards[0] == trl_grpo.exact_expected_reward(fresh, tokenizer, task)
+    assert first.expected_rewards[-1] == trl_grpo.exact_expected_reward(first.model, tokenizer, task)
+    assert all(0.0 <= j <= 1.0 for j in first.expected_rewards)
