@@ -51,8 +51,19 @@ launch_buttons:
   deepnote_url: ""
   thebe: false
 
+# PDF edition: jupyter-book build book/ --builder pdflatex  ->  book/_build/latex/reinforce-edu.pdf
+# (TeX from Debian: texlive-xetex latexmk texlive-fonts-recommended texlive-latex-extra
+# fonts-dejavu-core fonts-freefont-otf; book/pdf_check.py checks the result.)
 latex:
-  latex_engine: xelatex         # unicode (π, θ) in titles
+  latex_engine: xelatex         # unicode (π, θ, → ↑ ← ↓) in text, code and outputs
+  use_jupyterbook_latex: true   # parts as \part, the intro as front matter
+  latex_documents:
+    targetname: reinforce-edu.tex
+
+# Bibliography (sphinxcontrib-bibtex, loaded by Jupyter Book 1 itself): {cite}`key`, {cite:t}`key`,
+# and the list on references.md. An unknown key is a warning, hence an error under -W.
+bibtex_bibfiles:
+  - references.bib
 
 #######################################################################################
 sphinx:
@@ -62,6 +73,8 @@ sphinx:
     - sphinx_proof              # {prf:definition}, {prf:theorem}, {prf:proof}, {prf:ref}
   local_extensions:
     notebook_download: _ext     # adds ".ipynb" (the executed notebook) to the download menu
+    latex_fixes: _ext           # PDF only: {ref} to an exercise, parts' captions, unnumbered back matter, bibliography
+    number_check: _ext          # every build: a number typed into the prose (not glued, not in number_ledger.yml) is a warning
   # Merge the `config` below into what Jupyter Book generates (e.g. keep its html_theme_options).
   recursive_update: true
   config:
@@ -83,6 +96,34 @@ sphinx:
     math_eqref_format: "({number})"
     numfig_secnum_depth: 1      # equation (3.2) = 2nd numbered item of chapter 3
     myst_heading_anchors: 3     # [text](page.md#some-heading) links work
+    # ---- PDF (LaTeX builder only; the HTML does not read these) ----
+    latex_use_xindy: false      # makeindex (in TeX Live) instead of Debian's big xindy
+    latex_domain_indices: false # no "Proof Index" of raw labels (def-mdp, ...) at the end; the Index of the glossary stays
+    # The class of sphinx-jupyterbook-latex requires bbm.sty (texlive-fonts-extra,
+    # about 1 GB); _latex/bbm.sty is a stand-in (\mathbbm = \mathbb; the book uses neither).
+    latex_additional_files: [_latex/bbm.sty]
+    latex_elements:
+      papersize: a4paper
+      # DejaVu in every style has every glyph the pages use (→ ↑ ← ↓, Greek, the
+      # subscripts ₜ of the glossary, box drawing); math: unicode-math's Latin Modern Math.
+      fontpkg: |
+        \setmainfont{DejaVu Serif}[Scale=0.92]
+        \setsansfont{DejaVu Sans}[Scale=0.92]
+        \setmonofont{DejaVu Sans Mono}[Scale=0.84]
+      # A cell's math output (SymPy's aligned derivations) shrinks to the width of the
+      # page if it is wider; so does an unnumbered display in the text.
+      preamble: |
+        \usepackage{environ,adjustbox}
+        \setlength{\tymin}{48pt}
+        \makeatletter\patchcmd{\l@chapter}{1.5em}{2.2em}{}{}\patchcmd{\l@section}{2.3em}{2.8em}{}{}\renewcommand{\@pnumwidth}{2.2em}\makeatother
+        \RenewEnviron{equation*}{\begin{center}\renewenvironment{split}{\begin{aligned}}{\end{aligned}}\adjustbox{max width=\linewidth}{$\displaystyle\BODY$}\end{center}}
+        % A line may break after an underscore (grpo_no_length, group_estimators in narrow table cells).
+        \makeatletter\DeclareRobustCommand{\_}{\ifmmode\nfss@text{\textunderscore}\else\textunderscore\allowbreak\fi}\makeatother
+        % The bibliography sits on the references page (_ext/latex_fixes.py moves it there): no chapter of its own.
+        \makeatletter\renewenvironment{sphinxthebibliography}[1]{\begingroup\let\chapter\@gobbletwo\let\@mkboth\@gobbletwo\begin{thebibliography}{#1}}{\end{thebibliography}\endgroup}\makeatother
+      # Code and outputs wrap: at spaces, and inside a long word if need be.
+      sphinxsetup: "verbatimwrapslines=true, verbatimforcewraps=true, verbatimmaxunderfull=0, verbatimhintsturnover=false"
+      fvset: \fvset{fontsize=\small}
     # hide_solutions: the student edition shows each {solution} (as a dropdown).
     # A teacher/exam build that drops every solution from the HTML: set this to true,
     # or build from an edited copy kept beside this one (paths such as _ext are relative
