@@ -106,8 +106,12 @@ def test_the_zip_has_what_gradescope_expects(bundle, tmp_path):
     assert (target / "reinforce_edu" / "grading" / "gradescope.py").is_file()
 
 
-@pytest.mark.skipif(MODE.official is None, reason="run_autograder grades in official mode, which needs root")
+# Official mode needs root. On a student's own machine (not root) this test is skipped; under CI (CI=true) it
+# always runs, so a CI that lost root fails here instead of skipping the check of the bundle.
+@pytest.mark.skipif(os.geteuid() != 0 and os.environ.get("CI") != "true",
+                    reason="run_autograder grades in official mode, which needs root")
 def test_run_autograder_grades_a_correct_a_wrong_a_missing_and_a_hostile_file(bundle, tmp_path):
+    assert MODE.official is not None, "official mode is not available: the grader is not running as root"
     root = tmp_path / "autograder"
     (root / "source").mkdir(parents=True)
     (root / "submission" / "nested").mkdir(parents=True)

@@ -28,7 +28,10 @@ from reinforce_edu.grading.spec import pick
 
 ROOT = os.geteuid() == 0
 MODE = official.detect() if ROOT else official.Mode()
-needs_official = pytest.mark.skipif(MODE.official is None, reason="official mode needs root and bwrap/unshare")
+# Official mode needs root. Skipped on a student's own machine; under CI (CI=true) these tests always run, so a
+# CI without official mode fails here instead of skipping the checks that hostile code is contained.
+needs_official = pytest.mark.skipif(MODE.official is None and os.environ.get("CI") != "true",
+                                    reason="official mode needs root and bwrap/unshare")
 TWO_CHECKS = GradeSettings(limits=Limits(timeout=1.0, import_timeout=5.0, memory_mb=256),
                            only=("edge_cases", "discounted"), max_examples=15, show_hidden=True)
 SOLUTIONS = os.path.join(os.path.dirname(__file__), "solutions")

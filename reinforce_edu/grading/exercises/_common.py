@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from ...mdp import TabularMDP
 from ...returns import discounted_returns
 from ...solvers import value_iteration
-from ...strategies import build_world, convert, grid_specs, tabular_specs
+from ...strategies import build_world, convert, draw_container, draw_element, draw_length, grid_specs, tabular_specs
 from ..cases import lit
 
 #: V* of the Figure 1 world (gamma = 1), by the library's value iteration.
@@ -64,6 +64,18 @@ def most_likely_mdp(mdp):
     transitions[s_idx, a_idx, most_likely] = 1.0
     rewards = np.array(mdp.rewards)
     return TabularMDP(transitions, rewards, mdp.gamma, mdp.initial, mdp.terminal)
+
+
+@st.composite
+def group_domain_cases(draw, domain):
+    """A group of rewards drawn from a one-argument ``domain`` (every element kind, length and container type it
+    declares); one group in five has all rewards equal, the boundary where a group's spread is zero."""
+    (rewards,) = domain
+    element = draw(st.sampled_from(rewards.elements))
+    values = [draw_element(draw, rewards, element) for _ in range(draw_length(draw, rewards))]
+    if draw(st.integers(0, 4)) == 0:
+        values = [values[0]] * len(values)
+    return {"rewards": values, "types": {"rewards": draw_container(draw, rewards)}}
 
 
 def group_build(case):

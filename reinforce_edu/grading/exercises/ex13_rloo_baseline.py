@@ -10,11 +10,11 @@ import numpy as np
 from hypothesis import strategies as st
 
 from ...baselines import rloo_advantages
-from ...strategies import Arg, draw_container, draw_element, draw_length, small_ints
+from ...strategies import Arg, small_ints
 from ..outputs import Vector
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake
-from ._common import group_build, group_code_for
+from ._common import group_build, group_code_for, group_domain_cases
 
 
 def rloo_including_self(rewards):
@@ -39,21 +39,11 @@ def rloo_baseline_only(rewards):
     return (r.sum() - r) / (len(r) - 1)
 
 
-#: The domain of each argument, declared once: every check draws from it (``_domain_cases`` from all of it).
+#: The domain of each argument, declared once: every check draws from it (``group_domain_cases`` from all of it).
 DOMAIN = (
     Arg("rewards", types=("ndarray", "list"), elements=("int", "float"), lengths=(2, 8), values=(-3, 5),
         special=('all_equal',)),
 )
-
-
-@st.composite
-def _domain_cases(draw):
-    (rewards,) = DOMAIN
-    element = draw(st.sampled_from(rewards.elements))
-    values = [draw_element(draw, rewards, element) for _ in range(draw_length(draw, rewards))]
-    if draw(st.integers(0, 4)) == 0:
-        values = [values[0]] * len(values)
-    return {"rewards": values, "types": {"rewards": draw_container(draw, rewards)}}
 
 
 RLOO = FunctionSpec(
@@ -94,6 +84,6 @@ EX13 = Exercise(
                                                                   min_size=2, max_size=8),
                                               "list": st.just(True)})),
         Check("domain", "the whole declared domain: arrays and lists, int rewards, groups of two, equal rewards", 2,
-              RLOO, _RLOO, CH[13], strategy=_domain_cases(), max_examples=60),
+              RLOO, _RLOO, CH[13], strategy=group_domain_cases(DOMAIN), max_examples=60),
     ),
 )

@@ -10,11 +10,11 @@ import numpy as np
 from hypothesis import strategies as st
 
 from ...group_estimators import grpo_advantages as library_grpo_advantages
-from ...strategies import Arg, draw_container, draw_element, draw_length, small_ints
+from ...strategies import Arg, small_ints
 from ..outputs import Vector
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake
-from ._common import group_build, group_code_for
+from ._common import group_build, group_code_for, group_domain_cases
 
 
 def grpo_advantages(rewards):
@@ -56,21 +56,11 @@ def grpo_centred_only(rewards):
     return r - r.mean()
 
 
-#: The domain of each argument, declared once: every check draws from it (``_domain_cases`` from all of it).
+#: The domain of each argument, declared once: every check draws from it (``group_domain_cases`` from all of it).
 DOMAIN = (
     Arg("rewards", types=("ndarray", "list"), elements=("int", "float"), lengths=(2, 8), values=(-3, 5),
         special=('all_equal', 'not_all_equal')),
 )
-
-
-@st.composite
-def _domain_cases(draw):
-    (rewards,) = DOMAIN
-    element = draw(st.sampled_from(rewards.elements))
-    values = [draw_element(draw, rewards, element) for _ in range(draw_length(draw, rewards))]
-    if draw(st.integers(0, 4)) == 0:
-        values = [values[0]] * len(values)
-    return {"rewards": values, "types": {"rewards": draw_container(draw, rewards)}}
 
 
 GRPO = FunctionSpec(
@@ -115,6 +105,6 @@ EX14 = Exercise(
                                                                   min_size=2, max_size=8),
                                               "list": st.just(True)})),
         Check("domain", "the whole declared domain: arrays and lists, int rewards, groups of two, equal rewards", 2,
-              GRPO, _GRPO, CH[15], strategy=_domain_cases(), max_examples=60),
+              GRPO, _GRPO, CH[15], strategy=group_domain_cases(DOMAIN), max_examples=60),
     ),
 )
