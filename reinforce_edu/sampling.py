@@ -8,8 +8,9 @@ cumulative probabilities that are ``<= u``.  :func:`sample_actions` is that rule
 :func:`sample_action` is one draw, and calls it.
 
 * :func:`sample_trajectory` is the reference: the plain step-by-step loop, one episode.
-* :func:`rollout_batch` steps ``N`` episodes in lockstep with numpy arrays (no Python loop over
-  episodes) and returns a padded :class:`~reinforce_edu.trajectories.TrajectoryBatch`;
+* :func:`rollout_batch` steps ``N`` episodes in lockstep (a compiled loop, :mod:`reinforce_edu.rollout_kernels`;
+  a numpy path with the same draws where numba is missing) and returns a padded
+  :class:`~reinforce_edu.trajectories.TrajectoryBatch`;
   :func:`sample_trajectories` is the same as a list of :class:`~reinforce_edu.trajectories.Trajectory`.
 
 Each step draws two uniforms per live episode, in the same order in both samplers: one for the action,
@@ -197,19 +198,16 @@ def rollout_batch(
     :func:`sample_trajectory`, in the same order, so one episode equals the reference loop (tested), and the
     generator is left where ``n`` reference draws would leave it.
 
-    How it is fast.  Each draw is the inverse-CDF rule of :func:`sample_actions` (the number of cumulative
-    probabilities ``<= u``), computed for all running episodes at once from tables built once per call: the
-    cumulative probabilities of ``policy`` and, from ``mdp.transition_matrix``, of the support of every
-    :math:`P(\cdot \mid s, a)` (at most ``K`` entries, 3 in a slippery grid), so a step costs a few array
-    operations over the running episodes, whatever the number of states (sparse worlds of :math:`10^4`
-    states included).  Narrow rows are drawn by comparison counts, wide ones (more than
-    ``_COMPARISON_WIDTH`` entries) by a vectorised binary search; both give the same index.  Finished
-    episodes are dropped from the working arrays; there is no Python loop over episodes, except for the
-    last few still running (at most ``_SCALAR_TAIL``), stepped in plain Python with the same draws.  A step
-    records only one small code per episode (its drawn position in the outcome tables, or its padding) in
-    a time-major table; the padded output is written once at the end, at its final width, by lookups,
-    a few hundred episodes at a time.  The states, actions, rewards and mask are C-contiguous views of
-    one allocation (fresh memory faults in far faster in one large block than in four).
+    How it is fast.  The tables are built once per call: the cumulative probabilities of ``policy`` and, from
+    ``mdp.transition_matrix``, of the support of every :math:`P(\cdot \mid s, a)` (at most ``K`` entries, 3 in
+    a slippery grid), so a step costs the same whatever the number of states (sparse worlds of :math:`10^4`
+    states included).  The step loop is compiled (:mod:`reinforce_edu.rollout_kernels`, numba): each running
+    episode's two draws are the inverse-CDF rule of :func:`sample_actions` (the number of cumulative
+    probabilities ``<= u``) on its rows of the tables, with the uniforms drawn from ``seed``'s generator itself,
+    and each step records one position per running episode; the padded output is then written row by row, into
+    C-contiguous views of one allocation.  Where numba cannot be imported, a numpy version with the same draws
+    runs instead (:func:`_rollout_numpy`: a few array operations over the running episodes per step, tested
+    equal to the compiled loop).
     """
     mdp = as_mdp(world)
     policy = mdp.check_policy(policy)
@@ -217,6 +215,112 @@ def rollout_batch(
     horizon = check_horizon(horizon)
     limit = int(horizon) if horizon is not None else int(max_steps)
     rng = np.random.default_rng(seed)
+    kernels = _compiled_kernels()
+    if kernels is None:
+        return _rollout_numpy(mdp, policy, n, rng, horizon, limit, max_steps)
+    return _rollout_compiled(kernels, mdp, policy, n, rng, horizon, limit, max_steps)
+
+
+def _compiled_kernels():
+    """:mod:`reinforce_edu.rollout_kernels` (numba), or None where numba cannot be imported."""
+    global _KERNELS
+    if _KERNELS is None:
+        try:
+            from . import rollout_kernels  # numba loads on the first batch: ``import reinforce_edu`` stays light
+        except ImportError:  # a platform without numba: the numpy path, the same draws
+            _KERNELS = False
+        else:
+            _KERNELS = rollout_kernels
+    return _KERNELS or None
+
+
+#: The compiled kernels once loaded (False: numba is not available).
+_KERNELS = None
+
+
+def _not_terminated(mdp: TabularMDP, episode: int, state: int, max_steps: int) -> ValueError:
+    return ValueError(
+        f"episode {episode} did not terminate within max_steps = {max_steps} steps (it is at "
+        f"{mdp.state_names[state]}); pass horizon= to truncate, or check that the policy reaches a terminal"
+    )
+
+
+def _batch_block(n: int, T: int, reward_dtype) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(states, actions, rewards, mask)`` of a padded batch: C-contiguous views of as few allocations as fit.
+
+    The four arrays are packed, in order, into blocks of at most :data:`_BLOCK_BYTES` (an array larger than that
+    gets a block of its own).  Memory that the allocator hands back from its heap is already mapped, while a
+    fresh mapping faults in page by page on first write; glibc maps every request above its largest mmap
+    threshold (32 MiB on 64-bit) afresh, but recycles smaller freed blocks.  Measured here: the 41 MB of a
+    Figure 1 batch of 16,384 episodes sampled at 7.6% of the RNG ceiling as one block, 12.5% as two.
+    """
+    reward_dtype = np.dtype(reward_dtype)
+    parts = (((n, T + 1), np.dtype(np.int64)), ((n, T), np.dtype(np.int64)), ((n, T), reward_dtype),
+             ((n, T), np.dtype(np.bool_)))
+    sizes = [int(np.prod(shape)) * dtype.itemsize for shape, dtype in parts]
+    groups, current, total = [], [], 0
+    for index, size in enumerate(sizes):
+        if current and total + size > _BLOCK_BYTES:
+            groups.append(current)
+            current, total = [], 0
+        current.append(index)
+        total += size
+    groups.append(current)
+    arrays = [None] * 4
+    for group in groups:
+        block = np.empty(sum(sizes[i] for i in group), dtype=np.uint8)
+        offset = 0
+        for i in group:
+            shape, dtype = parts[i]
+            arrays[i] = block[offset: offset + sizes[i]].view(dtype).reshape(shape)
+            offset += sizes[i]
+    return tuple(arrays)
+
+
+#: The largest allocation :func:`_batch_block` makes for several arrays (glibc's largest mmap threshold).
+_BLOCK_BYTES = 32 << 20
+
+
+def _rollout_compiled(kernels, mdp: TabularMDP, policy: np.ndarray, n: int, rng: np.random.Generator,
+                      horizon: int | None, limit: int, max_steps: int) -> TrajectoryBatch:
+    """:func:`rollout_batch` by the compiled step loop of :mod:`reinforce_edu.rollout_kernels`."""
+    A = mdp.n_actions
+    cache = getattr(mdp, "_cache", None)
+    tables = cache.get(_FLAT_KEY) if isinstance(cache, dict) else None
+    if tables is None:  # the outcome tables, flat, as the kernels read them: once per MDP
+        _, outcome_next, outcome_reward, outcome_cdf = _outcome_tables(mdp)
+        K = outcome_cdf.shape[1] + 1
+        terminal = np.ascontiguousarray(mdp.terminal, dtype=np.bool_)
+        tables = (np.ascontiguousarray(outcome_cdf).reshape(-1), K, outcome_next, terminal[outcome_next], terminal,
+                  np.ascontiguousarray(outcome_reward, dtype=np.float64),
+                  (np.arange(outcome_next.size, dtype=np.int64) // K) % A, np.cumsum(mdp.initial))
+        if isinstance(cache, dict):
+            cache[_FLAT_KEY] = tables
+    outcome_cdf, K, outcome_next, ends, terminal, outcome_reward, action_of, initial_cdf = tables
+    policy_cdf = np.ascontiguousarray(np.cumsum(policy, axis=1)[:, :-1]).reshape(-1)
+    start, codes, lengths, T, live, state = kernels.run_steps(
+        rng, n, limit, initial_cdf, policy_cdf, A, outcome_cdf, K, outcome_next, ends, terminal,
+    )
+    if live.size and horizon is None:
+        raise _not_terminated(mdp, int(live[0]), int(state[0]), max_steps)
+    states, actions, rewards, mask = _batch_block(n, T, outcome_reward.dtype)
+    kernels.write_batch(start, codes, lengths, action_of, outcome_reward, outcome_next, states, actions, rewards,
+                        mask)
+    return TrajectoryBatch(
+        states=states, actions=actions, rewards=rewards, mask=mask, terminated=terminal[states[:, T]], lengths=lengths,
+    )
+
+
+def _rollout_numpy(mdp: TabularMDP, policy: np.ndarray, n: int, rng: np.random.Generator, horizon: int | None,
+                   limit: int, max_steps: int) -> TrajectoryBatch:
+    """:func:`rollout_batch` in numpy: the same draws as the compiled loop, for platforms without numba.
+
+    A step costs a few array operations over the running episodes; finished episodes are dropped from the
+    working arrays, and the last few (at most ``_SCALAR_TAIL``) are stepped in plain Python.  A step records
+    one small code per episode (its drawn position in the outcome tables, or its padding) in a time-major
+    table; the padded output is written once at the end, at its final width, by lookups, a few hundred
+    episodes at a time.
+    """
     A, S = mdp.n_actions, mdp.n_states
     # A running episode's state s is held as s*A, the first of its rows s*A + a of transition_matrix.
     policy_cdf = np.repeat(np.cumsum(policy, axis=1)[:, :-1], A, axis=0)  # row s*A + b: pi's cdf at s
@@ -283,11 +387,7 @@ def rollout_batch(
         live, state = np.array(live, dtype=np.int64), np.array(state, dtype=np.int64)
     lengths[live] = T
     if live.size and horizon is None:
-        raise ValueError(
-            f"episode {int(live[0])} did not terminate within max_steps = {max_steps} steps (it is at "
-            f"{mdp.state_names[int(state[0]) // A]}); pass horizon= to truncate, or check that the policy reaches "
-            "a terminal"
-        )
+        raise _not_terminated(mdp, int(live[0]), int(state[0]) // A, max_steps)
     # The output, by lookups over the codes: positions, positions + P (after the end: no action, no reward,
     # the last state repeated), 2P + s (the start).  Episode by episode, a few hundred at a time, so that
     # each chunk's codes are transposed (and widened to indices) in the cache and every array is written once.
@@ -295,14 +395,8 @@ def rollout_batch(
     action_of = np.concatenate([(np.arange(P) // (P // (S * A))) % A, padding])
     reward_of = np.concatenate([outcome_reward, padding.astype(outcome_reward.dtype)])
     state_of = np.concatenate([outcome_next, outcome_next, np.arange(S, dtype=np.int64)])
-    # one allocation for the three arrays: one large block (huge pages where numpy asks for them) faults in
-    # far faster than three
-    sizes = np.cumsum([0, n * (T + 1) * 8, n * T * 8, n * T * reward_of.itemsize, n * T])
-    block = np.empty(int(sizes[-1]), dtype=np.uint8)
-    states = block[sizes[0]: sizes[1]].view(np.int64).reshape(n, T + 1)
-    actions = block[sizes[1]: sizes[2]].view(np.int64).reshape(n, T)
-    rewards = block[sizes[2]: sizes[3]].view(reward_of.dtype).reshape(n, T)
-    mask = np.less(np.arange(T), lengths[:, None], out=block[sizes[3]: sizes[4]].view(np.bool_).reshape(n, T))
+    states, actions, rewards, mask = _batch_block(n, T, reward_of.dtype)
+    np.less(np.arange(T), lengths[:, None], out=mask)
     chunk = max(1, _CHUNK_CELLS // (T + 1))
     for first in range(0, n, chunk):
         last = min(n, first + chunk)
@@ -415,6 +509,21 @@ def _count_table(cdf: np.ndarray, *, add: bool = False):
 
 
 def _outcome_tables(mdp: TabularMDP):
+    """:func:`_build_outcome_tables`, built once per MDP and kept in its cache of derived forms (it is immutable)."""
+    cache = getattr(mdp, "_cache", None)
+    if cache is None:
+        return _build_outcome_tables(mdp)
+    if _TABLES_KEY not in cache:
+        cache[_TABLES_KEY] = _build_outcome_tables(mdp)
+    return cache[_TABLES_KEY]
+
+
+#: Where the samplers keep an MDP's outcome tables (and their flat form for the compiled loop) in the MDP's cache
+#: of derived forms.
+_TABLES_KEY, _FLAT_KEY = "sampling.outcome_tables", "sampling.flat_tables"
+
+
+def _build_outcome_tables(mdp: TabularMDP):
     """The next-state draw over the support of every ``P(. | s, a)``, from ``mdp.transition_matrix``.
 
     Returns ``(draw, next_states, rewards, cdf)``: ``draw(rows, u)`` gives, for the rows ``s*A + a``, a

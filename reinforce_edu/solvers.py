@@ -11,7 +11,10 @@ The optimal values solve (equation ``eq-bellman-general``)
     Evaluate the current deterministic policy exactly (one sparse or dense linear solve of
     :math:`(I - \gamma P_\sigma) V = r_\sigma` on the live states), switch every state to a greedy action that
     is strictly better, and stop when no state switches.  Exact (up to roundoff): a finite number of
-    iterations, no tolerance.
+    iterations, no tolerance.  On a dense MDP of 64 states or more with :math:`\gamma < 1`, the evaluation first
+    tries sweeps of the policy, which on fast-mixing MDPs reach their roundoff floor in about ten (far cheaper
+    than the factorisation), and falls back to the solve when they do not; their span bound is added to
+    ``bound``.
 ``"modified_policy_iteration"`` (Puterman and Shin 1978)
     A greedy step, then ``evaluation_sweeps`` backups of the greedy policy instead of the exact solve;
     the same stopping rule and guarantee as value iteration.
@@ -81,8 +84,9 @@ TIE_TOLERANCE = 1e-9
 #: A transition matrix with at least this fraction of nonzeros is solved with dense linear algebra.
 DENSE_FRACTION = 0.05
 
-#: Dense matrix-vector products with at least this many entries avoid BLAS (see :func:`_dense_product`).
-EINSUM_ENTRIES = 1 << 18
+#: Policy iteration tries sweeps before the linear solve on dense kernels with at least this many live states, for at
+#: most this many sweeps (:func:`_evaluate_by_sweeps`).
+SWEEP_EVALUATION_STATES, SWEEP_EVALUATION_LIMIT = 64, 64
 
 #: Where :func:`solve` keeps an MDP's kernel in the MDP's cache of derived forms.
 _KERNEL_KEY = "solvers.kernel"
@@ -183,18 +187,6 @@ def _csr(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, shape: tuple
     return out
 
 
-def _dense_product(matrix: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``matrix @ x`` for a dense matrix; above :data:`EINSUM_ENTRIES` entries by numpy's own single-threaded loop.
-
-    A matrix-vector product is memory-bound: threads buy little, and on a shared machine OpenBLAS's threaded gemv
-    can stall (measured here under load: 27 ms instead of 0.3 ms for 1000 x 1000), while ``einsum`` stays at memory
-    speed (0.4 ms).
-    """
-    if matrix.size >= EINSUM_ENTRIES:
-        return np.einsum("ij,j->i", matrix, x)
-    return matrix @ x
-
-
 def _add_product(matrix: sparse.csr_array, x: np.ndarray, out: np.ndarray) -> np.ndarray:
     """``out += matrix @ x`` in place (``x`` and ``out`` contiguous float64)."""
     if _csr_matvec is not None and matrix.indptr.dtype == matrix.indices.dtype:
@@ -293,13 +285,13 @@ class _Kernel:
     def expected_next(self, values: np.ndarray) -> np.ndarray:
         """``P v`` on the live states, shape (L, A) (a transposed view in the action-major layout)."""
         if self.dense:
-            return _dense_product(self.matrix, values).reshape(self.n_live, self.n_actions)
+            return (self.matrix @ values).reshape(self.n_live, self.n_actions)
         return (self.matrix @ values).reshape(self.n_actions, self.n_live).T
 
     def q(self, values: np.ndarray) -> np.ndarray:
         """``r + gamma P v`` on the live states, shape (L, A) (a transposed view in the action-major layout)."""
         if self.dense:
-            pv = _dense_product(self.matrix, values).reshape(self.n_live, self.n_actions)
+            pv = (self.matrix @ values).reshape(self.n_live, self.n_actions)
             pv *= self.gamma
             pv += self.rewards
             return pv
@@ -336,28 +328,33 @@ class _Kernel:
         return block, scale, self.policy_rewards(actions)
 
     @staticmethod
-    def sweep_policy(operator: tuple, values: np.ndarray, sweeps: int) -> np.ndarray:
-        """``sweeps`` backups ``V <- r_sigma + gamma P_sigma V`` of a deterministic policy (partial evaluation)."""
+    def sweep_policy(operator: tuple, values: np.ndarray, sweeps: int, span_stop: float | None = None,
+                     has_terminals: bool = False) -> np.ndarray:
+        """Up to ``sweeps`` backups ``V <- r_sigma + gamma P_sigma V`` of a deterministic policy (partial evaluation).
+
+        With ``span_stop``, the sweeps stop early, after the first one whose change ``d`` has
+        ``max d - min d <= span_stop`` (with terminals, whose change is 0, counted in the span).  The span is
+        looked at after sweeps 1, 2, 4, 8, ... only: a sparse sweep costs about as much as the check.
+        """
         block, scale, reward = operator
         values = np.array(values, dtype=np.float64)
-        if scale is not None:  # dense: P_sigma v, then the factor
-            if block.size >= EINSUM_ENTRIES:
-                for _ in range(sweeps):
-                    values = _dense_product(block, values)
-                    values *= scale
-                    values += reward
-                return values
-            buffer = np.empty_like(values)
-            for _ in range(sweeps):
+        buffer = np.empty_like(values)
+        for sweep in range(1, sweeps + 1):
+            if scale is not None:  # dense: P_sigma v, then the factor
                 np.matmul(block, values, out=buffer)
                 buffer *= scale
                 buffer += reward
-                values, buffer = buffer, values
-            return values
-        buffer = np.empty_like(values)
-        for _ in range(sweeps):  # sparse: r_sigma + (gamma P_sigma) v, one pass
-            np.copyto(buffer, reward)
-            values, buffer = _add_product(block, values, buffer), values
+            else:  # sparse: r_sigma + (gamma P_sigma) v, one pass
+                np.copyto(buffer, reward)
+                _add_product(block, values, buffer)
+            values, buffer = buffer, values
+            if span_stop is not None and sweep & (sweep - 1) == 0 and sweep < sweeps:
+                np.subtract(values, buffer, out=buffer)  # buffer is free until the next sweep writes it
+                high, low = float(buffer.max()), float(buffer.min())
+                if has_terminals:
+                    high, low = max(high, 0.0), min(low, 0.0)
+                if high - low <= span_stop:
+                    break
         return values
 
     def solve(self, actions: np.ndarray, rhs: np.ndarray, gamma: float, states: np.ndarray | None = None):
@@ -366,8 +363,8 @@ class _Kernel:
         if states is not None:
             rows = rows[states]
         if self.dense:
-            block = np.take(self.matrix, rows, axis=0) if states is None else self.matrix[np.ix_(rows, states)]
-            system = -gamma * block
+            system = np.take(self.matrix, rows, axis=0) if states is None else self.matrix[np.ix_(rows, states)]
+            system *= -gamma  # a fresh copy: I - gamma P_sigma built in place, one pass over the block
             system.flat[:: len(rows) + 1] += 1.0
             _, _, x, info = lapack.dgesv(system, np.array(rhs, dtype=np.float64), overwrite_a=True, overwrite_b=True)
             if info != 0:
@@ -612,15 +609,22 @@ def _check_terminates(kernel: _Kernel, actions: np.ndarray) -> None:
     check_terminates(kernel.mdp, policy, "policy_iteration with gamma = 1")
 
 
-def _evaluate(kernel: _Kernel, actions: np.ndarray) -> np.ndarray:
-    """Exact live values of a deterministic policy; with gamma = 1 the clear error when it can loop forever.
+def _evaluate(kernel: _Kernel, actions: np.ndarray, start: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """``(values, error)``: the live values of a deterministic policy, within ``error`` (sup norm).
 
-    With gamma = 1 a policy that can loop forever makes the system singular: the termination check runs when the
-    solve fails or gives absurd values (and once on the final policy), not on every iteration.
+    By one linear solve (``error`` 0: exact up to roundoff), except on a dense kernel of at least
+    :data:`SWEEP_EVALUATION_STATES` live states with gamma < 1, where sweeps from ``start`` are tried first
+    (:func:`_evaluate_by_sweeps`).  With gamma = 1 the clear error when the policy can loop forever: such a policy
+    makes the system singular, and the termination check runs when the solve fails or gives absurd values (and
+    once on the final policy), not on every iteration.
     """
     rhs = kernel.policy_rewards(actions)
     if kernel.gamma < 1.0:
-        return kernel.solve(actions, rhs, kernel.gamma)
+        if kernel.dense and kernel.n_live >= SWEEP_EVALUATION_STATES:
+            found = _evaluate_by_sweeps(kernel, actions, rhs, start)
+            if found is not None:
+                return found
+        return kernel.solve(actions, rhs, kernel.gamma), 0.0
     try:
         values = kernel.solve(actions, rhs, 1.0)
     except (np.linalg.LinAlgError, RuntimeError):
@@ -628,7 +632,40 @@ def _evaluate(kernel: _Kernel, actions: np.ndarray) -> np.ndarray:
     if values is None or not np.all(np.isfinite(values)) or np.max(np.abs(values)) > 1e12 * max(1.0, len(values)):
         _check_terminates(kernel, actions)
         raise np.linalg.LinAlgError("policy_iteration: the policy's linear system is singular")
-    return values
+    return values, 0.0
+
+
+def _evaluate_by_sweeps(kernel: _Kernel, actions: np.ndarray, rhs: np.ndarray, start: np.ndarray | None):
+    r"""A dense policy's values by sweeps :math:`v \leftarrow r_\sigma + \gamma P_\sigma v` and the span bound, or None.
+
+    After a sweep with change ``d``, :math:`V^\sigma` lies within
+    :math:`\frac{\gamma}{1-\gamma}\operatorname{sp}(d)/2` of the sweep's result shifted by
+    :math:`\frac{\gamma}{1-\gamma}\frac{\max d + \min d}{2}` (the span bound of the module docstring, for the
+    one policy's operator; terminals count with change 0).  The sweeps stop once that bound is within
+    ``64 eps max|v| gamma / (1 - gamma)``, the size of the sweeps' own roundoff, and the shifted result is
+    returned with the bound as its error.  On a dense MDP whose rows mix fast (every next state possible) that
+    takes about ten sweeps of ``2 L^2`` flops where the LU factorisation costs ``2 L^3 / 3`` (measured: 1.8 ms
+    against 22 ms for 1,000 states).  When the bound has not got there within :data:`SWEEP_EVALUATION_LIMIT`
+    sweeps (or ``L / 8``, past which the factorisation is cheaper), None: the caller solves exactly.
+    """
+    gamma = kernel.gamma
+    factor = gamma / (1.0 - gamma)
+    block = np.take(kernel.matrix, kernel.policy_rows(actions), axis=0)
+    values = np.zeros(kernel.n_live) if start is None else np.array(start, dtype=np.float64)
+    buffer = np.empty_like(values)
+    for _ in range(min(SWEEP_EVALUATION_LIMIT, kernel.n_live // 8)):
+        np.matmul(block, values, out=buffer)
+        buffer *= gamma
+        buffer += rhs
+        values, buffer = buffer, values
+        np.subtract(values, buffer, out=buffer)
+        high, low = float(buffer.max()), float(buffer.min())
+        if kernel.has_terminals:
+            high, low = max(high, 0.0), min(low, 0.0)
+        error = factor * (high - low) / 2.0
+        if error <= max(1.0, factor) * _roundoff_floor(values):
+            return values + factor * (high + low) / 2.0, error
+    return None
 
 
 def _policy_iteration(kernel: _Kernel, max_iterations: int, keep_history: bool) -> SolveResult:
@@ -639,7 +676,7 @@ def _policy_iteration(kernel: _Kernel, max_iterations: int, keep_history: bool) 
     history = [values] if keep_history else None
     deltas: list[float] = []
     for _ in range(max_iterations):
-        new = _evaluate(kernel, actions)
+        new, error = _evaluate(kernel, actions, values)
         deltas.append(float(np.max(np.abs(new - values))))
         values = new
         if keep_history:
@@ -648,14 +685,15 @@ def _policy_iteration(kernel: _Kernel, max_iterations: int, keep_history: bool) 
         # A gain below the solve's roundoff (about eps * max|V| / (1 - gamma)) is noise: switching on it would
         # cycle among tied actions for ever.
         noise = _roundoff_floor(values) * (min(1.0 / (1.0 - kernel.gamma), 1e4) if kernel.gamma < 1.0 else 1e4)
+        noise = max(noise, 2.0 * error)  # values within `error` put each q within gamma * error
         improved, high = _greedy(q, actions, noise)
         if np.array_equal(improved, actions):
             if kernel.gamma == 1.0:
                 _check_terminates(kernel, actions)
                 bound = 0.0
-            else:  # V^sigma <= V* <= V^sigma + max(T V^sigma - V^sigma) / (1 - gamma)
+            else:  # V^sigma <= V* <= V^sigma + max(T V^sigma - V^sigma) / (1 - gamma), V^sigma within `error`
                 gain = high - q[np.arange(kernel.n_live), actions]
-                bound = float(gain.max(initial=0.0)) / (1.0 - kernel.gamma)
+                bound = float(gain.max(initial=0.0)) / (1.0 - kernel.gamma) + error
             return _finish(kernel, values, "policy_iteration", len(deltas), bound, deltas, True, history, q)
         actions = improved
     raise ValueError(f"policy_iteration did not converge in {max_iterations} iterations (a policy still improved)")
@@ -670,12 +708,17 @@ def _modified_policy_iteration(
     if gamma < 1.0:  # start below V*, so that the iterates increase to it
         values = _lower_start(kernel)
     else:  # the exact value of a policy that ends every episode: also below V*
-        values = _evaluate(kernel, _initial_policy(kernel))
+        values = _evaluate(kernel, _initial_policy(kernel))[0]
     history = [values] if keep_history else None
     deltas: list[float] = []
     bound = math.nan
     actions = np.zeros(kernel.n_live, dtype=np.intp)
     evaluator = None
+    # Puterman's order m_n may vary from step to step (Theorem 6.5.5: from a start with T V_0 >= V_0 the iterates
+    # still increase to V*): a partial evaluation stops early once the span of its last change is within the
+    # stopping rule's, where further sweeps of the same policy move V by a near-constant and cannot tighten the
+    # bound.  The guarantee is the greedy step's.  (gamma = 1 has no span rule: every partial evaluation is full.)
+    span_stop = None if gamma >= 1.0 else math.inf if gamma == 0.0 else 2.0 * epsilon * (1.0 - gamma) / gamma
     for _ in range(max_iterations):
         previous = actions
         actions, new = _greedy(kernel.q(values), actions, 0.0)  # new = T V
@@ -693,7 +736,8 @@ def _modified_policy_iteration(
                            history)
         if evaluator is None or not np.array_equal(actions, previous):  # P_sigma is rebuilt only when sigma moves
             evaluator = kernel.policy_operator(actions)
-        new = kernel.sweep_policy(evaluator, new, evaluation_sweeps)  # partial evaluation of the greedy policy
+        # partial evaluation of the greedy policy, stopped once a sweep of it alone would meet the stopping rule
+        new = kernel.sweep_policy(evaluator, new, evaluation_sweeps, span_stop, kernel.has_terminals)
         deltas.append(float(np.max(np.abs(new - values))))
         values = new
         if keep_history:

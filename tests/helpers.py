@@ -39,3 +39,25 @@ def random_mdp(seed: int = 0, n_states: int = 5, n_actions: int = 3, gamma: floa
     terminal = np.zeros(n_states, dtype=bool)
     terminal[-1] = True
     return TabularMDP(transitions, rewards, gamma, initial, terminal)
+
+
+def wide_mdp(seed: int = 0, n_states: int = 14, n_actions: int = 11) -> TabularMDP:
+    """A random MDP with many actions (A - 1 > 8) and wide next-state supports (K up to S): both binary-search paths."""
+    rng = np.random.default_rng(seed)
+    transitions = rng.random((n_states, n_actions, n_states)) * (rng.random((n_states, n_actions, n_states)) < 0.7)
+    transitions[:, :, 0] += 1e-3  # every row reaches the terminal state 0
+    transitions /= transitions.sum(axis=2, keepdims=True)
+    transitions[0] = 0.0
+    transitions[0, :, 0] = 1.0
+    rewards = rng.normal(size=(n_states, n_actions, n_states))
+    rewards[0] = 0.0
+    initial = rng.dirichlet(np.ones(n_states))
+    return TabularMDP(transitions, rewards, 1.0, initial, np.arange(n_states) == 0)
+
+
+def sparse_policy(mdp, seed: int) -> np.ndarray:
+    """A random policy with some zero-probability actions (ties in the cumulative sums)."""
+    policy = random_policy(mdp, seed=seed)
+    policy[np.random.default_rng(seed).random(policy.shape) < 0.3] = 0.0
+    policy[:, 0] += 1e-3
+    return policy / policy.sum(axis=1, keepdims=True)

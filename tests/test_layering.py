@@ -37,6 +37,7 @@ LAYERS: dict[str, int] = {
     "policies": 2,
     "trajectories": 2,
     "sampling": 2,
+    "rollout_kernels": 2,  # numba: imported by sampling on the first batch
     "values": 2,
     "objective": 2,
     "envs": 2,
@@ -70,13 +71,13 @@ LAYERS: dict[str, int] = {
 #: Third-party modules that may be imported inside a function (an optional dependency, or a heavy one that a
 #: torch-free or matplotlib-free path must not pay for); each such import carries a comment saying why.
 OPTIONAL_IMPORTS = {
-    "gymnasium", "torch", "matplotlib", "tqdm", "trl", "transformers", "tokenizers", "datasets", "IPython",
+    "gymnasium", "torch", "matplotlib", "tqdm", "trl", "transformers", "tokenizers", "datasets", "IPython", "numba",
 }
 #: Standard-library modules that exist on POSIX only (the grader's sandbox imports them where it needs them).
 POSIX_ONLY = {"fcntl", "resource", "ctypes"}  # ctypes: prctl, a Linux call
 
 #: What ``import reinforce_edu`` must not pull in.
-HEAVY_MODULES = ("torch", "matplotlib", "sympy", "hypothesis", "gymnasium")
+HEAVY_MODULES = ("torch", "matplotlib", "sympy", "hypothesis", "gymnasium", "numba")
 
 
 def module_name(path: Path) -> str:
@@ -263,7 +264,7 @@ def test_the_layering_test_sees_a_circle_and_an_upward_arrow():
 
 @pytest.mark.parametrize("heavy", HEAVY_MODULES)
 def test_import_is_light(heavy):
-    """``import reinforce_edu`` loads the exact core only: no torch, matplotlib, sympy, hypothesis or gymnasium."""
+    """``import reinforce_edu`` loads the exact core only (none of the HEAVY_MODULES: torch, numba, ...)."""
     code = f"import sys, reinforce_edu; print({heavy!r} in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "False", f"import reinforce_edu imported {heavy}"

@@ -1,7 +1,9 @@
 """Tests of reinforce_edu.sampling: the one inverse-CDF draw, the reference loop and the batched rollout.
 
 The samplers are tested equal draw for draw: ``sample_action`` against ``sample_actions``, and one
-episode of ``rollout_batch`` against ``sample_trajectory`` given the same seed.  Statistical checks use
+episode of ``rollout_batch`` against ``sample_trajectory`` given the same seed.  Every test here runs twice,
+with ``rollout_batch``'s compiled step loop (numba) and with its numpy path (the fallback where numba cannot
+be imported); ``tests/test_rollout_kernels.py`` compares the two on large batches.  Statistical checks use
 bounds from the exact variance with a false-failure probability below 1e-6 per test; seeds are fixed.
 """
 
@@ -11,9 +13,10 @@ import time
 
 import numpy as np
 import pytest
-from helpers import random_mdp, random_policy
+from helpers import random_mdp, random_policy, sparse_policy, wide_mdp
 from scipy.stats import chisquare
 
+from reinforce_edu import sampling
 from reinforce_edu.gridworld import LEFT, RIGHT, UP, figure1_world, maze_world, open_grid_world, slippery_world
 from reinforce_edu.mdp import TabularMDP
 from reinforce_edu.policies import deterministic_policy, uniform_policy
@@ -27,6 +30,17 @@ from reinforce_edu.sampling import (
     sample_trajectory,
 )
 from reinforce_edu.trajectories import DEFAULT_MAX_STEPS, Trajectory, check_trajectory, trajectory_probability
+
+
+@pytest.fixture(autouse=True, params=["compiled", "numpy"])
+def engine(request, monkeypatch):
+    """Run the test with the compiled step loop, then with the numpy path (numba made unavailable)."""
+    if request.param == "numpy":
+        monkeypatch.setattr(sampling, "_KERNELS", False)
+    else:
+        assert sampling._compiled_kernels() is not None, "numba is a dependency: the compiled loop must load"
+    return request.param
+
 
 # Two-sided normal tail of z = 6 is 2e-9: with at most 100 comparisons per test
 # the chance that a correct implementation fails a test is below 1e-6.
@@ -335,28 +349,6 @@ def test_rollout_batch_errors():
 
 
 # ------------------------------------------------ the draw order of a batch, and sparse / wide worlds
-def wide_mdp(seed: int = 0, n_states: int = 14, n_actions: int = 11) -> TabularMDP:
-    """A random MDP with many actions (A - 1 > 8) and wide next-state supports (K up to S): both binary-search paths."""
-    rng = np.random.default_rng(seed)
-    transitions = rng.random((n_states, n_actions, n_states)) * (rng.random((n_states, n_actions, n_states)) < 0.7)
-    transitions[:, :, 0] += 1e-3  # every row reaches the terminal state 0
-    transitions /= transitions.sum(axis=2, keepdims=True)
-    transitions[0] = 0.0
-    transitions[0, :, 0] = 1.0
-    rewards = rng.normal(size=(n_states, n_actions, n_states))
-    rewards[0] = 0.0
-    initial = rng.dirichlet(np.ones(n_states))
-    return TabularMDP(transitions, rewards, 1.0, initial, np.arange(n_states) == 0)
-
-
-def sparse_policy(mdp, seed: int) -> np.ndarray:
-    """A random policy with some zero-probability actions (ties in the cumulative sums)."""
-    policy = random_policy(mdp, seed=seed)
-    policy[np.random.default_rng(seed).random(policy.shape) < 0.3] = 0.0
-    policy[:, 0] += 1e-3
-    return policy / policy.sum(axis=1, keepdims=True)
-
-
 def reference_batch(mdp, policy, n, seed, horizon):
     """The documented draw order of ``rollout_batch``, written as plain loops over ``sample_action``.
 
@@ -460,3 +452,21 @@ def test_the_vectorised_draws_are_the_inverse_cdf_rule(width):
     u[1000:1100] = 0.0
     drawn = _count_table(cdf[:, :-1])(rows, u)
     np.testing.assert_array_equal(drawn, sample_actions(cdf[rows], u))
+
+
+
+@pytest.mark.parametrize("n, T", [(1, 0), (3, 5), (4096, 100), (16384, 100), (70000, 100)])
+def test_a_batch_is_four_disjoint_c_contiguous_arrays_in_blocks_of_bounded_size(n, T):
+    states, actions, rewards, mask = sampling._batch_block(n, T, np.float64)
+    arrays = (states, actions, rewards, mask)
+    assert [a.shape for a in arrays] == [(n, T + 1), (n, T), (n, T), (n, T)]
+    assert [a.dtype for a in arrays] == [np.int64, np.int64, np.float64, np.bool_]
+    assert all(a.flags.c_contiguous and a.flags.writeable for a in arrays)
+    for i, a in enumerate(arrays):  # no two overlap
+        for b in arrays[i + 1:]:
+            assert not np.shares_memory(a, b)
+    blocks = {id(a.base): a.base.nbytes for a in arrays}
+    for a in arrays:  # a block holds several arrays only within the bound; a bigger array has its own
+        together = sum(b.nbytes for b in arrays if b.base is a.base)
+        assert together == blocks[id(a.base)]
+        assert together <= sampling._BLOCK_BYTES or together == a.nbytes

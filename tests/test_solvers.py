@@ -24,6 +24,7 @@ from reinforce_edu.gridworld import (
     corridor_world,
     figure1_world,
     maze_world,
+    open_grid_world,
     slippery_world,
 )
 from reinforce_edu.mdp import TabularMDP
@@ -399,3 +400,95 @@ def test_optimal_return_is_the_start_average_of_v_star():
     assert optimal_return(world) == pytest.approx(3.0 - 3.0)
     mdp = random_mdp(9, 6, 3, 0.9)
     assert optimal_return(mdp) == pytest.approx(float(mdp.initial @ solve(mdp, "value_iteration").values), abs=1e-9)
+
+
+# ------------------------------------------------ modified policy iteration: partial evaluations that stop early
+@pytest.mark.parametrize("dense", [True, False])
+def test_a_partial_evaluation_stops_at_the_first_checked_sweep_whose_span_is_small_enough(dense):
+    """sweep_policy with span_stop equals plain sweeps up to the first power-of-two sweep whose change has a span
+    <= span_stop (terminals counted with change 0), and stops there; without span_stop it runs every sweep."""
+    mdp = random_mdp(3, n_states=30, gamma=0.9) if dense else open_grid_world(10, gamma=0.9).to_mdp()
+    kernel = solvers._Kernel(mdp)
+    assert kernel.dense == dense
+    actions = np.zeros(kernel.n_live, dtype=np.intp)
+    operator = kernel.policy_operator(actions)
+    start = np.zeros(kernel.n_live)
+    iterates, values = [start], start
+    for _ in range(20):
+        values = kernel.sweep_policy(operator, values, 1)
+        iterates.append(values)
+    spans = []
+    for k in range(1, 21):
+        change = iterates[k] - iterates[k - 1]
+        high, low = change.max(), change.min()
+        if kernel.has_terminals:
+            high, low = max(high, 0.0), min(low, 0.0)
+        spans.append(high - low)
+    for stop in (spans[0] * 1.01, spans[1] * 1.01, spans[2] * 1.01, spans[3] * 1.01, spans[5] * 1.01, spans[7], 0.0):
+        checked = [k for k in (1, 2, 4, 8, 16) if spans[k - 1] <= stop]
+        expected_sweeps = checked[0] if checked else 20
+        got = kernel.sweep_policy(operator, start, 20, stop, kernel.has_terminals)
+        np.testing.assert_allclose(got, iterates[expected_sweeps], rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(kernel.sweep_policy(operator, start, 20), iterates[20], rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("gamma", [0.0, 0.5, 0.95, 0.999])
+def test_modified_policy_iteration_with_early_stops_still_meets_its_bound(gamma):
+    for seed in range(3):
+        mdp = random_mdp(seed, n_states=25, gamma=gamma)
+        exact = solve(mdp, "policy_iteration").values
+        epsilon = 1e-10 * max(1.0, np.max(np.abs(exact)))  # above the roundoff floor at gamma = 0.999
+        result = solve(mdp, "modified_policy_iteration", epsilon=epsilon)
+        assert result.bound <= epsilon
+        assert np.max(np.abs(result.values - exact)) <= epsilon * (1 + 1e-6)
+
+
+# ------------------------------------------------ policy iteration: dense evaluations by sweeps, with their error
+def dense_mdp(n_states: int, gamma: float, seed: int = 0, slow: bool = False) -> TabularMDP:
+    """Every next state possible (fast mixing), or, with ``slow``, a ring that almost always moves one state on."""
+    rng = np.random.default_rng(seed)
+    transitions = rng.random((n_states, 3, n_states))
+    if slow:
+        transitions *= 1e-6
+        for s in range(n_states):
+            transitions[s, :, (s + 1) % n_states] = 1.0
+    transitions /= transitions.sum(axis=2, keepdims=True)
+    rewards = rng.random((n_states, 3)) * 10
+    return TabularMDP(transitions, rewards, gamma, np.full(n_states, 1 / n_states), np.zeros(n_states, bool))
+
+
+@pytest.mark.parametrize("gamma", [0.5, 0.95, 0.999])
+def test_a_dense_evaluation_by_sweeps_is_within_its_error_of_the_exact_solve(gamma):
+    kernel = solvers._Kernel(dense_mdp(120, gamma))
+    assert kernel.dense and kernel.n_live >= solvers.SWEEP_EVALUATION_STATES
+    for seed in range(3):
+        actions = np.random.default_rng(seed).integers(0, 3, kernel.n_live)
+        rhs = kernel.policy_rewards(actions)
+        exact = kernel.solve(actions, rhs, gamma)
+        found = solvers._evaluate_by_sweeps(kernel, actions, rhs, None)
+        assert found is not None  # every next state possible: the sweeps reach their floor fast
+        values, error = found
+        assert 0.0 <= error <= 64 * np.finfo(float).eps * np.max(np.abs(values)) * max(1.0, gamma / (1 - gamma)) * 1.01
+        assert np.max(np.abs(values - exact)) <= error + 1e-12 * np.max(np.abs(exact))
+        assert solvers._evaluate(kernel, actions)[1] == error
+
+
+def test_a_slowly_mixing_dense_policy_is_solved_exactly_instead():
+    mdp = dense_mdp(100, 0.99, slow=True)
+    kernel = solvers._Kernel(mdp)
+    actions = np.zeros(kernel.n_live, dtype=np.intp)
+    rhs = kernel.policy_rewards(actions)
+    assert solvers._evaluate_by_sweeps(kernel, actions, rhs, None) is None  # the span shrinks about 1% a sweep
+    values, error = solvers._evaluate(kernel, actions)
+    assert error == 0.0 and np.array_equal(values, kernel.solve(actions, rhs, 0.99))
+
+
+@pytest.mark.parametrize("slow", [False, True])
+def test_policy_iteration_on_dense_mdps_agrees_with_value_iteration_and_states_its_error(slow):
+    for gamma in (0.9, 0.999):
+        mdp = dense_mdp(90, gamma, seed=4, slow=slow)
+        exact = solve(mdp, "policy_iteration")
+        swept = solve(mdp, "value_iteration", epsilon=1e-9 * np.max(np.abs(exact.values)), max_iterations=100_000)
+        assert np.max(np.abs(exact.values - swept.values)) <= exact.bound + swept.bound + 1e-12
+        assert exact.bound <= 1e-10 * np.max(np.abs(exact.values))
+        assert np.array_equal(exact.greedy_actions, swept.greedy_actions)
