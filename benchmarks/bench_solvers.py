@@ -9,7 +9,7 @@ tie-broken policy (computed on first access, outside the ratio, and a second rat
 largest relative difference in V* (both solvers asked for ||V - V*|| <= 1e-10 * max|V*|).  Then the 100x100
 grid's time and peak memory, and J and the surrogate on the 50x50 grid at horizon 100.
 
-    python benchmarks/bench_solvers.py            # the full run (a few minutes)
+    python benchmarks/bench_solvers.py            # the full run (about 40 s on 2 cores)
     python benchmarks/bench_solvers.py --quick    # a smoke run: the small rows only
 
 Needs the ``bench`` extra (``pip install -e ".[bench]"``: quantecon).
@@ -78,8 +78,12 @@ def best_time(call, repeats: int) -> tuple[float, object]:
     return best, out
 
 
-def run_row(label: str, mdp: TabularMDP, ddp: DiscreteDP, method: str, repeats: int, scale: float) -> dict:
-    """Interleaved repeats (ours, QuantEcon, ours, QuantEcon, ...) and the median of each: the load drifts."""
+def run_row(label: str, mdp: TabularMDP, ddp: DiscreteDP, method: str, repeats: int, scale: float,
+            once: bool = False) -> dict:
+    """Interleaved repeats (ours, QuantEcon, ours, QuantEcon, ...) and the median of each: the load drifts.
+
+    With ``once``, QuantEcon is timed once (a run of many seconds: its norm rule's sweeps at gamma near 1).
+    """
     epsilon = 1e-10 * scale
     ours_kwargs = {} if method == "policy_iteration" else {"epsilon": epsilon}
     # QuantEcon's epsilon gives ||v - v*|| <= epsilon / 2 (its span and norm rules); ask it for the same accuracy.
@@ -98,7 +102,7 @@ def run_row(label: str, mdp: TabularMDP, ddp: DiscreteDP, method: str, repeats: 
         ours.policy  # Q* and the tie-broken policy, computed on first access
         ours_times.append(middle - start)
         policy_times.append(time.perf_counter() - middle)
-        if not capped:  # a capped QuantEcon run takes minutes on the big grids: once is enough
+        if not capped and not (once and qe_times):  # a capped or slow QuantEcon run: once is enough
             start = time.perf_counter()
             theirs = ddp.solve(QUANTECON_METHODS[method], **qe_kwargs)
             qe_times.append(time.perf_counter() - start)
@@ -111,7 +115,7 @@ def run_row(label: str, mdp: TabularMDP, ddp: DiscreteDP, method: str, repeats: 
            "relative_difference": difference, "iterations": (ours.iterations, int(theirs.num_iter)),
            "quantecon_capped": capped}
     print(f"| {label:<28} | {SHORT[method]:<3} | {ours_time * 1e3:10.2f} | {qe_time * 1e3:10.2f}"
-          f"{' (cap)' if capped else ''} | {row['ratio']:6.3f} | {policy_time * 1e3:8.2f} | "
+          f"{' (cap)' if capped else ' (once)' if once else ''} | {row['ratio']:6.3f} | {policy_time * 1e3:8.2f} | "
           f"{row['ratio_with_policy']:6.3f} | {difference:9.1e} | {ours.iterations:>6} / {int(theirs.num_iter):<6} |",
           flush=True)
     return row
@@ -124,7 +128,8 @@ def main() -> None:
     repeats = 3 if args.quick else 5
     print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} CPUs)")
     print(f"times in ms, medians of {repeats} interleaved calls ({SHORT_ROW_REPEATS} for rows under "
-          f"{SHORT_ROW_SECONDS * 1e3:.0f} ms; QuantEcon once when it hits its PI cap); "
+          f"{SHORT_ROW_SECONDS * 1e3:.0f} ms; QuantEcon once when it hits its PI cap "
+          "or its VI takes seconds); "
           "ours = V* and its bound, the policy left to first access; +policy = that first access (Q* and the "
           "tie-break toward ending soonest), not in the ratio; QuantEcon's time includes its greedy sigma; "
           "ratio = ours / QuantEcon; diff = max |V_ours - V_QE| / max |V*|; iterations ours / QuantEcon")
@@ -147,10 +152,9 @@ def main() -> None:
         scale = float(np.max(np.abs(solve(mdp).values)))  # also a warm-up of both solvers
         ddp.solve("modified_policy_iteration")
         for method in QUANTECON_METHODS:
+            # QuantEcon's norm rule needs ~log(eps (1 - gamma)) / log(gamma) sweeps: seconds to a minute here
             slow = method == "value_iteration" and not sparse_form and mdp.gamma > 0.95 and mdp.n_states > 200
-            if slow:  # QuantEcon's norm rule needs ~log(eps (1 - gamma)) / log(gamma) sweeps: minutes
-                continue
-            rows.append(run_row(label, mdp, ddp, method, repeats, scale))
+            rows.append(run_row(label, mdp, ddp, method, repeats, scale, once=slow))
     worst = max(rows, key=lambda r: r["ratio"])
     with_policy = max(rows, key=lambda r: r["ratio_with_policy"])
     print(f"largest ratio: {worst['ratio']:.3f} ({worst['mdp']}, {worst['method']}); largest ratio with policy: "
