@@ -198,16 +198,17 @@ def rollout_batch(
     :func:`sample_trajectory`, in the same order, so one episode equals the reference loop (tested), and the
     generator is left where ``n`` reference draws would leave it.
 
-    How it is fast.  The tables are built once per call: the cumulative probabilities of ``policy`` and, from
+    How it is fast.  The tables are built once: the cumulative probabilities of ``policy`` (per call) and, from
     ``mdp.transition_matrix``, of the support of every :math:`P(\cdot \mid s, a)` (at most ``K`` entries, 3 in
-    a slippery grid), so a step costs the same whatever the number of states (sparse worlds of :math:`10^4`
-    states included).  The step loop is compiled (:mod:`reinforce_edu.rollout_kernels`, numba): each running
-    episode's two draws are the inverse-CDF rule of :func:`sample_actions` (the number of cumulative
-    probabilities ``<= u``) on its rows of the tables, with the uniforms drawn from ``seed``'s generator itself,
-    and each step records one position per running episode; the padded output is then written row by row, into
-    C-contiguous views of one allocation.  Where numba cannot be imported, a numpy version with the same draws
-    runs instead (:func:`_rollout_numpy`: a few array operations over the running episodes per step, tested
-    equal to the compiled loop).
+    a slippery grid; once per MDP, kept in its cache), so a step costs the same whatever the number of states
+    (sparse worlds of :math:`10^4` states included).  The step loop is compiled
+    (:mod:`reinforce_edu.rollout_kernels`, numba): each running episode's two draws are the inverse-CDF rule
+    of :func:`sample_actions` (the number of cumulative probabilities ``<= u``) on its rows of the tables, with
+    the uniforms drawn from ``seed``'s generator itself, and each step records one position per running
+    episode; the padded output is then written row by row, into C-contiguous views of as few allocations as
+    fit in 32 MiB each (:func:`_batch_block`).  Where numba cannot be imported, a numpy version with the same
+    draws runs instead (:func:`_rollout_numpy`: a few array operations over the running episodes per step,
+    tested equal to the compiled loop).
     """
     mdp = as_mdp(world)
     policy = mdp.check_policy(policy)

@@ -70,3 +70,14 @@ def test_the_compiled_loop_raises_the_same_error_for_an_episode_that_does_not_en
     always_left = deterministic_policy(world, [LEFT] * 16)  # bumps into the left wall for ever
     with pytest.raises(ValueError, match=r"episode 0 did not terminate within max_steps = 25 steps \(it is at "):
         rollout_batch(world, always_left, 5, seed=0, max_steps=25)
+
+
+@pytest.mark.parametrize("bit_generator", [np.random.MT19937, np.random.Philox, np.random.SFC64, np.random.PCG64DXSM])
+def test_any_bit_generator_gives_the_numpy_paths_batch(bit_generator, monkeypatch):
+    mdp = slippery_world().to_mdp()
+    policy = uniform_policy(mdp)
+    compiled_rng, numpy_rng = np.random.Generator(bit_generator(5)), np.random.Generator(bit_generator(5))
+    compiled = rollout_batch(mdp, policy, 500, seed=compiled_rng, horizon=30)
+    monkeypatch.setattr(sampling, "_KERNELS", False)
+    assert_same_batch(compiled, rollout_batch(mdp, policy, 500, seed=numpy_rng, horizon=30))
+    assert compiled_rng.random() == numpy_rng.random()
