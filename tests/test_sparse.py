@@ -32,6 +32,7 @@ from reinforce_edu.objective import (
 )
 from reinforce_edu.occupancy import expected_visits, final_state_distribution, return_variance
 from reinforce_edu.policies import deterministic_policy, softmax_policy
+from reinforce_edu.sampling import rollout_batch, sample_trajectory
 from reinforce_edu.trajectories import (
     Trajectory,
     check_trajectory,
@@ -565,3 +566,14 @@ def test_a_sparse_mdp_survives_pickle_and_deepcopy():
         assert expected_return(clone, policy, 6) == expected_return(mdp, policy, 6)
         with pytest.raises(AttributeError, match="immutable"):
             clone.gamma = 0.5
+
+
+@pytest.mark.parametrize("name, dense, sparse", PAIRS, ids=IDS)
+def test_sampling_is_the_same_on_both_forms_draw_for_draw(name, dense, sparse):
+    policy = random_policy(dense, seed=5)
+    for seed in range(3):
+        a = rollout_batch(dense, policy, 200, seed=seed, horizon=12)
+        b = rollout_batch(sparse, policy, 200, seed=seed, horizon=12)
+        for field in ("states", "actions", "rewards", "mask", "terminated", "lengths"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+        assert sample_trajectory(dense, policy, seed, horizon=12) == sample_trajectory(sparse, policy, seed, horizon=12)
