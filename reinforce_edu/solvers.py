@@ -13,8 +13,8 @@ The optimal values solve (equation ``eq-bellman-general``)
     is strictly better, and stop when no state switches.  Exact (up to roundoff): a finite number of
     iterations, no tolerance.  On a dense MDP of 64 states or more with :math:`\gamma < 1`, the evaluation first
     tries sweeps of the policy, which on fast-mixing MDPs reach their roundoff floor in about ten (far cheaper
-    than the factorisation), and falls back to the solve when they do not; their span bound is added to
-    ``bound``.
+    than the factorisation), and falls back to the solve when they do not; their span bound ``e`` then enters
+    ``bound`` (as ``e + 2 gamma e / (1 - gamma)``).
 ``"modified_policy_iteration"`` (Puterman and Shin 1978)
     A greedy step, then ``evaluation_sweeps`` backups of the greedy policy instead of the exact solve;
     the same stopping rule and guarantee as value iteration.
@@ -691,9 +691,13 @@ def _policy_iteration(kernel: _Kernel, max_iterations: int, keep_history: bool) 
             if kernel.gamma == 1.0:
                 _check_terminates(kernel, actions)
                 bound = 0.0
-            else:  # V^sigma <= V* <= V^sigma + max(T V^sigma - V^sigma) / (1 - gamma), V^sigma within `error`
+            else:  # V^sigma <= V* <= V^sigma + max(T V^sigma - V^sigma) / (1 - gamma)
+                # With V^sigma known within `error`, each side of the gain T V - T_sigma V moves by at most
+                # gamma * error, and the returned values by error:
+                # V* - V <= (gain + 2 gamma error) / (1 - gamma) + error
                 gain = high - q[np.arange(kernel.n_live), actions]
-                bound = float(gain.max(initial=0.0)) / (1.0 - kernel.gamma) + error
+                g = kernel.gamma
+                bound = (float(gain.max(initial=0.0)) + 2.0 * g * error) / (1.0 - g) + error
             return _finish(kernel, values, "policy_iteration", len(deltas), bound, deltas, True, history, q)
         actions = improved
     raise ValueError(f"policy_iteration did not converge in {max_iterations} iterations (a policy still improved)")
