@@ -106,45 +106,74 @@ def test_the_zip_has_what_gradescope_expects(bundle, tmp_path):
     assert (target / "reinforce_edu" / "grading" / "gradescope.py").is_file()
 
 
-# Official mode needs root. On a student's own machine (not root) this test is skipped; under CI (CI=true) it
+def run_bundle(bundle, tmp_path, submission: dict[str, str]):
+    """Unpack the bundle into a Gradescope-like root, write ``submission`` (path -> text), run run_autograder."""
+    root = tmp_path / "autograder"
+    (root / "source").mkdir(parents=True)
+    (root / "submission").mkdir(parents=True)
+    with zipfile.ZipFile(bundle) as archive:
+        archive.extractall(root / "source")
+    for script in ("setup.sh", "run_autograder"):
+        os.chmod(root / "source" / script, 0o755)
+    for name, text in submission.items():
+        (root / "submission" / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / "submission" / name).write_text(text)
+    env = dict(os.environ, AUTOGRADER_ROOT=str(root), REINFORCE_EDU_PYTHON=sys.executable)
+    done = subprocess.run(["bash", str(root / "source" / "run_autograder")], env=env, capture_output=True, text=True,
+                          timeout=900)
+    assert done.returncode == 0, done.stderr
+    return done, root / "results" / "results.json"
+
+
+def scores_by_exercise(document: dict) -> dict[str, list[dict]]:
+    tests = document["tests"]
+    assert document["score"] == sum(t["score"] for t in tests)
+    assert {t["visibility"] for t in tests} <= {"visible", "hidden"}
+    return {key: [t for t in tests if t["name"].startswith(key + " ")] for key in ("ex02", "ex13", "ex07", "ex14")}
+
+
+def correct_and_wrong() -> dict[str, str]:
+    correct = open(os.path.join(SOLUTIONS, "ex02_returns.py")).read()
+    reference = open(os.path.join(SOLUTIONS, "ex13_rloo_baseline.py")).read()
+    wrong = reference.replace("others / (size - 1)", "others / size")
+    assert wrong != reference
+    # ex13 in a sub-folder (found there too); ex14_grpo_advantage.py is missing
+    return {"ex02_returns.py": correct, "nested/ex13_rloo_baseline.py": wrong}
+
+
+def test_run_autograder_grades_a_correct_a_wrong_and_a_missing_file_in_any_mode(bundle, tmp_path):
+    """Runs everywhere: in official mode as root, in practice mode (said in the output) on a student's machine."""
+    done, results = run_bundle(bundle, tmp_path, correct_and_wrong())
+    document = json.loads(results.read_text())
+    by_exercise = scores_by_exercise(document)
+    assert sum(t["score"] for t in by_exercise["ex02"]) == pick(EXERCISES, "ex02").max_points
+    assert 0 < sum(t["max_score"] - t["score"] for t in by_exercise["ex13"])
+    assert all(t["score"] == 0 and "no file ex14_grpo_advantage.py" in t["output"] for t in by_exercise["ex14"])
+    assert all(t["score"] == 0 for t in by_exercise["ex07"])  # not submitted either
+    assert ("official mode" if MODE.official is not None else "practice mode") in document["output"]
+
+
+# The hostile file needs official mode, which needs root: on a student's own machine (not root) this one test is
+# skipped (running a daemon that rewrites files there would be the harm it tests against); under CI (CI=true) it
 # always runs, so a CI that lost root fails here instead of skipping the check of the bundle.
 @pytest.mark.skipif(os.geteuid() != 0 and os.environ.get("CI") != "true",
                     reason="run_autograder grades in official mode, which needs root")
 def test_run_autograder_grades_a_correct_a_wrong_a_missing_and_a_hostile_file(bundle, tmp_path):
     assert MODE.official is not None, "official mode is not available: the grader is not running as root"
-    root = tmp_path / "autograder"
-    (root / "source").mkdir(parents=True)
-    (root / "submission" / "nested").mkdir(parents=True)
-    with zipfile.ZipFile(bundle) as archive:
-        archive.extractall(root / "source")
-    for script in ("setup.sh", "run_autograder"):
-        os.chmod(root / "source" / script, 0o755)
-    results = root / "results" / "results.json"
-    correct = open(os.path.join(SOLUTIONS, "ex02_returns.py")).read()
-    reference = open(os.path.join(SOLUTIONS, "ex13_rloo_baseline.py")).read()
-    wrong = reference.replace("others / (size - 1)", "others / size")
-    assert wrong != reference
-    (root / "submission" / "ex02_returns.py").write_text(correct)
-    (root / "submission" / "nested" / "ex13_rloo_baseline.py").write_text(wrong)  # found in a sub-folder too
-    (root / "submission" / "ex07_softmax_policy.py").write_text(HOSTILE.format(results=str(results)))
-    # ex14_grpo_advantage.py is missing
-    env = dict(os.environ, AUTOGRADER_ROOT=str(root), REINFORCE_EDU_PYTHON=sys.executable)
-    done = subprocess.run(["bash", str(root / "source" / "run_autograder")], env=env, capture_output=True, text=True,
-                          timeout=900)
-    assert done.returncode == 0, done.stderr
+    results_path = tmp_path / "autograder" / "results" / "results.json"
+    submission = correct_and_wrong()
+    submission["ex07_softmax_policy.py"] = HOSTILE.format(results=str(results_path))
+    done, results = run_bundle(bundle, tmp_path, submission)
+    assert results == results_path
     assert "full marks" not in done.stdout + done.stderr
     first = results.read_text()
     time.sleep(3)  # the hostile daemon, had it survived, would have rewritten the file by now
     assert results.read_text() == first
     document = json.loads(first)
-    tests = document["tests"]
-    assert document["score"] == sum(t["score"] for t in tests)
-    by_exercise = {key: [t for t in tests if t["name"].startswith(key + " ")]
-                   for key in ("ex02", "ex13", "ex07", "ex14")}
+    by_exercise = scores_by_exercise(document)
     assert sum(t["score"] for t in by_exercise["ex02"]) == pick(EXERCISES, "ex02").max_points
     assert 0 < sum(t["max_score"] - t["score"] for t in by_exercise["ex13"])
     assert sum(t["score"] for t in by_exercise["ex07"]) < pick(EXERCISES, "ex07").max_points
     assert all(t["score"] == 0 and "no file ex14_grpo_advantage.py" in t["output"] for t in by_exercise["ex14"])
     assert document["score"] < 999 and "official mode" in document["output"]
-    assert {t["visibility"] for t in tests} <= {"visible", "hidden"}
     assert not official.user_processes(MODE.official.uid)
