@@ -70,6 +70,21 @@ def uniform_rate(seconds: float = 1.0) -> float:
     return count / (time.perf_counter() - start)
 
 
+def notes_episode(env, policy, generator: torch.Generator, seed: int | None) -> int:
+    """One episode sampled as the notes' loop samples it (one policy call, one multinomial, one env.step per step);
+    returns its number of steps.  ``benchmarks/bench_rollout.py`` times the same loop."""
+    state, _ = env.reset(seed=seed)
+    steps, done = 0, False
+    while not done:
+        with torch.no_grad():
+            probs = torch.softmax(policy(state), dim=-1)
+        action = torch.multinomial(probs, 1, generator=generator).item()
+        state, _, terminated, truncated, _ = env.step(action)
+        done = terminated or truncated
+        steps += 1
+    return steps
+
+
 def notes_style_sampling(world, policy: PolicyNetwork, episodes: int, seed: int = 0) -> tuple[int, float]:
     """Sampling only, exactly as the notes' loop samples: one policy call and one env.step per step."""
     env = TabularEnv(world, max_steps=100)
@@ -77,15 +92,7 @@ def notes_style_sampling(world, policy: PolicyNetwork, episodes: int, seed: int 
     steps, start = 0, time.perf_counter()
     with torch_single_thread():
         for episode in range(episodes):
-            state, _ = env.reset(seed=seed if episode == 0 else None)
-            done = False
-            while not done:
-                with torch.no_grad():
-                    probs = torch.softmax(policy(state), dim=-1)
-                action = torch.multinomial(probs, 1, generator=generator).item()
-                state, _, terminated, truncated, _ = env.step(action)
-                done = terminated or truncated
-                steps += 1
+            steps += notes_episode(env, policy, generator, seed if episode == 0 else None)
     return steps, time.perf_counter() - start
 
 

@@ -31,6 +31,7 @@ import time
 
 import numpy as np
 import torch
+from bench_reinforce import notes_episode  # the same notes' loop as bench_reinforce.py part (a)
 
 from reinforce_edu.envs import TabularEnv
 from reinforce_edu.gridworld import figure1_world, open_grid_world
@@ -99,15 +100,7 @@ def notes_loop_rate(world, mdp, network: PolicyNetwork, seconds: float) -> float
     steps, episode, start = 0, 0, time.perf_counter()
     with torch_single_thread():
         while time.perf_counter() - start < seconds or episode < 3:
-            state, _ = env.reset(seed=0 if episode == 0 else None)
-            done = False
-            while not done:
-                with torch.no_grad():
-                    probabilities = torch.softmax(network(state), dim=-1)
-                action = torch.multinomial(probabilities, 1, generator=generator).item()
-                state, _, terminated, truncated, _ = env.step(action)
-                done = terminated or truncated
-                steps += 1
+            steps += notes_episode(env, network, generator, 0 if episode == 0 else None)
             episode += 1
     return steps / (time.perf_counter() - start)
 
