@@ -1,0 +1,169 @@
+r"""The book's token task inside Hugging Face TRL (``GRPOTrainer``), checked exactly.
+
+Needs the ``llm`` extra (``pip install reinforce-edu[llm]``: trl, transformers, tokenizers, datasets).  Importing
+this package first calls :func:`use_offline_hub`, which sets the Hugging Face offline variables
+(:data:`OFFLINE_VARIABLES`) before transformers, datasets or trl are imported (they read them at import), so
+nothing here touches the network; models are made from a config, never downloaded.
+
+The package has one module per idea: :mod:`~reinforce_edu.trl_grpo.model` (the tiny model, its tokenizer and the
+exact sums), :mod:`~reinforce_edu.trl_grpo.train` (training with ``GRPOTrainer``),
+:mod:`~reinforce_edu.trl_grpo.crosscheck` (the library's formula for TRL's loss, checked against TRL) and
+:mod:`~reinforce_edu.trl_grpo.analysis` (the exact expected update of each TRL setting).  Every public name is
+also importable from the package itself.
+
+The model and the tokenizer
+---------------------------
+:func:`make_tokenizer` (task -> ``PreTrainedTokenizerFast``): word-level, one word per character of a prompt.
+Token id ``k`` *is* the task's token ``task.vocabulary[k]`` for ``k < V``; ``<pad>``, ``<unk>`` and the prompts'
+other characters follow.  :func:`make_model` (task, seed) -> :class:`AnswerMaskedGPT2LMHeadModel`, a tiny GPT-2
+made from a config, whose output layer has a frozen bias of :data:`MASK_LOGIT` on every non-answer token, so that
+those tokens have probability exactly 0 (float32 and float64 underflow) in generation, in TRL's fused log-probs and
+in the exact sums below.  Every prompt of a task must have the same number of tokens (no left padding).
+
+Exact quantities (no sampling)
+------------------------------
+* :func:`answer_log_probs` (model, tokenizer, task, prompt_id) -> tensor (n_answers,) of
+  :math:`\log \pi_\theta(o \mid x)` for every answer ``task.answers(prompt_id)`` (differentiable).
+* :func:`exact_expected_reward` (model, tokenizer, task) -> float: :math:`J(\theta) = \sum_x w_x \sum_o
+  \pi_\theta(o \mid x) R(x, o)` by enumerating the prefix tree.
+* :func:`answer_scores` -> (probabilities, rewards, lengths, scores) with ``scores[o]`` the flattened
+  :math:`\nabla_\theta \log \pi_\theta(o)` over the model's trainable parameters.
+
+Training with TRL
+-----------------
+:func:`train_grpo` (task, loss_type=..., scale_rewards=..., steps=..., ...) -> :class:`GRPORun` with
+``expected_rewards`` (exact J before training and after every optimizer step, recorded by
+:class:`ExactRewardCallback`), ``sampled_rewards`` (TRL's logged batch mean reward per step) and the trained model.
+:func:`learning_curves` runs several ``loss_type`` settings from the same initial model.
+
+The library's formula for TRL's loss, checked against TRL
+---------------------------------------------------------
+:func:`library_loss` is equation-for-equation the loss below; :func:`trl_loss` drives TRL's own
+``_generate_and_score_completions`` (completions supplied through TRL's ``rollout_func`` hook) and
+``compute_loss``.  :func:`cross_check` (task, loss_type, scale_rewards, num_iterations, ...) -> :class:`CrossCheck`
+(both losses, max |difference| of loss and of every parameter's gradient); :func:`cross_check_table` -> rows for all
+of :data:`LOSS_TYPES` x :data:`SCALE_REWARDS` x ``num_iterations`` in {1, 2} (default task:
+``two_prompt_task()``, one group of 4 per prompt, ``beta = 0.04``; float64 models from :func:`check_models`:
+reference, old = reference + noise, current = old + noise, so ratios differ from 1 and clipping acts).
+:func:`estimator_table` -> rows ``{"loss_type", "scale_rewards", "book estimator" (a name of
+group_estimators.ESTIMATORS or None), "scale (batch 1)", "scale (batch 2)", "constant scale"}``: "this book's
+estimator is TRL's setting X", decided numerically on two fixed batches with different numbers of tokens.
+
+Exact expected update of each TRL setting
+-----------------------------------------
+:func:`exact_setting_analysis` (model, tokenizer, task, loss_type, scale_rewards, group_size, prompt_id) ->
+:class:`SettingAnalysis` (``expected_reward``, ``gradient``, ``expected_update``, ``variance``; properties
+``relative_bias``, ``best_scale``, ``residual_bias``, ``cosine``, ``angle_degrees``, ``total_variance``), by
+enumerating groups (one prompt, one group per batch, on-policy, ``beta = 0``; :func:`trl_coefficients` gives each
+answer's coefficient).  :func:`exact_update_table` -> one row per setting with those numbers and ``follows grad J``.
+:func:`monte_carlo_reward`, :func:`reward_moments` and :func:`bernstein_radius` serve the statistical test of J.
+
+With advantages :math:`A_i = r_i - \bar r_{g(i)}` divided by ``std + 1e-4`` (sample std over the group for
+``scale_rewards="group"``, over the whole batch for ``"batch"``, no division for ``"none"``), ratios
+:math:`\rho_{i,t} = \exp(\log\pi_\theta - \log\pi_{\text{old}})` and the k3 estimator
+:math:`k_{i,t} = e^{\log\pi_{\text{ref}} - \log\pi_\theta} - (\log\pi_{\text{ref}} - \log\pi_\theta) - 1`
+weighted by the ratio (TRL's ``use_bias_correction_kl``, on by default),
+
+.. math::
+
+    \ell_{i,t} = -\min\big(\rho_{i,t} A_i,\ \mathrm{clip}(\rho_{i,t}, 1 - \epsilon_{\text{low}},
+    1 + \epsilon_{\text{high}}) A_i\big) + \beta \rho_{i,t} k_{i,t},
+
+and the loss averages :math:`\ell` over the completion tokens: per answer then over answers (``grpo``), over all
+tokens of the batch (``bnpo``; ``dapo`` too, on one process without gradient accumulation), or as
+:math:`\sum_{i,t} \ell_{i,t} / (B L_{\max})` (``dr_grpo``, :math:`L_{\max}` = ``max_completion_length``).
+"""
+
+from __future__ import annotations
+
+import os
+
+#: The Hugging Face variables that keep transformers, datasets and the hub offline.
+OFFLINE_VARIABLES = {"HF_HUB_OFFLINE": "1", "TRANSFORMERS_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
+
+
+def use_offline_hub() -> None:
+    """Set :data:`OFFLINE_VARIABLES` in ``os.environ``: called before this package imports the Hugging Face stack."""
+    os.environ.update(OFFLINE_VARIABLES)
+
+
+use_offline_hub()
+
+from .analysis import (  # noqa: E402
+    SettingAnalysis,
+    bernstein_radius,
+    exact_setting_analysis,
+    exact_update_table,
+    monte_carlo_reward,
+    reward_moments,
+    trl_coefficients,
+)
+from .crosscheck import (  # noqa: E402
+    CheckModels,
+    CrossCheck,
+    FixedBatch,
+    batch_advantages,
+    batch_rewards,
+    book_update_on_batch,
+    check_models,
+    cross_check,
+    cross_check_table,
+    distinct_length_batches,
+    estimator_table,
+    fixed_batch,
+    library_loss,
+    library_loss_on_batch,
+    perturb,
+    trl_loss_on_batch,
+)
+from .model import (  # noqa: E402
+    LOSS_TYPES,
+    MASK_LOGIT,
+    MODEL_TYPE,
+    PAD,
+    SCALE_REWARDS,
+    STD_EPS,
+    UNK,
+    AnswerMaskedGPT2Config,
+    AnswerMaskedGPT2LMHeadModel,
+    answer_log_probs,
+    answer_scores,
+    exact_expected_reward,
+    make_model,
+    make_tokenizer,
+    prompt_distribution,
+    prompt_token_ids,
+    sequence_log_probs,
+    token_list,
+    trainable_parameters,
+)
+from .train import (  # noqa: E402
+    ExactRewardCallback,
+    GRPORun,
+    grpo_config,
+    learning_curves,
+    make_trainer,
+    prompt_dataset,
+    save_reference,
+    task_reward_function,
+    train_grpo,
+)
+
+__all__ = [
+    "OFFLINE_VARIABLES", "use_offline_hub",
+    # model, tokenizer, exact sums
+    "LOSS_TYPES", "SCALE_REWARDS", "STD_EPS", "MASK_LOGIT", "PAD", "UNK", "MODEL_TYPE",
+    "AnswerMaskedGPT2Config", "AnswerMaskedGPT2LMHeadModel", "token_list", "make_tokenizer", "make_model",
+    "prompt_token_ids", "sequence_log_probs", "answer_log_probs", "prompt_distribution", "exact_expected_reward",
+    "trainable_parameters", "answer_scores",
+    # training
+    "task_reward_function", "prompt_dataset", "ExactRewardCallback", "grpo_config", "make_trainer",
+    "save_reference", "GRPORun", "train_grpo", "learning_curves",
+    # the loss, TRL's and ours
+    "FixedBatch", "fixed_batch", "distinct_length_batches", "batch_rewards", "batch_advantages", "library_loss",
+    "perturb", "CheckModels", "check_models", "library_loss_on_batch", "trl_loss_on_batch", "CrossCheck",
+    "cross_check", "cross_check_table", "book_update_on_batch", "estimator_table",
+    # exact expected update of a TRL setting
+    "trl_coefficients", "SettingAnalysis", "exact_setting_analysis", "exact_update_table", "monte_carlo_reward",
+    "reward_moments", "bernstein_radius",
+]
