@@ -17,6 +17,7 @@ from reinforce_edu.policies import (
     policy_with_probabilities,
     softmax,
     softmax_policy,
+    softmax_score,
     uniform_policy,
 )
 
@@ -135,3 +136,39 @@ def test_policy_with_probabilities_sets_the_chosen_entries_and_spreads_the_rest(
 def test_policy_with_probabilities_rejects_bad_choices(choices, match):
     with pytest.raises(ValueError, match=match):
         policy_with_probabilities(figure1_world(), choices)
+
+
+# ------------------------------------------------------------------------------- softmax_score
+def test_softmax_score_is_the_gradient_of_log_softmax_by_central_differences():
+    logits = np.random.default_rng(3).normal(size=(3, 4))
+    h = 1e-6
+    for s in range(3):
+        for a in range(4):
+            numeric = np.zeros_like(logits)
+            for index in np.ndindex(logits.shape):
+                step = np.zeros_like(logits)
+                step[index] = h
+                numeric[index] = (np.log(softmax_policy(logits + step)[s, a])
+                                  - np.log(softmax_policy(logits - step)[s, a])) / (2 * h)
+            np.testing.assert_allclose(softmax_score(softmax_policy(logits), s, a), numeric, atol=1e-8)
+
+
+def test_softmax_score_batches_pairs_of_any_shape():
+    policy = softmax_policy(np.random.default_rng(4).normal(size=(3, 2)))
+    states, actions = np.array([[0, 2], [2, 1]]), np.array([[1, 0], [1, 1]])
+    batched = softmax_score(policy, states, actions)
+    assert batched.shape == (2, 2, 3, 2)
+    for index in np.ndindex(states.shape):
+        np.testing.assert_array_equal(batched[index], softmax_score(policy, states[index], actions[index]))
+    assert softmax_score(policy, np.zeros(0, int), np.zeros(0, int)).shape == (0, 3, 2)
+
+
+@pytest.mark.parametrize("states, actions, error, match", [
+    ([0, 3], [0, 0], ValueError, r"states\[1\] = 3 is not an index in \[0, 3\)"),
+    ([0, 1], [0, -1], ValueError, r"actions\[1\] = -1 is not an index"),
+    ([0, 1], [0], ValueError, "one shape"),
+    ([0.0, 1.0], [0, 1], TypeError, "states must be integer indices"),
+])
+def test_softmax_score_rejects_bad_pairs(states, actions, error, match):
+    with pytest.raises(error, match=match):
+        softmax_score(np.full((3, 2), 0.5), np.array(states), np.array(actions))
