@@ -64,6 +64,9 @@ class GradeSettings:
         Overrides the seed of the checks that run (with ``only``: replay).
     show_hidden : bool
         Report hidden checks in full (instructors, Gradescope).
+    secret : bytes, optional
+        The official grade's secret: with one, the checks draw their inputs from seeds derived from it, which a
+        student cannot know in advance; ``None`` (practice mode) keeps the fixed, replayable seeds.
     """
 
     limits: Limits = field(default_factory=Limits)
@@ -74,6 +77,7 @@ class GradeSettings:
     only: tuple[str, ...] | None = None
     seed: int | None = None
     show_hidden: bool = False
+    secret: bytes | None = None
 
 
 @dataclass
