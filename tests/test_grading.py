@@ -553,8 +553,10 @@ def test_instructor_mode_writes_one_csv_and_one_json_per_student(tmp_path, capsy
     assert grade_main(["--instructor", str(root), "--out", str(out)]) == 0
     with open(out / "grades.csv") as stream:
         rows = list(csv.reader(stream))
-    assert rows[0] == ["student", "ex02", "ex13", "total", "max"]
-    assert rows[1:] == [["alice", "12", "9", "21", "21"], ["bob", "6", "0", "6", "21"], ["carol", "0", "0", "0", "21"]]
+    assert rows[0] == ["student", "ex02", "ex13", "total", "max", "status", "flags"]
+    assert [row[:5] for row in rows[1:]] == [["alice", "12", "9", "21", "21"], ["bob", "6", "0", "6", "21"],
+                                             ["carol", "0", "0", "0", "21"]]
+    assert {row[5] for row in rows[1:]} == {"graded"} and {row[6] for row in rows[1:]} == {""}
     for student, score in (("alice", 21.0), ("bob", 6.0), ("carol", 0.0)):
         document = json.loads((out / f"{student}.json").read_text())
         assert document["score"] == score == sum(t["score"] for t in document["tests"])

@@ -21,13 +21,18 @@ module             idea
 ``spec``           an exercise as data: functions, checks, points, mistakes
 ``outputs``        reading a student's result as plain numbers, comparing it
 ``cases``          the Python code that rebuilds a check's input
-``exercises/``     the fourteen exercises, one module each: specs, references,
+``exercises/``     the seventeen exercises, one module each: specs, references,
                    known mistakes and checks
-``sandbox``        the student's process: fork, limits, a private pipe
 ``engine``         running checks, shrinking, recognising mistakes
+``child``          the student's process: hard limits, seccomp, the guard, serving calls
+``sandbox``        the grader's side of it: fork or sandbox, deadlines, kill
+``official``       how it is contained: bubblewrap, the student account, the sweep
+``flags``          the library's own implementations, the static scan
 ``grader``         grading files, folders, function objects (``check(key, function)``
-                   in a notebook) and one folder per student (instructor mode)
-``report``         the text table, Gradescope's results.json, CSV
+                   in a notebook)
+``batch``          one grade per folder: the discovery rule, private copies, a class
+``report``         the text table, Gradescope's results.json, CSV, safe text
+``gradescope``     the autograder zip and its run
 ``cli``            the ``grade`` command
 =================  ==========================================================
 
@@ -37,9 +42,10 @@ they live in ``tests/solutions/`` (not installed with the package); see
 ``exercises/README.md`` for how a teacher keeps them private.
 """
 
+from .batch import grade_class
 from .engine import CheckResult, GradeSettings
 from .exercises import EXERCISES
-from .grader import check, exercise_for_file, grade_class, grade_file, grade_functions, grade_paths
+from .grader import check, exercise_for_file, grade_file, grade_functions, grade_paths
 from .report import Report, gradescope_results
 from .sandbox import Limits
 from .spec import Check, Exercise, FunctionSpec, Mistake, pick

@@ -8,25 +8,29 @@ Examples
     reinforce-edu grade exercises/                                  # every exercise file in the folder
     reinforce-edu grade exercises/ --json results.json              # and a Gradescope results.json
     reinforce-edu grade exercises/ex03_trajectory_probability.py --check slippery_worlds --seed 123
-    reinforce-edu grade --instructor submissions/ --out grades/     # one folder per student
+    reinforce-edu grade --instructor submissions/ --out grades/ --exercise ex02 --exercise ex07
+    reinforce-edu grade --instructor submissions/ --secret-file autograder.secret   # Gradescope's hidden inputs
     reinforce-edu grade --list                                      # the exercises and their checks
 
 Exit status: 0 when every check of every graded file passes, 1 when some
-check fails, 2 on a usage error (unknown exercise, missing path).  In
+check fails, 2 on a usage error (unknown exercise, missing path) or when the
+sandbox asked for cannot run here (the message says how to install it).  In
 instructor mode, 0 once the CSV and JSON files are written.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
 
+from .batch import fingerprint, grade_class, load_secret
 from .engine import GradeSettings
 from .exercises import EXERCISES
-from .grader import grade_class, grade_paths
-from .official import detect
+from .grader import grade_paths
+from .official import batch_mode
 from .report import gradescope_results, total_line, write_json
 from .sandbox import Limits
 from .spec import pick
@@ -56,8 +60,15 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                              "write a CSV and one JSON per student")
     parser.add_argument("--out", default="grades", help="output folder of --instructor (default: grades)")
     parser.add_argument("--mode", choices=("auto", "official", "practice"), default="auto",
-                        help="official: student code in an operating-system sandbox (needs root); practice: a forked "
-                             "process as this user; auto (default): official for --instructor when root")
+                        help="official: student code in bubblewrap as the student account, hidden inputs from a "
+                             "secret (needs root); practice: as this user; auto (default): official for "
+                             "--instructor when root")
+    parser.add_argument("--weak-sandbox", action="store_true",
+                        help="where bubblewrap does not work, grade with the weaker sandbox instead of refusing "
+                             "(hard limits and the student account or a seccomp filter; said on every report)")
+    parser.add_argument("--secret-file", metavar="PATH",
+                        help="official mode: draw the hidden inputs from this course secret (for example the "
+                             "autograder.secret that `reinforce-edu gradescope` writes); default: a fresh one")
     parser.add_argument("--list", action="store_true", help="list the exercises and their checks, then exit")
     parser.set_defaults(func=run)
     return parser
@@ -81,7 +92,8 @@ def _settings(args) -> GradeSettings:
     limits = Limits(timeout=args.timeout, memory_mb=args.memory_mb, import_timeout=max(10.0, 2 * args.timeout))
     return GradeSettings(limits=limits, check_budget=args.budget, max_examples=args.max_examples,
                          only=tuple(args.check) if args.check else None, seed=args.seed,
-                         show_hidden=args.show_hidden or args.instructor)
+                         show_hidden=args.show_hidden or args.instructor,
+                         secret=load_secret(args.secret_file) if args.secret_file else None)
 
 
 def list_exercises() -> str:
@@ -114,23 +126,27 @@ def run(args) -> int:
         if args.instructor:
             if len(args.paths) != 1 or not os.path.isdir(args.paths[0]):
                 raise ValueError("--instructor takes one folder that holds one sub-folder per student")
+            if exercises is None:
+                print("no --exercise given: grading the exercises found in the folders (pass --exercise for each "
+                      "exercise of the assignment, so that a missing one scores 0 for everyone)", file=sys.stderr)
             summary = grade_class(args.paths[0], args.out, exercises, settings,
                                   progress=lambda what: print(f"grading {what}", file=sys.stderr, flush=True),
-                                  official={"auto": None, "official": True, "practice": False}[args.mode])
-            width = max(len(h) for h in summary.header)
-            print("  ".join(f"{h:>{width}}" for h in summary.header))
-            for row in summary.rows:
-                print("  ".join(f"{str(v):>{width}}" for v in row))
-            print()
+                                  official={"auto": None, "official": True, "practice": False}[args.mode],
+                                  weak=args.weak_sandbox)
             print(summary.table())
-            print(f"wrote {summary.csv_path}, grades.json and {len(summary.json_paths)} student files in {args.out}")
+            print(f"wrote {summary.csv_path}, summary.csv, grades.json, {len(summary.json_paths)} student files and "
+                  f"their feedback/ in {args.out}")
             return 0
         started = time.monotonic()
-        official = detect(required=True).official if args.mode == "official" else None
-        reports = grade_paths(args.paths, exercises, settings, official=official)
+        mode = batch_mode(True, args.weak_sandbox) if args.mode == "official" else None
+        if mode is not None and settings.secret is None:
+            settings = dataclasses.replace(settings, secret=os.urandom(32))
+            print(f"official mode: hidden inputs from a fresh secret (fingerprint {fingerprint(settings.secret)}, "
+                  "not kept)", file=sys.stderr)
+        reports = grade_paths(args.paths, exercises, settings, mode=mode)
         if not reports:
             raise ValueError(f"no exercise files (named like {EXERCISES[0].filename}) in {', '.join(args.paths)}")
-    except (ValueError, RuntimeError) as error:
+    except (ValueError, RuntimeError, OSError) as error:
         print(f"reinforce-edu grade: error: {error}", file=sys.stderr)
         return 2
     for i, report in enumerate(reports):

@@ -4,24 +4,32 @@ The zip holds what Gradescope's autograder expects at its top level:
 
 ``setup.sh``
     run once, as root, when Gradescope builds the image: installs bubblewrap
-    (for official mode), CPU-only torch, then the package from the wheel in
-    the zip, and creates the ``reinforce-edu-student`` account;
+    and util-linux (official mode needs them: the script fails without them),
+    CPU-only torch, then the package from the wheel in the zip, and creates the
+    ``reinforce-edu-student`` account;
 ``run_autograder``
     run for every submission, as root: grades ``/autograder/submission`` in
-    official mode (see :mod:`reinforce_edu.grading.official`) and writes
+    official mode (see :mod:`reinforce_edu.grading.official`) by the discovery
+    rule of :mod:`reinforce_edu.grading.batch` and writes
     ``/autograder/results/results.json``;
 ``reinforce_edu-<version>-py3-none-any.whl``
     the package (the grader and the library; never the reference solutions of
     ``tests/solutions``);
 ``reinforce_edu_autograder.json``
-    the exercises to grade and the limits.
+    the exercises to grade, the limits, and whether the weaker sandbox is allowed;
+``reinforce_edu_secret.txt``
+    the course secret the hidden inputs are drawn from (made when the bundle is
+    built, unless ``--secret-file`` names one), also written beside the zip
+    (``autograder.secret``) so that an instructor batch with ``--secret-file``
+    draws the same hidden inputs and gives a folder the same grade.
 
 ``run_autograder`` reads ``AUTOGRADER_ROOT`` (default ``/autograder``) and
 ``REINFORCE_EDU_PYTHON`` (default ``python3``), so the bundle can be tested in
 a temporary folder laid out like Gradescope's.  The student's process never
 sees the results folder, the submission folder or the source folder (empty
 folders are mounted over them), and ``results.json`` is written once, by the
-grader, after every check has run.
+grader, after every check has run.  If the sandbox cannot run there,
+``results.json`` says "grader error" and ``run_autograder`` exits with 1.
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ import importlib.metadata
 import io
 import json
 import os
+import secrets
 import shutil
 import stat
 import sys
@@ -40,27 +49,28 @@ import time
 import zipfile
 from typing import Sequence
 
+from .batch import Discovery, _student_timeout, batch_folder, discover, fingerprint, grade_student, load_secret
 from .engine import GradeSettings
 from .exercises import EXERCISES
-from .grader import _student_timeout, batch_folder, grade_student
-from .official import detect
+from .official import batch_mode
 from .report import write_json
 from .sandbox import Limits
 from .spec import Exercise, pick
 
 CONFIG_NAME = "reinforce_edu_autograder.json"
+SECRET_NAME = "reinforce_edu_secret.txt"
 DISTRIBUTION = "reinforce-edu"
 
 SETUP_SH = r"""#!/usr/bin/env bash
 # Gradescope runs this once, as root, when it builds the autograder image.
 set -euo pipefail
 cd "$(dirname "$0")"
-# bubblewrap gives student code its own PID namespace and file-system view (official mode); without it the
-# grader falls back to unshare from util-linux.
+# bubblewrap (and setpriv from util-linux) make the official sandbox: without them run_autograder refuses to grade.
 if command -v apt-get >/dev/null; then
-    apt-get update -qq && apt-get install -y -qq bubblewrap util-linux python3-pip \
-        || echo "could not install bubblewrap: official mode will use unshare"
+    apt-get update -qq
+    apt-get install -y -qq bubblewrap util-linux python3-pip
 fi
+command -v bwrap >/dev/null || { echo "setup.sh: bubblewrap is missing (apt-get install -y bubblewrap)" >&2; exit 1; }
 pip_install() { python3 -m pip install "$@" || python3 -m pip install --break-system-packages "$@"; }
 # torch first, and the CPU-only build (the default wheel pulls several GB of CUDA libraries). On a machine whose
 # package index serves a local CPU build, set REINFORCE_EDU_TORCH_INDEX="" and, for example,
@@ -85,28 +95,38 @@ exec "${REINFORCE_EDU_PYTHON:-python3}" -m reinforce_edu.grading.gradescope run 
 """
 
 
-def build_bundle(exercises: Sequence[Exercise | str], out: str, settings: GradeSettings | None = None) -> str:
-    """Write the autograder zip for ``exercises`` to ``out``; returns ``out``."""
+def build_bundle(exercises: Sequence[Exercise | str], out: str, settings: GradeSettings | None = None,
+                 secret_file: str | None = None, weak: bool = False) -> tuple[str, str | None]:
+    """Write the autograder zip for ``exercises`` to ``out``: ``(out, the secret file written beside it or None)``.
+
+    The course secret is read from ``secret_file``, or made here and written beside the zip (mode 0600).
+    """
     chosen = [pick(EXERCISES, e) if isinstance(e, str) else e for e in exercises]
     if not chosen:
         raise ValueError("name at least one exercise for the bundle (for example ex02 ex13)")
     settings = settings or GradeSettings()
+    secret_text = load_secret(secret_file).hex() if secret_file else secrets.token_hex(32)
     config = {"exercises": [e.id for e in chosen], "timeout": settings.limits.timeout,
-              "memory_mb": settings.limits.memory_mb, "budget": settings.check_budget}
+              "memory_mb": settings.limits.memory_mb, "budget": settings.check_budget, "weak_sandbox": weak}
     wheel_name, wheel = build_wheel()
-    directory = os.path.dirname(os.path.abspath(out))
-    os.makedirs(directory, exist_ok=True)
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     temporary = f"{out}.tmp{os.getpid()}"
     with zipfile.ZipFile(temporary, "w", zipfile.ZIP_DEFLATED) as bundle:
-        for name, text in (("setup.sh", SETUP_SH), ("run_autograder", RUN_AUTOGRADER)):
-            info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
-            info.external_attr = (stat.S_IFREG | 0o755) << 16
+        for name, text, mode in (("setup.sh", SETUP_SH, 0o755), ("run_autograder", RUN_AUTOGRADER, 0o755),
+                                 (CONFIG_NAME, json.dumps(config, indent=2) + "\n", 0o644),
+                                 (SECRET_NAME, secret_text + "\n", 0o600), (wheel_name, wheel, 0o644)):
+            info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))  # the same tree, the same zip
+            info.external_attr = (stat.S_IFREG | mode) << 16
             info.compress_type = zipfile.ZIP_DEFLATED
             bundle.writestr(info, text)
-        bundle.writestr(CONFIG_NAME, json.dumps(config, indent=2) + "\n")
-        bundle.writestr(wheel_name, wheel)
     os.replace(temporary, out)
-    return out
+    written = None
+    if not secret_file:
+        written = os.path.splitext(out)[0] + ".secret"
+        descriptor = os.open(written, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(descriptor, "w") as stream:
+            stream.write(secret_text + "\n")
+    return out, written
 
 
 def build_wheel() -> tuple[str, bytes]:
@@ -145,46 +165,36 @@ def build_wheel() -> tuple[str, bytes]:
 
 
 def run(root: str, config_path: str) -> dict:
-    """Grade ``root/submission`` (official mode when root) into ``root/results/results.json``; returns the document."""
+    """Grade ``root/submission`` (official mode) into ``root/results/results.json``; returns the document."""
     started = time.monotonic()
     with open(config_path, encoding="utf-8") as stream:
         config = json.load(stream)
     chosen = [pick(EXERCISES, key) for key in config["exercises"]]
+    source = os.path.dirname(os.path.abspath(config_path))
     limits = Limits(timeout=float(config.get("timeout", 2.0)), memory_mb=int(config.get("memory_mb", 512)))
-    settings = GradeSettings(limits=limits, check_budget=float(config.get("budget", 20.0)), show_hidden=True)
+    settings = GradeSettings(limits=limits, check_budget=float(config.get("budget", 20.0)), show_hidden=True,
+                             secret=load_secret(os.path.join(source, SECRET_NAME)))
     submission = os.path.join(root, "submission")
     results = os.path.join(root, "results", "results.json")
-    mode = detect()
-    files = find_submission_files(submission, chosen)
+    try:
+        mode = batch_mode(None, weak=bool(config.get("weak_sandbox")))
+    except RuntimeError as error:
+        document = {"score": 0.0, "output": f"grader error: {error}; no grade was given (not your code's fault)",
+                    "visibility": "visible", "tests": []}
+        write_json(results, document)
+        return document
+    found = discover(submission, chosen) if os.path.isdir(submission) else Discovery()
     work = batch_folder()
     try:
-        document, status = grade_student("submission", files, chosen, settings, mode, work, 0,
-                                         _student_timeout(chosen, settings),
-                                         hidden=(root, os.path.dirname(os.path.abspath(config_path))))
+        result = grade_student(submission, found, chosen, settings, mode, work, 0, _student_timeout(chosen, settings))
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    document.pop("exercise_scores", None)
-    document.pop("exercise_max", None)
-    if status != "graded":
-        document["output"] = f"status: {status}\n" + document["output"]
+    document = result["instructor"]
+    document["output"] = (f"status: {result['status']}\n" * (result["status"] != "graded") + document["output"]
+                          + f"\nhidden inputs: the course secret (fingerprint {fingerprint(settings.secret)})")
     document["execution_time"] = round(time.monotonic() - started, 3)
     write_json(results, document)  # once, atomically, after every check
     return document
-
-
-def find_submission_files(submission: str, exercises: Sequence[Exercise]) -> dict[str, str]:
-    """``{exercise id: path}``: each exercise's file by its starter's name, at the top or in a sub-folder."""
-    found: dict[str, str] = {}
-    if not os.path.isdir(submission):
-        return found
-    wanted = {e.filename: e.id for e in exercises}
-    for folder, subfolders, names in os.walk(submission):
-        subfolders[:] = sorted(d for d in subfolders if not d.startswith((".", "__")))
-        for name in sorted(names):
-            path = os.path.join(folder, name)
-            if name in wanted and wanted[name] not in found and not os.path.islink(path) and os.path.isfile(path):
-                found[wanted[name]] = path
-    return found
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -196,15 +206,23 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--out", default="autograder.zip", help="the zip to write (default: autograder.zip)")
     parser.add_argument("--timeout", type=float, default=2.0, help="seconds one call may take (default 2)")
     parser.add_argument("--memory-mb", type=int, default=512, help="memory the student's process may add")
+    parser.add_argument("--secret-file", metavar="PATH",
+                        help="the course secret of the hidden inputs (default: make one, written beside the zip)")
+    parser.add_argument("--weak-sandbox", action="store_true",
+                        help="let the bundle grade with the weaker sandbox where bubblewrap does not work there "
+                             "(said on every report)")
     parser.set_defaults(func=_command)
     return parser
 
 
 def _command(args) -> int:
     settings = GradeSettings(limits=Limits(timeout=args.timeout, memory_mb=args.memory_mb))
-    out = build_bundle(args.exercises, args.out, settings)
+    out, written = build_bundle(args.exercises, args.out, settings, args.secret_file, args.weak_sandbox)
     print(f"wrote {out}: upload it as the autograder of a Gradescope programming assignment "
           f"(exercises {', '.join(pick(EXERCISES, e).id for e in args.exercises)})")
+    if written:
+        print(f"wrote {written}: the course secret (fingerprint {fingerprint(load_secret(written))}); keep it "
+              f"private, and grade a batch like the bundle with --secret-file {written}")
     return 0
 
 
@@ -220,7 +238,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "run":
         document = run(args.root, args.config)
         print(document["output"].splitlines()[0])
-        return 0
+        return 1 if document["output"].startswith(("grader error", "status: grader error")) else 0
     return args.func(args)
 
 

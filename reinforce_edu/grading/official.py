@@ -1,41 +1,47 @@
-r"""Official mode: student code contained by the operating system, when the grader runs as root.
+r"""How a batch or an official grade contains student code: bubblewrap, or a weaker mode asked for by name.
 
-In an instructor batch (``reinforce-edu grade --instructor``) and in the
-Gradescope bundle, a grader running as root grades in **official mode**.  The
-student's process is not forked from the grader: it is a fresh interpreter
-started inside a sandbox by a well-kept tool,
+**Official mode** (the grader runs as root: instructor batches, the
+Gradescope bundle, ``--mode official``) is bubblewrap or nothing.  The
+student's process is a fresh interpreter started by
 
-* bubblewrap (``bwrap --unshare-pid --unshare-net --unshare-ipc --die-with-parent
-  --new-session --proc /proc``): its own PID namespace, no network, its own
-  ``/proc`` (the grader's processes are not even visible), the whole file
-  system read-only, a private ``/tmp``, and empty folders mounted over the
-  results and output folders, the other students' submissions and the
-  reference solutions; or, without bubblewrap,
-* ``unshare --pid --fork --kill-child --mount-proc`` from util-linux (its own
-  PID namespace and ``/proc``; the files are then protected by their
-  permissions only);
+``bwrap ... -- setpriv --reuid U --regid G --clear-groups --no-new-privs ... python -I -S child.py CONFIG``
 
-and, before it loads the submission, the child drops to an unprivileged
-account (``reinforce-edu-student``, created with ``useradd --system`` when
-absent; ``nobody`` if that fails), with no supplementary groups, no new
-privileges (``PR_SET_NO_NEW_PRIVS``) and a process limit (``RLIMIT_NPROC``).
-When a check ends badly the grader kills the sandbox's process group; the
-PID namespace dies with its first process, taking every process the student
-started with it, whatever session or group they moved to; the grader then
-also kills every process left with the student account's uid, and checks that
-none is left.
+* a **read-only** file system made only of what Python needs: ``/usr``,
+  ``/etc``, the ``/lib`` links, the interpreter, its environment and
+  site-packages and the library, wherever they live (each folder on the way
+  is made 0755, so an interpreter under ``/root`` is reachable), and the
+  grader's exercise modules hidden under an empty folder.  Nothing else
+  exists: not the repository's ``tests/`` (reference solutions), not the
+  other submissions, not earlier grades, not Gradescope's folders;
+* the student's own files, a private copy, read-only at ``/submission``;
+* an empty private ``/tmp`` and ``/dev/shm`` (64 MiB each), new PID, IPC,
+  network (no interfaces) and UTS namespaces, a new session, and
+  ``--die-with-parent``: when the grader dies, the sandbox dies;
+* run as the account ``reinforce-edu-student`` (created with ``useradd
+  --system`` when absent) with no groups, no capabilities and no new
+  privileges; the child then sets its hard limits itself.
 
-The grader itself is not dumpable (``prctl(PR_SET_DUMPABLE, 0)``) and runs as
-another user, so ``ptrace`` and ``/proc/<grader>/mem`` are closed to the child
-even without the namespace.  Deadlines are the parent's (``time.monotonic``),
-re-checked after every read; see :mod:`reinforce_edu.grading.sandbox`.
+When the sandbox ends, its PID namespace dies with its first process, taking
+everything the student started; the grader then kills anything left with the
+student account's uid and counts the survivors (always 0 so far).  With a
+private ``/tmp``, ``/dev/shm`` and IPC namespace nothing else of the student
+survives.  Without bubblewrap official mode **refuses**, with the command that
+installs it (:data:`INSTALL`), unless ``--weak-sandbox`` asks for the weaker
+mode: the same account and hard limits, ``unshare``'s PID, IPC, network and
+UTS namespaces where allowed, files protected by their permissions only; every
+report says so.
 
-When the grader is not root (a student's own machine) it runs in **practice
-mode** (a forked child under the same user) and says so in one line.
+**Practice batches** (not root) run each student's code in bubblewrap too,
+with ``--unshare-user`` (the same read-only view and namespaces, as the
+grader's own user, mapped); without it ``--weak-sandbox`` again: a seccomp
+filter and hard limits only, no ``.pth`` file and no planted ``.pyc`` read by
+any later process (``-S``, ``-B`` and an unwritable ``pycache_prefix``).  A
+single file in practice mode is forked (:mod:`reinforce_edu.grading.sandbox`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 import pwd
@@ -45,155 +51,213 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 #: The account that runs student code in official mode.
 STUDENT_USER = "reinforce-edu-student"
-#: Processes (threads included) the student account may have at once.
-PROCESS_LIMIT = 64
-#: How the report says which mode graded it (one line).
-PRACTICE_LINE = ("practice mode: your code ran as this user in a forked process, not in an operating-system "
-                 "sandbox (an official grade runs the grader as root)")
-_PR_SET_DUMPABLE = 4
+#: The command that installs bubblewrap on Debian and Ubuntu.
+INSTALL = "apt-get install -y bubblewrap"
+#: Where the student's own files appear inside bubblewrap.
+SUBMISSION = "/submission"
+#: Size of the private /tmp and /dev/shm in bubblewrap.
+TMPFS_BYTES = 64 << 20
+#: The report's line in practice mode.
+PRACTICE_LINE = "practice mode: not an official grade (your code ran as you, in a separate process)"
+_SYSTEM = ("/usr", "/bin", "/sbin", "/lib", "/lib32", "/lib64", "/libx32", "/etc")
 _PIDNS = re.compile(r"pid:\[\d+\]")
 
 
 @dataclass(frozen=True)
-class Official:
-    """How official mode contains a student's process.
+class Sandboxing:
+    """How student code is contained.
 
     Attributes
     ----------
-    uid, gid : int
-        The unprivileged account the child switches to.
     tool : str
-        ``"bwrap"`` or ``"unshare"``: what gives the child its own PID namespace; ``"none"`` where the
-        container forbids namespaces (the account, the process limit and the uid sweep still hold).
+        ``"bwrap"``, ``"unshare"`` (weak official mode) or ``"none"`` (weak: no namespaces).
+    uid, gid : int, optional
+        The student account (official mode); ``None``: the grader's own user (a practice batch).
+    weak : bool
+        The weaker mode, asked for with ``--weak-sandbox``.
     hidden : tuple of str
-        Folders the child must not see (bubblewrap mounts an empty folder over each).
-    visible : tuple of str
-        Folders under a hidden one that the child needs (read-only), such as its private copy.
-    process_limit : int
-        ``RLIMIT_NPROC`` of the child (processes and threads of the student account).
+        Folders that must stay out of sight even where they lie under a folder the sandbox shows.
+    practice : bool
+        A practice grade run as root (``reinforce-edu grade FILE``): the official sandbox, without its secret.
     """
 
-    uid: int
-    gid: int
     tool: str
-    hidden: tuple[str, ...] = ()
-    visible: tuple[str, ...] = ()
-    process_limit: int = PROCESS_LIMIT
+    uid: int | None = None
+    gid: int | None = None
     user: str = STUDENT_USER
+    weak: bool = False
+    hidden: tuple[str, ...] = ()
+    practice: bool = False
+
+    @property
+    def official(self) -> bool:
+        return self.uid is not None
+
+    @property
+    def seccomp(self) -> bool:
+        """A practice child without bubblewrap's PID namespace gets the seccomp filter."""
+        return not self.official and self.tool != "bwrap"
 
     def line(self) -> str:
-        """The report's one line about the mode."""
-        if self.tool == "none":
-            return (f"official mode: your code ran as user {self.user} (uid {self.uid}), with at most "
-                    f"{self.process_limit} processes (no PID namespace here: leftover processes are killed by uid)")
-        where = {"bwrap": "bubblewrap", "unshare": "unshare (util-linux)"}.get(self.tool, self.tool)
-        return (f"official mode: your code ran as user {self.user} (uid {self.uid}) in its own PID namespace "
-                f"({where}), with at most {self.process_limit} processes")
-
-    def with_paths(self, hidden=(), visible=()) -> "Official":
-        """A copy that also hides ``hidden`` and shows ``visible`` (read-only)."""
-        return Official(self.uid, self.gid, self.tool, _unique(self.hidden + tuple(map(_real, hidden))),
-                        _unique(self.visible + tuple(map(_real, visible))), self.process_limit, self.user)
-
-    def with_visible(self, *paths: str) -> "Official":
-        """A copy that also shows ``paths`` (read-only), for example the folder of the file graded."""
-        return self.with_paths(visible=paths)
-
-    def command(self, python: str, bootstrap: list[str]) -> list[str]:
-        """The command line that starts ``python bootstrap...`` inside the sandbox."""
+        """The report's line about the mode."""
+        who = f"as user {self.user} (uid {self.uid})" if self.official else "as the grader's own user"
+        name = "practice mode" if self.practice else "official mode" if self.official else "practice batch"
         if self.tool == "bwrap":
-            argv = [shutil.which("bwrap") or "bwrap", "--ro-bind", "/", "/", "--dev", "/dev", "--proc", "/proc",
-                    "--unshare-pid", "--unshare-net", "--unshare-ipc",
-                    "--unshare-uts", "--die-with-parent", "--new-session"]
-            hidden = _unique(("/tmp", "/dev/shm") + self.hidden)  # a private, empty /tmp too
-            mounts = [(path, ["--tmpfs", path]) for path in hidden if os.path.isdir(path)]
-            mounts += [(path, ["--ro-bind", path, path]) for path in self.visible
-                       if os.path.exists(path) and any(_under(path, folder) for folder in hidden)]
-            for _, mount in sorted(mounts, key=lambda item: item[0].rstrip("/").count("/")):  # outer folders first
-                argv += mount
-            return argv + ["--chdir", "/tmp", "--", python, *bootstrap]
+            return (f"{name}: your code ran {who} in bubblewrap (read-only system, private /tmp, no network, its own "
+                    "PID and IPC namespaces, hard limits)")
+        if self.official:
+            where = "unshare's PID, IPC and network namespaces" if self.tool == "unshare" else "no namespaces"
+            return (f"{name}, WEAKER SANDBOX (no bubblewrap): your code ran {who} with hard limits and {where}; "
+                    "files were protected by their permissions only")
+        return (f"practice batch, WEAKER SANDBOX (--weak-sandbox): your code ran {who} with hard limits and a "
+                "seccomp filter only; it could read and change that user's files")
+
+    def inside(self, root: str, path: str) -> str:
+        """Where the file ``path`` of the student's folder ``root`` is, as the sandbox sees it."""
+        if self.tool != "bwrap":
+            return path
+        return os.path.join(SUBMISSION, os.path.relpath(path, root))
+
+    def site_paths(self) -> list[str]:
+        """The grader's site-packages folders: the child's ``sys.path`` beyond the standard library (``-S``)."""
+        return [p for p in dict.fromkeys(sys.path) if p and os.path.isdir(p) and re.search(r"(site|dist)-packages", p)]
+
+    def package_parent(self) -> str:
+        """The folder that holds this ``reinforce_edu`` package (the child imports the library from there)."""
+        return os.path.dirname(_package())
+
+    def python(self, *arguments: str) -> list[str]:
+        """``python -I -S`` (and, weak practice, no bytecode read or written) with ``arguments``."""
+        flags = ["-I", "-S"] + (["-B", "-X", "pycache_prefix=/dev/null/pycache"] if self.seccomp else [])
+        return [sys.executable or "python3", *flags, *arguments]
+
+    def command(self, child_path: str, config: str, root: str) -> list[str]:
+        """The command line that starts the child ``child_path CONFIG`` on the student's folder ``root``."""
+        python = self.python(child_path, config)
+        account = [] if not self.official else [
+            shutil.which("setpriv") or "setpriv", f"--reuid={self.uid}", f"--regid={self.gid}", "--clear-groups",
+            "--no-new-privs", "--inh-caps=-all", "--bounding-set=-all", "--"]
         if self.tool == "unshare":
-            return [shutil.which("unshare") or "unshare", "--pid", "--fork", "--kill-child", "--mount-proc",
-                    python, *bootstrap]
-        return [python, *bootstrap]  # "none": the child still drops to the student account before it loads code
+            return [shutil.which("unshare") or "unshare", "--pid", "--ipc", "--net", "--uts", "--fork",
+                    "--kill-child", "--mount-proc", *account, *python]
+        if self.tool != "bwrap":
+            return account + python
+        argv = [shutil.which("bwrap") or "bwrap", "--unshare-pid", "--unshare-net", "--unshare-ipc", "--unshare-uts",
+                "--die-with-parent", "--new-session"] + ([] if self.official else ["--unshare-user"])
+        argv += ["--proc", "/proc", "--dev", "/dev"]
+        shown: list[str] = []
+        for path in _SYSTEM:
+            if os.path.islink(path):
+                argv += ["--symlink", os.readlink(path), path]
+            elif os.path.isdir(path):
+                argv += ["--ro-bind", path, path]
+                shown.append(path)
+        made: set[str] = set()
+        for path in self._shown():
+            if any(_within(path, top) for top in shown):
+                continue
+            for parent in _parents(path):
+                if parent not in made and not any(_within(parent, top) for top in shown):
+                    argv += ["--perms", "0755", "--dir", parent]
+                    made.add(parent)
+            argv += ["--ro-bind", path, path]
+            shown.append(path)
+        for path in self.hidden:  # the grader's exercise modules (references), solutions, ... even under a shown path
+            if any(_within(path, top) for top in shown) and os.path.exists(path):
+                argv += ["--tmpfs", path] if os.path.isdir(path) else ["--ro-bind", "/dev/null", path]
+        for path in ("/tmp", "/dev/shm"):
+            argv += ["--perms", "1777", "--size", str(TMPFS_BYTES), "--tmpfs", path]
+        argv += ["--ro-bind", root, SUBMISSION, "--chdir", SUBMISSION, "--remount-ro", "/", "--"]
+        return argv + account + python
+
+    def _shown(self) -> list[str]:
+        """What of the grader's environment the sandbox shows: the interpreter, its site-packages, the library."""
+        venv = os.path.dirname(os.path.dirname(os.path.abspath(sys.executable or "python3")))
+        found = [sys.prefix, sys.base_prefix, sys.exec_prefix, sys.base_exec_prefix, *self.site_paths()]
+        found += [venv] if os.path.isfile(os.path.join(venv, "pyvenv.cfg")) else []  # under -S, sys.prefix is not it
+        parent = self.package_parent()
+        found.append(parent if parent in self.site_paths() else _package())  # never a repository root
+        return [p for p in dict.fromkeys(os.path.abspath(p) for p in found) if os.path.isdir(p)]
 
     def sweep(self, namespace: str | None = None, timeout: float = 2.0) -> int:
         """Kill what is left of a sandbox; the number of processes still alive after ``timeout`` s (0 normally).
 
         With ``namespace`` (``"pid:[inode]"``, read by the sandbox before the student's code ran), every process
-        in that PID namespace: precise, so two graders on one machine never touch each other's students.  Without
-        it (tool ``"none"``), every process of the student account -- only the dedicated account: processes of
-        ``nobody`` are counted, never killed.  Nothing outside the sandbox can be signalled: the grader's own
-        namespace and those of its parent and of pid 1 are refused, so are uid 0 and the grader's uids, and each
-        process is checked again through a pidfd (which cannot be reused) just before the signal.
+        in that PID namespace; in official mode also every process of the student account (only the dedicated
+        account, never root or the grader's uids), and in the weaker modes what that account left in ``/tmp``,
+        ``/var/tmp`` and ``/dev/shm``.  The grader's own namespace, its parent's and pid 1's are refused, and
+        each process is checked again through a pidfd just before the signal.
         """
-        if namespace is None and self.tool != "none":
-            return 0  # the sandbox never reached the student's code; nothing of it can be left
         if namespace is not None and not _namespace_allowed(namespace):
-            # The "sandbox" reported the grader's own PID namespace (or an ancestor's): its PID namespace was never
-            # made. Killing "every process in it" would kill every process on the machine: the uid sweep instead.
-            namespace = None
-        if namespace is None and not _sweepable_uid(self.uid):
-            return len(user_processes(self.uid)) if self.uid not in _protected_uids() else 0
-        give_up = time.monotonic() + timeout
-        while True:
-            if namespace is not None:
-                alive = namespace_processes(namespace)
-                belongs = functools.partial(_in_namespace, namespace=namespace)
-            else:
-                alive = user_processes(self.uid)
-                belongs = functools.partial(_has_uid, uid=self.uid)
-            for pid in alive:
-                kill_checked(pid, belongs)
+            namespace = None  # the grader's own namespace (it was never made): never "every process in it"
+        sweeps = []
+        if namespace is not None:
+            sweeps.append((namespace_processes, namespace, _in_namespace, "namespace"))
+        if self.official and _sweepable_uid(self.uid):
+            sweeps.append((user_processes, self.uid, _has_uid, "uid"))
+        give_up, alive = time.monotonic() + timeout, []
+        while sweeps:
+            alive = []
+            for listing, key, test, name in sweeps:
+                found = listing(key)
+                for pid in found:
+                    kill_checked(pid, functools.partial(test, **{name: key}))
+                alive += found
             if not alive or time.monotonic() > give_up:
-                return len(alive)
+                break
             time.sleep(0.01)
+        if self.official and self.tool != "bwrap" and _sweepable_uid(self.uid):
+            _remove_files_of(self.uid)
+        return len(set(alive))
 
 
-@dataclass
-class Mode:
-    """The grading mode of a run: ``official`` is ``None`` in practice mode."""
-
-    official: Official | None = None
-    notes: list[str] = field(default_factory=list)
-
-    def line(self) -> str:
-        return self.official.line() if self.official is not None else PRACTICE_LINE
-
-
+# ------------------------------------------------------------------ choosing the mode
 def is_root() -> bool:
     return hasattr(os, "geteuid") and os.geteuid() == 0
 
 
-def detect(required: bool = False) -> Mode:
-    """Official mode when root, else practice mode (``required``: raise ``RuntimeError`` instead).
+def batch_mode(official: bool | None = None, weak: bool = False) -> Sandboxing:
+    """The sandbox of a batch: official mode when root (``official=None``), else a practice batch.
 
-    The sandbox tool is bubblewrap if it works here, else ``unshare``, else
-    ``"none"`` (a container that forbids namespaces), said in ``notes``.
+    Raises ``RuntimeError`` with the command to run when official mode is asked for without root, or when
+    bubblewrap is missing or does not work here and ``weak`` (``--weak-sandbox``) was not given.
     """
-    if not is_root():
-        if required:
-            raise RuntimeError("official mode needs root (run the grader as root, as Gradescope does)")
-        return Mode()
-    notes = []
-    tool = "bwrap" if _works(["bwrap", "--ro-bind", "/", "/", "--proc", "/proc", "--dev", "/dev", "--unshare-pid",
-                              "--unshare-net", "--die-with-parent", "--", "true"]) else ""
-    if not tool:
-        notes.append("bubblewrap is missing or does not work here (apt-get install bubblewrap); using unshare")
-        if _works(["unshare", "--pid", "--fork", "--kill-child", "--mount-proc", "true"]):
-            tool = "unshare"
-    if not tool:  # a container that forbids namespaces: still another user, a process limit, and the uid sweep
-        notes.append("neither bwrap nor unshare can create a PID namespace here (apt-get install bubblewrap "
-                     "util-linux, or allow namespaces in the container); student code runs as another user only")
-        tool = "none"
-    uid, gid, user = student_account()
-    lock_down_grader()
-    return Mode(Official(uid, gid, tool, hidden=default_hidden(), visible=default_visible(), user=user), notes)
+    if official is None:
+        official = is_root()
+    if official and not is_root():
+        raise RuntimeError("official mode needs root (run the grader as root, as Gradescope does)")
+    hidden = default_hidden()
+    if official:
+        uid, gid, user = student_account()
+        lock_down_grader()
+        if _bwrap_works(user_namespace=False) and shutil.which("setpriv"):
+            return Sandboxing("bwrap", uid, gid, user, hidden=hidden)
+        if not weak:
+            raise RuntimeError(f"official mode needs bubblewrap and setpriv, which do not work here: install them "
+                               f"({INSTALL} util-linux), or pass --weak-sandbox for the weaker mode (student account "
+                               "and hard limits; files protected by their permissions only), said on every report")
+        tool = "unshare" if _works(["unshare", "--pid", "--ipc", "--net", "--uts", "--fork", "--kill-child",
+                                    "--mount-proc", "true"]) else "none"
+        return Sandboxing(tool, uid, gid, user, weak=True, hidden=hidden)
+    if _bwrap_works(user_namespace=True):
+        return Sandboxing("bwrap", hidden=hidden)
+    if not weak:
+        raise RuntimeError(f"a practice batch runs each student in bubblewrap, which does not work here: install it "
+                           f"({INSTALL}; it needs user namespaces), or pass --weak-sandbox for the weaker mode "
+                           "(student code runs as you, with hard limits and a seccomp filter only), said on every "
+                           "report")
+    return Sandboxing("none", weak=True, hidden=hidden)
+
+
+@functools.lru_cache(maxsize=1)
+def root_practice_mode() -> Sandboxing:
+    """A practice grade as root never runs student code as root: the official sandbox (or its weaker form)."""
+    return dataclasses.replace(batch_mode(True, weak=True), practice=True)
 
 
 def student_account() -> tuple[int, int, str]:
@@ -213,28 +277,51 @@ def student_account() -> tuple[int, int, str]:
 def lock_down_grader() -> None:
     """``prctl(PR_SET_DUMPABLE, 0)``: no ptrace, and /proc/<grader>/mem is closed to other users."""
     try:
-        import ctypes  # optional: only Linux has prctl; elsewhere the grader cannot be locked this way
+        import ctypes  # optional: only Linux has prctl
 
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_DUMPABLE, 0, 0, 0, 0)
+        ctypes.CDLL(None, use_errno=True).prctl(4, 0, 0, 0, 0)
     except (OSError, AttributeError, ImportError):
         pass
 
 
 def default_hidden() -> tuple[str, ...]:
-    """Folders no student process should see: the repository's tests (reference solutions) and the grader."""
-    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    candidates = [os.path.join(os.path.dirname(package), "tests"), os.path.join(os.path.dirname(__file__), "exercises"),
-                  os.environ.get("REINFORCE_EDU_SOLUTIONS", ""), "/root", "/autograder/results",
-                  "/autograder/submission", "/autograder/source"]
-    return _unique(tuple(_real(path) for path in candidates if path and os.path.isdir(path)))
+    """What no student process may see: the grader's exercise modules, the repository's tests, the solutions."""
+    package = _package()
+    candidates = [os.path.join(package, "grading", "exercises"), os.path.join(os.path.dirname(package), "tests"),
+                  os.environ.get("REINFORCE_EDU_SOLUTIONS", "")]
+    return tuple(dict.fromkeys(os.path.abspath(p) for p in candidates if p and os.path.exists(p)))
 
 
-def default_visible() -> tuple[str, ...]:
-    """What the child needs even under a hidden folder: the interpreter, its environment and the library."""
-    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    return _unique(tuple(_real(path) for path in (sys.base_prefix, sys.prefix, package) if path))
+@functools.lru_cache(maxsize=None)
+def _bwrap_works(user_namespace: bool) -> bool:
+    return _works(["bwrap", "--ro-bind", "/", "/", "--proc", "/proc", "--dev", "/dev", "--unshare-pid",
+                   "--unshare-net", "--unshare-ipc", "--die-with-parent"]
+                  + (["--unshare-user"] if user_namespace else []) + ["--", "true"])
 
 
+def _works(argv: list[str]) -> bool:
+    if shutil.which(argv[0]) is None:
+        return False
+    try:
+        return subprocess.run(argv, capture_output=True, timeout=30, check=False).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        return False
+
+
+def _package() -> str:
+    return os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _parents(path: str) -> list[str]:
+    parts = path.strip("/").split("/")[:-1]
+    return ["/" + "/".join(parts[: i + 1]) for i in range(len(parts))]
+
+
+def _within(path: str, folder: str) -> bool:
+    return path == folder or path.startswith(folder.rstrip("/") + "/")
+
+
+# ------------------------------------------------------------------ the sweep
 def user_processes(uid: int) -> list[int]:
     """Every live process whose real, effective, saved or file-system uid is ``uid`` (Linux /proc; no zombies)."""
     if uid in _protected_uids():
@@ -256,8 +343,7 @@ def kill_checked(pid: int, belongs: Callable[[int], bool]) -> bool:
     """``SIGKILL`` ``pid`` if ``belongs(pid)`` still holds once a pidfd pins the process; whether it was sent.
 
     Never pid ``<= 1``, never a process group, never the grader or its parent.  The check runs after
-    ``pidfd_open``, so a pid reused between the listing and the signal is never hit: the pidfd names the
-    process that was listed, and if that one has gone the signal fails instead of reaching a newcomer.
+    ``pidfd_open``, so a pid reused between the listing and the signal is never hit.
     """
     if pid <= 1 or pid in (os.getpid(), os.getppid()):
         return False
@@ -280,6 +366,25 @@ def kill_checked(pid: int, belongs: Callable[[int], bool]) -> bool:
             os.close(descriptor)
 
 
+def _remove_files_of(uid: int) -> None:
+    """The weaker modes share /tmp, /var/tmp and /dev/shm: remove what the student account left there."""
+    for folder in ("/tmp", "/var/tmp", "/dev/shm"):
+        try:
+            entries = list(os.scandir(folder))
+        except OSError:
+            continue
+        for entry in entries:
+            try:
+                if entry.stat(follow_symlinks=False).st_uid != uid:
+                    continue
+                if entry.is_dir(follow_symlinks=False):
+                    shutil.rmtree(entry.path, ignore_errors=True)
+                else:
+                    os.unlink(entry.path)
+            except OSError:
+                continue
+
+
 def _has_uid(pid: int, uid: int) -> bool:
     """Whether ``pid`` is a live (not zombie) process with ``uid`` among its uids."""
     if uid in _protected_uids():
@@ -300,35 +405,27 @@ def _in_namespace(pid: int, namespace: str) -> bool:
         if os.readlink(f"/proc/{pid}/ns/pid") != namespace:
             return False
         with open(f"/proc/{pid}/stat") as stat:
-            return stat.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")  # a zombie is dead: nothing to kill
+            return stat.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
     except (OSError, IndexError):
         return False
 
 
-def _protected_namespaces() -> set[str]:
-    """PID namespaces no sweep may touch: the grader's own, its parent's and pid 1's (where readable)."""
+def _namespace_allowed(namespace: str) -> bool:
+    """Whether ``namespace`` may be swept: a sandbox's, never the grader's, its parent's or pid 1's."""
     found = set()
     for pid in ("self", str(os.getppid()), "1"):
         try:
             found.add(os.readlink(f"/proc/{pid}/ns/pid"))
         except OSError:
-            continue
-    return found
+            if pid == "self":
+                return False  # cannot tell which namespace is the grader's: sweep none by namespace
+    return bool(_PIDNS.fullmatch(namespace)) and namespace not in found
 
 
-def _namespace_allowed(namespace: str) -> bool:
-    """Whether ``namespace`` may be swept: a sandbox's, never the grader's (unknown: never)."""
-    try:
-        os.readlink("/proc/self/ns/pid")
-    except OSError:
-        return False  # cannot tell which namespace is the grader's: sweep none by namespace
-    return bool(_PIDNS.fullmatch(namespace)) and namespace not in _protected_namespaces()
-
-
-def _sweepable_uid(uid: int) -> bool:
+def _sweepable_uid(uid: int | None) -> bool:
     """Only the dedicated student account is swept by uid (never root, the grader, ``nobody`` or another)."""
     try:
-        return uid not in _protected_uids() and pwd.getpwuid(uid).pw_name == STUDENT_USER
+        return uid is not None and uid not in _protected_uids() and pwd.getpwuid(uid).pw_name == STUDENT_USER
     except KeyError:
         return False
 
@@ -339,35 +436,7 @@ def _protected_uids() -> set[int]:
     for pid in (os.getppid(), 1):
         try:
             with open(f"/proc/{pid}/status") as status:
-                for line in status:
-                    if line.startswith("Uid:"):
-                        found |= {int(v) for v in line.split()[1:]}
-                        break
+                found |= next(({int(v) for v in line.split()[1:]} for line in status if line.startswith("Uid:")), set())
         except (OSError, ValueError):
             continue
     return found
-
-
-def _works(argv: list[str]) -> bool:
-    if shutil.which(argv[0]) is None:
-        return False
-    try:
-        return subprocess.run(argv, capture_output=True, timeout=30, check=False).returncode == 0
-    except (OSError, subprocess.SubprocessError):
-        return False
-
-
-def _under(path: str, folder: str) -> bool:
-    return path != folder and path.startswith(folder.rstrip("/") + "/")
-
-
-def _real(path: str) -> str:
-    return os.path.realpath(os.path.abspath(path))
-
-
-def _unique(paths: tuple[str, ...]) -> tuple[str, ...]:
-    return tuple(dict.fromkeys(paths))
-
-
-def python_executable() -> str:
-    return sys.executable or shutil.which("python3") or "python3"

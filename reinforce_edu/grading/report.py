@@ -9,7 +9,10 @@ grader's own (a printed "TOTAL 10/10" stays visibly inside that block).
 Hidden checks show their points and pass/fail in the student's view, never
 their name, inputs or hint; ``show_hidden=True`` (instructors, and the
 Gradescope results, whose "hidden" visibility Gradescope itself enforces)
-shows them in full.
+shows them in full.  Text that comes from a student (names, exception
+messages, type names) has its control characters removed before it reaches
+a terminal or a file (:func:`clean_text`), and no CSV cell can start a formula
+(:func:`safe_cell`).
 """
 
 from __future__ import annotations
@@ -17,13 +20,53 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import tempfile
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
-from .engine import CheckResult
-from .sandbox import clean_output
-from .spec import Exercise
+if TYPE_CHECKING:  # types only: this module imports nothing of the grader at run time (the sandbox uses it)
+    from .engine import CheckResult
+    from .spec import Exercise
+
+def clean_output(text: str, max_lines: int = 30, max_chars: int = 3000) -> str:
+    """The child's output made safe to show: escape codes removed, truncated, each line prefixed ``| ``."""
+    text = clean_text(text)
+    lines = []
+    for line in text.splitlines():  # runs of one repeated line shown once, with a count
+        if lines and line == lines[-1][0]:
+            lines[-1][1] += 1
+        else:
+            lines.append([line, 1])
+    lines = [line if count == 1 else f"{line}   [printed {count} times in a row]" for line, count in lines]
+    truncated = len(lines) > max_lines or len(text) > max_chars
+    shown, size = [], 0
+    for line in lines[:max_lines]:
+        line = line[:200]
+        size += len(line)
+        if size > max_chars:
+            break
+        shown.append("| " + line)
+    if truncated:
+        shown.append(f"| ... (output truncated; {len(lines)} line{'' if len(lines) == 1 else 's'} in all)")
+    return "\n".join(shown)
+
+
+
+_ESCAPES = re.compile(r"\x1b(\[[0-9;?]*[ -/]*[@-~]|\][^\x07\x1b]*(\x07|\x1b\\)?|[@-_])|[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def clean_text(text: str) -> str:
+    """``text`` without terminal escape sequences and control characters (newlines and tabs kept)."""
+    return _ESCAPES.sub("", str(text).replace("\r\n", "\n").replace("\r", "\n"))
+
+
+def safe_cell(value):
+    """A CSV cell that no spreadsheet reads as a formula: text starting with = + - @, a tab or CR gets a quote."""
+    if not isinstance(value, str):
+        return value
+    text = " ".join(clean_text(value).split("\n"))
+    return "'" + text if text[:1] in ("=", "+", "-", "@", "\t", "\r") or value[:1] in ("\t", "\r") else text
 
 
 @dataclass
@@ -40,6 +83,12 @@ class Report:
     missing: bool = False
     #: One line: official mode (how the code was contained) or practice mode.
     mode: str = ""
+    #: Lines under the mode: the secret of the hidden inputs, files not graded, a refusal, ...
+    notes: list[str] = field(default_factory=list)
+    #: What the instructor should look at (the static scan, and what the sandbox's guard saw).
+    flags: list[str] = field(default_factory=list)
+    #: Set when the grader, not the student's code, failed (the sandbox did not start, a file unreadable...).
+    grader_error: str = ""
 
     @property
     def score(self) -> int:
@@ -68,8 +117,11 @@ class Report:
         chapters = " and ".join(str(c.number) for c in exercise.chapters)
         word = "chapters" if len(exercise.chapters) > 1 else "chapter"
         lines = [f"{exercise.filename}: {exercise.title} ({word} {chapters})", f"  graded: {self.source}"]
-        if self.mode:
-            lines.append(f"  {self.mode}")
+        lines += [f"  {line}" for line in [self.mode, *self.notes] if line]
+        if self.grader_error:
+            lines.append(f"  GRADER ERROR: {self.grader_error} (not your code's fault; no grade was given)")
+        if show_hidden:
+            lines += [f"  flagged for the instructor: {flag}" for flag in self.flags]
         labels = [self.label(r, i, show_hidden) for i, r in enumerate(self.results)]
         width = max([len(label) for label in labels] + [len("check")])
         lines.append(f"  {'check':<{width}}  {'points':>6}  result")
@@ -94,7 +146,7 @@ class Report:
             lines.append("")
             lines.append("output of your code (stdout and stderr; shown for information, never parsed):")
             lines.append(clean_output(self.output))
-        return "\n".join(lines)
+        return "\n".join(clean_text(line) for line in lines)
 
     def replay_command(self, result: CheckResult) -> str:
         """The command that reruns one check with its seed (``replay`` is a template with {check} and {seed})."""
@@ -122,7 +174,7 @@ class Report:
                 "score": float(result.score),
                 "max_score": float(result.points),
                 "status": "passed" if result.passed else "failed",
-                "output": output,
+                "output": clean_text(output),
                 "visibility": "hidden" if result.hidden else "visible",
             })
         return tests
@@ -159,14 +211,19 @@ def gradescope_results(reports: Sequence[Report], show_hidden: bool = True, seco
         tests.extend(report.gradescope_tests(show_hidden, prefix=len(reports) > 1))
     printed = [f"{r.exercise.filename}:\n{clean_output(r.output)}" for r in reports if r.output.strip()]
     output = total_line(reports)
-    modes = list(dict.fromkeys(r.mode for r in reports if r.mode))
-    if modes:
-        output += "\n" + "\n".join(modes)
+    errors = [f"GRADER ERROR ({r.exercise.id}): {r.grader_error}; no grade" for r in reports if r.grader_error]
+    lines = list(dict.fromkeys([*errors, *(line for r in reports for line in [r.mode, *r.notes] if line)]))
+    if lines:
+        output += "\n" + "\n".join(lines)
+    flags = [f"{r.exercise.id}: {flag}" for r in reports for flag in r.flags]
+    if flags and show_hidden:  # for instructors only: Gradescope never shows a hidden test to students
+        tests.append({"name": "flags for the instructor", "score": 0.0, "max_score": 0.0, "status": "failed",
+                      "output": clean_text("\n".join(flags)), "visibility": "hidden"})
     if printed:
         output += "\n\nOutput of your code (for information):\n" + "\n".join(printed)
     document = {
         "score": float(sum(r.score for r in reports)),
-        "output": output,
+        "output": clean_text(output),
         "visibility": "visible",
         "stdout_visibility": "hidden",
         "tests": tests,
@@ -183,11 +240,11 @@ def write_json(path: str, document: dict) -> None:
 
 
 def write_csv(path: str, header: list[str], rows: list[list]) -> None:
-    """Write the CSV atomically (a temporary file in the same folder, renamed into place)."""
+    """Write the CSV atomically (a temporary file in the same folder, renamed into place); no cell is a formula."""
     def write(stream):
         writer = csv.writer(stream)
-        writer.writerow(header)
-        writer.writerows(rows)
+        writer.writerow([safe_cell(cell) for cell in header])
+        writer.writerows([safe_cell(cell) for cell in row] for row in rows)
     _write_atomically(path, write, newline="")
 
 
@@ -212,36 +269,80 @@ def _write_atomically(path: str, write, newline: str | None) -> None:
 
 @dataclass
 class InstructorSummary:
-    """What instructor mode produced: one row per student, their status and the flags to look at."""
+    """What a batch produced: one row per student (scores, total, maximum, status, flags) and the class summary.
 
-    csv_path: str
-    json_paths: dict[str, str] = field(default_factory=dict)
-    rows: list[list] = field(default_factory=list)
-    header: list[str] = field(default_factory=list)
+    ``scores[student][exercise id]`` is ``None`` where the grader failed (a grader error is never a 0).
+    """
+
+    out: str
+    exercises: list
+    mode: str = ""
+    scores: dict[str, dict] = field(default_factory=dict)
+    maxima: dict[str, int] = field(default_factory=dict)
     statuses: dict[str, str] = field(default_factory=dict)
     flags: dict[str, list[str]] = field(default_factory=dict)
-    mode: str = ""
+    json_paths: dict[str, str] = field(default_factory=dict)
+    checks: dict[str, dict] = field(default_factory=dict)
+
+    @property
+    def csv_path(self) -> str:
+        return os.path.join(self.out, "grades.csv")
+
+    @property
+    def header(self) -> list[str]:
+        return ["student", *(e.id for e in self.exercises), "total", "max", "status", "flags"]
+
+    @property
+    def rows(self) -> list[list]:
+        """A row per student; a grader error leaves its cell and the total empty, never 0."""
+        rows = []
+        for student, scores in self.scores.items():
+            cells = [scores.get(e.id) for e in self.exercises]
+            total = "" if None in cells else sum(cells)
+            rows.append([student, *("" if c is None else c for c in cells), total,
+                         sum(self.maxima.get(e.id, e.max_points) for e in self.exercises), self.statuses[student],
+                         "; ".join(self.flags.get(student, []))])
+        return rows
+
+    def record(self, student: str, results: dict) -> None:
+        """Count one student's check results (``{exercise id: [(check name, points, passed or None)]}``)."""
+        for exercise_id, checks in results.items():
+            for name, points, passed in checks:
+                tally = self.checks.setdefault((exercise_id, name), {"points": points, "passed": 0, "failed": 0,
+                                                                     "not submitted": 0, "grader error": 0})
+                tally["passed" if passed is True else "failed" if passed is False else passed] += 1
+
+    def write(self, documents: dict[str, dict], feedback: dict[str, dict]) -> None:
+        """grades.csv, summary.csv, grades.json, one JSON per student and a student-safe copy in feedback/."""
+        for student, document in documents.items():
+            write_json(self.json_paths[student], document)
+            name = os.path.basename(self.json_paths[student])
+            write_json(os.path.join(self.out, "feedback", name), feedback[student])
+            _write_atomically(os.path.join(self.out, "feedback", name[:-5] + ".txt"),
+                              lambda stream, s=student: stream.write(feedback[s].get("text", "") + "\n"), newline=None)
+        write_json(os.path.join(self.out, "grades.json"), self.as_json())
+        write_csv(self.csv_path, self.header, self.rows)
+        summary = [[exercise_id, name, tally["points"], tally["passed"], tally["failed"], tally["not submitted"],
+                    tally["grader error"]] for (exercise_id, name), tally in self.checks.items()]
+        write_csv(os.path.join(self.out, "summary.csv"),
+                  ["exercise", "check", "points", "passed", "failed", "not submitted", "grader error"], summary)
 
     def as_json(self) -> dict:
         """``grades.json``: the mode, and per student the scores, the status, the flags and the report file."""
-        students = []
-        for row in self.rows:
-            student = row[0]
-            students.append({"student": student, "scores": dict(zip(self.header[1:-2], row[1:-2])),
-                             "total": row[-2], "max": row[-1], "status": self.statuses.get(student, ""),
-                             "flags": self.flags.get(student, []),
-                             "report": os.path.basename(self.json_paths.get(student, ""))})
+        students = [{"student": row[0], "scores": dict(zip([e.id for e in self.exercises], row[1:-4])),
+                     "total": row[-4], "max": row[-3], "status": row[-2], "flags": self.flags.get(row[0], []),
+                     "report": os.path.basename(self.json_paths.get(row[0], ""))} for row in self.rows]
         return {"mode": self.mode, "header": self.header, "students": students}
 
     def table(self) -> str:
-        """The closing table: every student, their total and their status (and flags)."""
+        """The closing table: every student, their total and their status (and flags); safe for a terminal."""
         lines = [self.mode] if self.mode else []
-        width = max([len("student")] + [len(str(row[0])) for row in self.rows])
+        names = {student: clean_text(student).replace("\n", " ") for student in self.scores}
+        width = max([len("student")] + [len(name) for name in names.values()])
         lines.append(f"{'student':<{width}}  {'points':>9}  status")
         for row in self.rows:
-            student = row[0]
-            flags = self.flags.get(student, [])
+            student, flags = row[0], self.flags.get(row[0], [])
             note = f"; {len(flags)} flag(s) for the instructor" if flags else ""
-            lines.append(f"{student:<{width}}  {f'{row[-2]}/{row[-1]}':>9}  {self.statuses.get(student, '')}{note}")
+            lines.append(f"{names[student]:<{width}}  {f'{row[-4]}/{row[-3]}':>9}  {row[-2]}{note}")
             lines.extend(f"{'':<{width}}  {'':>9}    flag: {flag}" for flag in flags)
-        return "\n".join(lines)
+        return "\n".join(clean_text(line) for line in lines)

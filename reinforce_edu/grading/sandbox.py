@@ -1,132 +1,71 @@
-r"""Running student code in a separate, limited process that the grader does not trust.
+r"""The grader's side of the student's process: start it, call it within a deadline, kill it, read what it printed.
 
-Design
-------
-One submission gets one child process, made with ``os.fork()``, that serves
-every call of every check of that submission (a fork is a few milliseconds; a
-fresh interpreter that imports numpy and torch would be seconds).  The child
+One submission gets one child process (see :mod:`reinforce_edu.grading.child`)
+that serves every call of every check of that submission.  The child is
 
-* runs under a small "nanny" process that starts a new session and process
-  group (``os.setsid``), so the grader can kill the child together with
-  anything it started, terminal signals do not reach it, and a child that
-  kills its parent only kills the nanny;
-* gets a memory limit (``RLIMIT_AS``: its current size plus ``memory_mb``), a
-  file-size limit (``RLIMIT_FSIZE``), no core dumps and a CPU-time backstop;
-* has its stdin on ``/dev/null`` and its stdout and stderr in a temporary file
-  that the grader reads at the end and shows, truncated and prefixed with
-  ``|``, as "output of your code" -- nothing it prints reaches the grader's
-  stdout, its report or its results file;
-* closes every other file descriptor it inherited, keeping only two private
-  pipes: requests from the grader (pickled arguments: the grader trusts its
-  own data), and replies to the grader, one JSON line each.
+* **forked** from the grader in practice mode (a fork is a few milliseconds,
+  and it is what lets a notebook's ``check(key, f)`` grade a function defined in
+  a cell: the child inherits ``f`` with its globals and closures).  A small
+  *nanny* process sits between the grader and the child: it starts a new
+  session and process group (the group the grader kills), so a child that
+  kills its parent kills only the nanny, and when the grader dies the nanny
+  kills the group (``PR_SET_PDEATHSIG``).  As root, the child drops to the
+  student account before it loads anything;
+* a **fresh interpreter** in a sandbox otherwise (official mode, batches):
+  ``mode.command(...)`` of :mod:`reinforce_edu.grading.official` says how.
 
-The grader never unpickles anything from the child.  It reads replies with a
-deadline (``select``), rejects lines that are too long or not the JSON it
-expects, and treats silence past the per-call time limit as a timeout: the
-child's process group is killed (``SIGKILL``) and a fresh child is forked for
-the next check.  A child that dies (``os._exit``, a crash, the memory limit)
-is reported with the input it was running, and is restarted the same way.
-
-The expected values are computed by the grader's own process; they are never
-sent to the child.  The child only ever sends *plain data* (see
-:func:`to_plain`), which :mod:`reinforce_edu.grading.outputs` validates and
-converts to floats in the grader's process before anything is compared.
-
-A fork, rather than pickling, is also what lets a notebook's ``check(key, f)``
-grade a function defined in a cell: the child inherits ``f`` itself, with its
-globals, closures and helper functions; nothing has to be serialised.  (If
-torch already ran parallel work in the grader's process, the forked child
-first sets torch to one thread: forked OpenMP thread pools otherwise hang.)
-
-In practice mode (above) this is process isolation, not an operating-system
-security boundary: the child runs as the same user.  In **official mode**
-(``Sandbox(..., official=...)``, see :mod:`reinforce_edu.grading.official`)
-the child is instead a fresh interpreter started by bubblewrap or ``unshare``
-in its own PID namespace, running this file (which imports only the standard
-library) as ``__reinforce_edu_sandbox__``: it first imports numpy and the
-library (what unpickling the grader's arguments needs; the grader allows
-:data:`BOOT_TIMEOUT` for that and says ``booted``), then drops to the student
-account (no groups, no new privileges, ``RLIMIT_NPROC``) before it loads the
-submission.  Any reply the grader cannot read, whatever the exception,
-costs only that call's check and kills the child; deadlines are re-checked
-after every read.  POSIX only: ``os.fork`` and ``resource`` do not exist on
-native Windows (use WSL).
+The grader never unpickles anything from the child.  It reads one JSON line
+per reply with a deadline (``select``), re-checked after every read, rejects
+lines that are too long or not the JSON it expects, and treats silence past
+the per-call time limit as a timeout: the child is killed with everything it
+started (its process group; in a sandbox, its PID namespace) and a fresh one
+is started for the next check.  A child that dies is reported with the input
+it was running.  Anything that goes wrong *before* the child says ``booted``
+(the sandbox did not start, the interpreter could not import numpy, the
+limits could not be set) is a **grader error**, never the student's fault:
+:attr:`Sandbox.grader_error` says what.  POSIX only (``os.fork``, ``resource``).
 """
 
 from __future__ import annotations
 
-import importlib.util
-import io
+import base64
+import importlib
 import json
 import os
 import pickle
+import pickletools
 import re
 import select
 import signal
-import struct
 import subprocess
 import sys
 import tempfile
 import time
-import traceback
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
-#: Seconds the official sandbox may take to start (the grader's own imports, before the student's code runs).
+from . import child
+from .child import Limits, to_plain  # noqa: F401 - re-exported: the engine and the tests use them from here
+from .report import clean_output  # noqa: F401 - re-exported
+
+#: Seconds the sandbox may take to start and to import what the grader's arguments need (not the student's time).
 BOOT_TIMEOUT = 120.0
-#: How the official child starts: a fresh interpreter runs this file (which imports only the standard library).
-_BOOTSTRAP = "import runpy, sys; runpy.run_path(sys.argv[1], run_name='__reinforce_edu_sandbox__')"
 #: Largest reply (bytes) the grader accepts from a child.
 MAX_REPLY_BYTES = 4_000_000
-#: Elements a return value may have (nested lists counted); more is reported as an unsupported output.
-MAX_ELEMENTS = 200_000
 #: Bytes of the child's stdout/stderr that the grader reads back.
 MAX_OUTPUT_BYTES = 65_536
-#: Bytes one child may print through sys.stdout and sys.stderr (the rest is dropped).
-MAX_CHILD_OUTPUT_BYTES = 262_144
-#: Address space (MB) added to the memory limit when torch is installed but not yet imported (see _set_limits).
-TORCH_ALLOWANCE_MB = 768
-#: Libraries the grader imports before the student's import clock starts, when the submission imports them.
-_HEAVY = ("torch",)
-_LENGTH = struct.Struct(">Q")
+#: Slow-to-import libraries a submission may import at its top level: loaded before its import clock starts.
+HEAVY = ("torch",)
 _PIDNS = re.compile(r"pid:\[\d+\]")
 
 
 @dataclass(frozen=True)
-class Limits:
-    """Resource limits of the student's process.
-
-    Attributes
-    ----------
-    timeout : float
-        Seconds one call may take (the parent enforces it, so it holds for
-        infinite loops in C code too).
-    import_timeout : float
-        Seconds importing the submission may take.
-    memory_mb : int
-        Address space the child may add to what it inherited (``RLIMIT_AS``).
-    file_mb : int
-        Largest file the child may write (its captured output included).
-    cpu_seconds : int
-        CPU-time backstop (``RLIMIT_CPU``) in case the grader itself dies.
-    max_restarts : int
-        Children forked for one submission before the grader gives up on it.
-    """
-
-    timeout: float = 2.0
-    import_timeout: float = 10.0
-    memory_mb: int = 512
-    file_mb: int = 16
-    cpu_seconds: int = 600
-    max_restarts: int = 25
-
-
-@dataclass(frozen=True)
 class FileTarget:
-    """A submission file, imported by the child."""
+    """A submission file; ``root`` is the folder the child sees as the student's (default: the file's folder)."""
 
     path: str
+    root: str | None = None
 
 
 @dataclass(frozen=True)
@@ -140,11 +79,10 @@ class FunctionsTarget:
 class CallResult:
     """What one call in the child produced, as seen by the grader.
 
-    ``status`` is one of ``"ok"`` (``value`` is plain data), ``"error"`` (the
-    function raised; ``error`` and ``traceback`` say what), ``"timeout"``,
-    ``"crashed"`` (the process died; ``error`` says how), ``"protocol"`` (the
-    child sent something that is not a valid reply) and ``"unavailable"``
-    (the submission cannot be imported or has been restarted too often).
+    ``status`` is ``"ok"`` (``value`` is plain data, ``kind`` the type of the
+    returned object, ``mutated`` the arguments the call changed), ``"error"``
+    (the function raised), ``"timeout"``, ``"crashed"``, ``"protocol"`` (not a
+    valid reply) or ``"unavailable"`` (the submission cannot be loaded).
     """
 
     status: str
@@ -153,11 +91,14 @@ class CallResult:
     error_type: str = ""
     traceback: str = ""
     seconds: float = 0.0
+    kind: dict = field(default_factory=dict)
+    mutated: tuple[str, ...] = ()
 
 
 @dataclass
 class ImportProblem:
-    """Why the submission could not be loaded: ``kind`` is ``"error"``, ``"timeout"`` or ``"crashed"``."""
+    """Why the submission could not be loaded: ``kind`` is ``"error"``, ``"timeout"``, ``"crashed"`` or
+    ``"grader_error"`` (the sandbox failed before the student's code ran)."""
 
     kind: str
     message: str
@@ -178,108 +119,93 @@ class _Garbled(Exception):
 
 @dataclass
 class Sandbox:
-    """The child process of one submission.
+    """The child process of one submission; :meth:`call` runs one call, starting (or restarting) the child.
 
-    Use as a context manager; :meth:`call` runs one function call, starting
-    (or restarting) the child when needed.
+    ``mode`` (a :class:`reinforce_edu.grading.official.Sandboxing`) runs the child as a fresh interpreter in a
+    sandbox; without it the child is forked.  ``targets`` (module -> names, and ``target_files``) are the
+    library's own implementations of the functions to write, which the fresh child's guard keeps away; ``drop``
+    is the ``(uid, gid)`` a forked child switches to (when the grader runs as root).
     """
 
     target: FileTarget | FunctionsTarget
     function_names: tuple[str, ...]
     limits: Limits = field(default_factory=Limits)
-    #: Official mode (:class:`reinforce_edu.grading.official.Official`); ``None``: practice mode (a fork).
-    official: Any = None
+    mode: Any = None
+    targets: dict = field(default_factory=dict)
+    target_files: tuple[str, ...] = ()
+    drop: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         self._output = tempfile.TemporaryFile()
         self._pid: int | None = None
-        self._request_fd: int | None = None
-        self._reply_fd: int | None = None
-        self._buffer = b""
         self._process: subprocess.Popen | None = None
-        self._namespace: str | None = None
-        self._counter = 0
-        self.starts = 0
-        self.survivors = 0
+        self._request_fd = self._reply_fd = None
+        self._buffer, self._namespace, self._counter = b"", None, 0
+        self._imported: set[str] = set()
+        self.starts = self.survivors = 0
         self.import_problem: ImportProblem | None = None
+        self.grader_error: str | None = None
         self.functions: dict[str, str] = {}
+        self.flags: list[str] = []
+        self.captured = ""
 
-    # --------------------------------------------------------------- lifecycle
     def __enter__(self) -> "Sandbox":
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
 
+    # --------------------------------------------------------------- lifecycle
     def start(self) -> ImportProblem | None:
-        """Fork the child and wait until it has loaded the submission; ``None`` when it is ready."""
-        if self._pid is not None:
-            return None
-        if self.import_problem is not None:
+        """Start the child and wait until it has loaded the submission; ``None`` when it is ready."""
+        if self._pid is not None or self.import_problem is not None:
             return self.import_problem
         if self.starts >= self.limits.max_restarts:
-            self.import_problem = ImportProblem(
-                "crashed",
-                f"the grader restarted your code {self.starts} times (after timeouts or crashes) and gave up")
-            return self.import_problem
+            return self._problem("crashed", f"the grader restarted your code {self.starts} times (after timeouts "
+                                            "or crashes) and gave up")
         self.starts += 1
         request_read, request_write = os.pipe()
         reply_read, reply_write = os.pipe()
-        sys.stdout.flush()
-        sys.stderr.flush()
-        if self.official is not None and isinstance(self.target, FileTarget):
-            try:
-                pid = self._spawn_official(request_read, reply_write)
-            except OSError as error:
-                for fd in (request_read, request_write, reply_read, reply_write):
-                    os.close(fd)
-                self.import_problem = ImportProblem("crashed", f"the grader could not start the sandbox ({error})")
-                return self.import_problem
-        else:
-            if isinstance(self.target, FileTarget):  # torch is the grader's to load (once), not the student's time
-                _preload(_heavy_imports(self.target.path))
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", DeprecationWarning)  # "fork in a multi-threaded process" (3.12+)
-                pid = os.fork()
-            if pid == 0:  # the nanny: never returns
-                _nanny(request_read, reply_write, self._output.fileno(), self.target, self.function_names, self.limits)
-        os.close(request_read)
-        os.close(reply_write)
-        self._pid, self._request_fd, self._reply_fd, self._buffer = pid, request_write, reply_read, b""
-        os.set_blocking(request_write, False)
         try:
-            if self._process is not None:  # the grader's own imports first (not the student's time), then theirs
-                message = self._read(time.monotonic() + BOOT_TIMEOUT)
-                if message.get("type") != "booted":
-                    raise _Garbled("not the sandbox's first message")
-                namespace = message.get("pidns")  # sent before the student's code ran: trusted
-                self._namespace = namespace if isinstance(namespace, str) and _PIDNS.fullmatch(namespace) else None
-            deadline = time.monotonic() + self.limits.import_timeout
-            message = self._read(deadline)
+            self._pid = self._spawn(request_read, reply_write) if self.mode else self._fork(request_read, reply_write)
+        except OSError as error:
+            for fd in (request_write, reply_read):
+                os.close(fd)
+            return self._fail(f"the sandbox could not be started ({error})")
+        finally:
+            os.close(request_read)
+            os.close(reply_write)
+        self._request_fd, self._reply_fd, self._buffer, self._imported = request_write, reply_read, b"", set()
+        os.set_blocking(request_write, False)
+        try:  # until "booted", every failure is the grader's; after it, the student's
+            message = self._read(time.monotonic() + BOOT_TIMEOUT)
+            if message.get("type") != "booted":
+                return self._fail(_text(message.get("error")) or "the sandbox's first message was not 'booted'")
+            namespace = message.get("pidns")  # sent before the student's code ran: trusted
+            self._namespace = namespace if isinstance(namespace, str) and _PIDNS.fullmatch(namespace) else None
+        except Exception as error:
+            self._kill()
+            printed = self._printed().strip().splitlines()[-3:]
+            return self._fail(f"the sandbox did not start ({type(error).__name__.strip('_').lower() or 'error'}"
+                              + (f": {' / '.join(printed)}" if printed else "") + ")")
+        try:
+            message = self._read(time.monotonic() + self.limits.import_timeout)
         except _Timeout:
             self._kill()
-            self.import_problem = ImportProblem("timeout",
-                                                f"importing your file took more than {self.limits.import_timeout:g} s "
-                                                "(is there an infinite loop or a long computation at module level?)")
-            return self.import_problem
+            return self._problem("timeout", f"importing your file took more than {self.limits.import_timeout:g} s "
+                                            "(is there an infinite loop or a long computation at module level?)")
         except _Died:
-            how = self._reap()
-            self.import_problem = ImportProblem("crashed",
-                                                f"the process ended while your file was being imported ({how})")
-            return self.import_problem
-        except (_Garbled, Exception) as error:  # any failure to read the reply: this submission's start failed
+            return self._problem("crashed", f"the process ended while your file was being imported ({self._reap()})")
+        except Exception as error:
             self._kill()
-            self.import_problem = ImportProblem("crashed", f"the grader could not read your process's reply ({error})")
-            return self.import_problem
+            return self._problem("crashed", f"the grader could not read your process's reply ({error})")
         if message.get("type") == "import_error":
             self._kill()
-            self.import_problem = ImportProblem("error", _text(message.get("error")), _text(message.get("traceback")))
-            return self.import_problem
+            return self._problem("error", _text(message.get("error")), _text(message.get("traceback")))
         functions = message.get("functions")
         if message.get("type") != "ready" or not isinstance(functions, dict):
             self._kill()
-            self.import_problem = ImportProblem("crashed", "the grader could not read your process's first reply")
-            return self.import_problem
+            return self._problem("crashed", "the grader could not read your process's first reply")
         self.functions = {name: _text(functions.get(name, "missing")) for name in self.function_names}
         return None
 
@@ -288,21 +214,35 @@ class Sandbox:
         problem = self.start()
         if problem is not None:
             return CallResult("unavailable", error=problem.message)
+        payload = pickle.dumps((args, kwargs), protocol=2)  # protocol 2: every module it needs is a GLOBAL opcode
+        modules = _modules(payload) - self._imported
+        if modules:  # the grader's own imports (unpickling needs them): not the student's time, never their fault
+            try:
+                self._write(_line({"type": "import", "modules": sorted(modules)}), time.monotonic() + BOOT_TIMEOUT)
+                reply = self._read(time.monotonic() + BOOT_TIMEOUT)
+            except Exception as error:
+                reply = {"error": f"{type(error).__name__}: the sandbox did not answer"}
+            if reply.get("type") != "imported":
+                self._kill()
+                message = f"the sandbox could not import {', '.join(sorted(modules))} ({_text(reply.get('error'))})"
+                self.import_problem = ImportProblem("grader_error", message)
+                self.grader_error = message
+                return CallResult("unavailable", error=message)
+            self._imported |= modules
         self._counter += 1
-        request = pickle.dumps({"id": self._counter, "function": function, "args": args, "kwargs": kwargs},
-                               protocol=pickle.HIGHEST_PROTOCOL)
+        request = {"type": "call", "id": self._counter, "function": function,
+                   "payload": base64.b64encode(payload).decode("ascii")}
         started = time.monotonic()
         deadline = started + self.limits.timeout
         try:
-            self._write(_LENGTH.pack(len(request)) + request, deadline)
+            self._write(_line(request), deadline)
             reply = self._read(deadline)
         except _Timeout:
             self._kill()
             return CallResult("timeout", error=f"no answer within the time limit of {self.limits.timeout:g} s",
                               seconds=time.monotonic() - started)
         except _Died:
-            how = self._reap()
-            return CallResult("crashed", error=f"the process ended during the call ({how})",
+            return CallResult("crashed", error=f"the process ended during the call ({self._reap()})",
                               seconds=time.monotonic() - started)
         except Exception as error:  # _Garbled, or anything else: only this check is lost, the sandbox restarts clean
             self._kill()
@@ -314,92 +254,125 @@ class Sandbox:
             self._kill()
             return CallResult("protocol", error="your process sent a reply the grader did not ask for", seconds=seconds)
         if reply["ok"]:
-            return CallResult("ok", value=reply.get("value"), seconds=seconds)
+            kind, mutated = reply.get("kind"), reply.get("mutated")
+            kind = {str(k)[:20]: v if isinstance(v, list) else _text(v, 80) for k, v in kind.items()} \
+                if isinstance(kind, dict) else {}
+            mutated = tuple(_text(m, 40) for m in mutated[:20]) if isinstance(mutated, list) else ()
+            return CallResult("ok", value=reply.get("value"), seconds=seconds, kind=kind, mutated=mutated)
         return CallResult("error", error=_text(reply.get("error")), error_type=_text(reply.get("error_type")),
                           traceback=_text(reply.get("traceback")), seconds=seconds)
 
     def close(self) -> str:
         """Kill the child (if any) and return what it printed (at most :data:`MAX_OUTPUT_BYTES`)."""
         self._kill()
+        self.captured = self._printed()
         try:
-            self._output.seek(0)
-            data = self._output.read(MAX_OUTPUT_BYTES)
             self._output.close()
-        except (OSError, ValueError):
-            data = b""
-        self.captured = data.decode("utf-8", errors="replace")
+        except OSError:
+            pass
         return self.captured
+
+    # ---------------------------------------------------------------- starting
+    def _fork(self, request_fd: int, reply_fd: int) -> int:
+        if isinstance(self.target, FileTarget):  # torch is the grader's to load (once), not the student's time
+            for name in _heavy_imports(self.target.path):
+                try:
+                    importlib.import_module(name)
+                except Exception:  # optional: without torch the student's own import fails as usual
+                    pass
+        sys.stdout.flush()
+        sys.stderr.flush()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # "fork in a multi-threaded process" (3.12+)
+            pid = os.fork()
+        if pid == 0:
+            _nanny(request_fd, reply_fd, self._output.fileno(), self)  # never returns
+        return pid
+
+    def _spawn(self, request_fd: int, reply_fd: int) -> int:
+        target = self.target
+        if not isinstance(target, FileTarget):
+            raise OSError("a sandbox grades files; function objects are graded in a forked child")
+        root = os.path.abspath(target.root or os.path.dirname(target.path))
+        config = {"path": self.mode.inside(root, os.path.abspath(target.path)), "names": list(self.function_names),
+                  "limits": asdict(self.limits), "fds": [request_fd, reply_fd], "preload": _heavy_imports(target.path),
+                  "targets": {m: sorted(n) for m, n in self.targets.items()}, "target_files": list(self.target_files),
+                  "sys_path": self.mode.site_paths(), "package_parent": self.mode.package_parent(),
+                  "seccomp": self.mode.seccomp}
+        argv = self.mode.command(os.path.abspath(child.__file__), json.dumps(config), root)
+        env = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": "/tmp", "LANG": "C.UTF-8", "TMPDIR": "/tmp",
+               "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+        self._process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=self._output, stderr=self._output,
+                                         env=env, pass_fds=(request_fd, reply_fd), start_new_session=True)
+        return self._process.pid
+
+    def _fail(self, message: str) -> ImportProblem:
+        self.grader_error = self.grader_error or message
+        return self._problem("grader_error", message)
+
+    def _problem(self, kind: str, message: str, trace: str = "") -> ImportProblem:
+        self.import_problem = ImportProblem(kind, message, trace)
+        return self.import_problem
 
     # ---------------------------------------------------------------- plumbing
     def _write(self, data: bytes, deadline: float) -> None:
         view = memoryview(data)
         while view:
             remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                raise _Timeout
-            _, writable, _ = select.select([], [self._request_fd], [], remaining)
-            if not writable:
+            if remaining <= 0 or not select.select([], [self._request_fd], [], remaining)[1]:
                 raise _Timeout
             try:
-                written = os.write(self._request_fd, view)
+                view = view[os.write(self._request_fd, view):]
             except BlockingIOError:
                 continue
-            except (BrokenPipeError, OSError):
+            except OSError:
                 raise _Died from None
-            view = view[written:]
 
     def _read(self, deadline: float) -> dict:
-        while b"\n" not in self._buffer:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                raise _Timeout
-            readable, _, _ = select.select([self._reply_fd], [], [], remaining)
-            if not readable:
-                raise _Timeout
-            chunk = os.read(self._reply_fd, 1 << 16)
-            if not chunk:
-                raise _Died
-            if time.monotonic() > deadline:  # re-checked after every read: stopping the grader gains no time
-                raise _Timeout
-            self._buffer += chunk
-            if len(self._buffer) > MAX_REPLY_BYTES:
-                raise _Garbled(f"a reply longer than {MAX_REPLY_BYTES} bytes")
-        line, _, self._buffer = self._buffer.partition(b"\n")
-        try:
-            message = json.loads(line.decode("utf-8"))
-        except Exception as error:  # ValueError, RecursionError (deep nesting), MemoryError, ...: not a reply
-            raise _Garbled(f"not JSON: {type(error).__name__}") from None
-        if not isinstance(message, dict):
-            raise _Garbled("not a JSON object")
-        return message
+        """The next reply (flags are collected on the way), read with ``deadline`` re-checked after every read."""
+        while True:
+            while b"\n" not in self._buffer:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not select.select([self._reply_fd], [], [], remaining)[0]:
+                    raise _Timeout
+                chunk = os.read(self._reply_fd, 1 << 16)
+                if not chunk:
+                    raise _Died
+                if time.monotonic() > deadline:  # stopping the grader gains no time
+                    raise _Timeout
+                self._buffer += chunk
+                if len(self._buffer) > MAX_REPLY_BYTES:
+                    raise _Garbled(f"a reply longer than {MAX_REPLY_BYTES} bytes")
+            line, _, self._buffer = self._buffer.partition(b"\n")
+            try:
+                message = json.loads(line.decode("utf-8"))
+            except Exception as error:  # ValueError, RecursionError (deep nesting), MemoryError, ...: not a reply
+                raise _Garbled(f"not JSON: {type(error).__name__}") from None
+            if not isinstance(message, dict):
+                raise _Garbled("not a JSON object")
+            if message.get("type") != "flag":
+                return message
+            if len(self.flags) < 20 and _text(message.get("text"), 300) not in self.flags:
+                self.flags.append(_text(message.get("text"), 300))
 
     def _reap(self) -> str:
-        """After the reply pipe closed: collect the child's exit status from its nanny; describe it."""
-        pid = self._pid
+        """After the reply pipe closed: the child's exit status (from its nanny, or the sandbox); described."""
+        pid, self._pid = self._pid, None
         self._close_pipes()
-        self._pid = None
         if pid is None:
             return "unknown"
-        status = None
-        give_up = time.monotonic() + 0.5
+        status, give_up = None, time.monotonic() + 0.5
         while status is None and time.monotonic() < give_up:
             try:
                 done, raw = os.waitpid(pid, os.WNOHANG)
             except ChildProcessError:
-                return "unknown exit status"
-            if done:
-                status = raw
-            else:
+                break
+            status = raw if done else None
+            if not done:
                 time.sleep(0.005)
-        try:
-            os.killpg(pid, signal.SIGKILL)  # anything the child started; the group lives until the nanny is reaped
-        except OSError:
-            pass
-        if status is None:  # the child closed the pipe but kept running
-            os.waitpid(pid, 0)
-            self._sweep()
+        self._kill_group(pid)
+        if status is None:
             return "it closed the grader's pipe"
-        self._sweep()
         code = os.waitstatus_to_exitcode(status)
         if code < 0:
             return "its supervising process was killed"
@@ -414,11 +387,13 @@ class Sandbox:
         return f"killed by signal {name}"
 
     def _kill(self) -> None:
-        pid = self._pid
+        pid, self._pid = self._pid, None
         self._close_pipes()
-        self._pid = None
-        if pid is None:
-            return
+        if pid is not None:
+            self._kill_group(pid)
+
+    def _kill_group(self, pid: int) -> None:
+        """SIGKILL the child's group (its nanny's or the sandbox launcher's), reap it, sweep what is left."""
         for kill in (lambda: os.killpg(pid, signal.SIGKILL), lambda: os.kill(pid, signal.SIGKILL)):
             try:
                 kill()
@@ -428,31 +403,12 @@ class Sandbox:
             os.waitpid(pid, 0)
         except ChildProcessError:
             pass
-        self._sweep()
-
-    def _sweep(self) -> None:
-        """Official mode: the PID namespace is gone with its first process; kill anything left of the student's uid."""
         if self._process is not None:
-            self._process.returncode = 0  # reaped above with os.waitpid (Popen must not wait for it again)
+            self._process.returncode = 0  # reaped above (Popen must not wait for it again)
             self._process = None
-        if self.official is not None:
-            self.survivors += self.official.sweep(self._namespace)  # 0 unless something outlived SIGKILL for 2 s
+        if self.mode is not None:
+            self.survivors += self.mode.sweep(self._namespace)  # 0 unless something outlived SIGKILL for 2 s
             self._namespace = None
-
-    def _spawn_official(self, request_fd: int, reply_fd: int) -> int:
-        """Start a fresh interpreter inside the official sandbox (see :mod:`reinforce_edu.grading.official`)."""
-        official, output_fd = self.official, self._output.fileno()
-        config = {"path": os.path.abspath(self.target.path), "names": list(self.function_names),
-                  "limits": {name: getattr(self.limits, name) for name in Limits.__dataclass_fields__},
-                  "uid": official.uid, "gid": official.gid, "nproc": official.process_limit,
-                  "fds": [request_fd, reply_fd, output_fd], "preload": _heavy_imports(self.target.path)}
-        argv = official.command(sys.executable or "python3",
-                                ["-I", "-c", _BOOTSTRAP, os.path.abspath(__file__), json.dumps(config)])
-        env = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": "/tmp", "LANG": "C.UTF-8", "TMPDIR": "/tmp",
-               "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-        self._process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=output_fd, stderr=output_fd, env=env,
-                                         pass_fds=(request_fd, reply_fd, output_fd), start_new_session=True)
-        return self._process.pid
 
     def _close_pipes(self) -> None:
         for fd in (self._request_fd, self._reply_fd):
@@ -464,12 +420,86 @@ class Sandbox:
         self._request_fd = self._reply_fd = None
         self._buffer = b""
 
+    def _printed(self) -> str:
+        try:
+            self._output.seek(0)
+            return self._output.read(MAX_OUTPUT_BYTES).decode("utf-8", errors="replace")
+        except (OSError, ValueError):
+            return ""
+
+
+def _nanny(request_fd: int, reply_fd: int, output_fd: int, box: Sandbox) -> None:
+    """Between the grader and a forked child: a new session and process group, the child's parent, its exit status.
+
+    The grader kills the whole group (``killpg`` on the nanny's pid, which cannot be reused before the grader
+    reaps the nanny); the child cannot leave the group (its seccomp filter refuses ``setsid``/``setpgid``).  The
+    nanny exits with the child's exit code, or 128 + the signal that killed it; if the grader dies first, the
+    nanny kills the group.
+    """
+    try:
+        os.setsid()
+        signal.signal(signal.SIGTERM, lambda *_: os.killpg(0, signal.SIGKILL))
+        _parent_death_signal(signal.SIGTERM)
+        pid = os.fork()
+        if pid == 0:
+            try:
+                _parent_death_signal(signal.SIGKILL)
+                target = box.target
+                load = (lambda: dict(target.functions)) if isinstance(target, FunctionsTarget) else (
+                    lambda: child.load_file(target.path, box.function_names))
+                child.serve(request_fd, reply_fd, output_fd, load, box.function_names, box.limits, seccomp=True,
+                            drop=box.drop)
+            finally:
+                os._exit(0)
+        os.closerange(3, 1 << 16)  # keep no pipe end open: EOF must mean the child is gone
+        while True:
+            try:
+                status = os.waitpid(pid, 0)[1]
+                break
+            except InterruptedError:
+                continue
+        code = os.waitstatus_to_exitcode(status)
+        os._exit(code if code >= 0 else 128 - code)
+    except BaseException:
+        os._exit(127)
+
+
+def _parent_death_signal(number: int) -> None:
+    try:
+        import ctypes  # Linux-only prctl: elsewhere a dead grader's child lives until its CPU limit
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(number), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def _modules(payload: bytes) -> set[str]:
+    """The modules a protocol-2 pickle needs (its GLOBAL opcodes), top-level packages included."""
+    found = set()
+    for opcode, argument, _ in pickletools.genops(payload):
+        if opcode.name == "GLOBAL":
+            module = str(argument).split(" ", 1)[0]
+            found |= {".".join(module.split(".")[: i + 1]) for i in range(module.count(".") + 1)}
+    return found - {"builtins", "copyreg", "__builtin__", "copy_reg"}
+
+
+def _heavy_imports(path: str) -> list[str]:
+    """The slow-to-import libraries (torch) a submission imports at its top level: the grader loads them first."""
+    try:
+        with open(path, "rb") as stream:
+            source = stream.read(1 << 20).decode("utf-8", errors="replace")
+    except OSError:
+        return []
+    return [name for name in HEAVY if re.search(rf"^\s*(?:import|from)\s+{name}\b", source, re.MULTILINE)]
+
+
+def _line(message: dict) -> bytes:
+    return (json.dumps(message) + "\n").encode("utf-8")
+
 
 def _is_plain(value: Any, depth: int = 0) -> bool:
     """Whether a decoded reply value is what :func:`to_plain` sends (anything else is a protocol violation)."""
-    if value is None or isinstance(value, (bool, str)):
-        return True
-    if isinstance(value, (int, float)):  # a huge int is the student's mistake ("too large"), not the protocol's
+    if value is None or isinstance(value, (bool, str, int, float)):
         return True
     if isinstance(value, list):
         return depth < 8 and all(_is_plain(item, depth + 1) for item in value)
@@ -482,421 +512,3 @@ def _text(value: Any, limit: int = 4000) -> str:
     """A string from the child, bounded in length (anything else becomes its repr)."""
     text = value if isinstance(value, str) else ("" if value is None else repr(value))
     return text[:limit]
-
-
-_CONTROL = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]|[\x00-\x08\x0b-\x1f\x7f]")
-
-
-def clean_output(text: str, max_lines: int = 30, max_chars: int = 3000) -> str:
-    """The child's output made safe to show: escape codes removed, truncated, each line prefixed ``| ``."""
-    text = _CONTROL.sub("", text.replace("\r\n", "\n").replace("\r", "\n"))
-    lines = []
-    for line in text.splitlines():  # runs of one repeated line shown once, with a count
-        if lines and line == lines[-1][0]:
-            lines[-1][1] += 1
-        else:
-            lines.append([line, 1])
-    lines = [line if count == 1 else f"{line}   [printed {count} times in a row]" for line, count in lines]
-    truncated = len(lines) > max_lines or len(text) > max_chars
-    shown, size = [], 0
-    for line in lines[:max_lines]:
-        line = line[:200]
-        size += len(line)
-        if size > max_chars:
-            break
-        shown.append("| " + line)
-    if truncated:
-        shown.append(f"| ... (output truncated; {len(lines)} line{'' if len(lines) == 1 else 's'} in all)")
-    return "\n".join(shown)
-
-
-# ====================================================================== child
-def _nanny(request_fd: int, reply_fd: int, output_fd: int, target, function_names, limits: Limits) -> None:
-    """Between the grader and the child: a new session and process group, the child's parent, its exit status.
-
-    The grader kills the whole group (``killpg`` on the nanny's pid, which
-    cannot be reused before the grader reaps the nanny), and a child that
-    kills its parent (``os.kill(os.getppid(), ...)``) kills only the nanny.
-    The nanny exits with the child's exit code, or 128 + the signal that killed it.
-    """
-    try:
-        os.setsid()
-        child = os.fork()
-        if child == 0:
-            try:
-                _child(request_fd, reply_fd, output_fd, target, function_names, limits)
-            finally:
-                os._exit(0)
-        os.closerange(3, _max_fd())  # keep no pipe end open: EOF must mean the child is gone
-        while True:
-            try:
-                _, status = os.waitpid(child, 0)
-                break
-            except InterruptedError:
-                continue
-        code = os.waitstatus_to_exitcode(status)
-        os._exit(code if code >= 0 else 128 - code)
-    except BaseException:
-        os._exit(127)
-
-
-def _child(request_fd: int, reply_fd: int, output_fd: int, target, function_names, limits: Limits,
-           drop: Callable[[], None] | None = None) -> None:
-    """Body of the forked process: isolate, load the submission, serve calls until the grader hangs up."""
-    for name in ("SIGINT", "SIGTERM", "SIGALRM", "SIGHUP", "SIGPIPE", "SIGCHLD"):
-        if hasattr(signal, name):
-            try:
-                signal.signal(getattr(signal, name), signal.default_int_handler if name == "SIGINT" else signal.SIG_DFL)
-            except (OSError, ValueError):
-                pass
-    if hasattr(signal, "SIGXFSZ"):
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # writes past the file limit raise OSError instead
-    # File descriptors: 0 = /dev/null, 1 and 2 = the capture file, 3 = requests, 4 = replies; nothing else.
-    import fcntl  # POSIX-only module: imported in the forked child only, so the package still imports elsewhere
-
-    # Move the three descriptors we keep above 10 first, so that no dup2 below overwrites one of them.
-    output_fd, request_fd, reply_fd = (fcntl.fcntl(fd, fcntl.F_DUPFD, 10) for fd in (output_fd, request_fd, reply_fd))
-    devnull = os.open(os.devnull, os.O_RDONLY)
-    os.dup2(devnull, 0)
-    os.dup2(output_fd, 1)
-    os.dup2(output_fd, 2)
-    os.dup2(request_fd, 3)
-    os.dup2(reply_fd, 4)
-    os.closerange(5, _max_fd())
-    os.set_inheritable(3, False)
-    os.set_inheritable(4, False)
-    os.lseek(1, 0, os.SEEK_END)
-    _set_limits(limits)
-    if drop is not None:
-        drop()
-    if "torch" in sys.modules:  # forked OpenMP pools hang unless torch goes single-threaded
-        try:
-            sys.modules["torch"].set_num_threads(1)
-        except Exception:
-            pass
-    sys.stdin = open(0, "r", closefd=False)
-    budget = [MAX_CHILD_OUTPUT_BYTES]
-    sys.stdout, sys.stderr = _CappedStream(1, budget), _CappedStream(2, budget)
-    sys.__stdout__, sys.__stderr__, sys.__stdin__ = sys.stdout, sys.stderr, sys.stdin
-    functions = _load(target, function_names)
-    if functions is None:
-        return
-    _send({"type": "ready", "functions": {name: ("ok" if callable(functions.get(name)) else
-                                                 "not callable" if name in functions else "missing")
-                                          for name in function_names}})
-    while True:
-        request = _receive()
-        if request is None:
-            return
-        started = time.perf_counter()
-        try:
-            value = functions[request["function"]](*request["args"], **request["kwargs"])
-            reply = {"type": "result", "id": request["id"], "ok": True, "value": to_plain(value)}
-        except BaseException as error:  # everything, SystemExit and KeyboardInterrupt included
-            reply = _error_reply(request["id"], error)
-        reply["seconds"] = time.perf_counter() - started
-        try:
-            sys.stdout.flush()
-            sys.stderr.flush()
-        except BaseException:
-            pass
-        _send(reply)
-
-
-class _CappedStream(io.TextIOBase):
-    """``sys.stdout`` / ``sys.stderr`` of the child: unbuffered, and silent after a shared byte budget.
-
-    Printing never fails and never fills the capture file (the grader shows
-    only the first few kilobytes anyway); writes to the raw file descriptors
-    are still bounded by ``RLIMIT_FSIZE``.
-    """
-
-    def __init__(self, fd: int, budget: list):
-        self._fd, self._budget = fd, budget
-
-    def write(self, text) -> int:
-        if not isinstance(text, str):
-            raise TypeError(f"write() argument must be str, not {type(text).__name__}")
-        if self._budget[0] > 0:
-            data = text.encode("utf-8", errors="replace")[: self._budget[0]]
-            self._budget[0] -= len(data)
-            try:
-                while data:
-                    data = data[os.write(self._fd, data):]
-            except OSError:
-                self._budget[0] = 0
-        return len(text)
-
-    def writable(self) -> bool:
-        return True
-
-    def fileno(self) -> int:
-        return self._fd
-
-    def isatty(self) -> bool:
-        return False
-
-    @property
-    def encoding(self) -> str:
-        return "utf-8"
-
-
-def _max_fd() -> int:
-    try:
-        import resource  # POSIX-only module: imported where it is needed, so the package still imports elsewhere
-
-        soft = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
-        return soft if 0 < soft < 1 << 20 else 1 << 16
-    except Exception:
-        return 1 << 16
-
-
-def _set_limits(limits: Limits) -> None:
-    try:
-        import resource  # POSIX-only module: a platform without it grades without resource limits
-    except ImportError:  # pragma: no cover - not POSIX
-        return
-    mb = 1 << 20
-    rules = [(getattr(resource, "RLIMIT_CORE", None), 0),
-             (getattr(resource, "RLIMIT_FSIZE", None), limits.file_mb * mb),
-             (getattr(resource, "RLIMIT_CPU", None), limits.cpu_seconds)]
-    address_space = _address_space()
-    if address_space:
-        # Importing torch maps about 500 MB of address space (little of it resident): a student who imports it
-        # keeps memory_mb for their own data, whether or not the grader had loaded torch before the fork.
-        allowance = TORCH_ALLOWANCE_MB if "torch" not in sys.modules and _installed("torch") else 0
-        rules.append((getattr(resource, "RLIMIT_AS", None), address_space + (limits.memory_mb + allowance) * mb))
-    for rule, value in rules:
-        if rule is None:
-            continue
-        try:
-            soft, hard = resource.getrlimit(rule)
-            if hard != resource.RLIM_INFINITY:
-                value = min(value, hard)
-            resource.setrlimit(rule, (value, hard))
-        except (OSError, ValueError):
-            pass
-
-
-def _heavy_imports(path: str) -> list[str]:
-    """The slow-to-import libraries (torch) a submission imports at its top level: the grader loads them first."""
-    try:
-        with open(path, "rb") as stream:
-            source = stream.read(1 << 20).decode("utf-8", errors="replace")
-    except OSError:
-        return []
-    return [name for name in _HEAVY if re.search(rf"^\s*(?:import|from)\s+{name}\b", source, re.MULTILINE)]
-
-
-def _preload(names) -> None:
-    for name in names:
-        try:
-            importlib.import_module(name)  # optional: torch may be absent (then the student's import fails as usual)
-        except Exception:
-            pass
-
-
-def _installed(name: str) -> bool:
-    try:
-        return importlib.util.find_spec(name) is not None
-    except (ImportError, ValueError):
-        return False
-
-
-def _address_space() -> int:
-    """Bytes of virtual memory the process already has (Linux: /proc/self/status VmSize)."""
-    try:
-        with open("/proc/self/status") as status:
-            for line in status:
-                if line.startswith("VmSize:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return 0
-
-
-def _load(target, function_names) -> dict | None:
-    """The submission's functions, or ``None`` after sending an ``import_error``."""
-    if isinstance(target, FunctionsTarget):
-        return dict(target.functions)
-    path = os.path.abspath(target.path)
-    try:
-        directory = os.path.dirname(path)
-        if directory not in sys.path:
-            sys.path.insert(0, directory)
-        spec = importlib.util.spec_from_file_location("submission", path)
-        if spec is None or spec.loader is None:
-            raise ImportError(f"cannot import {path}")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["submission"] = module
-        spec.loader.exec_module(module)
-    except BaseException as error:  # SyntaxError, SystemExit, KeyboardInterrupt, ...
-        _send({"type": "import_error", "error": _describe_error(error), "traceback": _student_traceback(error, path)})
-        return None
-    return {name: getattr(module, name) for name in function_names if hasattr(module, name)}
-
-
-def _describe_error(error: BaseException) -> str:
-    try:
-        if isinstance(error, SyntaxError):
-            where = f" (line {error.lineno}" + (f", column {error.offset}" if error.offset else "") + ")"
-            text = f"\n    {error.text.rstrip()}" if error.text else ""
-            return f"SyntaxError: {error.msg}{where}{text}"
-        if isinstance(error, SystemExit):
-            return f"SystemExit: your code called sys.exit({error.code!r})"
-        if isinstance(error, KeyboardInterrupt):
-            return "KeyboardInterrupt raised by your code"
-        message = str(error)
-    except BaseException:
-        message = "<the exception's message could not be printed>"
-    return f"{type(error).__name__}: {message}"[:2000]
-
-
-def _student_traceback(error: BaseException, path: str | None = None) -> str:
-    """The traceback without the grader's own frames (at most 20 lines)."""
-    try:
-        frames = [frame for frame in traceback.extract_tb(error.__traceback__)
-                  if os.sep + "grading" + os.sep + "sandbox.py" not in frame.filename
-                  and "importlib._bootstrap" not in frame.filename and "<frozen" not in frame.filename]
-        lines = traceback.format_list(frames[-8:])
-        return "".join(lines)[-3000:]
-    except BaseException:
-        return ""
-
-
-def _error_reply(request_id: int, error: BaseException) -> dict:
-    return {"type": "result", "id": request_id, "ok": False, "error_type": _safe_type_name(error),
-            "error": _describe_error(error), "traceback": _student_traceback(error)}
-
-
-def _safe_type_name(error: BaseException) -> str:
-    try:
-        return str(type(error).__name__)[:100]
-    except BaseException:
-        return "BaseException"
-
-
-def _send(message: dict) -> None:
-    data = (json.dumps(message, allow_nan=True) + "\n").encode("utf-8")
-    view = memoryview(data)
-    while view:
-        try:
-            written = os.write(4, view)
-        except OSError:
-            os._exit(0)
-        view = view[written:]
-
-
-def _receive() -> dict | None:
-    header = _read_exactly(_LENGTH.size)
-    if header is None:
-        return None
-    (length,) = _LENGTH.unpack(header)
-    payload = _read_exactly(length)
-    return None if payload is None else pickle.loads(payload)
-
-
-def _read_exactly(n: int) -> bytes | None:
-    chunks, size = [], 0
-    while size < n:
-        try:
-            chunk = os.read(3, n - size)
-        except OSError:
-            return None
-        if not chunk:
-            return None
-        chunks.append(chunk)
-        size += len(chunk)
-    return b"".join(chunks)
-
-
-def to_plain(value: Any, _depth: int = 0, _budget: list | None = None) -> Any:
-    """A return value as plain JSON data: numbers, bools, ``None`` and (nested) lists.
-
-    numpy arrays and scalars and torch tensors become lists and numbers;
-    anything else becomes ``{"__unsupported__": type name, "repr": ...}``,
-    which the grader reports as the wrong type.  Runs in the child; the
-    grader validates the result again, so nothing here has to be trusted.
-    """
-    budget = [MAX_ELEMENTS] if _budget is None else _budget
-    budget[0] -= 1
-    if budget[0] < 0 or _depth > 6:
-        return {"__unsupported__": "oversized output", "repr": "too many elements or nesting levels"}
-    if value is None or type(value) in (bool, int, str):
-        return value
-    if type(value) is float:
-        return value
-    numpy = sys.modules.get("numpy")
-    if numpy is not None:
-        if isinstance(value, numpy.ndarray) and value.dtype.kind in "biuf":
-            if value.size > MAX_ELEMENTS:
-                return {"__unsupported__": "oversized output", "repr": f"array of shape {value.shape}"}
-            return to_plain(numpy.asarray(value).tolist(), _depth, budget)
-        if isinstance(value, numpy.ndarray):
-            return [to_plain(v, _depth + 1, budget) for v in value.tolist()] if value.dtype.kind == "O" else {
-                "__unsupported__": f"numpy array of dtype {value.dtype}", "repr": ""}
-        if isinstance(value, (numpy.bool_,)):
-            return bool(value)
-        if isinstance(value, numpy.integer):
-            return int(value)
-        if isinstance(value, numpy.floating):
-            return float(value)
-    torch = sys.modules.get("torch")
-    if torch is not None and isinstance(value, torch.Tensor):
-        return to_plain(value.detach().cpu().tolist(), _depth, budget)
-    if isinstance(value, (list, tuple)):
-        return [to_plain(v, _depth + 1, budget) for v in value]
-    if isinstance(value, bool):
-        return bool(value)
-    if isinstance(value, int):
-        return int(value)
-    if isinstance(value, float):
-        return float.__float__(value)
-    try:
-        shown = repr(value)[:120]
-    except BaseException:
-        shown = "<repr failed>"
-    return {"__unsupported__": type(value).__name__[:80], "repr": shown}
-
-
-# ====================================================================== official child
-def _official_child(config_text: str) -> None:
-    """The official sandbox's interpreter: preload, tell the grader, drop to the student account, serve calls."""
-    try:
-        config = json.loads(config_text)
-        request_fd, reply_fd, output_fd = config["fds"]
-        # What unpickling the grader's arguments needs, and torch if the submission imports it: before the clock.
-        _preload(["numpy", "reinforce_edu", *config.get("preload", [])])
-        try:
-            namespace = os.readlink("/proc/self/ns/pid")
-        except OSError:
-            namespace = None
-        message = (json.dumps({"type": "booted", "pidns": namespace}) + "\n").encode()
-        os.write(reply_fd, message)
-        limits = Limits(**config["limits"])
-        _child(request_fd, reply_fd, output_fd, FileTarget(config["path"]), tuple(config["names"]), limits,
-               drop=lambda: _drop_privileges(config["uid"], config["gid"], config["nproc"]))
-    except BaseException:
-        os._exit(125)
-    os._exit(0)
-
-
-def _drop_privileges(uid: int, gid: int, process_limit: int) -> None:
-    """Become the student account for good: no groups, no capabilities, no new privileges, few processes."""
-    try:
-        import ctypes  # Linux-only prctl, reached only in the official sandbox (Linux, root)
-        import resource  # POSIX-only module, reached only in the official sandbox
-
-        resource.setrlimit(resource.RLIMIT_NPROC, (process_limit, process_limit))
-        os.setgroups([])
-        os.setresgid(gid, gid, gid)
-        os.setresuid(uid, uid, uid)
-        ctypes.CDLL(None, use_errno=True).prctl(38, 1, 0, 0, 0)  # PR_SET_NO_NEW_PRIVS
-        if 0 in os.getresuid() or 0 in os.getresgid():
-            raise PermissionError("still root")
-    except BaseException:
-        os._exit(126)  # never run student code with the grader's privileges
-
-
-if __name__ == "__reinforce_edu_sandbox__":
-    _official_child(sys.argv[2])

@@ -1,0 +1,409 @@
+r"""Batches: one grade per folder, by one rule, whoever grades it (``--instructor``, Gradescope, a folder).
+
+**The discovery rule** (:func:`discover`, the only one): an exercise is graded
+from the one file named exactly like its starter (``ex07_softmax_policy.py``),
+at the top of the folder or in a sub-folder; if several have that name, the
+one nearest the top (then the first in alphabetical order) is graded and the
+others are reported.  Everything else is reported, never silently chosen or
+ignored: files that look like an exercise but are named otherwise
+(``ex07.py``, ``ex02_returns_old.py``), notebooks (``.ipynb``: save them as the
+starter's ``.py``), symbolic links (never followed), files that are not
+regular files, and files over :data:`~reinforce_edu.grading.flags.MAX_FILE_BYTES`
+(refused with a message, not "not submitted").  Hidden folders (``.git``,
+``__MACOSX``, ``__pycache__``) are skipped.
+
+**A batch** (:func:`grade_class`): every student folder is graded by a fresh
+grader process (``python -I -S`` with an explicit ``sys.path``: the working
+folder is never on it, and no ``.pth`` file runs) on a private copy of the
+student's ``.py`` files, so their own helper files import as in their folder.
+A student whose code kills, stops or crashes that process loses only their
+own grade.  The grader writes, once every student is graded: ``grades.csv``
+(per student a column per exercise asked, total, maximum, status and flags;
+no cell can be a formula; a grader error leaves the cell empty, never 0),
+``summary.csv`` (per check: how many passed, failed, did not submit, met a
+grader error), ``grades.json``, one ``<student>.json`` (hidden checks in full)
+and ``feedback/<student>.json`` and ``.txt``, safe to hand back (hidden inputs
+left out).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import pickle
+import shutil
+import signal
+import stat
+import subprocess
+import tempfile
+from dataclasses import dataclass, field
+from typing import Callable, Iterable, Sequence
+
+from .engine import GradeSettings
+from .exercises import EXERCISES
+from .flags import MAX_FILE_BYTES, scan_submission
+from .official import Sandboxing, batch_mode, lock_down_grader
+from .report import InstructorSummary, Report, gradescope_results
+from .spec import Exercise, pick
+
+#: What a private copy of a student's folder may hold.
+MAX_COPIED_FILES, MAX_COPIED_BYTES, MAX_DEPTH = 200, 16 << 20, 4
+
+
+@dataclass
+class Discovery:
+    """What :func:`discover` found: ``files`` (exercise id -> path), ``refused`` (exercise id -> why) and ``notes``."""
+
+    files: dict[str, str] = field(default_factory=dict)
+    refused: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+def discover(folder: str, exercises: Sequence[Exercise]) -> Discovery:
+    """The files of ``folder`` to grade for ``exercises``, by the one discovery rule (see the module)."""
+    from .grader import exercise_for_file
+
+    found, wanted = Discovery(), {e.filename: e for e in exercises}
+    everyone = {e.filename: e for e in EXERCISES}
+    candidates: dict[str, list[str]] = {}
+    for current, subfolders, names in os.walk(folder):
+        depth = os.path.relpath(current, folder).count(os.sep) + (current != folder)
+        for name in sorted(subfolders):
+            if os.path.islink(os.path.join(current, name)):
+                found.notes.append(f"not followed: {_rel(current, name, folder)}/ is a symbolic link")
+        subfolders[:] = sorted(d for d in subfolders if not d.startswith((".", "__")) and depth < MAX_DEPTH
+                               and not os.path.islink(os.path.join(current, d)))
+        for name in sorted(names):
+            path, rel = os.path.join(current, name), _rel(current, name, folder)
+            mode = os.lstat(path).st_mode
+            if stat.S_ISLNK(mode):
+                if name.endswith((".py", ".ipynb")):
+                    found.notes.append(f"not followed: {rel} is a symbolic link")
+            elif name in wanted and not stat.S_ISREG(mode):
+                found.notes.append(f"not graded: {rel} is not a regular file")
+            elif name in wanted:
+                candidates.setdefault(wanted[name].id, []).append(rel)
+            elif name in everyone:
+                found.notes.append(f"not graded: {rel} ({everyone[name].id} is not an exercise of this grading)")
+            elif name.endswith(".ipynb"):
+                found.notes.append(f"not graded: the notebook {rel} (save it as a .py file named like the starter, "
+                                   "for example ex07_softmax_policy.py)")
+            elif name.endswith(".py"):
+                try:
+                    like = exercise_for_file(name)
+                except ValueError:
+                    continue  # a helper module: copied, importable, not graded
+                if like in exercises:
+                    found.notes.append(f"not graded: {rel} (only a file named exactly {like.filename} is graded "
+                                       f"for {like.id})")
+    for exercise_id, paths in candidates.items():
+        paths.sort(key=lambda p: (p.count("/"), p))
+        chosen = paths[0]
+        found.notes += [f"not graded: {other} (another {os.path.basename(chosen)}, {chosen}, is nearer the top)"
+                        for other in paths[1:]]
+        size = os.lstat(os.path.join(folder, chosen)).st_size
+        if size > MAX_FILE_BYTES:
+            found.refused[exercise_id] = (f"{chosen} is {size:,} bytes, over the {MAX_FILE_BYTES:,} bytes a "
+                                          "submission file may have: refused, not graded")
+        else:
+            found.files[exercise_id] = os.path.join(folder, chosen)
+    return found
+
+
+def private_copy(folder: str, copy: str, required: Iterable[str] = ()) -> str:
+    """Copy the ``.py`` files of ``folder`` (no symbolic link, bounded) to ``copy``, readable, not writable, by others.
+
+    ``required`` (paths under ``folder``) are copied first, and an ``OSError`` is raised when one cannot be read
+    (the caller's grader error); other files are helpers, copied while the bounds allow.
+    """
+    os.mkdir(copy, 0o755)
+    required = [os.path.relpath(p, folder) for p in required]
+    helpers = []
+    for current, subfolders, names in os.walk(folder):
+        depth = os.path.relpath(current, folder).count(os.sep) + (current != folder)
+        subfolders[:] = sorted(d for d in subfolders if not d.startswith((".", "__")) and depth < MAX_DEPTH)
+        helpers += [_rel(current, n, folder) for n in sorted(names) if n.endswith(".py")]
+    copied, size = 0, 0
+    for rel in required + [h for h in helpers if h not in required]:
+        source, target = os.path.join(folder, rel), os.path.join(copy, rel)
+        try:
+            descriptor = os.open(source, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+            with os.fdopen(descriptor, "rb") as stream:
+                if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):
+                    raise OSError(f"{rel} is not a regular file")
+                data = stream.read(MAX_FILE_BYTES + 1)
+            if len(data) > MAX_FILE_BYTES or copied >= MAX_COPIED_FILES or size + len(data) > MAX_COPIED_BYTES:
+                raise OSError(f"{rel} is over the size limit")
+            for parent in reversed([os.path.dirname(target)] + _ancestors(os.path.dirname(target), copy)):
+                if not os.path.isdir(parent):
+                    os.mkdir(parent, 0o755)
+            with open(target, "xb") as stream:
+                stream.write(data)
+            os.chmod(target, 0o644)
+            copied, size = copied + 1, size + len(data)
+        except OSError:
+            if rel in required:
+                raise
+    return copy
+
+
+def batch_folder() -> str:
+    """A new working folder (0711: the student account may pass, not list) with a 0700 ``private`` sub-folder.
+
+    It is made where every folder on the way can be passed by other users (``TMPDIR`` if so, else ``/tmp``,
+    ``/var/tmp`` or ``/dev/shm``), so the student account reaches its copy even when ``TMPDIR`` is private.
+    """
+    bases = [tempfile.gettempdir(), "/tmp", "/var/tmp", "/dev/shm"]
+    base = next((b for b in bases if os.path.isdir(b) and os.access(b, os.W_OK) and all(
+        os.stat(p).st_mode & stat.S_IXOTH for p in [b, *_ancestors(b, "/")])), tempfile.gettempdir())
+    work = tempfile.mkdtemp(prefix="reinforce-edu-batch-", dir=base)
+    os.mkdir(os.path.join(work, "private"), 0o700)
+    os.chmod(work, 0o711)
+    return work
+
+
+def load_secret(path: str) -> bytes:
+    """The course secret in ``path`` (hex text as ``reinforce-edu gradescope`` writes it, or raw bytes)."""
+    with open(path, "rb") as stream:
+        data = stream.read(4096)
+    try:
+        secret = bytes.fromhex(data.decode("ascii").strip())
+    except (UnicodeDecodeError, ValueError):
+        secret = data
+    if len(secret) < 16:
+        raise ValueError(f"the secret in {path!r} has {len(secret)} bytes; a course secret needs at least 16")
+    return secret
+
+
+def fingerprint(secret: bytes) -> str:
+    """A short public name of a secret (the first 12 hex digits of its SHA-256), to tell secrets apart."""
+    return hashlib.sha256(secret).hexdigest()[:12]
+
+
+def student_folders(root: str) -> list[tuple[str, str]]:
+    """``(student, folder)`` for every sub-folder of ``root`` (symbolic links included, to be refused), by name."""
+    if not os.path.isdir(root):
+        raise ValueError(f"the submissions folder {root!r} does not exist")
+    folders = [(name, os.path.join(root, name)) for name in sorted(os.listdir(root))
+               if os.path.isdir(os.path.join(root, name)) and not name.startswith(".")]
+    if not folders:
+        raise ValueError(f"{root!r} has no sub-folders; instructor mode expects one folder per student")
+    return folders
+
+
+def grade_class(root: str, out: str, exercises: Iterable[Exercise | str] | None = None,
+                settings: GradeSettings | None = None, progress: Callable[[str], None] | None = None,
+                official: bool | None = None, weak: bool = False, student_timeout: float | None = None,
+                mode: Sandboxing | None = None) -> InstructorSummary:
+    """Grade every student's folder under ``root`` into ``out`` (see the module); returns the summary.
+
+    ``official``: ``None`` means official mode when root, ``True`` requires it, ``False`` a practice batch.
+    ``weak`` allows the weaker sandbox where bubblewrap does not work.  Official mode without a secret in
+    ``settings`` draws a fresh one for this run (said in the summary).
+    """
+    settings = settings or GradeSettings(show_hidden=True)
+    mode = mode or batch_mode(official, weak)
+    line = mode.line()
+    if mode.official and settings.secret is None:
+        settings = dataclasses.replace(settings, secret=os.urandom(32))
+        line += f"\nhidden inputs: a fresh secret for this run (fingerprint {fingerprint(settings.secret)}, not kept)"
+    elif settings.secret is not None:
+        line += f"\nhidden inputs: the course secret (fingerprint {fingerprint(settings.secret)})"
+    folders = student_folders(root)
+    if exercises is None:
+        found = {e for _, folder in folders if not os.path.islink(folder) for e in discover(folder, EXERCISES).files}
+        chosen = [e for e in EXERCISES if e.id in found]
+    else:
+        chosen = [pick(EXERCISES, e) if isinstance(e, str) else e for e in exercises]
+    if not chosen:
+        raise ValueError(f"no exercise files (named like {EXERCISES[0].filename}) were found under {root!r}")
+    summary = InstructorSummary(out, chosen, line)
+    names = report_names([student for student, _ in folders])
+    timeout = student_timeout or _student_timeout(chosen, settings)
+    work = batch_folder()
+    documents, feedback = {}, {}
+    try:
+        for number, (student, folder) in enumerate(folders):
+            if progress is not None:
+                progress(f"{student} ({number + 1} of {len(folders)})")
+            if os.path.islink(folder):
+                found, result = None, _no_result(chosen, "not graded: the folder is a symbolic link (not followed)")
+            else:
+                found = discover(folder, chosen)
+                result = grade_student(folder, found, chosen, settings, mode, work, number, timeout)
+            flags = [f for e in chosen if found and e.id in found.files for f in scan_submission(found.files[e.id], e)]
+            summary.flags[student] = list(dict.fromkeys(flags + result["flags"]))
+            summary.scores[student], summary.statuses[student] = result["scores"], result["status"]
+            summary.maxima.update(result["maxima"])
+            summary.record(student, result["checks"])
+            summary.json_paths[student] = os.path.join(out, f"{names[student]}.json")
+            documents[student], feedback[student] = result["instructor"], result["student"]
+            if summary.flags[student]:
+                documents[student]["output"] += "\n\nFlagged for the instructor:\n" + "\n".join(
+                    f"- {flag}" for flag in summary.flags[student])
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    summary.write(documents, feedback)  # only now, after all grading, and each file atomically
+    return summary
+
+
+def report_names(students: Sequence[str]) -> dict[str, str]:
+    """A report file name for each student: never two alike, even for names differing only in punctuation or case."""
+    names: dict[str, str] = {}
+    taken: set[str] = set()
+    for student in students:
+        safe = "".join(c if c.isascii() and (c.isalnum() or c in "._-") else "_" for c in student).strip("._")
+        safe = safe or "student"
+        if safe != student or safe.lower() in taken:
+            safe = f"{safe}-{hashlib.sha256(student.encode('utf-8', 'surrogateescape')).hexdigest()[:10]}"
+        base, extra = safe, 1
+        while safe.lower() in taken or safe.lower() in ("grades", "summary", "feedback"):
+            extra += 1
+            safe = f"{base}-{extra}"
+        taken.add(safe.lower())
+        names[student] = safe
+    return names
+
+
+def grade_student(folder: str, found: Discovery, exercises: Sequence[Exercise], settings: GradeSettings,
+                  mode: Sandboxing, work: str, number: int, timeout: float) -> dict:
+    """Grade one student's folder on a private copy, in a fresh grader process; the result (see :func:`_worker`)."""
+    private = os.path.join(work, "private")
+    copy = os.path.join(work, f"student{number}")
+    try:
+        private_copy(folder, copy, found.files.values())
+    except OSError as error:
+        shutil.rmtree(copy, ignore_errors=True)
+        return _no_result(exercises, f"grader error: the grader could not read the submission ({error})", error=True)
+    jobs = [(e.id, os.path.join(copy, os.path.relpath(found.files[e.id], folder)) if e.id in found.files else None,
+             found.refused.get(e.id)) for e in exercises]
+    job_path, result_path = os.path.join(private, f"job{number}.pickle"), os.path.join(private, f"result{number}.json")
+    with open(job_path, "xb") as stream:  # the grader's own data, read back only by the grader's own worker
+        pickle.dump({"jobs": jobs, "settings": settings, "mode": mode, "copy": copy, "notes": found.notes}, stream)
+    paths = [mode.package_parent(), *mode.site_paths()]
+    command = mode.python("-c", _WORKER, json.dumps(paths), job_path, result_path)
+    with open(os.path.join(private, f"log{number}.txt"), "wb") as log:
+        process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log, stderr=log, cwd=private,
+                                   start_new_session=True)
+        try:
+            code = process.wait(timeout=timeout)
+            status = "graded" if code == 0 else _describe_exit(code)
+        except subprocess.TimeoutExpired:
+            status = f"timed out (its grading took more than {timeout:g} s; stopped)"
+        finally:
+            for kill in (lambda: os.killpg(process.pid, signal.SIGKILL), process.kill):
+                try:
+                    kill()
+                except OSError:
+                    pass
+            process.wait()
+            mode.sweep()
+            shutil.rmtree(copy, ignore_errors=True)
+    if status != "graded":
+        return _no_result(exercises, status, error=True)
+    try:
+        with open(result_path, encoding="utf-8") as stream:
+            result = json.load(stream)
+        if not isinstance(result, dict) or not isinstance(result.get("instructor", {}).get("tests"), list):
+            raise ValueError("not a results document")
+    except (OSError, ValueError) as error:
+        return _no_result(exercises, f"grader error: the grader process wrote no results ({type(error).__name__})",
+                          error=True)
+    return result
+
+
+_WORKER = ("import json, sys; sys.path[:0] = json.loads(sys.argv[1]); "
+           "from reinforce_edu.grading.batch import _worker; sys.exit(_worker(sys.argv[2], sys.argv[3]))")
+
+
+def _worker(job_path: str, result_path: str) -> int:
+    """Body of a student's fresh grading process: grade their copy, write one JSON result, exit."""
+    from .grader import grade_file, missing_report
+    from .report import write_json
+
+    with open(job_path, "rb") as stream:
+        job = pickle.load(stream)  # written by the batch grader itself, in its private folder
+    if job["mode"].official:
+        lock_down_grader()
+    reports = []
+    for exercise_id, path, refused in job["jobs"]:
+        exercise = pick(EXERCISES, exercise_id)
+        if path is None:
+            report = missing_report(exercise, exercise.filename, refused)
+            report.mode = job["mode"].line()
+        else:
+            report = grade_file(path, exercise, job["settings"], mode=job["mode"], root=job["copy"])
+        reports.append(report)
+    if reports:
+        reports[0].notes += job["notes"]
+    write_json(result_path, _result(reports))
+    return 0
+
+
+def _result(reports: list[Report]) -> dict:
+    """One student's result: documents for the instructor and the student, scores, status, per-check outcomes."""
+    errors = [f"{r.exercise.id}: {r.grader_error}" for r in reports if r.grader_error]
+    lost = sum(r.reason in ("timeout", "crashed", "protocol", "unavailable") for rep in reports for r in rep.results)
+    status = f"grader error ({'; '.join(errors)})" if errors else "graded"
+    if lost:
+        status += f" ({lost} check(s) lost to timeouts, crashes or protocol violations)"
+    refused = [r.exercise.id for r in reports if any(c.reason == "refused" for c in r.results)]
+    if refused:
+        status += f"; refused: {', '.join(refused)} (see the report)"
+    unused = sum(note.startswith(("not graded", "not followed")) for r in reports for note in r.notes)
+    if unused:
+        status += f"; {unused} file(s) not graded (see the report)"
+    student = gradescope_results(reports, show_hidden=False)
+    student["text"] = "\n\n".join(r.text(show_hidden=False) for r in reports)
+    return {"instructor": gradescope_results(reports, show_hidden=True), "student": student, "status": status,
+            "scores": {r.exercise.id: None if r.grader_error else r.score for r in reports},
+            "maxima": {r.exercise.id: r.max_score for r in reports},
+            "flags": [f"{r.exercise.id}: {flag}" for r in reports for flag in r.flags],
+            "checks": {r.exercise.id: [(c.name, c.points, "grader error" if r.grader_error else "not submitted"
+                                        if c.reason == "missing_file" else c.passed) for c in r.results]
+                       for r in reports}}
+
+
+def _no_result(exercises: Sequence[Exercise], status: str, error: bool = False) -> dict:
+    """The result of a student who could not be graded: no score (a grader error) or 0, and why."""
+    from .grader import missing_report
+
+    reports = []
+    for exercise in exercises:
+        report = missing_report(exercise, exercise.filename, status)
+        report.grader_error = status if error else ""
+        reports.append(report)
+    result = _result(reports)
+    result["status"] = status
+    return result
+
+
+def _describe_exit(code: int) -> str:
+    if code < 0:
+        name = signal.Signals(-code).name if -code in signal.Signals._value2member_map_ else str(-code)
+        return f"grader error: the grader process died (killed by {name}); no grade"
+    return f"grader error: the grader process died (exit code {code}); no grade"
+
+
+def _student_timeout(exercises: Sequence[Exercise], settings: GradeSettings) -> float:
+    """Wall-clock seconds one student's whole grading may take (a bound far above the checks' own budgets)."""
+    limits = settings.limits
+    per_check = settings.check_budget + 4 * limits.timeout + limits.import_timeout
+    return 120.0 + sum(len(e.checks) * per_check for e in exercises)
+
+
+def _rel(current: str, name: str, folder: str) -> str:
+    return os.path.relpath(os.path.join(current, name), folder).replace(os.sep, "/")
+
+
+def _ancestors(path: str, stop: str) -> list[str]:
+    found = []
+    while path not in (stop, "/", "") and os.path.dirname(path) != path:
+        path = os.path.dirname(path)
+        if path != stop:
+            found.append(path)
+    return found
+
+
