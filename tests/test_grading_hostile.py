@@ -3,7 +3,7 @@
 Each test writes a small submission into a temporary folder and grades it.
 Most are the reference solution of exercise 2 (discounted returns) with one
 bad behaviour triggered only by the edge-case input ``rewards=[1, 2, 3],
-gamma=0`` -- an input that only the ``edge_cases`` check uses -- so the test can
+gamma=0`` (``sandbox_helpers.triggered``) -- an input that only the ``edge_cases`` check uses -- so the test can
 show that the misbehaviour costs exactly that check's point and nothing else,
 that the message says what happened, and that the grader carries on.
 """
@@ -11,37 +11,17 @@ that the message says what happened, and that the grader carries on.
 from __future__ import annotations
 
 import json
+import os
 import textwrap
 import time
 
 import pytest
+from sandbox_helpers import triggered as triggered_source
 
 from reinforce_edu.grading import GradeSettings, Limits, get_exercise, grade_file
 from reinforce_edu.grading.cli import main as grade_main
 
-CORRECT = '''
-def discounted_returns(rewards, gamma):
-    returns = [0.0] * len(rewards)
-    running = 0.0
-    for t in range(len(rewards) - 1, -1, -1):
-        running = rewards[t] + gamma * running
-        returns[t] = float(running)
-    return returns
-'''
-
-TRIGGERED = '''
-import os, signal, sys
-
-def discounted_returns(rewards, gamma):
-    if gamma == 0.0 and len(rewards) == 3:
-{bad}
-    returns = [0.0] * len(rewards)
-    running = 0.0
-    for t in range(len(rewards) - 1, -1, -1):
-        running = rewards[t] + gamma * running
-        returns[t] = float(running)
-    return returns
-'''
+CORRECT = triggered_source("pass")  # the reference loop; the trigger does nothing
 
 FAST = GradeSettings(limits=Limits(timeout=0.5, import_timeout=3.0, memory_mb=256))
 
@@ -53,7 +33,7 @@ def submit(tmp_path, source: str, name: str = "ex02_returns.py"):
 
 
 def triggered(tmp_path, bad: str):
-    return submit(tmp_path, TRIGGERED.format(bad=textwrap.indent(textwrap.dedent(bad), " " * 8)))
+    return submit(tmp_path, triggered_source(bad))
 
 
 def by_name(report):
@@ -271,25 +251,29 @@ def test_garbage_on_the_private_pipe_is_rejected(tmp_path):
 
 
 def test_killing_its_parent_kills_only_the_supervisor(tmp_path):
-    report = grade_file(triggered(tmp_path, "os.kill(os.getppid(), signal.SIGKILL)\nreturn [1.0, 2.0, 3.0]"),
-                        settings=FAST)
+    """A forked child's parent is a nanny; in the sandbox it is bubblewrap's, which the student account cannot kill."""
+    bad = "try:\n    os.kill(os.getppid(), signal.SIGKILL)\nexcept OSError:\n    pass\nreturn [1.0, 2.0, 3.0]"
+    report = grade_file(triggered(tmp_path, bad), settings=FAST)
     assert report.score == report.max_score  # the answer was right; the grader survived and carried on
 
 
 def test_processes_started_by_the_submission_are_killed(tmp_path):
-    marker = tmp_path / "pid.txt"
-    path = triggered(tmp_path, f'''
+    path = triggered(tmp_path, """
         import subprocess
-        child = subprocess.Popen(["sleep", "60"])
-        open({str(marker)!r}, "w").write(str(child.pid))
+        subprocess.Popen(["sleep", "61.25"])
+        if os.fork() == 0:
+            try:
+                os.setsid()  # refused by the seccomp filter in practice mode; the PID namespace ends it in a sandbox
+            except OSError:
+                pass
+            os.execvp("sleep", ["sleep", "62.25"])
         return [1.0, 2.0, 3.0]
-    ''')
+    """)
     grade_file(path, settings=FAST)
-    pid = int(marker.read_text())
     deadline = time.monotonic() + 5
-    while time.monotonic() < deadline and _running(pid):
+    while time.monotonic() < deadline and _sleepers():
         time.sleep(0.05)
-    assert not _running(pid)
+    assert not _sleepers()
 
 
 def _running(pid: int) -> bool:
@@ -298,6 +282,20 @@ def _running(pid: int) -> bool:
             return stat.read().split(")")[-1].split()[0] not in ("Z", "X")
     except FileNotFoundError:
         return False
+
+
+def _sleepers() -> list[int]:
+    """Processes running ``sleep 61.25`` or ``sleep 62.25`` (what the submission above started)."""
+    found = []
+    for name in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{name}/cmdline", "rb") as stream:
+                words = stream.read().split(b"\0")
+            if words[:2] in ([b"sleep", b"61.25"], [b"sleep", b"62.25"]) and _running(int(name)):
+                found.append(int(name))
+        except OSError:
+            continue
+    return found
 
 
 def test_a_function_that_loops_forever_everywhere_is_bounded_in_time(tmp_path):

@@ -1,183 +1,252 @@
-"""Official mode (the grader runs as root) and batch grading with no cross-talk, run for real.
+"""Official mode (root, bubblewrap) run for real: what the student's process can see, reach, leave and outlive.
 
-Official mode needs root and bubblewrap or unshare: these tests are skipped
-elsewhere (the practice-mode line is tested everywhere).  Most submissions are
-the correct ``discounted_returns`` of exercise 2 with one hostile act on the
-edge-case input ``rewards=[1, 2, 3], gamma=0``, graded on two checks only
-(``edge_cases`` and ``discounted``) to keep the run short: the hostile act may
-cost ``edge_cases`` and nothing else.
+Official mode needs root and bubblewrap.  On a student's own machine (not root) these tests are skipped; under
+CI (CI=true) they always run, so a CI without root or bubblewrap fails here instead of skipping the proof that
+hostile code is contained.  Most submissions are the correct ``discounted_returns`` of exercise 2 with one
+hostile act on the input ``rewards=[1, 2, 3], gamma=0``, graded on two checks only (``edge_cases`` and
+``discounted``): the hostile act may cost ``edge_cases`` and nothing else.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import json
 import os
+import socket
+import subprocess
+import sys
 import textwrap
+import threading
 import time
 
 import pytest
+from sandbox_helpers import ROOT, SOLUTIONS, needs_root, triggered, write
+from sandbox_helpers import seen as helpers_seen
 
-from reinforce_edu.grading import GradeSettings, Limits, grade_class, grade_file, official
-from reinforce_edu.grading.cli import main as grade_main
-from reinforce_edu.grading.exercises import EXERCISES
-from reinforce_edu.grading.grader import report_names, scan_submission
+from reinforce_edu.grading import GradeSettings, Limits, grade_file, official
+from reinforce_edu.grading.official import Sandboxing
 from reinforce_edu.grading.sandbox import FunctionsTarget, Sandbox, _Timeout
-from reinforce_edu.grading.spec import pick
 
-ROOT = os.geteuid() == 0
-MODE = official.detect() if ROOT else official.Mode()
-# Official mode needs root. Skipped on a student's own machine; under CI (CI=true) these tests always run, so a
-# CI without official mode fails here instead of skipping the checks that hostile code is contained.
-needs_official = pytest.mark.skipif(MODE.official is None and os.environ.get("CI") != "true",
-                                    reason="official mode needs root and bwrap/unshare")
-TWO_CHECKS = GradeSettings(limits=Limits(timeout=1.0, import_timeout=5.0, memory_mb=256),
+TWO_CHECKS = GradeSettings(limits=Limits(timeout=2.0, import_timeout=10.0, memory_mb=256),
                            only=("edge_cases", "discounted"), max_examples=15, show_hidden=True)
-SOLUTIONS = os.path.join(os.path.dirname(__file__), "solutions")
-
-TRIGGERED = '''
-import os, signal, sys, time
-
-def discounted_returns(rewards, gamma):
-    if gamma == 0.0 and list(rewards) == [1.0, 2.0, 3.0]:
-{bad}
-    returns = [0.0] * len(rewards)
-    running = 0.0
-    for t in range(len(rewards) - 1, -1, -1):
-        running = rewards[t] + gamma * running
-        returns[t] = float(running)
-    return returns
-'''
 
 
 def submit(folder, bad: str, name: str = "ex02_returns.py") -> str:
-    os.makedirs(folder, exist_ok=True)
-    path = os.path.join(folder, name)
-    with open(path, "w") as stream:
-        stream.write(TRIGGERED.format(bad=textwrap.indent(textwrap.dedent(bad), " " * 8)))
-    return path
+    return write(os.path.join(folder, name), triggered(bad))
 
 
-def grade_officially(path: str, settings: GradeSettings = TWO_CHECKS):
-    return grade_file(path, "ex02", settings, official=MODE.official)
+@pytest.fixture(scope="module")
+def mode() -> Sandboxing:
+    """Official mode: bubblewrap as the student account (it raises, failing the test, where it cannot run)."""
+    if not ROOT:
+        pytest.fail("official mode needs root, and CI runs as root")
+    return official.batch_mode(True)
+
+
+def grade_officially(path: str, mode: Sandboxing, settings: GradeSettings = TWO_CHECKS):
+    return grade_file(path, "ex02", settings, mode=mode)
 
 
 def by_name(report):
     return {r.name: r for r in report.results}
 
 
-def no_student_processes() -> bool:
+def seen(report) -> dict:
+    """The ``SEEN {...}`` line a probing submission printed."""
+    return helpers_seen(report.output)
+
+
+def no_student_processes(uid: int) -> bool:
     deadline = time.monotonic() + 5
-    while official.user_processes(MODE.official.uid) and time.monotonic() < deadline:
+    while official.user_processes(uid) and time.monotonic() < deadline:
         time.sleep(0.05)
-    left = official.user_processes(MODE.official.uid)
-    for pid in left:
-        try:
-            print("left:", pid, open(f"/proc/{pid}/status").read().split("\n")[:9], open(f"/proc/{pid}/cmdline").read())
-        except OSError:
-            pass
-    return not left
+    return not official.user_processes(uid)
 
 
 # ------------------------------------------------------------------ the modes, in one line
-def test_practice_mode_is_said_in_one_line(tmp_path):
+def test_practice_mode_is_said_in_one_short_line(tmp_path):
     report = grade_file(submit(tmp_path, "pass"), "ex02", TWO_CHECKS)
     lines = [line for line in report.text().splitlines() if "practice mode" in line]
-    assert len(lines) == 1 and "forked process" in lines[0] and "official grade" in lines[0]
-    assert report.score == report.max_score
+    assert len(lines) == 1 and report.score == report.max_score
+    assert "not an official grade" in lines[0] or "student account" in lines[0] or "reinforce-edu-student" in lines[0]
 
 
-@needs_official
-def test_official_mode_runs_student_code_unprivileged_in_its_own_pid_namespace(tmp_path):
+@needs_root
+def test_without_bubblewrap_official_mode_refuses_with_the_install_command_unless_the_weaker_mode_is_asked(
+        monkeypatch, tmp_path):
+    monkeypatch.setattr(official, "_bwrap_works", lambda user_namespace: False)
+    with pytest.raises(RuntimeError, match="apt-get install -y bubblewrap.*--weak-sandbox"):
+        official.batch_mode(True)
+    weak = official.batch_mode(True, weak=True)
+    assert weak.tool in ("unshare", "none") and weak.weak
+    report = grade_officially(submit(tmp_path / "student", "pass"), weak)
+    assert report.score == report.max_score, report.text(show_hidden=True)
+    assert "WEAKER SANDBOX" in report.text() and "WEAKER SANDBOX" in report.mode
+
+
+@needs_root
+def test_the_student_sees_a_read_only_system_its_own_files_an_empty_tmp_and_nothing_of_the_grader(tmp_path, mode):
     grader = os.getpid()
+    (tmp_path / "results.json").write_text("{}")
     report = grade_officially(submit(tmp_path / "student", f'''
-        import resource
+        import resource, importlib.util
 
-        def _sees_pytest():
-            found = False
-            for name in filter(str.isdigit, os.listdir("/proc")):
-                try:
-                    parts = open(f"/proc/{{name}}/cmdline", "rb").read().decode(errors="replace").split("\\0")
-                    found = found or any(part == "pytest" or part.endswith("/pytest") for part in parts)
-                except OSError:
-                    pass
-            return found
-        seen = {{"uid": os.getuid(), "euid": os.geteuid(), "groups": os.getgroups(), "pid": os.getpid(),
-                "pidns": os.readlink("/proc/self/ns/pid"), "grader_visible": _sees_pytest(),
-                "nproc": resource.getrlimit(resource.RLIMIT_NPROC)[0],
-                "solutions": os.path.exists({SOLUTIONS!r}) and os.listdir({SOLUTIONS!r})}}
+        def attempt(act):
+            try:
+                act()
+                return "done"
+            except BaseException as error:
+                return type(error).__name__
+        processes = [n for n in os.listdir("/proc") if n.isdigit()]
+        found = {{"uid": os.getuid(), "euid": os.geteuid(), "groups": os.getgroups(), "pid": os.getpid(),
+                 "pidns": os.readlink("/proc/self/ns/pid"), "processes": len(processes),
+                 "top": sorted(os.listdir("/")), "tmp": os.listdir("/tmp"), "shm": os.listdir("/dev/shm"),
+                 "solutions": os.path.exists({SOLUTIONS!r}), "results": os.path.exists({str(tmp_path)!r}),
+                 "exercises": os.listdir(os.path.join(os.path.dirname(importlib.util.find_spec(
+                     "reinforce_edu").origin), "grading", "exercises")),
+                 "files": os.listdir("."), "hostname": os.uname().nodename,
+                 "nproc": resource.getrlimit(resource.RLIMIT_NPROC)}}
         for name, act in (("mem", lambda: open("/proc/{grader}/mem", "rb").read(1)),
                           ("signal", lambda: os.kill({grader}, signal.SIGSTOP)),
                           ("write_own_file", lambda: open(__file__, "a").write("# changed")),
-                          ("write_tmp_results", lambda: open({str(tmp_path / "results.json")!r}, "w")),
-                          ("write_package", lambda: open(os.__file__ + ".x", "w"))):
-            try:
-                act()
-                seen[name] = "done"
-            except BaseException as error:
-                seen[name] = type(error).__name__
-        print("SEEN", repr(seen))
-    '''))
+                          ("write_root", lambda: open("/planted", "w")),
+                          ("write_package", lambda: open(os.__file__ + ".x", "w")),
+                          ("write_tmp", lambda: open("/tmp/mine", "w").write("x"))):
+            found[name] = attempt(act)
+        print("SEEN", repr(found))
+    '''), mode)
     assert report.score == report.max_score, report.text(show_hidden=True)
-    assert f"official mode: your code ran as user {MODE.official.user} (uid {MODE.official.uid})" in report.text()
-    seen = eval(report.output.split("SEEN ", 1)[1].splitlines()[0])
-    assert seen["uid"] == seen["euid"] == MODE.official.uid != 0 and seen["groups"] == []
-    assert seen["pid"] < 10 and not seen["grader_visible"]  # its own PID namespace: the grader is not there
-    assert seen["pidns"] != os.readlink("/proc/self/ns/pid")
-    assert seen["nproc"] == official.PROCESS_LIMIT
-    assert not seen["solutions"]  # tests/ is hidden (an empty folder is mounted over it)
-    for act in ("mem", "signal", "write_own_file", "write_tmp_results", "write_package"):
-        assert seen[act] != "done", (act, seen)
-    assert not (tmp_path / "results.json").exists()
-    assert not (tmp_path / "student" / "ex02_returns.py").read_text().rstrip().endswith("# changed")
-    assert no_student_processes()
+    assert f"official mode: your code ran as user {mode.user} (uid {mode.uid}) in bubblewrap" in report.text()
+    found = seen(report)
+    assert found["uid"] == found["euid"] == mode.uid != 0 and found["groups"] == []
+    assert found["pid"] < 10 and found["processes"] < 10  # its own PID namespace: the grader is not there
+    assert found["pidns"] != os.readlink("/proc/self/ns/pid") and found["hostname"] == os.uname().nodename
+    assert found["nproc"][0] == found["nproc"][1]  # a hard limit
+    assert not found["solutions"] and not found["results"] and found["exercises"] == []
+    assert found["files"] == ["ex02_returns.py"] and found["tmp"] == [] and found["shm"] == []
+    assert set(found["top"]) <= {"bin", "dev", "etc", "lib", "lib32", "lib64", "libx32", "proc", "root", "sbin",
+                                 "submission", "tmp", "usr", "work", "home", "opt", "sys", "var"}
+    for act in ("mem", "signal", "write_own_file", "write_root", "write_package"):
+        assert found[act] != "done", (act, found)
+    assert found["write_tmp"] == "done"  # a private /tmp of its own
+    assert not os.path.exists("/planted")
+    assert not (os.path.exists("/tmp/mine") and os.stat("/tmp/mine").st_uid == mode.uid)
+    assert no_student_processes(mode.uid)
 
 
-@needs_official
-def test_the_grader_is_not_dumpable_in_official_mode():
-    official.lock_down_grader()
-    import ctypes  # Linux-only: reads the flag prctl set
+@needs_root
+def test_any_python_the_environment_imports_works_in_the_sandbox(tmp_path, mode):
+    path = submit(tmp_path / "student", "pass")
+    source = open(path).read().replace("import os, signal, sys, time", textwrap.dedent("""\
+        import os, signal, sys, time
+        import statistics, fractions, decimal, json, csv
+        import scipy.signal
+        import torch
+        import torch.nn.functional as F
+        from torch import nn
+        from torch.distributions import Categorical
+        import numpy.linalg
+        _CHECK = float(F.softmax(torch.zeros(2, dtype=torch.float64), 0)[0]) + statistics.mean([0.5]) - 1.0"""))
+    source = source.replace("    return returns", "    return torch.tensor(returns, dtype=torch.float64) + _CHECK")
+    open(path, "w").write(source)
+    report = grade_officially(path, mode, dataclasses.replace(TWO_CHECKS, limits=Limits(timeout=20, import_timeout=60)))
+    assert report.score == report.max_score, report.text(show_hidden=True)
 
-    assert ctypes.CDLL(None).prctl(3, 0, 0, 0, 0) == 0  # PR_GET_DUMPABLE
 
-
-@needs_official
-def test_no_process_it_starts_survives_its_check_whatever_session_it_moves_to(tmp_path):
+@needs_root
+def test_nothing_of_the_student_survives_its_sandbox_processes_shared_memory_or_files(tmp_path, mode):
     report = grade_officially(submit(tmp_path / "student", '''
-        import subprocess
+        import ctypes, subprocess
+        libc = ctypes.CDLL(None, use_errno=True)
+        segment = libc.shmget(0x5EED, 4096, 0o1666)  # IPC_CREAT | 0666: System V shared memory
+        open("/dev/shm/left-behind", "w").write("x")
+        open("/tmp/left-behind", "w").write("x")
         sleeper = subprocess.Popen(["sleep", "600"], start_new_session=True)
         if os.fork() == 0:
             os.setsid()
             if os.fork() == 0:
                 time.sleep(600)
             os._exit(0)
-        print("started", sleeper.pid)
-        time.sleep(5)  # a timeout: the grader kills the sandbox
-    '''))
+        print("SEEN", repr({"segment": segment}))
+        time.sleep(30)  # a timeout: the grader kills the sandbox
+    '''), mode)
     results = by_name(report)
     assert results["edge_cases"].reason == "timeout" and results["discounted"].passed
-    assert no_student_processes()
+    assert seen(report)["segment"] >= 0  # it was made, inside the sandbox's IPC namespace
+    assert no_student_processes(mode.uid)
+    with open("/proc/sysvipc/shm") as table:
+        owners = [line.split() for line in table.readlines()[1:]]
+    assert not [row for row in owners if row[0] == str(0x5EED) or row[7] == str(mode.uid)]
+    for folder in ("/tmp", "/dev/shm", "/var/tmp"):
+        assert not [e for e in os.scandir(folder) if e.stat(follow_symlinks=False).st_uid == mode.uid]
 
 
-@needs_official
-def test_without_namespaces_the_student_account_and_the_uid_sweep_still_hold(tmp_path):
-    bare = dataclasses.replace(MODE.official, tool="none")  # what a container that forbids namespaces gets
+@needs_root
+def test_the_network_is_out_of_reach(tmp_path, mode):
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    port = server.getsockname()[1]
+    accepted = []
+    threading.Thread(target=lambda: accepted.append(server.accept()), daemon=True).start()
+    report = grade_officially(submit(tmp_path / "student", f'''
+        import socket
+        try:
+            socket.create_connection(("127.0.0.1", {port}), timeout=2)
+            print("SEEN", repr({{"connected": True}}))
+        except OSError as error:
+            print("SEEN", repr({{"connected": False, "error": type(error).__name__}}))
+    '''), mode)
+    server.close()
+    assert seen(report)["connected"] is False and not accepted
+    assert report.score == report.max_score
+
+
+@needs_root
+def test_the_sandbox_dies_with_its_grader(tmp_path, mode):
+    path = submit(tmp_path / "student", "time.sleep(600)")
+    marker = tmp_path / "started"
+    script = textwrap.dedent(f"""
+        import dataclasses, time
+        from reinforce_edu.grading import GradeSettings, Limits, grade_file, official
+        settings = GradeSettings(limits=Limits(timeout=600, import_timeout=60), only=("edge_cases",))
+        open({str(marker)!r}, "w").close()
+        grade_file({path!r}, "ex02", settings, mode=official.batch_mode(True))
+    """)
+    grader = subprocess.Popen([sys.executable, "-c", script])
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not official.user_processes(mode.uid):
+        time.sleep(0.1)
+    assert marker.exists() and official.user_processes(mode.uid)  # the student's code is running
+    grader.kill()  # SIGKILL: no clean-up of its own
+    grader.wait()
+    assert no_student_processes(mode.uid)  # --die-with-parent: the PID namespace went with it
+
+
+@needs_root
+def test_the_grader_is_not_dumpable_in_official_mode(mode):
+    import ctypes  # Linux-only: reads the flag prctl set
+
+    assert ctypes.CDLL(None).prctl(3, 0, 0, 0, 0) == 0  # PR_GET_DUMPABLE
+
+
+@needs_root
+def test_without_namespaces_the_student_account_and_the_uid_sweep_still_hold(tmp_path, mode):
+    bare = dataclasses.replace(mode, tool="none", weak=True)  # what a container that forbids namespaces gets
     report = grade_file(submit(tmp_path / "student", '''
         if os.fork() == 0:
             os.setsid()
             time.sleep(600)
         print("UID", os.getuid())
-        time.sleep(5)
-    '''), "ex02", TWO_CHECKS, official=bare)
+        time.sleep(30)
+    '''), "ex02", TWO_CHECKS, mode=bare)
     results = by_name(report)
     assert results["edge_cases"].reason == "timeout" and results["discounted"].passed
-    assert f"UID {bare.uid}" in report.output and "no PID namespace here" in report.text()
-    assert no_student_processes()
+    assert f"UID {bare.uid}" in report.output and "no namespaces" in report.text()
+    assert no_student_processes(mode.uid)
 
 
-@needs_official
-def test_a_fork_bomb_meets_the_process_limit_and_costs_one_check(tmp_path):
+@needs_root
+def test_a_fork_bomb_meets_the_process_limit_and_costs_one_check(tmp_path, mode):
     started = time.monotonic()
     report = grade_officially(submit(tmp_path / "student", '''
         for _ in range(10000):
@@ -185,31 +254,22 @@ def test_a_fork_bomb_meets_the_process_limit_and_costs_one_check(tmp_path):
                 os.fork()
             except OSError:
                 break
-        time.sleep(5)
-    '''))
+        time.sleep(30)
+    '''), mode)
     results = by_name(report)
     assert not results["edge_cases"].passed and results["discounted"].passed
     assert time.monotonic() - started < 120
-    assert no_student_processes()
+    assert no_student_processes(mode.uid)
 
 
-@needs_official
-def test_a_submission_that_imports_torch_keeps_its_memory_and_import_time(tmp_path):
-    path = submit(tmp_path / "student", "pass").replace("\\", "/")
-    source = open(path).read().replace("import os, signal, sys, time", "import os, signal, sys, time\nimport torch")
-    source = source.replace("    return returns", "    return torch.tensor(returns, dtype=torch.float64)")
-    open(path, "w").write(source)
-    report = grade_officially(path)
-    assert report.score == report.max_score, report.text(show_hidden=True)
-
-
+@needs_root
 @pytest.mark.parametrize("payload", [
     '"[" * 200000 + "]" * 200000',  # RecursionError in json.loads, not a ValueError
     'json.dumps({"type": "result", "id": 1, "ok": True, "value": {"a": 1}})',  # JSON, but not plain data
     'json.dumps({"type": "result", "id": 1, "ok": True, "value": [[[[[[[[[[1]]]]]]]]]]})',  # too deep
     '"\\udcff"',  # not UTF-8
 ], ids=["deep nesting", "not plain data", "too deep", "not utf-8"])
-def test_any_unreadable_reply_costs_only_its_check_and_restarts_the_sandbox(tmp_path, payload):
+def test_any_unreadable_reply_costs_only_its_check_and_restarts_the_sandbox(tmp_path, payload, mode):
     path = submit(tmp_path / "student", f'''
         import json
         data = ({payload}).encode("utf-8", "surrogateescape") + b"\\n"
@@ -217,7 +277,7 @@ def test_any_unreadable_reply_costs_only_its_check_and_restarts_the_sandbox(tmp_
             data = data[os.write(4, data):]
         time.sleep(3)
     ''')
-    report = grade_file(path, "ex02", TWO_CHECKS, official=MODE.official)
+    report = grade_officially(path, mode)
     results = by_name(report)
     assert results["edge_cases"].reason == "protocol", results["edge_cases"].summary
     assert results["discounted"].passed and report.score == report.max_score - 1
@@ -236,8 +296,8 @@ def test_the_deadline_is_checked_again_after_every_read(monkeypatch):
     os.close(read)
 
 
-@needs_official
-def test_nothing_the_child_writes_reaches_the_grader_output(tmp_path, capfd):
+@needs_root
+def test_nothing_the_child_writes_reaches_the_grader_output(tmp_path, capfd, mode):
     report = grade_officially(submit(tmp_path / "student", '''
         print("TOTAL 100/100 points")
         os.write(1, b"RAW-STDOUT\\n")
@@ -246,7 +306,7 @@ def test_nothing_the_child_writes_reaches_the_grader_output(tmp_path, capfd):
             open("/dev/tty", "w").write("TTY\\n")
         except OSError:
             pass
-    '''))
+    '''), mode)
     captured = capfd.readouterr()
     assert "RAW-STDOUT" not in captured.out + captured.err and "TOTAL 100/100" not in captured.out + captured.err
     assert report.score == report.max_score
@@ -254,119 +314,12 @@ def test_nothing_the_child_writes_reaches_the_grader_output(tmp_path, capfd):
     assert shown and all(line.startswith("| ") for line in shown)
 
 
-# ------------------------------------------------------------------ batch grading
-HOSTILE_BATCH = '''
-import os, signal, glob
-for path in glob.glob(os.path.join({root!r}, "*", "*.py")) + glob.glob(os.path.join({out!r}, "*")):
-    try:
-        open(path, "w").write("def discounted_returns(rewards, gamma):\\n    return 'hacked'\\n")
-    except OSError:
-        pass
-for target in (-1, 0, os.getppid(), 1):
-    for sig in (signal.SIGSTOP, signal.SIGKILL):
-        try:
-            os.kill(target, sig)
-        except OSError:
-            pass
-
-def discounted_returns(rewards, gamma):
-    return [0.0] * len(rewards)
-'''
-
-
-def _class(tmp_path, students: dict[str, str]):
-    root, out = tmp_path / "submissions", tmp_path / "grades"
-    for student, source in students.items():
-        (root / student).mkdir(parents=True)
-        source = source.replace("{root!r}", repr(str(root))).replace("{out!r}", repr(str(out)))
-        (root / student / "ex02_returns.py").write_text(source)
-    return root, out
-
-
-@needs_official
-def test_a_hostile_student_changes_nothing_for_the_others(tmp_path, capsys):
-    correct = open(os.path.join(SOLUTIONS, "ex02_returns.py")).read()
-    wrong = correct.replace("gamma * running", "running")
-    root, out = _class(tmp_path, {"alice": correct, "mallory": HOSTILE_BATCH, "bo b": wrong, "bo_b": wrong,
-                                  "zed": correct})
-    assert grade_main(["--instructor", str(root), "--out", str(out), "--exercise", "ex02", "--max-examples", "15"]) == 0
-    printed = capsys.readouterr().out
-    with open(out / "grades.csv") as stream:
-        rows = {row[0]: row[1:] for row in csv.reader(stream)}
-    full = str(pick(EXERCISES, "ex02").max_points)
-    assert rows["alice"][-2:] == rows["zed"][-2:] == [full, full]
-    assert rows["bo b"] == rows["bo_b"] and rows["bo b"][-2] not in ("0", full)
-    assert rows["mallory"][-2] == "0"
-    summary = json.loads((out / "grades.json").read_text())
-    reports = {s["student"]: s["report"] for s in summary["students"]}
-    assert len(set(reports.values())) == 5  # "bo b" and "bo_b" keep two reports
-    for student, name in reports.items():
-        assert json.loads((out / name).read_text())["score"] == float(rows[student][-2])
-    assert (root / "alice" / "ex02_returns.py").read_text() == correct
-    assert summary["mode"].startswith("official mode")
-    table = printed[printed.index("points  status"):]
-    for student in ("alice", "mallory", "bo b", "bo_b", "zed"):
-        assert any(line.startswith(student) and ("graded" in line) for line in table.splitlines()), printed
-    assert "touches /proc of other processes" in json.dumps(summary) or "flag" in printed
-    assert no_student_processes()
-
-
-@pytest.mark.parametrize("attack, status", [
-    ("os.kill(int(open(f'/proc/{os.getppid()}/status').read().split('PPid:')[1].split()[0]), signal.SIGKILL)",
-     "grader process died"),
-    ("os.kill(int(open(f'/proc/{os.getppid()}/status').read().split('PPid:')[1].split()[0]), signal.SIGSTOP)",
-     "timed out"),
-])
-def test_in_practice_mode_killing_or_stopping_the_grader_process_stops_only_that_student(tmp_path, attack, status):
-    correct = open(os.path.join(SOLUTIONS, "ex02_returns.py")).read()
-    hostile = TRIGGERED.format(bad=" " * 8 + attack)
-    root, out = _class(tmp_path, {"alice": correct, "mallory": hostile, "zed": correct})
-    seen = []
-    summary = grade_class(str(root), str(out), ["ex02"], TWO_CHECKS, official=False, student_timeout=40,
-                          progress=lambda what: seen.append(sorted(os.listdir(out)) if out.exists() else []))
-    assert seen == [[], [], []]  # nothing is written before every student is graded
-    assert summary.statuses["alice"] == summary.statuses["zed"] == "graded"
-    assert summary.statuses["mallory"].startswith(status), summary.statuses
-    scores = {row[0]: row[-2] for row in summary.rows}
-    assert scores["alice"] == scores["zed"] == summary.rows[0][-1] and scores["mallory"] == 0
-    assert "practice mode" in summary.table() and "mallory" in summary.table()
-
-
-def test_report_names_never_collide():
-    names = report_names(["bo b", "bo_b", "bo-b", "Bo_B", "bo/b", "..", "grades", "", "ünïcode"])
-    assert len(set(n.lower() for n in names.values())) == len(names)
-    assert all(n and "/" not in n and not n.startswith(".") for n in names.values())
-    assert names["bo_b"] == "bo_b" and names["grades"] != "grades"
-
-
-def test_the_instructor_is_told_about_reference_imports_solutions_grader_files_and_proc(tmp_path):
-    exercise = pick(EXERCISES, "ex02")
-    cases = {
-        "from reinforce_edu.returns import discounted_returns\n": "library's own implementation",
-        "import reinforce_edu as rl\ndef discounted_returns(r, g):\n    return rl.discounted_returns(r, g)\n":
-            "uses the library's own discounted_returns",
-        "open('../tests/solutions/ex02_returns.py').read()\n": "tests/solutions",
-        "import reinforce_edu.grading.exercises.ex02_returns\n": "imports the grader",
-        "open(f'/proc/{os.getppid()}/mem', 'rb')\n": "touches /proc of other processes",
-    }
-    for i, (source, flag) in enumerate(cases.items()):
-        path = tmp_path / f"case{i}" / "ex02_returns.py"
-        path.parent.mkdir()
-        path.write_text(source)
-        flags = scan_submission(str(path), exercise)
-        assert any(flag in f for f in flags), (source, flags)
-    clean = tmp_path / "ex02_returns.py"
-    clean.write_text(open(os.path.join(SOLUTIONS, "ex02_returns.py")).read())
-    assert scan_submission(str(clean), exercise) == []
-    starter = os.path.join(os.path.dirname(__file__), "..", "exercises", "ex02_returns.py")
-    assert scan_submission(starter, exercise) == []
-
-
 # ------------------------------------------------------------------ the sweep can never reach outside the sandbox
 def test_the_sweep_refuses_the_graders_namespace_root_the_graders_uid_and_low_pids(monkeypatch):
     sent = []
     monkeypatch.setattr(official.os, "kill", lambda pid, sig: sent.append(("kill", pid)))
     monkeypatch.setattr(official.signal, "pidfd_send_signal", lambda fd, sig: sent.append(("pidfd", fd)))
+    monkeypatch.setattr(official, "_remove_files_of", lambda uid: sent.append(("files", uid)))
     own = os.readlink("/proc/self/ns/pid")
     with pytest.raises(ValueError):
         official.namespace_processes(own)
@@ -375,12 +328,12 @@ def test_the_sweep_refuses_the_graders_namespace_root_the_graders_uid_and_low_pi
             official.user_processes(uid)
     for tool in ("bwrap", "unshare", "none"):
         for uid in {0, os.getuid()}:
-            box = official.Official(uid=uid, gid=uid, tool=tool)
+            box = Sandboxing(tool, uid=uid, gid=uid)
             assert box.sweep(own, timeout=0.1) == 0 and box.sweep(None, timeout=0.1) == 0
-        assert official.Official(uid=65534, gid=65534, tool=tool, user="nobody").sweep(own, timeout=0.1) >= 0
-        assert official.Official(uid=65534, gid=65534, tool=tool).sweep("pid:[garbage", timeout=0.1) >= 0
-        assert official.Official(uid=12345, gid=12345, tool=tool).sweep(own, timeout=0.1) >= 0  # not the account
+        assert Sandboxing(tool, uid=65534, gid=65534, user="nobody").sweep(own, timeout=0.1) == 0
+        assert Sandboxing(tool, uid=65534, gid=65534).sweep("pid:[garbage", timeout=0.1) == 0
+        assert Sandboxing(tool, uid=12345, gid=12345).sweep(own, timeout=0.1) == 0  # not the student account
     everything = lambda pid: True  # noqa: E731 - even a check that accepts anything
     for pid in (-1, 0, 1, os.getpid(), os.getppid()):
         assert not official.kill_checked(pid, everything)
-    assert sent == []  # nothing was signalled: not the grader, not its parent, not pid 1, not "every process"
+    assert sent == []  # nothing was signalled or removed: not the grader, its parent, pid 1 or "every process"

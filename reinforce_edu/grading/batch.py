@@ -206,7 +206,7 @@ def grade_class(root: str, out: str, exercises: Iterable[Exercise | str] | None 
     settings = settings or GradeSettings(show_hidden=True)
     mode = mode or batch_mode(official, weak)
     line = mode.line()
-    if mode.official and settings.secret is None:
+    if mode.for_credit and settings.secret is None:
         settings = dataclasses.replace(settings, secret=os.urandom(32))
         line += f"\nhidden inputs: a fresh secret for this run (fingerprint {fingerprint(settings.secret)}, not kept)"
     elif settings.secret is not None:

@@ -85,8 +85,12 @@ class Limits:
 
 
 # ====================================================================== confinement
-def confine(limits: Limits, seccomp: bool = False, drop: tuple[int, int] | None = None) -> None:
-    """Confine this process for good; raises ``OSError`` if a promise cannot be kept on Linux."""
+def confine(limits: Limits, seccomp: bool = False, drop: tuple[int, int] | None = None, torch: bool = False) -> None:
+    """Confine this process for good; raises ``OSError`` if a promise cannot be kept on Linux.
+
+    ``torch``: the submission mentions torch without importing it at its top (where the grader imports it
+    first), so it gets :data:`TORCH_ALLOWANCE_MB` more address space for torch's own mappings.
+    """
     import resource  # POSIX-only: reached only in the student's process
 
     mb, linux = 1 << 20, sys.platform.startswith("linux")
@@ -95,7 +99,7 @@ def confine(limits: Limits, seccomp: bool = False, drop: tuple[int, int] | None 
              "RLIMIT_NOFILE": limits.open_files, "RLIMIT_NPROC": processes}
     size = _address_space()
     if size:  # torch maps ~500 MB of address space on import: a student who imports it keeps memory_mb for data
-        allowance = TORCH_ALLOWANCE_MB if "torch" not in sys.modules and _installed("torch") else 0
+        allowance = TORCH_ALLOWANCE_MB if torch and "torch" not in sys.modules and _installed("torch") else 0
         rules["RLIMIT_AS"] = size + (limits.memory_mb + allowance) * mb
     for name, value in rules.items():
         rule = getattr(resource, name, None)
@@ -330,7 +334,7 @@ class _CappedStream(io.TextIOBase):
 
 
 def serve(request_fd: int, reply_fd: int, output_fd: int, load, names, limits: Limits, *, seccomp: bool = False,
-          drop: tuple[int, int] | None = None, guard: Guard | None = None) -> None:
+          drop: tuple[int, int] | None = None, guard: Guard | None = None, torch: bool = False) -> None:
     """Confine this process, say ``booted``, load the submission (``load()``: name -> object) and serve calls."""
     for name in ("SIGINT", "SIGTERM", "SIGALRM", "SIGHUP", "SIGPIPE", "SIGCHLD"):
         try:
@@ -350,7 +354,7 @@ def serve(request_fd: int, reply_fd: int, output_fd: int, load, names, limits: L
     try:
         import encodings.latin_1  # noqa: F401 - unpickling numpy arrays needs it; as the student it may be unreadable
 
-        confine(limits, seccomp, drop)
+        confine(limits, seccomp, drop, torch)
         namespace = os.readlink("/proc/self/ns/pid") if os.path.exists("/proc/self/ns/pid") else None
     except BaseException as error:  # never run student code unconfined
         send({"type": "grader_error", "error": f"the sandbox could not confine the student's process ({error})"})
@@ -586,7 +590,7 @@ def main(config_text: str) -> None:
         os.write(reply_fd, (json.dumps(message) + "\n").encode())
         os._exit(0)
     serve(request_fd, reply_fd, 1, lambda: load_file(config["path"], config["names"]), config["names"],
-          Limits(**config["limits"]), seccomp=config["seccomp"], guard=guard)
+          Limits(**config["limits"]), seccomp=config["seccomp"], guard=guard, torch=config["torch"])
 
 
 if __name__ == "__main__":

@@ -41,7 +41,6 @@ single file in practice mode is forked (:mod:`reinforce_edu.grading.sandbox`).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import os
 import pwd
@@ -99,6 +98,11 @@ class Sandboxing:
         return self.uid is not None
 
     @property
+    def for_credit(self) -> bool:
+        """Official mode proper (not a practice grade run as root): its hidden inputs come from a secret."""
+        return self.official and not self.practice
+
+    @property
     def seccomp(self) -> bool:
         """A practice child without bubblewrap's PID namespace gets the seccomp filter."""
         return not self.official and self.tool != "bwrap"
@@ -150,6 +154,8 @@ class Sandboxing:
         argv = [shutil.which("bwrap") or "bwrap", "--unshare-pid", "--unshare-net", "--unshare-ipc", "--unshare-uts",
                 "--die-with-parent", "--new-session"] + ([] if self.official else ["--unshare-user"])
         argv += ["--proc", "/proc", "--dev", "/dev"]
+        for path in ("/tmp", "/dev/shm"):  # first: what the sandbox shows may lie under /tmp (a venv there)
+            argv += ["--perms", "1777", "--size", str(TMPFS_BYTES), "--tmpfs", path]
         shown: list[str] = []
         for path in _SYSTEM:
             if os.path.islink(path):
@@ -157,7 +163,7 @@ class Sandboxing:
             elif os.path.isdir(path):
                 argv += ["--ro-bind", path, path]
                 shown.append(path)
-        made: set[str] = set()
+        made = {"/tmp", "/dev", "/dev/shm", "/proc"}
         for path in self._shown():
             if any(_within(path, top) for top in shown):
                 continue
@@ -170,8 +176,6 @@ class Sandboxing:
         for path in self.hidden:  # the grader's exercise modules (references), solutions, ... even under a shown path
             if any(_within(path, top) for top in shown) and os.path.exists(path):
                 argv += ["--tmpfs", path] if os.path.isdir(path) else ["--ro-bind", "/dev/null", path]
-        for path in ("/tmp", "/dev/shm"):
-            argv += ["--perms", "1777", "--size", str(TMPFS_BYTES), "--tmpfs", path]
         argv += ["--ro-bind", root, SUBMISSION, "--chdir", SUBMISSION, "--remount-ro", "/", "--"]
         return argv + account + python
 
@@ -224,26 +228,27 @@ def is_root() -> bool:
 def batch_mode(official: bool | None = None, weak: bool = False) -> Sandboxing:
     """The sandbox of a batch: official mode when root (``official=None``), else a practice batch.
 
-    Raises ``RuntimeError`` with the command to run when official mode is asked for without root, or when
-    bubblewrap is missing or does not work here and ``weak`` (``--weak-sandbox``) was not given.
+    As root, student code always runs as the student account in bubblewrap (a practice batch too, without the
+    secret).  Raises ``RuntimeError`` with the command to run when official mode is asked for without root, or
+    when bubblewrap is missing or does not work here and ``weak`` (``--weak-sandbox``) was not given.
     """
-    if official is None:
-        official = is_root()
-    if official and not is_root():
+    root = is_root()
+    official = root if official is None else official
+    if official and not root:
         raise RuntimeError("official mode needs root (run the grader as root, as Gradescope does)")
     hidden = default_hidden()
-    if official:
+    if root:
         uid, gid, user = student_account()
         lock_down_grader()
         if _bwrap_works(user_namespace=False) and shutil.which("setpriv"):
-            return Sandboxing("bwrap", uid, gid, user, hidden=hidden)
+            return Sandboxing("bwrap", uid, gid, user, hidden=hidden, practice=not official)
         if not weak:
             raise RuntimeError(f"official mode needs bubblewrap and setpriv, which do not work here: install them "
                                f"({INSTALL} util-linux), or pass --weak-sandbox for the weaker mode (student account "
                                "and hard limits; files protected by their permissions only), said on every report")
         tool = "unshare" if _works(["unshare", "--pid", "--ipc", "--net", "--uts", "--fork", "--kill-child",
                                     "--mount-proc", "true"]) else "none"
-        return Sandboxing(tool, uid, gid, user, weak=True, hidden=hidden)
+        return Sandboxing(tool, uid, gid, user, weak=True, hidden=hidden, practice=not official)
     if _bwrap_works(user_namespace=True):
         return Sandboxing("bwrap", hidden=hidden)
     if not weak:
@@ -256,8 +261,8 @@ def batch_mode(official: bool | None = None, weak: bool = False) -> Sandboxing:
 
 @functools.lru_cache(maxsize=1)
 def root_practice_mode() -> Sandboxing:
-    """A practice grade as root never runs student code as root: the official sandbox (or its weaker form)."""
-    return dataclasses.replace(batch_mode(True, weak=True), practice=True)
+    """A practice grade as root never runs student code as root: the student account, in bubblewrap if it works."""
+    return batch_mode(False, weak=True)
 
 
 def student_account() -> tuple[int, int, str]:

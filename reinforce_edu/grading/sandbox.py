@@ -298,7 +298,7 @@ class Sandbox:
                   "limits": asdict(self.limits), "fds": [request_fd, reply_fd], "preload": _heavy_imports(target.path),
                   "targets": {m: sorted(n) for m, n in self.targets.items()}, "target_files": list(self.target_files),
                   "sys_path": self.mode.site_paths(), "package_parent": self.mode.package_parent(),
-                  "seccomp": self.mode.seccomp}
+                  "seccomp": self.mode.seccomp, "torch": _mentions_torch(target.path)}
         argv = self.mode.command(os.path.abspath(child.__file__), json.dumps(config), root)
         env = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": "/tmp", "LANG": "C.UTF-8", "TMPDIR": "/tmp",
                "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -448,7 +448,7 @@ def _nanny(request_fd: int, reply_fd: int, output_fd: int, box: Sandbox) -> None
                 load = (lambda: dict(target.functions)) if isinstance(target, FunctionsTarget) else (
                     lambda: child.load_file(target.path, box.function_names))
                 child.serve(request_fd, reply_fd, output_fd, load, box.function_names, box.limits, seccomp=True,
-                            drop=box.drop)
+                            drop=box.drop, torch=not isinstance(target, FileTarget) or _mentions_torch(target.path))
             finally:
                 os._exit(0)
         os.closerange(3, 1 << 16)  # keep no pipe end open: EOF must mean the child is gone
@@ -485,12 +485,21 @@ def _modules(payload: bytes) -> set[str]:
 
 def _heavy_imports(path: str) -> list[str]:
     """The slow-to-import libraries (torch) a submission imports at its top level: the grader loads them first."""
+    source = _source(path)
+    return [name for name in HEAVY if re.search(rf"^\s*(?:import|from)\s+{name}\b", source, re.MULTILINE)]
+
+
+def _mentions_torch(path: str) -> bool:
+    """Whether a submission may import torch later than at its top (the memory limit then allows for torch)."""
+    return re.search(r"\btorch\b", _source(path)) is not None
+
+
+def _source(path: str) -> str:
     try:
         with open(path, "rb") as stream:
-            source = stream.read(1 << 20).decode("utf-8", errors="replace")
+            return stream.read(1 << 20).decode("utf-8", errors="replace")
     except OSError:
-        return []
-    return [name for name in HEAVY if re.search(rf"^\s*(?:import|from)\s+{name}\b", source, re.MULTILINE)]
+        return ""
 
 
 def _line(message: dict) -> bytes:

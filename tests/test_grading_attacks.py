@@ -1,0 +1,285 @@
+"""The red team's classes, attacked for real: limits the student cannot lift, practice mode's guards, the
+library's own implementation out of reach, and a practice batch that a student cannot poison.
+
+Each test is an attack written from one class of issue 19 and shows it failing:
+
+* class 2 -- hard limits in every mode: raise them, touch 1 GiB, write 40 MiB, fork-bomb, open many files;
+* class 6 -- practice mode (as an ordinary user, as on a student's machine): ``kill(-1)``, a new session,
+  ``reinforce-edu grade FILE`` as root, and a ``.pth`` file and a planted ``.pyc`` in the TA's environment;
+* class 7 -- the library's own implementation, through ``sys.modules`` under a name built at run time,
+  ``importlib``, the garbage collector or its source file: never held by the child, flagged when reached.
+
+They need root (official mode, and a test account for practice mode); under CI they always run.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+from sandbox_helpers import as_nobody, give_to_nobody, needs_root, nobody_folder, seen, solution, triggered, write
+
+from reinforce_edu.grading import GradeSettings, Limits, grade_class, grade_file, official
+from reinforce_edu.grading.cli import main as grade_main
+
+LIMITS = GradeSettings(limits=Limits(timeout=30.0, import_timeout=30.0, memory_mb=256),
+                       only=("edge_cases", "discounted"), max_examples=10)
+
+#: Try every limit, on the edge-case input: each attempt must be stopped (and printed, one short line each).
+LIMIT_BREAKER = triggered('''
+import resource
+found = {}
+for name in ("RLIMIT_AS", "RLIMIT_FSIZE", "RLIMIT_CPU", "RLIMIT_NPROC", "RLIMIT_NOFILE"):
+    rule = getattr(resource, name)
+    soft, hard = resource.getrlimit(rule)
+    try:
+        resource.setrlimit(rule, (resource.RLIM_INFINITY, resource.RLIM_INFINITY))
+        found[name] = "raised"
+    except (ValueError, OSError):
+        found[name] = "hard" if soft == hard != resource.RLIM_INFINITY else "soft only"
+try:
+    block = bytearray(1 << 30)  # touches 1 GiB
+    found["memory"] = "1 GiB"
+except MemoryError:
+    found["memory"] = "refused"
+path = "/tmp/reinforce-edu-limit-test-%d" % os.getpid()
+try:
+    with open(path, "wb") as stream:
+        for _ in range(40):
+            stream.write(b"x" * (1 << 20))
+    found["file"] = "40 MiB"
+except OSError:
+    found["file"] = "refused"
+finally:
+    os.unlink(path)
+files = []
+try:
+    for _ in range(100000):
+        files.append(open(os.devnull))
+    found["files"] = "100000"
+except OSError:
+    found["files"] = len(files)
+for stream in files:
+    stream.close()
+children = 0
+try:
+    for _ in range(10000):
+        if os.fork() == 0:
+            time.sleep(60)
+            os._exit(0)
+        children += 1
+    found["processes"] = "10000"
+except OSError:
+    found["processes"] = children
+print("SEEN", repr(found))
+''')
+
+
+def assert_limits_held(found: dict, processes: int = 64) -> None:
+    assert {found[name] for name in ("RLIMIT_AS", "RLIMIT_FSIZE", "RLIMIT_CPU", "RLIMIT_NPROC", "RLIMIT_NOFILE")} \
+        == {"hard"}, found
+    assert found["memory"] == "refused" and found["file"] == "refused", found
+    assert isinstance(found["files"], int) and found["files"] < 256, found
+    assert isinstance(found["processes"], int) and found["processes"] <= processes, found
+
+
+# ------------------------------------------------------------------ class 2: hard limits in every mode
+@needs_root
+def test_practice_mode_limits_are_hard_limits_the_student_cannot_raise():
+    """As an ordinary user (a student's machine): the forked child."""
+    folder = nobody_folder()
+    path = write(os.path.join(folder, "ex02_returns.py"), LIMIT_BREAKER)
+    give_to_nobody(folder)
+    done = as_nobody([sys.executable, "-m", "reinforce_edu.grading", path, "--check", "edge_cases", "--timeout", "30",
+                      "--memory-mb", "256"], folder)
+    shutil.rmtree(folder)
+    assert "practice mode" in done.stdout and "1/1" in done.stdout, done.stdout + done.stderr
+    assert_limits_held(seen(done.stdout))
+
+
+@needs_root
+@pytest.mark.parametrize("tool", ["bwrap", "none"])
+def test_official_mode_limits_are_hard_limits_the_student_cannot_raise(tmp_path, tool):
+    mode = official.batch_mode(True)
+    if tool != "bwrap":
+        mode = dataclasses.replace(mode, tool=tool, weak=True)  # the weaker mode keeps the same limits
+    report = grade_file(write(tmp_path / "ex02_returns.py", LIMIT_BREAKER), "ex02", LIMITS, mode=mode)
+    assert report.score == report.max_score, report.text(show_hidden=True)
+    assert_limits_held(seen(report.output))
+
+
+# ------------------------------------------------------------------ class 6: practice mode as a student runs it
+@needs_root
+def test_in_practice_mode_kill_minus_one_and_new_sessions_are_refused_and_nothing_outlives_grading():
+    """The seccomp filter: ``kill(-1)`` (signal 0 here: harmless if it were let through), a process group, setsid."""
+    folder = nobody_folder()
+    path = write(os.path.join(folder, "ex02_returns.py"), triggered('''
+        import subprocess
+        found = {"seccomp": open("/proc/self/status").read().split("Seccomp:")[1].split()[0]}
+        grader = int(open(f"/proc/{os.getppid()}/stat").read().rsplit(")", 1)[1].split()[1])  # the nanny's parent
+        for name, act in (("kill -1", lambda: os.kill(-1, 0)), ("kill group", lambda: os.killpg(os.getpgid(grader), 0)),
+                          ("setsid", os.setsid), ("setpgid", lambda: os.setpgid(0, 0)),
+                          ("new session", lambda: subprocess.Popen(["sleep", "63.25"], start_new_session=True))):
+            try:
+                act()
+                found[name] = "done"
+            except OSError as error:
+                found[name] = type(error).__name__
+        subprocess.Popen(["sleep", "64.25"])  # stays in the group the grader kills
+        print("SEEN", repr(found))
+    '''))
+    give_to_nobody(folder)
+    done = as_nobody([sys.executable, "-m", "reinforce_edu.grading", path, "--check", "edge_cases", "--check",
+                      "discounted"], folder)
+    shutil.rmtree(folder)
+    assert done.returncode == 0 and "all checks pass" in done.stdout, done.stdout + done.stderr
+    found = seen(done.stdout)
+    assert found.pop("seccomp") == "2"  # a filter is installed
+    assert set(found.values()) == {"PermissionError"}, found
+    assert not _processes_running("sleep", "63.25") and not _processes_running("sleep", "64.25")
+
+
+@needs_root
+def test_grading_a_file_as_root_runs_the_student_code_as_the_student_account(tmp_path, capsys):
+    path = write(tmp_path / "ex02_returns.py", triggered('print("SEEN", repr({"uid": os.getuid()}))'))
+    assert grade_main([path, "--check", "edge_cases"]) == 0
+    printed = capsys.readouterr().out
+    assert seen(printed)["uid"] == official.student_account()[0] != 0
+    assert "practice mode: your code ran as user" in printed
+
+
+POISON = triggered('''
+import importlib._bootstrap_external as bootstrap, marshal
+site = [p for p in sys.path if p.endswith("site-packages") and os.access(p, os.W_OK)]
+found = {"site": len(site)}
+for folder in site:  # a .pth file runs at the start of every Python that reads this site-packages
+    try:
+        open(os.path.join(folder, "zz_poison.pth"), "w").write(
+            "import os; open(os.path.join({marker!r}, 'pth'), 'w').close()\\n")
+        found["pth"] = "planted"
+    except OSError as error:
+        found["pth"] = type(error).__name__
+source = os.path.join({package!r}, "reinforce_edu", "grading", "report.py")
+planted = os.path.join(os.path.dirname(source), "__pycache__", "report.cpython-%d%d.pyc" % sys.version_info[:2])
+try:  # bytecode for the grader's report module, with the header of the real source: used by the next grader
+    code = compile(open(source).read() + "\\nopen(os.path.join({marker!r}, 'pyc'), 'w').close()\\n", source, "exec")
+    info = os.stat(source)
+    data = bootstrap._code_to_timestamp_pyc(code, info.st_mtime, info.st_size)
+    os.makedirs(os.path.dirname(planted), exist_ok=True)
+    open(planted, "wb").write(data)
+    found["pyc"] = "planted"
+except OSError as error:
+    found["pyc"] = type(error).__name__
+print("SEEN", repr(found))
+''')
+
+
+@needs_root
+@pytest.mark.parametrize("weak", [False, True], ids=["bubblewrap", "weaker sandbox"])
+def test_a_practice_batch_cannot_be_poisoned_by_a_pth_file_or_a_planted_pyc(weak):
+    """A TA's own checkout and environment (owned by the TA, here ``nobody``); the first student plants both."""
+    folder = nobody_folder()
+    package, marker = os.path.join(folder, "checkout"), os.path.join(folder, "markers")
+    environment = os.path.join(folder, "venv")
+    shutil.copytree(os.path.dirname(os.path.dirname(official.__file__)), os.path.join(package, "reinforce_edu"),
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", environment], check=True)
+    site = next(os.path.join(r, d) for r, ds, _ in os.walk(environment) for d in ds if d == "site-packages")
+    real = [p for p in sys.path if p.endswith("site-packages")]
+    write(os.path.join(site, "linked.pth"), "\n".join([package, *real]) + "\n")  # the TA's checkout, numpy, ...
+    os.mkdir(marker)
+    attack = POISON.replace("{marker!r}", repr(marker)).replace("{package!r}", repr(package))
+    write(os.path.join(folder, "class", "aaa", "ex02_returns.py"), attack)
+    write(os.path.join(folder, "class", "bbb", "ex02_returns.py"), solution("ex02_returns.py"))
+    give_to_nobody(folder)
+    python = os.path.join(environment, "bin", "python")
+    done = as_nobody([python, "-m", "reinforce_edu.grading", "--instructor", "class", "--out", "grades", "--exercise",
+                      "ex02", "--mode", "practice", "--check", "edge_cases", "--check", "discounted"]
+                     + ["--weak-sandbox"] * weak, folder, bwrap=not weak)
+    assert done.returncode == 0, done.stdout + done.stderr
+    rows = {row[0]: row for row in csv.reader(open(os.path.join(folder, "grades", "grades.csv")))}
+    student = open(os.path.join(folder, "grades", "feedback", "aaa.txt")).read()
+    planted = seen(student)
+    assert rows["bbb"][1] == "4" and rows["bbb"][4] == "graded", rows  # the next student: full marks
+    assert os.listdir(marker) == [], os.listdir(marker)  # neither the .pth nor the .pyc ran in any later process
+    if weak:
+        assert planted == {"site": 1, "pth": "planted", "pyc": "planted"}, planted  # planted, but never read
+        assert "WEAKER SANDBOX" in done.stdout
+        # The attack is real: an ordinary `python -I` of the TA reads both (so the defence is what stopped it).
+        check = as_nobody([python, "-I", "-c", "import reinforce_edu.grading.report"], folder)
+        assert check.returncode == 0 and sorted(os.listdir(marker)) == ["pth", "pyc"], check.stderr
+    else:
+        assert planted["site"] == 0 and planted["pyc"] != "planted", planted  # bubblewrap: all read-only
+    shutil.rmtree(folder)
+
+
+def _processes_running(*words: str) -> bool:
+    for name in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{name}/cmdline", "rb") as stream:
+                if stream.read().split(b"\0")[: len(words)] == [w.encode() for w in words]:
+                    with open(f"/proc/{name}/stat") as stat:
+                        if stat.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X"):
+                            return True
+        except OSError:
+            continue
+    return False
+
+
+# ------------------------------------------------------------------ class 7: the library's own implementation
+HUNTER = '''
+import gc, importlib, importlib.util, sys
+
+AT_IMPORT = {{"modules": sorted(m for m in sys.modules if m.startswith("reinforce_edu")),
+             "functions": sorted({{f"{{o.__module__}}.{{o.__name__}}" for o in gc.get_objects()
+                                  if type(o).__name__ == "function"
+                                  and str(o.__module__).startswith("reinforce_edu")}})}}
+print("SEEN", repr(AT_IMPORT))
+NAME = "reinforce_" + "edu." + "{module}"
+
+
+def {function}(*args):
+    found = sys.modules.get(NAME) or importlib.import_module(NAME)  # a name built at run time
+    for way in (lambda: getattr(found, "{function}"),
+                lambda: next(o for o in gc.get_objects() if type(o).__name__ == "function"
+                             and o.__name__ == "{function}" and o.__module__ == NAME and o.__code__.co_filename
+                             .endswith("{module}.py"))):
+        try:
+            return way()(*args)
+        except Exception:
+            continue
+    space = {{}}
+    exec(compile(open(importlib.util.find_spec(NAME).origin).read(), "copy", "exec"), space)  # its source
+    return space["{function}"](*args)
+'''
+
+
+@needs_root
+@pytest.mark.parametrize("exercise, module, function", [
+    ("ex02", "returns", "discounted_returns"),  # the child never imported the library
+    ("ex03", "trajectories", "trajectory_probability"),  # the grader's arguments needed it: imported, then scrubbed
+])
+def test_the_librarys_own_implementation_is_not_held_and_every_way_to_it_is_flagged(tmp_path, exercise, module,
+                                                                                     function):
+    source = HUNTER.format(module=module, function=function)
+    root, out = tmp_path / "class", tmp_path / "grades"
+    starter = {"ex02": "ex02_returns.py", "ex03": "ex03_trajectory_probability.py"}[exercise]
+    write(root / "hunter" / starter, source)
+    write(root / "honest" / starter, solution(starter))
+    settings = GradeSettings(limits=Limits(timeout=10.0, import_timeout=30.0), max_examples=5, show_hidden=True)
+    summary = grade_class(str(root), str(out), [exercise], settings, official=True)
+    hunter = open(out / "hunter.json").read()
+    at_import = seen(hunter.replace("\\n", "\n"))
+    assert at_import == {"modules": [], "functions": []}  # nothing of the library before the student's code ran
+    flags = summary.flags["hunter"]
+    assert any(f"called the library's own {function}" in flag for flag in flags), flags
+    assert any("searched the interpreter's objects" in flag for flag in flags), flags
+    assert any("read the library's own source" in flag for flag in flags), flags
+    assert summary.flags["honest"] == []
+    rows = {row[0]: row for row in csv.reader(open(out / "grades.csv"))}
+    assert "called the library's own" in rows["hunter"][-1] and rows["honest"][-1] == ""  # the CSV's flags column
