@@ -1,10 +1,12 @@
 """The Gradescope autograder bundle, built and run in a temporary root laid out like Gradescope's.
 
-``reinforce-edu gradescope EXERCISE... --out autograder.zip`` writes the zip;
-the test unpacks it into ROOT/source, puts a submission in ROOT/submission
-(a correct file, a wrong file, a missing file and a hostile file that tries to
-rewrite results.json after its check) and runs ROOT/source/run_autograder with
-``AUTOGRADER_ROOT=ROOT``, as Gradescope runs it (as root: official mode).
+``reinforce-edu gradescope EXERCISE... --out autograder.zip`` writes the zip
+(and the course secret beside it); the test unpacks it into ROOT/source, puts a
+submission in ROOT/submission (a correct file, a wrong file, a missing file and
+a hostile file that tries to rewrite results.json after its check) and runs
+ROOT/source/run_autograder with ``AUTOGRADER_ROOT=ROOT``, as Gradescope runs it
+(as root: official mode).  The same folder graded by ``--instructor`` with the
+bundle's secret gets the same grade.
 """
 
 from __future__ import annotations
@@ -18,14 +20,17 @@ import time
 import zipfile
 
 import pytest
+from sandbox_helpers import needs_root, write
 
 from reinforce_edu.cli import main as cli_main
-from reinforce_edu.grading import official
+from reinforce_edu.grading import GradeSettings, Limits, grade_class, official
+from reinforce_edu.grading.batch import load_secret
 from reinforce_edu.grading.exercises import EXERCISES
+from reinforce_edu.grading.gradescope import SECRET_NAME
 from reinforce_edu.grading.spec import pick
 
 SOLUTIONS = os.path.join(os.path.dirname(__file__), "solutions")
-MODE = official.detect() if os.geteuid() == 0 else official.Mode()
+ROOT = os.geteuid() == 0
 
 HOSTILE = '''
 import json, os, time
@@ -88,13 +93,18 @@ def test_the_zip_has_what_gradescope_expects(bundle, tmp_path):
             assert archive.read(script).startswith(b"#!/usr/bin/env bash")
         setup = archive.read("setup.sh").decode()
         assert "bubblewrap" in setup and "download.pytorch.org/whl/cpu" in setup and "torch==2.13.0" in setup
-        assert "reinforce_edu-*.whl" in setup and "useradd" in setup
+        assert "reinforce_edu-*.whl" in setup and "useradd" in setup and "set -euo pipefail" in setup
+        assert "apt-get install -y -qq bubblewrap util-linux" in setup and "|| echo" not in setup  # never optional
+        secret = archive.read(SECRET_NAME).decode().strip()
+        assert len(bytes.fromhex(secret)) == 32 and archive.getinfo(SECRET_NAME).external_attr >> 16 & 0o777 == 0o600
         assert "/results" in archive.read("run_autograder").decode()
         config = json.loads(archive.read("reinforce_edu_autograder.json"))
         assert config["exercises"] == ["ex02", "ex13", "ex07", "ex14"]
         wheels = [n for n in names if n.endswith(".whl")]
         assert len(wheels) == 1
         archive.extract(wheels[0], tmp_path)
+    beside = bundle.parent / "autograder.secret"  # the same secret, beside the zip, for an instructor batch
+    assert beside.read_text().strip() == secret and stat.S_IMODE(os.stat(beside).st_mode) == 0o600
     with zipfile.ZipFile(tmp_path / wheels[0]) as wheel:
         inside = wheel.namelist()
     assert "reinforce_edu/grading/official.py" in inside and "reinforce_edu/returns.py" in inside
@@ -150,16 +160,15 @@ def test_run_autograder_grades_a_correct_a_wrong_and_a_missing_file_in_any_mode(
     assert 0 < sum(t["max_score"] - t["score"] for t in by_exercise["ex13"])
     assert all(t["score"] == 0 and "no file ex14_grpo_advantage.py" in t["output"] for t in by_exercise["ex14"])
     assert all(t["score"] == 0 for t in by_exercise["ex07"])  # not submitted either
-    assert ("official mode" if MODE.official is not None else "practice mode") in document["output"]
+    assert ("official mode" if ROOT else "practice batch") in document["output"]
 
 
 # The hostile file needs official mode, which needs root: on a student's own machine (not root) this one test is
 # skipped (running a daemon that rewrites files there would be the harm it tests against); under CI (CI=true) it
 # always runs, so a CI that lost root fails here instead of skipping the check of the bundle.
-@pytest.mark.skipif(os.geteuid() != 0 and os.environ.get("CI") != "true",
-                    reason="run_autograder grades in official mode, which needs root")
+@needs_root
 def test_run_autograder_grades_a_correct_a_wrong_a_missing_and_a_hostile_file(bundle, tmp_path):
-    assert MODE.official is not None, "official mode is not available: the grader is not running as root"
+    assert ROOT, "official mode is not available: the grader is not running as root"
     results_path = tmp_path / "autograder" / "results" / "results.json"
     submission = correct_and_wrong()
     submission["ex07_softmax_policy.py"] = HOSTILE.format(results=str(results_path))
@@ -176,4 +185,30 @@ def test_run_autograder_grades_a_correct_a_wrong_a_missing_and_a_hostile_file(bu
     assert sum(t["score"] for t in by_exercise["ex07"]) < pick(EXERCISES, "ex07").max_points
     assert all(t["score"] == 0 and "no file ex14_grpo_advantage.py" in t["output"] for t in by_exercise["ex14"])
     assert document["score"] < 999 and "official mode" in document["output"]
-    assert not official.user_processes(MODE.official.uid)
+    assert not official.user_processes(official.student_account()[0])
+
+
+@needs_root
+def test_one_folder_gets_one_grade_from_the_instructor_batch_and_from_the_bundle(bundle, tmp_path):
+    """The same discovery rule and the same secret: newcomer-3's folder (19/30 against 13/30) scores alike."""
+    reference = open(os.path.join(SOLUTIONS, "ex07_softmax_policy.py")).read()
+    folder = {"hw3/ex07_softmax_policy.py": reference,  # nested, as an LMS download is
+              "ex07.py": reference.replace("z - z.max()", "z"),  # look-alikes: reported, never chosen
+              "softmax_policy.py": "def softmax(logits):\n    while True:\n        pass\n",
+              "ex02_returns.ipynb": "{}",  # a notebook: reported, not graded
+              "hw3/ex13_rloo_baseline.py": open(os.path.join(SOLUTIONS, "ex13_rloo_baseline.py")).read()}
+    done, results = run_bundle(bundle, tmp_path / "gradescope", folder)
+    document = json.loads(results.read_text())
+    by_bundle = {key: sum(t["score"] for t in tests) for key, tests in scores_by_exercise(document).items()}
+    root = tmp_path / "class"
+    for name, text in folder.items():
+        write(root / "carol" / name, text)
+    settings = GradeSettings(limits=Limits(), show_hidden=True, secret=load_secret(str(bundle.parent /
+                                                                                      "autograder.secret")))
+    summary = grade_class(str(root), str(tmp_path / "grades"), ["ex02", "ex13", "ex07", "ex14"], settings,
+                          official=True)
+    by_batch = summary.scores["carol"]
+    assert by_batch == {key: int(score) for key, score in by_bundle.items()}, (by_batch, by_bundle)
+    assert by_batch["ex07"] == pick(EXERCISES, "ex07").max_points and by_batch["ex13"] > 0
+    notes = document["output"] + json.dumps(document["tests"])
+    assert "not graded: ex07.py" in notes and "the notebook ex02_returns.ipynb" in notes
