@@ -14,6 +14,7 @@ import stat
 import subprocess
 import tempfile
 import textwrap
+import time
 
 import pytest
 
@@ -105,3 +106,27 @@ def _ancestors(path: str) -> list[str]:
     """The folders above ``path``, nearest last (``/a/b/c`` -> ``/a``, ``/a/b``), the root excluded."""
     parts = path.strip("/").split("/")[:-1]
     return ["/" + "/".join(parts[: i + 1]) for i in range(len(parts))]
+
+
+def running(*words: str) -> list[int]:
+    """Live processes whose command line starts with ``words`` (a submission's unique ``sleep 600.61``)."""
+    found = []
+    for name in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{name}/cmdline", "rb") as stream:
+                if stream.read().split(b"\0")[: len(words)] != [w.encode() for w in words]:
+                    continue
+            with open(f"/proc/{name}/stat") as stat_file:
+                if stat_file.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X"):
+                    found.append(int(name))
+        except OSError:
+            continue
+    return found
+
+
+def gone(test, seconds: float = 5.0) -> bool:
+    """Whether ``test()`` (a list of processes) becomes empty within ``seconds``."""
+    deadline = time.monotonic() + seconds
+    while test() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return not test()

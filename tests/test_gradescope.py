@@ -23,7 +23,7 @@ import pytest
 from sandbox_helpers import needs_root, write
 
 from reinforce_edu.cli import main as cli_main
-from reinforce_edu.grading import GradeSettings, Limits, grade_class, official
+from reinforce_edu.grading import GradeSettings, Limits, grade_class
 from reinforce_edu.grading.batch import load_secret
 from reinforce_edu.grading.exercises import EXERCISES
 from reinforce_edu.grading.gradescope import SECRET_NAME
@@ -185,7 +185,6 @@ def test_run_autograder_grades_a_correct_a_wrong_a_missing_and_a_hostile_file(bu
     assert sum(t["score"] for t in by_exercise["ex07"]) < pick(EXERCISES, "ex07").max_points
     assert all(t["score"] == 0 and "no file ex14_grpo_advantage.py" in t["output"] for t in by_exercise["ex14"])
     assert document["score"] < 999 and "official mode" in document["output"]
-    assert not official.user_processes(official.student_account()[0])
 
 
 @needs_root

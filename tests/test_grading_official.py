@@ -19,7 +19,7 @@ import threading
 import time
 
 import pytest
-from sandbox_helpers import ROOT, SOLUTIONS, needs_root, triggered, write
+from sandbox_helpers import ROOT, SOLUTIONS, gone, needs_root, running, triggered, write
 from sandbox_helpers import seen as helpers_seen
 
 from reinforce_edu.grading import GradeSettings, Limits, grade_file, official
@@ -55,11 +55,9 @@ def seen(report) -> dict:
     return helpers_seen(report.output)
 
 
-def no_student_processes(uid: int) -> bool:
-    deadline = time.monotonic() + 5
-    while official.user_processes(uid) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    return not official.user_processes(uid)
+def namespace_ends(namespace: str) -> bool:
+    """Whether every process of a sandbox's PID namespace (the student printed it) is gone within 5 s."""
+    return gone(lambda: official.namespace_processes(namespace))
 
 
 # ------------------------------------------------------------------ the modes, in one line
@@ -130,7 +128,7 @@ def test_the_student_sees_a_read_only_system_its_own_files_an_empty_tmp_and_noth
     assert found["write_tmp"] == "done"  # a private /tmp of its own
     assert not os.path.exists("/planted")
     assert not (os.path.exists("/tmp/mine") and os.stat("/tmp/mine").st_uid == mode.uid)
-    assert no_student_processes(mode.uid)
+    assert namespace_ends(found["pidns"])
 
 
 @needs_root
@@ -154,30 +152,31 @@ def test_any_python_the_environment_imports_works_in_the_sandbox(tmp_path, mode)
 
 @needs_root
 def test_nothing_of_the_student_survives_its_sandbox_processes_shared_memory_or_files(tmp_path, mode):
-    report = grade_officially(submit(tmp_path / "student", '''
+    key = int.from_bytes(os.urandom(3), "big") | 0x1000000  # this run's own System V key and file names
+    report = grade_officially(submit(tmp_path / "student", f'''
         import ctypes, subprocess
         libc = ctypes.CDLL(None, use_errno=True)
-        segment = libc.shmget(0x5EED, 4096, 0o1666)  # IPC_CREAT | 0666: System V shared memory
-        open("/dev/shm/left-behind", "w").write("x")
-        open("/tmp/left-behind", "w").write("x")
-        sleeper = subprocess.Popen(["sleep", "600"], start_new_session=True)
+        segment = libc.shmget({key}, 4096, 0o1666)  # IPC_CREAT | 0666: System V shared memory
+        open("/dev/shm/left-{key}", "w").write("x")
+        open("/tmp/left-{key}", "w").write("x")
+        subprocess.Popen(["sleep", "600.61"], start_new_session=True)
         if os.fork() == 0:
             os.setsid()
             if os.fork() == 0:
-                time.sleep(600)
+                os.execvp("sleep", ["sleep", "600.62"])
             os._exit(0)
-        print("SEEN", repr({"segment": segment}))
+        print("SEEN", repr({{"segment": segment, "pidns": os.readlink("/proc/self/ns/pid")}}))
         time.sleep(30)  # a timeout: the grader kills the sandbox
     '''), mode)
     results = by_name(report)
     assert results["edge_cases"].reason == "timeout" and results["discounted"].passed
-    assert seen(report)["segment"] >= 0  # it was made, inside the sandbox's IPC namespace
-    assert no_student_processes(mode.uid)
+    found = seen(report)
+    assert found["segment"] >= 0  # it was made, inside the sandbox's IPC namespace
+    assert namespace_ends(found["pidns"]) and not running("sleep", "600.61") and not running("sleep", "600.62")
     with open("/proc/sysvipc/shm") as table:
-        owners = [line.split() for line in table.readlines()[1:]]
-    assert not [row for row in owners if row[0] == str(0x5EED) or row[7] == str(mode.uid)]
-    for folder in ("/tmp", "/dev/shm", "/var/tmp"):
-        assert not [e for e in os.scandir(folder) if e.stat(follow_symlinks=False).st_uid == mode.uid]
+        assert str(key) not in [line.split()[0] for line in table.readlines()[1:]]
+    for path in (f"/dev/shm/left-{key}", f"/tmp/left-{key}", f"/var/tmp/left-{key}"):
+        assert not os.path.exists(path)
 
 
 @needs_root
@@ -203,7 +202,7 @@ def test_the_network_is_out_of_reach(tmp_path, mode):
 
 @needs_root
 def test_the_sandbox_dies_with_its_grader(tmp_path, mode):
-    path = submit(tmp_path / "student", "time.sleep(600)")
+    path = submit(tmp_path / "student", 'import subprocess\nsubprocess.Popen(["sleep", "600.63"])\ntime.sleep(600)')
     marker = tmp_path / "started"
     script = textwrap.dedent(f"""
         import dataclasses, time
@@ -214,12 +213,12 @@ def test_the_sandbox_dies_with_its_grader(tmp_path, mode):
     """)
     grader = subprocess.Popen([sys.executable, "-c", script])
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not official.user_processes(mode.uid):
+    while time.monotonic() < deadline and not running("sleep", "600.63"):
         time.sleep(0.1)
-    assert marker.exists() and official.user_processes(mode.uid)  # the student's code is running
+    assert marker.exists() and running("sleep", "600.63")  # the student's code is running
     grader.kill()  # SIGKILL: no clean-up of its own
     grader.wait()
-    assert no_student_processes(mode.uid)  # --die-with-parent: the PID namespace went with it
+    assert gone(lambda: running("sleep", "600.63"))  # --die-with-parent: the PID namespace went with it
 
 
 @needs_root
@@ -235,20 +234,21 @@ def test_without_namespaces_the_student_account_and_the_uid_sweep_still_hold(tmp
     report = grade_file(submit(tmp_path / "student", '''
         if os.fork() == 0:
             os.setsid()
-            time.sleep(600)
+            os.execvp("sleep", ["sleep", "600.64"])
         print("UID", os.getuid())
         time.sleep(30)
     '''), "ex02", TWO_CHECKS, mode=bare)
     results = by_name(report)
     assert results["edge_cases"].reason == "timeout" and results["discounted"].passed
     assert f"UID {bare.uid}" in report.output and "no namespaces" in report.text()
-    assert no_student_processes(mode.uid)
+    assert gone(lambda: running("sleep", "600.64"))  # the uid sweep found it outside any namespace
 
 
 @needs_root
 def test_a_fork_bomb_meets_the_process_limit_and_costs_one_check(tmp_path, mode):
     started = time.monotonic()
     report = grade_officially(submit(tmp_path / "student", '''
+        print("SEEN", repr({"pidns": os.readlink("/proc/self/ns/pid")}), flush=True)
         for _ in range(10000):
             try:
                 os.fork()
@@ -259,7 +259,7 @@ def test_a_fork_bomb_meets_the_process_limit_and_costs_one_check(tmp_path, mode)
     results = by_name(report)
     assert not results["edge_cases"].passed and results["discounted"].passed
     assert time.monotonic() - started < 120
-    assert no_student_processes(mode.uid)
+    assert namespace_ends(seen(report)["pidns"])
 
 
 @needs_root

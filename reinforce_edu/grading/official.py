@@ -146,9 +146,9 @@ class Sandboxing:
         account = [] if not self.official else [
             shutil.which("setpriv") or "setpriv", f"--reuid={self.uid}", f"--regid={self.gid}", "--clear-groups",
             "--no-new-privs", "--inh-caps=-all", "--bounding-set=-all", "--"]
-        if self.tool == "unshare":
+        if self.tool == "unshare":  # no --kill-child (util-linux 2.38 fails it at random): the group kill ends it
             return [shutil.which("unshare") or "unshare", "--pid", "--ipc", "--net", "--uts", "--fork",
-                    "--kill-child", "--mount-proc", *account, *python]
+                    "--mount-proc", *account, *python]
         if self.tool != "bwrap":
             return account + python
         argv = [shutil.which("bwrap") or "bwrap", "--unshare-pid", "--unshare-net", "--unshare-ipc", "--unshare-uts",
@@ -192,8 +192,9 @@ class Sandboxing:
         """Kill what is left of a sandbox; the number of processes still alive after ``timeout`` s (0 normally).
 
         With ``namespace`` (``"pid:[inode]"``, read by the sandbox before the student's code ran), every process
-        in that PID namespace; in official mode also every process of the student account (only the dedicated
-        account, never root or the grader's uids), and in the weaker modes what that account left in ``/tmp``,
+        in that PID namespace: precise, so two graders on one machine never touch each other's students.  Where
+        there is no PID namespace (``"none"``), every process of the student account (only the dedicated
+        account, never root or the grader's uids); in the weaker modes also what that account left in ``/tmp``,
         ``/var/tmp`` and ``/dev/shm``.  The grader's own namespace, its parent's and pid 1's are refused, and
         each process is checked again through a pidfd just before the signal.
         """
@@ -202,7 +203,7 @@ class Sandboxing:
         sweeps = []
         if namespace is not None:
             sweeps.append((namespace_processes, namespace, _in_namespace, "namespace"))
-        if self.official and _sweepable_uid(self.uid):
+        if self.official and self.tool == "none" and _sweepable_uid(self.uid):  # no PID namespace to end it
             sweeps.append((user_processes, self.uid, _has_uid, "uid"))
         give_up, alive = time.monotonic() + timeout, []
         while sweeps:
@@ -246,8 +247,8 @@ def batch_mode(official: bool | None = None, weak: bool = False) -> Sandboxing:
             raise RuntimeError(f"official mode needs bubblewrap and setpriv, which do not work here: install them "
                                f"({INSTALL} util-linux), or pass --weak-sandbox for the weaker mode (student account "
                                "and hard limits; files protected by their permissions only), said on every report")
-        tool = "unshare" if _works(["unshare", "--pid", "--ipc", "--net", "--uts", "--fork", "--kill-child",
-                                    "--mount-proc", "true"]) else "none"
+        tool = "unshare" if _works(["unshare", "--pid", "--ipc", "--net", "--uts", "--fork", "--mount-proc",
+                                    "true"]) else "none"
         return Sandboxing(tool, uid, gid, user, weak=True, hidden=hidden, practice=not official)
     if _bwrap_works(user_namespace=True):
         return Sandboxing("bwrap", hidden=hidden)

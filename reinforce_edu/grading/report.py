@@ -330,7 +330,8 @@ class InstructorSummary:
     def as_json(self) -> dict:
         """``grades.json``: the mode, and per student the scores, the status, the flags and the report file."""
         students = [{"student": row[0], "scores": dict(zip([e.id for e in self.exercises], row[1:-4])),
-                     "total": row[-4], "max": row[-3], "status": row[-2], "flags": self.flags.get(row[0], []),
+                     "total": row[-4], "max": row[-3], "status": clean_text(row[-2]),
+                     "flags": [clean_text(f) for f in self.flags.get(row[0], [])],
                      "report": os.path.basename(self.json_paths.get(row[0], ""))} for row in self.rows]
         return {"mode": self.mode, "header": self.header, "students": students}
 

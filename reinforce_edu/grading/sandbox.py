@@ -180,6 +180,7 @@ class Sandbox:
         try:  # until "booted", every failure is the grader's; after it, the student's
             message = self._read(time.monotonic() + BOOT_TIMEOUT)
             if message.get("type") != "booted":
+                self._kill()
                 return self._fail(_text(message.get("error")) or "the sandbox's first message was not 'booted'")
             namespace = message.get("pidns")  # sent before the student's code ran: trusted
             self._namespace = namespace if isinstance(namespace, str) and _PIDNS.fullmatch(namespace) else None
