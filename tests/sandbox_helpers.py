@@ -7,6 +7,7 @@ reachable (everything else is the real machine), which is what a student's own m
 
 from __future__ import annotations
 
+import hashlib
 import os
 import pwd
 import shutil
@@ -20,6 +21,9 @@ import pytest
 
 from reinforce_edu.grading.official import Sandboxing
 
+# This test run's own student account: another run on the same machine (another checkout) sweeps its own only.
+os.environ.setdefault("REINFORCE_EDU_STUDENT_USER",
+                      "reinforce-edu-student-" + hashlib.sha256(os.path.abspath(__file__).encode()).hexdigest()[:6])
 ROOT = os.geteuid() == 0
 CI = os.environ.get("CI") == "true"
 #: Skipped only off CI: under CI (CI=true, as root) these always run, and fail where root or bubblewrap is missing.

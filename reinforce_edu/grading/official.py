@@ -53,7 +53,8 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-#: The account that runs student code in official mode.
+#: The account that runs student code in official mode (``REINFORCE_EDU_STUDENT_USER`` may name another one whose
+#: name starts like it: two graders on one machine, two test runs for example, each need their own).
 STUDENT_USER = "reinforce-edu-student"
 #: The command that installs bubblewrap on Debian and Ubuntu.
 INSTALL = "apt-get install -y bubblewrap"
@@ -266,16 +267,26 @@ def root_practice_mode() -> Sandboxing:
     return batch_mode(False, weak=True)
 
 
+def student_user() -> str:
+    """The name of the student account (see :data:`STUDENT_USER`)."""
+    name = os.environ.get("REINFORCE_EDU_STUDENT_USER", STUDENT_USER)
+    if not re.fullmatch(re.escape(STUDENT_USER) + r"(-[a-z0-9]{1,9})?", name):
+        raise ValueError(f"REINFORCE_EDU_STUDENT_USER must be {STUDENT_USER} or {STUDENT_USER}-<up to 9 lowercase "
+                         f"letters or digits>, got {name!r}")
+    return name
+
+
 def student_account() -> tuple[int, int, str]:
     """``(uid, gid, name)`` of the account for student code: created with ``useradd --system`` when absent."""
+    name = student_user()
     for attempt in range(2):
         try:
-            entry = pwd.getpwnam(STUDENT_USER)
-            return entry.pw_uid, entry.pw_gid, STUDENT_USER
+            entry = pwd.getpwnam(name)
+            return entry.pw_uid, entry.pw_gid, name
         except KeyError:
             if attempt == 0 and shutil.which("useradd"):
                 subprocess.run(["useradd", "--system", "--user-group", "--no-create-home", "--home-dir", "/nonexistent",
-                                "--shell", "/usr/sbin/nologin", STUDENT_USER], capture_output=True, check=False)
+                                "--shell", "/usr/sbin/nologin", name], capture_output=True, check=False)
     entry = pwd.getpwnam("nobody")
     return entry.pw_uid, entry.pw_gid, "nobody"
 
@@ -431,7 +442,7 @@ def _namespace_allowed(namespace: str) -> bool:
 def _sweepable_uid(uid: int | None) -> bool:
     """Only the dedicated student account is swept by uid (never root, the grader, ``nobody`` or another)."""
     try:
-        return uid is not None and uid not in _protected_uids() and pwd.getpwuid(uid).pw_name == STUDENT_USER
+        return uid is not None and uid not in _protected_uids() and pwd.getpwuid(uid).pw_name == student_user()
     except KeyError:
         return False
 
