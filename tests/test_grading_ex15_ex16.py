@@ -62,7 +62,7 @@ def _wrong_source(filename, edits) -> str:
 
 def _summary(job):
     path, exercise_id = job
-    report = grade_file(path, exercise_id)
+    report = grade_file(path, exercise_id, trusted=True)  # the project's own files: forked, even as root
     return {"score": report.score, "max_score": report.max_score, "text": report.text(show_hidden=True),
             "checks": {r.name: {"passed": r.passed, "reason": r.reason, "mistake": r.mistake, "score": r.score,
                                 "points": r.points} for r in report.results}}

@@ -45,7 +45,7 @@ def _wrong_source(edits) -> str:
 
 
 def _summary(path):
-    report = grade_file(path, "ex17")
+    report = grade_file(path, "ex17", trusted=True)  # the project's own files: forked, even as root
     return {"score": report.score, "max_score": report.max_score, "text": report.text(show_hidden=True),
             "checks": {r.name: {"passed": r.passed, "reason": r.reason, "mistake": r.mistake} for r in report.results}}
 

@@ -247,7 +247,7 @@ def _wrong_source(filename, edits) -> str:
 def _summary(job):
     """Grade one file and keep what the tests look at (picklable, for the worker pool)."""
     path, exercise_id = job
-    report = grade_file(path, exercise_id)
+    report = grade_file(path, exercise_id, trusted=True)  # the project's own files: forked, even as root
     return {
         "path": path, "score": report.score, "max_score": report.max_score, "passed": report.passed,
         "text": report.text(show_hidden=True),

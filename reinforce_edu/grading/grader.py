@@ -75,13 +75,14 @@ def exercise_for_file(path: str) -> Exercise:
 
 
 def grade_file(path: str, exercise: Exercise | str | None = None, settings: GradeSettings | None = None,
-               mode: Sandboxing | None = None, root: str | None = None) -> Report:
+               mode: Sandboxing | None = None, root: str | None = None, trusted: bool = False) -> Report:
     """Grade one submission file: forked in practice mode, in the sandbox ``mode`` otherwise.
 
-    ``root`` is the student's folder when it is already a private copy made by the grader (a batch); otherwise
-    the file's folder is copied first wherever the student's process must not see the original (a sandbox, or
-    a practice grade as root, which runs the student's code as the student account).  A failure of the grader
-    itself (the sandbox did not start, the file could not be read) is a grader error: no score, and why.
+    As root, practice mode never runs the file as root: it grades in the sandbox as the student account, unless
+    ``trusted`` says the code is trusted (the project's own reference solutions, in its tests).  ``root`` is the
+    student's folder when it is already a private copy made by the grader (a batch); otherwise the file's folder
+    is copied first wherever the student's process must not see the original.  A failure of the grader itself
+    (the sandbox did not start, the file could not be read) is a grader error: no score, and why.
     """
     settings = settings or GradeSettings()
     exercise = exercise_for_file(path) if exercise is None else pick(EXERCISES, exercise) if isinstance(
@@ -94,7 +95,7 @@ def grade_file(path: str, exercise: Exercise | str | None = None, settings: Grad
         report = missing_report(exercise, path)
         report.mode, report.notes = line, notes
         return report
-    if mode is None and is_root():
+    if mode is None and is_root() and not trusted:
         mode = root_practice_mode()
     work, box, source = None, None, path if root is None else os.path.relpath(path, root)
     try:
