@@ -1,10 +1,11 @@
 """Mutation score of the grader: every AST mutant of every reference solution in tests/solutions.
 
-Each mutant (:mod:`reinforce_edu.grading.mutation`: constants off by one, swapped operators, a dropped term, a
-shifted index, a changed axis, a changed dtype) is first compared with the reference on a seeded sample of the
-exercise's declared domain (``EQUIVALENCE_SAMPLE`` generated cases per check plus every worked example); those that
-agree everywhere are dropped as equivalent.  The rest are graded by the grader's own checks; a mutant is killed when
-it loses at least one point.  The goal is a kill rate of at least 95 % in every exercise.
+Each mutant (``tests/mutation.py``, a development tool beside the tests: constants off by one, swapped operators,
+a dropped term, a shifted index, a changed axis, a changed dtype) is first compared with the reference on a seeded
+sample of the exercise's domain (``EQUIVALENCE_SAMPLE`` generated cases per check plus every explicit case), in its
+numbers and its documented types; those that agree everywhere are dropped as equivalent.  The rest are graded by the
+grader's own checks; a mutant is killed when it loses at least one point.  The goal is a kill rate of at least 95 %
+in every exercise.
 
     .venv/bin/python benchmarks/bench_mutation.py [EXERCISE ...] [--survivors]
 """
@@ -17,17 +18,21 @@ import os
 import sys
 import time
 
-from reinforce_edu.grading.exercises import EXERCISES
-from reinforce_edu.grading.mutation import EQUIVALENCE_SAMPLE, EQUIVALENCE_SEED, score_exercise
-from reinforce_edu.grading.spec import pick
+TESTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests")
+sys.path.insert(0, TESTS)
 
-SOLUTIONS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "solutions")
+from mutation import EQUIVALENCE_SAMPLE, EQUIVALENCE_SEED, score_exercise  # noqa: E402  (tests/mutation.py)
+
+from reinforce_edu.grading.exercises import EXERCISES  # noqa: E402
+from reinforce_edu.grading.spec import pick  # noqa: E402
+
+SOLUTIONS = os.path.join(TESTS, "solutions")
 GOAL = 0.95
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("exercises", nargs="*", help="exercise ids (default: all fourteen)")
+    parser.add_argument("exercises", nargs="*", help="exercise ids (default: all seventeen)")
     parser.add_argument("--survivors", action="store_true", help="list every surviving mutant")
     options = parser.parse_args(argv)
     chosen = [pick(EXERCISES, name) for name in options.exercises] or list(EXERCISES)

@@ -19,13 +19,13 @@ Conventions (the book's)
 
 Parameters
 ----------
-cell : tuple (x, y) of int
+cell : tuple (x, y) of int, a valid cell of the grid
 action : int, one of 0, 1, 2, 3
-width, height : int, at least 1
+width, height : int, at least 1 (grids of 1 x 1 and of 50 x 40 too)
 
 Returns
 -------
-tuple (x, y) of int
+tuple (x, y) of int (a tuple, not a list)
 
 Examples (the notes' moves from (2, 3), on a 5 x 5 grid)
 --------

@@ -12,7 +12,9 @@ time step of one episode,
 .. math:: G_t = r_t + \gamma r_{t+1} + \gamma^2 r_{t+2} + \cdots = \sum_{k \ge 0} \gamma^k r_{t+k},
 
 in one backward pass with the recursion :math:`G_t = r_t + \gamma G_{t+1}`,
-starting from :math:`G_T = 0` after the last reward.
+starting from :math:`G_T = 0` after the last reward.  Use a loop: episodes
+can be thousands of steps long (deeper than Python's recursion limit), and
+:math:`\gamma^t` underflows to 0 on them, so never divide by it.
 
 Conventions
 -----------
@@ -22,12 +24,13 @@ has T returns.
 
 Parameters
 ----------
-rewards : list of float (or a 1-d numpy array), length T >= 0
-gamma : float in [0, 1]
+rewards : a list of numbers (ints or floats) or a 1-d numpy array of float, length T >= 0
+gamma : float in [0, 1] (0 and 1 included; an int 0 or 1 too)
 
 Returns
 -------
-list of float (or a 1-d array), length T: ``returns[t]`` = :math:`G_t`
+a list of float or a 1-d numpy array of float64, length T: ``returns[t]`` = :math:`G_t`.
+``rewards`` itself must be left unchanged (the caller still needs it).
 
 Example (the notes' trajectory on the Figure 1 world)
 -------

@@ -19,14 +19,15 @@ Conventions
 -----------
 * ``mdp`` is a :class:`reinforce_edu.TabularMDP`: ``mdp.initial[s]`` is
   :math:`\rho_0(s)`, ``mdp.transitions[s, a, s_next]`` is :math:`P(s' \mid s, a)`.
-* ``policy[s, a]`` is :math:`\pi(a \mid s)` (a numpy array of shape (S, A)).
+* ``policy[s, a]`` is :math:`\pi(a \mid s)` (a numpy array of float, shape (S, A));
+  some entries are 0 and some tiny (0.001): every factor counts.
 * ``trajectory.states`` (T + 1 state indices), ``trajectory.actions`` (T
   action indices), ``trajectory.rewards`` (T rewards; not needed here).  The
   grader's trajectories never continue past a terminal state.
 
 Returns
 -------
-float, :math:`P(\tau)` (0 when some step is impossible)
+float, :math:`P(\tau)` (0 when some step is impossible); ``policy`` is left unchanged.
 
 Example (the notes' path →↑→→ with pi = 0.4, 0.3, 0.5, 0.7 along it)
 -------

@@ -24,11 +24,12 @@ Conventions
 * ``mdp.transitions[s, a, s_next]`` = :math:`P(s' \mid s, a)`,
   ``mdp.rewards[s, a, s_next]`` = :math:`R(s, a, s')`, ``mdp.gamma`` = :math:`\gamma`,
   ``mdp.n_states``, ``mdp.n_actions``.
-* ``values[s]`` is :math:`V(s)` (numpy array of shape (S,)); terminal states have value 0.
+* ``values[s]`` is :math:`V(s)` (numpy array of float, shape (S,)); terminal states have value 0.
+* ``state`` is not terminal; ``gamma`` may be 0 or 1, and some next states have probability 0 or 0.001.
 
 Returns
 -------
-float
+float (``values`` is left unchanged)
 
 Grade it
 --------

@@ -19,11 +19,12 @@ Conventions
 -----------
 ``mdp.transitions[s, a, s_next]``, ``mdp.rewards[s, a, s_next]``, ``mdp.gamma``,
 ``mdp.terminal[s]`` (bool), ``mdp.n_states``, ``mdp.n_actions``.  The grader
-only gives MDPs for which the sweeps converge.
+only gives MDPs for which the sweeps converge (gamma from 0 to 1; with gamma =
+0.99 they take thousands of sweeps: stop on ``tol``, never after a fixed count).
 
 Returns
 -------
-numpy array of shape (S,): ``values[s]`` = :math:`V^*(s)`
+numpy array of float64, shape (S,): ``values[s]`` = :math:`V^*(s)`
 
 Example
 -------

@@ -11,7 +11,8 @@ Write two functions.
 
 .. math:: Q(s, a) = \sum_{s'} P(s' \mid s, a)\,\big[R(s, a, s') + \gamma V(s')\big],
 
-for every state and action (rows of terminal states are 0).
+for every state and action.  The rows of terminal states are 0, whatever
+``values`` holds there (``values`` is any array of shape (S,)).
 
 ``v_from_q(policy, action_values)``: the state values of a policy,
 
@@ -21,11 +22,13 @@ Conventions
 -----------
 ``mdp.transitions[s, a, s_next]``, ``mdp.rewards[s, a, s_next]``, ``mdp.gamma``,
 ``mdp.terminal[s]``; ``values[s]`` = :math:`V(s)` (shape (S,)),
-``action_values[s, a]`` = :math:`Q(s, a)` and ``policy[s, a]`` = :math:`\pi(a \mid s)` (shape (S, A)).
+``action_values[s, a]`` = :math:`Q(s, a)` and ``policy[s, a]`` = :math:`\pi(a \mid s)` (shape (S, A));
+all are numpy arrays of float.
 
 Returns
 -------
-``q_from_v``: numpy array (S, A); ``v_from_q``: numpy array (S,)
+``q_from_v``: numpy array of float64 (S, A); ``v_from_q``: numpy array of float64 (S,).
+Neither changes the arrays it is given.
 
 Grade it
 --------

@@ -13,16 +13,19 @@ single-trajectory objective
 one term per time step: the return :math:`G_t = r_t + \gamma G_{t+1}` (from
 t onward, computed backward) times the log-probability of the action taken.
 (No :math:`\gamma^t` factor, no minus sign: this is the objective, not the loss.)
+Compute :math:`G_t` in a loop: episodes can be thousands of steps long, and
+:math:`\gamma^t` underflows to 0 on them.
 
 Parameters
 ----------
-rewards : list of float, length T; ``rewards[t]`` = :math:`r_t`
-log_probs : list of float, length T; ``log_probs[t]`` = :math:`\log \pi_\theta(a_t \mid s_t)`
+rewards : list of numbers (ints or floats) or 1-d numpy array of float, length T >= 0; ``rewards[t]`` = :math:`r_t`
+log_probs : list of float or 1-d numpy array of float, length T
+    ``log_probs[t]`` = :math:`\log \pi_\theta(a_t \mid s_t)` (<= 0; exactly 0 for an action of probability 1)
 gamma : float in [0, 1]
 
 Returns
 -------
-float
+float (the arguments are left unchanged)
 
 Example (the notes: returns 2, 3, 4, 5; probabilities 0.4, 0.3, 0.5, 0.7)
 -------

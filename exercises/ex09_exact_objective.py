@@ -21,11 +21,13 @@ or when it has ``horizon`` actions (it is then cut, and still counts).
 Conventions
 -----------
 ``mdp.initial``, ``mdp.transitions``, ``mdp.rewards``, ``mdp.terminal``, ``mdp.gamma``;
-``policy[s, a]`` = :math:`\pi(a \mid s)`.  ``horizon`` is an int >= 0.
+``policy[s, a]`` = :math:`\pi(a \mid s)` (a numpy array of float, shape (S, A); some
+entries are 0, some tiny such as 0.001: every action with :math:`\pi(a \mid s) > 0` counts).
+``horizon`` is an int >= 0 (0 gives J = 0).
 
 Returns
 -------
-float
+float (``policy`` is left unchanged)
 
 Example
 -------

@@ -15,14 +15,16 @@ standard error,
    s^2 = \frac{1}{N - 1} \sum_i (x_i - \hat J)^2
 
 (:math:`s` is the *unbiased* sample standard deviation: divide by N - 1).
+Compute the mean first, then the squared deviations: the samples can be
+large (near :math:`10^6`), where :math:`E[x^2] - E[x]^2` loses every digit.
 
 Parameters
 ----------
-samples : list of float or 1-d numpy array, length N >= 2
+samples : list of numbers (ints or floats) or 1-d numpy array of float, length N >= 2
 
 Returns
 -------
-tuple (mean, standard_error) of float
+tuple (mean, standard_error) of float (``samples`` is left unchanged)
 
 Example
 -------

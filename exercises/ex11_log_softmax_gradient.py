@@ -13,16 +13,16 @@ the logits :math:`z`,
 
 that is :math:`\mathrm{onehot}(a) - \mathrm{softmax}(z)`: the logit of the
 action taken goes up, every other logit goes down in proportion to its
-probability.  Make it work for logits like 1000 too.
+probability.  Make it work for logits like 1000, or 2000 apart, too.
 
 Parameters
 ----------
-logits : 1-d numpy array (or list) of float, length A >= 2
+logits : 1-d numpy array of float (or a list of numbers), length A >= 2
 action : int in [0, A)
 
 Returns
 -------
-numpy array of shape (A,)
+numpy array of float64, shape (A,) (``logits`` is left unchanged)
 
 Example
 -------

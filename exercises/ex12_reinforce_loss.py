@@ -13,8 +13,9 @@ the loss whose gradient is minus the policy-gradient estimate of a batch of
 .. math:: L(\theta) = -\frac{1}{N} \sum_{i=1}^{N} \sum_{t < T_i} \big(\Psi^{(i)}_t - b^{(i)}_t\big)\,
    \log \pi_\theta(a^{(i)}_t \mid s^{(i)}_t),
 
-where :math:`T_i` is the real length of episode :math:`i` (``mask[i, t]`` is
-true for :math:`t < T_i` and false on the padding after it), and
+where :math:`T_i \ge 0` is the real length of episode :math:`i` (``mask[i, t]`` is
+true for :math:`t < T_i` and false on the padding after it; an empty episode,
+:math:`T_i = 0`, still counts in :math:`N`), and
 
 * with ``reward_to_go=True``: :math:`\Psi_t = G_t = r_t + \gamma G_{t+1}`,
   the return from step t onward, computed backward over the episode's real steps
@@ -24,20 +25,24 @@ true for :math:`t < T_i` and false on the padding after it), and
 
 Sum over time steps, average over episodes, no :math:`\gamma^t` factor, and
 the minus sign (optimisers minimise).  Padded entries of the arrays hold
-arbitrary numbers: ignore them.
+arbitrary finite numbers (as large as 1e300): ignore them.  A real
+log-probability can be exactly 0 (an action of probability 1).  Episodes can
+be thousands of steps long: compute :math:`G_t` in a loop, and never divide
+by :math:`\gamma^t`, which underflows to 0.
 
 Parameters
 ----------
-log_probs : numpy array (N, T); ``log_probs[i, t]`` = :math:`\log \pi_\theta(a_t \mid s_t)` of episode i
-rewards : numpy array (N, T); ``rewards[i, t]`` = :math:`r_t` of episode i
+log_probs : numpy array of float (N, T), N >= 1
+    ``log_probs[i, t]`` = :math:`\log \pi_\theta(a_t \mid s_t)` of episode i
+rewards : numpy array of float (N, T); ``rewards[i, t]`` = :math:`r_t` of episode i
 mask : numpy array of bool (N, T), true on a prefix of each row
 gamma : float in [0, 1]
 reward_to_go : bool
-baseline : None or numpy array (N, T)
+baseline : None or numpy array of float (N, T)
 
 Returns
 -------
-float
+float (none of the arrays is changed)
 
 Example (the notes' trajectory as a batch of one)
 -------

@@ -16,11 +16,11 @@ episode i's action, so the policy gradient stays unbiased.
 
 Parameters
 ----------
-rewards : 1-d numpy array (or list) of float, length G >= 2
+rewards : 1-d numpy array of float (or a list of numbers), length G >= 2
 
 Returns
 -------
-numpy array of shape (G,)
+numpy array of float64, shape (G,) (``rewards`` is left unchanged)
 
 Example
 -------

@@ -16,15 +16,17 @@ deviation plus a small constant,
 where :math:`\operatorname{std}` is the *sample* standard deviation
 (``ddof = 1``: divide the sum of squared deviations by :math:`G - 1`), as in
 common GRPO code.  A group whose answers all score the same carries no signal:
-every advantage is 0.
+every advantage is 0.  Compute the standard deviation from the deviations
+:math:`r_i - \bar r`: rewards can be large (near :math:`10^6`), where
+:math:`E[r^2] - E[r]^2` loses its digits.
 
 Parameters
 ----------
-rewards : 1-d numpy array (or list) of float, length G >= 2
+rewards : 1-d numpy array of float (or a list of numbers), length G >= 2
 
 Returns
 -------
-numpy array of shape (G,)
+numpy array of float64, shape (G,) (``rewards`` is left unchanged)
 
 Example
 -------

@@ -20,19 +20,21 @@ by the group's standard deviation.
 
 Parameters
 ----------
-rewards : 1-d numpy array (or list) of float, length K >= 2
+rewards : 1-d numpy array of float (or a list of numbers), length K >= 2
     The verifier's rewards of the group's answers.
-token_log_probs : 2-d numpy array (or list of lists) of float, shape (K, T)
-    ``token_log_probs[i, t]`` = log pi(o_{i,t} | o_{i,<t}); entries after an
-    answer's end are padding and hold garbage.
-mask : 2-d numpy array of 0/1, shape (K, T)
-    1 where ``token_log_probs`` holds a real token.
+token_log_probs : 2-d numpy array of float (or list of lists), shape (K, T)
+    ``token_log_probs[i, t]`` = log pi(o_{i,t} | o_{i,<t}) (<= 0, exactly 0 for a
+    token of probability 1); entries after an answer's end are padding and hold
+    arbitrary finite numbers (as large as 1e300): ignore them.
+mask : 2-d numpy array of float 0/1, shape (K, T)
+    1 where ``token_log_probs`` holds a real token.  An answer may be empty (a
+    row of 0s): it still counts in K.
 max_length : int
     L, the longest possible answer (it may exceed T).
 
 Returns
 -------
-float
+float (none of the arguments is changed)
 
 Example
 -------

@@ -18,14 +18,17 @@ of that next-token distribution.
 
 Parameters
 ----------
-log_probs : 1-d numpy array (or list) of float
-    log pi_theta of the sampled tokens.
-ref_log_probs : 1-d numpy array (or list) of float, same length
-    log pi_ref of the same tokens.
+log_probs : 1-d numpy array of float (or a list), length n >= 0
+    log pi_theta of the sampled tokens: <= 0, as low as -1000 (exactly 0 for a
+    token of probability 1).
+ref_log_probs : 1-d numpy array of float (or a list), same length
+    log pi_ref of the same tokens; :math:`|x|` is at most 700.  Compute
+    :math:`x` from the log-probs (``exp(-1000)`` is 0 in floats) and never
+    clamp it.
 
 Returns
 -------
-numpy array of the same length
+numpy array of float64 of the same length (the arguments are left unchanged)
 
 Example
 -------

@@ -17,12 +17,13 @@ makes its variance smallest,
 
 Parameters
 ----------
-logits : 1-d numpy array (or list) of float, length A >= 2
-rewards : 1-d numpy array (or list) of float, length A
+logits : 1-d numpy array of float (or a list of numbers), length A >= 2; they may be
+    large (near 1000: compute pi from z - max(z)) and at most 20 apart
+rewards : 1-d numpy array of float (or a list of numbers), length A
 
 Returns
 -------
-float
+float (the arguments are left unchanged)
 
 Example
 -------

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from reinforce_edu import Trajectory, expected_return_by_enumeration, figure1_world
@@ -25,6 +25,19 @@ from reinforce_edu.cli import main as reinforce_edu_main
 from reinforce_edu.grading import EXERCISES, GradeSettings, Limits, check, get_exercise, grade_file, gradescope_results
 from reinforce_edu.grading.cli import add_parser
 from reinforce_edu.grading.cli import main as grade_main
+from reinforce_edu.grading.domains import (
+    DISCOUNTS,
+    SLIPS,
+    build_world,
+    generate,
+    grid_spec,
+    policy_from_weights,
+    policy_weights,
+    tabular_spec,
+    trajectory_case,
+)
+from reinforce_edu.grading.engine import CheckRunner
+from reinforce_edu.grading.exercises import _common
 from reinforce_edu.grading.exercises import ex01_grid_step as ex01
 from reinforce_edu.grading.exercises import ex07_softmax_policy as ex07
 from reinforce_edu.grading.exercises import ex08_single_trajectory_objective as ex08
@@ -41,7 +54,7 @@ from reinforce_edu.loss import reinforce_loss as library_loss
 from reinforce_edu.objective import trajectory_surrogate
 from reinforce_edu.returns import discounted_returns as ex02_reference
 from reinforce_edu.sampling import sample_action as library_sample_action
-from reinforce_edu.strategies import build_world, grid_specs, policy_from_weights, tabular_specs, trajectories_in
+from reinforce_edu.solvers import value_iteration
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLUTIONS = ROOT / "tests" / "solutions"
@@ -81,12 +94,17 @@ def test_the_fourteen_exercises_are_the_fixed_list():
 def test_each_exercise_has_visible_and_hidden_checks_with_points_and_fixed_distinct_seeds(exercise):
     assert any(c.hidden for c in exercise.checks) and any(not c.hidden for c in exercise.checks)
     assert all(c.points > 0 for c in exercise.checks)
-    assert any(c.strategy is not None for c in exercise.checks) and any(c.examples for c in exercise.checks)
+    assert any(c.generator is not None for c in exercise.checks) and any(c.examples for c in exercise.checks)
     seeds = [exercise.seed(c) for c in exercise.checks]
     assert len(set(seeds)) == len(seeds) and seeds == [exercise.seed(c) for c in exercise.checks]
     for function in exercise.functions:
         assert any(c.function.name == function.name for c in exercise.checks)
+        assert any(c.function.name == function.name and c.contract and not c.hidden for c in exercise.checks)
         assert function.mistakes, f"{function.name} has no known mistakes to recognise"
+
+
+def test_the_figure1_values_of_the_examples_are_the_librarys_value_iteration():
+    assert _common.FIGURE1_VALUES == [float(v) for v in value_iteration(figure1_world()).values]
 
 
 @pytest.mark.parametrize("exercise", EXERCISES, ids=lambda e: e.id)
@@ -175,11 +193,15 @@ def test_an_unrecognisable_file_name_is_a_clear_error():
 
 
 # ------------------------------------------------------------------- references
-@settings(max_examples=40)
-@given(ex12.loss_cases(episodes=(1, 4), padding=True, gammas=(1.0, 0.9, 0.5), reward_to_go=(True, False),
-                      baseline=True))
+def _drawn(generator, count=40, seed=7):
+    return [case for _, case in generate(generator, seed, count)]
+
+
+@pytest.mark.parametrize("case", _drawn(lambda d: ex12.loss_case(d, episodes=(1, 4), padding=True,
+                                                                 gammas=(1.0, 0.9, 0.5), reward_to_go=(True, False),
+                                                                 baseline=True, empty=d.boolean())))
 def test_reinforce_loss_reference_equals_the_library_loss(case):
-    args, kwargs = ex12.loss_build(case)
+    args, kwargs = ex12.REINFORCE_LOSS.build(case)
     log_probs, rewards, mask, gamma = args
     expected = library_loss(torch.tensor(log_probs), rewards, mask, gamma, kwargs["reward_to_go"], kwargs["baseline"])
     assert ex12.reinforce_loss(*args, **kwargs) == pytest.approx(float(expected), rel=1e-12, abs=1e-12)
@@ -192,8 +214,8 @@ def test_rloo_reference_is_the_library_and_leaves_one_out(rewards):
     np.testing.assert_allclose(ex13.RLOO.reference(rewards), np.array(rewards) - others, atol=1e-12)
 
 
-@settings(max_examples=30)
-@given(trajectories_in(grid_specs(slip=True, discounted=True)))
+@pytest.mark.parametrize("case", _drawn(lambda d: trajectory_case(d, grid_spec(d, slip=SLIPS, gammas=DISCOUNTS)),
+                                        count=30))
 def test_trajectory_objective_reference_equals_the_library_surrogate(case):
     mdp, policy = build_world(case["world"]), policy_from_weights(case["policy"])
     states, actions = case["states"], case["actions"]
@@ -219,15 +241,22 @@ def test_sample_action_reference_equals_the_library_sampler(weights, u):
     assert ex07.sample_action(probs, u) == library_sample_action(probs, u)
 
 
-@settings(max_examples=25)
-@given(st.data())
-def test_exact_return_reference_equals_enumeration(data):
-    spec = data.draw(st.one_of(grid_specs(slip=True, discounted=True), tabular_specs(gammas=(1.0, 0.9))))
+def test_sample_action_reference_never_returns_a_zero_probability_action_at_the_end_of_the_cdf():
+    """probs = [0.1] * 10 + [0.0] sums to 1 - 2^-53 in floats, which is the largest u: the answer is action 9."""
+    assert sum([0.1] * 10) == ex07.LAST_U
+    assert ex07.sample_action([0.1] * 10 + [0.0], ex07.LAST_U) == 9
+    assert ex07.sample_action([0.7, 0.2, 0.1, 0.0], ex07.LAST_U) == 2
+
+
+def _world_policy_horizon(d):
+    spec = d.choice((lambda: grid_spec(d, slip=SLIPS, gammas=DISCOUNTS), lambda: tabular_spec(d, gammas=(1.0, 0.9))))()
     mdp = build_world(spec)
-    row = st.lists(st.integers(0, 3), min_size=mdp.n_actions, max_size=mdp.n_actions)
-    row = row.map(lambda r: r if sum(r) else [1] + r[1:])
-    policy = policy_from_weights(data.draw(st.lists(row, min_size=mdp.n_states, max_size=mdp.n_states)))
-    horizon = data.draw(st.integers(0, 3))
+    return {"world": spec, "policy": policy_weights(d, mdp.n_states, mdp.n_actions), "horizon": d.integer(0, 3)}
+
+
+@pytest.mark.parametrize("case", _drawn(_world_policy_horizon, count=25))
+def test_exact_return_reference_equals_enumeration(case):
+    mdp, policy, horizon = build_world(case["world"]), policy_from_weights(case["policy"]), case["horizon"]
     assert ex09.exact_expected_return(mdp, policy, horizon) == pytest.approx(
         expected_return_by_enumeration(mdp, policy, horizon), abs=1e-9)
 
@@ -261,15 +290,10 @@ def test_the_notes_numbers():
 def test_no_known_mistake_is_accidentally_right_on_every_input(exercise):
     """Each wrong variant differs from the reference somewhere in its function's checks (else it is never named)."""
     for function in exercise.functions:
-        checks = [c for c in exercise.checks if c.function.name == function.name]
+        checks = [c for c in exercise.checks if c.function.name == function.name and not c.contract]
         cases = [case for c in checks for case in c.examples]
-        for strategy in [c.strategy for c in checks if c.strategy is not None]:
-            @settings(max_examples=20, database=None)
-            @given(strategy)
-            def collect(case):
-                cases.append(case)
-
-            collect()
+        for c in checks:
+            cases += [case for _, case in CheckRunner(exercise, c, None, GradeSettings()).generated(count=20)]
         for mistake in function.mistakes:
             def differs(case):
                 args, kwargs = function.build(case)
@@ -277,7 +301,7 @@ def test_no_known_mistake_is_accidentally_right_on_every_input(exercise):
                 try:
                     plain = to_plain(mistake.variant(*args, **kwargs))
                     return not function.output.agrees(expected, function.output.read(plain, expected))
-                except WrongOutput:
+                except (WrongOutput, ValueError):  # a wrong type, or a variant that cannot even finish here
                     return True
             assert any(differs(case) for case in cases), (exercise.id, mistake.key)
 
@@ -442,9 +466,9 @@ def test_cli_grades_one_file_with_a_table_a_total_and_exit_status(capsys):
     assert re.search(r"^  check\s+points  result$", out, re.M)
     assert re.search(r"^  leave_one_out\s+4/4  pass$", out, re.M)
     assert re.search(r"^  hidden check 4\s+1/1  pass$", out, re.M)
-    assert re.search(r"^  total\s+9/9  all checks pass$", out, re.M)
+    assert re.search(r"^  total\s+10/10  all checks pass$", out, re.M)
     assert grade_main([str(EXERCISE_DIR / "ex13_rloo_baseline.py")]) == 1
-    assert re.search(r"^  total\s+0/9  5 failed$", capsys.readouterr().out, re.M)
+    assert re.search(r"^  total\s+0/10  6 failed$", capsys.readouterr().out, re.M)
 
 
 def test_cli_grades_a_folder_and_writes_gradescope_json(tmp_path, capsys):
@@ -462,10 +486,10 @@ def test_cli_grades_a_folder_and_writes_gradescope_json(tmp_path, capsys):
     assert grade_main([str(folder), "--json", str(results), "--show-hidden"]) == 1
     out = capsys.readouterr().out
     assert out.index("ex10_monte_carlo.py") < out.index("ex13_rloo_baseline.py")
-    assert "TOTAL 11/19 points; 1 of 2 exercises pass every check" in out
+    assert "TOTAL 12/21 points; 1 of 2 exercises pass every check" in out
     document = json.loads(results.read_text())
     assert set(document) >= {"score", "output", "tests", "visibility"}
-    assert document["score"] == 11.0 == sum(t["score"] for t in document["tests"])
+    assert document["score"] == 12.0 == sum(t["score"] for t in document["tests"])
     assert len(document["tests"]) == len(get_exercise("ex10").checks) + len(get_exercise("ex13").checks)
     for test in document["tests"]:
         assert set(test) >= {"name", "score", "max_score", "status", "output", "visibility"}
@@ -494,7 +518,7 @@ def test_cli_missing_exercise_files_score_zero_with_exercise(tmp_path, capsys):
     (tmp_path / "ex13_rloo_baseline.py").write_text((SOLUTIONS / "ex13_rloo_baseline.py").read_text())
     assert grade_main([str(tmp_path), "--exercise", "ex13", "--exercise", "ex02"]) == 1
     out = capsys.readouterr().out
-    assert "no file ex02_returns.py was submitted" in out and "TOTAL 9/21 points" in out
+    assert "no file ex02_returns.py was submitted" in out and "TOTAL 10/22 points" in out
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -550,12 +574,14 @@ def test_instructor_mode_writes_one_csv_and_one_json_per_student(tmp_path, capsy
     (root / "bob" / "ex02_returns.py").write_text(wrong)
     (root / "carol" / "ex02_returns.py").write_text("def discounted_returns(rewards, gamma)\n")
     out = tmp_path / "grades"
-    assert grade_main(["--instructor", str(root), "--out", str(out)]) == 0
+    # practice mode: what this test checks is the CSV and the JSON; official mode has tests/test_grading_official.py
+    # (and, as root, its uid sweep would meet the sandboxes of any other official grading running on the machine)
+    assert grade_main(["--instructor", str(root), "--out", str(out), "--mode", "practice"]) == 0
     with open(out / "grades.csv") as stream:
         rows = list(csv.reader(stream))
     assert rows[0] == ["student", "ex02", "ex13", "total", "max"]
-    assert rows[1:] == [["alice", "12", "9", "21", "21"], ["bob", "6", "0", "6", "21"], ["carol", "0", "0", "0", "21"]]
-    for student, score in (("alice", 21.0), ("bob", 6.0), ("carol", 0.0)):
+    assert rows[1:] == [["alice", "12", "10", "22", "22"], ["bob", "6", "0", "6", "22"], ["carol", "0", "0", "0", "22"]]
+    for student, score in (("alice", 22.0), ("bob", 6.0), ("carol", 0.0)):
         document = json.loads((out / f"{student}.json").read_text())
         assert document["score"] == score == sum(t["score"] for t in document["tests"])
     bob = json.loads((out / "bob.json").read_text())
@@ -612,7 +638,7 @@ def test_check_failure_gives_feedback_and_a_replay_call(capsys):
 
     report = check("trajectory_objective", trajectory_objective)
     printed = capsys.readouterr().out
-    assert report.score == 2
+    assert report.score == 2  # the hidden edge cases (G_t = r_t there)
     assert "recognised mistake: r_t was used instead of G_t" in printed
     replay = re.search(r"replay: (check\('trajectory_objective', trajectory_objective=trajectory_objective, "
                        r"only='undiscounted', seed=(\d+)\))", printed)
@@ -624,12 +650,12 @@ def test_check_failure_gives_feedback_and_a_replay_call(capsys):
 
 def test_check_one_function_of_a_two_function_exercise_and_modules():
     report = check("v_from_q", lambda policy, action_values: (np.asarray(policy) * action_values).sum(1), quiet=True)
-    assert [r.name for r in report.results] == ["v_from_q", "v_domain"] and report.passed
+    assert [r.name for r in report.results] == ["v_from_q", "v_domain", "v_contract"] and report.passed
     spec = importlib.util.spec_from_file_location("mine", SOLUTIONS / "ex06_q_and_v.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    assert check("q_and_v", module, quiet=True).score == 13
-    assert check("ex06", module.q_from_v, v_from_q=module.v_from_q, quiet=True).score == 13
+    assert check("q_and_v", module, quiet=True).score == 15
+    assert check("ex06", module.q_from_v, v_from_q=module.v_from_q, quiet=True).score == 15
 
 
 def test_check_survives_a_function_that_loops_or_exits():
@@ -665,9 +691,11 @@ def test_hidden_checks_show_only_pass_fail_to_students(tmp_path):
     wrong.write_text(source.replace("range(len(rewards) - 1, -1, -1)", "range(len(rewards))"))
     report = grade_file(str(wrong), settings=QUICK)
     student = report.text()
-    assert "hidden check 5" in student and "numpy_input" not in student and "np.array" not in student
-    assert "a hidden check failed (a wrong result); its input is not shown" in student
+    hidden = student[student.index("FAIL hidden check 5"):].split("\n\n")[0]
+    assert "numpy_input" not in student and "np.array" not in hidden and "rewards" not in hidden
+    assert "a hidden check failed (a wrong result); its input is not shown" in hidden
     teacher = report.text(show_hidden=True)
-    assert "numpy_input (hidden)" in teacher and "np.array" in teacher
+    assert "hidden check 5 (numpy_input)" in teacher and "np.array" in teacher
     student_json = gradescope_results([report], show_hidden=False)
-    assert all("numpy_input" not in t["name"] and "np.array" not in t["output"] for t in student_json["tests"])
+    assert all("numpy_input" not in t["name"] and "rewards" not in t["output"]
+               for t in student_json["tests"] if t["visibility"] == "hidden")

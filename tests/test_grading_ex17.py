@@ -26,12 +26,13 @@ STARTER = ROOT / "exercises" / "ex17_optimal_baseline.py"
 #: (label, edits, checks that must fail, mistake named on the first of them).
 WRONG = [
     ("value", [("weight = probs[a] * (score @ score)", "weight = probs[a]")],
-     {"worked_example", "random_bandits", "two_actions", "list_input", "domain"}, ("worked_example", "value")),
+     {"worked_example", "random_bandits", "two_actions", "list_input", "domain", "contract"},
+     ("worked_example", "value")),
     ("norm_not_squared", [("weight = probs[a] * (score @ score)", "weight = probs[a] * np.sqrt(score @ score)")],
-     {"worked_example", "random_bandits", "two_actions", "list_input", "domain"},
+     {"worked_example", "random_bandits", "two_actions", "list_input", "domain", "contract"},
      ("worked_example", "norm_not_squared")),
     ("no_policy_weights", [("weight = probs[a] * (score @ score)", "weight = score @ score")],
-     {"worked_example", "random_bandits", "two_actions", "list_input", "domain"},
+     {"worked_example", "random_bandits", "two_actions", "list_input", "domain", "contract"},
      ("worked_example", "no_policy_weights")),
 ]
 

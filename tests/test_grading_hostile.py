@@ -139,7 +139,9 @@ def test_an_arbitrary_object_is_the_wrong_type(tmp_path):
     assert "object of type Anything" in report.results[0].summary
 
 
-def test_numpy_scalars_arrays_and_torch_tensors_are_accepted(tmp_path):
+def test_numpy_scalars_arrays_and_torch_tensors_are_read_and_the_documented_type_is_checked(tmp_path):
+    """The numbers of a torch tensor count in every check; only the contract check says it is not the documented
+    type (a list of numbers or a numpy array), naming the conversion."""
     path = submit(tmp_path, '''
         import numpy as np
         import torch
@@ -153,7 +155,9 @@ def test_numpy_scalars_arrays_and_torch_tensors_are_accepted(tmp_path):
             return torch.tensor(values) if len(values) % 2 else [np.float64(v) for v in values]
     ''')
     report = grade_file(path, settings=FAST)
-    assert report.score == report.max_score, report.text(show_hidden=True)
+    assert report.score == report.max_score - 1, report.text(show_hidden=True)
+    contract = by_name(report)["contract"]
+    assert contract.reason == "wrong_type" and "torch tensor" in contract.summary and ".numpy()" in contract.summary
 
 
 def test_syntax_error_loses_every_check_with_the_line(tmp_path):

@@ -1,8 +1,9 @@
 """Mutation testing of the grader, a fixed small seeded subset (the full run is benchmarks/bench_mutation.py).
 
-The AST mutator (reinforce_edu.grading.mutation) makes every single-point change of a reference solution in
-tests/solutions; a mutant that agrees with the reference on a seeded sample of the declared domain is equivalent
-and dropped; every other mutant must lose points under the grader's checks.
+The AST mutator (tests/mutation.py, a development tool beside the tests) makes every single-point change of a
+reference solution in tests/solutions; a mutant that agrees with the reference on a seeded sample of the domain
+(numbers and documented types) is equivalent and dropped; every other mutant must lose points under the grader's
+checks.
 """
 
 from __future__ import annotations
@@ -12,9 +13,9 @@ import os
 
 import numpy as np
 import pytest
+from mutation import InProcessBox, load, mutants, score_exercise
 
 from reinforce_edu.grading.exercises import EXERCISES
-from reinforce_edu.grading.mutation import InProcessBox, load, mutants, score_exercise
 
 SOLUTIONS = os.path.join(os.path.dirname(__file__), "solutions")
 #: Mutants per exercise in the fast subset, the subset's seed, and its equivalence sample per check.

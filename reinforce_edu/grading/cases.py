@@ -1,12 +1,10 @@
 r"""The Python code that rebuilds a check's input, so a student can replay it.
 
-A *case* is a dict of lists, numbers and strings (the world and policy specs
-of :mod:`reinforce_edu.strategies`, which also builds them with
-:func:`~reinforce_edu.strategies.build_world` and
-:func:`~reinforce_edu.strategies.policy_from_weights`).  Keeping inputs as
-plain data has three uses: Hypothesis shrinks them to small readable values,
-the report prints them as code a student can paste into a notebook to replay
-the failure (this module), and a case can be stored in a JSON report.
+A *case* is a dict of lists, numbers and strings (the world and policy specs of
+:mod:`reinforce_edu.grading.domains`, which also builds them).  Keeping inputs as plain data has three uses:
+shrinking works on readable values, the report prints them as code a student can paste into a notebook to
+replay the failure (this module), and a case can be stored in a JSON report or passed back with ``--case``.
+Long runs of one value print as ``[-1.0] * 1499 + [5.0]``, so a long episode stays one short line.
 """
 
 from __future__ import annotations
@@ -15,21 +13,45 @@ from typing import Any
 
 import numpy as np
 
+#: A run of at least this many equal items prints as ``[x] * n``.
+RUN = 5
+
 
 def lit(value: Any) -> str:
-    """A Python literal for plain data: ints stay ints, floats use their shortest repr."""
-    if isinstance(value, (list, tuple)):
+    """A Python literal for plain data: ints stay ints, floats use their shortest repr, long runs are multiplied."""
+    if isinstance(value, tuple):
         inner = ", ".join(lit(v) for v in value)
-        if isinstance(value, tuple):
-            return f"({inner}{',' if len(value) == 1 else ''})"
-        return f"[{inner}]"
+        return f"({inner}{',' if len(value) == 1 else ''})"
+    if isinstance(value, list):
+        return _list(value)
     if isinstance(value, dict):
         return "{" + ", ".join(f"{lit(k)}: {lit(v)}" for k, v in value.items()) + "}"
     if isinstance(value, bool) or value is None or isinstance(value, str):
         return repr(value)
     if isinstance(value, (int, np.integer)):
         return str(int(value))
-    return repr(float(value))
+    number = float(value)
+    return "float('inf')" if number == float("inf") else "-float('inf')" if number == -float("inf") else repr(number)
+
+
+def _list(values: list) -> str:
+    parts, loose, i = [], [], 0
+    while i < len(values):
+        j = i
+        while j < len(values) and type(values[j]) is type(values[i]) and values[j] == values[i]:
+            j += 1
+        if j - i >= RUN and not isinstance(values[i], (list, dict)):
+            if loose:
+                parts.append("[" + ", ".join(loose) + "]")
+                loose = []
+            parts.append(f"[{lit(values[i])}] * {j - i}")
+            i = j
+        else:
+            loose.append(lit(values[i]))
+            i += 1
+    if loose or not parts:
+        parts.append("[" + ", ".join(loose) + "]")
+    return " + ".join(parts)
 
 
 def world_code(spec: dict, name: str = "mdp") -> list[str]:
@@ -62,8 +84,7 @@ def world_code(spec: dict, name: str = "mdp") -> list[str]:
 
 
 def world_imports(spec: dict) -> set[str]:
-    kind = spec["kind"]
-    return {"figure1": {"figure1_world"}, "grid": {"GridWorld"}, "tabular": {"TabularMDP"}}[kind]
+    return {"figure1": {"figure1_world"}, "grid": {"GridWorld"}, "tabular": {"TabularMDP"}}[spec["kind"]]
 
 
 def policy_code(weights: list[list[float]], name: str = "policy") -> list[str]:

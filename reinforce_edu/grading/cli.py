@@ -19,6 +19,7 @@ instructor mode, 0 once the CSV and JSON files are written.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -27,7 +28,7 @@ from .engine import GradeSettings
 from .exercises import EXERCISES
 from .grader import grade_class, grade_paths
 from .official import detect
-from .report import gradescope_results, total_line, write_json
+from .report import gradescope_results, summary_table, total_line, write_json
 from .sandbox import Limits
 from .spec import pick
 
@@ -45,6 +46,8 @@ def configure(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         help="grade this exercise (id, key or file name); repeatable; a missing file scores 0")
     parser.add_argument("--check", action="append", metavar="NAME", help="run only this check (repeatable)")
     parser.add_argument("--seed", type=int, help="seed of the checks that run (replays a reported failure)")
+    parser.add_argument("--case", metavar="JSON",
+                        help="run the --check on this one input (the replay line of an official grade gives it)")
     parser.add_argument("--timeout", type=float, default=2.0, help="seconds one call may take (default 2)")
     parser.add_argument("--memory-mb", type=int, default=512, help="memory the student's process may add (default 512)")
     parser.add_argument("--budget", type=float, default=20.0, help="seconds one check may take in all (default 20)")
@@ -81,7 +84,22 @@ def _settings(args) -> GradeSettings:
     limits = Limits(timeout=args.timeout, memory_mb=args.memory_mb, import_timeout=max(10.0, 2 * args.timeout))
     return GradeSettings(limits=limits, check_budget=args.budget, max_examples=args.max_examples,
                          only=tuple(args.check) if args.check else None, seed=args.seed,
-                         show_hidden=args.show_hidden or args.instructor)
+                         show_hidden=args.show_hidden or args.instructor, cases=_case(args))
+
+
+def _case(args) -> tuple[dict, ...] | None:
+    """The input of ``--case`` (a JSON object, for one ``--check``)."""
+    if getattr(args, "case", None) is None:
+        return None
+    if not args.check or len(args.check) != 1:
+        raise ValueError("--case needs exactly one --check (the replay line gives both)")
+    try:
+        case = json.loads(args.case)
+    except ValueError as error:
+        raise ValueError(f"--case must be a JSON object, as the replay line prints it: {error}") from None
+    if not isinstance(case, dict):
+        raise ValueError(f"--case must be a JSON object, as the replay line prints it, got {type(case).__name__}")
+    return (case,)
 
 
 def list_exercises() -> str:
@@ -138,7 +156,7 @@ def run(args) -> int:
             print("\n" + "=" * 72 + "\n")
         print(report.text(show_hidden=settings.show_hidden))
     if len(reports) > 1:
-        print("\n" + total_line(reports))
+        print("\n" + "=" * 72 + "\n\n" + summary_table(reports) + "\n\n" + total_line(reports))
     if args.json:
         write_json(args.json, gradescope_results(reports, show_hidden=settings.show_hidden,
                                                  seconds=time.monotonic() - started))

@@ -1,43 +1,44 @@
 r"""Running the checks of an exercise against one submission.
 
-Everything here runs in the grader's own process: Hypothesis generates and
-shrinks the inputs, the reference computes the expected values, and the
-student's return values (plain data from the sandbox) are validated,
-converted and compared.  The student's code runs only in the
+Everything here runs in the grader's own process: the cases are drawn (:mod:`~reinforce_edu.grading.domains`),
+the reference computes the expected values, and the student's return values (plain data from the sandbox) are
+validated, converted and compared.  The student's code runs only in the
 :class:`~reinforce_edu.grading.sandbox.Sandbox` child.
 
-Hypothesis settings: a fixed seed per check (``Exercise.seed``; it overrides
-``derandomize=True``, which is set as well), no example database, a modest
-``max_examples``, no deadline (the sandbox enforces time) and every health
-check off (a slow student function is the student's problem, not the
-strategy's).  So the same submission always meets the same inputs: the replay
-command ``--check NAME --seed SEED`` reproduces a failure exactly.
+A check runs its explicit cases first (the worked numbers and the task's boundaries: all of them, since every
+wrong answer helps name the mistake), then ``count`` generated cases until one fails.  A generated failure is
+run once more (a function whose answer changes is told so) and shrunk for at most ``shrink_calls`` more calls (a
+count, so the reported input does not depend on the machine's speed); the smallest failing input found, explicit
+or generated, is reported.  A check stops at the first timeout, crash or ``NotImplementedError`` (each would cost
+a time limit or a restart per case).
 
-A check stops at the first timeout, crash or ``NotImplementedError`` without
-shrinking (each would cost a time limit or a restart per attempt); a wrong
-answer or an exception is shrunk for at most ``shrink_calls`` more calls (a
-count, so the reported input does not depend on the machine's speed), and the
-smallest failing input found is reported.
+Seeds: without a secret (practice mode) a check's generated cases come from a fixed seed (``Exercise.seed``), so
+the same submission always meets the same inputs and ``--check NAME --seed SEED`` replays a failure exactly.  With
+the official grade's secret (``GradeSettings.secret``) every generated case, visible checks' and hidden checks'
+alike, comes from a keyed hash of the secret: the seed is never printed (it would tell a student the inputs of
+the next official run), and the replay command passes the failing input itself (``--case``), which reproduces
+the failure in practice mode.
 """
 
 from __future__ import annotations
 
+import json
+import shlex
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from hypothesis import HealthCheck, Phase, Verbosity, given
-from hypothesis import seed as hypothesis_seed
-from hypothesis import settings as hypothesis_settings
-from hypothesis.errors import Flaky
 
-from .outputs import WrongOutput, describe_plain
+from .domains import generate, shrink
+from .outputs import WrongOutput, describe_result, format_value
 from .sandbox import CallResult, Limits, Sandbox, to_plain
 from .spec import Check, Exercise, FunctionSpec, Mistake
 
 #: Statuses of a check result.
 PASSED, FAILED = "passed", "failed"
+#: Outcomes that end a check at once: each would cost a time limit or a restart per case.
+_STOPS = ("timeout", "crashed", "protocol", "not_implemented", "unavailable")
 
 
 @dataclass
@@ -49,7 +50,7 @@ class GradeSettings:
     limits : Limits
         Per-call time limit, memory limit, ... of the student's process.
     check_budget : float
-        Seconds one check may take in all (its examples, shrinking included).
+        Seconds one check may take in all (its cases, shrinking included).
     shrink_calls : int
         Calls of the student's function spent shrinking a failure; then the
         smallest failing input found so far is reported.  A count, not a time,
@@ -57,7 +58,7 @@ class GradeSettings:
     shrink_budget : float
         Wall-clock safety net on shrinking (seconds), for pathologically slow machines.
     max_examples : int, optional
-        Overrides every check's ``max_examples`` (for quick runs).
+        Overrides every check's count of generated cases (for quick runs).
     only : tuple of str, optional
         Run only the checks with these names.
     seed : int, optional
@@ -67,6 +68,8 @@ class GradeSettings:
     secret : bytes, optional
         The official grade's secret: with one, the checks draw their inputs from seeds derived from it, which a
         student cannot know in advance; ``None`` (practice mode) keeps the fixed, replayable seeds.
+    cases : tuple of dict, optional
+        Run exactly these cases (the ``--case`` of a replay line) instead of the check's own.
     """
 
     limits: Limits = field(default_factory=Limits)
@@ -78,6 +81,7 @@ class GradeSettings:
     seed: int | None = None
     show_hidden: bool = False
     secret: bytes | None = None
+    cases: tuple[dict, ...] | None = None
 
 
 @dataclass
@@ -85,7 +89,8 @@ class Outcome:
     """One call of the student's function on one case, judged."""
 
     case: dict
-    #: "passed", "wrong", "wrong_type", "error", "timeout", "crashed", "protocol", "not_implemented" or "unavailable".
+    #: "passed", "wrong", "wrong_type", "mutated", "error", "timeout", "crashed", "protocol", "not_implemented" or
+    #: "unavailable".
     status: str
     message: str = ""
     expected: Any = None
@@ -108,13 +113,16 @@ class CheckResult:
     score: int
     hidden: bool
     status: str  # PASSED or FAILED
-    reason: str  # "passed", "wrong", "wrong_type", "error", "timeout", "crashed", "not_implemented", "missing", ...
+    reason: str  # "passed", "wrong", "wrong_type", "mutated", "error", "timeout", "crashed", "not_implemented", ...
     summary: str
     details: list[str] = field(default_factory=list)
     mistake: str | None = None
     counterexample: dict | None = None
     code: list[str] = field(default_factory=list)
+    #: The seed of the generated cases (practice mode only; never shown under a secret).
     seed: int | None = None
+    #: The options that rerun the failure: ``--check NAME --seed SEED`` or ``--check NAME --case JSON``.
+    replay: str = ""
     examples_run: int = 0
     seconds: float = 0.0
 
@@ -123,28 +131,17 @@ class CheckResult:
         return self.status == PASSED
 
 
-class _Stop(BaseException):
-    """Ends a Hypothesis run at once (BaseException: Hypothesis does not catch it or shrink)."""
+def evaluate(function: FunctionSpec, case: dict, box: Sandbox, contract: bool = False) -> Outcome:
+    """Build the arguments, compute the reference, call the student, and judge (in the grader's process).
 
-    def __init__(self, outcome: Outcome | None, reason: str = ""):
-        super().__init__(reason)
-        self.outcome = outcome
-        self.reason = reason
-
-
-class _Failure(Exception):
-    """A failing example: Hypothesis shrinks these."""
-
-    def __init__(self, outcome: Outcome):
-        super().__init__(outcome.message)
-        self.outcome = outcome
-
-
-def evaluate(function: FunctionSpec, case: dict, box: Sandbox) -> Outcome:
-    """Build the arguments, compute the reference, call the student, and compare (in the grader's process)."""
+    With ``contract`` the judgement is the whole contract: the right numbers, of the documented type (the result's
+    type, as the child saw it), with the caller's arrays unchanged by the call.
+    """
     args, kwargs = function.build(case)
+    echo = function.echo() if contract else ()
+    before = [to_plain(args[name] if isinstance(name, int) else kwargs[name]) for name in echo]
     expected = function.reference(*args, **kwargs)
-    call: CallResult = box.call(function.name, args, kwargs)
+    call: CallResult = box.call(function.name, args, kwargs, echo=echo)
     outcome = Outcome(case, "passed", expected=expected, args=args, kwargs=kwargs, seconds=call.seconds)
     if call.status != "ok":
         outcome.traceback = call.traceback
@@ -153,8 +150,7 @@ def evaluate(function: FunctionSpec, case: dict, box: Sandbox) -> Outcome:
             if call.error_type == "MemoryError":
                 call.error = f"MemoryError: your code needed more memory than the limit ({box.limits.memory_mb} MB)"
         else:
-            kept = ("timeout", "crashed", "unavailable", "protocol")
-            outcome.status = call.status if call.status in kept else "crashed"
+            outcome.status = call.status if call.status in _STOPS else "crashed"
         outcome.message = call.error
         return outcome
     outcome.plain = call.value
@@ -166,7 +162,53 @@ def evaluate(function: FunctionSpec, case: dict, box: Sandbox) -> Outcome:
     difference = function.output.disagreement(expected, outcome.got)
     if difference is not None:
         outcome.status, outcome.message = "wrong", difference
+    elif contract:
+        problem = function.returns.problem(call.kind, call.value, expected)
+        changed = _changed(function, echo, before, call.after) if echo and problem is None else ""
+        if problem is not None or changed:
+            outcome.status, outcome.message = ("wrong_type", problem) if problem else ("mutated", changed)
+            outcome.got = None
     return outcome
+
+
+def _changed(function: FunctionSpec, echo: tuple, before: list, after: Any) -> str:
+    """What the call changed in the caller's arrays ("" when nothing)."""
+    if not isinstance(after, list) or len(after) != len(before):
+        return "the grader could not read your arguments back after the call"
+    names = {i: p.name for i, p in enumerate(p for p in function.params if not p.keyword)}
+    for name, old, new in zip(echo, before, after):
+        if old != new:
+            label = names.get(name, name) if isinstance(name, int) else name
+            where = _first_difference(old, new)
+            return (f"your function changed its argument {label}{where}: the caller's data must be left as it was "
+                    "(work on a copy: np.array(x, dtype=float) copies, np.asarray(x, dtype=float) does not when x "
+                    "is already a float array; list.reverse(), list.sort() and x -= ... change x itself)")
+    return ""
+
+
+def _first_difference(old: Any, new: Any, path: str = "") -> str:
+    if isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
+        for i, (a, b) in enumerate(zip(old, new)):
+            if a != b:
+                return _first_difference(a, b, f"{path}[{i}]")
+    if isinstance(old, list) and isinstance(new, list):
+        return f" (its length went from {len(old)} to {len(new)})"
+    return f" ({path or 'it'} was {format_value(old)} before the call and {describe_result(new)} after it)"
+
+
+def _documented(outcome: Outcome) -> bool:
+    """A failure of the documented contract only (the numbers were right): the result's type or a changed input."""
+    return outcome.status == "mutated" or (outcome.status == "wrong_type" and outcome.got is None
+                                           and outcome.message.startswith("the task asks for"))
+
+
+def _group(outcome: Outcome) -> str:
+    """Failures of one kind: a shrunk case must fail the way the original did."""
+    if _documented(outcome):
+        return "documented"
+    if outcome.status in ("wrong", "wrong_type"):
+        return "wrong"
+    return outcome.status + ":" + outcome.message.split(":")[0] if outcome.status == "error" else outcome.status
 
 
 class CheckRunner:
@@ -175,21 +217,16 @@ class CheckRunner:
     def __init__(self, exercise: Exercise, check: Check, box: Sandbox, settings: GradeSettings):
         self.exercise, self.check, self.box, self.settings = exercise, check, box, settings
         self.failures: list[Outcome] = []
-        self.first_failure: float | None = None
-        self.calls_at_first_failure = 0
         self.examples_run = 0
-        self.seed = settings.seed if settings.seed is not None else exercise.seed(check)
+        self.seed = settings.seed if settings.seed is not None else exercise.seed(check, settings.secret)
 
     def _evaluate(self, case: dict) -> Outcome:
         self.examples_run += 1
-        outcome = evaluate(self.check.function, case, self.box)
-        if outcome.status not in ("passed",):
+        outcome = evaluate(self.check.function, case, self.box, contract=self.check.contract)
+        if outcome.status != "passed":
             if len(self.failures) >= 30:
                 del self.failures[5]  # keep the first ones and the most recent (smallest) ones
             self.failures.append(outcome)
-            if self.first_failure is None:
-                self.first_failure = time.monotonic()
-                self.calls_at_first_failure = self.examples_run
         return outcome
 
     def run(self) -> CheckResult:
@@ -204,84 +241,100 @@ class CheckRunner:
         result.examples_run = self.examples_run
         return result
 
+    def generated(self, seed: int | None = None, count: int | None = None) -> list[tuple[list[int], dict]]:
+        """The check's generated cases (with their choices), each argument in one of its documented containers."""
+        check = self.check
+        if check.generator is None:
+            return []
+        count = count if count is not None else self.settings.max_examples or check.count
+        cases = generate(check.generator, self.seed if seed is None else seed, count)
+        return [(choices, with_types(check.function, case, i)) for i, (choices, case) in enumerate(cases)]
+
     def _run(self) -> CheckResult:
         problem = self.box.start()
         if problem is not None:
             return self._unavailable(problem.message, problem.traceback)
-        status = self.box.functions.get(self.check.function.name, "missing")
+        function = self.check.function
+        status = self.box.functions.get(function.name, "missing")
         if status != "ok":
             what = "is not a function" if status == "not callable" else "is not defined"
-            return self._result(FAILED, "missing", f"{self.check.function.name} {what} in your file; "
-                                f"write {self.check.function.signature}", [])
-        if self.check.examples:
-            first = None
-            for case in self.check.examples:  # all of them (they are few): every wrong answer helps name the mistake
-                outcome = self._evaluate(case)
-                if outcome.status != "passed":
-                    first = first or outcome
-                    if outcome.status not in ("wrong", "wrong_type", "error"):
-                        break  # a timeout or crash: do not pay for it once per example
-            if first is not None:
-                return self._failed(first, shrunk=False)
-            return self._result(PASSED, "passed", f"{len(self.check.examples)} worked example(s) right", [])
-        return self._run_property()
-
-    def _run_property(self) -> CheckResult:
+            return self._result(FAILED, "missing", f"{function.name} {what} in your file; write {function.signature}",
+                                [])
         deadline = time.monotonic() + self.settings.check_budget
-        max_examples = self.settings.max_examples or self.check.max_examples
-
-        @hypothesis_settings(max_examples=max_examples, derandomize=True, database=None, deadline=None,
-                             suppress_health_check=list(HealthCheck), verbosity=Verbosity.quiet,
-                             report_multiple_bugs=False, print_blob=False,
-                             phases=(Phase.explicit, Phase.generate, Phase.shrink))
-        @hypothesis_seed(self.seed)
-        @given(self.check.strategy)
-        def prop(case):
-            now = time.monotonic()
-            if now > deadline:
-                raise _Stop(None, "budget")
-            if self.first_failure is not None and (
-                    self.examples_run - self.calls_at_first_failure >= self.settings.shrink_calls
-                    or now - self.first_failure > self.settings.shrink_budget):
-                raise _Stop(None, "shrunk enough")
+        explicit = self.settings.cases if self.settings.cases is not None else self.check.examples
+        for case in self.settings.cases or ():
+            try:
+                function.reference(*function.build(case)[0], **function.build(case)[1])
+            except Exception as error:  # a hand-edited --case: say so, do not blame the grader
+                return self._result(FAILED, "bad_case", f"the input given with --case is not an input of this check "
+                                    f"({type(error).__name__}: {error}); copy it from the replay line", [])
+        failed: list[Outcome] = []
+        for case in explicit:
             outcome = self._evaluate(case)
+            if outcome.status in _STOPS:
+                return self._failed(outcome, shrunk=False)
+            if outcome.status != "passed":
+                failed.append(outcome)
+            if time.monotonic() > deadline:
+                return self._out_of_time(failed)
+        generated = self.generated() if self.settings.cases is None else []
+        shrunk = None
+        for choices, case in generated:
+            if time.monotonic() > deadline:
+                return self._out_of_time(failed)
+            outcome = self._evaluate(case)
+            if outcome.status in _STOPS:
+                return self._failed(outcome, shrunk=False)
             if outcome.status == "passed":
-                return
-            if outcome.status in ("timeout", "crashed", "protocol", "not_implemented", "unavailable"):
-                raise _Stop(outcome)
-            raise _Failure(outcome)
+                continue
+            again = evaluate(function, case, self.box, contract=self.check.contract)
+            if again.status == "passed" or again.message != outcome.message:
+                return self._failed(outcome, shrunk=False, note="Your function gave different answers for the "
+                                    "same input: it must not depend on randomness or on state left over from "
+                                    "earlier calls.")
+            shrunk = self._shrunk(choices, outcome, case.get("types"))
+            failed.append(shrunk)
+            break
+        if failed:
+            smallest = min(failed, key=lambda o: (len(json.dumps(o.case, sort_keys=True)), json.dumps(o.case)))
+            return self._failed(smallest, shrunk=smallest is shrunk)
+        count = len(explicit) + len(generated)
+        what = "right, of the documented types, inputs unchanged" if self.check.contract else "right"
+        return self._result(PASSED, "passed", f"{count} inputs: {what}", [])
 
-        try:
-            prop()
-        except _Stop as stop:
-            if stop.outcome is not None:
-                return self._failed(stop.outcome, shrunk=False)
-            if self.failures:  # the budget ran out while shrinking: the smallest failure so far
-                return self._failed(self.failures[-1], shrunk=True)
-            return self._result(FAILED, "timeout",
-                                f"the check's time budget of {self.settings.check_budget:g} s ran out "
-                                f"after {self.examples_run} inputs: your function is too slow on these tiny inputs", [])
-        except _Failure as failure:
-            return self._failed(failure.outcome, shrunk=True)
-        except Flaky:
-            outcome = self.failures[-1] if self.failures else None
-            if outcome is None:
-                raise
-            return self._failed(outcome, shrunk=False, note="Your function gave different answers for the same input: "
-                                "it must not depend on randomness or on state left over from earlier calls.")
-        except BaseException as error:
-            failure = _find_failure(error)
-            if failure is not None:
-                return self._failed(failure.outcome, shrunk=True)
-            raise
-        return self._result(PASSED, "passed", f"{self.examples_run} generated inputs right", [])
+    def _shrunk(self, choices: list[int], first: Outcome, types: dict | None) -> Outcome:
+        """The smallest case found that fails the way ``first`` did (``first`` itself when none is smaller)."""
+        group, found = _group(first), [first]
+        check = self.check
+
+        def generator(d):
+            case = check.generator(d)
+            return {**case, "types": dict(types)} if types else case
+
+        def fails(case: dict) -> bool:
+            outcome = self._evaluate(case)
+            if outcome.status != "passed" and _group(outcome) == group:
+                found.append(outcome)
+                return True
+            return False
+
+        _, case = shrink(generator, choices, fails, self.settings.shrink_calls, self.settings.shrink_budget)
+        return next((o for o in reversed(found) if o.case == case), first)
+
+    def _out_of_time(self, failed: list[Outcome]) -> CheckResult:
+        if failed:
+            return self._failed(failed[0], shrunk=False)
+        return self._result(FAILED, "timeout", f"the check's time budget of {self.settings.check_budget:g} s ran out "
+                            f"after {self.examples_run} inputs: your function is too slow on these small inputs", [])
 
     # ------------------------------------------------------------ reporting
     def _result(self, status, reason, summary, details, **extra) -> CheckResult:
         check = self.check
+        practice = self.settings.secret is None or self.settings.seed is not None
+        seed = self.seed if check.generator is not None and practice else None
         return CheckResult(self.exercise.id, check.name, check.title, check.points,
                            check.points if status == PASSED else 0, check.hidden, status, reason, summary, details,
-                           seed=self.seed if check.strategy is not None else None, **extra)
+                           seed=seed, **extra)
 
     def _unavailable(self, message: str, trace: str) -> CheckResult:
         details = [line for line in trace.strip().splitlines()] if trace.strip() else []
@@ -290,64 +343,62 @@ class CheckRunner:
     def _failed(self, outcome: Outcome, shrunk: bool, note: str = "") -> CheckResult:
         check, function = self.check, self.check.function
         reason = outcome.status
-        if reason == "not_implemented":
-            summary = f"{function.name} is not written yet (it raises NotImplementedError)"
-        elif reason == "unavailable":
+        summary = {
+            "not_implemented": f"{function.name} is not written yet (it raises NotImplementedError)",
+            "timeout": f"timed out: {outcome.message}", "crashed": f"your process died: {outcome.message}",
+            "protocol": f"your process broke the grader's protocol: {outcome.message}",
+            "error": f"raised {outcome.message}", "wrong_type": f"wrong type of result: {outcome.message}",
+            "mutated": f"changed its input: {outcome.message}",
+        }.get(reason, f"wrong result: {outcome.message}")
+        if reason == "unavailable":
             return self._unavailable(outcome.message, "")
-        elif reason == "timeout":
-            summary = f"timed out: {outcome.message}"
-        elif reason == "crashed":
-            summary = f"your process died: {outcome.message}"
-        elif reason == "protocol":
-            summary = f"your process broke the grader's protocol: {outcome.message}"
-        elif reason == "error":
-            summary = f"raised {outcome.message}"
-        elif reason == "wrong_type":
-            summary = f"wrong type of result: {outcome.message}"
-        else:
-            summary = f"wrong result: {outcome.message}"
         details: list[str] = []
         code = function.code(outcome.case)
         if reason != "not_implemented":
-            shrunk_label = "smallest failing input (shrunk by Hypothesis)"
-            default = shrunk_label if shrunk and check.strategy is not None else "failing input"
+            default = "smallest failing input found (shrunk)" if shrunk else "failing input"
             label = {"timeout": "the input that timed out", "crashed": "the input it was running",
                      "protocol": "the input it was running"}.get(reason, default)
             details.append(f"{label}, as code you can run:")
             details.extend("    " + line for line in code)
-            if reason in ("wrong", "wrong_type"):
+            if reason in ("wrong", "wrong_type") and not _documented(outcome):
                 details.append(f"expected: {function.output.show(outcome.expected)}")
-                got = function.output.show(outcome.got) if outcome.got is not None else describe_plain(outcome.plain)
+                got = function.output.show(outcome.got) if outcome.got is not None else describe_result(outcome.plain)
                 details.append(f"got:      {got}")
             if reason == "error" and outcome.traceback.strip():
                 details.append("traceback (your code):")
                 details.extend("    " + line for line in outcome.traceback.rstrip().splitlines()[-12:])
-        mistake = self._recognise() if reason in ("wrong", "wrong_type") else None
+        mistake = self._recognise() if reason in ("wrong", "wrong_type") and not _documented(outcome) else None
         if mistake is not None:
             details.append(f"recognised mistake: {mistake.description}")
         if note:
             details.append(note)
         details.append(f"rule: {check.hint}")
         details.append(f"read: {check.chapter.link(check.anchor)}")
-        return self._result(FAILED, reason, summary, details, mistake=mistake.key if mistake else None,
-                            counterexample=outcome.case, code=code)
+        result = self._result(FAILED, reason, summary, details, mistake=mistake.key if mistake else None,
+                              counterexample=outcome.case, code=code)
+        if reason != "not_implemented":
+            if self.settings.cases is not None or (check.generator is not None and result.seed is None):
+                result.replay = f"--check {check.name} --case {shlex.quote(json.dumps(outcome.case))}"
+            else:
+                result.replay = f"--check {check.name}" + (f" --seed {result.seed}" if result.seed is not None else "")
+        return result
 
     def _recognise(self) -> Mistake | None:
         """The known mistake that reproduces the student's output on every wrong answer seen.
 
         Shrunk inputs are small, and on small inputs two mistakes can give the
         same numbers (with two samples, ddof=0 and dividing by n agree).  When
-        several candidates remain, a short probe run on fresh inputs of the same
+        several candidates remain, a short probe on fresh cases of the same
         check (seed + 1) keeps only the candidates that still reproduce the
         student's answers where the candidates disagree with each other.
         """
-        wrong = [o for o in self.failures if o.status in ("wrong", "wrong_type")]
+        wrong = [o for o in self.failures if o.status in ("wrong", "wrong_type") and not _documented(o)]
         if not wrong:
             return None
         function = self.check.function
         sample = wrong[:5] + wrong[-10:] if len(wrong) > 15 else wrong
         candidates = [m for m in function.mistakes if all(_reproduces(function, m, o) for o in sample)]
-        if len(candidates) > 1 and self.check.strategy is not None:
+        if len(candidates) > 1 and self.check.generator is not None:
             candidates = self._probe(candidates)
         if not candidates and all(_float32_only(o) for o in sample):
             return FLOAT32_PRECISION
@@ -357,15 +408,9 @@ class CheckRunner:
         function = self.check.function
         remaining = list(candidates)
         stop_at = time.monotonic() + 2.0
-
-        @hypothesis_settings(max_examples=30, derandomize=True, database=None, deadline=None,
-                             suppress_health_check=list(HealthCheck), verbosity=Verbosity.quiet,
-                             phases=(Phase.generate,))
-        @hypothesis_seed(self.seed + 1)
-        @given(self.check.strategy)
-        def probe(case):
+        for _, case in self.generated(seed=self.seed + 1, count=30):
             if len(remaining) <= 1 or time.monotonic() > stop_at:
-                raise _Stop(None, "done")
+                break
             args, kwargs = function.build(case)
             answers = []
             for mistake in remaining:
@@ -374,19 +419,26 @@ class CheckRunner:
                 except Exception:
                     answers.append(None)
             if all(a == answers[0] for a in answers):
-                return
+                continue
             outcome = evaluate(function, case, self.box)
-            if outcome.status not in ("wrong", "wrong_type"):
-                return
-            remaining[:] = [m for m in remaining if _reproduces(function, m, outcome)]
+            if outcome.status in ("wrong", "wrong_type"):
+                remaining[:] = [m for m in remaining if _reproduces(function, m, outcome)]
+            elif outcome.status == "passed":  # right here: a candidate wrong here is not the student's mistake
+                remaining[:] = [m for m, answer in zip(remaining, answers) if _right(function, answer, outcome)]
+        return remaining or candidates
 
-        try:
-            probe()
-        except _Stop:
-            pass
-        except Exception:
-            return candidates
-        return remaining
+
+def with_types(function: FunctionSpec, case: dict, index: int) -> dict:
+    """``case`` with a documented container for each array that allows several, cycling through all of them."""
+    choices = [p for p in function.params if len(p.containers) > 1 and p.entry in case
+               and p.name not in case.get("types", {})]
+    if not choices:
+        return case
+    types, radix = dict(case.get("types", {})), 1
+    for p in choices:
+        types[p.name] = p.containers[(index // radix) % len(p.containers)]
+        radix *= len(p.containers)
+    return {**case, "types": types}
 
 
 def _reproduces(function: FunctionSpec, mistake: Mistake, outcome: Outcome) -> bool:
@@ -404,6 +456,14 @@ def _reproduces(function: FunctionSpec, mistake: Mistake, outcome: Outcome) -> b
     if outcome.status != "wrong":
         return False
     return output.agrees(mine, outcome.got)
+
+
+def _right(function: FunctionSpec, plain: Any, outcome: Outcome) -> bool:
+    """Is a variant's (plain) answer right where the student's was?"""
+    try:
+        return function.output.agrees(outcome.expected, function.output.read(plain, outcome.expected))
+    except WrongOutput:
+        return False
 
 
 #: Recognised on any numeric output: right to float32 precision only (the variant is never called).
@@ -443,17 +503,6 @@ def _as_plain(value: Any) -> Any:
     return to_plain(value)
 
 
-def _find_failure(error: BaseException) -> _Failure | None:
-    """A _Failure inside an exception group (Hypothesis may wrap it)."""
-    if isinstance(error, _Failure):
-        return error
-    for inner in getattr(error, "exceptions", ()):
-        found = _find_failure(inner)
-        if found is not None:
-            return found
-    return None
-
-
 def run_checks(exercise: Exercise, box: Sandbox, settings: GradeSettings) -> list[CheckResult]:
     """Every selected check of ``exercise`` against the submission in ``box``, in order.
 
@@ -472,4 +521,3 @@ def run_checks(exercise: Exercise, box: Sandbox, settings: GradeSettings) -> lis
             continue
         results.append(CheckRunner(exercise, check, box, settings).run())
     return results
-

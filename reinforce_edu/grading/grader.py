@@ -234,8 +234,8 @@ def check(exercise: str, *functions: Callable | types.ModuleType, only: str | tu
     """
     ex = pick(EXERCISES, exercise)
     mapping: dict[str, Callable] = {}
-    if len(functions) == 1 and isinstance(functions[0], types.ModuleType):
-        module = functions[0]
+    module = functions[0] if len(functions) == 1 and isinstance(functions[0], types.ModuleType) else None
+    if module is not None:
         mapping = {name: getattr(module, name) for name in ex.function_names if hasattr(module, name)}
     else:
         names = [exercise] if exercise in ex.function_names and len(functions) == 1 else list(ex.function_names)
@@ -257,12 +257,23 @@ def check(exercise: str, *functions: Callable | types.ModuleType, only: str | tu
         selected = tuple(c.name for c in ex.checks if c.function.name in mapping)
     settings = GradeSettings(limits=Limits(timeout=timeout), only=selected, seed=seed, show_hidden=show_hidden)
     shown = ", ".join(mapping)
-    report = grade_functions(ex, mapping, settings, source=f"{shown} (from this notebook)")
-    args = ", ".join(f"{name}={getattr(f, '__name__', name)}" for name, f in mapping.items())
+    where = f"from module {module.__name__}" if module is not None else "from this notebook"
+    report = grade_functions(ex, mapping, settings, source=f"{shown} ({where})")
+    args = module.__name__ if module is not None else ", ".join(f"{name}={_expression(f)}"
+                                                                for name, f in mapping.items())
     report.replay = f"check({exercise!r}, {args}, only={{check!r}}, seed={{seed}})"
     if not quiet:
         print(report.text(show_hidden=show_hidden))
     return report
+
+
+def _expression(function: Callable) -> str:
+    """How the replay hint names a function: its own name in a notebook, ``module.name`` for an imported one."""
+    name = getattr(function, "__qualname__", None) or getattr(function, "__name__", "function")
+    module = getattr(function, "__module__", None)
+    if "<" in name:  # defined inside a function: only its own name can be meant
+        return getattr(function, "__name__", name)
+    return name if module in (None, "__main__") else f"{module}.{name}"
 
 
 # ------------------------------------------------------------------ instructor mode

@@ -45,10 +45,23 @@ def describe_plain(value: Any) -> str:
     return f"a {type(value).__name__}"
 
 
+def describe_result(value: Any) -> str:
+    """A returned plain value for the "got:" line: the numbers themselves (nan included), else what it is."""
+    return format_value(value) if _numeric(value) else describe_plain(value)
+
+
+def _numeric(value: Any, depth: int = 0) -> bool:
+    if isinstance(value, list):
+        return depth < 4 and all(_numeric(v, depth + 1) for v in value)
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def format_number(x: float) -> str:
-    """Up to 10 significant digits; integers without a decimal point."""
+    """Up to 10 significant digits; integers without a decimal point; zero without a sign."""
     if isinstance(x, bool):
         return str(x)
+    if x == 0:
+        return "0" if isinstance(x, int) else "0.0"
     if isinstance(x, int) or (isinstance(x, float) and x.is_integer() and abs(x) < 1e15):
         return str(int(x)) if isinstance(x, int) else f"{x:.1f}"
     if isinstance(x, float) and math.isnan(x):
@@ -123,6 +136,9 @@ def format_value(value: Any) -> str:
     if isinstance(value, tuple):
         return "(" + ", ".join(format_value(v) for v in value) + ("," if len(value) == 1 else "") + ")"
     if isinstance(value, list):
+        if len(value) > 12:  # a long episode: its ends
+            return ("[" + ", ".join(format_value(v) for v in value[:6]) + ", ..., "
+                    + ", ".join(format_value(v) for v in value[-3:]) + f"] ({len(value)} entries)")
         return "[" + ", ".join(format_value(v) for v in value) + "]"
     if isinstance(value, (bool, np.bool_)):
         return str(bool(value))
@@ -263,3 +279,59 @@ class Pair(Output):
             if used and not self._close(float(e), float(g)):
                 return f"{name}: expected {format_number(float(e))}, got {format_number(float(g))}"
         return None
+
+
+@dataclass(frozen=True)
+class Returns:
+    """A result's documented type, judged on the child's description of the value it returned.
+
+    ``kind`` is ``"float"`` (a Python float or ``np.float64``; an int is a float too), ``"int"`` (a Python or
+    numpy integer), ``"array"`` (a numpy array of float64 with the reference's shape), ``"sequence"`` (a list of
+    numbers or a 1-d numpy array of float64), ``"pair"`` (a tuple of two floats) or ``"cell"`` (a tuple of two
+    ints).  The description comes from :func:`~reinforce_edu.grading.sandbox.value_kind`, in the child.
+    """
+
+    kind: str
+
+    def documented(self, expected: Any = None) -> str:
+        """What the task asks for (with the reference's shape when ``expected`` is given)."""
+        shape = None if expected is None else np.shape(expected)
+        array = "a numpy array of float64" + ("" if shape is None else f" with shape {shape}")
+        sequence = "a list of numbers or a 1-d numpy array of float64" + (f", of length {shape[0]}" if shape else "")
+        return {"float": "a float", "int": "an int", "array": array, "sequence": sequence,
+                "pair": "a tuple of two floats", "cell": "a tuple (x, y) of two ints"}[self.kind]
+
+    def problem(self, kind: Any, plain: Any, expected: Any) -> str | None:
+        """``None`` when the returned value has the documented type, else what is wrong and what the task asks."""
+        if not (isinstance(kind, list) and len(kind) == 3 and isinstance(kind[0], str) and isinstance(kind[1], str)
+                and isinstance(kind[2], list)):
+            return "the grader could not tell the type of the result"
+        name, detail, extra = kind
+        numbers = {"float64", "int"}
+        shape = list(np.shape(expected))
+        if self.kind == "float":
+            good = name == "int" or (name == "float" and detail == "float64")
+        elif self.kind == "int":
+            good = name == "int"
+        elif self.kind in ("array", "sequence"):
+            good = name == "ndarray" and detail == "float64" and extra == shape
+            good |= self.kind == "sequence" and name == "list" and set(extra) <= numbers and len(plain) == shape[0]
+        else:
+            items = numbers if self.kind == "pair" else {"int"}
+            good = name == "tuple" and set(extra) <= items and isinstance(plain, list) and len(plain) == 2
+        if good:
+            return None
+        return f"the task asks for {self.documented(expected)}; your function returned {_kind_text(kind)}"
+
+
+def _kind_text(kind: list) -> str:
+    name, detail, extra = kind
+    if name == "ndarray":
+        return f"a numpy array of {detail} with shape {tuple(extra)}"
+    if name == "tensor":
+        return f"a torch tensor ({detail}, shape {tuple(extra)}): convert it (float(x), x.item() or x.numpy())"
+    if name in ("list", "tuple"):
+        return f"a {name}" + (f" of {', '.join(extra)}" if extra else "")
+    if name == "float":
+        return f"a {detail} scalar" + (" (single precision: compute in float64)" if detail != "float64" else "")
+    return "None (did you forget `return`?)" if name == "None" else f"a {name}"

@@ -58,9 +58,10 @@ class Report:
 
     # ---------------------------------------------------------------- text
     def label(self, result: CheckResult, index: int, show_hidden: bool) -> str:
-        if result.hidden and not show_hidden:
-            return f"hidden check {index + 1}"
-        return result.name + (" (hidden)" if result.hidden else "")
+        """A check's name in every report: a hidden one is "hidden check N", with its name for instructors."""
+        if result.hidden:
+            return f"hidden check {index + 1}" + (f" ({result.name})" if show_hidden else "")
+        return result.name
 
     def text(self, show_hidden: bool = False) -> str:
         """The table (check, points, result), the total, then the feedback of each failed check."""
@@ -88,7 +89,7 @@ class Report:
             lines.append(f"FAIL {label} ({_points(result.points)}) - {result.title}")
             lines.append(f"  {result.summary}")
             lines.extend("  " + line for line in result.details)
-            if result.seed is not None and result.reason not in ("not_implemented", "missing", "import_error"):
+            if result.replay and result.reason not in ("not_implemented", "missing", "import_error"):
                 lines.append(f"  replay: {self.replay_command(result)}")
         if self.output.strip():
             lines.append("")
@@ -97,9 +98,10 @@ class Report:
         return "\n".join(lines)
 
     def replay_command(self, result: CheckResult) -> str:
-        """The command that reruns one check with its seed (``replay`` is a template with {check} and {seed})."""
-        template = self.replay or f"reinforce-edu grade {self.source} --check {{check}} --seed {{seed}}"
-        return template.format(check=result.name, seed=result.seed)
+        """The command that reruns one check: ``replay`` is a template with {check}, {seed} and {options} (the
+        result's own ``--check NAME --seed SEED``, or ``--case JSON`` when the seed is an official secret's)."""
+        template = self.replay or f"reinforce-edu grade {self.source} {{options}}"
+        return template.format(check=result.name, seed=result.seed, options=result.replay)
 
     # ---------------------------------------------------------- gradescope
     def gradescope_tests(self, show_hidden: bool = True, prefix: bool = False) -> list[dict]:
@@ -115,7 +117,7 @@ class Report:
                 output = _hidden_summary(result)
             else:
                 output = "\n".join([result.summary, *result.details]
-                                   + ([f"replay: {self.replay_command(result)}"] if result.seed is not None else []))
+                                   + ([f"replay: {self.replay_command(result)}"] if result.replay else []))
             tests.append({
                 "name": name,
                 "number": f"{self.exercise.number}.{i + 1}",
@@ -138,6 +140,24 @@ def _hidden_summary(result: CheckResult) -> str:
             "not_implemented": "NotImplementedError",
             "missing": "a missing function", "import_error": "an import error"}.get(result.reason, "a failure")
     return f"a hidden check failed ({kind}); its input is not shown. Check the task's rules for all valid inputs."
+
+
+def summary_table(reports: Sequence[Report]) -> str:
+    """One line per graded exercise (its points and what failed), for the end of a report on several files."""
+    width = max(len(r.exercise.filename) for r in reports)
+    lines = [f"{'exercise':<{width}}  {'points':>7}  result"]
+    for report in reports:
+        failed = [r for r in report.results if not r.passed]
+        if report.missing:
+            state = "not submitted"
+        elif failed and all(r.reason == "not_implemented" for r in failed):
+            state = "not written yet"
+        elif failed:
+            state = f"{len(failed)} of {len(report.results)} checks failed"
+        else:
+            state = "all checks pass"
+        lines.append(f"{report.exercise.filename:<{width}}  {f'{report.score}/{report.max_score}':>7}  {state}")
+    return "\n".join(lines)
 
 
 def total_line(reports: Sequence[Report]) -> str:

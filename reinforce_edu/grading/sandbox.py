@@ -153,6 +153,10 @@ class CallResult:
     error_type: str = ""
     traceback: str = ""
     seconds: float = 0.0
+    #: The returned value's type as the child saw it (:func:`value_kind`), and the arguments named by ``echo``
+    #: as plain data after the call (the grader compares them with what it sent: input mutation).
+    kind: Any = None
+    after: Any = None
 
 
 @dataclass
@@ -283,14 +287,17 @@ class Sandbox:
         self.functions = {name: _text(functions.get(name, "missing")) for name in self.function_names}
         return None
 
-    def call(self, function: str, args: tuple, kwargs: dict) -> CallResult:
-        """Call ``function(*args, **kwargs)`` in the child, within the time limit."""
+    def call(self, function: str, args: tuple, kwargs: dict, echo: tuple = ()) -> CallResult:
+        """Call ``function(*args, **kwargs)`` in the child, within the time limit.
+
+        ``echo`` names arguments (positions, or keyword names) that the child sends back after the call.
+        """
         problem = self.start()
         if problem is not None:
             return CallResult("unavailable", error=problem.message)
         self._counter += 1
-        request = pickle.dumps({"id": self._counter, "function": function, "args": args, "kwargs": kwargs},
-                               protocol=pickle.HIGHEST_PROTOCOL)
+        request = pickle.dumps({"id": self._counter, "function": function, "args": args, "kwargs": kwargs,
+                                "echo": list(echo)}, protocol=pickle.HIGHEST_PROTOCOL)
         started = time.monotonic()
         deadline = started + self.limits.timeout
         try:
@@ -314,7 +321,9 @@ class Sandbox:
             self._kill()
             return CallResult("protocol", error="your process sent a reply the grader did not ask for", seconds=seconds)
         if reply["ok"]:
-            return CallResult("ok", value=reply.get("value"), seconds=seconds)
+            kind, after = reply.get("kind"), reply.get("after")
+            return CallResult("ok", value=reply.get("value"), seconds=seconds,
+                              kind=kind if _is_plain(kind) else None, after=after if _is_plain(after) else None)
         return CallResult("error", error=_text(reply.get("error")), error_type=_text(reply.get("error_type")),
                           traceback=_text(reply.get("traceback")), seconds=seconds)
 
@@ -591,7 +600,8 @@ def _child(request_fd: int, reply_fd: int, output_fd: int, target, function_name
         started = time.perf_counter()
         try:
             value = functions[request["function"]](*request["args"], **request["kwargs"])
-            reply = {"type": "result", "id": request["id"], "ok": True, "value": to_plain(value)}
+            reply = {"type": "result", "id": request["id"], "ok": True, "value": to_plain(value),
+                     "kind": value_kind(value), "after": echoed(request)}
         except BaseException as error:  # everything, SystemExit and KeyboardInterrupt included
             reply = _error_reply(request["id"], error)
         reply["seconds"] = time.perf_counter() - started
@@ -857,6 +867,52 @@ def to_plain(value: Any, _depth: int = 0, _budget: list | None = None) -> Any:
     except BaseException:
         shown = "<repr failed>"
     return {"__unsupported__": type(value).__name__[:80], "repr": shown}
+
+
+def value_kind(value: Any) -> list:
+    """The type of a return value as plain data: ``[type, detail, shape or item types]``.
+
+    ``["float", "float64", []]``, ``["int", "", []]``, ``["ndarray", "float64", [3]]``, ``["list", "", ["float64"]]``
+    (the distinct types of the items), ``["tensor", "torch.float32", [3]]``, ``[type name, "", []]``.  Runs in the
+    child (the grader checks a result's documented type with it, :class:`~reinforce_edu.grading.outputs.Returns`).
+    """
+    numpy, torch = sys.modules.get("numpy"), sys.modules.get("torch")
+    try:
+        if numpy is not None and isinstance(value, numpy.ndarray):
+            return ["ndarray", str(value.dtype), [int(n) for n in value.shape]]
+        if torch is not None and isinstance(value, torch.Tensor):
+            return ["tensor", str(value.dtype), [int(n) for n in value.shape]]
+        if isinstance(value, (list, tuple)):
+            items = sorted({_kind_name(item) for item in list(value)[:10_000]})
+            return ["tuple" if isinstance(value, tuple) else "list", "", items]
+        name = _kind_name(value)
+    except BaseException:  # a hostile object: its type is not what any task asks for
+        return ["unknown", "", []]
+    return ["float", name, []] if name.startswith("float") else [name, "", []]
+
+
+def _kind_name(value: Any) -> str:
+    numpy = sys.modules.get("numpy")
+    if value is None or isinstance(value, bool) or (numpy is not None and isinstance(value, numpy.bool_)):
+        return "None" if value is None else "bool"
+    if isinstance(value, int) or (numpy is not None and isinstance(value, numpy.integer)):
+        return "int"
+    if isinstance(value, float):  # np.float64 is a float
+        return "float64"
+    if numpy is not None and isinstance(value, numpy.floating):
+        return str(value.dtype)
+    return type(value).__name__[:80]
+
+
+def echoed(request: dict) -> list | None:
+    """The arguments a request names in ``echo``, as plain data after the call (``None`` when none are named)."""
+    names = request.get("echo") or []
+    if not names:
+        return None
+    try:
+        return [to_plain(request["args"][name] if isinstance(name, int) else request["kwargs"][name]) for name in names]
+    except BaseException:
+        return None
 
 
 # ====================================================================== official child

@@ -1,13 +1,14 @@
-r"""What an exercise is, as data: functions to write, checks with points, known mistakes.
+r"""What an exercise is, as data: functions to write, their parameters, checks with points, known mistakes.
 
 An :class:`Exercise` is one starter file in ``exercises/``.  It asks for one or
 more functions (:class:`FunctionSpec`); each is graded by several
 :class:`Check`\ s, and each check is worth points, so that a failed check
-points at one rule of the task.  A check either runs fixed ``examples`` (the
-worked numbers of the book) or a Hypothesis ``strategy`` that generates small
-inputs; either way an input is a *case*, a dict of plain data (lists, numbers,
-strings) that the function spec turns into the arguments (``build``) and into
-Python code a student can paste to replay it (``code``).
+points at one rule of the task.  A check runs its explicit ``examples`` (the
+worked numbers of the book, and the boundaries of the task) and the cases its
+``generator`` draws (:mod:`~reinforce_edu.grading.domains`); either way an input
+is a *case*, a dict of plain data (lists, numbers, strings) that the function
+spec turns into the arguments, of the types the task states (:class:`Param`:
+``build``), and into Python code a student can paste to replay it (``code``).
 
 A :class:`Mistake` is a known-wrong variant of the reference (the sign of the
 loss flipped, :math:`r_t` used instead of :math:`G_t`, ...).  When a check
@@ -17,11 +18,14 @@ reproduces the student's numbers on all of them is named in the feedback.
 
 from __future__ import annotations
 
-import zlib
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
-from .outputs import Output
+import numpy as np
+
+from .cases import lit, policy_code, preamble, world_code, world_imports
+from .domains import build_world, case_seed, policy_from_weights
+from .outputs import Output, Returns
 
 #: Where the book's pages are built (the links in the feedback point there).
 BOOK_HTML = "book/_build/html/chapters"
@@ -95,6 +99,115 @@ class Mistake:
     variant: Callable[..., Any]
 
 
+#: How a :class:`Param` turns its entry of a case into an argument.
+KINDS = ("value", "array", "world", "policy", "trajectory")
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter of a graded function: how its entry of a case becomes the argument the task documents.
+
+    Attributes
+    ----------
+    name : str
+        The parameter's name (the variable in the replay code).
+    kind : str
+        ``"value"`` (a number, bool or ``None``, passed as it is), ``"array"`` (a sequence of numbers: see
+        ``containers``), ``"world"`` (a world spec, passed as its :class:`~reinforce_edu.mdp.TabularMDP`),
+        ``"policy"`` (integer weights, passed as a numpy array of probabilities (S, A)) or ``"trajectory"`` (a
+        :class:`~reinforce_edu.trajectories.Trajectory` from the case's ``states`` and ``actions``).
+    key : str, optional
+        The case's entry (default: ``name``).
+    containers : tuple of str
+        What the task allows for an array: ``"ndarray"`` (a numpy array of ``dtype``), ``"list"`` (nested lists, ints
+        kept as ints) or ``"tuple"``.  With several, each case says which one in ``case["types"][name]`` (the
+        engine cycles through all of them), the first by default.
+    dtype : str
+        The numpy dtype of an ``"ndarray"`` (``"float"`` or ``"bool"``).
+    keyword : bool
+        Passed by keyword.
+    """
+
+    name: str
+    kind: str = "value"
+    key: str | None = None
+    containers: tuple[str, ...] = ("ndarray",)
+    dtype: str = "float"
+    keyword: bool = False
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"parameter {self.name!r}: kind must be one of {KINDS}, got {self.kind!r}")
+
+    @property
+    def entry(self) -> str:
+        return self.key or self.name
+
+    def container(self, case: dict) -> str:
+        return case.get("types", {}).get(self.name, self.containers[0])
+
+    def build(self, case: dict) -> Any:
+        value = case[self.entry]
+        if self.kind == "world":
+            return build_world(value)
+        if self.kind == "policy":
+            return policy_from_weights(value)
+        if self.kind == "trajectory":
+            return _trajectory(case)
+        if self.kind == "array" and value is not None:
+            container = self.container(case)
+            if container == "ndarray":
+                return np.array(value, dtype=self.dtype)
+            return tuple(value) if container == "tuple" else _copy(value)
+        return value
+
+    def lines(self, case: dict) -> list[str]:
+        """The replay lines that build this argument (none for a value shown inline)."""
+        value = case[self.entry]
+        if self.kind == "world":
+            return world_code(value, self.name)
+        if self.kind == "policy":
+            return policy_code(value, self.name)
+        if self.kind == "trajectory":
+            t = _trajectory(case)
+            return [f"{self.name} = Trajectory(states={lit(t.states)}, actions={lit(t.actions)}, "
+                    f"rewards={lit(t.rewards)})"]
+        if self.kind == "array" and value is not None:
+            container = self.container(case)
+            if container == "ndarray":
+                dtype = ", dtype=bool" if self.dtype == "bool" else ", dtype=float" if _has_int(value) else ""
+                return [f"{self.name} = np.array({lit(value)}{dtype})"]
+            return [f"{self.name} = {lit(tuple(value)) if container == 'tuple' else lit(value)}"]
+        return []
+
+    def shown(self, case: dict) -> str:
+        """How the call shows this argument: its variable, or the value itself."""
+        value = case[self.entry]
+        inline = self.kind == "value" or (self.kind == "array" and value is None)
+        text = lit(value) if inline else self.name
+        return f"{self.name}={text}" if self.keyword else text
+
+
+def _has_int(value: Any) -> bool:
+    """Does plain data hold an int (then ``np.array`` needs ``dtype=float`` to build the float array graded)?"""
+    if isinstance(value, list):
+        return any(_has_int(v) for v in value)
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _copy(value: Any) -> Any:
+    return [_copy(v) for v in value] if isinstance(value, list) else value
+
+
+def _trajectory(case: dict):
+    from ..trajectories import Trajectory
+
+    mdp = build_world(case["world"])
+    states, actions = case["states"], case["actions"]
+    rewards = [float(mdp.rewards[states[t], actions[t], states[t + 1]]) for t in range(len(actions))]
+    return Trajectory(tuple(states), tuple(actions), tuple(rewards), terminated=bool(mdp.terminal[states[-1]]))
+
+
 @dataclass(frozen=True)
 class FunctionSpec:
     """One function a student writes.
@@ -105,26 +218,59 @@ class FunctionSpec:
         The function's name in the starter file.
     signature : str
         How it is called, for messages (``"discounted_returns(rewards, gamma)"``).
-    build : callable
-        ``build(case) -> (args, kwargs)``: the arguments of one call, built from a case.
-    code : callable
-        ``code(case) -> list of str``: Python lines that build the same arguments
-        and make the call, so a student can replay a failing input.
+    params : tuple of Param
+        Its parameters, in order: how a case becomes the arguments (:meth:`build`) and replay code (:meth:`code`).
     reference : callable
         The correct answer, computed in the grader's process only.
     output : Output
         How the return value is read and compared.
+    returns : Returns
+        The result's documented type (judged by the exercise's ``contract`` check).
     mistakes : tuple of Mistake
         Known-wrong variants, most specific first.
+    note : callable, optional
+        ``note(case)``: a comment for the call line of the replay code.
     """
 
     name: str
     signature: str
-    build: Callable[[dict], tuple[tuple, dict]]
-    code: Callable[[dict], list[str]]
+    params: tuple[Param, ...]
     reference: Callable[..., Any]
     output: Output
+    returns: Returns
     mistakes: tuple[Mistake, ...] = ()
+    note: Callable[[dict], str] | None = None
+
+    def build(self, case: dict) -> tuple[tuple, dict]:
+        """``(args, kwargs)`` of one call, of the types the task documents."""
+        args = tuple(p.build(case) for p in self.params if not p.keyword)
+        return args, {p.name: p.build(case) for p in self.params if p.keyword}
+
+    def code(self, case: dict) -> list[str]:
+        """Python lines that build the same arguments and make the call (a student can replay a failure)."""
+        lines, names, numpy = [], set(), False
+        for p in self.params:
+            lines.extend(p.lines(case))
+            if p.kind == "world":
+                names |= world_imports(case[p.entry])
+                numpy |= case[p.entry]["kind"] == "tabular"
+            elif p.kind == "policy" or (p.kind == "array" and case[p.entry] is not None
+                                        and p.container(case) == "ndarray"):
+                numpy = True
+            if p.kind == "trajectory":
+                names.add("Trajectory")
+        call = f"{self.name}({', '.join(p.shown(case) for p in self.params)})"
+        note = self.note(case) if self.note is not None else ""
+        return preamble(names, numpy) + lines + [call + (f"  # {note}" if note else "")]
+
+    def echo(self) -> tuple[int | str, ...]:
+        """The arguments whose values the child sends back after a call (mutable ones: arrays and policies)."""
+        positions, out = 0, []
+        for p in self.params:
+            if p.kind in ("array", "policy"):
+                out.append(p.name if p.keyword else positions)
+            positions += not p.keyword
+        return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -145,13 +291,17 @@ class Check:
     chapter : Chapter
         Where the rule is explained.
     examples : tuple of dict
-        Fixed cases (for example the notes' worked numbers); or
-    strategy : hypothesis strategy, optional
-        Generates cases; the grader shrinks a failing one to the smallest it finds.
-    max_examples : int
-        Examples Hypothesis tries (before shrinking).
+        Explicit cases, always run: the notes' worked numbers, and the boundaries of the rule.
+    generator : callable, optional
+        ``generator(d) -> case`` (:class:`~reinforce_edu.grading.domains.Draw`): ``count`` generated cases, a
+        failing one shrunk to the smallest found.
+    count : int
+        Generated cases (before shrinking).
     hidden : bool
         Counted in the score, but its name, inputs and hint are not shown to the student.
+    contract : bool
+        Judges the documented types instead of the numbers: the result's type (``function.returns``) and the
+        caller's arrays left unchanged by the call.
     anchor : str, optional
         Section anchor on the chapter page.
     """
@@ -163,21 +313,22 @@ class Check:
     hint: str
     chapter: Chapter
     examples: tuple[dict, ...] = ()
-    strategy: Any = None
-    max_examples: int = 40
+    generator: Callable[[Any], dict] | None = None
+    count: int = 20
     hidden: bool = False
+    contract: bool = False
     anchor: str | None = None
 
     def __post_init__(self) -> None:
-        if (self.strategy is None) == (not self.examples):
-            raise ValueError(f"check {self.name!r} needs exactly one of examples= or strategy=")
+        if self.generator is None and not self.examples:
+            raise ValueError(f"check {self.name!r} needs examples= or a generator=")
         if self.points <= 0:
             raise ValueError(f"check {self.name!r} must be worth a positive number of points, got {self.points}")
 
     @property
     def kind(self) -> str:
-        """``"examples"`` or ``"property"``."""
-        return "examples" if self.examples else "property"
+        """``"examples"`` (explicit cases only) or ``"property"`` (generated cases too)."""
+        return "examples" if self.generator is None else "property"
 
 
 @dataclass(frozen=True)
@@ -236,9 +387,9 @@ class Exercise:
                 return check
         raise ValueError(f"exercise {self.id} has no check {name!r}; its checks are {[c.name for c in self.checks]}")
 
-    def seed(self, check: Check) -> int:
-        """The fixed Hypothesis seed of a check: the same inputs on every run and every machine."""
-        return zlib.crc32(f"{self.id}/{check.name}".encode()) % 1_000_000
+    def seed(self, check: Check, secret: bytes | None = None) -> int:
+        """The seed of a check's generated cases: fixed (replayable) without a secret, unknowable with one."""
+        return case_seed(self.id, check.name, secret)
 
 
 def pick(exercises: Sequence[Exercise], name: str) -> Exercise:

@@ -15,4 +15,5 @@ def sample_action(probs, u):
         cumulative += p
         if u < cumulative:
             return action
-    return len(probs) - 1  # rounding: the total may be just below 1
+    # rounding left the total at or below u (it may be just below 1): the last action that can happen
+    return max(action for action, p in enumerate(probs) if p > 0)

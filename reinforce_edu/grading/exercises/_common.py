@@ -1,28 +1,45 @@
-r"""What several exercises share: worked numbers of the notes, step weights, and a few builders.
+r"""What several exercises share: worked numbers of the notes, the check builders, step weights, stable softmax.
 
-Everything here is used by two or more exercise modules (the value table of the
-Figure 1 world by ex04 and ex06, the notes' log-probabilities by ex08 and ex12,
-the per-step weights of log pi by ex08 and ex12, ...); what only one exercise
-needs lives in that exercise's module.
+Everything here is used by two or more exercise modules (the value table of the Figure 1 world by ex04 and ex06,
+the notes' log-probabilities by ex08 and ex12, the per-step weights of log pi by ex08 and ex12, the contract
+check of every exercise, ...); what only one exercise needs lives in that exercise's module.
 """
 
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
-from hypothesis import strategies as st
 
 from ...mdp import TabularMDP
 from ...returns import discounted_returns
-from ...solvers import value_iteration
-from ...strategies import build_world, convert, draw_container, draw_element, draw_length, grid_specs, tabular_specs
-from ..cases import lit
+from ..spec import Check, FunctionSpec, Mistake
 
-#: V* of the Figure 1 world (gamma = 1), by the library's value iteration.
-FIGURE1_VALUES = [float(v) for v in value_iteration(build_world({"kind": "figure1", "slip": 0.0, "gamma": 1.0})).values]
+#: V* of the Figure 1 world (gamma = 1); tests/test_grading.py checks it against the library's value iteration.
+FIGURE1_VALUES = [2.0, 3.0, 4.0, 5.0, 3.0, 4.0, 5.0, 0.0, 3.0, 4.0, 4.0, 5.0, 0.0, 0.0, 4.0, 4.0]
 #: log pi(a_t | s_t) along the notes' path: log 0.4, log 0.3, log 0.5, log 0.7.
 NOTES_LOG_PROBS = [math.log(0.4), math.log(0.3), math.log(0.5), math.log(0.7)]
+#: An episode of 1,500 steps: deeper than Python's recursion limit, and gamma^t underflows for gamma <= 0.6.
+LONG_REWARDS = [-1.0] * 1499 + [5.0]
+#: Finite numbers that padded entries may hold ("arbitrary numbers: ignore them").
+PADDING = (0.0, 7.5, -2.0, 1e300, -1e300)
+
+
+def contract(function: FunctionSpec, chapter, generator=None, examples: tuple = (), name: str = "contract",
+             hidden: bool = False) -> Check:
+    """The check of the whole contract: the right numbers, of the documented type, every argument left unchanged."""
+    documented = function.returns.documented()
+    return Check(name, f"{function.name} returns what the task says, of the documented type, and leaves its "
+                 "arguments unchanged", 1, function,
+                 f"{function.name} returns {documented} (the shape the task states), and never changes the arrays or "
+                 "lists it is given (the caller still needs them).", chapter, examples=examples, generator=generator,
+                 contract=True, hidden=hidden)
+
+
+def with_options(generator, **options):
+    """``generator`` with keyword options fixed (a check's generator takes only the draw)."""
+    return partial(generator, **options)
 
 
 def returns_forward(rewards, gamma):
@@ -34,8 +51,17 @@ def returns_forward(rewards, gamma):
     return out
 
 
+def returns_over_gamma_power(rewards, gamma):
+    r""":math:`G_t = \gamma^{-t} \sum_{k \ge t} \gamma^k r_k`: exact in real numbers, but :math:`\gamma^t`
+    underflows to 0 on long episodes (and is 0 for gamma = 0), which gives inf or nan."""
+    r = np.asarray(rewards, dtype=np.float64)
+    with np.errstate(all="ignore"):
+        powers = float(gamma) ** np.arange(len(r), dtype=np.float64)
+        return list(np.cumsum((powers * r)[::-1])[::-1] / powers)
+
+
 def step_multipliers(rewards, gamma, kind):
-    """Per-step multipliers of log pi: G_t, r_t, forward sums or G_0 everywhere (``kind`` "G", "r", "forward", "G0")."""
+    """Per-step multipliers of log pi: G_t, r_t, forward sums, G_0 everywhere or G_t through gamma^-t."""
     rewards = [float(r) for r in rewards]
     if kind == "G":
         return discounted_returns(rewards, gamma)
@@ -43,17 +69,37 @@ def step_multipliers(rewards, gamma, kind):
         return rewards
     if kind == "forward":
         return returns_forward(rewards, gamma)
-    if kind == "G0":
-        full = discounted_returns(rewards, gamma)
-        return [full[0]] * len(rewards) if full else []
-    raise ValueError(kind)
+    if kind == "over_power":
+        return returns_over_gamma_power(rewards, gamma)
+    full = discounted_returns(rewards, gamma)  # "G0"
+    return [full[0]] * len(rewards) if full else []
 
 
-def softmax_naive(logits):
-    """exp(z) / sum exp(z) without subtracting the maximum (overflows for large logits)."""
+def softmax_shifted(logits, shift="max"):
+    """exp(z - c) / sum exp(z - c) with c the max (right), the min, the mean, the last logit or 0 (no shift)."""
+    z = np.asarray(logits, dtype=np.float64)
+    c = {"max": z.max(), "min": z.min(), "mean": z.mean(), "last": z[-1], "none": 0.0}[shift]
     with np.errstate(over="ignore", invalid="ignore"):
-        e = np.exp(np.asarray(logits, dtype=np.float64))
+        e = np.exp(z - c)
         return e / e.sum()
+
+
+#: How a softmax can overflow: the shift, and what to say (ex07, ex11, ex17).
+UNSTABLE_SHIFTS = (
+    ("shift_by_min", "min", "exp(z - min(z)) overflowed: subtract max(z), so that every exponent is <= 0"),
+    ("centred_on_mean", "mean", "exp(z - mean(z)) overflowed when one logit is far above the others: subtract "
+     "max(z), so that every exponent is <= 0"),
+    ("centred_on_last", "last", "exp(z - z[-1]) overflowed when the largest logit is not the last: subtract max(z)"),
+    ("overflow", "none", "exp(z) overflowed: subtract max(z) first; softmax(z) = softmax(z - c) for any constant c"),
+)
+
+
+def spread_logits(d, *, low=2, high=5) -> list[float]:
+    """Logits far apart (exp(z - min z), exp(z - mean z) and exp(z - z[-1]) overflow), the largest anywhere."""
+    size = d.integer(low, high)
+    logits = d.numbers(size, -3, 3)
+    logits[d.integer(0, size - 1)] += d.choice((1500.0, 800.0, 2000.0))
+    return [z + d.choice((0.0, -1000.0, 700.0)) for z in logits]
 
 
 def most_likely_mdp(mdp):
@@ -62,56 +108,29 @@ def most_likely_mdp(mdp):
     transitions = np.zeros_like(mdp.transitions)
     s_idx, a_idx = np.indices(most_likely.shape)
     transitions[s_idx, a_idx, most_likely] = 1.0
-    rewards = np.array(mdp.rewards)
-    return TabularMDP(transitions, rewards, mdp.gamma, mdp.initial, mdp.terminal)
+    return TabularMDP(transitions, np.array(mdp.rewards), mdp.gamma, mdp.initial, mdp.terminal)
 
 
-@st.composite
-def group_domain_cases(draw, domain):
-    """A group of rewards drawn from a one-argument ``domain`` (every element kind, length and container type it
-    declares); one group in five has all rewards equal, the boundary where a group's spread is zero."""
-    (rewards,) = domain
-    element = draw(st.sampled_from(rewards.elements))
-    values = [draw_element(draw, rewards, element) for _ in range(draw_length(draw, rewards))]
-    if draw(st.integers(0, 4)) == 0:
-        values = [values[0]] * len(values)
-    return {"rewards": values, "types": {"rewards": draw_container(draw, rewards)}}
-
-
-def group_build(case):
-    """The arguments of a call on one group of rewards (a numpy array, or a list with ``"list"``)."""
-    return (typed(case, "rewards", "ndarray"),), {}
-
-
-def group_code_for(function_name):
-    """Code that rebuilds a group of rewards and calls ``function_name`` on it."""
-
-    def code(case):
-        return ["import numpy as np", typed_code(case, "rewards", "ndarray"), f"{function_name}(rewards)"]
-
-    return code
-
-
-def typed(case, name, default="list"):
-    """Argument ``name`` of a case as its drawn type (``case["types"]``; old cases: ``list``/``numpy`` flags)."""
-    kind = case.get("types", {}).get(name)
-    if kind is None:
-        kind = "ndarray" if case.get("numpy") else ("list" if case.get("list") else default)
-    if kind == "ndarray":
-        return np.array(case[name], dtype=float) if not case.get("types") else np.array(case[name])
-    return convert(case[name], kind)
-
-
-def typed_code(case, name, default="list"):
-    """The Python line that builds ``typed(case, name)``."""
-    kind = case.get("types", {}).get(name) or ("ndarray" if case.get("numpy") else
-                                                ("list" if case.get("list") else default))
-    values = lit(case[name])
-    if kind == "ndarray":
-        return f"{name} = np.array({values})" if case.get("types") else f"{name} = np.array({values}, dtype=float)"
-    if kind == "tuple":
-        return f"{name} = tuple({values})"
-    return f"{name} = {values}"
+def return_mistakes(variant) -> tuple[Mistake, ...]:
+    """The mistakes in G_t that the objective (ex08) and the loss (ex12) share; ``variant(**switches)`` builds each
+    wrong computation (``weights``, ``gamma_t``, ``discount``, ``returns_of``)."""
+    return (
+        Mistake("r_t_instead_of_G_t", "r_t was used instead of G_t: each log pi(a_t|s_t) is weighted by the return "
+                "from t onward, G_t = r_t + gamma G_{t+1}, not by the single reward r_t", variant(weights="r")),
+        Mistake("forward_returns", "the returns were accumulated forward (G = r + gamma G from t = 0 upward sums the "
+                "past); G_t must be computed backward from the end of each episode", variant(weights="forward")),
+        Mistake("gamma_t", "each step was multiplied by gamma^t: the notes' sum_t G_t log pi(a_t|s_t) has no gamma^t "
+                "factor (chapter 14 discusses it)", variant(gamma_t=True)),
+        Mistake("forgotten_gamma", "gamma was forgotten in G_t", variant(discount=False)),
+        Mistake("gamma_power_plus_one", "gamma^(t+1) was used where gamma^t is meant inside G_t: every reward is "
+                "discounted once too often; G_t = r_t + gamma r_{t+1} + ...",
+                variant(returns_of=shifted_power_returns)),
+        Mistake("normalised_returns", "the returns G_t were normalised (mean 0, standard deviation 1); the task asks "
+                "for the raw returns", variant(returns_of=lambda r, g: normalised(discounted_returns(r, g)))),
+        Mistake("over_gamma_power", "G_t was computed as (sum_k gamma^k r_k) / gamma^t: gamma^t underflows to 0 on a "
+                "long episode (or is 0 when gamma = 0), which gives inf or nan; run G_t = r_t + gamma G_{t+1} backward",
+                variant(weights="over_power")),
+    )
 
 
 def shifted_power_returns(rewards, gamma):
@@ -130,16 +149,11 @@ def normalised(values):
     return list((x - x.mean()) / spread) if spread > 0 else list(x - x.mean())
 
 
-@st.composite
-def domain_worlds(draw, arg, *, acyclic=False, slip=True):
-    """A world spec from a declared ``"world"`` domain: a grid (maybe slippery), a random MDP or Figure 1,
-    with every gamma of the domain's boundaries (and 0.5, 0.9)."""
-    fields = dict(arg.fields)
-    gammas = tuple(fields.get("gamma", (1.0,))) + (0.5, 0.9)
-    kind = draw(st.sampled_from(fields["kind"]))
-    if kind == "grid":
-        return draw(grid_specs(slip=slip and draw(st.booleans()), gamma_values=gammas))
-    if kind == "tabular":
-        return draw(tabular_specs(gammas=gammas, acyclic=acyclic))
-    return {"kind": "figure1", "slip": draw(st.sampled_from((0.0, 0.2))) if slip else 0.0,
-            "gamma": draw(st.sampled_from(gammas))}
+def group(d, *, sizes=(2, 8), low=-3, high=5, equal=True) -> dict:
+    """A group of rewards (ints or quarters); with ``equal``, one group in five has all rewards equal (no spread)."""
+    size = d.integer(*sizes)
+    scale = d.choice((1, 0.25))
+    rewards = [v if scale == 0.25 else int(v) for v in d.numbers(size, int(low / scale), int(high / scale), scale)]
+    if equal and d.integer(0, 4) == 0:
+        rewards = [rewards[0]] * size
+    return {"rewards": rewards}

@@ -9,14 +9,11 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-from hypothesis import strategies as st
-
-from ...gridworld import GridWorld
-from ...strategies import Arg, convert, draw_container, draw_scalar
-from ..cases import lit
-from ..outputs import Cell
+from ...gridworld import ACTION_MOVES, GridWorld
+from ..outputs import Cell, Returns
 from ..spec import CHAPTERS as CH
-from ..spec import Check, Exercise, FunctionSpec, Mistake
+from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
+from ._common import contract, with_options
 
 ARROWS = ("→ (right)", "↑ (up)", "← (left)", "↓ (down)")
 
@@ -34,116 +31,61 @@ def next_cell(cell, action, width, height):
     return open_grid(int(width), int(height)).intended_next_cell(tuple(cell), int(action))
 
 
-def next_cell_wrapping(cell, action, width, height):
-    """Moves that wrap around the border (a torus) instead of bumping."""
-    dx, dy = ((1, 0), (0, 1), (-1, 0), (0, -1))[int(action)]
-    return ((cell[0] + dx) % width, (cell[1] + dy) % height)
-
-
-def next_cell_y_down(cell, action, width, height):
-    """y growing downward (screen coordinates): up and down swapped."""
-    swapped = {0: 0, 1: 3, 2: 2, 3: 1}[int(action)]
-    return next_cell(cell, swapped, width, height)
-
-
-def next_cell_swapped_axes(cell, action, width, height):
-    """Left/right move y and up/down move x."""
-    dx, dy = ((0, 1), (1, 0), (0, -1), (-1, 0))[int(action)]
+def _moved(cell, action, width, height, *, moves=ACTION_MOVES, wrap=False, inclusive=False, bump=True):
+    """One move with one mistake switched on: other moves, wrapping, ``<=`` at the border, no bump."""
+    dx, dy = moves[int(action)]
     x, y = cell[0] + dx, cell[1] + dy
-    return (x, y) if 0 <= x < width and 0 <= y < height else tuple(cell)
+    if wrap:
+        return (x % width, y % height)
+    inside = (0 <= x <= width and 0 <= y <= height) if inclusive else (0 <= x < width and 0 <= y < height)
+    return (x, y) if inside or not bump else tuple(cell)
 
 
-def next_cell_off_by_one_border(cell, action, width, height):
-    """``x <= width`` instead of ``x < width``: one step past the right and top borders allowed."""
-    dx, dy = ((1, 0), (0, 1), (-1, 0), (0, -1))[int(action)]
-    x, y = cell[0] + dx, cell[1] + dy
-    return (x, y) if 0 <= x <= width and 0 <= y <= height else tuple(cell)
-
-
-def next_cell_no_bump(cell, action, width, height):
-    """No border at all: the move always happens."""
-    dx, dy = ((1, 0), (0, 1), (-1, 0), (0, -1))[int(action)]
-    return (cell[0] + dx, cell[1] + dy)
-
-
-#: The domain of each argument, declared once: every check draws from it (``_domain_cases`` from all of it).
-DOMAIN = (
-    Arg("cell", types=("tuple", "list"), elements=("int",), lengths=(2, 2)),
-    Arg("action", types=("int",), values=(0, 3), boundaries=(0, 3)),
-    Arg("width", types=("int",), values=(1, 6), boundaries=(1, 6)),
-    Arg("height", types=("int",), values=(1, 6), boundaries=(1, 6)),
-)
-
-
-@st.composite
-def _domain_cases(draw):
-    cell, action, width, height = DOMAIN
-    w = draw_scalar(draw, width, choices=range(1, 7))
-    h = draw_scalar(draw, height, choices=range(1, 7))
-    x = draw(st.sampled_from(sorted({0, w - 1, draw(st.integers(0, w - 1))})))
-    y = draw(st.sampled_from(sorted({0, h - 1, draw(st.integers(0, h - 1))})))
-    return {"cell": [x, y], "action": draw_scalar(draw, action, choices=range(4)), "width": w, "height": h,
-            "types": {"cell": draw_container(draw, cell)}}
-
-
-def _cell_build(case):
-    kind = case.get("types", {}).get("cell", "tuple")
-    return (convert(case["cell"], kind), case["action"], case["width"], case["height"]), {}
-
-
-def _cell_code(case):
-    cell = case["cell"] if case.get("types", {}).get("cell") == "list" else tuple(case["cell"])
-    return [f"next_cell({lit(cell)}, {case['action']}, {case['width']}, {case['height']})"
-            f"  # action {ARROWS[case['action']]} on a {case['width']} x {case['height']} grid"]
+def _variant(**switches):
+    return lambda cell, action, width, height: _moved(cell, action, width, height, **switches)
 
 
 NEXT_CELL = FunctionSpec(
-    name="next_cell",
-    signature="next_cell(cell, action, width, height)",
-    build=_cell_build,
-    code=_cell_code,
-    reference=next_cell,
-    output=Cell(name="the next cell"),
+    "next_cell", "next_cell(cell, action, width, height)",
+    (Param("cell", "array", containers=("tuple",)), Param("action"), Param("width"), Param("height")),
+    next_cell, Cell(name="the next cell"), Returns("cell"),
     mistakes=(
         Mistake("wraps_around", "moves wrap around the border (x = width - 1 moving right lands on x = 0); "
-                "a move off the grid is a bump: the agent stays where it is", next_cell_wrapping),
+                "a move off the grid is a bump: the agent stays where it is", _variant(wrap=True)),
         Mistake("y_down", "y grows downward (screen coordinates): ↑ (action 1) must increase y, (0, 0) is the "
-                "bottom-left cell", next_cell_y_down),
-        Mistake("swapped_axes", "x and y are swapped: → and ← change x, ↑ and ↓ change y", next_cell_swapped_axes),
+                "bottom-left cell", _variant(moves=((1, 0), (0, -1), (-1, 0), (0, 1)))),
+        Mistake("swapped_axes", "x and y are swapped: → and ← change x, ↑ and ↓ change y",
+                _variant(moves=((0, 1), (1, 0), (0, -1), (-1, 0)))),
         Mistake("border_off_by_one", "the border test is off by one (x <= width instead of x < width): cells run "
-                "from 0 to width - 1", next_cell_off_by_one_border),
+                "from 0 to width - 1", _variant(inclusive=True)),
         Mistake("no_bump", "the border is ignored: the move leaves the grid; a move off the grid must leave the "
-                "cell unchanged", next_cell_no_bump),
+                "cell unchanged", _variant(bump=False)),
     ),
+    note=lambda case: f"action {ARROWS[case['action']]} on a {case['width']} x {case['height']} grid",
 )
 
 
-@st.composite
-def _interior_moves(draw):
-    width, height = draw(st.integers(3, 6)), draw(st.integers(3, 6))
-    cell = [draw(st.integers(1, width - 2)), draw(st.integers(1, height - 2))]
-    return {"cell": cell, "action": draw(st.integers(0, 3)), "width": width, "height": height}
-
-
-@st.composite
-def _border_moves(draw):
-    width, height = draw(st.integers(1, 5)), draw(st.integers(1, 5))
-    action = draw(st.integers(0, 3))
-    x, y = draw(st.integers(0, width - 1)), draw(st.integers(0, height - 1))
-    x = {0: width - 1, 2: 0}.get(action, x)
-    y = {1: height - 1, 3: 0}.get(action, y)
-    return {"cell": [x, y], "action": action, "width": width, "height": height}
-
-
-@st.composite
-def _thin_grids(draw):
-    if draw(st.booleans()):
-        width, height = 1, draw(st.integers(1, 4))
+def _moves(d, *, where="any", max_side=6):
+    """A move on a grid: from an interior cell, into the border, on a thin grid, or anywhere (borders often)."""
+    if where == "thin":
+        width, height = (1, d.integer(1, 4)) if d.boolean() else (d.integer(1, 4), d.integer(1, 2))
     else:
-        width, height = draw(st.integers(1, 4)), draw(st.integers(1, 2))
-    return {"cell": [draw(st.integers(0, width - 1)), draw(st.integers(0, height - 1))],
-            "action": draw(st.integers(0, 3)), "width": width, "height": height}
+        low = 3 if where == "interior" else 1
+        width, height = d.integer(low, max_side), d.integer(low, max_side)
+    action = d.integer(0, 3)
+    if where == "interior":
+        cell = [d.integer(1, width - 2), d.integer(1, height - 2)]
+    else:
+        cell = [d.edge(0, width - 1), d.edge(0, height - 1)]
+    if where == "border":
+        cell = [{0: width - 1, 2: 0}.get(action, cell[0]), {1: height - 1, 3: 0}.get(action, cell[1])]
+    return {"cell": cell, "action": action, "width": width, "height": height}
 
+
+_BORDER = ("Cells are (x, y) with 0 <= x < width and 0 <= y < height; a move that would leave the grid leaves the "
+           "agent where it is (a bump, which still costs the step).")
+_CORNERS = tuple({"cell": cell, "action": a, "width": w, "height": h} for w, h, cell in
+                 ((1, 1, [0, 0]), (6, 1, [5, 0]), (1, 6, [0, 5]), (50, 40, [49, 39])) for a in range(4))
 
 EX01 = Exercise(
     1, "grid_step", "grid_step", "One step on the grid", (CH[2],), (NEXT_CELL,),
@@ -154,15 +96,14 @@ EX01 = Exercise(
               CH[2], examples=tuple({"cell": [2, 3], "action": a, "width": 5, "height": 5} for a in range(4))),
         Check("interior_moves", "moves between interior cells", 3, NEXT_CELL,
               "A move changes one coordinate by one: → (x+1, y), ↑ (x, y+1), ← (x-1, y), ↓ (x, y-1).",
-              CH[2], strategy=_interior_moves()),
-        Check("border_bumps", "moves into the border bump (the agent stays)", 3, NEXT_CELL,
-              "Cells are (x, y) with 0 <= x < width and 0 <= y < height; a move that would leave the grid "
-              "leaves the agent where it is (a bump, which still costs the step).",
-              CH[2], strategy=_border_moves()),
+              CH[2], generator=with_options(_moves, where="interior")),
+        Check("border_bumps", "moves into the border bump (the agent stays)", 3, NEXT_CELL, _BORDER, CH[2],
+              generator=with_options(_moves, where="border", max_side=5)),
         Check("thin_grids", "every cell and move of 1-wide and 1- or 2-high grids", 2, NEXT_CELL,
-              "Same rules on very narrow grids.", CH[2], strategy=_thin_grids(), hidden=True),
-        Check("domain", "the whole declared domain: every border, 1-wide and 1-high grids, the cell as a tuple or a "
-              "list", 2, NEXT_CELL, "Cells are (x, y) with 0 <= x < width and 0 <= y < height; a move off the grid "
-              "is a bump.", CH[2], strategy=_domain_cases(), max_examples=60),
+              "Same rules on very narrow grids.", CH[2], generator=with_options(_moves, where="thin"), hidden=True),
+        Check("domain", "the whole domain: every border and corner, a 1 x 1 grid, 1-wide and 1-high grids, large "
+              "grids", 2, NEXT_CELL, _BORDER, CH[2], examples=_CORNERS, generator=with_options(_moves, max_side=50),
+              count=30),
+        contract(NEXT_CELL, CH[2], generator=_moves),
     ),
 )

@@ -1,133 +1,91 @@
 r"""Exercise 4, one Bellman backup: ``bellman_backup(mdp, values, state, action)``.
 
 The reference is :func:`reinforce_edu.values.bellman_backup`; the known mistakes are the slip branch dropped,
-gamma forgotten, V taken at the most likely next state.  Then the checks, each worth points.
+gamma forgotten, V taken at the most likely next state or at the current state.  Then the checks, each worth
+points.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import strategies as st
 
-from ...strategies import Arg, build_world, convert, draw_container, grid_specs, small_ints, tabular_specs
 from ...values import bellman_backup
-from ..cases import lit, preamble, world_code, world_imports
-from ..outputs import Number
+from ..domains import DISCOUNTS, SLIPS, any_world, build_world, grid_spec, tabular_spec
+from ..outputs import Number, Returns
 from ..spec import CHAPTERS as CH
-from ..spec import Check, Exercise, FunctionSpec, Mistake
-from ._common import FIGURE1_VALUES, domain_worlds
+from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
+from ._common import FIGURE1_VALUES, contract
 
 
-def backup_most_likely(mdp, values, state, action):
-    """Only the most likely next state, as if the move never slipped."""
-    if mdp.terminal[state]:
-        return 0.0
-    s_next = int(np.argmax(mdp.transitions[state, action]))
-    return float(mdp.rewards[state, action, s_next] + mdp.gamma * values[s_next])
-
-
-def backup_undiscounted(mdp, values, state, action):
-    return bellman_backup(mdp.with_gamma(1.0), values, state, action)
-
-
-def backup_mean_reward(mdp, values, state, action):
-    r""":math:`R` averaged over next states but :math:`V(s')` of the most likely one."""
-    if mdp.terminal[state]:
-        return 0.0
-    s_next = int(np.argmax(mdp.transitions[state, action]))
-    return float(mdp.expected_rewards[state, action] + mdp.gamma * values[s_next])
-
-
-@st.composite
-def _backup_cases(draw, worlds):
-    spec = draw(worlds)
-    mdp = build_world(spec)
-    values = [0.0 if mdp.terminal[s] else draw(small_ints(min_value=-3, max_value=5)) for s in range(mdp.n_states)]
-    live = [s for s in range(mdp.n_states) if not mdp.terminal[s]] or [0]
-    return {"world": spec, "values": values, "state": draw(st.sampled_from(live)),
-            "action": draw(st.integers(0, mdp.n_actions - 1))}
-
-
-def backup_current_state_value(mdp, values, state, action):
-    """V(s) of the current state used where V(s') of the next state is meant."""
-    if mdp.terminal[state]:
-        return 0.0
+def _backup(mdp, values, state, action, *, next_value="expected", reward="expected", gamma=True):
+    """The backup with one mistake: V at the most likely s' or at s, R of the most likely s', gamma forgotten."""
+    values = np.asarray(values, dtype=np.float64)
     p = mdp.transitions[state, action]
-    return float(np.sum(p * (mdp.rewards[state, action] + mdp.gamma * float(np.asarray(values)[state]))))
+    likely = int(np.argmax(p))
+    g = mdp.gamma if gamma else 1.0
+    future = {"expected": p @ values, "likely": values[likely], "current": values[state]}[next_value]
+    now = p @ mdp.rewards[state, action] if reward == "expected" else mdp.rewards[state, action, likely]
+    return float(now + g * future)
 
 
-#: The domain of each argument, declared once: every check draws from it (``_domain_cases`` from all of it).
-DOMAIN = (
-    Arg("world", types=("world",), fields=(("kind", ("grid", "tabular", "figure1")), ("gamma", (0.0, 1.0)))),
-    Arg("values", types=("ndarray", "list"), elements=("float", "int"), values=(-3, 5)),
-    Arg("state", types=("int",)),
-    Arg("action", types=("int",)),
-)
-
-
-
-@st.composite
-def _domain_cases(draw):
-    case = draw(_backup_cases(domain_worlds(DOMAIN[0])))
-    if draw(st.booleans()):
-        case["values"] = [int(v) for v in case["values"]]
-    case["types"] = {"values": draw_container(draw, DOMAIN[1])}
-    return case
-
-
-def _backup_build(case):
-    values = case["values"]
-    values = convert(values, case["types"]["values"]) if "types" in case else np.array(values, dtype=float)
-    return (build_world(case["world"]), values, case["state"], case["action"]), {}
-
-
-def _backup_code(case):
-    return (preamble(world_imports(case["world"])) + world_code(case["world"])
-            + [f"values = {lit(case['values'])}" if case.get("types", {}).get("values") == "list"
-               else f"values = np.array({lit(case['values'])})",
-               f"bellman_backup(mdp, values, state={case['state']}, action={case['action']})"])
+def _variant(**switches):
+    return lambda mdp, values, state, action: _backup(mdp, values, state, action, **switches)
 
 
 BELLMAN_BACKUP = FunctionSpec(
-    name="bellman_backup",
-    signature="bellman_backup(mdp, values, state, action)",
-    build=_backup_build,
-    code=_backup_code,
-    reference=bellman_backup,
-    output=Number(name="the backup"),
+    "bellman_backup", "bellman_backup(mdp, values, state, action)",
+    (Param("mdp", "world", key="world"), Param("values", "array"), Param("state"), Param("action")),
+    bellman_backup, Number(name="the backup"), Returns("float"),
     mistakes=(
         Mistake("missing_slip_branch", "only the most likely next state was used (the slip branch is missing): the "
-                "expectation sums over every s' weighted by P(s' | s, a)", backup_most_likely),
-        Mistake("forgotten_gamma", "gamma was forgotten: the target is R(s, a, s') + gamma V(s')", backup_undiscounted),
+                "expectation sums over every s' weighted by P(s' | s, a)", _variant(next_value="likely", reward="")),
+        Mistake("forgotten_gamma", "gamma was forgotten: the target is R(s, a, s') + gamma V(s')",
+                _variant(gamma=False)),
         Mistake("reward_of_most_likely", "the expected reward is right but V(s') was taken at the most likely s' only",
-                backup_mean_reward),
+                _variant(next_value="likely")),
         Mistake("current_state_value", "V(s) was used where V(s') is meant: the target is R(s, a, s') + gamma V(s') "
-                "at the next state s'", backup_current_state_value),
+                "at the next state s'", _variant(next_value="current")),
     ),
 )
 
+
+def _cases(d, *, world=grid_spec, big=False):
+    """A live state, an action and values (0 at terminals, as the task says; as large as 1e6 with ``big``)."""
+    spec = world(d)
+    mdp = build_world(spec)
+    scale = d.choice((1.0, 1e6)) if big else 1.0
+    values = [0.0 if mdp.terminal[s] else d.integer(-3, 5) * scale for s in range(mdp.n_states)]
+    live = [s for s in range(mdp.n_states) if not mdp.terminal[s]]
+    return {"world": spec, "values": values, "state": d.choice(live), "action": d.integer(0, mdp.n_actions - 1)}
+
+
 _BACKUP = "E[r + gamma V(s') | s, a] = sum_{s'} P(s' | s, a) [R(s, a, s') + gamma V(s')]."
+_VEER = {"kind": "figure1", "slip": 0.2, "slip_rule": "veer_left", "gamma": 1.0}
 
 EX04 = Exercise(
     4, "bellman_backup", "bellman_backup", "One Bellman backup", (CH[5],), (BELLMAN_BACKUP,),
     (
         Check("notes_80_20", "the notes' 80/20 example: → goes right with 0.8, slips up with 0.2", 2, BELLMAN_BACKUP,
               "0.8 * (-1 + gamma V(s'_1)) + 0.2 * (-1 + gamma V(s'_2)): each outcome weighted by its probability.",
-              CH[5],
-              examples=({"world": {"kind": "figure1", "slip": 0.2, "slip_rule": "veer_left", "gamma": 1.0},
-                         "values": FIGURE1_VALUES, "state": 5, "action": 0},
-                        {"world": {"kind": "figure1", "slip": 0.2, "slip_rule": "veer_left", "gamma": 1.0},
-                         "values": FIGURE1_VALUES, "state": 10, "action": 1})),
+              CH[5], examples=({"world": _VEER, "values": FIGURE1_VALUES, "state": 5, "action": 0},
+                               {"world": _VEER, "values": FIGURE1_VALUES, "state": 10, "action": 1})),
         Check("deterministic", "deterministic grid worlds, gamma = 1", 2, BELLMAN_BACKUP,
-              "In a deterministic world the sum has one term: R(s, a, s'_a) + gamma V(s'_a).", CH[5],
-              strategy=_backup_cases(grid_specs())),
+              "In a deterministic world the sum has one term: R(s, a, s'_a) + gamma V(s'_a).", CH[5], generator=_cases),
         Check("slippery", "slippery grid worlds, gamma = 1", 3, BELLMAN_BACKUP, _BACKUP, CH[5],
-              strategy=_backup_cases(grid_specs(slip=True))),
+              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, slip=SLIPS))),
         Check("discounted", "deterministic grid worlds, gamma < 1", 2, BELLMAN_BACKUP, _BACKUP, CH[5],
-              strategy=_backup_cases(grid_specs(discounted=True))),
+              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, gammas=DISCOUNTS))),
         Check("next_state_rewards", "random MDPs whose reward depends on s'", 1, BELLMAN_BACKUP, _BACKUP, CH[5],
-              hidden=True, strategy=_backup_cases(tabular_specs(gammas=(1.0, 0.9)))),
-        Check("domain", "the whole declared domain: grids, random MDPs and Figure 1, gamma = 0 and 1, values as a "
-              "list or an array of ints", 2, BELLMAN_BACKUP, _BACKUP, CH[5], strategy=_domain_cases(), max_examples=60),
+              hidden=True, generator=lambda d: _cases(d, world=lambda d: tabular_spec(d, gammas=(1.0, 0.9)))),
+        Check("domain", "the whole domain: grids, random MDPs and Figure 1, gamma = 0 and 1, next states of "
+              "probability 0 and of 0.001, values up to 1e6", 2, BELLMAN_BACKUP, _BACKUP, CH[5],
+              examples=({"world": {**_VEER, "gamma": 0.0}, "values": FIGURE1_VALUES, "state": 5, "action": 0},),
+              generator=lambda d: _cases(d, big=True, world=lambda d: d.choice((any_world, _rare))(d)), count=30),
+        contract(BELLMAN_BACKUP, CH[5], generator=lambda d: _cases(d, world=any_world)),
     ),
 )
+
+
+def _rare(d):
+    """A random MDP with transition probabilities of 0 and of 0.001 (weights 0, 1 and 999)."""
+    return tabular_spec(d, gammas=(0.0, 1.0, 0.9), weights=(0, 1, 999))

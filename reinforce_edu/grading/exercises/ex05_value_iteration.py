@@ -1,104 +1,92 @@
 r"""Exercise 5, value iteration: ``value_iteration(mdp, tol=1e-10)``.
 
 The reference is :func:`reinforce_edu.solvers.value_iteration`; the known mistakes are gamma forgotten, a mean
-over actions, the slip branch dropped.  Then the checks, each worth points.
+over actions, the slip branch dropped, V(s) for V(s'), a cap of 1000 sweeps.  Then the checks, each worth points.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import strategies as st
 
 from ...policies import uniform_policy
 from ...solvers import value_iteration
-from ...strategies import Arg, build_world, grid_specs, tabular_specs
 from ...values import policy_evaluation
-from ..cases import preamble, world_code, world_imports
-from ..outputs import Vector
+from ..domains import DISCOUNTS, FIGURE1, SLIPS, grid_spec, tabular_spec
+from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
-from ..spec import Check, Exercise, FunctionSpec, Mistake
-from ._common import domain_worlds, most_likely_mdp
+from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
+from ._common import contract, most_likely_mdp
 
 
-def value_iteration_undiscounted(mdp, tol=1e-10):
-    return value_iteration(mdp.with_gamma(1.0), tol=tol).values
-
-
-def value_iteration_mean_over_actions(mdp, tol=1e-10):
-    """Averages over actions instead of maximising (that evaluates the uniform policy)."""
-    return policy_evaluation(mdp, uniform_policy(mdp))
-
-
-def value_iteration_most_likely(mdp, tol=1e-10):
-    """Value iteration that only follows the most likely next state (the slip ignored)."""
-    return value_iteration(most_likely_mdp(mdp), tol=tol).values
-
-
-def value_iteration_current_state_value(mdp, tol=1e-10):
-    """Sweeps that use V(s) of the current state where V(s') of the next state is meant."""
+def sweeps(mdp, tol=1e-10, *, next_value=True, limit=1_000_000):
+    """Synchronous sweeps from V_0 = 0 until no value moves by more than ``tol`` (or ``limit`` sweeps); with
+    ``next_value=False`` each backup uses V(s) of the current state (a classic mistake)."""
     values = np.zeros(mdp.n_states)
-    for _ in range(10_000):
-        q = np.einsum("sat,sat->sa", mdp.transitions, mdp.rewards) + mdp.gamma * values[:, None]
-        new = np.where(mdp.terminal, 0.0, q.max(axis=1))
+    expected = np.einsum("sat,sat->sa", mdp.transitions, mdp.rewards)
+    for _ in range(limit):
+        future = mdp.transitions @ values if next_value else values[:, None]
+        new = np.where(mdp.terminal, 0.0, (expected + mdp.gamma * future).max(axis=1))
         if np.max(np.abs(new - values)) <= tol:
             return new
         values = new
     return values
 
 
-#: The domain of each argument, declared once: every check draws from it (``_domain_cases`` from all of it).
-DOMAIN = (
-    Arg("world", types=("world",), fields=(("kind", ("grid", "tabular", "figure1")), ("gamma", (0.0, 1.0)))),
-)
-
-
-def _vi_build(case):
-    return (build_world(case["world"]),), {}
-
-
-def _vi_code(case):
-    numpy = case["world"]["kind"] == "tabular"
-    return preamble(world_imports(case["world"]), numpy=numpy) + world_code(case["world"]) + ["value_iteration(mdp)"]
-
-
 VALUE_ITERATION = FunctionSpec(
-    name="value_iteration",
-    signature="value_iteration(mdp, tol=1e-10)",
-    build=_vi_build,
-    code=_vi_code,
-    reference=lambda mdp, tol=1e-10: value_iteration(mdp).values,
-    output=Vector(name="the values", element="values[{0}]", rtol=1e-6, atol=1e-6, length_rule="one V(s) per state"),
+    "value_iteration", "value_iteration(mdp, tol=1e-10)", (Param("mdp", "world", key="world"),),
+    lambda mdp, tol=1e-10: value_iteration(mdp).values,
+    Vector(name="the values", element="values[{0}]", rtol=1e-6, atol=1e-6, length_rule="one V(s) per state"),
+    Returns("array"),
     mistakes=(
         Mistake("forgotten_gamma", "gamma was forgotten: V(s) = max_a sum_{s'} P(s'|s,a) [R + gamma V(s')]",
-                value_iteration_undiscounted),
+                lambda mdp, tol=1e-10: sweeps(mdp.with_gamma(1.0), tol, limit=10_000)),
         Mistake("mean_over_actions", "the actions were averaged instead of maximised (that evaluates the uniform "
-                "policy); value iteration takes max_a", value_iteration_mean_over_actions),
+                "policy); value iteration takes max_a",
+                lambda mdp, tol=1e-10: policy_evaluation(mdp, uniform_policy(mdp))),
         Mistake("missing_slip_branch", "only the most likely next state was followed (the slip branch is missing)",
-                value_iteration_most_likely),
+                lambda mdp, tol=1e-10: value_iteration(most_likely_mdp(mdp), tol=tol).values),
         Mistake("current_state_value", "V(s) was used where V(s') is meant: each backup looks at the next state, "
-                "R(s, a, s') + gamma V(s')", value_iteration_current_state_value),
+                "R(s, a, s') + gamma V(s')", lambda mdp, tol=1e-10: sweeps(mdp, tol, next_value=False, limit=10_000)),
+        Mistake("capped_sweeps", "the sweeps stopped after 1000 (a fixed cap) before the values had converged: with "
+                "gamma near 1 value iteration needs many more; sweep until no value moves by more than tol",
+                lambda mdp, tol=1e-10: sweeps(mdp, tol, limit=1000)),
     ),
 )
 
 _VI = ("Sweep V_{k+1}(s) = max_a sum_{s'} P(s'|s,a) [R(s,a,s') + gamma V_k(s')] from V_0 = 0 "
        "until no value moves by more than tol.")
+#: Two states that hand the agent back and forth (reward 1) until it stops (reward 0): slow to converge.
+_RING = {"kind": "tabular", "transitions": [[[0, 1, 0], [0, 0, 1]], [[1, 0, 0], [0, 0, 1]], [[0, 0, 1], [0, 0, 1]]],
+         "rewards": [[[0, 1, 0], [0, 0, 0]], [[1, 0, 0], [0, 0, 0]], [[0, 0, 0], [0, 0, 0]]], "initial": [1, 0, 0],
+         "terminal": [False, False, True]}
+
+
+def _worlds(d):
+    """A world of the domain: gamma 0 to 1 (1 only where every episode ends), slow (gamma 0.99) random MDPs too."""
+    gammas = (1.0, 0.0, 0.5, 0.9)
+    world = d.choice((lambda: tabular_spec(d, gammas=(0.99,)), lambda: tabular_spec(d, gammas=gammas, acyclic=True),
+                      lambda: grid_spec(d, slip=(0.0, *SLIPS), gammas=gammas, max_side=2),
+                      lambda: {**FIGURE1, "gamma": d.choice(gammas)}))
+    return {"world": world()}
+
 
 EX05 = Exercise(
     5, "value_iteration", "value_iteration", "Value iteration", (CH[4],), (VALUE_ITERATION,),
     (
         Check("figure1", "the Figure 1 world (gamma = 1)", 2, VALUE_ITERATION,
               "On the Figure 1 world V*((0,0)) = 2: three steps of -1, then +5.", CH[4],
-              examples=({"world": {"kind": "figure1", "slip": 0.0, "gamma": 1.0}},)),
+              examples=({"world": FIGURE1},)),
         Check("deterministic", "deterministic grid worlds, gamma = 1", 2, VALUE_ITERATION, _VI, CH[4],
-              strategy=st.fixed_dictionaries({"world": grid_specs()})),
+              generator=lambda d: {"world": grid_spec(d)}),
         Check("discounted", "deterministic grid worlds, gamma < 1", 2, VALUE_ITERATION, _VI, CH[4],
-              strategy=st.fixed_dictionaries({"world": grid_specs(discounted=True)})),
+              generator=lambda d: {"world": grid_spec(d, gammas=DISCOUNTS)}),
         Check("slippery", "slippery grid worlds, gamma = 1", 2, VALUE_ITERATION, _VI, CH[5],
-              strategy=st.fixed_dictionaries({"world": grid_specs(slip=True)})),
+              generator=lambda d: {"world": grid_spec(d, slip=SLIPS, max_side=2)}),
         Check("random_mdps", "random MDPs that always terminate", 2, VALUE_ITERATION, _VI, CH[4], hidden=True,
-              strategy=st.fixed_dictionaries({"world": tabular_specs(max_states=4, gammas=(1.0, 0.9), acyclic=True)})),
-        Check("domain", "the whole declared domain: grids, random MDPs and Figure 1, gamma = 0 and 1", 2,
-              VALUE_ITERATION, _VI, CH[4], strategy=st.fixed_dictionaries({"world": domain_worlds(DOMAIN[0],
-                                                                                               acyclic=True)})),
+              generator=lambda d: {"world": tabular_spec(d, max_states=4, gammas=(1.0, 0.9), acyclic=True)}),
+        Check("domain", "the whole domain: grids, random MDPs and Figure 1, gamma = 0 and 1, gamma = 0.99 "
+              "(thousands of sweeps)", 2, VALUE_ITERATION, _VI, CH[4],
+              examples=({"world": {**_RING, "gamma": 0.99}}, {"world": {**FIGURE1, "gamma": 0.0}}), generator=_worlds),
+        contract(VALUE_ITERATION, CH[4], generator=lambda d: {"world": grid_spec(d, gammas=DISCOUNTS)}),
     ),
 )

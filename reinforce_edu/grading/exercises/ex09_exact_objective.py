@@ -1,33 +1,21 @@
 r"""Exercise 9, the exact objective by enumeration: ``exact_expected_return(mdp, policy, horizon)``.
 
 The reference is :func:`reinforce_edu.objective.expected_return` (the DP); the known mistakes are the horizon
-off by one, gamma forgotten, the slip branch or the truncated trajectories dropped.  Then the checks, each
-worth points.
+off by one, gamma forgotten or counted from one, the slip branch, the truncated trajectories or the unlikely
+branches dropped.  Then the checks, each worth points.
 """
 
 from __future__ import annotations
 
 import math
 
-from hypothesis import strategies as st
-
 from ...objective import expected_return
-from ...strategies import (
-    Arg,
-    build_world,
-    draw_container,
-    draw_scalar,
-    grid_specs,
-    policy_from_weights,
-    tabular_specs,
-    worlds_with_policy,
-)
 from ...trajectories import enumerate_trajectories
-from ..cases import policy_code, preamble, world_code, world_imports
-from ..outputs import Number
+from ..domains import DISCOUNTS, FIGURE1, SLIPS, any_world, build_world, grid_spec, policy_weights, tabular_spec
+from ..outputs import Number, Returns
 from ..spec import CHAPTERS as CH
-from ..spec import Check, Exercise, FunctionSpec, Mistake
-from ._common import domain_worlds, most_likely_mdp
+from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
+from ._common import contract, most_likely_mdp
 
 
 def exact_expected_return(mdp, policy, horizon):
@@ -35,96 +23,61 @@ def exact_expected_return(mdp, policy, horizon):
     return expected_return(mdp, policy, horizon)
 
 
-def exact_return_horizon_minus_one(mdp, policy, horizon):
-    return expected_return(mdp, policy, max(horizon - 1, 0))
-
-
-def exact_return_horizon_plus_one(mdp, policy, horizon):
-    return expected_return(mdp, policy, horizon + 1)
-
-
-def exact_return_undiscounted(mdp, policy, horizon):
-    return expected_return(mdp.with_gamma(1.0), policy, horizon)
-
-
-def exact_return_terminated_only(mdp, policy, horizon):
-    """Only the trajectories that reach a terminal state are counted (the truncated ones dropped)."""
+def _enumerated(mdp, policy, horizon, *, keep=lambda trajectory, policy: True):
     return math.fsum(p * t.total_return(mdp.gamma) for t, p in enumerate_trajectories(mdp, policy, horizon)
-                     if t.terminated)
+                     if keep(t, policy))
 
 
-def exact_return_most_likely(mdp, policy, horizon):
-    """Enumeration that follows only the most likely next state (the slip branch missing)."""
-    return expected_return(most_likely_mdp(mdp), policy, horizon)
-
-
-@st.composite
-def _objective_world_cases(draw, worlds, max_horizon):
-    spec, weights = draw(worlds_with_policy(worlds))
-    return {"world": spec, "policy": weights, "horizon": draw(st.integers(1, max_horizon))}
-
-
-#: The domain of each argument, declared once: every check draws from it (``_domain_cases`` from all of it).
-DOMAIN = (
-    Arg("world", types=("world",), fields=(("kind", ("grid", "tabular", "figure1")), ("gamma", (0.0, 1.0)))),
-    Arg("policy", types=("ndarray", "list")),
-    Arg("horizon", types=("int",), values=(0, 4), boundaries=(0, 1)),
-)
-
-
-@st.composite
-def _domain_cases(draw):
-    spec, weights = draw(worlds_with_policy(domain_worlds(DOMAIN[0])))
-    limit = 3 if spec.get("slip") or spec["kind"] == "tabular" else 4
-    return {"world": spec, "policy": weights, "horizon": draw_scalar(draw, DOMAIN[2], choices=range(limit + 1)),
-            "types": {"policy": draw_container(draw, DOMAIN[1])}}
-
-
-def exact_return_discount_from_one(mdp, policy, horizon):
-    """The reward of step t discounted by gamma^(t+1) instead of gamma^t."""
-    return mdp.gamma * expected_return(mdp, policy, horizon)
-
-
-def _policy(case):
-    policy = policy_from_weights(case["policy"])
-    return policy.tolist() if case.get("types", {}).get("policy") == "list" else policy
-
-
-def _exact_build(case):
-    return (build_world(case["world"]), _policy(case), case["horizon"]), {}
-
-
-def _exact_code(case):
-    return (preamble(world_imports(case["world"])) + world_code(case["world"]) + policy_code(case["policy"])
-            + [f"exact_expected_return(mdp, policy, horizon={case['horizon']})"])
+def _likely(trajectory, policy):
+    return all(policy[s, a] >= 0.01 for s, a in zip(trajectory.states, trajectory.actions))
 
 
 EXACT_RETURN = FunctionSpec(
-    name="exact_expected_return",
-    signature="exact_expected_return(mdp, policy, horizon)",
-    build=_exact_build,
-    code=_exact_code,
-    reference=exact_expected_return,
-    output=Number(name="J", rtol=1e-7, atol=1e-9),
+    "exact_expected_return", "exact_expected_return(mdp, policy, horizon)",
+    (Param("mdp", "world", key="world"), Param("policy", "policy"), Param("horizon")),
+    exact_expected_return, Number(name="J", rtol=1e-7, atol=1e-9), Returns("float"),
     mistakes=(
         Mistake("horizon_minus_one", "one step too few (off by one in the horizon): trajectories have up to horizon "
-                "actions", exact_return_horizon_minus_one),
+                "actions", lambda mdp, policy, horizon: expected_return(mdp, policy, max(horizon - 1, 0))),
         Mistake("horizon_plus_one", "one step too many (off by one in the horizon): trajectories have at most horizon "
-                "actions", exact_return_horizon_plus_one),
-        Mistake("forgotten_gamma", "gamma was forgotten: G_0 = sum_t gamma^t r_t", exact_return_undiscounted),
+                "actions", lambda mdp, policy, horizon: expected_return(mdp, policy, horizon + 1)),
+        Mistake("forgotten_gamma", "gamma was forgotten: G_0 = sum_t gamma^t r_t",
+                lambda mdp, policy, horizon: expected_return(mdp.with_gamma(1.0), policy, horizon)),
         Mistake("missing_slip_branch", "only the most likely next state was enumerated (the slip branch is missing): "
-                "enumerate every s' with P(s'|s,a) > 0", exact_return_most_likely),
+                "enumerate every s' with P(s'|s,a) > 0",
+                lambda mdp, policy, horizon: expected_return(most_likely_mdp(mdp), policy, horizon)),
         Mistake("dropped_truncated", "trajectories cut by the horizon were dropped; they are part of the sum too",
-                exact_return_terminated_only),
+                lambda mdp, policy, horizon: _enumerated(mdp, policy, horizon, keep=lambda t, p: t.terminated)),
         Mistake("gamma_power_plus_one", "gamma^(t+1) was used where gamma^t is meant: the reward of step t is "
-                "discounted by gamma^t, so r_0 is not discounted at all", exact_return_discount_from_one),
+                "discounted by gamma^t, so r_0 is not discounted at all",
+                lambda mdp, policy, horizon: mdp.gamma * expected_return(mdp, policy, horizon)),
+        Mistake("dropped_unlikely_branches", "branches whose action has a probability below 0.01 were skipped: every "
+                "action with pi(a|s) > 0 counts, however small",
+                lambda mdp, policy, horizon: _enumerated(mdp, policy, horizon, keep=_likely)),
     ),
 )
 
+
+def _cases(d, *, world=grid_spec, horizons=(1, 4), weights=(0, 1, 2, 3)):
+    spec = world(d)
+    mdp = build_world(spec)
+    return {"world": spec, "policy": policy_weights(d, mdp.n_states, mdp.n_actions, weights=weights),
+            "horizon": d.integer(*horizons)}
+
+
+def _anything(d):
+    """A world of the domain with a policy (probabilities of 0 and 0.001 too) and a horizon from 0."""
+    return _cases(d, world=lambda d: any_world(d, gammas=(1.0, 0.0, 0.5, 0.9)), horizons=(0, 3), weights=(0, 1, 999))
+
+
 _EXACT = ("J = sum_tau P(tau) G_0(tau) over every trajectory of at most `horizon` actions (stopping early at a "
-          "terminal state); enumerate every action with pi(a|s) > 0 and every next state with P(s'|s,a) > 0.")
+          "terminal state); enumerate every action with pi(a|s) > 0, however small, and every next state with "
+          "P(s'|s,a) > 0.")
 _SHORTEST = [[1, 0, 0, 0] for _ in range(16)]
 _SHORTEST[1] = [0, 1, 0, 0]  # (1, 0): up
+_RARE = [[1, 999, 0, 0]] + [[1, 0, 0, 0]] * 15  # pi(→ | (0,0)) = 0.001, then → everywhere
+_CORRIDOR = {"kind": "grid", "layout": ["S" + "." * 10 + "G"], "terminal_rewards": {"G": 5.0}, "step_cost": -1.0,
+             "slip": 0.0, "gamma": 0.9}
 
 EX09 = Exercise(
     9, "exact_objective", "exact_objective", "The exact objective by enumeration", (CH[10],), (EXACT_RETURN,),
@@ -132,18 +85,21 @@ EX09 = Exercise(
         Check("worked_examples", "the Figure 1 world with the notes' path as a policy, horizons 3, 4 and 6", 2,
               EXACT_RETURN,
               "Following →↑→→ the episode ends after 4 actions with G_0 = 2; cut at horizon 3 it has G_0 = -3.", CH[10],
-              examples=tuple({"world": {"kind": "figure1", "slip": 0.0, "gamma": 1.0}, "policy": _SHORTEST,
-                              "horizon": h} for h in (4, 3, 6))),
+              examples=tuple({"world": FIGURE1, "policy": _SHORTEST, "horizon": h} for h in (4, 3, 6))),
         Check("deterministic", "deterministic grid worlds, gamma = 1", 2, EXACT_RETURN, _EXACT, CH[10],
-              strategy=_objective_world_cases(grid_specs(), 4)),
+              generator=_cases),
         Check("discounted", "deterministic grid worlds, gamma < 1", 2, EXACT_RETURN, _EXACT, CH[10],
-              strategy=_objective_world_cases(grid_specs(discounted=True), 4)),
+              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, gammas=DISCOUNTS))),
         Check("slippery", "slippery grid worlds, gamma = 1", 2, EXACT_RETURN, _EXACT, CH[10],
-              strategy=_objective_world_cases(grid_specs(slip=True), 3)),
+              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, slip=SLIPS), horizons=(1, 3))),
         Check("random_mdps", "random MDPs, gamma = 1 or 0.9", 2, EXACT_RETURN, _EXACT, CH[10], hidden=True,
-              strategy=_objective_world_cases(tabular_specs(max_states=3, gammas=(1.0, 0.9)), 3)),
-        Check("domain", "the whole declared domain: grids, random MDPs and Figure 1, gamma = 0 and 1, horizon 0 and 1, "
-              "the policy as a list or an array", 2, EXACT_RETURN, _EXACT, CH[10], strategy=_domain_cases(),
-              max_examples=60),
+              generator=lambda d: _cases(d, world=lambda d: tabular_spec(d, gammas=(1.0, 0.9)), horizons=(1, 3))),
+        Check("domain", "the whole domain: grids, random MDPs and Figure 1, gamma = 0 and 1, horizon 0, 1 and 15, "
+              "actions of probability 0.001", 2, EXACT_RETURN, _EXACT, CH[10],
+              examples=({"world": FIGURE1, "policy": _RARE, "horizon": 6}, {"world": FIGURE1, "policy": _RARE,
+                                                                             "horizon": 0},
+                        {"world": _CORRIDOR, "policy": [[1, 0, 0, 0]] * 12, "horizon": 15}),
+              generator=_anything, count=30),
+        contract(EXACT_RETURN, CH[10], generator=lambda d: _cases(d, world=any_world, horizons=(1, 3))),
     ),
 )

@@ -1,120 +1,60 @@
 r"""Exercise 11, the gradient of log softmax: ``log_softmax_gradient(logits, action)``.
 
 The reference is onehot(a) - softmax(z); the known mistakes are the sign, the one-hot term, the gradient of
-softmax itself, overflow.  Then the checks, each worth points.
+softmax itself, overflow (no shift, or a shift by the min, the mean or the last logit).  Then the checks, each
+worth points.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import strategies as st
 
 from ...policies import softmax
-from ...strategies import Arg, draw_scalar, small_ints
-from ..outputs import Vector
+from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
-from ..spec import Check, Exercise, FunctionSpec, Mistake
-from ._common import softmax_naive, typed, typed_code
-from .ex07_softmax_policy import domain_logits
+from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
+from ._common import UNSTABLE_SHIFTS, contract, softmax_shifted, spread_logits
 
 
-def log_softmax_gradient(logits, action):
-    r""":math:`\partial \log \mathrm{softmax}(z)_a / \partial z = \mathrm{onehot}(a) - \mathrm{softmax}(z)`."""
-    probs = softmax(np.asarray(logits, dtype=np.float64))
-    gradient = -probs
-    gradient[int(action)] += 1.0
-    return gradient
+def log_softmax_gradient(logits, action, *, shift="max", sign=1.0, onehot=True, log=True):
+    r""":math:`\partial \log \mathrm{softmax}(z)_a / \partial z = \mathrm{onehot}(a) - \mathrm{softmax}(z)`.
 
-
-def log_softmax_gradient_sign(logits, action):
-    """softmax(z) - onehot(a): the gradient of -log pi."""
-    return -log_softmax_gradient(logits, action)
-
-
-def log_softmax_gradient_no_onehot(logits, action):
-    return -softmax(np.asarray(logits, dtype=np.float64))
-
-
-def softmax_gradient(logits, action):
-    r"""The log was forgotten: the gradient of softmax itself.
-
-    :math:`\partial\, \mathrm{softmax}(z)_a / \partial z = \pi_a(\mathrm{onehot}(a) - \pi)`.
+    The switches give known mistakes: another shift of the softmax, the sign, no one-hot term, no log.
     """
-    probs = softmax(np.asarray(logits, dtype=np.float64))
-    return probs[int(action)] * log_softmax_gradient(logits, action)
+    probs = softmax(np.asarray(logits, dtype=np.float64)) if shift == "max" else softmax_shifted(logits, shift)
+    gradient = -probs
+    gradient[int(action)] += 1.0 if onehot else 0.0
+    return sign * gradient * (1.0 if log else probs[int(action)])
 
 
-def log_softmax_gradient_naive(logits, action):
-    """onehot - exp(z)/sum exp(z) without subtracting the maximum."""
-    gradient = -softmax_naive(logits)
-    gradient[int(action)] += 1.0
-    return gradient
-
-
-#: The domain of each argument, declared once: every check draws from it (``_domain_cases`` from all of it).
-DOMAIN = (
-    Arg("logits", types=("list", "ndarray"), elements=("int", "float"), lengths=(1, 5), values=(-3, 3),
-        special=("overflow_spread", "huge_magnitude")),
-    Arg("action", types=("int",), values=(0, 4), boundaries=(0,)),
-)
-
-
-@st.composite
-def _domain_cases(draw):
-    case = draw(domain_logits(DOMAIN[0]))
-    last = len(case["logits"]) - 1
-    case["action"] = draw_scalar(draw, DOMAIN[1], choices=(last, *range(last + 1)))
-    return case
-
-
-def log_softmax_gradient_shift_by_min(logits, action):
-    """onehot - exp(z - min z) / sum: overflows when the logits are spread by more than about 709."""
-    z = np.asarray(logits, dtype=np.float64)
-    with np.errstate(over="ignore", invalid="ignore"):
-        e = np.exp(z - z.min())
-        gradient = -(e / e.sum())
-    gradient[int(action)] += 1.0
-    return gradient
-
-
-def _gradient_build(case):
-    return (typed(case, "logits", "ndarray"), case["action"]), {}
-
-
-def _gradient_code(case):
-    return ["import numpy as np", typed_code(case, "logits", "ndarray"),
-            f"log_softmax_gradient(logits, action={case['action']})"]
+def _variant(**switches):
+    return lambda logits, action: log_softmax_gradient(logits, action, **switches)
 
 
 LOG_SOFTMAX_GRADIENT = FunctionSpec(
-    name="log_softmax_gradient",
-    signature="log_softmax_gradient(logits, action)",
-    build=_gradient_build,
-    code=_gradient_code,
-    reference=log_softmax_gradient,
-    output=Vector(name="the gradient", element="gradient[{0}]", length_rule="one entry per logit"),
+    "log_softmax_gradient", "log_softmax_gradient(logits, action)",
+    (Param("logits", "array", containers=("ndarray", "list")), Param("action")), log_softmax_gradient,
+    Vector(name="the gradient", element="gradient[{0}]", length_rule="one entry per logit"), Returns("array"),
     mistakes=(
         Mistake("sign", "the sign is flipped: softmax(z) - onehot(a) is the gradient of -log pi (the loss); "
-                "d log softmax(z)_a / dz_b = [a = b] - softmax(z)_b", log_softmax_gradient_sign),
+                "d log softmax(z)_a / dz_b = [a = b] - softmax(z)_b", _variant(sign=-1.0)),
         Mistake("missing_onehot", "the one-hot term is missing: d log softmax(z)_a / dz_b = [a = b] - softmax(z)_b",
-                log_softmax_gradient_no_onehot),
+                _variant(onehot=False)),
         Mistake("gradient_of_softmax", "this is the gradient of softmax(z)_a itself; the log divides it by "
-                "softmax(z)_a", softmax_gradient),
-        Mistake("shift_by_min", "exp(z - min(z)) overflowed: subtract max(z), so that every exponent is <= 0",
-                log_softmax_gradient_shift_by_min),
-        Mistake("overflow", "exp(z) overflowed: subtract max(z) before exponentiating", log_softmax_gradient_naive),
-    ),
+                "softmax(z)_a", _variant(log=False)),
+    ) + tuple(Mistake(key, text, _variant(shift=shift)) for key, shift, text in UNSTABLE_SHIFTS),
 )
 
 
-@st.composite
-def _gradient_cases(draw, offsets=(0.0,), as_list=False):
-    logits = draw(st.lists(small_ints(min_value=-3, max_value=3), min_size=2, max_size=5))
-    offset = draw(st.sampled_from(offsets))
-    case = {"logits": [offset + z for z in logits], "action": draw(st.integers(0, len(logits) - 1))}
-    if as_list:
-        case["list"] = True
-    return case
+def _cases(d, *, offsets=(0.0,), spread=False):
+    """Logits (2 to 5; ints or floats), shifted by an offset or far apart, and an action (the last one often)."""
+    if spread:
+        logits = spread_logits(d)
+    else:
+        offset = d.choice(offsets)
+        logits = [d.integer(-3, 3) + offset for _ in range(d.integer(2, 5))]
+        logits = [float(z) for z in logits] if d.boolean() or offset else logits
+    return {"logits": logits, "action": d.choice((len(logits) - 1, *range(len(logits))))}
 
 
 _GRAD = "d log softmax(z)_a / dz_b = [a = b] - softmax(z)_b, i.e. onehot(a) - softmax(z)."
@@ -126,15 +66,18 @@ EX11 = Exercise(
         Check("worked_examples", "equal logits, and logits (1, 2, 3)", 1, LOG_SOFTMAX_GRADIENT,
               "With 4 equal logits and a = 0 the gradient is (0.75, -0.25, -0.25, -0.25).", CH[12],
               examples=({"logits": [0.0, 0.0, 0.0, 0.0], "action": 0}, {"logits": [1.0, 2.0, 3.0], "action": 2})),
-        Check("random_logits", "random small logits", 4, LOG_SOFTMAX_GRADIENT, _GRAD, CH[12],
-              strategy=_gradient_cases()),
+        Check("random_logits", "random small logits", 4, LOG_SOFTMAX_GRADIENT, _GRAD, CH[12], generator=_cases),
         Check("large_logits", "logits near +-1000 (numerical stability)", 2, LOG_SOFTMAX_GRADIENT,
               _GRAD + " Compute softmax from z - max(z): exp(1000) overflows.", CH[12],
-              strategy=_gradient_cases(offsets=(800.0, -800.0, 1000.0))),
+              generator=lambda d: _cases(d, offsets=(800.0, -800.0, 1000.0))),
         Check("list_input", "logits given as a Python list", 1, LOG_SOFTMAX_GRADIENT, "logits may be a list.",
-              CH[12], hidden=True, strategy=_gradient_cases(as_list=True)),
-        Check("domain", "the whole declared domain: lists and arrays, int logits, one logit, spreads where "
-              "exp(z - min z) overflows, the first and last action", 2, LOG_SOFTMAX_GRADIENT,
-              _GRAD + " Compute softmax from z - max(z).", CH[12], strategy=_domain_cases(), max_examples=60),
+              CH[12], hidden=True, generator=lambda d: {**_cases(d), "types": {"logits": "list"}}),
+        Check("domain", "the whole domain: lists and arrays, int logits, two logits, logits far apart with the "
+              "largest first, in the middle or last, the first and last action", 2, LOG_SOFTMAX_GRADIENT,
+              _GRAD + " Compute softmax from z - max(z): every exponent is then <= 0.", CH[12],
+              examples=({"logits": [1500.0, 0.0], "action": 1}, {"logits": [0.0, 2000.0, 1.0], "action": 0},
+                        {"logits": [-3, 0, 1800], "action": 2}),
+              generator=lambda d: _cases(d, spread=d.boolean(), offsets=(0.0, 1000.0)), count=30),
+        contract(LOG_SOFTMAX_GRADIENT, CH[12], generator=_cases, examples=({"logits": [1.0, 2.0, 3.0], "action": 0},)),
     ),
 )

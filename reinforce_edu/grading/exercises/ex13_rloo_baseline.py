@@ -7,61 +7,33 @@ included, a division by the group size, the sign, the baseline returned.  Then t
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import strategies as st
 
 from ...baselines import rloo_advantages
-from ...strategies import Arg, small_ints
-from ..outputs import Vector
+from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
-from ..spec import Check, Exercise, FunctionSpec, Mistake
-from ._common import group_build, group_code_for, group_domain_cases
+from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
+from ._common import contract, group, with_options
 
 
-def rloo_including_self(rewards):
-    """r_i - mean of the whole group (the episode's own reward included)."""
+def _others(rewards, divisor=-1):
+    """The mean of the other rewards of each member: their sum over G - 1 (or over G, ``divisor=0``)."""
     r = np.asarray(rewards, dtype=np.float64)
-    return r - r.mean()
-
-
-def rloo_divide_by_group(rewards):
-    r""":math:`r_i - \frac{1}{G}\sum_{j \ne i} r_j`: divided by G instead of G - 1."""
-    r = np.asarray(rewards, dtype=np.float64)
-    return r - (r.sum() - r) / len(r)
-
-
-def rloo_sign(rewards):
-    return -rloo_advantages(rewards)
-
-
-def rloo_baseline_only(rewards):
-    """The baseline mean_{j != i} r_j itself instead of the advantage."""
-    r = np.asarray(rewards, dtype=np.float64)
-    return (r.sum() - r) / (len(r) - 1)
-
-
-#: The domain of each argument, declared once: every check draws from it (``group_domain_cases`` from all of it).
-DOMAIN = (
-    Arg("rewards", types=("ndarray", "list"), elements=("int", "float"), lengths=(2, 8), values=(-3, 5),
-        special=('all_equal',)),
-)
+    return r, (r.sum() - r) / (len(r) + divisor)
 
 
 RLOO = FunctionSpec(
-    name="rloo_advantages",
-    signature="rloo_advantages(rewards)",
-    build=group_build,
-    code=group_code_for("rloo_advantages"),
-    reference=rloo_advantages,
-    output=Vector(name="the advantages", element="advantages[{0}]",
-                  length_rule="one advantage per member of the group"),
+    "rloo_advantages", "rloo_advantages(rewards)", (Param("rewards", "array", containers=("ndarray", "list")),),
+    rloo_advantages, Vector(name="the advantages", element="advantages[{0}]",
+                            length_rule="one advantage per member of the group"), Returns("array"),
     mistakes=(
         Mistake("including_self", "the baseline included the episode's own reward (r_i - mean of the whole group); "
-                "leave-one-out averages the *other* G - 1 rewards", rloo_including_self),
+                "leave-one-out averages the *other* G - 1 rewards",
+                lambda rewards: np.asarray(rewards, dtype=np.float64) - np.mean(rewards)),
         Mistake("divided_by_group_size", "the sum of the others was divided by G; there are G - 1 others",
-                rloo_divide_by_group),
-        Mistake("sign", "the sign is flipped: A_i = r_i - baseline", rloo_sign),
+                lambda rewards: np.subtract(*_others(rewards, divisor=0))),
+        Mistake("sign", "the sign is flipped: A_i = r_i - baseline", lambda rewards: -rloo_advantages(rewards)),
         Mistake("baseline_only", "this is the baseline mean_{j != i} r_j; the advantage is r_i minus it",
-                rloo_baseline_only),
+                lambda rewards: _others(rewards)[1]),
     ),
 )
 
@@ -74,16 +46,15 @@ EX13 = Exercise(
               "For (1, 0, 0, 1): A_0 = 1 - (0 + 0 + 1) / 3 = 2/3.", CH[13],
               examples=({"rewards": [1.0, 0.0, 0.0, 1.0]}, {"rewards": [1.0, 0.0, 0.0, 0.0]})),
         Check("leave_one_out", "random groups of 2 to 6 rewards", 4, RLOO, _RLOO, CH[13],
-              strategy=st.fixed_dictionaries({"rewards": st.lists(small_ints(min_value=0, max_value=3),
-                                                                  min_size=2, max_size=6)})),
+              generator=with_options(group, sizes=(2, 6), low=0, high=3, equal=False)),
         Check("pairs", "groups of two: A = (r_0 - r_1, r_1 - r_0)", 1, RLOO, _RLOO, CH[13],
-              strategy=st.fixed_dictionaries({"rewards": st.lists(small_ints(min_value=-3, max_value=3),
-                                                                  min_size=2, max_size=2)})),
+              generator=with_options(group, sizes=(2, 2), low=-3, high=3)),
         Check("list_input", "rewards given as a Python list", 1, RLOO, "rewards may be a list.", CH[13], hidden=True,
-              strategy=st.fixed_dictionaries({"rewards": st.lists(small_ints(min_value=-3, max_value=5),
-                                                                  min_size=2, max_size=8),
-                                              "list": st.just(True)})),
-        Check("domain", "the whole declared domain: arrays and lists, int rewards, groups of two, equal rewards", 2,
-              RLOO, _RLOO, CH[13], strategy=group_domain_cases(DOMAIN), max_examples=60),
+              generator=lambda d: {**group(d), "types": {"rewards": "list"}}),
+        Check("domain", "the whole domain: arrays and lists, int rewards, groups of two and of 50, equal rewards, "
+              "rewards up to 1000", 2, RLOO, _RLOO, CH[13],
+              examples=({"rewards": [3, 3]}, {"rewards": [float(k % 4) for k in range(50)]},
+                        {"rewards": [1000.0, -1000.0, 250.0]}), generator=group, count=30),
+        contract(RLOO, CH[13], generator=group, examples=({"rewards": [1.5, 0.0, 2.0]},)),
     ),
 )

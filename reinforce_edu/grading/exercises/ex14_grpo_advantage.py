@@ -1,20 +1,18 @@
 r"""Exercise 14, GRPO's group-normalised advantage: ``grpo_advantages(rewards)``.
 
 The reference is :func:`reinforce_edu.group_estimators.grpo_advantages`; the known mistakes are the population
-std, no epsilon, no centring, no division.  Then the checks, each worth points.
+std, no epsilon, the epsilon inside the square root, no centring, no division.  Then the checks, each worth points.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import strategies as st
 
 from ...group_estimators import grpo_advantages as library_grpo_advantages
-from ...strategies import Arg, small_ints
-from ..outputs import Vector
+from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
-from ..spec import Check, Exercise, FunctionSpec, Mistake
-from ._common import group_build, group_code_for, group_domain_cases
+from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
+from ._common import contract, group
 
 
 def grpo_advantages(rewards):
@@ -25,67 +23,46 @@ def grpo_advantages(rewards):
     return library_grpo_advantages(np.asarray([float(x) for x in rewards]))
 
 
-def grpo_population_std(rewards):
-    """Divided by the population standard deviation (ddof = 0) instead of the sample one."""
+def _normalised(rewards, *, ddof=1, eps=1e-4, inside=False, centre=True, divide=True):
+    """GRPO's advantage with one mistake: ddof, no epsilon, the epsilon inside the root, no centring, no division."""
     r = np.asarray(rewards, dtype=np.float64)
-    return (r - r.mean()) / (r.std() + 1e-4)
-
-
-def grpo_no_eps(rewards):
-    """No epsilon in the denominator (0/0 = nan when every answer scores the same)."""
-    r = np.asarray(rewards, dtype=np.float64)
+    spread = np.sqrt(r.var(ddof=ddof) + eps) if inside else r.std(ddof=ddof) + eps
     with np.errstate(invalid="ignore", divide="ignore"):
-        return (r - r.mean()) / r.std(ddof=1)
+        return (r - r.mean() * centre) / (spread if divide else 1.0)
 
 
-def grpo_eps_inside_sqrt(rewards):
-    """sqrt(variance + eps) instead of std + eps: the epsilon inside the square root."""
-    r = np.asarray(rewards, dtype=np.float64)
-    return (r - r.mean()) / np.sqrt(r.var(ddof=1) + 1e-4)
-
-
-def grpo_not_centred(rewards):
-    """Divided by the standard deviation without subtracting the group mean."""
-    r = np.asarray(rewards, dtype=np.float64)
-    return r / (r.std(ddof=1) + 1e-4)
-
-
-def grpo_centred_only(rewards):
-    """The group mean subtracted but no division by the standard deviation (Dr. GRPO's advantage)."""
-    r = np.asarray(rewards, dtype=np.float64)
-    return r - r.mean()
-
-
-#: The domain of each argument, declared once: every check draws from it (``group_domain_cases`` from all of it).
-DOMAIN = (
-    Arg("rewards", types=("ndarray", "list"), elements=("int", "float"), lengths=(2, 8), values=(-3, 5),
-        special=('all_equal', 'not_all_equal')),
-)
+def _variant(**switches):
+    return lambda rewards: _normalised(rewards, **switches)
 
 
 GRPO = FunctionSpec(
-    name="grpo_advantages",
-    signature="grpo_advantages(rewards)",
-    build=group_build,
-    code=group_code_for("grpo_advantages"),
-    reference=grpo_advantages,
-    output=Vector(name="the advantages", element="advantages[{0}]",
-                  length_rule="one advantage per member of the group"),
+    "grpo_advantages", "grpo_advantages(rewards)", (Param("rewards", "array", containers=("ndarray", "list")),),
+    grpo_advantages, Vector(name="the advantages", element="advantages[{0}]",
+                            length_rule="one advantage per member of the group"), Returns("array"),
     mistakes=(
         Mistake("population_std", "the population standard deviation (ddof = 0) was used; GRPO's code uses the "
-                "sample standard deviation of the group (ddof = 1)", grpo_population_std),
+                "sample standard deviation of the group (ddof = 1)", _variant(ddof=0)),
         Mistake("no_eps", "the epsilon 1e-4 is missing from the denominator: a group whose answers all score the "
-                "same divides 0 by 0", grpo_no_eps),
+                "same divides 0 by 0", _variant(eps=0.0)),
         Mistake("eps_inside_sqrt", "the epsilon is inside the square root (sqrt(var + eps)); GRPO adds it to the "
-                "standard deviation: (r_i - mean) / (std + 1e-4)", grpo_eps_inside_sqrt),
+                "standard deviation: (r_i - mean) / (std + 1e-4)", _variant(inside=True)),
         Mistake("not_centred", "the group mean was not subtracted: A_i = (r_i - mean) / (std + eps)",
-                grpo_not_centred),
+                _variant(centre=False)),
         Mistake("centred_only", "the division by the standard deviation is missing (that is Dr. GRPO's "
-                "advantage, not GRPO's)", grpo_centred_only),
+                "advantage, not GRPO's)", _variant(divide=False)),
     ),
 )
 
-_GRPO = "A_i = (r_i - mean(r)) / (std(r) + 1e-4), with the sample standard deviation (ddof = 1) of the group."
+
+def _offset(d):
+    """A group of rewards near 0 or shifted by 1e6 (there E[r^2] - E[r]^2 loses the variance's digits)."""
+    case = group(d)
+    shift = d.choice((0, 1_000_000))
+    return {"rewards": [r + shift for r in case["rewards"]]}
+
+
+_GRPO = ("A_i = (r_i - mean(r)) / (std(r) + 1e-4), with the sample standard deviation (ddof = 1) of the group, "
+         "computed from the deviations r_i - mean(r) (not as E[r^2] - E[r]^2, which cancels for large rewards).")
 
 EX14 = Exercise(
     14, "grpo_advantage", "grpo_advantage", "GRPO's group-normalised advantage", (CH[15],), (GRPO,),
@@ -94,17 +71,23 @@ EX14 = Exercise(
               "For (1, 0, 0, 0): mean 1/4, sample std 1/2, so A_0 = (3/4) / (1/2 + 1e-4).", CH[15],
               examples=({"rewards": [1.0, 0.0, 0.0, 0.0]},)),
         Check("normalised", "random groups of 2 to 6 rewards, not all equal", 4, GRPO, _GRPO, CH[15],
-              strategy=st.fixed_dictionaries({"rewards": st.lists(small_ints(min_value=0, max_value=3),
-                                                                  min_size=2, max_size=6)
-                                              .filter(lambda r: len(set(r)) > 1)})),
+              generator=lambda d: _unequal(group(d, sizes=(2, 6), low=0, high=3, equal=False))),
         Check("all_equal", "groups where every answer has the same reward (no signal: all zeros)", 2, GRPO, _GRPO,
-              CH[15], strategy=st.fixed_dictionaries({"rewards": st.integers(-2, 3).flatmap(
-                  lambda r: st.lists(st.just(float(r)), min_size=2, max_size=5))})),
+              CH[15], generator=lambda d: {"rewards": [float(d.integer(-2, 3))] * d.integer(2, 5)}),
         Check("list_input", "rewards given as a Python list", 1, GRPO, "rewards may be a list.", CH[15], hidden=True,
-              strategy=st.fixed_dictionaries({"rewards": st.lists(small_ints(min_value=-3, max_value=5),
-                                                                  min_size=2, max_size=8),
-                                              "list": st.just(True)})),
-        Check("domain", "the whole declared domain: arrays and lists, int rewards, groups of two, equal rewards", 2,
-              GRPO, _GRPO, CH[15], strategy=group_domain_cases(DOMAIN), max_examples=60),
+              generator=lambda d: {**group(d), "types": {"rewards": "list"}}),
+        Check("domain", "the whole domain: arrays and lists, int rewards, groups of two and of 50, equal rewards, "
+              "rewards near 1e6", 2, GRPO, _GRPO, CH[15],
+              examples=({"rewards": [1e6 + 1, 1e6, 1e6, 1e6 + 3]}, {"rewards": [1e6 + 0.5] * 4},
+                        {"rewards": [float(k % 3) for k in range(50)]}), generator=_offset, count=30),
+        contract(GRPO, CH[15], generator=group, examples=({"rewards": [1.5, 0.0, 2.0]},)),
     ),
 )
+
+
+def _unequal(case):
+    """The group with its last reward moved when all are equal (the normalised check's groups have a spread)."""
+    rewards = case["rewards"]
+    if len(set(rewards)) == 1:
+        rewards = rewards[:-1] + [rewards[-1] + 1]
+    return {"rewards": rewards}

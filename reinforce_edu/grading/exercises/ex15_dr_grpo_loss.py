@@ -8,14 +8,13 @@ length, the token mean of the batch (BNPO/DAPO), the array width for :math:`L`, 
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import strategies as st
 
 from ...group_estimators import dr_grpo_loss as library_dr_grpo_loss
-from ...strategies import Arg, draw_container, draw_element, draw_length, draw_scalar, log_probabilities, small_ints
-from ..cases import lit
-from ..outputs import Number
+from ..domains import log_probs
+from ..outputs import Number, Returns
 from ..spec import CHAPTERS as CH
-from ..spec import Check, Exercise, FunctionSpec, Mistake
+from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
+from ._common import PADDING, contract
 
 
 def dr_grpo_loss(rewards, token_log_probs, mask, max_length):
@@ -31,111 +30,30 @@ def _loss(rewards, token_log_probs, mask, max_length, *, divide="constant", std=
           use_mask=True):
     """The loss with switches for each classic mistake (the defaults give the right loss)."""
     r = np.asarray(rewards, dtype=np.float64)
-    log_probs = np.asarray(token_log_probs, dtype=np.float64)
-    m = np.asarray(mask, dtype=np.float64) if use_mask else np.ones_like(log_probs)
+    lp = np.asarray(token_log_probs, dtype=np.float64)
+    m = np.asarray(mask, dtype=np.float64) if use_mask else np.ones_like(lp)
     advantages = r - r.mean() if centre else r.copy()
     if std:
         advantages = advantages / (r.std(ddof=1) + 1e-4)
-    sums = (log_probs * m).sum(axis=1)
-    k = len(r)
-    if divide == "constant":
-        total = (advantages @ sums) / (k * max_length)
-    elif divide == "answer":
-        total = (advantages @ (sums / np.maximum(m.sum(axis=1), 1))) / k
-    elif divide == "tokens":
-        total = (advantages @ sums) / max(m.sum(), 1)
-    elif divide == "width":
-        total = (advantages @ sums) / (k * log_probs.shape[1])
-    else:  # "group": no L
-        total = (advantages @ sums) / k
-    return float(-sign * total)
+    sums = np.where(m > 0, lp, 0.0).sum(axis=1)
+    k, tokens = len(r), m.sum(axis=1)
+    divisor = {"constant": k * max_length, "tokens": max(m.sum(), 1), "width": k * lp.shape[1], "group": k}
+    if divide == "answer":
+        return float(-sign * (advantages @ (sums / np.maximum(tokens, 1))) / k)
+    return float(-sign * (advantages @ sums) / divisor[divide])
 
 
 def variant(**switches):
     """A wrong Dr. GRPO loss: :func:`dr_grpo_loss` with ``switches`` (see ``_loss``)."""
-
-    def wrong(rewards, token_log_probs, mask, max_length):
-        return _loss(rewards, token_log_probs, mask, max_length, **switches)
-
-    return wrong
-
-
-@st.composite
-def group_cases(draw, group=(2, 5), padding=False, spare=False, equal=False, one_token=False):
-    """A group: rewards, token log-probs padded to the longest answer, the lengths and ``max_length``."""
-    k = draw(st.integers(*group))
-    width = 1 if one_token else draw(st.integers(2 if padding else 1, 4))
-    lengths = [draw(st.integers(1, width - 1)) if padding and (i == 0 or draw(st.booleans())) else width
-               for i in range(k)]
-    if equal:
-        rewards = [draw(small_ints(min_value=0, max_value=1))] * k
-    else:
-        rewards = draw(st.lists(small_ints(min_value=0, max_value=3), min_size=k, max_size=k)
-                       .filter(lambda r: len(set(r)) > 1))
-    log_probs = [[draw(log_probabilities()) for _ in range(width)] for _ in range(k)]
-    max_length = width + (draw(st.integers(1, 3)) if spare else 0)
-    return {"rewards": rewards, "token_log_probs": log_probs, "lengths": lengths, "max_length": max_length}
-
-
-#: The domain of each argument, declared once: every check draws from it (``_domain_cases`` from all of it).
-DOMAIN = (
-    Arg("rewards", types=("ndarray", "list"), elements=("int", "float"), lengths=(2, 6), values=(0, 1),
-        special=("all_equal", "not_all_equal")),
-    Arg("token_log_probs", types=("ndarray", "list"), elements=("float",), lengths=(2, 6), values=(-3.0, 0.0)),
-    Arg("max_length", types=("int",), values=(1, 6), boundaries=(1,)),
-)
-
-
-@st.composite
-def _domain_cases(draw):
-    rewards_arg, log_probs_arg, length_arg = DOMAIN
-    k = draw_length(draw, rewards_arg)
-    element = draw(st.sampled_from(rewards_arg.elements))
-    rewards = [draw_element(draw, rewards_arg, element) for _ in range(k)]
-    if draw(st.integers(0, 3)) == 0:
-        rewards = [rewards[0]] * k
-    max_length = int(draw_scalar(draw, length_arg, choices=(1, 2, 3, 4, 6)))
-    width = draw(st.integers(1, max_length))
-    lengths = [draw(st.integers(1, width)) for _ in range(k)]
-    log_probs = [[draw_element(draw, log_probs_arg, "float") for _ in range(width)] for _ in range(k)]
-    return {"rewards": rewards, "token_log_probs": log_probs, "lengths": lengths, "max_length": max_length,
-            "types": {"rewards": draw_container(draw, rewards_arg),
-                      "token_log_probs": draw_container(draw, log_probs_arg)}}
-
-
-def _mask(case):
-    width = len(case["token_log_probs"][0])
-    return np.array([[1.0 if t < length else 0.0 for t in range(width)] for length in case["lengths"]])
-
-
-def _typed(case, name):
-    kind = case.get("types", {}).get(name, "list" if case.get("list") else "ndarray")
-    return np.array(case[name]) if kind == "ndarray" else [list(x) if isinstance(x, list) else x for x in case[name]]
-
-
-def loss_build(case):
-    args = (_typed(case, "rewards"), _typed(case, "token_log_probs"), _mask(case), case["max_length"])
-    return args, {}
-
-
-def _loss_code(case):
-    kinds = case.get("types", {})
-    default = "list" if case.get("list") else "ndarray"
-    lines = ["import numpy as np"] + [
-        f"{name} = {lit(case[name])}" if kinds.get(name, default) == "list" else f"{name} = np.array({lit(case[name])})"
-        for name in ("rewards", "token_log_probs")]
-    lines.append(f"mask = np.array({lit(_mask(case).tolist())})")
-    lines.append(f"dr_grpo_loss(rewards, token_log_probs, mask, max_length={case['max_length']})")
-    return lines
+    return lambda rewards, token_log_probs, mask, max_length: _loss(rewards, token_log_probs, mask, max_length,
+                                                                    **switches)
 
 
 DR_GRPO_LOSS = FunctionSpec(
-    name="dr_grpo_loss",
-    signature="dr_grpo_loss(rewards, token_log_probs, mask, max_length)",
-    build=loss_build,
-    code=_loss_code,
-    reference=dr_grpo_loss,
-    output=Number(name="the loss"),
+    "dr_grpo_loss", "dr_grpo_loss(rewards, token_log_probs, mask, max_length)",
+    (Param("rewards", "array", containers=("ndarray", "list")),
+     Param("token_log_probs", "array", containers=("ndarray", "list")), Param("mask", "array"), Param("max_length")),
+    dr_grpo_loss, Number(name="the loss"), Returns("float"),
     mistakes=(  # array_width first: without padding, the per-answer length and the token mean equal it
         Mistake("array_width", "the sum was divided by K times the width of token_log_probs; L is max_length, the "
                 "longest possible answer, which can exceed the longest answer in the group", variant(divide="width")),
@@ -157,28 +75,61 @@ DR_GRPO_LOSS = FunctionSpec(
     ),
 )
 
-_LOSS = ("loss = -(1 / (K * max_length)) * sum_i (r_i - mean(r)) * sum_t mask[i, t] * token_log_probs[i, t], "
-         "with K the number of answers in the group.")
+
+def group_case(d, *, group=(2, 5), padding=False, spare=False, equal=False, empty=False, garbage=(-9.0, 0.0, -1.5)):
+    """A group: rewards, token log-probs padded to the longest answer (padding holds ``garbage``), the mask, L."""
+    k = d.integer(*group)
+    width = d.integer(2 if padding or empty else 1, 4)
+    lengths = [d.integer(0 if empty else 1, width - 1) if (padding or empty) and (i == 0 or d.boolean()) else width
+               for i in range(k)]
+    if equal:
+        rewards = [d.integer(0, 1)] * k
+    else:
+        rewards = [d.integer(0, 3) for _ in range(k)]
+        if len(set(rewards)) == 1:
+            rewards[-1] += 1
+    rewards = [float(r) for r in rewards] if d.boolean() else rewards
+    rows = [log_probs(d, length) + [d.choice(garbage) for _ in range(width - length)] for length in lengths]
+    return {"rewards": rewards, "token_log_probs": rows,
+            "mask": [[1.0 if t < length else 0.0 for t in range(width)] for length in lengths],
+            "max_length": width + (d.integer(1, 3) if spare else 0)}
+
+
+def _anything(d):
+    return group_case(d, group=(2, 6), padding=d.boolean(), spare=d.boolean(), equal=d.integer(0, 3) == 0,
+                      empty=d.integer(0, 3) == 0, garbage=PADDING)
+
+
+_LOSS = ("loss = -(1 / (K * max_length)) * sum_i (r_i - mean(r)) * sum_t mask[i, t] * token_log_probs[i, t] over the "
+         "real tokens, with K the number of answers in the group (an empty answer, no real token, counts in K).")
+_EXAMPLE = {"rewards": [1.0, 0.0], "token_log_probs": [[-0.5, -9.0], [-1.0, -0.5]], "mask": [[1.0, 0.0], [1.0, 1.0]],
+            "max_length": 2}
 
 EX15 = Exercise(
     15, "dr_grpo_loss", "dr_grpo_loss", "Dr. GRPO's loss of a group", (CH[15],), (DR_GRPO_LOSS,),
     (
         Check("worked_example", "two answers of one and two tokens, rewards (1, 0), max_length 2", 2, DR_GRPO_LOSS,
               "Advantages (1/2, -1/2); sums of log-probs (-0.5, -1.5); loss = -(1/(2*2)) (-0.25 + 0.75) = -0.125.",
-              CH[15], examples=({"rewards": [1.0, 0.0], "token_log_probs": [[-0.5, -9.0], [-1.0, -0.5]],
-                                 "lengths": [1, 2], "max_length": 2},)),
+              CH[15], examples=(_EXAMPLE,)),
         Check("full_length", "groups whose answers all have max_length tokens (no padding)", 3, DR_GRPO_LOSS, _LOSS,
-              CH[15], strategy=group_cases()),
+              CH[15], generator=group_case),
         Check("padding", "answers of different lengths, padded to the longest (mask)", 3, DR_GRPO_LOSS,
-              _LOSS + " Padded entries hold garbage; ignore them.", CH[15], strategy=group_cases(padding=True)),
+              _LOSS + " Padded entries hold arbitrary numbers; ignore them.", CH[15],
+              generator=lambda d: group_case(d, padding=True)),
         Check("longer_limit", "max_length larger than the longest answer in the group", 2, DR_GRPO_LOSS,
-              _LOSS + " L is max_length, not the width of the array.", CH[15], strategy=group_cases(spare=True)),
+              _LOSS + " L is max_length, not the width of the array.", CH[15],
+              generator=lambda d: group_case(d, spare=True)),
         Check("all_equal", "groups where every answer has the same reward (the loss is 0)", 1, DR_GRPO_LOSS, _LOSS,
-              CH[15], strategy=group_cases(equal=True, padding=True)),
+              CH[15], generator=lambda d: group_case(d, equal=True, padding=True)),
         Check("list_input", "rewards and log-probs given as Python lists", 1, DR_GRPO_LOSS,
               "The arguments may be lists.", CH[15], hidden=True,
-              strategy=group_cases(padding=True, spare=True).map(lambda c: {**c, "list": True})),
-        Check("domain", "the whole declared domain: arrays and lists, int rewards, one-token answers, equal rewards",
-              2, DR_GRPO_LOSS, _LOSS, CH[15], strategy=_domain_cases(), max_examples=60),
+              generator=lambda d: {**group_case(d, padding=True, spare=True),
+                                   "types": {"rewards": "list", "token_log_probs": "list"}}),
+        Check("domain", "the whole domain: arrays and lists, int rewards, one-token and empty answers, equal rewards, "
+              "log-probabilities of 0, padding holding any finite number (1e300 too)", 2, DR_GRPO_LOSS, _LOSS, CH[15],
+              examples=({"rewards": [1, 0, 0], "token_log_probs": [[0.0, 1e300], [-1.0, -1e300], [-0.5, 0.0]],
+                         "mask": [[1.0, 0.0], [0.0, 0.0], [1.0, 1.0]], "max_length": 3},),
+              generator=_anything, count=30),
+        contract(DR_GRPO_LOSS, CH[15], generator=lambda d: group_case(d, padding=True)),
     ),
 )

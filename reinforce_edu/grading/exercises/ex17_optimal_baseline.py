@@ -4,122 +4,83 @@ The reference is the score-weighted mean
 :math:`b^* = \sum_a \pi_a r_a \lVert e_a - \pi\rVert^2 / \sum_a \pi_a \lVert e_a - \pi\rVert^2`
 (:func:`reinforce_edu.gradient_variance.optimal_baseline` on a one-state, one-step world gives the same
 number; tests/test_grading_ex17.py checks it); the known mistakes are the value :math:`\sum_a \pi_a r_a`, the
-norm not squared, the policy weights left out, the plain mean of the rewards.  Then the checks, each worth points.
+norm not squared, the policy weights left out, the plain mean of the rewards, a softmax that overflows.  Then the
+checks, each worth points.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import strategies as st
 
 from ...policies import softmax
-from ...strategies import Arg, draw_container, draw_element, draw_length
-from ..outputs import Number
+from ..outputs import Number, Returns
 from ..spec import CHAPTERS as CH
-from ..spec import Check, Exercise, FunctionSpec, Mistake
-from ._common import typed, typed_code
+from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
+from ._common import contract, softmax_shifted
 
 
-def _parts(logits, rewards):
-    probs = softmax(np.asarray(logits, dtype=np.float64))
+def _baseline(logits, rewards, *, power=2.0, policy_weights=True, shift="max"):
+    """The score-weighted mean with one mistake: the norm's power, no pi(a) weights, another softmax shift."""
+    probs = softmax(np.asarray(logits, dtype=np.float64)) if shift == "max" else softmax_shifted(logits, shift)
     rewards = np.asarray(rewards, dtype=np.float64)
-    squared = ((np.eye(len(probs)) - probs) ** 2).sum(axis=1)  # |onehot(a) - pi|^2, the squared score length
-    return probs, rewards, squared
+    norms = np.sqrt(((np.eye(len(probs)) - probs) ** 2).sum(axis=1))  # |onehot(a) - pi|, the score's length
+    weights = (probs if policy_weights else 1.0) * norms ** power
+    with np.errstate(invalid="ignore"):
+        return float(weights @ rewards / weights.sum())
 
 
 def optimal_baseline(logits, rewards):
     r""":math:`b^* = \mathbb{E}[r \lVert\nabla \log\pi\rVert^2] / \mathbb{E}[\lVert\nabla \log\pi\rVert^2]`."""
-    probs, rewards, squared = _parts(logits, rewards)
-    weights = probs * squared
-    return float(weights @ rewards / weights.sum())
+    return _baseline(logits, rewards)
 
 
 def baseline_value(logits, rewards):
     """The state value sum_a pi(a) r(a): the usual approximation, not the optimum."""
-    probs, rewards, _ = _parts(logits, rewards)
-    return float(probs @ rewards)
-
-
-def baseline_norm_not_squared(logits, rewards):
-    probs, rewards, squared = _parts(logits, rewards)
-    weights = probs * np.sqrt(squared)
-    return float(weights @ rewards / weights.sum())
-
-
-def baseline_no_policy_weights(logits, rewards):
-    """sum_a r_a |e_a - pi|^2 / sum_a |e_a - pi|^2: the expectation over the actions forgotten."""
-    _, rewards, squared = _parts(logits, rewards)
-    return float(squared @ rewards / squared.sum())
-
-
-def baseline_mean_reward(logits, rewards):
-    return float(np.mean(np.asarray(rewards, dtype=np.float64)))
-
-
-#: The domain of each argument, declared once: every check draws from it (``_domain_cases`` from all of it).
-DOMAIN = (
-    Arg("logits", types=("list", "ndarray"), elements=("int", "float"), lengths=(2, 5), values=(-3, 3),
-        boundaries=(0,)),
-    Arg("rewards", types=("list", "ndarray"), elements=("int", "float"), lengths=(2, 5), values=(-3, 5),
-        special=("all_equal",)),
-)
-
-
-@st.composite
-def _domain_cases(draw):
-    logits_arg, rewards_arg = DOMAIN
-    size = draw_length(draw, logits_arg)
-    element = draw(st.sampled_from(logits_arg.elements))
-    logits = [draw_element(draw, logits_arg, element) for _ in range(size)]
-    element = draw(st.sampled_from(rewards_arg.elements))
-    rewards = [draw_element(draw, rewards_arg, element) for _ in range(size)]
-    if draw(st.integers(0, 4)) == 0:
-        rewards = [rewards[0]] * size
-    return {"logits": logits, "rewards": rewards,
-            "types": {"logits": draw_container(draw, logits_arg), "rewards": draw_container(draw, rewards_arg)}}
-
-
-@st.composite
-def _bandits(draw, min_size=2, max_size=5, as_list=False):
-    size = draw(st.integers(min_size, max_size))
-    logits = draw(st.lists(st.integers(-8, 8).map(lambda k: k / 4), min_size=size, max_size=size))
-    rewards = draw(st.lists(st.integers(-3, 5).map(float), min_size=size, max_size=size).filter(
-        lambda r: len(set(r)) > 1))
-    case = {"logits": logits, "rewards": rewards}
-    if as_list:
-        case["list"] = True
-    return case
-
-
-def _build(case):
-    return (typed(case, "logits", "ndarray"), typed(case, "rewards", "ndarray")), {}
-
-
-def _code(case):
-    return ["import numpy as np", typed_code(case, "logits", "ndarray"), typed_code(case, "rewards", "ndarray"),
-            "optimal_baseline(logits, rewards)"]
+    return _baseline(logits, rewards, power=0.0)
 
 
 OPTIMAL_BASELINE = FunctionSpec(
-    name="optimal_baseline",
-    signature="optimal_baseline(logits, rewards)",
-    build=_build,
-    code=_code,
-    reference=optimal_baseline,
-    output=Number(name="b*"),
+    "optimal_baseline", "optimal_baseline(logits, rewards)",
+    (Param("logits", "array", containers=("ndarray", "list")), Param("rewards", "array", containers=("ndarray",
+                                                                                                      "list"))),
+    optimal_baseline, Number(name="b*"), Returns("float"),
     mistakes=(
         Mistake("value", "this is the value sum_a pi(a) r(a), the usual baseline; the variance-optimal one weights "
                 "each action also by the squared length |onehot(a) - pi|^2 of its score", baseline_value),
         Mistake("norm_not_squared", "the weights use |onehot(a) - pi|; the variance is quadratic, so the weights "
-                "are the *squared* lengths |onehot(a) - pi|^2", baseline_norm_not_squared),
+                "are the *squared* lengths |onehot(a) - pi|^2", lambda z, r: _baseline(z, r, power=1.0)),
         Mistake("no_policy_weights", "the probabilities pi(a) are missing: both expectations are over the action "
-                "drawn from pi", baseline_no_policy_weights),
-        Mistake("mean_reward", "this is the plain mean of the rewards", baseline_mean_reward),
+                "drawn from pi", lambda z, r: _baseline(z, r, policy_weights=False)),
+        Mistake("mean_reward", "this is the plain mean of the rewards",
+                lambda z, r: float(np.mean(np.asarray(r, dtype=np.float64)))),
+        Mistake("overflow", "exp(z) overflowed (logits near 1000): compute softmax from z - max(z)",
+                lambda z, r: _baseline(z, r, shift="none")),
     ),
 )
 
+
+def _bandits(d, *, sizes=(2, 5), offsets=(0.0,), spread=2):
+    """Logits (quarters within +-``spread``, plus an offset), rewards not all equal (ints or floats)."""
+    size = d.integer(*sizes)
+    offset = d.choice(offsets)
+    logits = [k / 4 + offset for k in (d.integer(-4 * spread, 4 * spread) for _ in range(size))]
+    rewards = [d.integer(-3, 5) for _ in range(size)]
+    if len(set(rewards)) == 1:
+        rewards[-1] += 1
+    return {"logits": logits, "rewards": [float(r) for r in rewards] if d.boolean() else rewards}
+
+
+def _anything(d):
+    """The whole domain: logits near +-1000, spread up to 20 (the largest anywhere), equal rewards sometimes."""
+    case = _bandits(d, sizes=(2, 8), offsets=(0.0, 1000.0, -1000.0), spread=d.choice((2, 10)))
+    if d.integer(0, 4) == 0:
+        case["rewards"] = [case["rewards"][0]] * len(case["rewards"])
+    return case
+
+
 _BSTAR = ("b* = sum_a pi(a) r(a) |onehot(a) - pi|^2 / sum_a pi(a) |onehot(a) - pi|^2, with pi = softmax(logits): "
-          "the rewards averaged with weights pi(a) times the squared length of the score.")
+          "the rewards averaged with weights pi(a) times the squared length of the score (compute pi from "
+          "z - max(z): the logits may be near 1000).")
 
 EX17 = Exercise(
     17, "optimal_baseline", "optimal_baseline", "The variance-optimal baseline", (CH[13],), (OPTIMAL_BASELINE,),
@@ -129,12 +90,18 @@ EX17 = Exercise(
               examples=({"logits": [0.0, 1.0], "rewards": [1.0, 0.0]},
                         {"logits": [0.0, 1.0, -0.5], "rewards": [1.0, 0.0, 3.0]})),
         Check("random_bandits", "random small bandits, 2 to 5 actions", 4, OPTIMAL_BASELINE, _BSTAR, CH[13],
-              strategy=_bandits()),
+              generator=_bandits),
         Check("two_actions", "two actions: b* = pi_1 r_0 + pi_0 r_1", 1, OPTIMAL_BASELINE, _BSTAR, CH[13],
-              strategy=_bandits(max_size=2)),
+              generator=lambda d: _bandits(d, sizes=(2, 2))),
         Check("list_input", "logits and rewards given as Python lists", 1, OPTIMAL_BASELINE,
-              "logits and rewards may be lists.", CH[13], hidden=True, strategy=_bandits(as_list=True)),
-        Check("domain", "the whole declared domain: arrays and lists, int values, two actions, equal rewards", 2,
-              OPTIMAL_BASELINE, _BSTAR, CH[13], strategy=_domain_cases(), max_examples=60),
+              "logits and rewards may be lists.", CH[13], hidden=True,
+              generator=lambda d: {**_bandits(d), "types": {"logits": "list", "rewards": "list"}}),
+        Check("domain", "the whole domain: arrays and lists, int values, two actions and eight, equal rewards, logits "
+              "near 1000 and 20 apart", 2, OPTIMAL_BASELINE, _BSTAR, CH[13],
+              examples=({"logits": [1000.0, 1001.0], "rewards": [1, 0]}, {"logits": [0, 20, 3], "rewards": [2, 2, 2]},
+                        {"logits": [-1000.0, -1020.0, -1005.0], "rewards": [1.0, 5.0, -3.0]}),
+              generator=_anything, count=30),
+        contract(OPTIMAL_BASELINE, CH[13], generator=_bandits,
+                 examples=({"logits": [0.5, 1.0], "rewards": [1.0, 0.0]},)),
     ),
 )

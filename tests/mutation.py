@@ -1,4 +1,4 @@
-r"""Mutation testing of the grader: how many wrong solutions does it catch?
+r"""Mutation testing of the grader: how many wrong solutions does it catch?  (A development tool: not installed.)
 
 An AST mutator of our own (mutmut and cosmic-ray mutate files on disk and run a
 test command; the grader instead takes functions and a score).  From a
@@ -15,9 +15,10 @@ single-point change of these kinds:
 * ``dtype``: ``float`` / ``dtype=float`` changed to ``int`` or ``np.float32``.
 
 A mutant is *equivalent* when it agrees with the reference on every case of a
-large seeded sample of the exercise's declared domain (:func:`domain_sample`:
-``EQUIVALENCE_SAMPLE`` generated cases per check, plus every worked example);
-the rest must lose points when graded by the grader's own checks
+large seeded sample of the exercise's domain (:func:`domain_sample`:
+``EQUIVALENCE_SAMPLE`` generated cases per check, plus every explicit case), in
+its numbers and in the documented types (its result's type, its arguments left
+unchanged); the rest must lose points when graded by the grader's own checks
 (:func:`~reinforce_edu.grading.engine.run_checks`).  For speed the mutant runs
 in the grader's process (:class:`InProcessBox`, with a per-call wall-clock
 alarm) instead of a forked sandbox; inputs, reference values, comparisons and
@@ -39,15 +40,11 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from hypothesis import HealthCheck, Phase, Verbosity, given
-from hypothesis import seed as hypothesis_seed
-from hypothesis import settings as hypothesis_settings
-
-from ..mdp import TabularMDP
-from .engine import CheckRunner, GradeSettings
-from .outputs import WrongOutput
-from .sandbox import CallResult, Limits, to_plain
-from .spec import Exercise, FunctionSpec
+from reinforce_edu.grading.domains import generate
+from reinforce_edu.grading.engine import CheckRunner, GradeSettings, evaluate, with_types
+from reinforce_edu.grading.sandbox import CallResult, Limits, echoed, to_plain, value_kind
+from reinforce_edu.grading.spec import Exercise, FunctionSpec
+from reinforce_edu.mdp import TabularMDP
 
 #: Generated cases per check in the equivalence sample (seeded: :data:`EQUIVALENCE_SEED`).
 EQUIVALENCE_SAMPLE = 100
@@ -221,7 +218,7 @@ class InProcessBox:
     def close(self) -> str:
         return ""
 
-    def call(self, function: str, args: tuple, kwargs: dict) -> CallResult:
+    def call(self, function: str, args: tuple, kwargs: dict, echo: tuple = ()) -> CallResult:
         started = time.monotonic()
         previous = signal.signal(signal.SIGALRM, _alarm)
         try:
@@ -231,7 +228,8 @@ class InProcessBox:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", RuntimeWarning)  # mutants divide by zero; the result says so
                     value = self._functions[function](*args, **kwargs)
-                plain = to_plain(value)
+                plain, kind = to_plain(value), value_kind(value)
+                after = echoed({"args": args, "kwargs": kwargs, "echo": list(echo)})
             finally:
                 signal.setitimer(signal.ITIMER_REAL, 0)  # an alarm that fires in here is caught just below
         except _CallTimeout:
@@ -242,7 +240,7 @@ class InProcessBox:
                               traceback=traceback.format_exc(limit=-5), seconds=time.monotonic() - started)
         finally:
             signal.signal(signal.SIGALRM, previous)
-        return CallResult("ok", value=plain, seconds=time.monotonic() - started)
+        return CallResult("ok", value=plain, seconds=time.monotonic() - started, kind=kind, after=after)
 
 
 def _fresh(value: Any) -> Any:
@@ -260,41 +258,22 @@ def load(source: str, names: tuple[str, ...]) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------ equivalence and kills
-def _generated(strategy, n: int, seed: int) -> list[dict]:
-    cases: list[dict] = []
-
-    @hypothesis_settings(max_examples=n, derandomize=True, database=None, deadline=None,
-                         suppress_health_check=list(HealthCheck), verbosity=Verbosity.quiet, phases=(Phase.generate,))
-    @hypothesis_seed(seed)
-    @given(strategy)
-    def collect(case):
-        cases.append(copy.deepcopy(case))
-
-    collect()
-    return cases
-
-
 def domain_sample(exercise: Exercise, n: int = EQUIVALENCE_SAMPLE,
                   seed: int = EQUIVALENCE_SEED) -> dict[str, list[tuple[FunctionSpec, dict]]]:
-    """Per function name, ``(function spec, case)`` pairs: every example and ``n`` generated cases per check."""
+    """Per function name, ``(function spec, case)`` pairs: every explicit case and ``n`` generated cases per check."""
     sample: dict[str, list[tuple[FunctionSpec, dict]]] = {name: [] for name in exercise.function_names}
     for k, check in enumerate(exercise.checks):
-        cases = list(check.examples) if check.examples else _generated(check.strategy, n, seed + k)
+        cases = list(check.examples)
+        if check.generator is not None:
+            cases += [with_types(check.function, case, i)
+                      for i, (_, case) in enumerate(generate(check.generator, seed + k, n))]
         sample[check.function.name].extend((check.function, case) for case in cases)
     return sample
 
 
 def _agrees(function: FunctionSpec, case: dict, box: InProcessBox) -> bool:
-    args, kwargs = function.build(case)
-    expected = function.reference(*args, **kwargs)
-    call = box.call(function.name, args, kwargs)
-    if call.status != "ok":
-        return False
-    try:
-        got = function.output.read(call.value, expected)
-    except WrongOutput:
-        return False
-    return function.output.disagreement(expected, got) is None
+    """The mutant's numbers and its documented types are the reference's on this case."""
+    return all(evaluate(function, case, box, contract).status == "passed" for contract in (False, True))
 
 
 @dataclass
