@@ -556,6 +556,18 @@ def test_reinforce_edu_command_dispatches_grade(capsys):
     assert "log_softmax_gradient is not written yet" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("solution", ["ex07_softmax_policy.py", "ex12_reinforce_loss.py",
+                                      "ex03_trajectory_probability.py"])
+def test_grading_a_torch_free_solution_imports_neither_torch_nor_gymnasium_nor_hypothesis(solution):
+    """The instant grader (issue 20, item 5): the grading package, the exercise specs and a whole grading of a
+    submission that does not import them load none of the heavy libraries."""
+    heavy = ("torch", "gymnasium", "hypothesis", "matplotlib", "sympy", "trl", "transformers")
+    code = (f"import sys\nfrom reinforce_edu.grading.cli import main\nstatus = main([{str(SOLUTIONS / solution)!r}])\n"
+            f"print('LOADED', sorted(m for m in {heavy!r} if m in sys.modules), status)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240, cwd=ROOT)
+    assert done.stdout.strip().splitlines()[-1] == "LOADED [] 0", done.stdout[-2000:] + done.stderr[-2000:]
+
+
 def test_python_dash_m_runs_standalone():
     command = [sys.executable, "-m", "reinforce_edu.grading", "grade", str(SOLUTIONS / "ex10_monte_carlo.py")]
     done = subprocess.run(command, capture_output=True, text=True, timeout=240, cwd=ROOT)

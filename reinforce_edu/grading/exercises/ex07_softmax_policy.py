@@ -90,6 +90,15 @@ def _samples(d, *, dyadic=None):
     return {"probs": probs, "u": (steps[k] + steps[k + 1]) / 2}
 
 
+def _zero_step(d):
+    """Eighths with an action of probability 0, and u on the CDF step where that action would start."""
+    probs = distribution(d, min_actions=2, max_actions=5)
+    zero = d.integer(0, len(probs) - 1)
+    probs[(zero + 1) % len(probs)] += probs[zero]
+    probs[zero] = 0.0
+    return {"probs": probs, "u": min(sum(probs[:zero]), 0.875)}
+
+
 _CDF = "Return the first action a with u < pi(0) + ... + pi(a); an action with pi(a) = 0 is never returned."
 _TENTHS = [0.1] * 10 + [0.0]
 _ENDS = ({"probs": _TENTHS, "u": LAST_U}, {"probs": [0.7, 0.2, 0.1, 0.0], "u": LAST_U},
@@ -109,7 +118,7 @@ EX07 = Exercise(
               _CDF + " u in [0, 0.4) gives action 0 when pi(0) = 0.4.", CH[7],
               generator=lambda d: _samples(d, dyadic=True)),
         Check("sample_action_zero_probability", "actions of probability 0 are never sampled", 1, SAMPLE_ACTION,
-              "An action with pi(a) = 0 is never returned.", CH[7], hidden=True,
+              "An action with pi(a) = 0 is never returned.", CH[7], hidden=True, generator=_zero_step,
               examples=({"probs": [0.0, 1.0], "u": 0.0}, {"probs": [0.5, 0.0, 0.5], "u": 0.5},
                         {"probs": [0.0, 0.25, 0.0, 0.75], "u": 0.25}, {"probs": [0.25, 0.75, 0.0], "u": 0.875})),
         Check("softmax_domain", "softmax on the whole domain: lists and arrays, int logits, one logit, logits far "

@@ -87,6 +87,8 @@ EX08 = Exercise(
               generator=lambda d: _episodes(d, gammas=DISCOUNTS)),
         Check("edge_cases", "no steps, one step, gamma = 0", 2, TRAJECTORY_OBJECTIVE,
               "An empty trajectory has J = 0; with gamma = 0, G_t = r_t.", CH[9], hidden=True,
+              generator=lambda d: _episodes(d, sizes=(0, 1), gammas=(0.0, 0.9)) if d.boolean() else
+              _episodes(d, sizes=(1, 5), gammas=(0.0,)),
               examples=({"rewards": [], "log_probs": [], "gamma": 0.9}, {"rewards": [2.0], "log_probs": [-0.5],
                                                                          "gamma": 0.9},
                         {"rewards": [1.0, 1.0], "log_probs": [-1.0, -1.0], "gamma": 0.0})),
