@@ -47,7 +47,17 @@ from reinforce_edu.grading.exercises import ex11_log_softmax_gradient as ex11
 from reinforce_edu.grading.exercises import ex12_reinforce_loss as ex12
 from reinforce_edu.grading.exercises import ex13_rloo_baseline as ex13
 from reinforce_edu.grading.grader import exercise_for_file
-from reinforce_edu.grading.outputs import Cell, Index, Matrix, Number, Pair, Vector, WrongOutput
+from reinforce_edu.grading.outputs import (
+    Cell,
+    Index,
+    Matrix,
+    Number,
+    Pair,
+    Vector,
+    WrongOutput,
+    describe_result,
+    format_value,
+)
 from reinforce_edu.grading.sandbox import clean_output, to_plain
 from reinforce_edu.grading.spec import CHAPTERS
 from reinforce_edu.loss import reinforce_loss as library_loss
@@ -711,3 +721,61 @@ def test_hidden_checks_show_only_pass_fail_to_students(tmp_path):
     student_json = gradescope_results([report], show_hidden=False)
     assert all("numpy_input" not in t["name"] and "rewards" not in t["output"]
                for t in student_json["tests"] if t["visibility"] == "hidden")
+
+
+# ------------------------------------------------------------ feedback (newcomer-3, section 2.2)
+def test_a_nan_result_is_shown_as_its_numbers_and_zero_has_no_sign():
+    assert describe_result([float("nan")]) == "[nan]" and describe_result([1.0, float("nan")]) == "[1.0, nan]"
+    assert describe_result(None).startswith("None") and describe_result({"__unsupported__": "X", "repr": "x"}) \
+        .startswith("an object of type X")
+    assert format_value(-0.0) == "0.0" and format_value([-0.0, 1.5]) == "[0.0, 1.5]" and format_value(0) == "0"
+    long = format_value(list(range(1500)))
+    assert long.startswith("[0, 1, 2, 3, 4, 5, ..., 1497, 1498, 1499]") and "(1500 entries)" in long
+
+
+def test_a_nan_answer_is_reported_with_its_value(tmp_path):
+    path = tmp_path / "ex07_softmax_policy.py"
+    path.write_text((SOLUTIONS / "ex07_softmax_policy.py").read_text().replace("z - z.max()", "z - z.mean()"))
+    result = next(r for r in grade_file(str(path)).results if r.name == "softmax_domain")
+    got = next(line for line in result.details if line.startswith("got:"))
+    assert "nan" in got and "sequence of length" not in got, result.details
+
+
+def test_hidden_checks_have_one_name_in_the_text_report_and_in_the_gradescope_json(tmp_path):
+    path = tmp_path / "ex07_softmax_policy.py"
+    path.write_text((SOLUTIONS / "ex07_softmax_policy.py").read_text().replace("u < cumulative", "u <= cumulative"))
+    report = grade_file(str(path))
+    hidden = [i for i, r in enumerate(report.results) if r.hidden]
+    names = [f"hidden check {i + 1}" for i in hidden]
+    for show in (False, True):
+        text = report.text(show_hidden=show)
+        tests = gradescope_results([report], show_hidden=show)["tests"]
+        for i, name in zip(hidden, names):
+            assert re.search(rf"^  {name}\b", text, re.M)
+            assert tests[i]["name"].startswith(name) and tests[i]["visibility"] == "hidden"
+            assert (report.results[i].name in tests[i]["name"]) == show
+
+
+def test_grading_a_folder_ends_with_one_line_per_exercise(capsys):
+    assert grade_main([str(EXERCISE_DIR)]) == 1
+    out = capsys.readouterr().out
+    tail = out[out.rindex("exercise "):]
+    rows = [line for line in tail.splitlines()[1:] if line.startswith("ex")]
+    assert [row.split()[0] for row in rows] == sorted(FIXED)
+    assert all(row.split()[1].startswith("0/") and row.endswith("not written yet") for row in rows)
+    total = sum(exercise.max_points for exercise in EXERCISES)
+    assert tail.rstrip().endswith(f"TOTAL 0/{total} points; 0 of 17 exercises pass every check")
+
+
+def test_check_of_an_imported_module_replays_with_the_module_not_the_notebooks_names(capsys):
+    spec = importlib.util.spec_from_file_location("ex08_mine", SOLUTIONS / "ex08_single_trajectory_objective.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    source = spec.loader.get_data(str(SOLUTIONS / "ex08_single_trajectory_objective.py")).decode()
+    exec(compile(source.replace("returns[t] * log_probs[t]", "rewards[t] * log_probs[t]"), "ex08_mine", "exec"),
+         module.__dict__)  # the imported module now holds a wrong function; this notebook holds none
+    report = check("ex08", module)
+    printed = capsys.readouterr().out
+    assert "graded: trajectory_objective (from module ex08_mine)" in printed
+    assert re.search(r"replay: check\('ex08', ex08_mine, only='undiscounted', seed=\d+\)", printed), printed
+    assert not report.passed
