@@ -40,9 +40,10 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+from reinforce_edu.grading.child import _changed, _snapshot, describe_type
 from reinforce_edu.grading.domains import generate
 from reinforce_edu.grading.engine import CheckRunner, GradeSettings, evaluate, with_types
-from reinforce_edu.grading.sandbox import CallResult, Limits, echoed, to_plain, value_kind
+from reinforce_edu.grading.sandbox import CallResult, Limits, to_plain
 from reinforce_edu.grading.spec import Exercise, FunctionSpec
 from reinforce_edu.mdp import TabularMDP
 
@@ -218,18 +219,19 @@ class InProcessBox:
     def close(self) -> str:
         return ""
 
-    def call(self, function: str, args: tuple, kwargs: dict, echo: tuple = ()) -> CallResult:
+    def call(self, function: str, args: tuple, kwargs: dict) -> CallResult:
         started = time.monotonic()
         previous = signal.signal(signal.SIGALRM, _alarm)
         try:
             try:
                 signal.setitimer(signal.ITIMER_REAL, self.limits.timeout)
                 args, kwargs = tuple(_fresh(a) for a in args), {k: _fresh(v) for k, v in kwargs.items()}
+                before = _snapshot(args, kwargs)  # what the sandbox's child does: the arguments the call changed
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", RuntimeWarning)  # mutants divide by zero; the result says so
                     value = self._functions[function](*args, **kwargs)
-                plain, kind = to_plain(value), value_kind(value)
-                after = echoed({"args": args, "kwargs": kwargs, "echo": list(echo)})
+                plain, kind, mutated = to_plain(value), describe_type(value), tuple(_changed(before, _snapshot(args,
+                                                                                                              kwargs)))
             finally:
                 signal.setitimer(signal.ITIMER_REAL, 0)  # an alarm that fires in here is caught just below
         except _CallTimeout:
@@ -240,7 +242,7 @@ class InProcessBox:
                               traceback=traceback.format_exc(limit=-5), seconds=time.monotonic() - started)
         finally:
             signal.signal(signal.SIGALRM, previous)
-        return CallResult("ok", value=plain, seconds=time.monotonic() - started, kind=kind, after=after)
+        return CallResult("ok", value=plain, seconds=time.monotonic() - started, kind=kind, mutated=mutated)
 
 
 def _fresh(value: Any) -> Any:

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from .domains import generate, shrink
-from .outputs import WrongOutput, describe_result, format_value
+from .outputs import WrongOutput, describe_result
 from .sandbox import CallResult, Limits, Sandbox, to_plain
 from .spec import Check, Exercise, FunctionSpec, Mistake
 
@@ -138,10 +138,8 @@ def evaluate(function: FunctionSpec, case: dict, box: Sandbox, contract: bool = 
     type, as the child saw it), with the caller's arrays unchanged by the call.
     """
     args, kwargs = function.build(case)
-    echo = function.echo() if contract else ()
-    before = [to_plain(args[name] if isinstance(name, int) else kwargs[name]) for name in echo]
     expected = function.reference(*args, **kwargs)
-    call: CallResult = box.call(function.name, args, kwargs, echo=echo)
+    call: CallResult = box.call(function.name, args, kwargs)
     outcome = Outcome(case, "passed", expected=expected, args=args, kwargs=kwargs, seconds=call.seconds)
     if call.status != "ok":
         outcome.traceback = call.traceback
@@ -164,36 +162,22 @@ def evaluate(function: FunctionSpec, case: dict, box: Sandbox, contract: bool = 
         outcome.status, outcome.message = "wrong", difference
     elif contract:
         problem = function.returns.problem(call.kind, call.value, expected)
-        changed = _changed(function, echo, before, call.after) if echo and problem is None else ""
+        changed = _changed(function, call.mutated) if problem is None else ""
         if problem is not None or changed:
             outcome.status, outcome.message = ("wrong_type", problem) if problem else ("mutated", changed)
             outcome.got = None
     return outcome
 
 
-def _changed(function: FunctionSpec, echo: tuple, before: list, after: Any) -> str:
-    """What the call changed in the caller's arrays ("" when nothing)."""
-    if not isinstance(after, list) or len(after) != len(before):
-        return "the grader could not read your arguments back after the call"
-    names = {i: p.name for i, p in enumerate(p for p in function.params if not p.keyword)}
-    for name, old, new in zip(echo, before, after):
-        if old != new:
-            label = names.get(name, name) if isinstance(name, int) else name
-            where = _first_difference(old, new)
-            return (f"your function changed its argument {label}{where}: the caller's data must be left as it was "
-                    "(work on a copy: np.array(x, dtype=float) copies, np.asarray(x, dtype=float) does not when x "
-                    "is already a float array; list.reverse(), list.sort() and x -= ... change x itself)")
-    return ""
-
-
-def _first_difference(old: Any, new: Any, path: str = "") -> str:
-    if isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
-        for i, (a, b) in enumerate(zip(old, new)):
-            if a != b:
-                return _first_difference(a, b, f"{path}[{i}]")
-    if isinstance(old, list) and isinstance(new, list):
-        return f" (its length went from {len(old)} to {len(new)})"
-    return f" ({path or 'it'} was {format_value(old)} before the call and {describe_result(new)} after it)"
+def _changed(function: FunctionSpec, mutated: tuple[str, ...]) -> str:
+    """What the call changed of the caller's arguments (``mutated``: positions or keyword names), "" when nothing."""
+    positional = [p.name for p in function.params if not p.keyword]
+    names = [positional[int(m)] if m.isdigit() and int(m) < len(positional) else m for m in mutated]
+    if not names:
+        return ""
+    return (f"your function changed its argument{'s' if len(names) > 1 else ''} {', '.join(names)}: the caller's "
+            "data must be left as it was (work on a copy: np.array(x, dtype=float) copies, np.asarray(x, dtype=float) "
+            "does not when x is already a float array; list.reverse(), list.sort() and x -= ... change x itself)")
 
 
 def _documented(outcome: Outcome) -> bool:

@@ -302,36 +302,35 @@ class Returns:
                 "pair": "a tuple of two floats", "cell": "a tuple (x, y) of two ints"}[self.kind]
 
     def problem(self, kind: Any, plain: Any, expected: Any) -> str | None:
-        """``None`` when the returned value has the documented type, else what is wrong and what the task asks."""
-        if not (isinstance(kind, list) and len(kind) == 3 and isinstance(kind[0], str) and isinstance(kind[1], str)
-                and isinstance(kind[2], list)):
-            return "the grader could not tell the type of the result"
-        name, detail, extra = kind
-        numbers = {"float64", "int"}
+        """``None`` when the returned value has the documented type, else what is wrong and what the task asks.
+
+        ``kind`` is the child's description of the returned object (``{"type": "numpy.ndarray", "dtype":
+        "float64", "shape": [3]}``), ``plain`` its value as plain data.
+        """
+        name = kind.get("type", "") if isinstance(kind, dict) else ""
         shape = list(np.shape(expected))
-        if self.kind == "float":
-            good = name == "int" or (name == "float" and detail == "float64")
-        elif self.kind == "int":
-            good = name == "int"
-        elif self.kind in ("array", "sequence"):
-            good = name == "ndarray" and detail == "float64" and extra == shape
-            good |= self.kind == "sequence" and name == "list" and set(extra) <= numbers and len(plain) == shape[0]
-        else:
-            items = numbers if self.kind == "pair" else {"int"}
-            good = name == "tuple" and set(extra) <= items and isinstance(plain, list) and len(plain) == 2
+        integer = name == "int" or name.startswith(("numpy.int", "numpy.uint"))
+        array = name == "numpy.ndarray" and kind.get("dtype") == "float64" and kind.get("shape") == shape
+        numbers = isinstance(plain, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                  for v in plain)
+        good = {"float": integer or name in ("float", "numpy.float64"), "int": integer, "array": array,
+                "sequence": array or (name == "list" and numbers and len(plain) == shape[0]),
+                "pair": name == "tuple" and numbers and len(plain) == 2,
+                "cell": name == "tuple" and numbers and len(plain) == 2 and all(isinstance(v, int) for v in plain),
+                }[self.kind]
         if good:
             return None
         return f"the task asks for {self.documented(expected)}; your function returned {_kind_text(kind)}"
 
 
-def _kind_text(kind: list) -> str:
-    name, detail, extra = kind
-    if name == "ndarray":
-        return f"a numpy array of {detail} with shape {tuple(extra)}"
-    if name == "tensor":
-        return f"a torch tensor ({detail}, shape {tuple(extra)}): convert it (float(x), x.item() or x.numpy())"
-    if name in ("list", "tuple"):
-        return f"a {name}" + (f" of {', '.join(extra)}" if extra else "")
-    if name == "float":
-        return f"a {detail} scalar" + (" (single precision: compute in float64)" if detail != "float64" else "")
-    return "None (did you forget `return`?)" if name == "None" else f"a {name}"
+def _kind_text(kind: Any) -> str:
+    """The child's description of a returned object, in words."""
+    name = kind.get("type", "") if isinstance(kind, dict) else ""
+    if name == "numpy.ndarray":
+        return f"a numpy array of {kind.get('dtype')} with shape {tuple(kind.get('shape') or ())}"
+    if name.startswith("torch."):
+        return (f"a torch tensor ({kind.get('dtype')}, shape {tuple(kind.get('shape') or ())}): convert it (float(x), "
+                "x.item() or x.numpy())")
+    if name.startswith("numpy.float"):
+        return f"a {name} scalar (compute in float64)"
+    return "None (did you forget `return`?)" if name == "NoneType" else f"a {name or 'value of unknown type'}"

@@ -263,15 +263,6 @@ class FunctionSpec:
         note = self.note(case) if self.note is not None else ""
         return preamble(names, numpy) + lines + [call + (f"  # {note}" if note else "")]
 
-    def echo(self) -> tuple[int | str, ...]:
-        """The arguments whose values the child sends back after a call (mutable ones: arrays and policies)."""
-        positions, out = 0, []
-        for p in self.params:
-            if p.kind in ("array", "policy"):
-                out.append(p.name if p.keyword else positions)
-            positions += not p.keyword
-        return tuple(out)
-
 
 @dataclass(frozen=True)
 class Check:
