@@ -1,4 +1,4 @@
-r"""Graded exercises: checks with points, Hypothesis counterexamples, a sandbox, and course reports.
+r"""Graded exercises: checks with points, shrunk counterexamples, a sandbox, and course reports.
 
 ``exercises/`` at the repository root holds the starter files; this package
 grades them:
@@ -18,8 +18,9 @@ and, in a notebook,
 =================  ==========================================================
 module             idea
 =================  ==========================================================
-``spec``           an exercise as data: functions, checks, points, mistakes
-``outputs``        reading a student's result as plain numbers, comparing it
+``spec``           an exercise as data: functions, parameters, checks, mistakes
+``domains``        the inputs: seeded draws that replay and shrink, seeds from a secret
+``outputs``        reading a student's result as plain numbers, its documented type
 ``cases``          the Python code that rebuilds a check's input
 ``exercises/``     the seventeen exercises, one module each: specs, references,
                    known mistakes and checks
@@ -36,8 +37,8 @@ module             idea
 ``cli``            the ``grade`` command
 =================  ==========================================================
 
-The inputs come from the Hypothesis strategies of :mod:`reinforce_edu.strategies`
-(shared with the test suite).  Reference solutions are *not* in this package:
+The inputs come from the exercises' own seeded generators (:mod:`~reinforce_edu.grading.domains`; no
+Hypothesis at grading time).  Reference solutions are *not* in this package:
 they live in ``tests/solutions/`` (not installed with the package); see
 ``exercises/README.md`` for how a teacher keeps them private.
 """
