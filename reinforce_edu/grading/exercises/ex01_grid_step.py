@@ -1,9 +1,5 @@
-r"""Exercise 1, one step on the grid: ``next_cell(cell, action, width, height)``.
-
-The reference is the grid world's own move (:meth:`GridWorld.intended_next_cell` on an open grid); the known
-mistakes are wrapping, y growing downward, swapped axes, an off-by-one border, no bump.  Then the checks, each
-worth points.
-"""
+r"""Exercise 1, one step on the grid: ``next_cell(cell, action, width, height)``; the reference is the grid world's
+own move; the mistakes are wrapping, y growing downward, swapped axes, an off-by-one border, no bump."""
 
 from __future__ import annotations
 

@@ -1,9 +1,5 @@
-r"""Exercise 2, discounted returns, computed backward: ``discounted_returns(rewards, gamma)``.
-
-The reference is :func:`reinforce_edu.returns.discounted_returns`; the known mistakes are a forward loop,
-reversed order, r_t left out, the discount counted from t = 0, gamma forgotten, gamma^t divided out.  Then the
-checks, each worth points.
-"""
+r"""Exercise 2, discounted returns computed backward: ``discounted_returns(rewards, gamma)``; the reference is
+:func:`reinforce_edu.returns.discounted_returns`; the mistakes are the classic slips in G_t."""
 
 from __future__ import annotations
 

@@ -1,9 +1,5 @@
-r"""Exercise 3, the probability of a trajectory: ``trajectory_probability(mdp, policy, trajectory)``.
-
-The reference is :func:`reinforce_edu.trajectories.trajectory_probability`; the known mistakes are the slip
-factor, rho_0 or the last step left out, log P returned, small probabilities dropped.  Then the checks, each
-worth points.
-"""
+r"""Exercise 3, the probability of a trajectory: ``trajectory_probability(mdp, policy, trajectory)``; the reference is
+:func:`reinforce_edu.trajectories.trajectory_probability`; the mistakes leave out one factor or another."""
 
 from __future__ import annotations
 

@@ -1,9 +1,5 @@
-r"""Exercise 4, one Bellman backup: ``bellman_backup(mdp, values, state, action)``.
-
-The reference is :func:`reinforce_edu.values.bellman_backup`; the known mistakes are the slip branch dropped,
-gamma forgotten, V taken at the most likely next state or at the current state.  Then the checks, each worth
-points.
-"""
+r"""Exercise 4, one Bellman backup: ``bellman_backup(mdp, values, state, action)``; the reference is
+:func:`reinforce_edu.values.bellman_backup`; the mistakes drop the slip branch, gamma, or look at the wrong V."""
 
 from __future__ import annotations
 

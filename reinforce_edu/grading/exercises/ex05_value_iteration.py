@@ -1,8 +1,5 @@
-r"""Exercise 5, value iteration: ``value_iteration(mdp, tol=1e-10)``.
-
-The reference is :func:`reinforce_edu.solvers.value_iteration`; the known mistakes are gamma forgotten, a mean
-over actions, the slip branch dropped, V(s) for V(s'), a cap of 1000 sweeps.  Then the checks, each worth points.
-"""
+r"""Exercise 5, value iteration: ``value_iteration(mdp, tol=1e-10)``; the reference is
+:func:`reinforce_edu.solvers.value_iteration`; the mistakes drop gamma, the max, the slip, or stop too early."""
 
 from __future__ import annotations
 

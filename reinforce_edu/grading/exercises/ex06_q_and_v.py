@@ -1,9 +1,5 @@
-r"""Exercise 6, Q from V and V from Q: ``q_from_v(mdp, values)`` and ``v_from_q(policy, action_values)``.
-
-The reference is :func:`reinforce_edu.values.q_from_v` and :func:`~reinforce_edu.values.v_from_q`; the known
-mistakes are gamma or the reward forgotten, V(s) for V(s'), terminal rows left non-zero, a max or an unweighted
-mean over actions.  Then the checks, each worth points.
-"""
+r"""Exercise 6, ``q_from_v(mdp, values)`` and ``v_from_q(policy, action_values)``; the references are
+:func:`reinforce_edu.values.q_from_v` and :func:`~reinforce_edu.values.v_from_q`."""
 
 from __future__ import annotations
 

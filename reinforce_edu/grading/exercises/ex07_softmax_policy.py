@@ -1,9 +1,5 @@
-r"""Exercise 7, softmax probabilities and sampling an action: ``softmax(logits)`` and ``sample_action(probs, u)``.
-
-The reference is :func:`reinforce_edu.policies.softmax` and a plain inverse-CDF loop; the known mistakes are
-overflow (no shift, or a shift by the min, the mean or the last logit), no normalisation, ``u <= cdf``, an index
-one too large, a zero-probability action at the end of the CDF.  Then the checks, each worth points.
-"""
+r"""Exercise 7, ``softmax(logits)`` and ``sample_action(probs, u)``; the references are
+:func:`reinforce_edu.policies.softmax` and a plain inverse-CDF loop; the mistakes overflow or misplace the CDF."""
 
 from __future__ import annotations
 

@@ -1,9 +1,5 @@
-r"""Exercise 8, the objective of one trajectory: ``trajectory_objective(rewards, log_probs, gamma)``.
-
-The reference is a plain sum of G_t log pi(a_t | s_t); the known mistakes are the sign, r_t or G_0 instead of
-G_t, forward returns, gamma^t, a mean over time, gamma forgotten, G_t through gamma^-t.  Then the checks, each
-worth points.
-"""
+r"""Exercise 8, the objective of one trajectory: ``trajectory_objective(rewards, log_probs, gamma)``; the reference
+is a plain sum of G_t log pi(a_t | s_t); the mistakes are the policy gradient's classic slips."""
 
 from __future__ import annotations
 

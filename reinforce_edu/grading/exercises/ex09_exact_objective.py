@@ -1,9 +1,5 @@
-r"""Exercise 9, the exact objective by enumeration: ``exact_expected_return(mdp, policy, horizon)``.
-
-The reference is :func:`reinforce_edu.objective.expected_return` (the DP); the known mistakes are the horizon
-off by one, gamma forgotten or counted from one, the slip branch, the truncated trajectories or the unlikely
-branches dropped.  Then the checks, each worth points.
-"""
+r"""Exercise 9, the exact objective by enumeration: ``exact_expected_return(mdp, policy, horizon)``; the reference is
+:func:`reinforce_edu.objective.expected_return` (the DP); the mistakes miscount steps, branches or gamma."""
 
 from __future__ import annotations
 

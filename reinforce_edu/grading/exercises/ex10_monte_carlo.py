@@ -1,8 +1,5 @@
-r"""Exercise 10, a Monte Carlo estimate and its standard error: ``monte_carlo_estimate(samples)``.
-
-The reference is the mean and s / sqrt(n) with the unbiased sample variance, computed in two passes; the known
-mistakes are ddof = 0, s / n, s itself, s^2 / n.  Then the checks, each worth points.
-"""
+r"""Exercise 10, a Monte Carlo estimate and its standard error: ``monte_carlo_estimate(samples)``; the reference is
+the mean and s / sqrt(n), computed in two passes; the mistakes misplace n."""
 
 from __future__ import annotations
 

@@ -1,9 +1,5 @@
-r"""Exercise 11, the gradient of log softmax: ``log_softmax_gradient(logits, action)``.
-
-The reference is onehot(a) - softmax(z); the known mistakes are the sign, the one-hot term, the gradient of
-softmax itself, overflow (no shift, or a shift by the min, the mean or the last logit).  Then the checks, each
-worth points.
-"""
+r"""Exercise 11, the gradient of log softmax: ``log_softmax_gradient(logits, action)``; the reference is
+onehot(a) - softmax(z); the mistakes are the sign, the one-hot term, the log and overflow."""
 
 from __future__ import annotations
 

@@ -1,11 +1,5 @@
-r"""Exercise 12, the REINFORCE loss of a batch.
-
-``reinforce_loss(log_probs, rewards, mask, gamma, reward_to_go=True, baseline=None)``.
-
-The reference is a plain double loop (tested equal to :func:`reinforce_edu.loss.reinforce_loss`); the known
-mistakes are the sign, r_t for G_t, forward returns, gamma^t, means instead of sums, the mask, the baseline or
-the empty episodes misused.  Then the checks, each worth points.
-"""
+r"""Exercise 12, the REINFORCE loss of a batch: ``reinforce_loss(log_probs, rewards, mask, gamma, reward_to_go=True,
+baseline=None)``; the reference is a plain double loop, tested equal to :func:`reinforce_edu.loss.reinforce_loss`."""
 
 from __future__ import annotations
 

@@ -1,8 +1,5 @@
-r"""Exercise 13, the leave-one-out (RLOO) group baseline: ``rloo_advantages(rewards)``.
-
-The reference is :func:`reinforce_edu.baselines.rloo_advantages`; the known mistakes are the own reward
-included, a division by the group size, the sign, the baseline returned.  Then the checks, each worth points.
-"""
+r"""Exercise 13, the leave-one-out (RLOO) group baseline: ``rloo_advantages(rewards)``; the reference is
+:func:`reinforce_edu.baselines.rloo_advantages`."""
 
 from __future__ import annotations
 

@@ -1,8 +1,5 @@
-r"""Exercise 14, GRPO's group-normalised advantage: ``grpo_advantages(rewards)``.
-
-The reference is :func:`reinforce_edu.group_estimators.grpo_advantages`; the known mistakes are the population
-std, no epsilon, the epsilon inside the square root, no centring, no division.  Then the checks, each worth points.
-"""
+r"""Exercise 14, GRPO's group-normalised advantage: ``grpo_advantages(rewards)``; the reference is
+:func:`reinforce_edu.group_estimators.grpo_advantages`."""
 
 from __future__ import annotations
 

@@ -1,9 +1,5 @@
-r"""Exercise 15, Dr. GRPO's loss of one group: ``dr_grpo_loss(rewards, token_log_probs, mask, max_length)``.
-
-The reference is :func:`reinforce_edu.group_estimators.dr_grpo_loss`; the known mistakes are GRPO's per-answer
-length, the token mean of the batch (BNPO/DAPO), the array width for :math:`L`, the std divisor, no centring, no
-:math:`L`, the sign and the mask.  Then the checks, each worth points.
-"""
+r"""Exercise 15, Dr. GRPO's loss of one group: ``dr_grpo_loss(rewards, token_log_probs, mask, max_length)``; the
+reference is :func:`reinforce_edu.group_estimators.dr_grpo_loss`; the mistakes are the other estimators' divisors."""
 
 from __future__ import annotations
 

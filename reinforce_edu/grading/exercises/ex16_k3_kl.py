@@ -1,9 +1,5 @@
-r"""Exercise 16, the k3 estimator of the KL penalty: ``k3_kl(log_probs, ref_log_probs)``.
-
-The reference is :func:`reinforce_edu.group_estimators.k3_kl_estimate`; the known mistakes are the reversed ratio,
-k1 (the plain log-ratio), k2 (half its square), a missing term, the ratio of probabilities (which underflows), a
-log-ratio clamped at 20.  Then the checks, each worth points.
-"""
+r"""Exercise 16, the k3 estimator of the KL penalty: ``k3_kl(log_probs, ref_log_probs)``; the reference is
+:func:`reinforce_edu.group_estimators.k3_kl_estimate`; the mistakes are k1, k2, a missing term, underflow, a clamp."""
 
 from __future__ import annotations
 

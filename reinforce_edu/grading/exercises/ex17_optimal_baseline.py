@@ -1,12 +1,5 @@
-r"""Exercise 17, the variance-optimal baseline of a one-step softmax bandit: ``optimal_baseline(logits, rewards)``.
-
-The reference is the score-weighted mean
-:math:`b^* = \sum_a \pi_a r_a \lVert e_a - \pi\rVert^2 / \sum_a \pi_a \lVert e_a - \pi\rVert^2`
-(:func:`reinforce_edu.gradient_variance.optimal_baseline` on a one-state, one-step world gives the same
-number; tests/test_grading_ex17.py checks it); the known mistakes are the value :math:`\sum_a \pi_a r_a`, the
-norm not squared, the policy weights left out, the plain mean of the rewards, a softmax that overflows.  Then the
-checks, each worth points.
-"""
+r"""Exercise 17, the variance-optimal baseline of a one-step softmax bandit: ``optimal_baseline(logits, rewards)``;
+the reference is the score-weighted mean (tests/test_grading_ex17.py checks it against the library's exact one)."""
 
 from __future__ import annotations
 
