@@ -1,0 +1,122 @@
+"""How long a student waits for a grade: `reinforce-edu grade FILE` on a correct solution, against `python -c pass`.
+
+Each command runs as a fresh process, the way a student runs it, interleaved with the others (pass, then each
+grading, then pass again, ...) so that they share the machine's load; the table gives the median wall time of
+``--repeats`` runs, its range, and the median less that of ``python -c pass`` (the interpreter's own start).  The
+load average is printed before and after.  The solutions are the correct, torch-free reference solutions of
+tests/solutions.
+
+Run as root, the gradings run as an unprivileged account instead (``--as-user``, default ``nobody``), as a
+student's would: with ``runuser``, inside a private mount namespace in which the interpreter's folders are
+reachable by that account when one of their parents is not (here the interpreter lives under /root, mode 0700).
+Every command of the table, ``python -c pass`` included, runs the same way, so the wrapper's own cost is in every row.
+
+    .venv/bin/python benchmarks/bench_grade.py                      # ex07 and ex12, 7 runs each
+    .venv/bin/python benchmarks/bench_grade.py --all --repeats 5    # all seventeen
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SOLUTIONS = ROOT / "tests" / "solutions"
+#: The target of issue 20 (item 5): a correct torch-free solution graded within this many seconds.
+TARGET = 1.0
+
+
+def _blocked_parent(path: Path) -> Path | None:
+    """The first folder on the way to ``path`` that other accounts cannot enter (mode without o+x), if any."""
+    for parent in reversed(path.parents):
+        if parent != Path("/") and not os.stat(parent).st_mode & 0o001:
+            return parent
+    return None
+
+
+def student_wrapper(user: str) -> tuple[list[str], str]:
+    """A command prefix that runs the rest as ``user``, and what it does (empty when not root)."""
+    if os.geteuid() != 0:
+        return [], f"as this user (uid {os.getuid()}), not root"
+    python = Path(os.path.realpath(sys.executable))
+    blocked = _blocked_parent(python)
+    if blocked is None:
+        return ["runuser", "-u", user, "--"], f"as {user}, with runuser"
+    inside = blocked / python.relative_to(blocked).parts[0]  # e.g. /root/.pyenv under the 0700 /root
+    script = (f'set -e; t=$(mktemp -d); mount --bind "{inside}" "$t"; mount -t tmpfs -o mode=0711 tmpfs "{blocked}"; '
+              f'mkdir -p "{inside}"; mount --bind "$t" "{inside}"; exec runuser -u {user} -- "$@"')
+    how = (f"as {user}, with runuser, in a private mount namespace where {blocked} (mode "
+           f"{oct(os.stat(blocked).st_mode & 0o777)}) is an empty 0711 tmpfs holding only {inside}")
+    return ["unshare", "--mount", "--propagation", "private", "sh", "-c", script, "sh"], how
+
+
+def commands(exercises: list[str], wrapper: list[str]) -> dict[str, list[str]]:
+    python = sys.executable
+    out = {"python -c pass": [python, "-c", "pass"]}
+    script = Path(python).with_name("reinforce-edu")
+    for exercise in exercises:
+        path = str(next(SOLUTIONS.glob(f"{exercise}_*.py")))
+        out[f"python -m reinforce_edu.grading {exercise}"] = [python, "-m", "reinforce_edu.grading", path]
+        if script.exists():
+            out[f"reinforce-edu grade {exercise}"] = [str(script), "grade", path]
+    return {name: wrapper + command for name, command in out.items()}
+
+
+def measure(runs: dict[str, list[str]], repeats: int) -> dict[str, list[float]]:
+    times: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(repeats):
+        for name, command in runs.items():
+            started = time.perf_counter()
+            done = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tempfile.gettempdir())
+            seconds = time.perf_counter() - started
+            if name != "python -c pass" and (done.returncode != 0 or b"all checks pass" not in done.stdout):
+                raise SystemExit(f"{name} did not give full marks (exit {done.returncode}):\n{done.stdout.decode()}")
+            times[name].append(seconds)
+    return times
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("exercises", nargs="*", default=["ex07", "ex12"], help="exercise ids (default: ex07 ex12)")
+    parser.add_argument("--all", action="store_true", help="all seventeen exercises")
+    parser.add_argument("--repeats", type=int, default=7, help="runs of each command (default 7)")
+    parser.add_argument("--as-user", default="nobody", help="the account the commands run as when root")
+    parser.add_argument("--json", metavar="PATH", help="also write every time to a JSON file")
+    options = parser.parse_args(argv)
+    exercises = [f"ex{n:02d}" for n in range(1, 18)] if options.all else options.exercises
+    wrapper, how = student_wrapper(options.as_user)
+    if wrapper and not shutil.which(wrapper[0]):
+        raise SystemExit(f"{wrapper[0]} is not installed (util-linux)")
+    before = os.getloadavg()
+    started = time.monotonic()
+    times = measure(commands(exercises, wrapper), options.repeats)
+    after = os.getloadavg()
+    floor = statistics.median(times["python -c pass"])
+    print(f"{options.repeats} interleaved runs of each command, {how}; load average (1, 5, 15 min) "
+          f"{before[0]:.2f} {before[1]:.2f} {before[2]:.2f} before, {after[0]:.2f} {after[1]:.2f} {after[2]:.2f} "
+          f"after; {time.monotonic() - started:.0f} s")
+    print("| command | median s | min s | max s | median - python -c pass |")
+    print("|---|---:|---:|---:|---:|")
+    for name, values in times.items():
+        median = statistics.median(values)
+        print(f"| `{name}` | {median:.3f} | {min(values):.3f} | {max(values):.3f} | {median - floor:+.3f} |")
+    gradings = {name: statistics.median(v) for name, v in times.items() if name != "python -c pass"}
+    slowest = max(gradings, key=gradings.get)
+    print(f"slowest grading: {slowest}, {gradings[slowest]:.3f} s (target {TARGET:g} s: "
+          f"{'met' if gradings[slowest] <= TARGET else 'not met'})")
+    if options.json:
+        Path(options.json).write_text(json.dumps({"how": how, "load_before": before, "load_after": after,
+                                                  "times": times}, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
