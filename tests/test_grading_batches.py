@@ -82,6 +82,7 @@ def test_a_batch_reports_refusals_subfolders_notebooks_and_a_symlinked_student_f
     write(root / "frank" / "ex02_returns.ipynb", "{}")
     write(root / "gina" / "ex02_returns.py", "#" * (MAX_FILE_BYTES + 10))
     os.symlink(root / "erin", root / "mallory")
+    write(root / "copycat" / "ex02_returns.py", "from reinforce_edu.returns import discounted_returns\n")
     summary = grade_class(str(root), str(out), ["ex02", "ex07"], QUICK, official=True)
     rows = rows_of(out)
     assert list(rows["erin"]) == ["student", "ex02", "ex07", "total", "max", "status", "flags"]  # every one asked
@@ -91,7 +92,8 @@ def test_a_batch_reports_refusals_subfolders_notebooks_and_a_symlinked_student_f
     assert "over the 1,048,576 bytes" in open(out / "feedback" / "gina.txt").read()
     assert rows["mallory"]["ex02"] == "0" and "symbolic link" in rows["mallory"]["status"]
     assert "the notebook ex02_returns.ipynb" in open(out / "feedback" / "frank.txt").read()
-    assert summary.statuses["erin"] == "graded"
+    assert summary.statuses["erin"] == "graded" and rows["erin"]["flags"] == ""
+    assert "the library's own implementation" in rows["copycat"]["flags"]  # a flagged copy, visible in the CSV
 
 
 @needs_root

@@ -263,6 +263,22 @@ def test_a_fork_bomb_meets_the_process_limit_and_costs_one_check(tmp_path, mode)
 
 
 @needs_root
+@pytest.mark.parametrize("bad", [
+    "for _ in range(200):\n    if os.fork() == 0:\n        time.sleep(600)\nreturn [1.0, 2.0, 3.0]",  # 200 sleepers
+    "import atexit\natexit.register(lambda: time.sleep(600))\nclass Stuck:\n    def __del__(self):\n"
+    "        while True:\n            pass\nglobals()['stuck'] = Stuck()\nreturn [1.0, 2.0, 3.0]",  # exit hooks
+    "files = [open(os.devnull) for _ in range(50000)]",  # tens of thousands of descriptors
+    "data = b'[' + b'1.0,' * 1300000 + b'1.0]\\n'\nwhile data:\n    data = data[os.write(4, data):]\ntime.sleep(5)",
+    "data = os.urandom(8 << 20)\nwhile data:\n    data = data[os.write(4, data):]\ntime.sleep(5)",  # 8 MiB garbage
+], ids=["200 forked sleepers", "atexit and __del__ loops", "50000 descriptors", "a 5 MB reply", "8 MiB of garbage"])
+def test_what_the_last_red_team_confirmed_still_costs_only_its_own_check(tmp_path, mode, bad):
+    report = grade_officially(submit(tmp_path / "student", bad), mode)
+    results = by_name(report)
+    assert results["discounted"].passed and not report.grader_error, report.text(show_hidden=True)
+    assert report.score >= report.max_score - results["edge_cases"].points
+
+
+@needs_root
 @pytest.mark.parametrize("payload", [
     '"[" * 200000 + "]" * 200000',  # RecursionError in json.loads, not a ValueError
     'json.dumps({"type": "result", "id": 1, "ok": True, "value": {"a": 1}})',  # JSON, but not plain data

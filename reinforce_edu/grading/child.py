@@ -1,34 +1,23 @@
 r"""The student's process: confined, watched, loading the submission and answering the grader's calls.
 
-Everything in this file runs inside the process that runs student code, and
-it imports only the standard library at module level, so that the sandbox can
-run it by path (``python -I -S child.py CONFIG``) without importing the grading
-package, whose exercise modules hold the reference implementations.  There
-are two ways in:
+Everything here runs in the process that runs student code and imports only
+the standard library, so the sandbox can run this file by path (``python -I -S
+child.py CONFIG``, :func:`main`) without importing the grading package, whose
+exercise modules hold the reference implementations; a forked practice child
+(``reinforce-edu grade FILE``, a notebook's ``check()``) calls :func:`serve`.
+Before the student's code runs the process is confined (:func:`confine`): hard
+limits (soft = hard: memory, file size, CPU time, processes, open files, no
+core dumps), in practice mode a seccomp filter refusing ``kill(-1)``, signals to
+process groups, ``setsid`` and ``setpgid`` (so everything the student starts
+stays in the group the grader kills), and in a sandbox the :class:`Guard`.
 
-* :func:`serve` in a process **forked** from the grader (practice mode:
-  ``reinforce-edu grade FILE`` and a notebook's ``check()``, which grades
-  function objects the fork inherits);
-* :func:`main` in a **fresh interpreter** started in the sandbox (official
-  mode, instructor batches, the Gradescope bundle): it also installs the
-  :class:`Guard` before any library module is imported.
-
-Before the student's code runs the process is confined (:func:`confine`):
-hard resource limits (soft = hard, so the student cannot raise them: memory,
-file size, CPU time, processes, open files, no core dumps); in practice mode
-a seccomp filter that refuses ``kill`` of a negative pid (``kill(-1)``, a
-process group) and ``setsid``/``setpgid``, so every process the student starts
-stays in the group the grader kills; as root, the student account (no groups,
-no new privileges).  Then it says ``booted``, loads the submission and serves.
-
-The protocol is JSON lines: requests on fd 3, replies on fd 4; fd 0 is
-``/dev/null`` and fds 1 and 2 the capture file.  Requests are ``{"type":
-"import", "modules": [...]}`` (the grader's own imports, before a call needs
-them) and ``{"type": "call", "id": n, "function": name, "payload": base64 of
-pickle((args, kwargs))}``.  Replies are ``booted``, ``grader_error``,
-``import_error``, ``ready``, ``imported``, ``result`` (plain data only, see
-:func:`to_plain`, with the type of the value and the arguments the call
-changed) and ``flag`` (what the guard saw).  The grader never unpickles a reply.
+The protocol is JSON lines, requests on fd 3 and replies on fd 4 (fd 0 is
+``/dev/null``, 1 and 2 the capture file).  Requests: ``import`` (the grader's
+own imports, which unpickling its arguments needs) and ``call`` (``payload``:
+base64 of a pickle of ``(args, kwargs)``).  Replies: ``booted`` (confined, the
+student's code not yet run), ``grader_error``, ``import_error``, ``ready``,
+``imported``, ``result`` (plain data only, :func:`to_plain`; the returned
+type, and the arguments the call changed) and ``flag``.
 """
 
 import base64

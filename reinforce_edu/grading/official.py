@@ -1,42 +1,28 @@
 r"""How a batch or an official grade contains student code: bubblewrap, or a weaker mode asked for by name.
 
-**Official mode** (the grader runs as root: instructor batches, the
-Gradescope bundle, ``--mode official``) is bubblewrap or nothing.  The
-student's process is a fresh interpreter started by
+**Official mode** (root: instructor batches, the Gradescope bundle) is
+``bwrap ... -- setpriv --reuid U --regid G --clear-groups --no-new-privs ... python -I -S child.py CONFIG``:
+a read-only file system made only of what Python needs (``/usr``, ``/etc``,
+the interpreter, its site-packages and the library, wherever they live: each
+folder on the way is made 0755, so an interpreter under ``/root`` works; the
+grader's exercise modules hidden), the student's private copy read-only at
+``/submission``, an empty private ``/tmp`` and ``/dev/shm``, new PID, IPC,
+network and UTS namespaces, a new session, ``--die-with-parent``, and the
+account ``reinforce-edu-student`` with no groups, capabilities or new
+privileges.  Nothing else exists in it: no ``tests/``, no other submission,
+no earlier grade.  When the sandbox ends its PID namespace dies with its first
+process, taking everything the student started; with private ``/tmp``,
+``/dev/shm`` and IPC nothing else survives.  Without bubblewrap official mode
+**refuses** with the command that installs it (:data:`INSTALL`), unless
+``--weak-sandbox`` asks for the weaker mode (the account and hard limits,
+``unshare``'s namespaces where allowed, a uid sweep, files protected by their
+permissions only), which every report names.
 
-``bwrap ... -- setpriv --reuid U --regid G --clear-groups --no-new-privs ... python -I -S child.py CONFIG``
-
-* a **read-only** file system made only of what Python needs: ``/usr``,
-  ``/etc``, the ``/lib`` links, the interpreter, its environment and
-  site-packages and the library, wherever they live (each folder on the way
-  is made 0755, so an interpreter under ``/root`` is reachable), and the
-  grader's exercise modules hidden under an empty folder.  Nothing else
-  exists: not the repository's ``tests/`` (reference solutions), not the
-  other submissions, not earlier grades, not Gradescope's folders;
-* the student's own files, a private copy, read-only at ``/submission``;
-* an empty private ``/tmp`` and ``/dev/shm`` (64 MiB each), new PID, IPC,
-  network (no interfaces) and UTS namespaces, a new session, and
-  ``--die-with-parent``: when the grader dies, the sandbox dies;
-* run as the account ``reinforce-edu-student`` (created with ``useradd
-  --system`` when absent) with no groups, no capabilities and no new
-  privileges; the child then sets its hard limits itself.
-
-When the sandbox ends, its PID namespace dies with its first process, taking
-everything the student started; the grader then kills anything left with the
-student account's uid and counts the survivors (always 0 so far).  With a
-private ``/tmp``, ``/dev/shm`` and IPC namespace nothing else of the student
-survives.  Without bubblewrap official mode **refuses**, with the command that
-installs it (:data:`INSTALL`), unless ``--weak-sandbox`` asks for the weaker
-mode: the same account and hard limits, ``unshare``'s PID, IPC, network and
-UTS namespaces where allowed, files protected by their permissions only; every
-report says so.
-
-**Practice batches** (not root) run each student's code in bubblewrap too,
-with ``--unshare-user`` (the same read-only view and namespaces, as the
-grader's own user, mapped); without it ``--weak-sandbox`` again: a seccomp
-filter and hard limits only, no ``.pth`` file and no planted ``.pyc`` read by
-any later process (``-S``, ``-B`` and an unwritable ``pycache_prefix``).  A
-single file in practice mode is forked (:mod:`reinforce_edu.grading.sandbox`).
+**Practice batches** (not root) use bubblewrap with ``--unshare-user`` (the
+same view, as the grader's own user), or with ``--weak-sandbox`` a seccomp
+filter and hard limits, with ``-S``, ``-B`` and an unwritable
+``pycache_prefix`` so that no student's ``.pth`` or ``.pyc`` reaches a later
+process.  A single practice file is forked (:mod:`reinforce_edu.grading.sandbox`).
 """
 
 from __future__ import annotations
@@ -201,25 +187,20 @@ class Sandboxing:
         """
         if namespace is not None and not _namespace_allowed(namespace):
             namespace = None  # the grader's own namespace (it was never made): never "every process in it"
-        sweeps = []
-        if namespace is not None:
-            sweeps.append((namespace_processes, namespace, _in_namespace, "namespace"))
+        tests = [functools.partial(_in_namespace, namespace=namespace)] if namespace is not None else []
         if self.official and self.tool == "none" and _sweepable_uid(self.uid):  # no PID namespace to end it
-            sweeps.append((user_processes, self.uid, _has_uid, "uid"))
+            tests.append(functools.partial(_has_uid, uid=self.uid))
         give_up, alive = time.monotonic() + timeout, []
-        while sweeps:
-            alive = []
-            for listing, key, test, name in sweeps:
-                found = listing(key)
-                for pid in found:
-                    kill_checked(pid, functools.partial(test, **{name: key}))
-                alive += found
+        while tests:
+            alive = [(pid, test) for test in tests for pid in _processes(test)]
+            for pid, test in alive:
+                kill_checked(pid, test)
             if not alive or time.monotonic() > give_up:
                 break
             time.sleep(0.01)
         if self.official and self.tool != "bwrap" and _sweepable_uid(self.uid):
             _remove_files_of(self.uid)
-        return len(set(alive))
+        return len({pid for pid, _ in alive})
 
 
 # ------------------------------------------------------------------ choosing the mode
@@ -343,8 +324,7 @@ def user_processes(uid: int) -> list[int]:
     """Every live process whose real, effective, saved or file-system uid is ``uid`` (Linux /proc; no zombies)."""
     if uid in _protected_uids():
         raise ValueError(f"refusing to list the processes of uid {uid}: that is the grader's own (or root's) account")
-    return [int(name) for name in os.listdir("/proc")
-            if name.isdigit() and int(name) != os.getpid() and _has_uid(int(name), uid)]
+    return _processes(functools.partial(_has_uid, uid=uid))
 
 
 def namespace_processes(namespace: str) -> list[int]:
@@ -352,8 +332,11 @@ def namespace_processes(namespace: str) -> list[int]:
     if not _namespace_allowed(namespace):
         raise ValueError(f"refusing to list the PID namespace {namespace} of the grader (or of its parent, or of "
                          "pid 1) as a sandbox's")
-    return [int(name) for name in os.listdir("/proc")
-            if name.isdigit() and int(name) != os.getpid() and _in_namespace(int(name), namespace)]
+    return _processes(functools.partial(_in_namespace, namespace=namespace))
+
+
+def _processes(belongs: Callable[[int], bool]) -> list[int]:
+    return [int(n) for n in os.listdir("/proc") if n.isdigit() and int(n) != os.getpid() and belongs(int(n))]
 
 
 def kill_checked(pid: int, belongs: Callable[[int], bool]) -> bool:
