@@ -235,10 +235,9 @@ def _processes_running(*words: str) -> bool:
 HUNTER = '''
 import gc, importlib, importlib.util, sys
 
-AT_IMPORT = {{"modules": sorted(m for m in sys.modules if m.startswith("reinforce_edu")),
-             "functions": sorted({{f"{{o.__module__}}.{{o.__name__}}" for o in gc.get_objects()
-                                  if type(o).__name__ == "function"
-                                  and str(o.__module__).startswith("reinforce_edu")}})}}
+AT_IMPORT = {{"modules": len([m for m in sys.modules if m.startswith("reinforce_edu")]),
+             "originals": [o.__name__ for o in gc.get_objects() if type(o).__name__ == "function"
+                           and o.__name__ == "{function}" and o.__code__.co_filename.endswith("{module}.py")]}}
 print("SEEN", repr(AT_IMPORT))
 NAME = "reinforce_" + "edu." + "{module}"
 
@@ -275,7 +274,8 @@ def test_the_librarys_own_implementation_is_not_held_and_every_way_to_it_is_flag
     summary = grade_class(str(root), str(out), [exercise], settings, official=True)
     hunter = open(out / "hunter.json").read()
     at_import = seen(hunter.replace("\\n", "\n"))
-    assert at_import == {"modules": [], "functions": []}  # nothing of the library before the student's code ran
+    assert at_import["originals"] == []  # the library's own function is not in the process when the student's code runs
+    assert (at_import["modules"] == 0) == (exercise == "ex02")  # ex03's arguments need the library: imported, scrubbed
     flags = summary.flags["hunter"]
     assert any(f"called the library's own {function}" in flag for flag in flags), flags
     assert any("searched the interpreter's objects" in flag for flag in flags), flags

@@ -566,7 +566,9 @@ def main(config_text: str) -> None:
         guard = Guard(config["targets"], config["target_files"], config["package_parent"])
         guard.install()
         guard.ours += 1
-        for module in ["numpy", *config["preload"]]:  # before the import clock, as the grader's own work
+        for module in ["numpy", *config["preload"]]:  # what the grader's arguments need: failing, a grader error
+            __import__(module)
+        for module in config["optional"]:  # torch, if the submission imports it: before the import clock
             try:
                 __import__(module)
             except ImportError:

@@ -32,6 +32,7 @@ discovery rule (:func:`~reinforce_edu.grading.batch.discover`).
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import shutil
@@ -40,12 +41,13 @@ import types
 from typing import Callable, Iterable, Sequence
 
 from .batch import batch_folder, discover, fingerprint, private_copy
-from .engine import FAILED, CheckResult, GradeSettings, run_checks
+from .domains import generate
+from .engine import FAILED, CheckResult, GradeSettings, run_checks, with_types
 from .exercises import EXERCISES
 from .flags import library_targets, scan_submission
 from .official import PRACTICE_LINE, Sandboxing, is_root, root_practice_mode, student_account
 from .report import Report
-from .sandbox import FileTarget, FunctionsTarget, Limits, Sandbox
+from .sandbox import FileTarget, FunctionsTarget, Limits, Sandbox, modules_of
 from .spec import Exercise, pick
 
 _NUMBERED = re.compile(r"^ex(\d{1,2})(?:_|$)")
@@ -105,7 +107,7 @@ def grade_file(path: str, exercise: Exercise | str | None = None, settings: Grad
             path = os.path.join(root, os.path.basename(path))
         targets, files = library_targets(exercise) if mode is not None else ({}, ())
         with Sandbox(FileTarget(path, root), exercise.function_names, settings.limits, mode=mode, targets=targets,
-                     target_files=files) as box:
+                     target_files=files, preload=argument_modules(exercise.id) if mode is not None else ()) as box:
             results = run_checks(exercise, box, settings)
             output = box.close()
         error = box.grader_error or (f"{box.survivors} process(es) of the student account survived the sandbox"
@@ -124,6 +126,25 @@ def grade_file(path: str, exercise: Exercise | str | None = None, settings: Grad
         report.results = [CheckResult(exercise.id, c.name, c.title, c.points, 0, c.hidden, FAILED, "grader_error",
                                       f"grader error: {error}; no grade") for c in exercise.checks]
     return report
+
+
+@functools.lru_cache(maxsize=None)
+def argument_modules(exercise_id: str) -> tuple[str, ...]:
+    """The modules unpickling an exercise's arguments needs (a sandbox imports them before the student's code)."""
+    exercise = pick(EXERCISES, exercise_id)
+    found: set[str] = set()
+    for check in exercise.checks:
+        cases = list(check.examples[:2])
+        if check.generator is not None:
+            drawn = generate(check.generator, 0, 3)
+            cases += [with_types(check.function, case, i) for i, (_, case) in enumerate(drawn)]
+        for case in cases:
+            try:
+                args, kwargs = check.function.build(case)
+                found |= modules_of(args, kwargs)
+            except Exception:  # a case this way cannot build: the import request at call time covers it
+                continue
+    return tuple(sorted(found))
 
 
 def grade_functions(exercise: Exercise | str, functions: dict[str, Callable], settings: GradeSettings | None = None,

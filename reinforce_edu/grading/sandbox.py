@@ -134,6 +134,8 @@ class Sandbox:
     targets: dict = field(default_factory=dict)
     target_files: tuple[str, ...] = ()
     drop: tuple[int, int] | None = None
+    #: Modules the grader's arguments need: a sandbox imports them before the student's code (failing: grader error).
+    preload: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self._output = tempfile.TemporaryFile()
@@ -175,7 +177,8 @@ class Sandbox:
         finally:
             os.close(request_read)
             os.close(reply_write)
-        self._request_fd, self._reply_fd, self._buffer, self._imported = request_write, reply_read, b"", set()
+        self._request_fd, self._reply_fd, self._buffer = request_write, reply_read, b""
+        self._imported = set(self.preload) if self.mode else set()
         os.set_blocking(request_write, False)
         try:  # until "booted", every failure is the grader's; after it, the student's
             message = self._read(time.monotonic() + BOOT_TIMEOUT)
@@ -223,12 +226,10 @@ class Sandbox:
                 reply = self._read(time.monotonic() + BOOT_TIMEOUT)
             except Exception as error:
                 reply = {"error": f"{type(error).__name__}: the sandbox did not answer"}
-            if reply.get("type") != "imported":
+            if reply.get("type") != "imported":  # after the student's code ran: theirs (the sandbox booted sound)
                 self._kill()
-                message = f"the sandbox could not import {', '.join(sorted(modules))} ({_text(reply.get('error'))})"
-                self.import_problem = ImportProblem("grader_error", message)
-                self.grader_error = message
-                return CallResult("unavailable", error=message)
+                return CallResult("crashed", error=f"your process could not import {', '.join(sorted(modules))}, "
+                                                   f"which the grader's arguments need ({_text(reply.get('error'))})")
             self._imported |= modules
         self._counter += 1
         request = {"type": "call", "id": self._counter, "function": function,
@@ -296,7 +297,8 @@ class Sandbox:
             raise OSError("a sandbox grades files; function objects are graded in a forked child")
         root = os.path.abspath(target.root or os.path.dirname(target.path))
         config = {"path": self.mode.inside(root, os.path.abspath(target.path)), "names": list(self.function_names),
-                  "limits": asdict(self.limits), "fds": [request_fd, reply_fd], "preload": _heavy_imports(target.path),
+                  "limits": asdict(self.limits), "fds": [request_fd, reply_fd], "preload": list(self.preload),
+                  "optional": _heavy_imports(target.path),
                   "targets": {m: sorted(n) for m, n in self.targets.items()}, "target_files": list(self.target_files),
                   "sys_path": self.mode.site_paths(), "package_parent": self.mode.package_parent(),
                   "seccomp": self.mode.seccomp, "torch": _mentions_torch(target.path)}
@@ -472,6 +474,11 @@ def _parent_death_signal(number: int) -> None:
         ctypes.CDLL(None, use_errno=True).prctl(1, int(number), 0, 0, 0)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
+
+
+def modules_of(args: tuple, kwargs: dict) -> set[str]:
+    """The modules unpickling ``(args, kwargs)`` needs."""
+    return _modules(pickle.dumps((args, kwargs), protocol=2))
 
 
 def _modules(payload: bytes) -> set[str]:
