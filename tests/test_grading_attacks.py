@@ -218,6 +218,29 @@ def test_a_practice_batch_cannot_be_poisoned_by_a_pth_file_or_a_planted_pyc(weak
     shutil.rmtree(folder)
 
 
+@needs_root
+@pytest.mark.parametrize("signal_name, status", [("SIGKILL", "grader error: the grader process died"),
+                                                 ("SIGSTOP", "timed out")])
+def test_in_a_weak_practice_batch_killing_or_stopping_the_grader_process_stops_only_that_student(signal_name,
+                                                                                                 status):
+    """Without bubblewrap the student runs as the TA: their grader process is within reach, the batch is not."""
+    folder = nobody_folder()
+    attack = triggered(f"os.kill(os.getppid(), signal.{signal_name})\ntime.sleep(30)")
+    for student, source in (("alice", solution("ex02_returns.py")), ("mallory", attack),
+                            ("zed", solution("ex02_returns.py"))):
+        write(os.path.join(folder, "class", student, "ex02_returns.py"), source)
+    give_to_nobody(folder)
+    script = ("from reinforce_edu.grading import GradeSettings, grade_class\n"
+              "grade_class('class', 'grades', ['ex02'], GradeSettings(only=('edge_cases', 'discounted'), "
+              "show_hidden=True), official=False, weak=True, student_timeout=60)\n")
+    done = as_nobody([sys.executable, "-c", script], folder, bwrap=False, timeout=900)
+    assert done.returncode == 0, done.stdout + done.stderr
+    rows = {row[0]: row for row in csv.reader(open(os.path.join(folder, "grades", "grades.csv")))}
+    shutil.rmtree(folder)
+    assert rows["alice"][1:3] == rows["zed"][1:3] == ["4", "4"] and rows["alice"][4] == rows["zed"][4] == "graded"
+    assert rows["mallory"][1] == "" and rows["mallory"][4].startswith(status), rows["mallory"]
+
+
 def _processes_running(*words: str) -> bool:
     for name in filter(str.isdigit, os.listdir("/proc")):
         try:
