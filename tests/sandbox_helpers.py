@@ -21,9 +21,11 @@ import pytest
 
 from reinforce_edu.grading.official import Sandboxing
 
-# This test run's own student account: another run on the same machine (another checkout) sweeps its own only.
-os.environ.setdefault("REINFORCE_EDU_STUDENT_USER",
-                      "reinforce-edu-student-" + hashlib.sha256(os.path.abspath(__file__).encode()).hexdigest()[:6])
+# This test run's own student account, one per checkout and pytest-xdist worker: a weaker-mode test sweeps by uid,
+# and must never reach the sandboxes of another run (another checkout) or of another worker on the same machine.
+_WORKER = "".join(filter(str.isdigit, os.environ.get("PYTEST_XDIST_WORKER", "")))[:3]
+os.environ.setdefault("REINFORCE_EDU_STUDENT_USER", "reinforce-edu-student-" + hashlib.sha256(
+    os.path.abspath(__file__).encode()).hexdigest()[:6] + _WORKER)
 ROOT = os.geteuid() == 0
 CI = os.environ.get("CI") == "true"
 #: Skipped only off CI: under CI (CI=true, as root) these always run, and fail where root or bubblewrap is missing.
