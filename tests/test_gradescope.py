@@ -24,9 +24,9 @@ from sandbox_helpers import needs_root, write
 
 from reinforce_edu.cli import main as cli_main
 from reinforce_edu.grading import GradeSettings, Limits, grade_class
-from reinforce_edu.grading.batch import load_secret
 from reinforce_edu.grading.exercises import EXERCISES
 from reinforce_edu.grading.gradescope import SECRET_NAME
+from reinforce_edu.grading.official import load_secret
 from reinforce_edu.grading.spec import pick
 
 SOLUTIONS = os.path.join(os.path.dirname(__file__), "solutions")

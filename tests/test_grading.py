@@ -58,7 +58,8 @@ from reinforce_edu.grading.outputs import (
     describe_result,
     format_value,
 )
-from reinforce_edu.grading.sandbox import clean_output, to_plain
+from reinforce_edu.grading.report import clean_output
+from reinforce_edu.grading.sandbox import to_plain
 from reinforce_edu.grading.spec import CHAPTERS
 from reinforce_edu.loss import reinforce_loss as library_loss
 from reinforce_edu.objective import trajectory_surrogate

@@ -21,10 +21,12 @@ import pytest
 from sandbox_helpers import needs_root, solution, triggered, write
 
 from reinforce_edu.grading import GradeSettings, Limits, grade_class, official
-from reinforce_edu.grading.batch import MAX_FILE_BYTES, discover, load_secret, private_copy, report_names
+from reinforce_edu.grading.batch import report_names
 from reinforce_edu.grading.cli import main as grade_main
 from reinforce_edu.grading.exercises import EXERCISES
+from reinforce_edu.grading.files import MAX_FILE_BYTES, discover, private_copy
 from reinforce_edu.grading.flags import scan_submission
+from reinforce_edu.grading.official import load_secret
 from reinforce_edu.grading.report import clean_text, safe_cell
 from reinforce_edu.grading.spec import pick
 
@@ -185,7 +187,7 @@ def test_a_sandbox_that_fails_or_a_file_it_cannot_read_is_a_grader_error_with_no
     row = rows_of(out)["alice"]
     assert row["ex02"] == row["total"] == "" and row["status"].startswith("grader error"), row  # no score, and why
     assert "did not start" in summary.statuses["alice"]
-    import reinforce_edu.grading.batch as batch
+    import reinforce_edu.grading.batch as batch  # where grade_student finds private_copy
 
     def unreadable(folder, copy, required=()):
         raise PermissionError(13, "Permission denied", required and next(iter(required)))

@@ -21,6 +21,9 @@ type, and the arguments the call changed) and ``flag``.
 """
 
 import base64
+import encodings.latin_1  # noqa: F401 - unpickling numpy arrays needs it, and as the student it may be unreadable
+import importlib.machinery
+import importlib.util
 import io
 import json
 import os
@@ -178,8 +181,6 @@ def _address_space() -> int:
 
 
 def _installed(name: str) -> bool:
-    import importlib.util
-
     try:
         return importlib.util.find_spec(name) is not None
     except (ImportError, ValueError):
@@ -208,8 +209,6 @@ class Guard:
         self.package_parent, self.ours, self.seen = package_parent, 0, set()
 
     def install(self) -> None:
-        import importlib.machinery
-
         guard = self
 
         class Finder:
@@ -341,8 +340,6 @@ def serve(request_fd: int, reply_fd: int, output_fd: int, load, names, limits: L
     os.closerange(5, 1 << 16)
     os.lseek(1, 0, os.SEEK_END)
     try:
-        import encodings.latin_1  # noqa: F401 - unpickling numpy arrays needs it; as the student it may be unreadable
-
         confine(limits, seccomp, drop, torch)
         namespace = os.readlink("/proc/self/ns/pid") if os.path.exists("/proc/self/ns/pid") else None
     except BaseException as error:  # never run student code unconfined
@@ -424,8 +421,6 @@ def _changed(before: dict, after: dict) -> list[str]:
 
 def load_file(path: str, names) -> dict:
     """Import the submission at ``path`` as module ``submission``, its folder first on ``sys.path``."""
-    import importlib.util
-
     path = os.path.abspath(path)
     if os.path.dirname(path) not in sys.path:
         sys.path.insert(0, os.path.dirname(path))

@@ -27,11 +27,11 @@ import os
 import sys
 import time
 
-from .batch import fingerprint, grade_class, load_secret
+from .batch import grade_class
 from .engine import GradeSettings
 from .exercises import EXERCISES
 from .grader import grade_paths
-from .official import batch_mode
+from .official import batch_mode, fingerprint, load_secret
 from .report import gradescope_results, summary_table, total_line, write_json
 from .sandbox import Limits
 from .spec import pick

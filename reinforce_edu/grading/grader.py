@@ -27,53 +27,27 @@ state is never touched by the student's code.  This needs ``os.fork``
 
 Batches (one folder per student, the Gradescope bundle) are in
 :mod:`reinforce_edu.grading.batch`; a folder given here is read by the same
-discovery rule (:func:`~reinforce_edu.grading.batch.discover`).
+discovery rule (:func:`~reinforce_edu.grading.files.discover`).
 """
 
 from __future__ import annotations
 
 import functools
 import os
-import re
 import shutil
 import time
 import types
 from typing import Callable, Iterable, Sequence
 
-from .batch import batch_folder, discover, fingerprint, private_copy
 from .domains import generate
 from .engine import FAILED, CheckResult, GradeSettings, run_checks, with_types
 from .exercises import EXERCISES
+from .files import batch_folder, discover, exercise_for_file, private_copy
 from .flags import library_targets, scan_submission
-from .official import PRACTICE_LINE, Sandboxing, is_root, root_practice_mode, student_account
+from .official import PRACTICE_LINE, Sandboxing, fingerprint, is_root, root_practice_mode, student_account
 from .report import Report
 from .sandbox import FileTarget, FunctionsTarget, Limits, Sandbox, modules_of
 from .spec import Exercise, pick
-
-_NUMBERED = re.compile(r"^ex(\d{1,2})(?:_|$)")
-
-
-def exercise_for_file(path: str) -> Exercise:
-    """The exercise a file named on the command line belongs to, from its name.
-
-    ``ex03_trajectory_probability.py``, ``ex03.py``, ``ex3_mine.py`` and
-    ``trajectory_probability.py`` all name exercise 3.  In a folder only the
-    starter's exact name counts (:func:`reinforce_edu.grading.batch.discover`).
-    """
-    stem = os.path.splitext(os.path.basename(path))[0]
-    match = _NUMBERED.match(stem)
-    if match:
-        number = int(match.group(1))
-        for exercise in EXERCISES:
-            if exercise.number == number:
-                return exercise
-    try:
-        return pick(EXERCISES, stem)
-    except ValueError:
-        pass
-    names = ", ".join(e.filename for e in EXERCISES)
-    raise ValueError(f"cannot tell which exercise {path!r} is from its name; name it like the starter files ({names}) "
-                     "or pass --exercise")
 
 
 def grade_file(path: str, exercise: Exercise | str | None = None, settings: GradeSettings | None = None,

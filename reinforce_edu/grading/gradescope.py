@@ -49,10 +49,11 @@ import time
 import zipfile
 from typing import Sequence
 
-from .batch import Discovery, _student_timeout, batch_folder, discover, fingerprint, grade_student, load_secret
+from .batch import _student_timeout, grade_student
 from .engine import GradeSettings
 from .exercises import EXERCISES
-from .official import batch_mode
+from .files import Discovery, batch_folder, discover
+from .official import batch_mode, fingerprint, load_secret
 from .report import write_json
 from .sandbox import Limits
 from .spec import Exercise, pick

@@ -28,6 +28,7 @@ process.  A single practice file is forked (:mod:`reinforce_edu.grading.sandbox`
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
 import pwd
 import re
@@ -201,6 +202,24 @@ class Sandboxing:
         if self.official and self.tool != "bwrap" and _sweepable_uid(self.uid):
             _remove_files_of(self.uid)
         return len({pid for pid, _ in alive})
+
+
+def load_secret(path: str) -> bytes:
+    """The course secret in ``path`` (hex text as ``reinforce-edu gradescope`` writes it, or raw bytes)."""
+    with open(path, "rb") as stream:
+        data = stream.read(4096)
+    try:
+        secret = bytes.fromhex(data.decode("ascii").strip())
+    except (UnicodeDecodeError, ValueError):
+        secret = data
+    if len(secret) < 16:
+        raise ValueError(f"the secret in {path!r} has {len(secret)} bytes; a course secret needs at least 16")
+    return secret
+
+
+def fingerprint(secret: bytes) -> str:
+    """A short public name of a secret (the first 12 hex digits of its SHA-256), to tell secrets apart."""
+    return hashlib.sha256(secret).hexdigest()[:12]
 
 
 # ------------------------------------------------------------------ choosing the mode

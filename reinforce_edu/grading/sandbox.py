@@ -47,7 +47,6 @@ from typing import Any, Callable
 
 from . import child
 from .child import Limits, to_plain  # noqa: F401 - re-exported: the engine and the tests use them from here
-from .report import clean_output  # noqa: F401 - re-exported
 
 #: Seconds the sandbox may take to start and to import what the grader's arguments need (not the student's time).
 BOOT_TIMEOUT = 120.0
