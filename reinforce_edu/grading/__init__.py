@@ -27,11 +27,13 @@ module             idea
 ``engine``         running checks, shrinking, recognising mistakes
 ``child``          the student's process: hard limits, seccomp, the guard, serving calls
 ``sandbox``        the grader's side of it: fork or sandbox, deadlines, kill
-``official``       how it is contained: bubblewrap, the student account, the sweep
+``official``       how it is contained: bubblewrap, the student account, the sweep,
+                   the secret
 ``flags``          the library's own implementations, the static scan
+``files``          the student's files: the one discovery rule, private copies
 ``grader``         grading files, folders, function objects (``check(key, function)``
                    in a notebook)
-``batch``          one grade per folder: the discovery rule, private copies, a class
+``batch``          a class at once: a fresh grader per student, CSVs and feedback
 ``report``         the text table, Gradescope's results.json, CSV, safe text
 ``gradescope``     the autograder zip and its run
 ``cli``            the ``grade`` command
