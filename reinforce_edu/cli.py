@@ -12,8 +12,12 @@ next to the optimum from value iteration::
 Options left out take the world's recommended settings
 (:func:`reinforce_edu.trainer.recommended_config`); the settings used are printed.
 
-``reinforce-edu grade ...`` is the grader's subcommand, added by
-:func:`reinforce_edu.grading.cli.add_parser`.
+``reinforce-edu grade ...`` is the grader's subcommand, configured by
+:func:`reinforce_edu.grading.cli.configure`.
+
+Each subcommand imports what it needs when it is parsed, and nothing before: ``reinforce-edu grade`` loads the
+grading package only (no torch, no gymnasium: ``tests/test_cli.py`` checks ``sys.modules``), ``reinforce-edu
+train`` the trainers.
 """
 
 from __future__ import annotations
@@ -26,13 +30,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .baselines import BASELINES
-from .grading.cli import add_parser as add_grading_parser
-from .grading.gradescope import add_parser as add_gradescope_parser
-from .gym_training import BACKENDS, DEFAULT_BACKEND, train_gymnasium
 from .gymnasium_grid import GYMNASIUM_WORLDS
-from .policy_models import POLICY_KINDS
-from .reinforce import train_notes_loop
-from .trainer import make_config, recommended_config, train
 from .worlds import WORLD_NAMES
 
 TRAINERS = ("batched", "notes")
@@ -96,13 +94,15 @@ _hidden_sizes = argument_type(_sizes, lambda v: bool(v) and min(v) >= 1,
                               shown=lambda text, value: repr(text))
 
 
-def add_train_parser(subparsers) -> argparse.ArgumentParser:
-    """The ``train`` subcommand."""
-    parser = subparsers.add_parser(
-        "train", help="train a policy with REINFORCE and score it exactly",
-        description="Train a softmax policy with REINFORCE on a named world, print it as arrows on the grid, "
-                    "and compare its exact expected return with the optimum from value iteration. Options left "
-                    "out take the world's recommended settings.",
+def configure_train(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options of the ``train`` subcommand (this imports the trainers, hence torch)."""
+    from .gym_training import BACKENDS, DEFAULT_BACKEND  # the trainers need torch: only `train` imports them
+    from .policy_models import POLICY_KINDS  # torch, as above
+
+    parser.description = (
+        "Train a softmax policy with REINFORCE on a named world, print it as arrows on the grid, and compare its "
+        "exact expected return with the optimum from value iteration. Options left out take the world's "
+        "recommended settings."
     )
     parser.add_argument("--world", default="figure1", choices=WORLD_NAMES, help="where to train (default figure1)")
     parser.add_argument("--trainer", default="batched", choices=TRAINERS,
@@ -179,6 +179,10 @@ def _describe(config, trainer: str) -> str:
 
 def run_train(args: argparse.Namespace) -> int:
     """Train, print the policy and its exact score, save the plots asked for."""
+    from .gym_training import train_gymnasium  # torch: only `train` imports the trainers
+    from .reinforce import train_notes_loop  # torch, as above
+    from .trainer import make_config, recommended_config, train  # torch, as above
+
     options = _overrides(args)
     if args.trainer == "notes":
         episodes = args.episodes or 10_000
@@ -232,21 +236,62 @@ def run_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_grade_parser(subparsers) -> None:
-    """Register ``grade``: the grader's own subcommand (:func:`reinforce_edu.grading.cli.add_parser`)."""
-    add_grading_parser(subparsers)
+def configure_grade(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options of ``grade``: the grader's own (:func:`reinforce_edu.grading.cli.configure`)."""
+    from .grading.cli import DESCRIPTION, configure  # the grading package only (hypothesis, no torch)
+
+    parser.description = DESCRIPTION
+    return configure(parser)
+
+
+def configure_gradescope(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options of ``gradescope``: :func:`reinforce_edu.grading.gradescope.add_parser` fills this parser."""
+    from .grading.gradescope import add_parser  # the grading package only, as for `grade`
+
+    class _This:  # the subparsers object add_parser expects, handing it the parser that already exists
+        @staticmethod
+        def add_parser(name: str, **kwargs) -> argparse.ArgumentParser:
+            parser.description = kwargs.get("description", parser.description)
+            return parser
+
+    return add_parser(_This)
+
+
+class LazyParser(argparse.ArgumentParser):
+    """A subcommand's parser whose options (and the imports they need) are added when it is parsed.
+
+    ``reinforce-edu --help`` lists the subcommands from their one-line help alone, and ``reinforce-edu grade``
+    never runs ``train``'s imports: ``configure(parser)`` runs once, on the first parse.
+    """
+
+    def __init__(self, *args, configure: Callable[[argparse.ArgumentParser], Any] | None = None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._configure = configure
+
+    def parse_known_args(self, args=None, namespace=None):
+        if self._configure is not None:
+            configure, self._configure = self._configure, None
+            configure(self)
+        return super().parse_known_args(args, namespace)
+
+
+#: The subcommands: name, one-line help, the function that adds its options.
+SUBCOMMANDS = (
+    ("train", "train a policy with REINFORCE and score it exactly", configure_train),
+    ("grade", "grade exercise files (see exercises/README.md)", configure_grade),
+    ("gradescope", "write a Gradescope autograder zip (see exercises/README.md)", configure_gradescope),
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``reinforce-edu`` argument parser with its subcommands."""
+    """The ``reinforce-edu`` argument parser with its subcommands (each configured when it is parsed)."""
     parser = argparse.ArgumentParser(
         prog="reinforce-edu", description="REINFORCE from the ground up: train policies, grade exercises.",
     )
-    subparsers = parser.add_subparsers(dest="command", metavar="command")
+    subparsers = parser.add_subparsers(dest="command", metavar="command", parser_class=LazyParser)
     subparsers.required = True
-    add_train_parser(subparsers)
-    add_grade_parser(subparsers)
-    add_gradescope_parser(subparsers)
+    for name, summary, configure in SUBCOMMANDS:
+        subparsers.add_parser(name, help=summary, configure=configure)
     return parser
 
 

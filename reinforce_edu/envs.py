@@ -28,37 +28,38 @@ from .mdp import TabularMDP, as_mdp
 from .sampling import sample_actions
 from .validation import check_positive_int
 
-try:  # gymnasium is optional: an extra, not a dependency
-    import gymnasium as _gym
-    from gymnasium.spaces import Discrete
 
-    _EnvBase: Any = _gym.Env
-except ImportError:  # pragma: no cover - exercised only without gymnasium
-    _gym = None
-    _EnvBase = object
+class _Discrete:
+    """Minimal stand-in for ``gymnasium.spaces.Discrete`` (``n`` values ``0 .. n - 1``) when gymnasium is absent."""
 
-    class Discrete:  # type: ignore[no-redef]
-        """Minimal stand-in for ``gymnasium.spaces.Discrete`` (``n`` values ``0 .. n - 1``)."""
+    def __init__(self, n: int, seed: int | None = None):
+        self.n = int(n)
+        self.start = 0
+        self._rng = np.random.default_rng(seed)
 
-        def __init__(self, n: int, seed: int | None = None):
-            self.n = int(n)
-            self.start = 0
-            self._rng = np.random.default_rng(seed)
+    def sample(self) -> int:
+        return int(self._rng.integers(self.n))
 
-        def sample(self) -> int:
-            return int(self._rng.integers(self.n))
+    def contains(self, x) -> bool:
+        return isinstance(x, (int, np.integer)) and 0 <= int(x) < self.n
 
-        def contains(self, x) -> bool:
-            return isinstance(x, (int, np.integer)) and 0 <= int(x) < self.n
+    def seed(self, seed: int | None = None) -> None:
+        self._rng = np.random.default_rng(seed)
 
-        def seed(self, seed: int | None = None) -> None:
-            self._rng = np.random.default_rng(seed)
-
-        def __repr__(self) -> str:
-            return f"Discrete({self.n})"
+    def __repr__(self) -> str:
+        return f"Discrete({self.n})"
 
 
-class TabularEnv(_EnvBase):
+def _gymnasium():
+    """``gymnasium``, or ``None`` when it is not installed (the environment then works without it)."""
+    try:
+        import gymnasium  # optional (the gym extra), and imported only when an environment is first asked for
+    except ModuleNotFoundError:
+        return None
+    return gymnasium
+
+
+class _TabularEnv:
     """A Gymnasium environment that samples from a :class:`TabularMDP`.
 
     Equation ``eq-mdp-step``.
@@ -87,8 +88,9 @@ class TabularEnv(_EnvBase):
         if render_mode not in (None, "ansi"):
             raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
         self.render_mode = render_mode
-        self.observation_space = Discrete(self.mdp.n_states)
-        self.action_space = Discrete(self.mdp.n_actions)
+        discrete = _gym.spaces.Discrete if _gym is not None else _Discrete
+        self.observation_space = discrete(self.mdp.n_states)
+        self.action_space = discrete(self.mdp.n_actions)
         self._initial_cdf = np.cumsum(self.mdp.initial)
         self._state: int | None = None
         self._steps = 0
@@ -139,8 +141,30 @@ class TabularEnv(_EnvBase):
 #: made this way has a ``spec``, which ``gymnasium.utils.env_checker.check_env``
 #: needs to check the render modes.
 TABULAR_ENV_ID = "reinforce_edu/Tabular-v0"
-if _gym is not None and TABULAR_ENV_ID not in _gym.registry:
-    _gym.register(id=TABULAR_ENV_ID, entry_point="reinforce_edu.envs:TabularEnv")
+
+_gym: Any = None  # gymnasium once TabularEnv has been built with it
+
+
+def _build_tabular_env() -> type:
+    """The class :class:`TabularEnv`: a ``gymnasium.Env`` when gymnasium is installed (and the id
+    :data:`TABULAR_ENV_ID` registered), a plain class with the same methods otherwise."""
+    global _gym
+    _gym = _gymnasium()
+    bases = (_TabularEnv,) if _gym is None else (_TabularEnv, _gym.Env)
+    namespace = {"__module__": __name__, "__doc__": _TabularEnv.__doc__, "__qualname__": "TabularEnv"}
+    cls = type("TabularEnv", bases, namespace)
+    if _gym is not None and TABULAR_ENV_ID not in _gym.registry:
+        _gym.register(id=TABULAR_ENV_ID, entry_point="reinforce_edu.envs:TabularEnv")
+    return cls
+
+
+def __getattr__(name: str):
+    """``TabularEnv`` is built on first use, so that importing this module does not import gymnasium."""
+    if name == "TabularEnv":
+        cls = _build_tabular_env()
+        globals()["TabularEnv"] = cls
+        return cls
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass(frozen=True)

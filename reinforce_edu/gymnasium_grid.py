@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from .extras import require
 from .gridworld import grid_text
 from .mdp import TabularMDP
 from .validation import check_choice
@@ -39,14 +40,7 @@ GYMNASIUM_WORLDS = ("FrozenLake-v1", "CliffWalking-v1")
 
 def require_gymnasium():
     """Import and return ``gymnasium``, or raise an ``ImportError`` that says how to install it."""
-    try:
-        import gymnasium  # optional dependency: only the Gymnasium worlds need it
-    except ImportError:
-        raise ImportError(
-            "this needs the optional dependency gymnasium; install it with "
-            "pip install 'reinforce-edu[gym]' (or pip install gymnasium)"
-        ) from None
-    return gymnasium
+    return require("gymnasium", "gym")  # optional dependency: only the Gymnasium worlds need it
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,13 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import torch
+
+from .extras import require
+
+try:
+    import torch
+except ModuleNotFoundError:  # the torch extra
+    torch = require("torch", "torch")
 
 from .baselines import (
     StateValueBaseline,

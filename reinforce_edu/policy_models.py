@@ -46,9 +46,15 @@ from abc import ABCMeta, abstractmethod
 from typing import Any, Sequence
 
 import numpy as np
-import torch
-import torch.nn.functional as F
-from torch import nn
+
+from .extras import require
+
+try:
+    import torch
+    import torch.nn.functional as F
+    from torch import nn
+except ModuleNotFoundError:  # the torch extra
+    require("torch", "torch")
 
 from .mdp import as_mdp
 

@@ -45,9 +45,15 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import torch
 
-from .envs import TabularEnv
+from .extras import require
+
+try:
+    import torch
+except ModuleNotFoundError:  # the torch extra
+    torch = require("torch", "torch")
+
+from . import envs
 from .policy_models import POLICY_KINDS, PolicyModel, TabularSoftmaxPolicy, make_policy
 from .runs import (
     Recorder,
@@ -168,7 +174,7 @@ def train_notes_loop(
     gamma = config.gamma
     world, mdp = resolve_world(world)
     log = NotesLoopLog(world, mdp, config, policy)
-    env = TabularEnv(world, max_steps=max_steps)  # speaks the Gymnasium API
+    env = envs.TabularEnv(world, max_steps=max_steps)  # the Gymnasium API (gymnasium is optional)
     policy = make_policy(world, config.model, seed=seed) if policy is None else policy  # state -> action logits
     optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
     generator = torch.Generator().manual_seed(seed)  # the randomness of the sampled actions

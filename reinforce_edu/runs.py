@@ -32,8 +32,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import torch
-from tqdm import tqdm
+
+from .extras import require
+
+try:
+    import torch
+    from tqdm import tqdm
+except ModuleNotFoundError as missing:  # the torch extra (tqdm comes with it)
+    require(missing.name, "torch")
 
 from .mdp import TabularMDP
 from .policy_models import PolicyModel, greedy_path

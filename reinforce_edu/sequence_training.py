@@ -35,8 +35,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import torch
-from torch import nn
+
+from .extras import require
+
+try:
+    import torch
+    from torch import nn
+except ModuleNotFoundError:  # the torch extra
+    require("torch", "torch")
 
 from .group_estimators import ESTIMATORS, get_estimator, group_advantages
 from .mdp import TabularMDP

@@ -53,7 +53,13 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
-import torch
+
+from .extras import require
+
+try:
+    import torch
+except ModuleNotFoundError:  # the torch extra
+    torch = require("torch", "torch")
 
 from .baselines import BASELINES, StateValueBaseline
 from .loss import baseline_targets, batch_baseline, weighted_loss, weights_from_returns

@@ -1,7 +1,9 @@
 """Tests of the reinforce-edu command line (reinforce_edu.cli and python -m reinforce_edu)."""
 
 import runpy
+import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -98,3 +100,38 @@ def test_python_dash_m_runs_the_same_command(monkeypatch, capsys):
     assert exit_info.value.code == 0
     out = capsys.readouterr().out
     assert "--episodes-per-update" in out and "--trainer {batched,notes}" in out
+
+
+_LOADED_AFTER = r"""
+import contextlib, io, sys
+from reinforce_edu.cli import main
+
+def heavy():
+    return sorted({name.split(".")[0] for name in sys.modules} & {"torch", "gymnasium"})
+
+with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):
+    main(["grade", "--help"])
+print("after grade --help:", heavy())
+with contextlib.redirect_stdout(io.StringIO()) as out:
+    code = main(["grade", sys.argv[1]])
+assert code == 0 and "all checks pass" in out.getvalue(), out.getvalue()
+print("after grading:", heavy())
+"""
+
+
+def test_grade_imports_neither_torch_nor_gymnasium():
+    """``reinforce-edu grade --help``, then grading a correct torch-free solution in the same interpreter, leave
+    torch and gymnasium out of ``sys.modules`` (a fresh interpreter, so that nothing else has imported them)."""
+    solution = Path(__file__).resolve().parent / "solutions" / "ex02_returns.py"
+    run = subprocess.run([sys.executable, "-c", _LOADED_AFTER, str(solution)], capture_output=True, text=True,
+                         timeout=240)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.splitlines() == ["after grade --help: []", "after grading: []"], run.stdout
+
+
+def test_the_command_line_imports_no_subcommand_until_one_is_parsed():
+    run = subprocess.run([sys.executable, "-c", "import sys, reinforce_edu.cli as cli; cli.build_parser(); "
+                          "print(sorted({m.split('.')[0] for m in sys.modules} & {'torch', 'hypothesis'}))"],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "[]"

@@ -29,6 +29,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "reinforce_edu"
 LAYERS: dict[str, int] = {
     # 1. data model
     "validation": 0,
+    "extras": 0,  # require(module, extra): the optional parts and their pip commands
     "mdp": 1,
     "returns": 1,
     "sequences": 1,
@@ -68,10 +69,12 @@ LAYERS: dict[str, int] = {
     "__main__": 4,
 }
 
-#: Third-party modules that may be imported inside a function (an optional dependency, or a heavy one that a
-#: torch-free or matplotlib-free path must not pay for); each such import carries a comment saying why.
+#: Third-party modules that may be imported inside a function (an optional dependency, an extra of pyproject.toml:
+#: reinforce_edu/extras.py, or a heavy one that a torch-free or matplotlib-free path must not pay for); each such
+#: import carries a comment saying why.
 OPTIONAL_IMPORTS = {
     "gymnasium", "torch", "matplotlib", "tqdm", "trl", "transformers", "tokenizers", "datasets", "IPython", "numba",
+    "sympy", "hypothesis",
 }
 #: Standard-library modules that exist on POSIX only (the grader's sandbox imports them where it needs them).
 POSIX_ONLY = {"fcntl", "resource", "ctypes"}  # ctypes: prctl, a Linux call

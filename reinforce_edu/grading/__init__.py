@@ -37,6 +37,13 @@ they live in ``tests/solutions/`` (not installed with the package); see
 ``exercises/README.md`` for how a teacher keeps them private.
 """
 
+from ..extras import require
+
+try:
+    import hypothesis  # noqa: F401 (only its presence is checked here)
+except ModuleNotFoundError:  # the grading extra: the grader runs Hypothesis
+    require("hypothesis", "grading")
+
 from .engine import CheckResult, GradeSettings
 from .exercises import EXERCISES
 from .grader import check, exercise_for_file, grade_class, grade_file, grade_functions, grade_paths

@@ -16,6 +16,13 @@ Every function draws on the ``ax`` you pass or on a new figure with constrained
 layout (:mod:`._axes`), returns what it drew on, and never calls ``plt.show()``.
 """
 
+from ..extras import require
+
+try:
+    import matplotlib  # noqa: F401 (only its presence is checked here)
+except ModuleNotFoundError:  # the plot extra
+    require("matplotlib", "plot")
+
 from .diagrams import (
     BACKWARD_COLOR,
     FORWARD_COLOR,

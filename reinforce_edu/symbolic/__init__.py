@@ -89,6 +89,13 @@ In the book::
     derivation.holds                               # True: SymPy proved the identity
 """
 
+from ..extras import require
+
+try:
+    import sympy  # noqa: F401 (only its presence is checked here)
+except ModuleNotFoundError:  # the symbolic extra
+    require("sympy", "symbolic")
+
 from .derivations import (
     DiscountGap,
     DiscountGapReport,
