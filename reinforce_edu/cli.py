@@ -298,7 +298,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``reinforce-edu`` and ``python -m reinforce_edu``; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)  # a subcommand imports its modules here
+    except ImportError as error:  # an extra it needs is not installed: the message has the pip command
+        print(f"reinforce-edu: error: {error}", file=sys.stderr)
+        return 2
     try:
         return int(args.func(args) or 0)
     except (ValueError, TypeError, ImportError) as error:

@@ -50,6 +50,7 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
+from .extras import require
 from .mdp import TabularMDP, as_mdp
 from .trajectories import ENUMERATION_LIMIT, Trajectory, enumerate_trajectories
 from .validation import check_horizon
@@ -66,9 +67,7 @@ from .values import (
 
 def _torch():
     """The torch module, imported on first use."""
-    import torch  # optional here: only tensor policies and gradients need torch; `import reinforce_edu` must not
-
-    return torch
+    return require("torch", "torch")  # optional here: only tensor policies and gradients need torch
 
 
 def _prepare(world, policy):

@@ -25,38 +25,212 @@ The tests directory is put on ``sys.path`` so that test modules can import
 the shared helpers (``helpers``, ``properties``, ``broken_implementations``; the Hypothesis strategies are
 the public module :mod:`reinforce_edu.strategies`)
 whichever pytest import mode is used.
+
+Tests that need an extra
+------------------------
+Every test is marked with the extras of ``pyproject.toml`` it needs (``torch``, ``plot``, ``symbolic``,
+``grading``, ``gym``, ``llm``: :mod:`reinforce_edu.extras`), read from the imports of its file, followed through
+the test helpers and the package's own modules (:func:`extras_needed`).  So ``pytest -m "not llm"`` leaves out
+the language-model tests, and a contributor who installed only some extras (``pip install -e ".[torch]"
+pytest``) still runs every test whose extras are there: the files that need a missing one are not collected,
+and the run says which, with the pip command.  Under ``CI=true`` nothing is left out: a missing extra is an
+error (CI installs the ``test`` extra, which has them all).
 """
 
 from __future__ import annotations
 
+import ast
+import functools
+import importlib.util
 import os
 import sys
 from pathlib import Path
 
-from hypothesis import HealthCheck, settings
+import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+TESTS = Path(__file__).resolve().parent
+ROOT = TESTS.parent
+sys.path.insert(0, str(TESTS))
+
+from reinforce_edu.extras import EXTRA_OF_MODULE, install_command  # noqa: E402 (after the path is set)
+
+#: Extras a test is marked with (``fast``: the tests of numba's compiled engine; without numba the package runs
+#: its numpy engine, which the other tests exercise).
+TEST_EXTRAS = ("torch", "plot", "symbolic", "grading", "fast", "gym", "llm", "book")
+#: The extra of each optional module a test imports: the package's (reinforce_edu/extras.py), and the book's tools
+#: that the tests of the book's extensions import.
+EXTRA_OF = {**EXTRA_OF_MODULE, "yaml": "book", "sphinx": "book", "docutils": "book", "nbformat": "book",
+            "myst_parser": "book", "myst_nb": "book"}
+
+
+def _source_of(module: str) -> Path | None:
+    """The file of a package module (``reinforce_edu.x``) or a test helper (``helpers``), else ``None``."""
+    parts = module.split(".")
+    if parts[0] == "reinforce_edu":
+        base = ROOT.joinpath(*parts)
+    elif len(parts) == 1 and (TESTS / f"{module}.py").exists():
+        base = TESTS / module
+    else:
+        return None
+    for candidate in (base.with_suffix(".py"), base / "__init__.py"):
+        if candidate.exists():
+            return candidate
+    return None
+
+
+@functools.lru_cache(maxsize=None)
+def _top_level_imports(path: Path) -> tuple[str, ...]:
+    """The modules a file imports at its top (under a top-level ``try`` or ``if`` too), as absolute names."""
+    tree = ast.parse(path.read_text())
+    package = _package_of(path)
+    nodes = list(tree.body)
+    for node in tree.body:
+        if isinstance(node, (ast.If, ast.Try)):
+            nodes.extend(ast.walk(node))
+    found = []
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            found.extend(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                stem = ".".join(base + ([node.module] if node.module else []))
+            else:
+                stem = node.module or ""
+            found.append(stem)
+            found.extend(f"{stem}.{alias.name}" for alias in node.names)  # a submodule imported by name
+    return tuple(found)
+
+
+def _package_of(path: Path) -> str:
+    """The package a file's relative imports start from (``reinforce_edu.grading`` for its modules)."""
+    try:
+        parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    except ValueError:
+        return ""
+    return ".".join(parts if parts[-1] == "__init__" and parts.pop() is not None else parts[:-1])
+
+
+@functools.lru_cache(maxsize=None)
+def extras_needed(path: Path) -> frozenset[str]:
+    """The extras a file needs: those of the optional modules that it, or a package module or test helper it
+    imports (at the top, transitively), imports at the top."""
+    needed, seen, todo = set(), set(), [path]
+    while todo:
+        current = todo.pop()
+        if current in seen:
+            continue
+        seen.add(current)
+        for module in _top_level_imports(current):
+            extra = EXTRA_OF.get(module.split(".")[0])
+            if extra in TEST_EXTRAS:
+                needed.add(extra)
+            source = _source_of(module)
+            if source is not None:
+                todo.append(source)
+                if source.name == "__init__.py" and "." in module:  # a package's modules import it first
+                    todo.append(source)
+            for parent in _parents(module):
+                todo.append(parent)
+    return frozenset(needed)
+
+
+def _parents(module: str) -> list[Path]:
+    """The ``__init__.py`` files Python runs before ``module`` (``reinforce_edu.grading`` for ``...grading.x``)."""
+    parts = module.split(".")
+    found = []
+    for i in range(1, len(parts)):
+        source = _source_of(".".join(parts[:i]))
+        if source is not None and source.name == "__init__.py":
+            found.append(source)
+    return found
+
+
+@functools.lru_cache(maxsize=None)
+def _installed(extra: str) -> bool:
+    return all(importlib.util.find_spec(module) is not None for module, wanted in EXTRA_OF.items() if wanted == extra)
+
+
+def _missing(path: Path) -> list[str]:
+    return sorted(extra for extra in extras_needed(path) if not _installed(extra))
+
+
+def _command(extra: str) -> str:
+    return install_command(extra) if extra != "book" else "pip install -e '.[book]'"
+
+
+_LEFT_OUT: dict[str, list[str]] = {}
+
+
+def pytest_configure(config):
+    for extra in TEST_EXTRAS:
+        config.addinivalue_line("markers", f"{extra}: needs the {extra!r} extra ({_command(extra)})")
+
+
+def pytest_ignore_collect(collection_path, config):
+    """Leave out a file whose extras are not installed (never under ``CI=true``, where that is an error)."""
+    path = Path(collection_path)
+    if path.suffix != ".py" or not path.name.startswith("test_"):
+        return None
+    missing = _missing(path)
+    if not missing:
+        return None
+    if os.environ.get("CI", "").lower() == "true":
+        raise pytest.UsageError(
+            f"{path.name} needs the extras {missing}, which are not installed; CI runs every test: "
+            f"install the test extra (pip install -e \".[test]\")"
+        )
+    _LEFT_OUT[path.name] = missing
+    return True
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark every test with the extras its file needs; leave out (outside CI) a test marked by hand with an extra
+    that is missing (a test whose code imports it inside a function, which the file's imports do not show)."""
+    kept, left_out = [], []
+    for item in items:
+        for extra in sorted(extras_needed(Path(item.fspath))):
+            item.add_marker(getattr(pytest.mark, extra))
+        missing = sorted({mark.name for mark in item.iter_markers() if mark.name in TEST_EXTRAS}
+                         - {extra for extra in TEST_EXTRAS if _installed(extra)})
+        if not missing:
+            kept.append(item)
+            continue
+        if os.environ.get("CI", "").lower() == "true":
+            raise pytest.UsageError(f"{item.nodeid} needs the extras {missing}, which are not installed")
+        left_out.append(item)
+        _LEFT_OUT[item.nodeid] = missing
+    if left_out:
+        config.hook.pytest_deselected(items=left_out)
+        items[:] = kept
+
+
+def pytest_report_header(config):
+    missing = [extra for extra in TEST_EXTRAS if not _installed(extra)]
+    if missing:
+        commands = "; ".join(_command(extra) for extra in missing)
+        return [f"extras not installed: {missing}: the tests that need them are not collected ({commands})"]
+    return None
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Say which test files were left out for a missing extra (read from the files, so that it also holds when
+    pytest-xdist's workers did the collecting)."""
+    left_out = {path.name: _missing(path) for path in sorted(TESTS.glob("test_*.py")) if _missing(path)}
+    left_out.update(_LEFT_OUT)
+    if left_out:
+        terminalreporter.section("not run: the extras they need are not installed (pip install -e '.[test]')")
+        for name, missing in sorted(left_out.items()):
+            terminalreporter.line(f"{name}: needs {', '.join(missing)}")
+
+
+try:
+    from hypothesis import HealthCheck, settings
+except ModuleNotFoundError:  # the grading extra is not installed: the tests that need Hypothesis are left out
+    settings = None
 
 #: Upper bound on the examples a test runs under any registered profile (the statistical budget assumes it).
 MAX_EXAMPLES_ANY_PROFILE = 1000
-
-settings.register_profile(
-    "ci",
-    derandomize=True,
-    max_examples=30,
-    deadline=None,
-    print_blob=True,
-    database=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
-settings.register_profile(
-    "thorough",
-    derandomize=False,
-    max_examples=MAX_EXAMPLES_ANY_PROFILE,
-    deadline=None,
-    print_blob=True,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
 
 PROFILES = ("ci", "thorough")
 _requested = os.environ.get("REINFORCE_EDU_HYPOTHESIS_PROFILE") or os.environ.get("HYPOTHESIS_PROFILE") or "ci"
@@ -65,4 +239,22 @@ if _requested not in PROFILES:
         f"unknown Hypothesis profile {_requested!r} (from REINFORCE_EDU_HYPOTHESIS_PROFILE / HYPOTHESIS_PROFILE); "
         f"valid profiles are {PROFILES}"
     )
-settings.load_profile(_requested)
+if settings is not None:
+    settings.register_profile(
+        "ci",
+        derandomize=True,
+        max_examples=30,
+        deadline=None,
+        print_blob=True,
+        database=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
+    settings.register_profile(
+        "thorough",
+        derandomize=False,
+        max_examples=MAX_EXAMPLES_ANY_PROFILE,
+        deadline=None,
+        print_blob=True,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
+    settings.load_profile(_requested)

@@ -9,6 +9,10 @@ import pytest
 
 from reinforce_edu.cli import build_parser, main
 
+# train needs the torch extra and grade the grading extra; the file imports neither (the command line imports each
+# subcommand when it is parsed), so the marks are given here.
+pytestmark = [pytest.mark.torch, pytest.mark.grading]
+
 
 def test_train_prints_the_policy_and_its_exact_score(tmp_path, capsys):
     curve, actions = tmp_path / "curve.png", tmp_path / "actions.png"

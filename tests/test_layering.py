@@ -17,6 +17,7 @@ inside a function without a reason.  ``python tests/test_layering.py`` prints th
 from __future__ import annotations
 
 import ast
+import functools
 import subprocess
 import sys
 from pathlib import Path
@@ -91,8 +92,14 @@ def module_name(path: Path) -> str:
     return ".".join(parts)
 
 
+@functools.lru_cache(maxsize=None)
+def _modules() -> tuple[tuple[str, Path], ...]:
+    return tuple((module_name(path), path) for path in sorted(PACKAGE.rglob("*.py")) if module_name(path))
+
+
 def modules() -> dict[str, Path]:
-    return {module_name(path): path for path in sorted(PACKAGE.rglob("*.py")) if module_name(path)}
+    """Every module of the package by name (read once per test session)."""
+    return dict(_modules())
 
 
 def _resolve(current: str, is_package: bool, node: ast.ImportFrom) -> list[str]:
@@ -113,6 +120,7 @@ def _resolve(current: str, is_package: bool, node: ast.ImportFrom) -> list[str]:
     return [t for t in targets if t != current]
 
 
+@functools.lru_cache(maxsize=None)
 def imports_of(name: str, path: Path) -> list[tuple[str, ast.stmt, bool]]:
     """``(target, node, at_top)`` for every import in a module; ``target`` is a package module or a
     third-party top-level name; ``at_top`` is False for an import inside a function or class body."""
@@ -265,12 +273,19 @@ def test_the_layering_test_sees_a_circle_and_an_upward_arrow():
     assert layer("trainer") > layer("values")
 
 
+@functools.lru_cache(maxsize=None)
+def _loaded_by_import() -> frozenset[str]:
+    """The top-level modules in ``sys.modules`` after ``import reinforce_edu`` in a fresh interpreter."""
+    code = "import sys, reinforce_edu; print(' '.join(sorted({name.split('.')[0] for name in sys.modules})))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return frozenset(out.split())
+
+
 @pytest.mark.parametrize("heavy", HEAVY_MODULES)
 def test_import_is_light(heavy):
     """``import reinforce_edu`` loads the exact core only (none of the HEAVY_MODULES: torch, numba, ...)."""
-    code = f"import sys, reinforce_edu; print({heavy!r} in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
-    assert out == "False", f"import reinforce_edu imported {heavy}"
+    assert "numpy" in _loaded_by_import()  # the fresh interpreter did import the package
+    assert heavy not in _loaded_by_import(), f"import reinforce_edu imported {heavy}"
 
 
 def test_top_level_names_exist_and_are_exactly_all():

@@ -32,7 +32,7 @@ from reinforce_edu.sampling import (
 from reinforce_edu.trajectories import DEFAULT_MAX_STEPS, Trajectory, check_trajectory, trajectory_probability
 
 
-@pytest.fixture(autouse=True, params=["compiled", "numpy"])
+@pytest.fixture(autouse=True, params=[pytest.param("compiled", marks=pytest.mark.fast), "numpy"])
 def engine(request, monkeypatch):
     """Run the test with the compiled step loop, then with the numpy path (numba made unavailable)."""
     if request.param == "numpy":

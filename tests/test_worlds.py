@@ -23,6 +23,7 @@ def test_a_grid_world_name_resolves_to_the_world_and_its_mdp(name):
     np.testing.assert_array_equal(mdp.transitions, WORLDS[name]().to_mdp().transitions)
 
 
+@pytest.mark.gym
 @pytest.mark.parametrize("name", GYMNASIUM_WORLDS)
 def test_a_gymnasium_name_resolves_to_a_gymnasium_grid(name):
     world, mdp = resolve_world(name)
