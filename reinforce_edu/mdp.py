@@ -47,6 +47,9 @@ from typing import Any, Sequence
 import numpy as np
 import scipy.sparse as sp
 
+# The graph searches on an MDP's support live in reachability; re-exported here, where the book's chapter 8 imports
+# reachable_states from.
+from .reachability import describe_loop, non_terminating_states, reachable_states  # noqa: F401
 from .validation import check_gamma
 
 #: Tolerance for "a row of probabilities sums to one".
@@ -813,80 +816,3 @@ def as_mdp(world: Any) -> TabularMDP:
     if callable(to_mdp):
         return to_mdp()
     raise TypeError(f"expected a TabularMDP or a GridWorld, got {type(world).__name__}")
-
-
-def _reach(sources_of_edges: np.ndarray, targets: np.ndarray, start: np.ndarray, expand: np.ndarray) -> np.ndarray:
-    """States reachable along the edges ``sources_of_edges[i] -> targets[i]`` from the ``start`` mask, leaving only
-    ``expand`` states.
-
-    A breadth-first search, one frontier at a time; each level is one vectorised gather over the edge list.
-    """
-    reached = start.copy()
-    frontier = start & expand
-    while frontier.any():
-        new = np.zeros_like(reached)
-        new[targets[frontier[sources_of_edges]]] = True
-        new &= ~reached
-        reached |= new
-        frontier = new & expand
-    return reached
-
-
-def reachable_states(
-    mdp: TabularMDP, policy: np.ndarray, sources: Sequence[int] | np.ndarray | None = None
-) -> np.ndarray:
-    """Boolean mask of the states reachable with positive probability from ``sources``.
-
-    ``sources`` defaults to the support of the start distribution.  A policy
-    only moves through actions it gives positive probability.
-    """
-    start = np.zeros(mdp.n_states, dtype=bool)
-    start[np.flatnonzero(mdp.initial > 0) if sources is None else np.asarray(list(sources), dtype=np.int64)] = True
-    return _reach(*mdp.support_edges(policy), start, ~mdp.terminal)
-
-
-def non_terminating_states(mdp: TabularMDP, policy: np.ndarray) -> np.ndarray:
-    """Mask of non-terminal states from which the policy fails to terminate with probability 1.
-
-    In a finite Markov chain an episode started in ``s`` ends with probability
-    one exactly when every state reachable from ``s`` can itself reach a
-    terminal state.  We compute the states that *cannot* reach a terminal
-    (``stuck``), then every state that can reach a stuck state.
-    """
-    sources, targets = mdp.support_edges(policy)
-    out_of_live = ~mdp.terminal[sources]  # an episode stops in a terminal: no edge leaves one
-    sources, targets = sources[out_of_live], targets[out_of_live]
-    everywhere = np.ones(mdp.n_states, dtype=bool)
-    # States that can reach a terminal: backward search from the terminals (edges reversed).
-    can_finish = _reach(targets, sources, mdp.terminal.copy(), everywhere)
-    stuck = ~can_finish
-    # States that can reach a stuck state never finish for sure.
-    doomed = _reach(targets, sources, stuck, everywhere)
-    return doomed & ~mdp.terminal
-
-
-def describe_loop(mdp: TabularMDP, policy: np.ndarray, start: int) -> str:
-    """A readable cycle the policy can follow forever from ``start`` (for error messages)."""
-    doomed = non_terminating_states(mdp, policy)
-    matrix = mdp.transition_matrix
-    path = [start]
-    seen = {start: 0}
-    state = start
-    while True:
-        options = [
-            (a, s_next)
-            for a in np.flatnonzero(policy[state] > 0)
-            for s_next in matrix.indices[matrix.indptr[state * mdp.n_actions + a]:
-                                         matrix.indptr[state * mdp.n_actions + a + 1]]
-            if doomed[s_next]
-        ]
-        if not options:  # cannot happen for a doomed state, but never loop forever
-            break
-        action, state = int(options[0][0]), int(options[0][1])
-        path.append(f"--{mdp.action_names[action]}-->")
-        if state in seen:
-            path.append(state)
-            break
-        seen[state] = len(path)
-        path.append(state)
-    return " ".join(mdp.state_names[p] if isinstance(p, int) else p for p in path)

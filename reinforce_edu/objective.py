@@ -48,20 +48,14 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import scipy.sparse as sp
 
+from .arrays import checked_policy, constant, is_tensor
 from .mdp import TabularMDP, as_mdp
+from .occupancy import expected_visits
+from .operators import transition_operators
 from .trajectories import ENUMERATION_LIMIT, Trajectory, enumerate_trajectories
 from .validation import check_horizon
-from .values import (
-    checked_policy,
-    is_tensor,
-    live_policy_matrix,
-    policy_evaluation,
-    solvable_states,
-    solve_on_states,
-    transition_operators,
-)
+from .values import policy_evaluation, solvable_states
 
 
 def _torch():
@@ -75,12 +69,6 @@ def _prepare(world, policy):
     """The MDP, the checked policy (kept as a tensor when it is one, for autograd) and its array module."""
     mdp = as_mdp(world)
     return mdp, checked_policy(mdp, policy), (_torch() if is_tensor(policy) else np)
-
-
-def _constant(xp, array: np.ndarray, like):
-    if xp is np:
-        return np.asarray(array, dtype=np.float64)
-    return xp.tensor(np.array(array), dtype=like.dtype, device=like.device)
 
 
 def _policy_log_policy(xp, policy):
@@ -117,7 +105,7 @@ def expected_return(world, policy, horizon: int | None = None):
         what = "expected_return with gamma = 1 and no horizon" if mdp.gamma == 1.0 else None
         states = solvable_states(mdp, policy, what)
     values = policy_evaluation(mdp, policy, horizon, states=states)
-    result = (_constant(xp, mdp.initial, policy) * values).sum()
+    result = (constant(xp, mdp.initial, policy) * values).sum()
     return float(result) if xp is np else result
 
 
@@ -162,44 +150,31 @@ def _surrogate_dp(mdp: TabularMDP, sampling, weighted_log_policy, horizon: int |
     """
     weight = mdp.gamma if gamma_t else 1.0
     n_states, n_actions = mdp.n_states, mdp.n_actions
-    forward, backward = transition_operators(mdp, sampling)  # P (S*A, S) and P^T (S, S*A), sparse for numpy
-    expected_rewards = _constant(xp, mdp.expected_rewards, sampling)
-    live = _constant(xp, (~mdp.terminal).astype(np.float64), sampling)
-    rho = _constant(xp, mdp.initial, sampling) * live  # d_0
+    forward, _ = transition_operators(mdp, sampling)  # P (S*A, S), sparse for numpy
+    expected_rewards = constant(xp, mdp.expected_rewards, sampling)
     if horizon is None:
         index = solvable_states(mdp, sampling, f"{what} without a horizon")
         values = policy_evaluation(mdp, sampling, states=index)
         action_values = expected_rewards + mdp.gamma * (forward @ values).reshape(n_states, n_actions)  # Q(s, a)
         # Expected (weight^t-discounted) visits: eta^T = rho_0^T (I - weight P_pi)^{-1} on live reachable states.
-        if xp is np:
-            system = sp.identity(n_states, format="csr") - weight * mdp.policy_matrix(sampling)
-        else:
-            transition_pi = xp.einsum("sa,sak->sk", sampling, _constant(xp, mdp.transitions, sampling)) * live[:, None]
-            system = _constant(xp, np.eye(n_states), sampling) - weight * transition_pi
-        visits = solve_on_states(system, rho, index, transpose=True)
+        visits = expected_visits(mdp, sampling, discount=weight, states=index)
         return (visits[:, None] * weighted_log_policy * action_values).sum()
     values = policy_evaluation(mdp, sampling, horizon, every_step=True)  # values[h] = V_h
     # (P V_h)(s, a) for h = 0 .. H-1 at once: one sparse matrix times the (S, H) block of values.
     next_values = forward @ values[:horizon].T  # (S*A, H)
-    occupancy = rho
-    total = occupancy.sum() * 0.0
-    if xp is np:  # the occupancies d_0 .. d_{H-1} first (d_{t+1} = P_pi^T d_t), then one weighted sum
-        transition_pi_t = sp.csr_array(live_policy_matrix(mdp, sampling).T)
-        occupancies = np.empty((horizon, n_states))
-        for t in range(horizon):
-            occupancies[t] = occupancy
-            occupancy = transition_pi_t @ occupancy
+    occupancies = expected_visits(mdp, sampling, horizon, every_step=True)  # d_0 .. d_{H-1}, (H, S)
+    if xp is np:
         # sum_t w_t sum_{s,a} d_t(s) [pi log pi](s, a) Q_{H-t}(s, a) with Q_{H-t} = r + gamma (P V_{H-t-1}):
         # index the steps by u = H-1-t, the age of the values, so that both factors are read in order.
         weighted = np.ascontiguousarray(((weight ** np.arange(horizon))[:, None] * occupancies)[::-1].T)  # (S, H)
         future = (next_values.reshape(n_states, n_actions, horizon) * weighted[:, None, :]).sum(axis=2)  # (S, A)
         return float((weighted_log_policy * (weighted.sum(axis=1)[:, None] * expected_rewards
                                              + mdp.gamma * future)).sum())
+    total = expected_rewards.sum() * 0.0
     for t in range(horizon):
         step_values = next_values[:, horizon - t - 1].reshape(n_states, n_actions)
         action_values = expected_rewards + mdp.gamma * step_values  # Q_{H-t}
-        total = total + (weight ** t) * (occupancy[:, None] * weighted_log_policy * action_values).sum()
-        occupancy = (backward @ (occupancy[:, None] * sampling).reshape(-1)) * live  # d_{t+1} = d_t P_pi
+        total = total + (weight ** t) * (occupancies[t][:, None] * weighted_log_policy * action_values).sum()
     return total
 
 
@@ -238,8 +213,8 @@ def fixed_sample_surrogate(world, sampling, log_policy, horizon: int | None = No
         log_policy, xp = np.asarray(log_policy, dtype=np.float64), np
     else:
         xp = _torch()
-        sampling = sampling if is_tensor(sampling) else _constant(xp, sampling, tensor)
-        log_policy = log_policy if is_tensor(log_policy) else _constant(xp, log_policy, tensor)
+        sampling = sampling if is_tensor(sampling) else constant(xp, sampling, tensor)
+        log_policy = log_policy if is_tensor(log_policy) else constant(xp, log_policy, tensor)
     if log_policy.shape != sampling.shape:
         raise ValueError(
             f"log_policy must have the shape of the policy, {tuple(sampling.shape)}, got {tuple(log_policy.shape)}"

@@ -40,10 +40,12 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .arrays import array_module, checked_policy, constant
 from .mdp import TabularMDP, as_mdp
+from .operators import dense_policy_matrix, live_policy_matrix, transition_operators
 from .trajectories import TrajectoryBatch
-from .validation import check_horizon
-from .values import live_policy_matrix, policy_evaluation, solvable_states, solve_on_states
+from .validation import check_gamma, check_horizon
+from .values import policy_evaluation, solvable_states, solve_policy_system
 
 __all__ = [
     "expected_visits",
@@ -53,11 +55,6 @@ __all__ = [
     "return_variance",
     "visit_frequencies",
 ]
-
-
-def _live_chain(mdp: TabularMDP, policy: np.ndarray) -> sp.csr_array:
-    """:math:`P_\\pi(s, s')` with the rows of terminal states zeroed (an episode stops there), sparse (S, S)."""
-    return live_policy_matrix(mdp, policy)
 
 
 def _forward(transition_pi: sp.csr_array) -> sp.csr_array:
@@ -71,44 +68,98 @@ def _weighted_rows(mdp: TabularMDP, weights: np.ndarray) -> sp.csr_array:
     return sp.csr_array((matrix.data * weights, matrix.indices, matrix.indptr), shape=matrix.shape)
 
 
-def _reachable_live(mdp: TabularMDP, policy: np.ndarray, what: str) -> np.ndarray:
-    """Indices of the live states the policy reaches; raise if it can loop forever from one of them."""
-    return solvable_states(mdp, policy, f"{what} without a horizon")
-
-
 # ------------------------------------------------------------ where episodes go
-def expected_visits(world, policy, horizon: int | None = None) -> np.ndarray:
-    r"""Expected number of time steps spent in each non-terminal state, shape (S,).
+def expected_visits(world, policy, horizon: int | None = None, discount: float = 1.0, *, states=None,
+                    every_step: bool = False):
+    r"""Expected (discounted) number of visits of each state, :math:`\eta(s) = \sum_{t < H} w^t d_t(s)`, shape (S,).
 
-    ``visits[s]`` :math:`= \sum_{t < H} d_t(s) = \mathbb{E}\big[\#\{t < T : s_t = s\}\big]`,
-    the number of times an episode is at ``s`` and acts there.  Terminal
-    states get 0 (no action is taken in them).  Summed over states it is the
-    expected episode length :math:`\mathbb{E}[T]`.
+    :math:`d_t(s)` is the probability that the episode is at the live state ``s`` at time ``t`` and acts there
+    (:math:`d_0 = \rho_0` on live states, :math:`d_{t+1} = d_t P_\pi`, :math:`P_\pi` stopping at terminals), and
+    :math:`w` is ``discount``.  With :math:`w = 1`, ``visits[s]`` :math:`= \mathbb{E}[\#\{t < T : s_t = s\}]`,
+    and summed over states it is the expected episode length :math:`\mathbb{E}[T]`; with :math:`w = \gamma` it
+    is the discounted visit count :math:`\eta_\gamma` of the policy gradient theorem (equation
+    ``eq-tabular-softmax-gradient``).  Terminal states get 0 (no action is taken in them).  The one
+    expected-visits computation of the package: the surrogate's dynamic programme
+    (:mod:`reinforce_edu.objective`) and the closed-form gradient call it.
 
     Parameters
     ----------
     world : TabularMDP or GridWorld
-    policy : array_like, shape (S, A)
+    policy : array_like or torch.Tensor, shape (S, A)
+        ``policy[s, a]`` is :math:`\pi(a \mid s)`; a tensor gives a differentiable tensor.
     horizon : int, optional
         Count only the first ``horizon`` steps.  Without it, solve
-        :math:`\eta^\top (I - P_\pi) = \rho_0^\top` on the reachable live states
-        (every episode must end with probability 1).
+        :math:`\eta^\top (I - w P_\pi) = \rho_0^\top` on the reachable live states
+        (:func:`~reinforce_edu.values.solve_policy_system`); with :math:`w = 1` every episode must then end with
+        probability 1.
+    discount : float
+        :math:`w \in [0, 1]`, the weight of step ``t`` is :math:`w^t`.
+    states : array_like of int, optional
+        Without a horizon: solve only on these live states (the caller has checked what needs checking).
+    every_step : bool
+        With a horizon, return the rows :math:`w^t d_t` for :math:`t = 0, \dots, H - 1`, shape (H, S).
+
+    Raises
+    ------
+    ValueError
+        With :math:`w = 1` and no horizon, when the policy can loop forever from a reachable state.
+
+    Examples
+    --------
+    On the Figure 1 world the optimal policy acts once in each of the four cells of its path (along the
+    bottom row, then up into the +5), so the expected episode length is 4:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> visits = expected_visits(world, rl.value_iteration(world).policy)
+    >>> float(visits.sum()), [world.cell(s) for s in visits.nonzero()[0]]
+    (4.0, [(0, 0), (1, 0), (2, 0), (3, 0)])
+
+    Discounted with :math:`w = 0.5` the four visits weigh :math:`1 + 0.5 + 0.25 + 0.125`:
+
+    >>> float(expected_visits(world, rl.value_iteration(world).policy, discount=0.5).sum())
+    1.875
     """
     mdp = as_mdp(world)
-    policy = mdp.check_policy(policy)
+    xp = array_module(policy)
+    policy = checked_policy(mdp, policy)
     horizon = check_horizon(horizon)
-    transition_pi = _live_chain(mdp, policy)
-    occupancy = np.where(mdp.terminal, 0.0, mdp.initial)  # d_0 on live states
+    discount = check_gamma(discount, "discount")
     if horizon is not None:
-        forward = _forward(transition_pi)
-        visits = np.zeros(mdp.n_states)
-        for _ in range(horizon):
-            visits += occupancy
-            occupancy = np.where(mdp.terminal, 0.0, forward @ occupancy)  # d_{t+1} = d_t P_pi
-        return visits
-    index = _reachable_live(mdp, policy, "expected_visits")
-    # eta^T (I - P_pi) = rho_0^T on the reachable live states
-    return solve_on_states(sp.identity(mdp.n_states, format="csr") - transition_pi, occupancy, index, transpose=True)
+        rows = []
+        if xp is np:
+            forward = _forward(live_policy_matrix(mdp, policy))  # P_pi^T, zero out of terminals
+            occupancy = np.where(mdp.terminal, 0.0, mdp.initial)  # d_0 on live states
+            visits = np.zeros(mdp.n_states)
+            for t in range(horizon):
+                if every_step:
+                    rows.append(occupancy)
+                else:
+                    visits += occupancy if discount == 1.0 else discount ** t * occupancy
+                occupancy = np.where(mdp.terminal, 0.0, forward @ occupancy)  # d_{t+1} = d_t P_pi
+            if not every_step:
+                return visits
+            occupancies = np.array(rows).reshape(horizon, mdp.n_states)
+            return occupancies if discount == 1.0 else (discount ** np.arange(horizon))[:, None] * occupancies
+        _, backward = transition_operators(mdp, policy)  # a tensor policy: d_{t+1} = (d_t pi) P, differentiable
+        live = constant(xp, (~mdp.terminal).astype(np.float64), policy)
+        occupancy = constant(xp, mdp.initial, policy) * live
+        for t in range(horizon):
+            rows.append(occupancy if discount == 1.0 else discount ** t * occupancy)
+            occupancy = (backward @ (occupancy[:, None] * policy).reshape(-1)) * live
+        stacked = xp.stack(rows) if rows else xp.zeros((0, mdp.n_states), dtype=policy.dtype)
+        return stacked if every_step else stacked.sum(0)
+    if every_step:
+        raise ValueError("every_step=True needs a finite horizon")
+    if states is None:
+        states = solvable_states(mdp, policy, "expected_visits without a horizon" if discount == 1.0 else None)
+    if xp is np:
+        transition_pi, start = live_policy_matrix(mdp, policy), np.where(mdp.terminal, 0.0, mdp.initial)
+    else:  # a tensor policy: dense P_pi, differentiable
+        transition_pi = dense_policy_matrix(mdp, policy, xp)
+        start = constant(xp, mdp.initial, policy) * constant(xp, (~mdp.terminal).astype(np.float64), policy)
+    # eta^T (I - w P_pi) = rho_0^T on the reachable live states
+    return solve_policy_system(transition_pi, start, states, discount, transpose=True)
 
 
 def final_state_distribution(world, policy, horizon: int | None = None) -> np.ndarray:
@@ -123,7 +174,7 @@ def final_state_distribution(world, policy, horizon: int | None = None) -> np.nd
     mdp = as_mdp(world)
     policy = mdp.check_policy(policy)
     horizon = check_horizon(horizon)
-    transition_pi = _live_chain(mdp, policy)
+    transition_pi = live_policy_matrix(mdp, policy)
     start_done = np.where(mdp.terminal, mdp.initial, 0.0)  # episodes that start in a terminal end at once
     if horizon is not None:
         forward = _forward(transition_pi)
@@ -229,7 +280,7 @@ def return_variance(world, policy, horizon: int | None = None) -> float:
     def cross(values: np.ndarray) -> np.ndarray:  # sum_a pi(a|s) sum_s' P(s'|s,a) R(s,a,s') V(s')
         return (policy * (paid @ values).reshape(n_states, n_actions)).sum(axis=1)
 
-    transition_pi = _live_chain(mdp, policy)
+    transition_pi = live_policy_matrix(mdp, policy)
     if horizon is not None:
         values = policy_evaluation(mdp, policy, horizon, every_step=True)  # V_0, ..., V_H
         second = np.zeros(mdp.n_states)
@@ -239,10 +290,10 @@ def return_variance(world, policy, horizon: int | None = None) -> float:
             second = np.where(live, step, 0.0)
         mean = float(mdp.initial @ values[-1])
         return max(float(mdp.initial @ second) - mean ** 2, 0.0)
-    index = _reachable_live(mdp, policy, "return_variance")
+    index = solvable_states(mdp, policy, "return_variance without a horizon")
     values = policy_evaluation(mdp, policy, states=index)  # (I - gamma P_pi) V = r_pi on the reachable live states
     # (I - gamma^2 P_pi) M = E[R^2] + 2 gamma E[R V(s')] on the same states
     rhs = square_pi + 2 * gamma * cross(values)
-    second = solve_on_states(sp.identity(n_states, format="csr") - gamma ** 2 * transition_pi, rhs, index)
+    second = solve_policy_system(transition_pi, rhs, index, gamma ** 2)
     mean = float(mdp.initial @ values)
     return max(float(mdp.initial @ second) - mean ** 2, 0.0)

@@ -62,9 +62,6 @@ from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sparse
-from scipy.linalg import lapack
-from scipy.sparse.csgraph import breadth_first_order
-from scipy.sparse.linalg import splu
 
 try:  # scipy's C++ kernel behind ``csr @ x``, called directly: no dispatch, and it adds into a given output
     from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
@@ -72,14 +69,12 @@ except ImportError:  # a scipy without it: the public product
     _csr_matvec = None
 
 from .mdp import DENSE_ENTRY_LIMIT, TabularMDP, as_mdp
+from .reachability import proper_actions
 from .validation import check_choice, check_positive_int
-from .values import check_terminates
+from .values import check_terminates, greedy_actions, solve_policy_system
 
 #: The methods :func:`solve` accepts.
 METHODS = ("policy_iteration", "modified_policy_iteration", "value_iteration")
-
-#: Two action values within this of each other tie (the tie-break then prefers ending soonest).
-TIE_TOLERANCE = 1e-9
 
 #: A transition matrix with at least this fraction of nonzeros is solved with dense linear algebra.
 DENSE_FRACTION = 0.05
@@ -140,11 +135,12 @@ class SolveResult:
             kernel, (live_values, live_q) = self._kernel, self._live
             if live_q is None:
                 live_q = kernel.q(live_values)
-            choice = _tie_break(kernel, live_q)
+            action_values = kernel.expand_q(live_q)
             policy = np.zeros((kernel.n_states, kernel.n_actions))
-            policy[kernel.live, choice] = 1.0
+            # the one greedy step and tie-break of values.bellman_operator (so greedy_policy(Q*, world) is this)
+            policy[np.arange(kernel.n_states), greedy_actions(kernel.mdp, action_values)] = 1.0
             policy[kernel.terminal] = 1.0 / kernel.n_actions
-            cache = self.__dict__["_parts"] = (kernel.expand_q(live_q), policy)
+            cache = self.__dict__["_parts"] = (action_values, policy)
             object.__setattr__(self, "_kernel", None)
             object.__setattr__(self, "_live", None)
         return cache
@@ -200,7 +196,7 @@ class _Kernel:
     """The live part of an MDP, built once per solve: ``matrix`` (L*A, L) and ``rewards`` (L, A).
 
     Terminal states have value 0, so they drop out: ``matrix`` keeps the rows and columns of the live
-    states only, ``exits`` (L, A) is the probability of entering a terminal.  ``matrix`` is a dense array
+    states only (what flows into a terminal flows out of the system).  ``matrix`` is a dense array
     (row ``s*A + a``) when the MDP is dense enough, else CSR with its rows in action-major order (row
     ``a*L + s``), so that the maximum over actions runs over contiguous memory.
     """
@@ -217,13 +213,10 @@ class _Kernel:
         rewards = rewards[live] if self.has_terminals else rewards
         matrix = mdp.transition_matrix
         self.dense = matrix.nnz >= DENSE_FRACTION * n * a * n and n * a * n <= DENSE_ENTRY_LIMIT
-        self.exits = np.zeros((n_live, a))
         if self.dense:
             full = mdp.transitions  # built once and kept by the MDP
             if self.has_terminals:
-                block = full[live]
-                self.exits = block[:, :, self.terminal].sum(axis=2)
-                full = block[:, :, live]
+                full = full[live][:, :, live]
             self.matrix = np.ascontiguousarray(full).reshape(n_live * a, n_live)
             self.rewards = rewards
             self.rows = np.arange(n_live) * a  # row of (s, a) is rows[s] + a
@@ -231,12 +224,9 @@ class _Kernel:
         else:
             order = (np.arange(a)[:, None] + live[None, :] * a).reshape(-1)  # action-major rows
             indptr, indices, data = _gather_rows(matrix.indptr, matrix.indices, matrix.data, order)
-            if self.has_terminals:  # drop the terminal columns (their values are 0), keeping what they held
-                into = self.terminal[indices]
+            if self.has_terminals:  # drop the terminal columns (their values are 0)
+                kept = ~self.terminal[indices]
                 entry_rows = np.repeat(np.arange(len(order)), np.diff(indptr))
-                self.exits = np.bincount(entry_rows[into], weights=data[into], minlength=len(order))
-                self.exits = self.exits.reshape(a, n_live).T
-                kept = ~into
                 indptr = np.concatenate(([0], np.cumsum(np.bincount(entry_rows[kept], minlength=len(order)))))
                 renumber = np.cumsum(~self.terminal) - 1  # increasing: the column indices stay sorted
                 indices, data = renumber[indices[kept]], data[kept]
@@ -257,7 +247,6 @@ class _Kernel:
             self.rewards = self._rewards_by_action.T
             self.rows = np.arange(n_live)  # row of (s, a) is rows[s] + a * L
             self.step = n_live
-        self._edges = None
 
     def policy_rows(self, actions: np.ndarray) -> np.ndarray:
         """The rows of ``matrix`` of a deterministic policy's pairs ``(s, actions[s])``."""
@@ -265,21 +254,6 @@ class _Kernel:
 
     def policy_rewards(self, actions: np.ndarray) -> np.ndarray:
         return self.rewards[np.arange(self.n_live), actions]
-
-    @property
-    def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(state, action, next_state)`` of the positive entries of ``matrix`` (live indices), built once."""
-        if self._edges is None:
-            if self.dense:
-                rows, cols = np.nonzero(self.matrix)
-                states, actions = rows // self.n_actions, rows % self.n_actions
-            else:
-                rows = np.repeat(np.arange(self.matrix.shape[0]), np.diff(self.matrix.indptr))
-                positive = self.matrix.data > 0
-                rows, cols = rows[positive], self.matrix.indices[positive]
-                states, actions = rows % self.n_live, rows // self.n_live
-            self._edges = (states.astype(np.int64), actions.astype(np.int64), np.asarray(cols, dtype=np.int64))
-        return self._edges
 
     # ---------------------------------------------------------- backups
     def expected_next(self, values: np.ndarray) -> np.ndarray:
@@ -357,25 +331,15 @@ class _Kernel:
                     break
         return values
 
-    def solve(self, actions: np.ndarray, rhs: np.ndarray, gamma: float, states: np.ndarray | None = None):
-        """Solve ``(I - gamma P_sigma) x = rhs`` on the live states (or on a subset ``states`` of them)."""
+    def solve(self, actions: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        """``V^sigma`` on the live states: ``(I - gamma P_sigma) V = r_sigma`` by the one linear solve."""
         rows = self.policy_rows(actions)
-        if states is not None:
-            rows = rows[states]
-        if self.dense:
-            system = np.take(self.matrix, rows, axis=0) if states is None else self.matrix[np.ix_(rows, states)]
-            system *= -gamma  # a fresh copy: I - gamma P_sigma built in place, one pass over the block
-            system.flat[:: len(rows) + 1] += 1.0
-            _, _, x, info = lapack.dgesv(system, np.array(rhs, dtype=np.float64), overwrite_a=True, overwrite_b=True)
-            if info != 0:
-                raise np.linalg.LinAlgError(f"the policy's linear system is singular (LAPACK dgesv info = {info})")
-            return x
-        matrix = self.matrix
-        block = _csr(*_gather_rows(matrix.indptr, matrix.indices, matrix.data, rows), (len(rows), self.n_live))
-        if states is not None:
-            block = block[:, states]
-        system = sparse.eye_array(len(rows), format="csc") - gamma * sparse.csc_array(block)
-        return splu(system, permc_spec="COLAMD").solve(np.asarray(rhs, dtype=np.float64))
+        if self.dense:  # a fresh (L, L) copy, which the solve may overwrite
+            block = np.take(self.matrix, rows, axis=0)
+        else:
+            matrix = self.matrix
+            block = _csr(*_gather_rows(matrix.indptr, matrix.indices, matrix.data, rows), (len(rows), self.n_live))
+        return solve_policy_system(block, rhs, None, self.gamma, overwrite=True)
 
     def expand(self, live_values: np.ndarray) -> np.ndarray:
         """Live values (L,) as values of every state (S,), zero on terminals."""
@@ -434,81 +398,6 @@ def _greedy(q: np.ndarray, current: np.ndarray, tolerance: float) -> tuple[np.nd
     best, high = _best(q)
     keep = high <= q[np.arange(len(q)), current] + tolerance
     return np.where(keep, current, best), high
-
-
-def _leaving(kernel: _Kernel, inside: np.ndarray) -> np.ndarray:
-    """``(L, A)`` mask of the state-action pairs with positive probability of leaving the live states ``inside``."""
-    states, actions, targets = kernel.edges
-    n, a = kernel.n_live, kernel.n_actions
-    counts = np.bincount(states * a + actions, weights=~inside[targets], minlength=n * a)
-    return counts.reshape(n, a) > 0
-
-
-def _proper_actions(kernel: _Kernel, allowed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A policy over ``allowed`` (L, A) actions that ends every episode from as many live states as possible.
-
-    Returns ``(actions, winning)``: ``winning`` (L,) marks the states from which some policy using only
-    allowed actions ends with probability 1 (the almost-sure reachability set: a greatest fixed point of
-    backward breadth-first searches from the terminals), ``actions`` one such policy there: each state takes
-    the lowest allowed action that can move it one level closer to a terminal (elsewhere the lowest allowed
-    action).  Each search is one :func:`scipy.sparse.csgraph.breadth_first_order`.
-    """
-    n, a = kernel.n_live, kernel.n_actions
-    edge_states, edge_actions, edge_targets = kernel.edges
-    exits = kernel.exits > 0
-    winning = np.ones(n, dtype=bool)
-    actions = np.argmax(allowed, axis=1)
-    while True:
-        usable = allowed & ~_leaving(kernel, winning)  # actions that stay inside the winning set for sure
-        keep = usable[edge_states, edge_actions]
-        sources, targets, moves = edge_states[keep], edge_targets[keep], edge_actions[keep]
-        exiting = np.flatnonzero((usable & exits).any(axis=1))
-        # the reversed graph: an edge target -> source for each usable move; node n is "a terminal"
-        graph = sparse.csr_array(
-            (np.ones(len(sources) + len(exiting)),
-             (np.concatenate([targets, np.full(len(exiting), n)]), np.concatenate([sources, exiting]))),
-            shape=(n + 1, n + 1),
-        )
-        order, parent = breadth_first_order(graph, n, directed=True, return_predecessors=True)
-        attractor = np.zeros(n + 1, dtype=bool)
-        attractor[order] = True
-        attractor = attractor[:n]
-        # the lowest usable action of each state that reaches its parent (or a terminal when the parent is n)
-        parent = parent[:n]
-        toward = np.zeros((n, a), dtype=bool)
-        hit = parent[sources] == targets
-        toward[sources[hit], moves[hit]] = True
-        toward |= usable & exits & (parent == n)[:, None]
-        actions = np.where(attractor, np.argmax(toward, axis=1), actions)
-        if np.array_equal(attractor, winning):
-            return actions, winning
-        winning = attractor
-
-
-def _tie_break(kernel: _Kernel, live_q: np.ndarray) -> np.ndarray:
-    """Greedy actions (L,), ties broken toward the fewest expected steps to a terminal, then the lowest index."""
-    best = live_q >= live_q.max(axis=1, keepdims=True) - TIE_TOLERANCE
-    first = np.argmax(best, axis=1)
-    if not kernel.has_terminals or kernel.n_live == 0 or not (best.sum(axis=1) > 1).any():
-        return first  # nothing to break: costless
-    actions, winning = _proper_actions(kernel, best)
-    if not winning.any():
-        return first
-    states = np.flatnonzero(winning)
-    n = kernel.n_live
-    # Policy iteration on the expected steps D = 1 + P D (minimised) over the tied actions that keep to `winning`.
-    valid = best & ~_leaving(kernel, winning)
-    steps = np.zeros(n)
-    for _ in range(10 * n + 10):
-        steps[states] = kernel.solve(actions, np.ones(len(states)), 1.0, states)
-        per_action = np.where(valid, 1.0 + kernel.expected_next(steps), np.inf)
-        improved = _greedy(-per_action, actions, TIE_TOLERANCE * max(1.0, float(steps.max())))[0]
-        improved = np.where(winning, improved, actions)
-        if np.array_equal(improved, actions):
-            break
-        actions = improved
-    fastest = per_action <= per_action.min(axis=1, keepdims=True) + TIE_TOLERANCE * np.maximum(1.0, steps)[:, None]
-    return np.where(winning, np.argmax(fastest & valid, axis=1), first)
 
 
 def _finish(kernel: _Kernel, live_values: np.ndarray, method: str, iterations: int, bound: float,
@@ -594,8 +483,8 @@ def _initial_policy(kernel: _Kernel, evaluation_sweeps: int = 20) -> np.ndarray:
     the greedy policy of the best immediate reward's backup (as QuantEcon's DiscreteDP); on a sparse one, where an exact
     evaluation costs far more than a sweep, the greedy policy of a coarse modified policy iteration.
     """
-    if kernel.gamma == 1.0:
-        return _proper_actions(kernel, np.ones((kernel.n_live, kernel.n_actions), dtype=bool))[0]
+    if kernel.gamma == 1.0:  # the lowest action that gets one breadth-first level closer to a terminal
+        return proper_actions(kernel.mdp, np.ones((kernel.n_states, kernel.n_actions), dtype=bool))[0][kernel.live]
     if kernel.dense:
         return np.argmax(kernel.q(kernel.rewards.max(axis=1)), axis=1)
     return _warm_start(kernel, evaluation_sweeps)
@@ -624,9 +513,9 @@ def _evaluate(kernel: _Kernel, actions: np.ndarray, start: np.ndarray | None = N
             found = _evaluate_by_sweeps(kernel, actions, rhs, start)
             if found is not None:
                 return found
-        return kernel.solve(actions, rhs, kernel.gamma), 0.0
+        return kernel.solve(actions, rhs), 0.0
     try:
-        values = kernel.solve(actions, rhs, 1.0)
+        values = kernel.solve(actions, rhs)
     except (np.linalg.LinAlgError, RuntimeError):
         values = None
     if values is None or not np.all(np.isfinite(values)) or np.max(np.abs(values)) > 1e12 * max(1.0, len(values)):

@@ -141,6 +141,72 @@ class TrajectoryBatch:
     terminated: np.ndarray
     lengths: np.ndarray
 
+    @classmethod
+    def from_episodes(cls, states, actions, rewards, terminated) -> "TrajectoryBatch":
+        r"""Pack ``N`` episodes of any lengths into one padded batch: the package's one batch packer.
+
+        Episode ``i`` has ``T_i`` actions, ``T_i`` rewards and ``T_i + 1`` states (the time-indexing rule of
+        :class:`Trajectory`).  The batch is padded to ``T = max_i T_i``: after its end an episode repeats its
+        last state, takes action 0, is paid 0, and ``mask`` is False.
+
+        Parameters
+        ----------
+        states : sequence of N sequences of int
+            ``states[i]`` is :math:`s_0, \dots, s_{T_i}` of episode ``i``.
+        actions : sequence of N sequences of int
+            ``actions[i]`` is :math:`a_0, \dots, a_{T_i - 1}`.
+        rewards : sequence of N sequences of float
+            ``rewards[i]`` is :math:`r_0, \dots, r_{T_i - 1}`.
+        terminated : sequence of N bool
+            Episode ``i`` ended in a terminal state (else it was truncated).
+
+        Raises
+        ------
+        ValueError
+            The four sequences do not have one entry per episode, or an episode has the wrong number of
+            states or rewards (the message names the episode).
+
+        Examples
+        --------
+        The notes' walk right, up, right, right into the +5 of Figure 1, and a walk cut after one step:
+
+        >>> batch = TrajectoryBatch.from_episodes([[0, 1, 5, 6, 7], [0, 4]], [[0, 1, 0, 0], [1]],
+        ...                                       [[-1.0, -1.0, -1.0, 5.0], [-1.0]], [True, False])
+        >>> batch.states.tolist()
+        [[0, 1, 5, 6, 7], [0, 4, 4, 4, 4]]
+        >>> batch.returns(1.0).tolist()
+        [[2.0, 3.0, 4.0, 5.0], [-1.0, 0.0, 0.0, 0.0]]
+        >>> batch.lengths.tolist(), int(batch.mask.sum())
+        ([4, 1], 5)
+        """
+        n = len(states)
+        if not len(actions) == len(rewards) == len(terminated) == n:
+            raise ValueError(
+                "states, actions, rewards and terminated must have one entry per episode, got "
+                f"{n}, {len(actions)}, {len(rewards)} and {len(terminated)}"
+            )
+        lengths = np.array([len(a) for a in actions], dtype=np.int64)
+        for i in range(n):
+            if len(states[i]) != lengths[i] + 1:
+                raise ValueError(f"episode {i} has {lengths[i]} actions, so it needs {lengths[i] + 1} states, "
+                                 f"got {len(states[i])}")
+            if len(rewards[i]) != lengths[i]:
+                raise ValueError(f"episode {i} has {lengths[i]} actions, so it needs as many rewards, "
+                                 f"got {len(rewards[i])}")
+        T = int(lengths.max(initial=0))
+        mask = np.arange(T) < lengths[:, None]  # (N, T): step t of episode i happened
+        seen = np.arange(T + 1) < lengths[:, None] + 1  # (N, T + 1): state t of episode i exists
+        out_states = np.zeros((n, T + 1), dtype=np.int64)
+        out_actions = np.zeros((n, T), dtype=np.int64)
+        out_rewards = np.zeros((n, T))
+        if n:  # row-major boolean assignment fills episode after episode, in time order
+            out_states[seen] = np.concatenate([np.asarray(s, dtype=np.int64).reshape(-1) for s in states])
+            out_actions[mask] = np.concatenate([np.asarray(a, dtype=np.int64).reshape(-1) for a in actions])
+            out_rewards[mask] = np.concatenate([np.asarray(r, dtype=np.float64).reshape(-1) for r in rewards])
+            last = out_states[np.arange(n), lengths]
+            out_states = np.where(seen, out_states, last[:, None])  # a finished episode repeats its last state
+        return cls(out_states, out_actions, out_rewards, mask, np.asarray(terminated, dtype=bool).reshape(n), lengths)
+
     @property
     def n(self) -> int:
         return self.states.shape[0]

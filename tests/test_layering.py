@@ -29,7 +29,10 @@ PACKAGE = Path(__file__).resolve().parent.parent / "reinforce_edu"
 LAYERS: dict[str, int] = {
     # 1. data model
     "validation": 0,
+    "arrays": 0,  # numpy or torch, duck-typed: imports nothing of ours
+    "reachability": 1,  # graph searches on an MDP's support, duck-typed on the MDP (mdp re-exports three)
     "mdp": 1,
+    "operators": 1,  # P and P_pi as numpy or torch operators
     "returns": 1,
     "sequences": 1,
     # 2. exact solvers, enumeration, sampling

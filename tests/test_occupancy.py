@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+import torch
 from helpers import random_policy
 
 from reinforce_edu.gridworld import GridWorld, corridor_world, figure1_world, slippery_world
@@ -82,6 +83,54 @@ def test_without_horizon_is_the_limit_of_long_horizons(world_index):
     np.testing.assert_allclose(final_state_distribution(world, policy), final_state_distribution(world, policy, 600),
                                atol=1e-9)
     assert math.isclose(return_variance(world, policy), return_variance(world, policy, 600), rel_tol=1e-8)
+
+
+@pytest.mark.parametrize("world_index", range(4))
+@pytest.mark.parametrize("discount", [1.0, 0.9, 0.5])
+def test_discounted_visits_equal_enumeration_and_the_dense_solve(world_index, discount):
+    """eta(s) = sum_t w^t d_t(s): by enumeration (each visit at time t weighs w^t), and without a horizon the dense
+    textbook solve eta^T (I - w P_pi) = rho_0^T on the live states (what gradient_variance.discounted_visits did)."""
+    world = tiny_worlds()[world_index]
+    mdp = world.to_mdp()
+    policy = random_policy(world, 30 + world_index)
+    for horizon in (0, 1, 4):
+        visits = np.zeros(mdp.n_states)
+        for trajectory, probability in enumerated(world, policy, horizon):
+            for t, s in enumerate(trajectory.states[:-1]):
+                visits[s] += probability * discount ** t
+        np.testing.assert_allclose(expected_visits(world, policy, horizon, discount), visits, atol=1e-12)
+        rows = expected_visits(world, policy, horizon, discount, every_step=True)
+        assert rows.shape == (horizon, mdp.n_states)
+        np.testing.assert_allclose(rows.sum(axis=0), visits, atol=1e-12)
+    live = ~mdp.terminal
+    transition_pi = np.einsum("sa,sak->sk", policy, mdp.transitions)[np.ix_(live, live)]
+    dense = np.zeros(mdp.n_states)
+    dense[live] = np.linalg.solve((np.eye(live.sum()) - discount * transition_pi).T, mdp.initial[live])
+    np.testing.assert_allclose(expected_visits(world, policy, discount=discount), dense, rtol=1e-12, atol=1e-14)
+
+
+def test_expected_visits_of_a_tensor_policy_are_differentiable_and_equal_the_numpy_ones():
+    world = tiny_worlds()[2]
+    policy = random_policy(world, 3)
+    tensor = torch.tensor(policy, requires_grad=True)
+    for horizon in (None, 3):
+        for discount in (1.0, 0.9):
+            visits = expected_visits(world, tensor, horizon, discount)
+            np.testing.assert_allclose(visits.detach().numpy(), expected_visits(world, policy, horizon, discount),
+                                       rtol=1e-12, atol=1e-14)
+            (gradient,) = torch.autograd.grad(visits.sum(), tensor)  # d E[T] / d pi exists
+            assert torch.isfinite(gradient).all() and gradient.abs().sum() > 0
+
+
+def test_discounted_visits_need_no_termination_and_reject_a_bad_discount():
+    world = figure1_world()
+    stuck = np.zeros((16, 4))
+    stuck[:, 2] = 1.0  # always left: (0, 0) bumps forever, so 1 + w + w^2 + ... = 1 / (1 - w) visits there
+    assert expected_visits(world, stuck, discount=0.5)[world.state_index((0, 0))] == pytest.approx(2.0, abs=1e-12)
+    with pytest.raises(ValueError, match=r"discount must lie in \[0, 1\], got 1.5"):
+        expected_visits(world, stuck, discount=1.5)
+    with pytest.raises(ValueError, match="every_step=True needs a finite horizon"):
+        expected_visits(world, stuck, discount=0.5, every_step=True)
 
 
 def test_expected_visits_sum_to_the_expected_length():

@@ -464,7 +464,7 @@ def test_a_dense_evaluation_by_sweeps_is_within_its_error_of_the_exact_solve(gam
     for seed in range(3):
         actions = np.random.default_rng(seed).integers(0, 3, kernel.n_live)
         rhs = kernel.policy_rewards(actions)
-        exact = kernel.solve(actions, rhs, gamma)
+        exact = kernel.solve(actions, rhs)
         found = solvers._evaluate_by_sweeps(kernel, actions, rhs, None)
         assert found is not None  # every next state possible: the sweeps reach their floor fast
         values, error = found
@@ -480,7 +480,7 @@ def test_a_slowly_mixing_dense_policy_is_solved_exactly_instead():
     rhs = kernel.policy_rewards(actions)
     assert solvers._evaluate_by_sweeps(kernel, actions, rhs, None) is None  # the span shrinks about 1% a sweep
     values, error = solvers._evaluate(kernel, actions)
-    assert error == 0.0 and np.array_equal(values, kernel.solve(actions, rhs, 0.99))
+    assert error == 0.0 and np.array_equal(values, kernel.solve(actions, rhs))
 
 
 @pytest.mark.parametrize("slow", [False, True])

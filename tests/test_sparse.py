@@ -18,6 +18,7 @@ import torch
 from helpers import random_logits, random_mdp, random_policy
 
 from reinforce_edu import mdp as mdp_module
+from reinforce_edu import operators as operators_module
 from reinforce_edu import values as values_module
 from reinforce_edu.gridworld import corridor_world, figure1_world, maze_world, open_grid_world
 from reinforce_edu.mdp import TabularMDP, describe_loop, non_terminating_states, reachable_states
@@ -48,7 +49,7 @@ from reinforce_edu.values import (
     policy_evaluation,
     q_from_v,
     solvable_states,
-    solve_on_states,
+    solve_policy_system,
 )
 
 TIGHT = dict(rel=1e-12, abs=1e-12)
@@ -360,15 +361,17 @@ def test_the_sparse_lu_solve_agrees_with_the_dense_solve(monkeypatch):
             np.testing.assert_allclose(policy_evaluation(sparse, policy), dense_answer, rtol=1e-12, atol=1e-12)
             np.testing.assert_allclose(expected_visits(sparse, policy), expected_visits(dense, policy),
                                        rtol=1e-11, atol=1e-12)
-    matrix = sp.csr_array(np.array([[2.0, 1.0, 0.0], [0.0, 3.0, 1.0], [1.0, 0.0, 4.0]]))
+    matrix = sp.csr_array(np.array([[0.5, 0.25, 0.0], [0.0, 0.25, 0.5], [0.5, 0.0, 0.25]]))
     rhs = np.array([1.0, 2.0, 3.0])
     for transpose in (False, True):
-        expected = solve_on_states(matrix.toarray(), rhs, np.array([0, 2]), transpose)
+        expected = solve_policy_system(matrix.toarray(), rhs, np.array([0, 2]), 0.9, transpose)
         with monkeypatch.context() as patch:
             patch.setattr(values_module, "DENSE_SOLVE_LIMIT", 0)
             patch.setattr(values_module, "DENSE_SOLVE_FILL", 1.0)
-            np.testing.assert_allclose(solve_on_states(matrix, rhs, np.array([0, 2]), transpose), expected, rtol=1e-14)
-        np.testing.assert_allclose(solve_on_states(matrix, rhs, np.array([0, 2]), transpose), expected, rtol=1e-14)
+            np.testing.assert_allclose(solve_policy_system(matrix, rhs, np.array([0, 2]), 0.9, transpose), expected,
+                                       rtol=1e-14)
+        np.testing.assert_allclose(solve_policy_system(matrix, rhs, np.array([0, 2]), 0.9, transpose), expected,
+                                   rtol=1e-14)
 
 
 def test_on_a_50x50_grid_the_sparse_solve_is_the_limit_of_the_horizon_programme():
@@ -499,7 +502,14 @@ def test_occupancy_and_the_variance_of_g0_are_the_same_on_both_forms(name, dense
                                    rtol=1e-11, atol=1e-12)
         np.testing.assert_allclose(final_state_distribution(sparse, policy, horizon),
                                    final_state_distribution(dense, policy, horizon), rtol=1e-11, atol=1e-12)
-        assert final_state_distribution(sparse, policy, horizon).sum() == pytest.approx(1.0, abs=1e-12)
+        # The final states' probabilities sum to 1 up to the solve's roundoff.  The sum's error is the sum of
+        # the residual of eta^T (I - P_pi) = rho_0^T, and a backward-stable LU solve leaves a residual of at most
+        # about n eps |eta|^T (I + |P_pi|) (partial pivoting on these diagonally dominant M-matrices grows the
+        # entries by at most 2), i.e. 4 n eps (1 + E[T]) with E[T] the expected episode length: 1e-12 fixed
+        # failed on the maze (E[T] = 327,457 steps under this random policy: 1.7e-12 off, where the bound is 1.2e-8).
+        length = expected_visits(sparse, policy, horizon).sum()
+        bound = 4 * sparse.n_states * np.finfo(float).eps * (1.0 + length)
+        assert final_state_distribution(sparse, policy, horizon).sum() == pytest.approx(1.0, abs=bound)
         assert return_variance(sparse, policy, horizon) == pytest.approx(return_variance(dense, policy, horizon),
                                                                          rel=1e-10, abs=1e-10)
 
@@ -528,7 +538,7 @@ def test_gradients_are_the_same_on_both_forms_and_with_torch_sparse_operators(na
         torch.testing.assert_close(grad_s, grad_j, rtol=1e-9, atol=1e-10)
     # The torch path of a world too big for dense arrays uses sparse COO tensors: force it here and compare.
     with monkeypatch.context() as patch:
-        patch.setattr(values_module, "DENSE_ENTRY_LIMIT", 0)
+        patch.setattr(operators_module, "DENSE_ENTRY_LIMIT", 0)
         for horizon in (1, 6):
             torch.testing.assert_close(expected_return_gradient(sparse, logits, horizon),
                                        expected_return_gradient(dense, logits, horizon), rtol=1e-11, atol=1e-12)

@@ -80,6 +80,42 @@ def test_trajectory_batch_record_unpads_into_trajectories():
     assert rollout_batch(figure1_world(), policy, 3, seed=0).to_trajectories()[0].terminated
 
 
+def _assert_same_batch(left: TrajectoryBatch, right: TrajectoryBatch) -> None:
+    for name in ("states", "actions", "rewards", "mask", "terminated", "lengths"):
+        np.testing.assert_array_equal(getattr(left, name), getattr(right, name), err_msg=name)
+        assert getattr(left, name).dtype == getattr(right, name).dtype, name
+
+
+def test_from_episodes_packs_as_the_hand_written_batch_and_as_the_sampler():
+    packed = TrajectoryBatch.from_episodes([(0, 1, 5), [0, 4]], [[0, 1], np.array([1])], [[-1.0, -1.0], [-1.0]],
+                                           [False, True])
+    by_hand = TrajectoryBatch(
+        states=np.array([[0, 1, 5], [0, 4, 4]]), actions=np.array([[0, 1], [1, 0]]),
+        rewards=np.array([[-1.0, -1.0], [-1.0, 0.0]]), mask=np.array([[True, True], [True, False]]),
+        terminated=np.array([False, True]), lengths=np.array([2, 1]),
+    )
+    _assert_same_batch(packed, by_hand)
+    # The sampler's padded batch is the packing of its own episodes (a zero-length episode included: the start
+    # state can be terminal in this random MDP).
+    for world, horizon in ((slippery_world(), 12), (random_mdp(0, gamma=1.0), None)):
+        batch = rollout_batch(world, uniform_policy(world), 64, seed=5, horizon=horizon)
+        episodes = batch.to_trajectories()
+        repacked = TrajectoryBatch.from_episodes([t.states for t in episodes], [t.actions for t in episodes],
+                                                 [t.rewards for t in episodes], [t.terminated for t in episodes])
+        _assert_same_batch(repacked, batch)
+    empty = TrajectoryBatch.from_episodes([], [], [], [])
+    assert empty.n == 0 and empty.states.shape == (0, 1)
+
+
+def test_from_episodes_names_the_episode_that_does_not_fit():
+    with pytest.raises(ValueError, match=r"one entry per episode, got 2, 1, 2 and 2"):
+        TrajectoryBatch.from_episodes([[0], [0]], [[]], [[], []], [True, True])
+    with pytest.raises(ValueError, match=r"episode 1 has 1 actions, so it needs 2 states, got 3"):
+        TrajectoryBatch.from_episodes([[0], [0, 1, 2]], [[], [0]], [[], [1.0]], [True, True])
+    with pytest.raises(ValueError, match=r"episode 0 has 2 actions, so it needs as many rewards, got 1"):
+        TrajectoryBatch.from_episodes([[0, 1, 2]], [[0, 0]], [[1.0]], [False])
+
+
 # ------------------------------------------------------------------ probability
 def test_probability_of_the_figure1_walk_under_the_notes_policy():
     world = figure1_world()

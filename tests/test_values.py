@@ -6,31 +6,41 @@ import time
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 import torch
 from helpers import random_mdp, random_policy
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from reinforce_edu.gridworld import (
     LEFT,
     RIGHT,
     UP,
+    GridWorld,
     corridor_world,
     figure1_world,
     maze_world,
     slippery_world,
 )
 from reinforce_edu.mdp import TabularMDP
+from reinforce_edu.objective import expected_return
+from reinforce_edu.occupancy import expected_visits
 from reinforce_edu.policies import deterministic_policy, epsilon_greedy, uniform_policy
+from reinforce_edu.sampling import sample_trajectory
 from reinforce_edu.solvers import value_iteration
+from reinforce_edu.strategies import grid_worlds
 from reinforce_edu.values import (
     action_values,
     bellman_backup,
+    bellman_operator,
     check_terminates,
+    greedy_actions,
     greedy_policy,
     iterative_policy_evaluation,
     policy_evaluation,
     q_from_v,
     solvable_states,
-    solve_on_states,
+    solve_policy_system,
     v_from_q,
 )
 
@@ -215,7 +225,7 @@ def test_iterative_evaluation_of_a_looping_policy_stops_without_converging():
     result = iterative_policy_evaluation(world, always_left, max_sweeps=50)
     assert not result.converged and result.sweeps == 50
     assert result.values[0] == -50.0
-    with pytest.raises(ValueError, match="max_sweeps must be at least 1, got 0"):
+    with pytest.raises(ValueError, match="max_sweeps must be a positive integer, got 0"):
         iterative_policy_evaluation(world, always_left, max_sweeps=0)
 
 
@@ -301,26 +311,115 @@ def test_the_one_termination_message():
     np.testing.assert_array_equal(solvable_states(world, always_left), [0])  # without `what`, no check
 
 
-def test_solve_on_states_solves_a_block_and_leaves_zeros_elsewhere():
+def test_solve_policy_system_solves_a_block_and_leaves_zeros_elsewhere():
     rng = np.random.default_rng(0)
-    matrix = np.eye(5) + 0.1 * rng.normal(size=(5, 5))
+    transition = 0.1 * rng.normal(size=(5, 5))
     rhs = rng.normal(size=5)
     states = np.array([0, 2, 3])
-    for transpose in (False, True):
-        block = matrix[np.ix_(states, states)]
-        x = solve_on_states(matrix, rhs, states, transpose=transpose)
-        np.testing.assert_allclose((block.T if transpose else block) @ x[states], rhs[states], atol=1e-12)
-        np.testing.assert_array_equal(x[[1, 4]], 0.0)
-        tensor = solve_on_states(torch.tensor(matrix), torch.tensor(rhs), states, transpose=transpose)
-        np.testing.assert_allclose(tensor.numpy(), x, atol=1e-12)
-    np.testing.assert_array_equal(solve_on_states(matrix, rhs, np.array([], dtype=int)), 0.0)
+    for discount in (1.0, 0.5):
+        block = np.eye(3) - discount * transition[np.ix_(states, states)]  # (I - gamma M)[states, states]
+        for transpose in (False, True):
+            x = solve_policy_system(transition, rhs, states, discount, transpose)
+            np.testing.assert_allclose((block.T if transpose else block) @ x[states], rhs[states], atol=1e-12)
+            np.testing.assert_array_equal(x[[1, 4]], 0.0)
+            tensor = solve_policy_system(torch.tensor(transition), torch.tensor(rhs), states, discount, transpose)
+            np.testing.assert_allclose(tensor.numpy(), x, atol=1e-12)
+            for sparse_form in (sp.csr_array(transition), sp.csc_array(transition)):
+                np.testing.assert_allclose(solve_policy_system(sparse_form, rhs, states, discount, transpose), x,
+                                           rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(solve_policy_system(transition, rhs, np.array([], dtype=int)), 0.0)
+    kept = transition.copy()
+    solve_policy_system(transition, rhs)
+    np.testing.assert_array_equal(transition, kept)  # not overwritten unless asked
 
 
-def test_greedy_policy_breaks_ties_toward_the_lower_action():
+def test_solve_policy_system_refuses_a_singular_block_and_a_bad_discount():
+    loop = np.array([[1.0, 0.0], [0.0, 1.0]])  # two states that stay put: I - 1 * M is zero
+    with pytest.raises(np.linalg.LinAlgError, match="singular"):
+        solve_policy_system(loop, np.ones(2), discount=1.0)
+    with pytest.raises(np.linalg.LinAlgError, match="singular"):
+        solve_policy_system(sp.csr_array(np.eye(200)), np.ones(200), discount=1.0)  # the sparse LU path
+    with pytest.raises(ValueError, match=r"discount must lie in \[0, 1\], got 1.5"):
+        solve_policy_system(loop, np.ones(2), discount=1.5)
+
+
+def test_greedy_policy_without_a_model_breaks_ties_toward_the_lower_action():
     q = np.array([[1.0, 3.0, 3.0, 0.0], [5.0, 5.0, 5.0, 5.0], [0.0, 0.0, 0.0, 1.0]])
     np.testing.assert_array_equal(greedy_policy(q), [[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1]])
-    np.testing.assert_array_equal(greedy_policy(q, terminal=[False, True, False])[1], 0.25)
+    np.testing.assert_array_equal(greedy_policy(q, [False, True, False])[1], 0.25)  # a terminal mask
     assert greedy_policy(np.array([[1.0, 1.0 + 1e-12]]))[0, 0] == 1.0  # within atol counts as a tie
+
+
+def g_to_s_corridor(length: int = 4, gamma: float = 1.0) -> GridWorld:
+    """The review's corridor ``G..S``: the goal on the left, the start on the right, no step cost."""
+    return GridWorld(("G" + "." * (length - 2) + "S",), {"G": 1.0}, step_cost=0.0, gamma=gamma)
+
+
+def test_on_the_g_to_s_corridor_both_greedy_policies_walk_into_the_goal():
+    """With gamma = 1 and no step cost every action of Q* is worth 1, bumping into the right border included;
+    the one tie-break takes the fewest expected steps, so both greedy policies end with J = 1 (the first best
+    action, pushing right, would never end)."""
+    corridor = g_to_s_corridor()
+    solved = value_iteration(corridor)
+    np.testing.assert_array_equal(solved.action_values[1:], 1.0)  # every action ties
+    from_q = greedy_policy(solved.action_values, corridor)
+    np.testing.assert_array_equal(from_q, solved.policy)
+    for policy in (from_q, solved.policy):
+        assert expected_return(corridor, policy) == 1.0
+        assert sample_trajectory(corridor, policy, rng=0).length == 3  # straight left
+    np.testing.assert_array_equal(bellman_operator(corridor, solved.values)[1], [0, LEFT, LEFT, LEFT])
+    with pytest.raises(ValueError, match="can loop forever"):  # what the rule's second key alone would do
+        expected_return(corridor, greedy_policy(solved.action_values))
+
+
+def test_the_tie_break_prefers_the_fewest_expected_steps_then_the_lowest_index():
+    # 1 x 5 with goals at both ends and the start in the middle: left and right both take two steps.
+    world = GridWorld(("G.S.G",), {"G": 1.0}, step_cost=0.0)
+    actions = greedy_actions(world, value_iteration(world).action_values)
+    assert actions.tolist() == [0, LEFT, RIGHT, RIGHT, 0]  # the middle: a tie in steps too, the lower index
+    # Slippery (a slip bumps up or down and stays put): every action still ties at 1, and "left" takes
+    # 1 / 0.8 = 1.25 expected steps a cell; no tied action of any cell is faster than the chosen one.
+    world = GridWorld(("G..S",), {"G": 1.0}, step_cost=0.0, slip=0.2)
+    mdp = world.to_mdp()
+    q = value_iteration(world).action_values
+    actions = greedy_actions(world, q)
+    assert actions[1:].tolist() == [LEFT, LEFT, LEFT]
+    policy = deterministic_policy(world, actions)
+    steps = np.array([0.0] + [expected_visits(mdp.with_initial(s), policy).sum() for s in range(1, 4)])
+    np.testing.assert_allclose(steps, [0.0, 1.25, 2.5, 3.75], rtol=1e-12)
+    per_action = 1.0 + (mdp.transition_matrix @ steps).reshape(4, 4)
+    assert (per_action[1:] >= steps[1:, None] - 1e-12).all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(grid_worlds(step_costs=st.sampled_from([-1.0, -0.5, 0.0])))
+def test_greedy_policy_of_q_star_is_the_solvers_policy_on_every_drawn_grid(world):
+    """Issue 20: ``greedy_policy(value_iteration(w).action_values, w) == value_iteration(w).policy``."""
+    try:
+        solved = value_iteration(world)
+    except ValueError:  # gamma = 1 with no reachable end and a step cost: value iteration diverges, as it says
+        assume(False)
+    np.testing.assert_array_equal(greedy_policy(solved.action_values, world), solved.policy)
+    backed_up, actions = bellman_operator(world, solved.values)
+    np.testing.assert_array_equal(actions, solved.greedy_actions)
+    np.testing.assert_allclose(backed_up, solved.values, atol=1e-9 * max(1.0, np.abs(solved.values).max()))
+
+
+def test_bellman_operator_is_t_and_its_greedy_step_on_the_figure1_world():
+    world = figure1_world()
+    mdp = world.to_mdp()
+    values = np.random.default_rng(3).normal(size=16)
+    values[mdp.terminal] = 0.0
+    backed_up, actions = bellman_operator(world, values)
+    for s in range(16):  # (T V)(s) = max_a of the single-pair backup
+        targets = [bellman_backup(world, values, s, a) for a in range(4)]
+        assert backed_up[s] == pytest.approx(max(targets), abs=1e-12)
+        if not mdp.terminal[s]:
+            assert targets[actions[s]] == pytest.approx(max(targets), abs=1e-12)
+    with pytest.raises(ValueError, match=r"values must have shape \(S,\) = \(16,\), got \(3,\)"):
+        bellman_operator(world, np.zeros(3))
+    with pytest.raises(ValueError, match=r"action_values must have shape \(S, A\) = \(16, 4\), got \(16,\)"):
+        greedy_actions(world, np.zeros(16))
 
 
 def test_epsilon_greedy_values_lie_between_uniform_and_optimal():
