@@ -17,43 +17,79 @@ reward-to-go, no baseline and :math:`w_t = 1` it is the notes' loss (equation
 The pieces, each computed once per batch:
 
 1. :func:`step_returns` -- :math:`R_t`, from one backward pass over the rewards;
-2. :func:`batch_baseline` -- :math:`b_t` for the trainer's ``baseline`` option,
+2. :func:`batch_baseline` -- :math:`b_t` for the estimator's ``baseline`` option,
    from those returns;
 3. :func:`weights_from_returns` -- :math:`w_t \Psi_t` (optionally standardised);
-4. :func:`weighted_loss` -- the loss from the weights and :math:`\log \pi`.
+4. :func:`weighted_loss` -- the loss from the weights and :math:`\log \pi`: the package's one loss formula,
+   used by every trainer (the grid trainers, :mod:`reinforce_edu.sequence_training` with the weights of
+   :func:`reinforce_edu.group_estimators.answer_weights`).
 
-:func:`step_weights` (1 and 3) and :func:`reinforce_loss` (1, 3 and 4) are the
-same computation from the rewards, for a caller that has no returns at hand.
+:class:`EstimatorOptions` holds the estimator's choices (:math:`\gamma`, :math:`G_t` or :math:`G_0`, the baseline,
+its group size, :math:`\gamma^t`, standardising); the trainer's config hands its own over
+(:attr:`reinforce_edu.trainer.TrainerConfig.estimator_options`).  :func:`step_weights` (1 and 3) and
+:func:`reinforce_loss` (1, 3 and 4) are the same computation from the rewards, for a caller that has no returns
+at hand; :func:`reinforce_loss` keeps the exercise's signature (exercise 12).
+
+Only :func:`weighted_loss` and :func:`reinforce_loss` need torch (they take a tensor of log-probabilities); the
+weights are numpy, so that the exact gradient statistics (:mod:`reinforce_edu.gradient_variance`) share them
+without torch.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .extras import require
-
-try:
-    import torch
-except ModuleNotFoundError:  # the torch extra
-    torch = require("torch", "torch")
-
+from .arrays import as_numpy
 from .baselines import (
+    BASELINES,
     StateValueBaseline,
     batch_mean_baseline,
     overall_mean_baseline,
     rloo_baseline,
     rloo_group_advantages,
 )
+from .extras import require
 from .returns import discounted_returns_batch
 from .trajectories import TrajectoryBatch
+from .validation import check_choice, check_gamma, check_int_at_least
 
 
-def _as_array(value: Any) -> np.ndarray:
-    if isinstance(value, torch.Tensor):
-        return value.detach().cpu().numpy()
-    return np.asarray(value)
+@dataclass(frozen=True)
+class EstimatorOptions:
+    r"""The choices of the REINFORCE estimator, one field each: what weights :math:`w_t \Psi_t` a batch gets.
+
+    Examples
+    --------
+    >>> EstimatorOptions(gamma=0.9, baseline="rloo", group_size=4)
+    EstimatorOptions(gamma=0.9, reward_to_go=True, baseline='rloo', group_size=4, gamma_t=False, normalize=False)
+    """
+
+    gamma: float = 1.0
+    r"""Discount of the returns :math:`G_t` (and of the :math:`\gamma^t` factor), in [0, 1]."""
+
+    reward_to_go: bool = True
+    """Weight step ``t`` by :math:`G_t` (reward-to-go) instead of the full return :math:`G_0`."""
+
+    baseline: str = "none"
+    """What to subtract from the returns: one of :data:`reinforce_edu.baselines.BASELINES`."""
+
+    group_size: int | None = None
+    """Group size of the ``"rloo"`` baseline (at least 2); ``None`` is one group of the whole batch."""
+
+    gamma_t: bool = False
+    r"""Multiply step ``t``'s weight by :math:`\gamma^t`."""
+
+    normalize: bool = False
+    r"""Standardise :math:`\Psi` over the batch before the :math:`\gamma^t` factor."""
+
+    def __post_init__(self) -> None:
+        check_gamma(self.gamma)
+        check_choice(self.baseline, "baseline", BASELINES)
+        if self.baseline == "rloo" and self.group_size is not None:
+            check_int_at_least(self.group_size, "group_size", 2, "a leave-one-out group needs another episode")
 
 
 def step_returns(rewards: Any, mask: Any, gamma: float, reward_to_go: bool = True) -> np.ndarray:
@@ -78,8 +114,8 @@ def step_returns(rewards: Any, mask: Any, gamma: float, reward_to_go: bool = Tru
     returns : ndarray, shape (N, T)
         Zero on padding.
     """
-    rewards = np.asarray(_as_array(rewards), dtype=np.float64)
-    mask = np.asarray(_as_array(mask)).astype(bool)
+    rewards = np.asarray(as_numpy(rewards), dtype=np.float64)
+    mask = np.asarray(as_numpy(mask)).astype(bool)
     returns = discounted_returns_batch(rewards, mask, gamma)  # G_t, computed backward
     if not reward_to_go:
         first = returns[:, :1] if returns.shape[1] else np.zeros((returns.shape[0], 1))
@@ -114,10 +150,10 @@ def weights_from_returns(
         Zero on padding.
     """
     returns = np.asarray(returns, dtype=np.float64)
-    mask = np.asarray(_as_array(mask)).astype(bool)
+    mask = np.asarray(as_numpy(mask)).astype(bool)
     psi = returns
     if baseline is not None:
-        b = np.asarray(_as_array(baseline), dtype=np.float64)
+        b = np.asarray(as_numpy(baseline), dtype=np.float64)
         if b.ndim == 1:
             if b.shape != (returns.shape[0],):
                 raise ValueError(
@@ -170,7 +206,7 @@ def step_weights(
     return weights_from_returns(returns, mask, gamma, baseline, gamma_t, normalize)
 
 
-def weighted_loss(log_probs: torch.Tensor, weights: np.ndarray, mask: Any) -> torch.Tensor:
+def weighted_loss(log_probs: Any, weights: np.ndarray, mask: Any) -> Any:
     r""":math:`-\frac1N \sum_i \sum_t \text{weights}[i, t] \log \pi(a^{(i)}_t|s^{(i)}_t)` over the real steps.
 
     Equation ``eq-reinforce-loss``.
@@ -183,16 +219,17 @@ def weighted_loss(log_probs: torch.Tensor, weights: np.ndarray, mask: Any) -> to
         From :func:`weights_from_returns`.
     mask : array_like of bool, shape (N, T)
     """
+    torch = require("torch", "torch")  # log_probs is a tensor: torch is there
     if tuple(log_probs.shape) != weights.shape:
         raise ValueError(f"log_probs must have the shape of rewards {weights.shape}, got {tuple(log_probs.shape)}")
     weights_t = torch.as_tensor(weights, dtype=log_probs.dtype)
-    mask_t = torch.as_tensor(np.asarray(_as_array(mask)).astype(bool))
+    mask_t = torch.as_tensor(np.asarray(as_numpy(mask)).astype(bool))
     terms = torch.where(mask_t, weights_t * log_probs, torch.zeros_like(log_probs))
     return -terms.sum() / max(log_probs.shape[0], 1)
 
 
 def reinforce_loss(
-    log_probs: torch.Tensor,
+    log_probs: Any,
     rewards: Any,
     mask: Any,
     gamma: float,
@@ -200,7 +237,7 @@ def reinforce_loss(
     baseline: Any = None,
     gamma_t: bool = False,
     normalize: bool = False,
-) -> torch.Tensor:
+) -> Any:
     r"""The REINFORCE loss of a batch, :math:`L = -\frac1N \sum_i \sum_t w_t \Psi^{(i)}_t \log \pi(a^{(i)}_t|s^{(i)}_t)`
 
     A loss whose gradient, for episodes sampled from the current policy, is
@@ -225,27 +262,28 @@ def reinforce_loss(
     return weighted_loss(log_probs, weights, mask)
 
 
-def baseline_targets(config: Any, batch: TrajectoryBatch) -> np.ndarray:
+def baseline_targets(options: EstimatorOptions, batch: TrajectoryBatch) -> np.ndarray:
     """The returns a learned baseline regresses on: :math:`G_t` (reward-to-go) or :math:`G_0`, shape (N, T).
 
     Equations ``eq-return`` and ``eq-reward-to-go``.
 
-    The same :math:`R_t` the loss weights: :func:`step_returns` with ``config.gamma``
-    and ``config.reward_to_go`` (``config`` is a :class:`~reinforce_edu.trainer.TrainerConfig`).
+    The same :math:`R_t` the loss weights: :func:`step_returns` with ``options.gamma`` and
+    ``options.reward_to_go``.
     """
-    return step_returns(batch.rewards, batch.mask, config.gamma, config.reward_to_go)
+    return step_returns(batch.rewards, batch.mask, options.gamma, options.reward_to_go)
 
 
 def batch_baseline(
-    config: Any, batch: TrajectoryBatch, value_baseline: StateValueBaseline | None, returns: Any = None,
+    options: EstimatorOptions, batch: TrajectoryBatch, value_baseline: StateValueBaseline | None,
+    returns: Any = None,
 ) -> np.ndarray | None:
-    """The baseline ``config.baseline`` asks for, for one batch: shape (N, T), or None for ``"none"``.
+    """The baseline ``options.baseline`` asks for, for one batch: shape (N, T), or None for ``"none"``.
 
     Equation ``eq-baseline``.
 
     Parameters
     ----------
-    config : TrainerConfig
+    options : EstimatorOptions
         Its ``baseline``, ``gamma``, ``reward_to_go`` and ``group_size``.
     batch : TrajectoryBatch
     value_baseline : StateValueBaseline or None
@@ -254,20 +292,34 @@ def batch_baseline(
     returns : array_like, shape (N, T), optional
         :math:`R_t` of the batch (:func:`baseline_targets`) when already computed.
     """
-    name = config.baseline
+    name = options.baseline
     if name == "none":
         return None
-    returns = baseline_targets(config, batch) if returns is None else np.asarray(returns, dtype=np.float64)
+    returns = baseline_targets(options, batch) if returns is None else np.asarray(returns, dtype=np.float64)
     if name == "mean":
         return batch_mean_baseline(returns, batch.mask)
     if name == "mean-overall":
         return overall_mean_baseline(returns, batch.mask)
     if name == "rloo":
-        if config.reward_to_go:
-            return rloo_baseline(returns, batch.mask, config.group_size)
+        if options.reward_to_go:
+            return rloo_baseline(returns, batch.mask, options.group_size)
         first = returns[:, 0] if returns.shape[1] else np.zeros(batch.n)
-        advantages = rloo_group_advantages(first, config.group_size)  # the language-model form on G_0
+        advantages = rloo_group_advantages(first, options.group_size)  # the language-model form on G_0
         return np.where(batch.mask, (first - advantages)[:, None], 0.0)
     if value_baseline is None:  # "learned" is the only name left
         raise ValueError("the 'learned' baseline needs a StateValueBaseline to read")
     return value_baseline(batch.states[:, :-1], batch.mask)
+
+
+def batch_weights(
+    options: EstimatorOptions, batch: TrajectoryBatch, value_baseline: StateValueBaseline | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""``(returns, weights)`` of one batch: :math:`R_t` (:func:`baseline_targets`) and :math:`w_t \Psi_t`
+    (:func:`weights_from_returns` with the baseline :func:`batch_baseline` gives), both shape (N, T).
+
+    Equations ``eq-reward-to-go`` and ``eq-baseline``.
+    """
+    returns = baseline_targets(options, batch)
+    baseline = batch_baseline(options, batch, value_baseline, returns)
+    weights = weights_from_returns(returns, batch.mask, options.gamma, baseline, options.gamma_t, options.normalize)
+    return returns, weights

@@ -44,7 +44,8 @@ try:
 except ModuleNotFoundError:  # the torch extra
     require("torch", "torch")
 
-from .group_estimators import ESTIMATORS, get_estimator, group_advantages
+from .group_estimators import ESTIMATORS, answer_weights, get_estimator, group_advantages
+from .loss import weighted_loss
 from .mdp import TabularMDP
 from .objective import expected_return
 from .policy_models import DTYPE, PolicyModel, make_generator, make_policy
@@ -123,7 +124,8 @@ class SequenceTrainingConfig:
     """Settings of :func:`train_on_task`, one field each."""
 
     estimator: str = "rloo"
-    """One of :data:`reinforce_edu.group_estimators.ESTIMATORS`."""
+    """One of :data:`reinforce_edu.group_estimators.NAMED_ESTIMATORS` (the book's estimators and ``"dr_grpo"``,
+    whose answers are weighted 1/L)."""
 
     group_size: int = 8
     """Answers sampled per prompt per update (:math:`K`). Positive."""
@@ -227,19 +229,21 @@ def train_on_task(
             batch = rollout_batch(prompt_mdp, table, group_size, seed=rng)
             rewards = batch.rewards.sum(axis=1)  # the verifier's reward is paid once, at the end
             rewards_seen.append(rewards)
-            advantages = torch.as_tensor(group_advantages(rewards, estimator), dtype=DTYPE)
-            lengths = batch.lengths.astype(np.float64)
-            weights = torch.as_tensor(1.0 / lengths if estimator.normalize_length else np.ones(group_size),
-                                      dtype=DTYPE)
-            mask = torch.as_tensor(batch.mask, dtype=DTYPE)
+            advantages = group_advantages(rewards, estimator)  # A_i
+            # w_i: 1, 1/|o_i| or Dr. GRPO's 1/L (group_estimators.answer_weights, the one rule)
+            answer = answer_weights(estimator, batch.lengths, task.max_length)
             states = torch.as_tensor(batch.states[:, :-1])
             actions = torch.as_tensor(batch.actions)
-            token_log_probs = log_policy[states, actions] * mask  # log pi(o_t | o_<t), zero on padding
-            sequence_log_probs = token_log_probs.sum(dim=1)  # log pi(o) = sum_t log pi(o_t | o_<t)
-            loss = loss - (advantages * weights * sequence_log_probs).sum() / group_size
+            token_log_probs = log_policy[states, actions]  # log pi(o_t | o_<t), (K, T)
+            # -(1/K) sum_i w_i A_i sum_t log pi(o_t | o_<t): loss.weighted_loss, the package's one loss formula,
+            # with the weight w_i A_i on every token of answer i.
+            loss = loss + weighted_loss(token_log_probs, np.where(batch.mask, (answer * advantages)[:, None], 0.0),
+                                        batch.mask)
             if reference is not None:
                 # Exact per-token KL(pi || pi_ref) at the visited prefixes.
+                mask = torch.as_tensor(batch.mask, dtype=DTYPE)
                 kl = (log_policy.exp() * (log_policy - reference)).sum(dim=-1)[states] * mask
+                weights = torch.as_tensor(answer, dtype=DTYPE)
                 loss = loss + config.kl_coef * (weights * kl.sum(dim=1)).sum() / group_size
         optimizer.zero_grad()
         loss.backward()

@@ -61,8 +61,8 @@ try:
 except ModuleNotFoundError:  # the torch extra
     torch = require("torch", "torch")
 
-from .baselines import BASELINES, StateValueBaseline
-from .loss import baseline_targets, batch_baseline, weighted_loss, weights_from_returns
+from .baselines import StateValueBaseline
+from .loss import EstimatorOptions, batch_weights, weighted_loss
 from .mdp import TabularMDP
 from .policy_models import ACTIVATIONS, POLICY_KINDS, PolicyModel, make_policy
 from .runs import (
@@ -83,6 +83,7 @@ from .trajectories import TrajectoryBatch
 from .validation import (
     check_choice,
     check_gamma,
+    check_int_at_least,
     check_non_negative_int,
     check_positive_float,
     check_positive_int,
@@ -182,11 +183,10 @@ class TrainerConfig:
         check_positive_int(self.evaluate_every, "evaluate_every")
         check_choice(self.model, "model", POLICY_KINDS)
         check_choice(self.activation, "activation", sorted(ACTIVATIONS))
-        check_choice(self.baseline, "baseline", BASELINES)
+        self.estimator_options  # the estimator's own rules: gamma, the baseline's name, the group size
         if self.baseline == "rloo":
             size = self.episodes_per_update if self.group_size is None else self.group_size
-            if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 2:
-                raise ValueError(f"the rloo baseline needs groups of at least 2 episodes, got group size {size!r}")
+            check_int_at_least(size, "group_size", 2, "the rloo baseline needs groups of at least 2 episodes")
             if self.episodes_per_update % size:
                 raise ValueError(
                     f"episodes_per_update ({self.episodes_per_update}) must be a multiple of group_size ({size})"
@@ -202,6 +202,13 @@ class TrainerConfig:
             raise ValueError(f"stop_within must lie in [0, 1) or be None, got {self.stop_within}")
         check_non_negative_int(self.seed, "seed")
         object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))
+
+    @property
+    def estimator_options(self) -> EstimatorOptions:
+        """The estimator's choices among these settings (:class:`reinforce_edu.loss.EstimatorOptions`), which the
+        loss takes."""
+        return EstimatorOptions(self.gamma, self.reward_to_go, self.baseline, self.group_size, self.gamma_t,
+                                self.normalize)
 
 
 #: Settings that train reliably on each named world (measured over seeds 0-9 or 0-4; benchmarks/README.md
@@ -331,15 +338,14 @@ def _train(
         batch = sampler(table, config.episodes_per_update, rng)
         # 3. R_t (G_t or G_0), once; the baseline b_t of every step (the learned one is read before it sees
         #    this batch, then fitted on R_t).
-        returns = baseline_targets(config, batch)
-        baseline = batch_baseline(config, batch, value_baseline, returns)
+        #    The weights w_t Psi_t come from them (loss.batch_weights, with the config's estimator options).
+        returns, weights = batch_weights(config.estimator_options, batch, value_baseline)
         if value_baseline is not None:
             value_baseline.fit(batch.states[:, :-1], returns, batch.mask)  # after use
         # 4. The loss: -(1/N) sum_i sum_t w_t Psi_t log pi(a_t|s_t), minus the entropy bonus.
         mask_t = torch.as_tensor(batch.mask)
         visited = torch.as_tensor(batch.states[:, :-1])
         log_probs = log_table[visited, torch.as_tensor(batch.actions)]  # log pi(a_t|s_t), (N, T)
-        weights = weights_from_returns(returns, batch.mask, config.gamma, baseline, config.gamma_t, config.normalize)
         loss = weighted_loss(log_probs, weights, batch.mask)
         entropy_per_state = -(log_table.exp() * log_table).sum(dim=1)  # H(pi(.|s)), (S,)
         entropy_sum = torch.where(mask_t, entropy_per_state[visited], 0.0).sum()  # sum_i sum_t H(pi(.|s_t))

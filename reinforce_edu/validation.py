@@ -69,6 +69,22 @@ def check_non_negative_int(value: Any, name: str) -> int:
     return _check_int_at_least(value, name, 0, "an integer", "non-negative")
 
 
+def check_int_at_least(value: Any, name: str, minimum: int, reason: str = "") -> int:
+    """``value`` as an int >= ``minimum``: ``TypeError`` for a non-integer (a float or a bool is not one),
+    ``ValueError`` below ``minimum``; ``reason`` (e.g. ``"a leave-one-out baseline needs another episode"``) is
+    added to that message in brackets.
+
+    >>> check_int_at_least(4, "group_size", 2)
+    4
+    >>> check_int_at_least(1, "group_size", 2, "a leave-one-out baseline needs another episode")
+    Traceback (most recent call last):
+    ...
+    ValueError: group_size must be at least 2 (a leave-one-out baseline needs another episode), got 1
+    """
+    rule = f"at least {minimum}" + (f" ({reason})" if reason else "")
+    return _check_int_at_least(value, name, minimum, "an integer", rule)
+
+
 def check_horizon(value: Any, name: str = "horizon") -> int | None:
     """A horizon: ``None`` (run until the episode terminates) or a non-negative int.
 

@@ -264,14 +264,14 @@ def test_notes_update_field_is_not_a_gradient_below_gamma_one():
 def test_fixed_sample_surrogate_value_and_gradient_at_the_sampling_point():
     world = figure1_world(gamma=0.9)
     logits = random_logits(world, 18)
-    value = gradient_variance.fixed_sample_surrogate(world, logits, logits)
+    value = gradient_variance.fixed_sample_surrogate_of_logits(world, logits, logits)
     assert math.isclose(value, surrogate_objective(world, softmax_policy(logits)), rel_tol=1e-10)
     theta = torch.tensor(logits, requires_grad=True)
-    (gradient,) = torch.autograd.grad(gradient_variance.fixed_sample_surrogate(world, logits, theta), theta)
+    (gradient,) = torch.autograd.grad(gradient_variance.fixed_sample_surrogate_of_logits(world, logits, theta), theta)
     want = surrogate_gradient_fixed_sampling(world, logits, gamma_t=False).numpy()
     np.testing.assert_allclose(gradient.numpy(), want, atol=1e-10)
     other = random_logits(world, 19)
-    assert gradient_variance.fixed_sample_surrogate(world, logits, other) != value
+    assert gradient_variance.fixed_sample_surrogate_of_logits(world, logits, other) != value
 
 
 def test_compare_directions():

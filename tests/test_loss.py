@@ -6,7 +6,14 @@ import torch
 
 from reinforce_edu import discounted_returns, figure1_world, slippery_world
 from reinforce_edu.baselines import StateValueBaseline
-from reinforce_edu.loss import baseline_targets, batch_baseline, reinforce_loss, step_weights
+from reinforce_edu.loss import (
+    EstimatorOptions,
+    baseline_targets,
+    batch_baseline,
+    batch_weights,
+    reinforce_loss,
+    step_weights,
+)
 from reinforce_edu.policy_models import PolicyNetwork
 from reinforce_edu.sampling import rollout_batch
 from reinforce_edu.trainer import make_config
@@ -83,8 +90,8 @@ def test_baseline_targets_are_the_returns_of_a_plain_loop(reward_to_go):
     _, batch = slippery_batch()
     lengths = batch.mask.sum(axis=1)
     assert len(set(lengths.tolist())) > 1  # ragged: some steps are padding
-    config = make_config(gamma=0.9, reward_to_go=reward_to_go)
-    np.testing.assert_allclose(baseline_targets(config, batch), loop_targets(batch, 0.9, reward_to_go), atol=1e-12)
+    options = make_config(gamma=0.9, reward_to_go=reward_to_go).estimator_options
+    np.testing.assert_allclose(baseline_targets(options, batch), loop_targets(batch, 0.9, reward_to_go), atol=1e-12)
 
 
 @pytest.mark.parametrize("reward_to_go", [True, False])
@@ -95,7 +102,8 @@ def test_batch_baseline_is_each_named_baseline_of_a_plain_loop(reward_to_go):
     mask = batch.mask
 
     def config(name, **options):
-        return make_config(gamma=0.9, reward_to_go=reward_to_go, baseline=name, episodes_per_update=n, **options)
+        return make_config(gamma=0.9, reward_to_go=reward_to_go, baseline=name, episodes_per_update=n,
+                           **options).estimator_options
 
     assert batch_baseline(config("none"), batch, None) is None
     mean = np.zeros((n, horizon))  # b_t: the mean of R_t over the episodes still running at t
@@ -126,3 +134,26 @@ def test_batch_baseline_is_each_named_baseline_of_a_plain_loop(reward_to_go):
     np.testing.assert_allclose(batch_baseline(config("learned"), batch, learned), table, atol=1e-12)
     with pytest.raises(ValueError, match="needs a StateValueBaseline"):
         batch_baseline(config("learned"), batch, None)
+
+
+def test_estimator_options_check_their_rules_and_are_the_trainer_configs():
+    assert make_config(gamma=0.5, baseline="rloo", group_size=4, normalize=True).estimator_options == \
+        EstimatorOptions(gamma=0.5, baseline="rloo", group_size=4, normalize=True)
+    with pytest.raises(ValueError, match=r"unknown baseline 'median'; valid baselines are"):
+        EstimatorOptions(baseline="median")
+    with pytest.raises(ValueError, match=r"group_size must be at least 2 \(a leave-one-out group needs another"):
+        EstimatorOptions(baseline="rloo", group_size=1)
+    with pytest.raises(TypeError, match="group_size must be an integer, got True"):
+        EstimatorOptions(baseline="rloo", group_size=True)
+    with pytest.raises(ValueError, match=r"gamma must lie in \[0, 1\], got 1.5"):
+        EstimatorOptions(gamma=1.5)
+
+
+def test_batch_weights_are_the_weights_of_the_named_baseline():
+    _, batch = slippery_batch()
+    options = EstimatorOptions(gamma=0.9, baseline="mean", gamma_t=True)
+    returns, weights = batch_weights(options, batch)
+    baseline = batch_baseline(options, batch, None, returns)
+    np.testing.assert_allclose(returns, loop_targets(batch, 0.9, True), atol=1e-12)
+    np.testing.assert_allclose(weights, step_weights(batch.rewards, batch.mask, 0.9, baseline=baseline, gamma_t=True),
+                               atol=1e-12)

@@ -64,3 +64,15 @@ def test_kl_penalty_keeps_the_policy_closer_to_the_reference():
 def test_bad_training_configs_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         SequenceTrainingConfig(**kwargs)
+
+
+def test_dr_grpo_trains_with_its_one_over_max_length_weight():
+    """Dr. GRPO is the batch-mean estimator with every answer weighted 1/L: on the same seed its first update
+    samples the same answers and its gradient is batch_mean's divided by L = max_length (a dropped 1/L fails)."""
+    task = two_prompt_task()
+    gradients = {}
+    for name in ("batch_mean", "dr_grpo"):
+        config = SequenceTrainingConfig(estimator=name, group_size=4, num_updates=1, model="tabular", seed=2)
+        gradients[name] = train_on_task(task, config).history.grad_norm[0]
+    assert gradients["batch_mean"] > 0
+    assert gradients["dr_grpo"] == pytest.approx(gradients["batch_mean"] / task.max_length, rel=1e-12)
