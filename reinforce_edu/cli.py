@@ -206,7 +206,7 @@ def run_train(args: argparse.Namespace) -> int:
     print(f"trained on {getattr(result.world, 'name', args.world)} in {result.seconds:.2f} s "
           f"({result.history.steps[-1] if len(result.history) else 0} environment steps sampled)")
     print()
-    print(result.world.render(policy=result.table))
+    print(result.world.render(policy=result.policy))
     print()
     print(result.summary())
     path = result.greedy_path()

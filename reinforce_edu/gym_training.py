@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from .gymnasium_grid import gymnasium_world, require_gymnasium
-from .runs import TrainingResult
+from .records import TrainingResult
 from .sampling import sample_actions
 from .trainer import TrainerConfig, make_config, train
 from .trajectories import TrajectoryBatch
@@ -188,7 +188,7 @@ def train_gymnasium(
     -------
     TrainingResult
         ``result.world`` is the :class:`~reinforce_edu.gymnasium_grid.GymnasiumGrid`;
-        ``result.world.render(policy=result.table)``
+        ``result.world.render(policy=result.policy)``
         prints the policy with the environment's arrows.
     """
     check_choice(backend, "backend", BACKENDS)

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,19 +54,8 @@ except ModuleNotFoundError:  # the torch extra
 
 from . import envs
 from .policy_models import POLICY_KINDS, PolicyModel, TabularSoftmaxPolicy, make_policy
-from .runs import (
-    Recorder,
-    Scorer,
-    TrainingResult,
-    check_finite_policy,
-    check_model_fits,
-    episode_returns,
-    finish_run,
-    progress_bar,
-    relative_gap,
-    replace_fields,
-    torch_single_thread,
-)
+from .records import TrainingResult, episode_returns
+from .runs import Run, check_model_fits, replace_fields
 from .validation import check_choice, check_gamma, check_non_negative_int, check_positive_float, check_positive_int
 from .worlds import resolve_world
 
@@ -100,7 +88,7 @@ class NotesLoopConfig:
     When a model is passed, the kind of that model."""
 
     evaluate_every: int = 50
-    """Score the policy exactly (:class:`~reinforce_edu.runs.Scorer`) every this many episodes, for the
+    """Score the policy exactly (:class:`~reinforce_edu.scoring.Scorer`) every this many episodes, for the
     learning curve. Positive."""
 
     stop_within: float | None = None
@@ -179,7 +167,7 @@ def train_notes_loop(
     optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
     generator = torch.Generator().manual_seed(seed)  # the randomness of the sampled actions
 
-    with torch_single_thread():  # tiny tensors: one thread is fastest
+    with log.run:  # one torch thread (tiny tensors), the scorer, the recorder, the progress bar
         for episode in log.episodes(policy):  # stops early only if stop_within is set
             # 1. Roll out a trajectory
             states, actions, rewards = [], [], []
@@ -248,34 +236,29 @@ class NotesLoopLog:
         self.num_episodes = config.num_episodes
         self.time_limit = None if config.time_limit is None else float(config.time_limit)
         self.world, self.mdp = world, mdp
-        self.scorer = Scorer(mdp, config.gamma)
-        self.recorder = Recorder(record_tables=True)
+        self.run = Run(world, mdp, config, "notes", total=config.num_episodes, what="episode", desc="notes' loop")
         self.score_gamma = mdp.gamma
         self.steps = 0
-        self.start = time.perf_counter()
         self.exact = (float("nan"), float("nan"))
         self.table: np.ndarray | None = None
         self.row_seconds = 0.0
 
     def episodes(self, policy: PolicyModel):
         """Episode numbers ``0, 1, ...``; scores the policy before each evaluated episode."""
-        config = self.config
-        bar = progress_bar(config.progress, range(self.num_episodes), desc="notes' loop", unit="episode", leave=False)
-        for episode in bar:
-            self.row_seconds = time.perf_counter() - self.start
+        config, run = self.config, self.run
+        for episode in range(self.num_episodes):
+            self.row_seconds = run.seconds
             if self.time_limit is not None and self.row_seconds > self.time_limit:
                 break
             self.exact, self.table = (float("nan"), float("nan")), None
             if episode % config.evaluate_every == 0:
                 self.table = policy.table()
-                check_finite_policy(self.table, episode, config.learning_rate, what="episode")
-                self.exact = self.scorer.score(self.table)
-                bar.set_postfix(J=f"{self.exact[0]:.3f}", optimum=f"{self.scorer.optimal_return:.3f}")
-                gap = relative_gap(self.exact[0], self.scorer.optimal_return)
-                if config.stop_within is not None and gap <= config.stop_within:
+                run.check(self.table, episode)
+                self.exact = run.score(self.table)
+                if run.reached(self.exact[0]):
                     break
             yield episode
-        bar.close()
+            run.bar.update(1)
 
     def record(self, episode: int, policy: PolicyModel, states: list, rewards: list, loss: torch.Tensor) -> None:
         """One history row for the episode just used; raises ``ValueError`` if the step diverged."""
@@ -293,7 +276,7 @@ class NotesLoopLog:
         with torch.no_grad():
             entropy = float(policy.entropy(np.asarray(states, dtype=np.int64)).mean())
         sampled = float(episode_returns(rewards, self.score_gamma))  # G_0, world discount
-        self.recorder.add(
+        self.run.recorder.add(
             self.table, update=episode, episodes=episode, steps=self.steps, seconds=self.row_seconds,
             mean_return=sampled, exact_return=self.exact[0], exact_discounted_return=self.exact[1],
             grad_norm=grad_norm, entropy=entropy, loss=loss_value,
@@ -301,5 +284,5 @@ class NotesLoopLog:
         self.steps += len(rewards)
 
     def result(self, policy: PolicyModel) -> TrainingResult:
-        """The :class:`~reinforce_edu.runs.TrainingResult` of the run: the final policy scored exactly."""
-        return finish_run(policy, self.scorer, self.recorder, self.config, "notes", self.start, self.world, "episode")
+        """The :class:`~reinforce_edu.records.TrainingResult` of the run: the final policy scored exactly."""
+        return self.run.finish(policy)

@@ -179,11 +179,20 @@ class SequenceTrainingHistory:
 
 @dataclass(frozen=True, eq=False)
 class SequenceTrainingResult:
-    """What :func:`train_on_task` returns: the settings, the trained ``policy`` model and its history."""
+    """What :func:`train_on_task` returns: the settings, the trained ``model`` and its history.
+
+    Named as :class:`~reinforce_edu.records.TrainingResult`: ``model`` is the torch model, ``policy`` its table
+    :math:`\\pi(o_t \\mid o_{<t})`.
+    """
 
     config: SequenceTrainingConfig
-    policy: PolicyModel
+    model: PolicyModel
     history: SequenceTrainingHistory
+
+    @property
+    def policy(self) -> np.ndarray:
+        """The trained policy's table ``model.table()``, shape (S, V)."""
+        return self.model.table()
 
     @property
     def final_expected_reward(self) -> float:

@@ -35,7 +35,7 @@ How one update runs, with no Python loop over episodes:
    differentiated, and Adam takes one step.
 
 Scoring.  Every policy the trainer produces is a table, so it is scored
-*exactly* (:class:`~reinforce_edu.runs.Scorer`, through
+*exactly* (:class:`~reinforce_edu.scoring.Scorer`, through
 :func:`~reinforce_edu.values.policy_evaluation`): no sampling noise
 in "how good is it".  Two numbers are kept: :math:`J` with the world's own
 discount (``gamma = 1`` for the notes' world, where the optimum is
@@ -48,7 +48,6 @@ the training discount (``gamma = 0.99`` by default, optimum
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -63,21 +62,9 @@ except ModuleNotFoundError:  # the torch extra
 
 from .baselines import StateValueBaseline
 from .loss import EstimatorOptions, batch_weights, weighted_loss
-from .mdp import TabularMDP
 from .policy_models import ACTIVATIONS, POLICY_KINDS, PolicyModel, make_policy
-from .runs import (
-    Recorder,
-    Scorer,
-    TrainingResult,
-    check_finite_policy,
-    check_model_fits,
-    episode_returns,
-    finish_run,
-    progress_bar,
-    relative_gap,
-    replace_fields,
-    torch_single_thread,
-)
+from .records import TrainingResult, episode_returns
+from .runs import Run, check_model_fits, replace_fields
 from .sampling import rollout_batch
 from .trajectories import TrajectoryBatch
 from .validation import (
@@ -298,41 +285,37 @@ def train(
         finite (the message names the update and what to try).
     """
     config = make_config(config, **overrides)
-    world, mdp = resolve_world(world)
-    with torch_single_thread():
-        return _train(world, mdp, config, policy, sampler)
-
-
-def _train(
-    world: Any, mdp: TabularMDP, config: TrainerConfig, policy: PolicyModel | None, sampler: Sampler | None,
-) -> TrainingResult:
-    """The body of :func:`train` (arguments already checked)."""
+    world, mdp = resolve_world(world)  # converted once, at the door
     policy = check_model_fits(new_policy(world, config) if policy is None else policy, mdp)
+    with Run(world, mdp, config, "batched", total=config.num_updates, record_tables=config.record_tables) as run:
+        _train(run, config, policy, sampler)
+        return run.finish(policy)
+
+
+def _train(run: Run, config: TrainerConfig, policy: PolicyModel, sampler: Sampler | None) -> None:
+    """The body of :func:`train` (arguments already checked): the updates, recorded in ``run``."""
+    mdp = run.mdp
     if sampler is None:
         def sampler(table: np.ndarray, n: int, rng: np.random.Generator) -> TrajectoryBatch:
             return rollout_batch(mdp, table, n, seed=rng, horizon=config.max_steps)
 
-    scorer = Scorer(mdp, config.gamma)
     optimizer = torch.optim.Adam(policy.parameters(), lr=config.learning_rate)
     rng = np.random.default_rng(config.seed)
     learned = config.baseline == "learned"
     value_baseline = StateValueBaseline(mdp.n_states, config.value_learning_rate) if learned else None
-    recorder = Recorder(config.record_tables)
     all_states = torch.arange(mdp.n_states)
     clip = float("inf") if config.max_grad_norm is None else float(config.max_grad_norm)
     episodes = steps = 0
-    start = time.perf_counter()
-    bar = progress_bar(config.progress, total=config.num_updates, desc="REINFORCE", unit="update", leave=False)
     for update in range(config.num_updates):
-        seconds = time.perf_counter() - start
+        seconds = run.seconds
         # 1. log pi(a|s) for every state at once; its exponential is the table the sampler takes.
         log_table = policy.log_probs(all_states)
         table = log_table.detach().exp().numpy()
-        check_finite_policy(table, update, config.learning_rate)
+        run.check(table, update)
         exact = discounted_exact = float("nan")
         if update % config.evaluate_every == 0:
-            exact, discounted_exact = scorer.score(table)
-            if config.stop_within is not None and relative_gap(exact, scorer.optimal_return) <= config.stop_within:
+            exact, discounted_exact = run.score(table)
+            if run.reached(exact):
                 break
         # 2. N episodes in lockstep.
         batch = sampler(table, config.episodes_per_update, rng)
@@ -363,7 +346,7 @@ def _train(
             )
         optimizer.step()
         sampled = episode_returns(batch.rewards, mdp.gamma)  # G_0 of each episode, world discount
-        recorder.add(
+        run.recorder.add(
             table if config.record_tables else None,
             update=update, episodes=episodes, steps=steps, seconds=seconds, mean_return=float(sampled.mean()),
             exact_return=exact, exact_discounted_return=discounted_exact, grad_norm=grad_norm,
@@ -371,8 +354,4 @@ def _train(
         )
         episodes += batch.n
         steps += int(batch.mask.sum())
-        bar.update(1)
-        if update % 10 == 0 and math.isfinite(exact):
-            bar.set_postfix(J=f"{exact:.3f}", optimum=f"{scorer.optimal_return:.3f}")
-    bar.close()
-    return finish_run(policy, scorer, recorder, config, "batched", start, world)
+        run.bar.update(1)

@@ -56,7 +56,7 @@ def test_frozen_lake_trains_to_near_the_optimum_table_backend():
     result = train_gymnasium("FrozenLake-v1", recommended_config("FrozenLake-v1", seed=0), backend="table")
     assert result.discounted_gap <= 0.05  # measured 3.6% for seed 0; seeds 0-4 end between 3.4% and 4.5%
     assert result.final_return > 0.7  # the success probability of the trained policy, exactly
-    assert "H" in result.world.render(policy=result.table)
+    assert "H" in result.world.render(policy=result.policy)
 
 
 def test_frozen_lake_trains_through_the_vector_env():
@@ -66,7 +66,7 @@ def test_frozen_lake_trains_through_the_vector_env():
     start = result.history.exact_return[0]
     assert start < 0.02  # the uniform policy rarely reaches the goal
     assert result.final_return > 4 * start  # measured 0.084 after 60 updates (deterministic given the seed)
-    np.testing.assert_allclose(result.final_return, expected_return(result.world.mdp, result.table), rtol=1e-9)
+    np.testing.assert_allclose(result.final_return, expected_return(result.world.mdp, result.policy), rtol=1e-9)
 
 
 def test_cliff_walking_trains_through_the_plain_loop():

@@ -54,6 +54,8 @@ LAYERS: dict[str, int] = {
     # 3. estimators, losses, trainers, derivations
     "baselines": 3,
     "loss": 3,
+    "records": 3,  # torch-free run records (the plotting reads them; greedy_path is read from policy_models on use)
+    "scoring": 2,  # exact scores of a policy table
     "runs": 3,
     "policy_models": 3,
     "trainer": 3,

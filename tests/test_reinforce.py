@@ -30,7 +30,7 @@ def test_notes_loop_reaches_one_percent_within_the_documented_episodes(notes_res
     assert episodes is not None and episodes <= FIGURE1_EPISODES_TO_1_PERCENT
     path = result.greedy_path()
     assert len(path) == 5 and world.cell(path[-1]) == (3, 1)  # a shortest path to +5
-    np.testing.assert_allclose(result.final_return, expected_return(world, result.table), rtol=1e-12)
+    np.testing.assert_allclose(result.final_return, expected_return(world, result.policy), rtol=1e-12)
     assert result.config.episodes_per_update == 1 and result.config.learning_rate == 1e-3
     assert result.config.gamma == 0.99
 
@@ -51,11 +51,11 @@ def test_history_of_the_notes_loop(notes_result):
 def test_same_seed_same_result_twice():
     first = train_notes_loop("figure1", num_episodes=60, seed=3, evaluate_every=20)
     second = train_notes_loop("figure1", num_episodes=60, seed=3, evaluate_every=20)
-    np.testing.assert_array_equal(first.table, second.table)
+    np.testing.assert_array_equal(first.policy, second.policy)
     np.testing.assert_array_equal(first.history.mean_return, second.history.mean_return)
     np.testing.assert_array_equal(first.history.steps, second.history.steps)
     other = train_notes_loop("figure1", num_episodes=60, seed=4, evaluate_every=20)
-    assert not np.array_equal(first.table, other.table)
+    assert not np.array_equal(first.policy, other.policy)
 
 
 def test_one_notes_step_is_the_batched_loss_with_one_episode():
@@ -93,7 +93,7 @@ def test_the_loop_the_book_shows_is_the_notes_loop():
 def test_a_tabular_policy_can_be_passed_in():
     policy = TabularSoftmaxPolicy(figure1_world())
     result = train_notes_loop("figure1", num_episodes=30, policy=policy, evaluate_every=10)
-    assert result.policy is policy and result.config.model == "tabular"
+    assert result.model is policy and result.config.model == "tabular"
     assert not np.allclose(policy.table(), 0.25)
 
 

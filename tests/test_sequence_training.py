@@ -45,7 +45,7 @@ def test_kl_penalty_keeps_the_policy_closer_to_the_reference():
     uniform = torch.full((task.n_states, task.n_actions), 1.0 / task.n_actions, dtype=torch.float64)
 
     def kl_to_uniform(result):
-        p = torch.as_tensor(result.policy.table())
+        p = torch.as_tensor(result.policy)
         return float((p * (p.log() - uniform.log())).sum())
 
     assert kl_to_uniform(tied) < kl_to_uniform(free)

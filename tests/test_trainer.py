@@ -15,7 +15,7 @@ from reinforce_edu import (
     uniform_policy,
 )
 from reinforce_edu.policy_models import TabularSoftmaxPolicy
-from reinforce_edu.runs import TrainingResult
+from reinforce_edu.records import TrainingResult
 from reinforce_edu.trainer import (
     RECOMMENDED,
     TrainerConfig,
@@ -44,7 +44,7 @@ def test_figure1_within_one_percent_of_the_optimum(figure1_result):
     assert result.final_return >= 0.99 * 2.0
     assert result.final_discounted_return >= 0.99 * result.optimal_discounted_return
     assert _is_shortest_path_to_plus_five(world, result.greedy_path())
-    np.testing.assert_allclose(result.final_return, expected_return(world, result.table), rtol=1e-12)
+    np.testing.assert_allclose(result.final_return, expected_return(world, result.policy), rtol=1e-12)
     # Reached early: within 1% after a few thousand episodes (measured: 2,080 for seed 0).
     assert result.episodes_to_within(0.01) <= 4000
 
@@ -65,11 +65,11 @@ def test_slippery_within_two_percent_of_the_optimum():
 def test_same_seed_same_result_twice():
     config = TrainerConfig(num_updates=25, seed=7, baseline="learned")
     first, second = train("figure1", config), train("figure1", config)
-    np.testing.assert_array_equal(first.table, second.table)
+    np.testing.assert_array_equal(first.policy, second.policy)
     for field in ("mean_return", "exact_return", "grad_norm", "entropy", "loss", "tables", "steps"):
         np.testing.assert_array_equal(getattr(first.history, field), getattr(second.history, field))
     other = train("figure1", dataclasses.replace(config, seed=8))
-    assert not np.array_equal(first.table, other.table)
+    assert not np.array_equal(first.policy, other.policy)
 
 
 def test_history_records_every_update(figure1_result):

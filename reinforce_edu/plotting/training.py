@@ -1,7 +1,7 @@
 r"""Pictures of training runs: learning curves, action probabilities over training, diagnostics.
 
-Every function takes a :class:`~reinforce_edu.runs.TrainingResult` (or its
-:class:`~reinforce_edu.runs.TrainingHistory`, with the optimum passed in),
+Every function takes a :class:`~reinforce_edu.records.TrainingResult` (or its
+:class:`~reinforce_edu.records.TrainingHistory`, with the optimum passed in),
 draws with matplotlib on an ``ax`` you pass (or on a new figure), returns what
 it drew on, and never calls ``plt.show()``.  Nothing here is random.
 
@@ -37,6 +37,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from ..gridworld import ACTION_ARROWS, ACTION_NAMES
+from ..records import TrainingHistory, TrainingResult
 from ._axes import new_or_given_ax
 
 __all__ = [
@@ -58,8 +59,6 @@ ACTION_COLORS = ("#1565c0", "#2e7d32", "#ef6c00", "#c62828", "#6a1b9a", "#00838f
 
 def _history_and_optima(run: Any, optimum: float | None, discounted: bool):
     """``(history, optimum)`` from a TrainingResult or a TrainingHistory."""
-    from ..runs import TrainingHistory, TrainingResult  # runs imports torch: keep the grid pictures torch-free
-
     if isinstance(run, TrainingResult):
         if optimum is None:
             optimum = run.optimal_discounted_return if discounted else run.optimal_return

@@ -1,11 +1,12 @@
-"""Tests of reinforce_edu.runs: exact scoring, the gap to the optimum, and the progress switch."""
+"""Tests of reinforce_edu.scoring (exact scoring, the gap to the optimum) and of runs' progress switch."""
 
 import numpy as np
 import pytest
 
 from reinforce_edu import expected_return, figure1_world, slippery_world
 from reinforce_edu.gridworld import LEFT, open_grid_world
-from reinforce_edu.runs import Scorer, relative_gap, show_progress
+from reinforce_edu.runs import show_progress
+from reinforce_edu.scoring import Scorer, relative_gap
 
 
 def test_scorer_equals_the_core_expected_return():
