@@ -72,6 +72,7 @@ sphinx:
     - sphinx_exercise           # {exercise}, {solution}
     - sphinx_proof              # {prf:definition}, {prf:theorem}, {prf:proof}, {prf:ref}
   local_extensions:
+    parallel_execute: _ext      # runs the notebooks MyST-NB would run, in parallel, into its cache, before reading
     notebook_download: _ext     # adds ".ipynb" (the executed notebook) to the download menu
     latex_fixes: _ext           # PDF only: {ref} to an exercise, parts' captions, unnumbered back matter, bibliography
     number_check: _ext          # every build: a number typed into the prose (not glued, not in number_ledger.yml) is a warning
@@ -131,3 +132,9 @@ sphinx:
     #   sed 's/hide_solutions: false/hide_solutions: true/' book/_config.yml > book/_config.teacher.yml
     #   jupyter-book build book/ --config book/_config.teacher.yml --path-output /tmp/teacher-book
     hide_solutions: false
+    # _ext/parallel_execute.py starts these pages first, slowest first (their execution times on a cold build,
+    # measured: chapter 11 59 s, 16 24 s, 13 18 s, 1 16 s, 14 15 s, 12 14 s, 15 14 s, 7 13 s; the order only
+    # decides which runs when, never what runs)
+    parallel_execute_first: [chapters/11_training_loop, chapters/16_trl, chapters/13_variance, chapters/01_rl_problem,
+                             chapters/14_surrogate, chapters/12_gradient_flow, chapters/15_language_models,
+                             chapters/07_neural_stochastic]

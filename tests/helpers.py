@@ -6,6 +6,9 @@ grid world or a :class:`~reinforce_edu.mdp.TabularMDP` (anything :func:`~reinfor
 
 from __future__ import annotations
 
+import ast
+import inspect
+
 import numpy as np
 
 from reinforce_edu.mdp import TabularMDP, as_mdp
@@ -61,3 +64,25 @@ def sparse_policy(mdp, seed: int) -> np.ndarray:
     policy[np.random.default_rng(seed).random(policy.shape) < 0.3] = 0.0
     policy[:, 0] += 1e-3
     return policy / policy.sum(axis=1, keepdims=True)
+
+
+def two_state_chain() -> TabularMDP:
+    """``s1 --any--> s0 --any--> s0``: ``r = -1`` for action 1 in ``s1``, ``r = +2`` for action 0 in ``s0``; the
+    start is ``s1``, no state is terminal; used at horizon 2 (the chain where reward-to-go raises the variance of
+    the gradient estimate by 9/7)."""
+    transitions = np.zeros((2, 2, 2))
+    transitions[:, :, 0] = 1.0
+    rewards = np.zeros((2, 2, 2))
+    rewards[0, 0, 0], rewards[1, 1, 0] = 2.0, -1.0
+    return TabularMDP(transitions, rewards, 1.0, [0.0, 1.0], [False, False])
+
+
+def documented_fields(config_class) -> set[str]:
+    """The fields of a dataclass that have a docstring (a string right after the field, as in CleanRL)."""
+    tree = ast.parse(inspect.getsource(config_class))
+    body = tree.body[0].body
+    return {
+        node.target.id for node, following in zip(body, body[1:])
+        if isinstance(node, ast.AnnAssign) and isinstance(following, ast.Expr)
+        and isinstance(following.value, ast.Constant)
+    }

@@ -86,14 +86,21 @@ def float_slack(*scales: float) -> float:
 
 
 # ----------------------------------------------------------------------------- bounds
-def bernstein_radius(variance: float, bound: float, n: int, delta: float) -> float:
+def bernstein_radius(variance, bound, n: int, delta: float):
     r"""Two-sided Bernstein radius: :math:`|\bar X_n - \mu| \le t` with probability :math:`\ge 1 - \delta`.
 
-    ``variance`` is :math:`\sigma^2`, ``bound`` is :math:`b \ge |X - \mu|`.
-    :math:`t = \sqrt{2 \sigma^2 L / n} + 2 b L / (3 n)`, :math:`L = \ln(2/\delta)`.
+    The one radius of the test suite (every statistical test imports it).  ``variance`` is :math:`\sigma^2`,
+    ``bound`` is :math:`b \ge |X - \mu|` (numbers, or arrays of one shape: one radius per coordinate).  Bernstein's
+    inequality :math:`P(|\bar X_n - \mu| \ge t) \le 2 \exp(-n t^2 / (2\sigma^2 + 2bt/3))` equals
+    :math:`\delta` at the positive root of :math:`n t^2 = L (2\sigma^2 + 2bt/3)`, :math:`L = \ln(2/\delta)`:
+
+    .. math:: t = \frac{bL}{3n} + \sqrt{\Big(\frac{bL}{3n}\Big)^2 + \frac{2\sigma^2 L}{n}}
+              \;\le\; \sqrt{\frac{2\sigma^2 L}{n}} + \frac{2bL}{3n}.
     """
     L = math.log(2.0 / delta)
-    return math.sqrt(2.0 * max(variance, 0.0) * L / n) + 2.0 * bound * L / (3.0 * n)
+    linear = np.asarray(bound, dtype=np.float64) * L / (3.0 * n)
+    radius = linear + np.sqrt(linear ** 2 + 2.0 * np.maximum(np.asarray(variance, dtype=np.float64), 0.0) * L / n)
+    return float(radius) if radius.ndim == 0 else radius
 
 
 def bernstein_z(delta: float) -> float:

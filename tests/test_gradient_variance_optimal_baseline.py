@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from helpers import two_state_chain
 
 import reinforce_edu as rl
 from reinforce_edu import gradient_variance as gv
@@ -33,15 +34,6 @@ def _bandit(rewards):
     reward_table = np.zeros((2, n, 2))
     reward_table[1, :, 0] = rewards
     return TabularMDP(transitions, reward_table, 1.0, [0.0, 1.0], [True, False])
-
-
-def _two_state_chain():
-    # The chain of tests/test_properties.py where reward-to-go raises the variance by 9/7.
-    transitions = np.zeros((2, 2, 2))
-    transitions[:, :, 0] = 1.0
-    rewards = np.zeros((2, 2, 2))
-    rewards[0, 0, 0], rewards[1, 1, 0] = 2.0, -1.0
-    return TabularMDP(transitions, rewards, 1.0, [0.0, 1.0], [False, False])
 
 
 def test_no_perturbation_of_the_optimal_baseline_lowers_the_exact_variance(figure1):
@@ -102,7 +94,7 @@ def test_on_a_one_step_bandit_it_is_the_score_weighted_mean_of_the_rewards(rewar
 
 
 def test_without_revisits_both_forms_agree_on_the_chain():
-    mdp = _two_state_chain()
+    mdp = two_state_chain()
     logits = np.array([[0.2, -0.4], [0.5, 0.0]])
     best = gv.optimal_baseline(mdp, logits, 2)
     np.testing.assert_allclose(gv.optimal_baseline(mdp, logits, 2, cross_terms=False), best, rtol=1e-12)

@@ -18,6 +18,7 @@ import pytest
 import torch
 from hypothesis import find, given, settings
 from hypothesis import strategies as st
+from properties import bernstein_radius
 
 from reinforce_edu import expected_return_gradient
 from reinforce_edu.baselines import rloo_advantages as plain_loop
@@ -45,13 +46,6 @@ from reinforce_edu.group_estimators import (
 from reinforce_edu.sequences import EOS, SequenceTask, addition_prompts, arithmetic_task, two_prompt_task
 
 FALSE_FAILURE = 1e-6
-
-
-def bernstein_radius(variance, bound, n, delta):
-    """Half-width t with P(|mean - mu| >= t) <= delta for n i.i.d. samples with |X - mu| <= bound."""
-    log_term = math.log(2.0 / delta)
-    linear = bound * log_term / (3.0 * n)
-    return linear + np.sqrt(linear ** 2 + 2.0 * np.asarray(variance) * log_term / n)
 
 
 def small_task(verifier="partial"):

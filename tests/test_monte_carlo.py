@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 from helpers import random_mdp, random_policy
+from properties import bernstein_radius
 
 from reinforce_edu.gridworld import LEFT, corridor_world, figure1_world, slippery_world
 from reinforce_edu.monte_carlo import (
@@ -39,13 +40,6 @@ Z = 6.0
 DELTA = 1e-7
 
 
-def bernstein_radius(variance: float, bound: float, n: int, delta: float = DELTA) -> float:
-    """t with P(|mean of n draws - mu| >= t) <= delta when Var X = variance and |X - mu| <= bound (Bernstein)."""
-    log_term = math.log(2 / delta)
-    a = 2 * bound * log_term / 3
-    return (a + math.sqrt(a * a + 8 * n * variance * log_term)) / (2 * n)
-
-
 def exact_distribution(mdp, policy, horizon, statistic):
     values, probabilities = [], []
     for trajectory, probability in enumerate_trajectories(mdp, policy, horizon):
@@ -61,13 +55,13 @@ def check_mean_and_standard_error(estimate: Estimate, values: np.ndarray, probab
     bound = float(np.abs(deviation).max())
     n = estimate.n
     # the mean
-    radius = bernstein_radius(variance, bound, n)
+    radius = bernstein_radius(variance, bound, n, DELTA)
     assert variance > 1e-3  # a statistic with spread, or the check would be empty
     assert abs(estimate.value - mean) <= radius + 1e-12, (estimate, mean, radius)
     # the standard error: s^2 = n/(n-1) [mean of (X - mu)^2 - (mean - mu)^2], each piece bounded by Bernstein
     squared = deviation**2
     variance_of_squared = float(probabilities @ (squared - variance) ** 2)
-    radius_squared = bernstein_radius(variance_of_squared, float(np.abs(squared - variance).max()), n)
+    radius_squared = bernstein_radius(variance_of_squared, float(np.abs(squared - variance).max()), n, DELTA)
     low = n / (n - 1) * (variance - radius_squared - radius**2)
     high = n / (n - 1) * (variance + radius_squared)
     assert low <= estimate.standard_error**2 * n <= high, (estimate.standard_error**2 * n, low, high)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import two_state_chain
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from properties import (
@@ -183,15 +184,6 @@ def test_with_rewards_only_on_entering_a_terminal_reward_to_go_changes_nothing(p
     assert np.allclose(full, to_go, rtol=0, atol=1e-12)
 
 
-def _two_state_chain():
-    # s1 --any--> s0 --any--> s0; r = -1 for a1 in s1, r = +2 for a0 in s0; start in s1; no terminal; H = 2.
-    transitions = np.zeros((2, 2, 2))
-    transitions[:, :, 0] = 1.0
-    rewards = np.zeros((2, 2, 2))
-    rewards[0, 0, 0], rewards[1, 1, 0] = 2.0, -1.0
-    return TabularMDP(transitions, rewards, 1.0, [0.0, 1.0], [False, False])
-
-
 def _one_step_bandit():
     # From s1 (probability 1/2) action a1 pays +1; s0 is terminal (the other half of the starts); H = 1;
     # logits (0, 1) in s1.
@@ -207,7 +199,7 @@ def test_reward_to_go_and_a_value_baseline_can_increase_the_variance():
 
     The means stay exactly the gradient (checked); only the optimal baseline is guaranteed never to add variance.
     """
-    chain = Problem(_two_state_chain(), np.zeros((2, 2)), 2)
+    chain = Problem(two_state_chain(), np.zeros((2, 2)), 2)
     ratios = check_variance_reduction(chain)
     assert abs(ratios["to_go / full"] - 9 / 7) < 1e-12  # reward-to-go is worse here
     bandit = Problem(_one_step_bandit(), np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 0.0]]), 1)

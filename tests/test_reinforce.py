@@ -1,7 +1,5 @@
 """Tests of reinforce_edu.reinforce: the notes' loop learns the Figure 1 world, reproducibly, and checks its input."""
 
-import ast
-import dataclasses
 import inspect
 
 import numpy as np
@@ -121,12 +119,3 @@ def test_bad_input(options, error, message):
         train_notes_loop(world, num_episodes=options.pop("num_episodes", 5), **options)
 
 
-def test_every_notes_loop_setting_has_a_docstring():
-    tree = ast.parse(inspect.getsource(NotesLoopConfig))
-    body = tree.body[0].body
-    documented = {
-        node.target.id for node, following in zip(body, body[1:])
-        if isinstance(node, ast.AnnAssign) and isinstance(following, ast.Expr)
-        and isinstance(following.value, ast.Constant)
-    }
-    assert documented == {f.name for f in dataclasses.fields(NotesLoopConfig)}

@@ -1,11 +1,10 @@
 """Tests of reinforce_edu.trainer: the batched REINFORCE trainer learns, is deterministic, and checks its input."""
 
-import ast
 import dataclasses
-import inspect
 
 import numpy as np
 import pytest
+from helpers import documented_fields
 
 from reinforce_edu import (
     expected_return,
@@ -14,8 +13,11 @@ from reinforce_edu import (
     slippery_world,
     uniform_policy,
 )
+from reinforce_edu.loss import EstimatorOptions
 from reinforce_edu.policy_models import TabularSoftmaxPolicy
 from reinforce_edu.records import TrainingResult
+from reinforce_edu.reinforce import NotesLoopConfig
+from reinforce_edu.sequence_training import SequenceTrainingConfig
 from reinforce_edu.trainer import (
     RECOMMENDED,
     TrainerConfig,
@@ -197,12 +199,10 @@ def test_make_config_and_result_types():
     assert recommended_config("unknown-world") == TrainerConfig()
 
 
-def test_every_config_field_has_a_docstring():
-    tree = ast.parse(inspect.getsource(TrainerConfig))
-    body = tree.body[0].body
-    documented = {
-        node.target.id for node, following in zip(body, body[1:])
-        if isinstance(node, ast.AnnAssign) and isinstance(following, ast.Expr)
-        and isinstance(following.value, ast.Constant)
-    }
-    assert documented == {f.name for f in dataclasses.fields(TrainerConfig)}
+@pytest.mark.parametrize("config_class", [TrainerConfig, NotesLoopConfig, SequenceTrainingConfig, EstimatorOptions],
+                         ids=lambda c: c.__name__)
+def test_every_config_field_has_a_docstring(config_class):
+    """The trainers' configs (and the estimator's options) document every field where it is declared."""
+    assert documented_fields(config_class) == {f.name for f in dataclasses.fields(config_class)}
+
+

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 import trl  # noqa: F401  (an optional dependency of the package; the test extra installs it)
+from properties import bernstein_radius
 
 from reinforce_edu import trl_grpo
 from reinforce_edu.sequences import arithmetic_task, two_prompt_task
@@ -62,7 +63,7 @@ def test_exact_reward_against_monte_carlo_with_a_bernstein_bound():
     n = 4000
     estimate = trl_grpo.monte_carlo_reward(model, tokenizer, task, n, seed=0)
     # partial credit lies in [0, 1]; false-failure probability 1e-6
-    assert abs(estimate - exact) <= trl_grpo.bernstein_radius(variance, n, 1.0, 1e-6)
+    assert abs(estimate - exact) <= bernstein_radius(variance, 1.0, n, 1e-6)
 
 
 def test_exact_reward_of_a_model_sure_of_the_answer():
