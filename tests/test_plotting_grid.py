@@ -1,4 +1,4 @@
-"""Tests of reinforce_edu.plotting.grid: the figures are made, carry the right labels, and bad input is refused."""
+"""Tests of reinforce_edu.plotting.grid and .values: the figures are made, carry their labels, bad input is refused."""
 
 import matplotlib
 
@@ -16,9 +16,9 @@ import reinforce_edu.plotting as plotting  # noqa: E402
 from reinforce_edu.gridworld import GridWorld, figure1_world, maze_world  # noqa: E402
 from reinforce_edu.plotting import diagrams, estimates, gradients, groups, prefix_tree, training  # noqa: E402
 from reinforce_edu.plotting import grid as grid_module  # noqa: E402
-from reinforce_edu.plotting.grid import (  # noqa: E402
-    artists_with_gid,
-    draw_grid,
+from reinforce_edu.plotting import values as values_module  # noqa: E402
+from reinforce_edu.plotting.grid import artists_with_gid, draw_grid  # noqa: E402
+from reinforce_edu.plotting.values import (  # noqa: E402
     plot_action_bars,
     plot_bellman_sweeps,
     plot_discount_weights,
@@ -295,12 +295,13 @@ def test_never_shows(monkeypatch, world, solved):
 
 
 def test_public_names():
-    for name in grid_module.__all__:
-        assert getattr(plotting, name) is getattr(grid_module, name)
+    for module in (grid_module, values_module):
+        for name in module.__all__:
+            assert getattr(plotting, name) is getattr(module, name)
 
 
 def test_the_package_re_exports_every_plotting_module_explicitly():
-    modules = (grid_module, estimates, gradients, training, groups, prefix_tree, diagrams)
+    modules = (grid_module, values_module, estimates, gradients, training, groups, prefix_tree, diagrams)
     assert sorted(plotting.__all__) == sorted(name for module in modules for name in module.__all__)
     for module in modules:
         for name in module.__all__:

@@ -7,7 +7,7 @@ import pathlib
 import sympy as sp
 
 from reinforce_edu import symbolic as S
-from reinforce_edu.symbolic import derivations, exact, identities, worlds
+from reinforce_edu.symbolic import causality, derivations, exact, identities, policies, trajectories, worlds
 
 FIFTH, HALF = sp.Rational(1, 5), sp.Rational(1, 2)
 
@@ -40,7 +40,7 @@ def test_every_public_name_is_documented():
 
 
 def test_the_package_re_exports_every_public_name_of_its_modules():
-    submodules = (identities, worlds, exact, derivations)
+    submodules = (identities, worlds, policies, trajectories, exact, derivations, causality)
     assert sorted(S.__all__) == sorted(name for module in submodules for name in module.__all__)
     for module in submodules:
         for name in module.__all__:

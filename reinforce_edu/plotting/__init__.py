@@ -3,7 +3,8 @@
 =====================  ==========================================================================
 module                 what it draws
 =====================  ==========================================================================
-:mod:`.grid`           the grid world (Figure 1), value and Q heatmaps, Bellman sweeps, discounts
+:mod:`.grid`           the grid world (Figure 1) with policies, paths and returns
+:mod:`.values`         value and Q heatmaps, Bellman sweeps, discount weights, bars per action
 :mod:`.estimates`      Monte Carlo estimates, policy bars, trajectory and outcome distributions
 :mod:`.gradients`      a policy gradient on the grid, estimates against exact values
 :mod:`.training`       learning curves, action probabilities and diagnostics of training runs
@@ -42,15 +43,7 @@ from .estimates import (
     plot_variance_comparison,
 )
 from .gradients import plot_estimate_vs_exact, plot_gradient_field
-from .grid import (
-    artists_with_gid,
-    draw_grid,
-    plot_action_bars,
-    plot_bellman_sweeps,
-    plot_discount_weights,
-    plot_q_heatmap,
-    plot_value_heatmap,
-)
+from .grid import artists_with_gid, draw_grid
 from .groups import plot_bias_variance, plot_estimator_curves
 from .prefix_tree import plot_prefix_tree, prefix_tree_layout
 from .training import (
@@ -60,6 +53,13 @@ from .training import (
     plot_learning_curves,
     plot_training_diagnostics,
     save_learning_curve,
+)
+from .values import (
+    plot_action_bars,
+    plot_bellman_sweeps,
+    plot_discount_weights,
+    plot_q_heatmap,
+    plot_value_heatmap,
 )
 
 __all__ = [

@@ -7,15 +7,18 @@ that SymPy proved (the difference simplifies to exactly zero, or, for a claim
 that two things *differ*, an exact point where they differ), and a few lines
 of LaTeX (``.latex()``) or plain text (``str()``) that the book prints.
 
-The package has four modules, each standing on the ones before it:
+The package has seven modules, each standing on the ones before it:
 
 =====================  =====================================================================================
 module                 what it holds
 =====================  =====================================================================================
 :mod:`.identities`     the symbols, :func:`is_zero`, :class:`Derivation`, :func:`verify_identity`, :func:`to_latex`
-:mod:`.worlds`         :class:`SymbolicMDP`, :class:`SymbolicPolicy`, symbolic trajectories, :func:`tiny_world`
+:mod:`.worlds`         :class:`SymbolicMDP` and :func:`tiny_world`
+:mod:`.policies`       :class:`SymbolicPolicy`: softmax, probability and constant policies
+:mod:`.trajectories`   :class:`SymbolicTrajectory`, every trajectory of a tiny world with its exact probability
 :mod:`.exact`          exact rational Bellman values, value iteration and expected return
-:mod:`.derivations`    the checks of the book's identities (the table below)
+:mod:`.derivations`    the checks of chapters 10, 12 and 14 (the table below)
+:mod:`.causality`      the checks of chapter 13: reward-to-go, baselines, the discount weight
 =====================  =====================================================================================
 
 Symbols
@@ -96,16 +99,18 @@ try:
 except ModuleNotFoundError:  # the symbolic extra
     require("sympy", "symbolic")
 
-from .derivations import (
+from .causality import (
     DiscountGap,
     DiscountGapReport,
     baseline_has_zero_mean,
-    bellman_check,
-    deterministic_trajectory_probability,
     figure1_discount_gap,
-    log_derivative_trick,
     missing_discount_weight,
     reward_to_go,
+)
+from .derivations import (
+    bellman_check,
+    deterministic_trajectory_probability,
+    log_derivative_trick,
     softmax_log_derivative,
     softmax_loss_gradient,
     sum_of_trajectory_probabilities,
@@ -121,19 +126,15 @@ from .exact import (
     expected_return_expr,
 )
 from .identities import EPSILON, GAMMA, Derivation, is_zero, to_latex, verify_identity
-from .worlds import (
+from .policies import SymbolicPolicy, constant_policy, probability_policy, symbolic_softmax_policy
+from .trajectories import (
     SYMBOLIC_ENUMERATION_LIMIT,
-    SymbolicMDP,
-    SymbolicPolicy,
     SymbolicTrajectory,
-    constant_policy,
     count_symbolic_trajectories,
     enumerate_symbolic_trajectories,
-    probability_policy,
-    symbolic_softmax_policy,
-    tiny_world,
     trajectory_probability_expr,
 )
+from .worlds import SymbolicMDP, tiny_world
 
 __all__ = [
     # identities

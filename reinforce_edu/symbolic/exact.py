@@ -23,11 +23,13 @@ except ImportError:  # pragma: no cover - older SymPy
     NonInvertibleMatrixError = ValueError
 
 from ..solvers import value_iteration
-from .worlds import SymbolicMDP, _as_policy, _as_symbolic_mdp, enumerate_symbolic_trajectories
+from .policies import as_symbolic_policy
+from .trajectories import enumerate_symbolic_trajectories
+from .worlds import SymbolicMDP, as_symbolic_mdp
 
 
 def _policy_table(mdp: SymbolicMDP, policy: Any) -> sp.ImmutableMatrix:
-    return _as_policy(mdp, policy).table
+    return as_symbolic_policy(mdp, policy).table
 
 
 def _policy_reward_and_transition(mdp: SymbolicMDP, table):
@@ -61,7 +63,7 @@ def exact_policy_values(mdp: Any, policy: Any, horizon: int | None = None) -> sp
     ValueError
         When the system is singular (with :math:`\gamma = 1`, a policy that can loop forever).
     """
-    mdp = _as_symbolic_mdp(mdp)
+    mdp = as_symbolic_mdp(mdp)
     table = _policy_table(mdp, policy)
     reward_pi, transition_pi = _policy_reward_and_transition(mdp, table)
     S, gamma = mdp.n_states, mdp.gamma
@@ -97,7 +99,7 @@ def exact_action_values(mdp: Any, values: Any) -> sp.Matrix:
 
     Terminal rows are zero.
     """
-    mdp = _as_symbolic_mdp(mdp)
+    mdp = as_symbolic_mdp(mdp)
     values = list(values)
     Q = sp.zeros(mdp.n_states, mdp.n_actions)
     for s in mdp.live_states:
@@ -111,7 +113,7 @@ def exact_expected_return(mdp: Any, policy: Any, horizon: int | None = None) -> 
 
     Equation ``eq-expected-return`` of the book.
     """
-    mdp = _as_symbolic_mdp(mdp)
+    mdp = as_symbolic_mdp(mdp)
     values = exact_policy_values(mdp, policy, horizon)
     return sp.Add(*[rho * values[s] for s, rho in enumerate(mdp.initial)])
 
@@ -121,7 +123,7 @@ def expected_return_expr(mdp: Any, policy: Any = "softmax", horizon: int = 2) ->
 
     Equation ``eq-expected-return`` of the book.
     """
-    mdp = _as_symbolic_mdp(mdp)
+    mdp = as_symbolic_mdp(mdp)
     return sp.Add(*[p * t.total_return(mdp.gamma) for t, p in enumerate_symbolic_trajectories(mdp, policy, horizon)])
 
 
@@ -136,7 +138,7 @@ def exact_value_iteration(mdp: Any, sweeps: int | None = None, max_sweeps: int =
     worlds, never with slip and :math:`\gamma = 1`), raising ``ValueError``
     after ``max_sweeps``.  The entries must be numbers.
     """
-    mdp = _as_symbolic_mdp(mdp)
+    mdp = as_symbolic_mdp(mdp)
     if mdp.parameters:
         raise ValueError(
             f"exact_value_iteration needs numbers; substitute the symbols {[str(s) for s in mdp.parameters]} first"
@@ -207,7 +209,7 @@ def exact_optimal_values(
     :func:`~reinforce_edu.solvers.value_iteration` (a proper policy, so the
     :math:`\gamma = 1` systems are regular).
     """
-    mdp = _as_symbolic_mdp(mdp)
+    mdp = as_symbolic_mdp(mdp)
     if start_actions is None:
         start_actions = value_iteration(mdp.to_mdp()).greedy_actions
     actions = [int(a) for a in start_actions]

@@ -1,24 +1,16 @@
-r"""Symbolic worlds, policies and trajectories: the exact twins of the float library.
+r"""Symbolic worlds: :class:`SymbolicMDP`, the exact twin of :class:`~reinforce_edu.mdp.TabularMDP`, and
+:func:`tiny_world`, the default world of every derivation.
 
-:class:`SymbolicMDP` is the symbolic twin of
-:class:`~reinforce_edu.mdp.TabularMDP`: ``transitions[s][a][s_next]`` is
-:math:`P(s' \mid s, a)` as a SymPy expression, ``rewards[s][a][s_next]`` is
-:math:`R(s, a, s')`.  :func:`tiny_world` is the default of every derivation: a
-1 x 3 corridor ``S . G`` (start left, +5 on entering the right cell, step cost
--1) with the two actions right and left and a symbolic perpendicular slip: a
-slipped move tries up or down and bumps, so the agent stays where it is.
-
-:class:`SymbolicPolicy` is a policy table :math:`\pi(a \mid s)` of SymPy
-expressions (:func:`symbolic_softmax_policy`, :func:`probability_policy`,
-:func:`constant_policy`), and :class:`SymbolicTrajectory` a trajectory with
-exact rewards; :func:`enumerate_symbolic_trajectories` lists every trajectory
-of a tiny world with its exact probability :math:`P(\tau \mid \theta)`.
+``transitions[s][a][s_next]`` is :math:`P(s' \mid s, a)` as a SymPy expression, ``rewards[s][a][s_next]`` is
+:math:`R(s, a, s')`.  :func:`tiny_world` is a 1 x 3 corridor ``S . G`` (start left, +5 on entering the right cell,
+step cost -1) with the two actions right and left and a symbolic perpendicular slip: a slipped move tries up or
+down and bumps, so the agent stays where it is.  Policies are in :mod:`.policies`, trajectories in
+:mod:`.trajectories`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from fractions import Fraction
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -26,25 +18,16 @@ import sympy as sp
 
 from ..gridworld import ACTION_ARROWS, LEFT, RIGHT, GridWorld
 from ..mdp import TabularMDP, as_mdp
-from ..trajectories import Trajectory
 from .identities import (
-    _LATEX_NAMES,
     EPSILON,
     GAMMA,
-    _action_latex,
     _rational,
-    _state_latex,
-    _symbol,
     is_zero,
-    to_latex,
 )
-
-#: Refusal threshold of :func:`enumerate_symbolic_trajectories` (symbolic sums are slow past a few thousand terms).
-SYMBOLIC_ENUMERATION_LIMIT = 5_000
 
 
 # ------------------------------------------------------------------------ symbolic worlds
-def _exact_distribution(row: Any) -> list:
+def exact_distribution(row: Any) -> list:
     """Exact rationals for a float probability row, repaired to sum to exactly 1.
 
     The largest entry absorbs the rounding.
@@ -245,10 +228,10 @@ class SymbolicMDP:
         twin then differs from the float MDP by at most the rounding.
         """
         mdp = as_mdp(mdp)
-        transitions = [[_exact_distribution(row) for row in rows] for rows in mdp.transitions]
+        transitions = [[exact_distribution(row) for row in rows] for rows in mdp.transitions]
         return cls(
             transitions, mdp.rewards.tolist(), mdp.gamma if gamma is None else gamma,
-            _exact_distribution(mdp.initial), mdp.terminal.tolist(), mdp.state_names, mdp.action_names,
+            exact_distribution(mdp.initial), mdp.terminal.tolist(), mdp.state_names, mdp.action_names,
             name="exact MDP",
         )
 
@@ -339,7 +322,7 @@ def tiny_world(
     return SymbolicMDP.from_grid(world, slip=slip, gamma=gamma, actions=(RIGHT, LEFT))
 
 
-def _as_symbolic_mdp(world: Any) -> SymbolicMDP:
+def as_symbolic_mdp(world: Any) -> SymbolicMDP:
     if isinstance(world, SymbolicMDP):
         return world
     if isinstance(world, GridWorld):
@@ -347,367 +330,4 @@ def _as_symbolic_mdp(world: Any) -> SymbolicMDP:
     return SymbolicMDP.from_mdp(as_mdp(world))
 
 
-# ------------------------------------------------------------------------ symbolic policies
-@dataclass(frozen=True, eq=False)
-class SymbolicPolicy:
-    r"""A policy table whose entries are SymPy expressions, and how to differentiate it.
-
-    Attributes
-    ----------
-    table : sympy.ImmutableMatrix, shape (S, A)
-        ``table[s, a]`` is :math:`\pi(a \mid s)`.  Rows of terminal states are
-        uniform constants (never used).
-    parameters : tuple of Symbol
-        What a gradient is taken with respect to: the logits
-        :math:`\theta_{s,a}` (softmax) or the free probabilities (probabilities).
-    kind : {"softmax", "probabilities", "constant"}
-    variables : tuple of Symbol
-        The symbols the table is written in: :math:`e^{\theta_{s,a}}` (as
-        positive symbols) for a softmax, the parameters themselves otherwise.
-    cells : tuple of (int, int)
-        ``cells[i] = (s, a)``: the state and action of parameter ``i``.
-    """
-
-    table: sp.ImmutableMatrix
-    parameters: tuple
-    kind: str
-    variables: tuple
-    cells: tuple = ()
-
-    def log(self, state: int, action: int) -> sp.Expr:
-        r""":math:`\log \pi(a \mid s)`."""
-        return sp.log(self.table[state, action])
-
-    def grad(self, expr: Any) -> sp.Matrix:
-        r"""The column of :math:`\partial\,\mathrm{expr} / \partial \theta_i` over :attr:`parameters`.
-
-        For a softmax the table is written in :math:`u = e^{\theta}`, and the
-        chain rule gives :math:`\partial / \partial \theta = u\, \partial / \partial u`.
-        """
-        expr = sp.sympify(expr)
-        if self.kind == "softmax":
-            return sp.Matrix([u * sp.diff(expr, u) for u in self.variables])
-        return sp.Matrix([sp.diff(expr, p) for p in self.variables])
-
-    def display(self, expr: Any) -> Any:
-        r"""``expr`` rewritten in the parameters (:math:`e^{\theta_{s,a}}` instead of the internal symbol)."""
-        if self.kind != "softmax":
-            return expr
-        return sp.sympify(expr).xreplace({u: sp.exp(t) for u, t in zip(self.variables, self.parameters)})
-
-    def point(self, values: Mapping | Sequence | float | None = None) -> dict:
-        r"""A substitution for the internal variables from parameter values.
-
-        ``values`` maps parameters to numbers, or is a sequence in the order of
-        :attr:`parameters`, or a full (S, A) table (a logits table for a
-        softmax, a probability table otherwise; only the parameters' cells are
-        read), or one number for all; ``None`` means 0 (the uniform softmax).
-        For a softmax :math:`u = e^{\theta}` exactly.
-        """
-        if values is None:
-            values = 0
-        if isinstance(values, Mapping):
-            chosen = [values.get(p, 0) for p in self.parameters]
-        elif isinstance(values, (int, float, sp.Basic, Fraction)) and not isinstance(values, sp.MatrixBase):
-            chosen = [values] * len(self.parameters)
-        else:
-            array = np.asarray(values, dtype=object)
-            if array.shape == tuple(self.table.shape) and self.cells:
-                chosen = [array[s, a] for s, a in self.cells]
-            else:
-                chosen = list(array.ravel())
-            if len(chosen) != len(self.parameters):
-                raise ValueError(
-                    f"need {len(self.parameters)} parameter values or an {tuple(self.table.shape)} table, "
-                    f"got shape {array.shape}"
-                )
-        chosen = [_rational(v) for v in chosen]
-        if self.kind == "softmax":
-            return {u: sp.exp(v) for u, v in zip(self.variables, chosen)}
-        return dict(zip(self.variables, chosen))
-
-    def numeric(self, values: Mapping | Sequence | float | None = None) -> np.ndarray:
-        """The policy as a float (S, A) array at the given parameter values."""
-        point = self.point(values)
-        return np.array(self.table.xreplace(point).evalf(), dtype=np.float64)
-
-    def frozen(self, suffix: str = "bar") -> "SymbolicPolicy":
-        r"""A copy written in fresh symbols :math:`\bar\theta` (for a sampling distribution held fixed)."""
-        if self.kind == "constant":
-            return self
-
-        def bar(symbol):
-            latex = _LATEX_NAMES.get(symbol, symbol.name)
-            if r"\theta" in latex:
-                latex = latex.replace(r"\theta", r"\bar\theta", 1)
-            else:
-                latex = latex.replace(r"\pi", r"\bar\pi", 1)
-            return _symbol(symbol.name + suffix, latex, **symbol.assumptions0)
-
-        variables = {v: bar(v) for v in self.variables}
-        parameters = tuple(variables[p] if p in variables else bar(p) for p in self.parameters)
-        return SymbolicPolicy(self.table.xreplace(variables), parameters, self.kind,
-                              tuple(variables[v] for v in self.variables), self.cells)
-
-
-def _policy_symbol_names(mdp: SymbolicMDP, s: int, a: int) -> tuple[str, str, str]:
-    """The plain name and the LaTeX pieces of the state and action.
-
-    The plain name is ``(0,0),→``: the state's and action's names, so that equal names mean equal symbols.
-    """
-    state, action = mdp.state_names[s], mdp.action_names[a]
-    return f"{state},{action}", _state_latex(state), _action_latex(action)
-
-
-def symbolic_softmax_policy(mdp: Any) -> SymbolicPolicy:
-    r"""The tabular softmax policy :math:`\pi_\theta(a \mid s) = e^{\theta_{s,a}} / \sum_b e^{\theta_{s,b}}`.
-
-    Equation ``eq-softmax`` of the book.
-
-    With symbolic logits (the symbolic twin of :func:`reinforce_edu.policies.softmax_policy`).
-
-    One logit per live state and action; terminal rows are uniform constants.
-    """
-    mdp = _as_symbolic_mdp(mdp)
-    rows, parameters, variables, cells = [], [], [], []
-    for s in range(mdp.n_states):
-        if mdp.terminal[s]:
-            rows.append([sp.Rational(1, mdp.n_actions)] * mdp.n_actions)
-            continue
-        exps = []
-        for a in range(mdp.n_actions):
-            index, state, action = _policy_symbol_names(mdp, s, a)
-            theta = _symbol(f"theta_{{{index}}}", rf"\theta_{{{state},{action}}}", real=True)
-            u = _symbol(f"exp_theta_{{{index}}}", rf"e^{{\theta_{{{state},{action}}}}}", positive=True)
-            parameters.append(theta)
-            variables.append(u)
-            cells.append((s, a))
-            exps.append(u)
-        total = sp.Add(*exps)
-        rows.append([u / total for u in exps])  # softmax(theta_s)_a
-    return SymbolicPolicy(sp.ImmutableMatrix(rows), tuple(parameters), "softmax", tuple(variables), tuple(cells))
-
-
-def probability_policy(mdp: Any) -> SymbolicPolicy:
-    r"""A policy with one probability symbol :math:`\pi(a \mid s)` per live state and action but the last.
-
-    The last action of each state gets :math:`1 - \sum_{b < A - 1} \pi(b \mid s)`,
-    so every row sums to one identically.
-    """
-    mdp = _as_symbolic_mdp(mdp)
-    rows, parameters, cells = [], [], []
-    for s in range(mdp.n_states):
-        if mdp.terminal[s]:
-            rows.append([sp.Rational(1, mdp.n_actions)] * mdp.n_actions)
-            continue
-        row = []
-        for a in range(mdp.n_actions - 1):
-            index, state, action = _policy_symbol_names(mdp, s, a)
-            name = f"pi({mdp.action_names[a]}|{mdp.state_names[s]})"
-            p = _symbol(name, rf"\pi({action} \mid {state})", positive=True)
-            parameters.append(p)
-            cells.append((s, a))
-            row.append(p)
-        row.append(1 - sp.Add(*row))
-        rows.append(row)
-    return SymbolicPolicy(sp.ImmutableMatrix(rows), tuple(parameters), "probabilities", tuple(parameters), tuple(cells))
-
-
-def constant_policy(mdp: Any, policy: Any) -> SymbolicPolicy:
-    """An exact policy table from numbers (``0.25 -> 1/4``); it has no parameters.
-
-    Float rows that sum to one up to rounding are repaired as in :meth:`SymbolicMDP.from_mdp`.
-    """
-    mdp = _as_symbolic_mdp(mdp)
-    array = np.asarray(policy, dtype=object)
-    if array.shape != (mdp.n_states, mdp.n_actions):
-        raise ValueError(f"policy must have shape (S, A) = ({mdp.n_states}, {mdp.n_actions}), got {array.shape}")
-    table = sp.ImmutableMatrix([_exact_distribution(row) if not mdp.terminal[s] else [_rational(x) for x in row]
-                                for s, row in enumerate(array)])
-    for s in mdp.live_states:
-        if not is_zero(sum(table.row(s)) - 1):
-            raise ValueError(
-                f"each row of a policy must sum to 1, but row {s} ({mdp.state_names[s]}) sums to {sum(table.row(s))}"
-            )
-    return SymbolicPolicy(table, (), "constant", ())
-
-
-def _as_policy(mdp: SymbolicMDP, policy: Any) -> SymbolicPolicy:
-    if policy is None:
-        return symbolic_softmax_policy(mdp)
-    if isinstance(policy, SymbolicPolicy):
-        if policy.table.shape != (mdp.n_states, mdp.n_actions):
-            raise ValueError(
-                f"the policy has shape {policy.table.shape}, the MDP needs ({mdp.n_states}, {mdp.n_actions})"
-            )
-        return policy
-    if isinstance(policy, str):
-        options = {"softmax": symbolic_softmax_policy, "probabilities": probability_policy}
-        if policy not in options:
-            raise ValueError(f"unknown policy kind {policy!r}; valid kinds are {sorted(options)} or a (S, A) table")
-        return options[policy](mdp)
-    return constant_policy(mdp, policy)
-
-
-# ------------------------------------------------------------------------ trajectories
-@dataclass(frozen=True)
-class SymbolicTrajectory:
-    """A trajectory with exact rewards: ``states`` (T + 1), ``actions`` (T), ``rewards`` (T, SymPy)."""
-
-    states: tuple[int, ...]
-    actions: tuple[int, ...]
-    rewards: tuple
-    terminated: bool
-
-    @property
-    def length(self) -> int:
-        return len(self.actions)
-
-    def returns(self, gamma: Any) -> list:
-        r""":math:`G_t = r_t + \gamma G_{t+1}`, computed backward, exactly.
-
-        Equation ``eq-returns-recursion`` of the book.
-        """
-        out, running = [], sp.Integer(0)
-        for reward in reversed(self.rewards):
-            running = reward + gamma * running  # G_t = r_t + gamma G_{t+1}
-            out.append(running)
-        return out[::-1]
-
-    def total_return(self, gamma: Any) -> sp.Expr:
-        """:math:`G_0` (0 for an empty trajectory)."""
-        returns = self.returns(gamma)
-        return sp.expand(returns[0]) if returns else sp.Integer(0)
-
-    def to_trajectory(self):
-        """The float :class:`~reinforce_edu.trajectories.Trajectory` (rewards must be numbers)."""
-        return Trajectory(self.states, self.actions, tuple(float(r) for r in self.rewards),
-                          terminated=self.terminated, truncated=not self.terminated)
-
-    def describe(self, mdp: SymbolicMDP) -> str:
-        parts = [f"{mdp.state_names[s]} {mdp.action_names[a]}" for s, a in zip(self.states, self.actions)]
-        return " ".join(parts + [mdp.state_names[self.states[-1]]])
-
-
-def _branches(mdp: SymbolicMDP, policy: SymbolicPolicy, state: int) -> list[tuple[int, int, sp.Expr, sp.Expr]]:
-    return [
-        (a, k, p, mdp.rewards[state][a][k])
-        for a in range(mdp.n_actions) if policy.table[state, a] != 0
-        for k, p in mdp.outcomes(state, a)
-    ]
-
-
-def count_symbolic_trajectories(mdp: Any, policy: Any = None, horizon: int = 2) -> int:
-    """How many trajectories :func:`enumerate_symbolic_trajectories` would list (dynamic programme over time)."""
-    mdp = _as_symbolic_mdp(mdp)
-    policy = _as_policy(mdp, policy)
-    branches = [[k for _, k, _, _ in _branches(mdp, policy, s)] if not mdp.terminal[s] else []
-                for s in range(mdp.n_states)]
-    alive = [1 if p != 0 else 0 for p in mdp.initial]
-    finished = 0
-    for _ in range(int(horizon)):
-        new = [0] * mdp.n_states
-        for s, count in enumerate(alive):
-            if count and mdp.terminal[s]:
-                finished += count
-            elif count:
-                for k in branches[s]:
-                    new[k] += count
-        alive = new
-    return finished + sum(alive)
-
-
-def enumerate_symbolic_trajectories(
-    mdp: Any, policy: Any = None, horizon: int = 2, limit: int = SYMBOLIC_ENUMERATION_LIMIT,
-) -> list[tuple[SymbolicTrajectory, sp.Expr]]:
-    r"""Every trajectory of at most ``horizon`` steps with its exact probability :math:`P(\tau \mid \theta)`.
-
-    Branches whose probability is not identically zero are followed (a
-    symbolic slip keeps every slip branch).  Trajectories end on entering a
-    terminal or after ``horizon`` actions, exactly as in
-    :func:`reinforce_edu.trajectories.enumerate_trajectories`.
-
-    Raises
-    ------
-    ValueError
-        When more than ``limit`` trajectories would be listed.
-    """
-    mdp = _as_symbolic_mdp(mdp)
-    policy = _as_policy(mdp, policy)
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 0:
-        raise ValueError(f"horizon must be a non-negative integer, got {horizon!r}")
-    count = count_symbolic_trajectories(mdp, policy, horizon)
-    if count > limit:
-        raise ValueError(
-            f"a symbolic enumeration would list {count:,} trajectories, more than limit = {limit:,}; "
-            "use a smaller horizon or world, or exact_policy_values (linear algebra) instead"
-        )
-    options = [_branches(mdp, policy, s) for s in range(mdp.n_states)]
-    out: list[tuple[SymbolicTrajectory, sp.Expr]] = []
-
-    def extend(states, actions, rewards, probability):
-        state = states[-1]
-        if mdp.terminal[state] or len(actions) == horizon:
-            trajectory = SymbolicTrajectory(tuple(states), tuple(actions), tuple(rewards), bool(mdp.terminal[state]))
-            out.append((trajectory, probability))
-            return
-        for a, k, p, r in options[state]:
-            # P(tau) = rho_0(s_0) prod_t pi(a_t|s_t) P(s_{t+1}|s_t,a_t)
-            extend(states + [k], actions + [a], rewards + [r], probability * policy.table[state, a] * p)
-
-    for s0, rho in enumerate(mdp.initial):
-        if rho != 0:
-            extend([s0], [], [], rho)
-    return out
-
-
-def trajectory_probability_expr(
-    mdp: Any, policy: Any, trajectory: SymbolicTrajectory | Any, factored: bool = False,
-) -> sp.Expr:
-    r""":math:`P(\tau \mid \theta) = \rho_0(s_0) \prod_t \pi_\theta(a_t \mid s_t) P(s_{t+1} \mid s_t, a_t)`, exactly.
-
-    Equation ``eq-trajectory-probability`` of the book.
-
-    Parameters
-    ----------
-    mdp : SymbolicMDP, GridWorld or TabularMDP
-    policy : SymbolicPolicy, "softmax", "probabilities" or an (S, A) table
-    trajectory : SymbolicTrajectory or Trajectory
-        Only ``states`` and ``actions`` are used.
-    factored : bool
-        Keep the product unevaluated (one factor per term of the formula), for printing.
-
-    A trajectory that continues past a terminal state has probability 0.
-    """
-    mdp = _as_symbolic_mdp(mdp)
-    policy = _as_policy(mdp, policy)
-    states, actions = tuple(trajectory.states), tuple(trajectory.actions)
-    if len(states) != len(actions) + 1:
-        raise ValueError(f"a trajectory has one more state than actions, got {len(states)} and {len(actions)}")
-    factors = [mdp.initial[states[0]]]  # rho_0(s_0)
-    for t, a in enumerate(actions):
-        s, k = states[t], states[t + 1]
-        if mdp.terminal[s]:
-            return sp.Integer(0)
-        factors += [policy.table[s, a], mdp.transitions[s][a][k]]  # pi(a_t|s_t) P(s_{t+1}|s_t,a_t)
-    if factored:
-        return sp.Mul(*[policy.display(f) for f in factors], evaluate=False)
-    return sp.Mul(*factors)
-
-
-def _probability_latex(mdp: SymbolicMDP, policy: SymbolicPolicy, trajectory: SymbolicTrajectory) -> str:
-    """The factored probability of one trajectory, one bracket per step."""
-    parts = [to_latex(mdp.initial[trajectory.states[0]])]
-    for t, a in enumerate(trajectory.actions):
-        s, k = trajectory.states[t], trajectory.states[t + 1]
-        pi = to_latex(policy.display(policy.table[s, a]))
-        parts.append(r"\left(" + pi + r"\right)\left(" + to_latex(mdp.transitions[s][a][k]) + r"\right)")
-    return r" \cdot ".join(parts)
-
-
-
-__all__ = [
-    "SYMBOLIC_ENUMERATION_LIMIT", "SymbolicMDP", "SymbolicPolicy", "SymbolicTrajectory", "constant_policy",
-    "count_symbolic_trajectories", "enumerate_symbolic_trajectories", "probability_policy", "symbolic_softmax_policy",
-    "tiny_world", "trajectory_probability_expr",
-]
+__all__ = ["SymbolicMDP", "tiny_world"]
