@@ -57,6 +57,8 @@ from typing import Any
 
 import numpy as np
 
+from .validation import check_int_at_least, check_positive_int
+
 #: Valid baseline names (the trainer's ``baseline`` option and the command line's ``--baseline``).
 BASELINES = ("none", "mean", "mean-overall", "rloo", "learned")
 #: The baselines of the exact single-trajectory statistics: none, or the true state value :math:`V^\pi(s_t)`.
@@ -148,8 +150,7 @@ def rloo_advantages(returns: Any) -> np.ndarray:
 def _groups(n: int, group_size: int | None) -> int:
     if group_size is None:
         return n
-    if isinstance(group_size, bool) or not isinstance(group_size, (int, np.integer)) or group_size < 2:
-        raise ValueError(f"group_size must be an integer >= 2 or None (the whole batch), got {group_size!r}")
+    check_int_at_least(group_size, "group_size", 2, "or None for the whole batch")
     if n % group_size:
         raise ValueError(f"the number of episodes ({n}) must be a multiple of group_size ({group_size})")
     return int(group_size)
@@ -254,8 +255,7 @@ class StateValueBaseline:
     """
 
     def __init__(self, n_states: int, learning_rate: float = 0.5):
-        if isinstance(n_states, bool) or not isinstance(n_states, (int, np.integer)) or n_states < 1:
-            raise ValueError(f"n_states must be a positive integer, got {n_states!r}")
+        check_positive_int(n_states, "n_states")
         learning_rate = float(learning_rate)
         if not (0.0 < learning_rate <= 1.0):
             raise ValueError(f"learning_rate of the value baseline must lie in (0, 1], got {learning_rate}")

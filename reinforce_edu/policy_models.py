@@ -57,6 +57,7 @@ except ModuleNotFoundError:  # the torch extra
     require("torch", "torch")
 
 from .mdp import as_mdp
+from .validation import check_choice, check_positive_int
 
 #: The dtype of every policy model (see the module docstring for why float64).
 DTYPE = torch.float64
@@ -128,9 +129,8 @@ class PolicyModel(nn.Module, metaclass=ABCMeta):
 
     def __init__(self, n_states: int, n_actions: int):
         super().__init__()
-        for name, value in (("n_states", n_states), ("n_actions", n_actions)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        check_positive_int(n_states, "n_states")
+        check_positive_int(n_actions, "n_actions")
         self.n_states = int(n_states)
         self.n_actions = int(n_actions)
 
@@ -325,12 +325,10 @@ class PolicyNetwork(PolicyModel):
     ):
         mdp = as_mdp(world)
         super().__init__(mdp.n_states, mdp.n_actions)
-        if activation not in ACTIVATIONS:
-            raise ValueError(f"unknown activation {activation!r}; valid activations are {sorted(ACTIVATIONS)}")
+        check_choice(activation, "activation", sorted(ACTIVATIONS))
         hidden_sizes = tuple(hidden_sizes)
         for i, width in enumerate(hidden_sizes):
-            if isinstance(width, bool) or not isinstance(width, (int, np.integer)) or width < 1:
-                raise ValueError(f"hidden_sizes[{i}] must be a positive integer, got {width!r}")
+            check_positive_int(width, f"hidden_sizes[{i}]")
         generator = make_generator(seed)
         features = torch.as_tensor(state_features(world, coordinates), dtype=DTYPE)
         self.register_buffer("features", features)
@@ -365,11 +363,10 @@ POLICY_KINDS = ("network", "tabular")
 
 def make_policy(world: Any, kind: str = "network", seed: int | torch.Generator | None = 0, **kwargs) -> PolicyModel:
     """A fresh policy model of the named ``kind`` (``"network"`` or ``"tabular"``) for ``world``."""
+    check_choice(kind, "policy kind", POLICY_KINDS)
     if kind == "network":
         return PolicyNetwork(world, seed=seed, **kwargs)
-    if kind == "tabular":
-        return TabularSoftmaxPolicy(world, seed=seed, **kwargs)
-    raise ValueError(f"unknown policy kind {kind!r}; valid kinds are {POLICY_KINDS}")
+    return TabularSoftmaxPolicy(world, seed=seed, **kwargs)
 
 
 def greedy_path(world: Any, policy: Any, max_steps: int = 100) -> list[int]:

@@ -21,7 +21,7 @@ from .scoring import relative_gap
 class TrainingHistory:
     """Per-update figures of a run: row ``k`` describes the policy :math:`\\pi_{\\theta_k}` after ``k`` updates.
 
-    Every array has one entry per update ``k = 0 .. K - 1`` (for the notes'
+    Every array has one entry per update ``k = 0 .. U - 1``, ``U`` the number of updates (for the notes'
     loop, one per episode).  Row ``k`` is about the policy that sampled the
     ``k``-th batch, *before* the ``k``-th gradient step, so ``mean_return[k]``
     is an unbiased estimate of ``exact_return[k]`` (up to truncation at
@@ -29,27 +29,27 @@ class TrainingHistory:
 
     Attributes
     ----------
-    update : ndarray of int, shape (K,)
+    update : ndarray of int, shape (U,)
         ``k``.
-    episodes : ndarray of int, shape (K,)
+    episodes : ndarray of int, shape (U,)
         Episodes trained on before row ``k``'s policy (``k * N``).
-    steps : ndarray of int, shape (K,)
+    steps : ndarray of int, shape (U,)
         Environment steps sampled before row ``k``'s policy.
-    seconds : ndarray, shape (K,)
+    seconds : ndarray, shape (U,)
         Wall time since the start of training when row ``k`` began.
-    mean_return : ndarray, shape (K,)
+    mean_return : ndarray, shape (U,)
         Mean sampled return :math:`G_0` of the batch (world discount).
-    exact_return : ndarray, shape (K,)
+    exact_return : ndarray, shape (U,)
         Exact :math:`J(\\pi_{\\theta_k})` with the world's discount; NaN where not evaluated.
-    exact_discounted_return : ndarray, shape (K,)
+    exact_discounted_return : ndarray, shape (U,)
         Exact :math:`J_\\gamma(\\pi_{\\theta_k})` with the training discount; NaN where not evaluated.
-    grad_norm : ndarray, shape (K,)
+    grad_norm : ndarray, shape (U,)
         Euclidean norm of the loss gradient of the ``k``-th step (before clipping).
-    entropy : ndarray, shape (K,)
+    entropy : ndarray, shape (U,)
         Mean entropy of :math:`\\pi_{\\theta_k}(\\cdot \\mid s_t)` over the batch's steps (nats).
-    loss : ndarray, shape (K,)
+    loss : ndarray, shape (U,)
         The loss that was differentiated.
-    tables : ndarray, shape (K, S, A), or None
+    tables : ndarray, shape (U, S, A), or None
         ``tables[k]`` is the policy table of row ``k`` (NaN where not recorded).
     """
 
@@ -73,7 +73,7 @@ class TrainingHistory:
         return f"TrainingHistory({len(self)} rows, {tables})"
 
     def action_probabilities(self, state: int) -> np.ndarray:
-        """``probabilities[k, a]`` :math:`= \\pi_{\\theta_k}(a \\mid s)` for one state, shape (K, A)."""
+        """``probabilities[k, a]`` :math:`= \\pi_{\\theta_k}(a \\mid s)` for one state, shape (U, A)."""
         if self.tables is None:
             raise ValueError("this history has no policy tables; train with record_tables=True")
         if not 0 <= int(state) < self.tables.shape[1]:

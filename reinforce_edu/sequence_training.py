@@ -150,7 +150,7 @@ class SequenceTrainingConfig:
         check_positive_int(self.group_size, "group_size")
         check_positive_int(self.num_updates, "num_updates")
         check_positive_float(self.learning_rate, "learning_rate")
-        if not (math.isfinite(self.kl_coef) and self.kl_coef >= 0):
+        if not (math.isfinite(self.kl_coef) and self.kl_coef >= 0):  # a non-negative float
             raise ValueError(f"kl_coef must be a finite non-negative number, got {self.kl_coef}")
         check_choice(self.model, "model", MODELS)
 
@@ -161,11 +161,11 @@ class SequenceTrainingHistory:
 
     Attributes
     ----------
-    expected_reward : ndarray, shape (K + 1,)
-        Exact :math:`J` of the policy before the first update and after each of the ``K`` updates.
-    mean_reward : ndarray, shape (K,)
+    expected_reward : ndarray, shape (U + 1,)
+        Exact :math:`J` of the policy before the first update and after each of the ``U`` updates.
+    mean_reward : ndarray, shape (U,)
         Mean sampled reward of update ``k``'s answers (every prompt's group).
-    grad_norm : ndarray, shape (K,)
+    grad_norm : ndarray, shape (U,)
         Euclidean norm of update ``k``'s loss gradient.
     """
 

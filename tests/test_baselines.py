@@ -95,7 +95,7 @@ def test_bad_inputs():
         rloo_advantages([1.0, float("nan")])
     with pytest.raises(ValueError, match=r"must be a multiple of group_size \(4\)"):
         rloo_group_advantages(np.zeros(6), group_size=4)
-    with pytest.raises(ValueError, match="group_size must be an integer >= 2"):
+    with pytest.raises(ValueError, match=r"group_size must be at least 2 \(or None for the whole batch\), got 1"):
         rloo_baseline(np.zeros((4, 2)), group_size=1)
     with pytest.raises(ValueError, match=r"mask must have the shape of returns \(2, 3\)"):
         batch_mean_baseline(np.zeros((2, 3)), np.ones((2, 2), dtype=bool))

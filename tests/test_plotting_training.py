@@ -97,7 +97,7 @@ def test_moving_average():
 
 def test_bad_inputs(batched):
     valid = r"\['episodes', 'seconds', 'steps', 'updates'\]"
-    with pytest.raises(ValueError, match=r"unknown x 'time'; valid choices are " + valid):
+    with pytest.raises(ValueError, match=r"unknown x 'time'; valid xs are " + valid):
         plot_learning_curve(batched, x="time")
     with pytest.raises(TypeError, match="expected a TrainingResult or a TrainingHistory, got dict"):
         plot_learning_curve({})

@@ -158,7 +158,7 @@ def test_bad_inputs(world):
         PolicyNetwork(world, activation="sigmoid")
     with pytest.raises(ValueError, match=r"hidden_sizes\[1\] must be a positive integer, got 0"):
         PolicyNetwork(world, hidden_sizes=(4, 0))
-    with pytest.raises(ValueError, match=r"unknown policy kind 'linear'; valid kinds are \('network', 'tabular'\)"):
+    with pytest.raises(ValueError, match=r"unknown policy kind 'linear'; valid policy kinds are \('network', 'tab"):
         make_policy(world, "linear")
     with pytest.raises(ValueError, match="init_std must be a finite non-negative number"):
         TabularSoftmaxPolicy(world, init_std=-1.0)

@@ -44,6 +44,7 @@ from ..gridworld import ACTION_ARROWS
 from ..monte_carlo import MonteCarloStudy
 from ..returns import discounted_returns
 from ..trajectories import Trajectory
+from ..validation import check_positive_int
 from ._axes import finish, new_or_given_ax
 
 __all__ = [
@@ -131,8 +132,7 @@ def plot_mc_histograms(
         With one Axes per ``N`` (``fig.axes[i]`` is ``study.ns[i]``).
     """
     study = _check_study(study)
-    if int(bins) < 1:
-        raise ValueError(f"bins must be a positive integer, got {bins}")
+    check_positive_int(bins, "bins")
     if not z > 0:
         raise ValueError(f"z must be positive, got {z}")
     if fig is None:
@@ -315,8 +315,7 @@ def plot_trajectory_distribution(
     pairs = list(pairs)
     if not pairs:
         raise ValueError("pairs must hold at least one (trajectory, probability) pair")
-    if int(top) < 1:
-        raise ValueError(f"top must be a positive integer, got {top}")
+    check_positive_int(top, "top")
     for i, pair in enumerate(pairs):
         if len(pair) != 2 or not isinstance(pair[0], Trajectory):
             raise TypeError(f"pairs[{i}] must be a (Trajectory, probability) pair, got {pair!r}")

@@ -38,6 +38,7 @@ from matplotlib.figure import Figure
 
 from ..gridworld import ACTION_ARROWS, ACTION_NAMES
 from ..records import TrainingHistory, TrainingResult
+from ..validation import check_choice
 from ._axes import new_or_given_ax
 
 __all__ = [
@@ -69,8 +70,7 @@ def _history_and_optima(run: Any, optimum: float | None, discounted: bool):
 
 
 def _x_values(history: Any, x: str) -> np.ndarray:
-    if x not in X_AXES:
-        raise ValueError(f"unknown x {x!r}; valid choices are {sorted(X_AXES)}")
+    check_choice(x, "x", sorted(X_AXES))
     return np.asarray({"episodes": history.episodes, "updates": history.update, "steps": history.steps,
                        "seconds": history.seconds}[x], dtype=np.float64)
 

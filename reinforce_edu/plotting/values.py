@@ -15,6 +15,7 @@ from matplotlib.patches import Polygon
 
 from ..gridworld import ACTION_ARROWS, ACTION_MOVES, GridWorld
 from ..returns import discount_powers
+from ..validation import check_positive_int
 from ._axes import add_colorbar, color_scale, finish, new_or_given_ax
 from .grid import (
     TRIANGLE_CORNERS,
@@ -300,8 +301,7 @@ def plot_discount_weights(
     for i, g in enumerate(gammas):
         if not 0.0 <= g <= 1.0:
             raise ValueError(f"every gamma must lie in [0, 1], but gammas[{i}] = {g}")
-    if isinstance(length, bool) or not isinstance(length, (int, np.integer)) or length < 1:
-        raise ValueError(f"length must be a positive integer, got {length!r}")
+    check_positive_int(length, "length")
     ax = new_or_given_ax(ax, figsize)
     k = np.arange(length)
     for g in gammas:

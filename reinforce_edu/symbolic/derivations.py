@@ -18,6 +18,7 @@ import sympy as sp
 
 from ..gridworld import GridWorld, figure1_world
 from ..solvers import solve, value_iteration
+from ..validation import check_positive_int
 from ..values import policy_evaluation
 from .exact import exact_optimal_values, exact_policy_values, exact_value_iteration
 from .identities import (
@@ -187,8 +188,7 @@ def log_derivative_trick(mdp: Any = None, policy: Any = "softmax", horizon: int 
 
 # ------------------------------------------------------------------- (3) the softmax derivative
 def _softmax_symbols(n_actions: int):
-    if isinstance(n_actions, bool) or not isinstance(n_actions, (int, np.integer)) or n_actions < 1:
-        raise ValueError(f"n_actions must be a positive integer, got {n_actions!r}")
+    check_positive_int(n_actions, "n_actions")
     z = [_symbol(f"z_{b}", f"z_{{{b}}}", real=True) for b in range(n_actions)]
     partition = sp.Add(*[sp.exp(v) for v in z])
     softmax = [sp.exp(v) / partition for v in z]

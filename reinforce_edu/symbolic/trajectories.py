@@ -8,10 +8,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import sympy as sp
 
 from ..trajectories import Trajectory
+from ..validation import check_non_negative_int
 from .identities import (
     to_latex,
 )
@@ -107,8 +107,7 @@ def enumerate_symbolic_trajectories(
     """
     mdp = as_symbolic_mdp(mdp)
     policy = as_symbolic_policy(mdp, policy)
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 0:
-        raise ValueError(f"horizon must be a non-negative integer, got {horizon!r}")
+    check_non_negative_int(horizon, "horizon")
     count = count_symbolic_trajectories(mdp, policy, horizon)
     if count > limit:
         raise ValueError(
