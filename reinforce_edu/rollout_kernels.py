@@ -10,8 +10,10 @@ Two kernels, both compiled once per machine (``cache=True``: the machine code is
   :class:`numpy.random.Generator` itself: numba's ``Generator.random()`` advances the same bit generator
   with the same algorithm as numpy's, so the draws are numpy's, one by one, and the generator is left where
   the numpy code leaves it (tested draw for draw against the reference loop and against the numpy path).
-  Each draw is the inverse-CDF rule of :func:`~reinforce_edu.sampling.sample_actions`: the number of
-  cumulative probabilities ``<= u`` in the row (:func:`count_at_most`).
+  Each draw is the inverse-CDF rule of :func:`~reinforce_edu.sampling.sample_actions`: the number of entries
+  ``<= u`` (:func:`count_at_most`) in the row of a table whose entries from the row's last positive probability
+  on are :math:`+\infty` (:func:`~reinforce_edu.sampling.capped_table`), which is ``sample_actions``' index,
+  its cap at the last index of positive probability included.
 * :func:`write_batch` writes the padded output, episode by episode (each row once, in order).
 
 This module imports numba at the top, so :mod:`reinforce_edu.sampling` imports it only when a batch is
@@ -50,10 +52,11 @@ def run_steps(rng, n, limit, initial_cdf, policy_cdf, n_actions, outcome_cdf, su
               terminal):
     """Sample ``n`` episodes of at most ``limit`` steps; returns ``(start, codes, lengths, T, live, state)``.
 
-    ``policy_cdf`` is pi's cumulative table without its last column, flat ``(S * (A - 1),)``; ``outcome_cdf``
-    the same for the support of every ``P(. | s, a)`` (row ``s*A + a``, ``support - 1`` entries, ``inf``
-    past the end of a row's support), flat.  A drawn next state is the position ``(s*A + a) * support + k``
-    into the flat tables ``outcome_next`` and ``outcome_ends`` (is that next state terminal).
+    ``policy_cdf`` is pi's capped cumulative table without its last column, flat ``(S * (A - 1),)``;
+    ``outcome_cdf`` the same for the support of every ``P(. | s, a)`` (row ``s*A + a``, ``support - 1`` entries),
+    flat; ``initial_cdf`` the capped cumulative start distribution, all ``S`` entries.  A drawn next state is
+    the position ``(s*A + a) * support + k`` into the flat tables ``outcome_next`` and ``outcome_ends`` (is that
+    next state terminal).
     ``codes[i, t]`` is episode ``i``'s position at step ``t`` (for ``t < lengths[i]``); ``T`` is the number of
     steps taken; ``live`` and ``state`` list the episodes still running after them (when ``T == limit``).
     """

@@ -2,25 +2,29 @@ r"""Sampling: the one inverse-CDF draw, the reference loop, and the batched roll
 
 Every random choice of the package -- the start state :math:`s_0 \sim \rho_0`, an action
 :math:`a_t \sim \pi(\cdot \mid s_t)`, a next state :math:`s_{t+1} \sim P(\cdot \mid s_t, a_t)` -- is one
-inverse-CDF draw from one uniform number ``u`` in [0, 1): cut [0, 1) into pieces of lengths
-``probabilities[0], probabilities[1], ...`` and return the piece ``u`` falls in, that is, the number of
-cumulative probabilities that are ``<= u``.  :func:`sample_actions` is that rule for many rows at once;
-:func:`sample_action` is one draw, and calls it.
+inverse-CDF draw from one uniform number ``u`` in [0, 1) (equation ``eq-inverse-cdf``): cut [0, 1) into pieces
+of lengths ``probabilities[0], probabilities[1], ...`` and return the piece ``u`` falls in, that is, the number of
+cumulative probabilities that are ``<= u``.  When rounding leaves the last cumulative sum a hair below 1 and ``u``
+lands above it, the draw is the **last index of positive probability**, so an index of probability zero is never
+returned (book referee report 2, G7).  :func:`sample_actions` is that rule for many rows at once; :func:`sample_action`
+is one checked draw, and calls it.
 
 * :func:`sample_trajectory` is the reference: the plain step-by-step loop, one episode.
-* :func:`rollout_batch` steps ``N`` episodes in lockstep (a compiled loop, :mod:`reinforce_edu.rollout_kernels`;
-  a numpy path with the same draws where numba is missing) and returns a padded
-  :class:`~reinforce_edu.trajectories.TrajectoryBatch`;
-  :func:`sample_trajectories` is the same as a list of :class:`~reinforce_edu.trajectories.Trajectory`.
+* :func:`rollout_batch` steps ``N`` episodes in lockstep and returns a padded
+  :class:`~reinforce_edu.trajectories.TrajectoryBatch`; :func:`sample_trajectories` is the same as a list of
+  :class:`~reinforce_edu.trajectories.Trajectory`.  It has two engines: a compiled step loop
+  (:mod:`reinforce_edu.rollout_kernels`, numba, the optional ``fast`` extra) and, where numba is not installed,
+  a numpy engine.  Each has one implementation of the draw: the numpy engine calls :func:`sample_actions`; the
+  compiled one counts with ``rollout_kernels.count_at_most`` in tables whose entries from the last positive one
+  on are :math:`+\infty` (:func:`capped_table`), which is the same count.
 
-Each step draws two uniforms per live episode, in the same order in both samplers: one for the action,
-one for the next state.  One episode of the batched sampler therefore equals the reference loop draw for
-draw given the same generator (tested).
+Each step draws two uniforms per live episode, in the same order in every sampler: one for the action, one for
+the next state.  One episode of the batched sampler therefore equals the reference loop draw for draw given the
+same generator, and the two engines give the same batches (tested).
 """
 
 from __future__ import annotations
 
-from bisect import bisect_right
 from typing import Any
 
 import numpy as np
@@ -33,15 +37,17 @@ from .validation import check_horizon, check_positive_int
 def sample_actions(cdf_rows: Any, u: Any) -> np.ndarray:
     r"""Inverse-CDF draws (equation ``eq-inverse-cdf``), row by row: ``cdf_rows`` (..., K), ``u`` (...) -> (...).
 
-    The draw of a row is the number of its cumulative probabilities that are ``<= u``, i.e. the first
-    index whose cumulative probability exceeds ``u``; it is capped at ``K - 1`` so a last cumulative sum
-    of ``1 - 1e-16`` cannot give an index past the end.  ``cdf_rows`` broadcasts against ``u``: one row of
-    shape (K,) with ``u`` of shape (N,) gives ``N`` draws from the same distribution.
+    The draw of a row is the number of its cumulative probabilities that are ``<= u``, i.e. the first index whose
+    cumulative probability exceeds ``u``, capped at the row's last index of positive probability (the first index
+    at which the cumulative sum reaches its final value): a last cumulative sum of ``1 - 1e-16`` below ``u``
+    gives the last action that can happen, never an index past it or one of probability zero.  ``cdf_rows``
+    broadcasts against ``u``: one row of shape (K,) with ``u`` of shape (N,) gives ``N`` draws from the same
+    distribution.
 
     Parameters
     ----------
     cdf_rows : array_like, shape (..., K)
-        Cumulative probabilities, e.g. ``np.cumsum(policy[states], axis=-1)``.
+        Cumulative probabilities (each row nondecreasing), e.g. ``np.cumsum(policy[states], axis=-1)``.
     u : array_like, shape (...)
         Uniform numbers in [0, 1), one per draw.
 
@@ -49,10 +55,44 @@ def sample_actions(cdf_rows: Any, u: Any) -> np.ndarray:
     -------
     ndarray of int
         The drawn indices, shape of the broadcast of ``cdf_rows[..., 0]`` and ``u``.
+
+    Examples
+    --------
+    The notes' policy at (0, 0) gives → 0.4, so the cumulative row of (→, ↑, ←, ↓) = (0.4, 0.3, 0.2, 0.1) is
+    (0.4, 0.7, 0.9, 1.0):
+
+    >>> sample_actions([0.4, 0.7, 0.9, 1.0], [0.0, 0.39, 0.4, 0.95]).tolist()
+    [0, 0, 1, 3]
+
+    Ten actions of 0.1 and one of 0: the cumulative sum ends at 0.9999999999999999, and the largest ``u`` still
+    draws action 9, not the impossible action 10:
+
+    >>> import numpy as np
+    >>> int(sample_actions(np.cumsum([0.1] * 10 + [0.0]), np.nextafter(1.0, 0.0)))
+    9
     """
     cdf_rows = np.asarray(cdf_rows)
     u = np.asarray(u)
-    return np.minimum((cdf_rows <= u[..., None]).sum(axis=-1), cdf_rows.shape[-1] - 1)
+    count = (cdf_rows <= u[..., None]).sum(axis=-1)
+    last_positive = (cdf_rows < cdf_rows[..., -1:]).sum(axis=-1)  # the first index that reaches the total
+    return np.minimum(count, last_positive)
+
+
+def capped_table(cdf_rows: np.ndarray) -> np.ndarray:
+    r"""``cdf_rows`` (R, K) with every entry from each row's last index of positive probability on set to
+    :math:`+\infty`: counting the entries ``<= u`` in it is :func:`sample_actions`' draw, cap included.
+
+    The compiled engine's tables (a count needs no cap there, and its last column, always infinite, is dropped).
+
+    Examples
+    --------
+    >>> capped_table(np.array([[0.5, 1.0, 1.0], [1.0, 1.0, 1.0]])).tolist()
+    [[0.5, inf, inf], [inf, inf, inf]]
+    """
+    cdf_rows = np.array(cdf_rows, dtype=np.float64)
+    last_positive = (cdf_rows < cdf_rows[..., -1:]).sum(axis=-1)
+    cdf_rows[np.arange(cdf_rows.shape[-1]) >= last_positive[..., None]] = np.inf
+    return cdf_rows
 
 
 def sample_action(probabilities: Any, u: float) -> int:
@@ -60,7 +100,8 @@ def sample_action(probabilities: Any, u: float) -> int:
 
     The index is the first ``a`` whose cumulative probability :math:`\sum_{b \le a} p_b` exceeds ``u``:
     the interval [0, 1) is cut into pieces of lengths ``probabilities[0], probabilities[1], ...`` and the
-    index is the piece ``u`` falls in (equation ``eq-inverse-cdf``).  This function checks its input and
+    index is the piece ``u`` falls in (equation ``eq-inverse-cdf``); an index of probability zero is never
+    returned, even when rounding leaves the total a hair below ``u``.  This function checks its input and
     calls :func:`sample_actions` on one row, which is what the samplers do (on pre-computed cumulative
     sums) for every start state, action :math:`a \sim \pi(\cdot \mid s)` and next state.
 
@@ -75,15 +116,22 @@ def sample_action(probabilities: Any, u: float) -> int:
     -------
     int
         The drawn index.
+
+    Examples
+    --------
+    The notes' probabilities at (0, 0), → 0.4, ↑ 0.3, ← 0.2, ↓ 0.1: ``u = 0.5`` falls in the piece of ↑.
+
+    >>> sample_action([0.4, 0.3, 0.2, 0.1], 0.5)
+    1
     """
     probs = np.asarray(probabilities, dtype=np.float64)
     if probs.ndim != 1 or probs.size == 0:
-        raise ValueError(f"probs must be a non-empty 1-D distribution, got shape {probs.shape}")
+        raise ValueError(f"probabilities must be a non-empty 1-D distribution, got shape {probs.shape}")
     if not np.isfinite(probs).all() or (probs < 0).any():
         a = int(np.argmax(~np.isfinite(probs) | (probs < 0)))
-        raise ValueError(f"probabilities must be finite and non-negative, but probs[{a}] = {probs[a]}")
+        raise ValueError(f"probabilities must be finite and non-negative, but probabilities[{a}] = {probs[a]}")
     if abs(probs.sum() - 1.0) > 1e-6:
-        raise ValueError(f"probs must sum to 1, got a sum of {probs.sum()!r}")
+        raise ValueError(f"probabilities must sum to 1, got a sum of {probs.sum()!r}")
     u = float(u)
     if not 0.0 <= u < 1.0:
         raise ValueError(f"u must lie in [0, 1), got {u}")
@@ -123,6 +171,16 @@ def sample_trajectory(
     :math:`P(\cdot \mid s, a)`, the stored entries of row ``s*A + a`` of ``mdp.transition_matrix`` in index
     order: zero-probability next states do not change the cumulative sums, so this is the inverse-CDF draw
     over the whole row, and it works on sparse worlds whose dense ``(S, A, S)`` array is never built.
+
+    Examples
+    --------
+    The optimal policy of the Figure 1 world walks along the bottom row and up into the +5:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> episode = sample_trajectory(world, rl.value_iteration(world).policy, rng=0)
+    >>> [world.cell(s) for s in episode.states], episode.returns()
+    ([(0, 0), (1, 0), (2, 0), (3, 0), (3, 1)], [2.0, 3.0, 4.0, 5.0])
     """
     mdp = as_mdp(world)
     policy = mdp.check_policy(policy)
@@ -160,7 +218,16 @@ def sample_trajectories(
     horizon: int | None = None,
     max_steps: int = DEFAULT_MAX_STEPS,
 ) -> list[Trajectory]:
-    """``n`` independent trajectories, sampled in lockstep by :func:`rollout_batch`."""
+    """``n`` independent trajectories, sampled in lockstep by :func:`rollout_batch`.
+
+    Examples
+    --------
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> episodes = sample_trajectories(world, rl.value_iteration(world).policy, 2, seed=0)
+    >>> [episode.returns() for episode in episodes]
+    [[2.0, 3.0, 4.0, 5.0], [2.0, 3.0, 4.0, 5.0]]
+    """
     return rollout_batch(world, policy, n, seed=seed, horizon=horizon, max_steps=max_steps).to_trajectories()
 
 
@@ -200,15 +267,23 @@ def rollout_batch(
 
     How it is fast.  The tables are built once: the cumulative probabilities of ``policy`` (per call) and, from
     ``mdp.transition_matrix``, of the support of every :math:`P(\cdot \mid s, a)` (at most ``K`` entries, 3 in
-    a slippery grid; once per MDP, kept in its cache), so a step costs the same whatever the number of states
-    (sparse worlds of :math:`10^4` states included).  The step loop is compiled
-    (:mod:`reinforce_edu.rollout_kernels`, numba): each running episode's two draws are the inverse-CDF rule
-    of :func:`sample_actions` (the number of cumulative probabilities ``<= u``) on its rows of the tables, with
-    the uniforms drawn from ``seed``'s generator itself, and each step records one position per running
-    episode; the padded output is then written row by row, into C-contiguous views of as few allocations as
-    fit in 32 MiB each (:func:`_batch_block`).  Where numba cannot be imported, a numpy version with the same
-    draws runs instead (:func:`_rollout_numpy`: a few array operations over the running episodes per step,
-    tested equal to the compiled loop).
+    a slippery grid; once per MDP, kept by ``mdp.derived``), so a step costs the same whatever the number of
+    states (sparse worlds of :math:`10^4` states included).  The step loop is compiled
+    (:mod:`reinforce_edu.rollout_kernels`, numba) and draws its uniforms from ``seed``'s generator itself; the
+    padded output is written row by row into C-contiguous views of as few allocations as fit in 32 MiB each
+    (:func:`_batch_block`).  Where numba is not installed (it is the optional ``fast`` extra), the numpy engine
+    runs instead, with the same draws (:func:`_rollout_numpy`: :func:`sample_actions` on the running episodes'
+    rows, then :meth:`TrajectoryBatch.from_episodes <reinforce_edu.trajectories.TrajectoryBatch.from_episodes>`).
+
+    Examples
+    --------
+    The optimal policy of the Figure 1 world walks to the +5 in four moves every time:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> batch = rollout_batch(world, rl.value_iteration(world).policy, 3, seed=0)
+    >>> batch.lengths.tolist(), batch.returns(1.0)[0].tolist()
+    ([4, 4, 4], [2.0, 3.0, 4.0, 5.0])
     """
     mdp = as_mdp(world)
     policy = mdp.check_policy(policy)
@@ -228,7 +303,7 @@ def _compiled_kernels():
     if _KERNELS is None:
         try:
             from . import rollout_kernels  # numba loads on the first batch: ``import reinforce_edu`` stays light
-        except ImportError:  # a platform without numba: the numpy path, the same draws
+        except ImportError:  # numba is the optional `fast` extra: without it, the numpy engine, the same draws
             _KERNELS = False
         else:
             _KERNELS = rollout_kernels
@@ -286,19 +361,9 @@ def _rollout_compiled(kernels, mdp: TabularMDP, policy: np.ndarray, n: int, rng:
                       horizon: int | None, limit: int, max_steps: int) -> TrajectoryBatch:
     """:func:`rollout_batch` by the compiled step loop of :mod:`reinforce_edu.rollout_kernels`."""
     A = mdp.n_actions
-    cache = getattr(mdp, "_cache", None)
-    tables = cache.get(_FLAT_KEY) if isinstance(cache, dict) else None
-    if tables is None:  # the outcome tables, flat, as the kernels read them: once per MDP
-        _, outcome_next, outcome_reward, outcome_cdf = _outcome_tables(mdp)
-        K = outcome_cdf.shape[1] + 1
-        terminal = np.ascontiguousarray(mdp.terminal, dtype=np.bool_)
-        tables = (np.ascontiguousarray(outcome_cdf).reshape(-1), K, outcome_next, terminal[outcome_next], terminal,
-                  np.ascontiguousarray(outcome_reward, dtype=np.float64),
-                  (np.arange(outcome_next.size, dtype=np.int64) // K) % A, np.cumsum(mdp.initial))
-        if isinstance(cache, dict):
-            cache[_FLAT_KEY] = tables
-    outcome_cdf, K, outcome_next, ends, terminal, outcome_reward, action_of, initial_cdf = tables
-    policy_cdf = np.ascontiguousarray(np.cumsum(policy, axis=1)[:, :-1]).reshape(-1)
+    outcome_cdf, K, outcome_next, ends, terminal, outcome_reward, action_of, initial_cdf = mdp.derived(
+        _FLAT_KEY, _flat_tables)
+    policy_cdf = np.ascontiguousarray(capped_table(np.cumsum(policy, axis=1))[:, :-1]).reshape(-1)
     start, codes, lengths, T, live, state = kernels.run_steps(
         rng, n, limit, initial_cdf, policy_cdf, A, outcome_cdf, K, outcome_next, ends, terminal,
     )
@@ -314,225 +379,60 @@ def _rollout_compiled(kernels, mdp: TabularMDP, policy: np.ndarray, n: int, rng:
 
 def _rollout_numpy(mdp: TabularMDP, policy: np.ndarray, n: int, rng: np.random.Generator, horizon: int | None,
                    limit: int, max_steps: int) -> TrajectoryBatch:
-    """:func:`rollout_batch` in numpy: the same draws as the compiled loop, for platforms without numba.
+    """:func:`rollout_batch` in numpy: the same draws as the compiled loop, each by :func:`sample_actions`.
 
-    A step costs a few array operations over the running episodes; finished episodes are dropped from the
-    working arrays, and the last few (at most ``_SCALAR_TAIL``) are stepped in plain Python.  A step records
-    one small code per episode (its drawn position in the outcome tables, or its padding) in a time-major
-    table; the padded output is written once at the end, at its final width, by lookups, a few hundred
-    episodes at a time.
+    A step draws the running episodes' actions from their rows of pi's cumulative table and their next states
+    from their rows of the outcome table (the support of each :math:`P(\\cdot \\mid s, a)`), and records each
+    episode's drawn position; finished episodes drop out.  The episodes are then read off the positions and
+    packed by :meth:`TrajectoryBatch.from_episodes`.
     """
-    A, S = mdp.n_actions, mdp.n_states
-    # A running episode's state s is held as s*A, the first of its rows s*A + a of transition_matrix.
-    policy_cdf = np.repeat(np.cumsum(policy, axis=1)[:, :-1], A, axis=0)  # row s*A + b: pi's cdf at s
-    row_draw = _count_table(policy_cdf, add=True)  # (s*A, u) -> s*A + a
-    outcome_draw, outcome_next, outcome_reward, outcome_cdf = _outcome_tables(mdp)
-    P = outcome_next.size  # positions: P (row, entry of its support) pairs
-    next_row = outcome_next * A  # per position: the next state, held as its first row
-    ends = mdp.terminal[outcome_next]  # per position: is the next state terminal
-    initial_cdf = np.cumsum(mdp.initial)
-    # s_0 ~ rho_0: the count of cumulative probabilities <= u is a right-sided search in the sorted cdf
-    start = np.minimum(np.searchsorted(initial_cdf, rng.random(n), side="right"), S - 1)
-    # Each step is recorded as one small code per episode in a time-major table (row t + 1: step t): a
-    # running episode's drawn position p (which gives its action, reward and next state), then, once it has
-    # ended, p + P (no action, no reward, the last state repeated); row 0 holds 2P + s_0.  The padded output
-    # is built at the end by lookups, once, at its final width.
-    kind = np.uint16 if 2 * P + S <= np.iinfo(np.uint16).max else np.int64
-    capacity = min(limit, _FIRST_ROWS)
-    codes = np.empty((capacity + 1, n), dtype=kind)
-    codes[0] = start
-    codes[0] += 2 * P
-    current = codes[0].copy()  # each episode's code at the last step
-    lengths = np.zeros(n, dtype=np.int64)
+    A = mdp.n_actions
+    outcome_next, outcome_reward, outcome_cdf = mdp.derived(_TABLES_KEY, _outcome_tables)
+    K = outcome_cdf.shape[1]
+    policy_cdf = np.cumsum(policy, axis=1)
+    start = sample_actions(np.cumsum(mdp.initial), rng.random(n))  # s_0 ~ rho_0
     live = np.flatnonzero(~mdp.terminal[start])  # the running episodes, in episode order
-    full = live.size == n  # while every episode runs, a step's row is its positions
-    state = start[live] * A
+    state = start[live]
+    episodes, positions = [], []  # per step: the running episodes and their drawn positions
     T = 0
-    while T < limit and live.size > _SCALAR_TAIL:
-        if T == capacity:
-            capacity = min(2 * capacity, limit)
-            codes = np.concatenate([codes, np.empty((capacity + 1 - codes.shape[0], n), dtype=kind)])
+    while T < limit and live.size:
         m = live.size
         u = rng.random(2 * m)  # the m action draws, then the m next-state draws
-        row = row_draw(state, u[:m])  # a_t ~ pi(.|s_t): the row s*A + a of transition_matrix
-        position = outcome_draw(row, u[m:])  # s_{t+1} ~ P(.|s_t, a_t): the drawn entry of the support
+        row = state * A + sample_actions(policy_cdf[state], u[:m])  # a_t ~ pi(.|s_t): the row s*A + a
+        position = row * K + sample_actions(outcome_cdf[row], u[m:])  # s_{t+1} ~ P(.|s_t, a_t)
+        episodes.append(live)
+        positions.append(position)
         T += 1
-        if full:
-            codes[T] = position
-        else:
-            current[live] = position
-            codes[T] = current
-        done = ends[position]
-        if done.any():
-            if full:
-                current[:] = codes[T]
-                full = False
-            finished = live[done]
-            lengths[finished] = T
-            current[finished] += P  # from the next step on: the padding of an ended episode
-            keep = ~done
-            live, position = live[keep], position[keep]
-        state = next_row[position]
-    if T < limit and live.size:  # the last few episodes, in plain Python, then their codes
-        T0 = T
-        T, steps, live, state = _scalar_steps(rng, T, limit, live, state, policy_cdf, outcome_cdf, next_row, ends)
-        if T > capacity:
-            codes = np.concatenate([codes, np.empty((T - capacity, n), dtype=kind)])
-        for episodes, positions in steps:
-            T0 += 1
-            current[episodes] = positions
-            codes[T0] = current
-            finished = [i for i, p in zip(episodes, positions) if ends[p]]
-            lengths[finished] = T0
-            current[finished] += P
-        live, state = np.array(live, dtype=np.int64), np.array(state, dtype=np.int64)
-    lengths[live] = T
+        running = ~mdp.terminal[outcome_next[position]]
+        live, state = live[running], outcome_next[position[running]]
     if live.size and horizon is None:
-        raise _not_terminated(mdp, int(live[0]), int(state[0]) // A, max_steps)
-    # The output, by lookups over the codes: positions, positions + P (after the end: no action, no reward,
-    # the last state repeated), 2P + s (the start).  Episode by episode, a few hundred at a time, so that
-    # each chunk's codes are transposed (and widened to indices) in the cache and every array is written once.
-    padding = np.zeros(P + S, dtype=np.int64)
-    action_of = np.concatenate([(np.arange(P) // (P // (S * A))) % A, padding])
-    reward_of = np.concatenate([outcome_reward, padding.astype(outcome_reward.dtype)])
-    state_of = np.concatenate([outcome_next, outcome_next, np.arange(S, dtype=np.int64)])
-    states, actions, rewards, mask = _batch_block(n, T, reward_of.dtype)
-    np.less(np.arange(T), lengths[:, None], out=mask)
-    chunk = max(1, _CHUNK_CELLS // (T + 1))
-    for first in range(0, n, chunk):
-        last = min(n, first + chunk)
-        index = codes[: T + 1, first:last].T.astype(np.intp, order="C")  # (episodes, T + 1)
-        state_of.take(index, out=states[first:last], mode="clip")  # mode="clip": no buffered output
-        index = np.ascontiguousarray(index[:, 1:])
-        action_of.take(index, out=actions[first:last], mode="clip")
-        reward_of.take(index, out=rewards[first:last], mode="clip")
-    final = states[:, T]
-    return TrajectoryBatch(
-        states=states,
-        actions=actions,
-        rewards=rewards,
-        mask=mask,
-        terminated=mdp.terminal[final],
-        lengths=lengths,
-    )
+        raise _not_terminated(mdp, int(live[0]), int(state[0]), max_steps)
+    # every step of every episode, episode by episode in time order (a stable sort keeps the time order)
+    episode_of = np.concatenate(episodes) if episodes else np.zeros(0, dtype=np.int64)
+    position = np.concatenate(positions) if positions else np.zeros(0, dtype=np.int64)
+    order = np.argsort(episode_of, kind="stable")
+    episode_of, position = episode_of[order], position[order]
+    cuts = np.searchsorted(episode_of, np.arange(1, n))
+    next_states = np.split(outcome_next[position], cuts)
+    states = [np.concatenate(([s], after)) for s, after in zip(start, next_states)]
+    actions = np.split((position // K) % A, cuts)
+    rewards = np.split(outcome_reward[position], cuts)
+    terminated = mdp.terminal[[episode[-1] for episode in states]]
+    return TrajectoryBatch.from_episodes(states, actions, rewards, terminated)
 
 
-#: The code table of :func:`rollout_batch` starts with room for this many steps and doubles when full.
-_FIRST_ROWS = 256
-
-#: :func:`rollout_batch` writes its output this many cells (episodes x steps) at a time.
-_CHUNK_CELLS = 1 << 15
-
-#: Once this few episodes run, :func:`rollout_batch` steps them in plain Python (:func:`_scalar_steps`): a
-#: numpy call then costs more than the work it does.
-_SCALAR_TAIL = 8
-
-#: Rows with up to this many cumulative probabilities to compare are drawn by comparison counts; wider rows
-#: by a vectorised binary search.
-_COMPARISON_WIDTH = 8
-
-
-def _scalar_steps(rng, T, limit, live, state, policy_cdf, outcome_cdf, next_row, ends):
-    """The steps ``T, T + 1, ...`` of :func:`rollout_batch` for its last few episodes, in plain Python.
-
-    The same draws as the vectorised loop: each step draws ``2 m`` uniforms in one call, the ``m`` actions
-    then the ``m`` next states, and each draw is the count of cumulative probabilities ``<= u``
-    (:func:`bisect.bisect_right` on a row of the same tables, as a list).  Returns ``(T, steps, live,
-    state)`` after the last step, ``steps`` holding each step's running episodes and drawn positions.
-    """
-    K = outcome_cdf.shape[1] + 1
-    policy_rows, outcome_rows = {}, {}  # the table rows used, as lists
-    live, state, steps = live.tolist(), state.tolist(), []
-    while T < limit and live:
-        m = len(live)
-        u = rng.random(2 * m).tolist()
-        positions = []
-        for j in range(m):
-            s = state[j]
-            cdf = policy_rows.get(s)
-            if cdf is None:
-                cdf = policy_rows[s] = policy_cdf[s].tolist()
-            row = s + bisect_right(cdf, u[j])
-            if K > 1:
-                cdf = outcome_rows.get(row)
-                if cdf is None:
-                    cdf = outcome_rows[row] = outcome_cdf[row].tolist()
-                row = row * K + bisect_right(cdf, u[m + j])
-            positions.append(row)
-        steps.append((live, positions))
-        T += 1
-        running = [j for j, p in enumerate(positions) if not ends[p]]
-        live, state = [live[j] for j in running], [int(next_row[positions[j]]) for j in running]
-    return T, steps, live, state
-
-
-def _count_table(cdf: np.ndarray, *, add: bool = False):
-    """The draw ``(rows, u) -> number of cdf[rows[i], :] <= u[i]`` for a table ``cdf`` (R, W), rows nondecreasing.
-
-    With ``add``, the draw returns ``rows`` plus that count.
-
-    Entries that must never be counted are ``inf``.  Narrow tables (``W <= _COMPARISON_WIDTH``) are stored
-    transposed and drawn by comparison counts; wider ones by a binary search over each row.  Both return
-    the count of :func:`sample_actions`, so a caller that drops the last column of a cumulative table gets
-    its cap at ``K - 1`` for free.
-    """
-    n_rows, width = cdf.shape
-    if width == 0:
-        return (lambda rows, u: rows.copy()) if add else (lambda rows, u: np.zeros(len(rows), dtype=np.int64))
-    if width <= _COMPARISON_WIDTH:
-        columns = np.ascontiguousarray(cdf.T)  # (W, R): one gather gives every column of the drawn rows
-
-        def draw(rows: np.ndarray, u: np.ndarray) -> np.ndarray:
-            below = columns.take(rows, axis=1) <= u  # (W, m)
-            count = below.sum(axis=0)  # int64 (numpy's default integer)
-            if add:
-                count += rows
-            return count
-
-        return draw
-    flat = np.ascontiguousarray(cdf).reshape(-1)
-
-    def draw(rows: np.ndarray, u: np.ndarray) -> np.ndarray:
-        low = np.zeros(len(rows), dtype=np.int64)  # the count lies in [low, high]
-        high = np.full(len(rows), width, dtype=np.int64)
-        base = rows * width
-        for _ in range(int(width).bit_length()):
-            middle = (low + high) >> 1
-            below = flat[base + np.minimum(middle, width - 1)] <= u
-            below &= middle < high
-            low = np.where(below, middle + 1, low)
-            high = np.where(below, high, middle)
-        if add:
-            low += rows
-        return low
-
-    return draw
-
-
-def _outcome_tables(mdp: TabularMDP):
-    """:func:`_build_outcome_tables`, built once per MDP and kept in its cache of derived forms (it is immutable)."""
-    cache = getattr(mdp, "_cache", None)
-    if cache is None:
-        return _build_outcome_tables(mdp)
-    if _TABLES_KEY not in cache:
-        cache[_TABLES_KEY] = _build_outcome_tables(mdp)
-    return cache[_TABLES_KEY]
-
-
-#: Where the samplers keep an MDP's outcome tables (and their flat form for the compiled loop) in the MDP's cache
-#: of derived forms.
+#: Where the samplers keep an MDP's outcome tables (and their flat form for the compiled loop) (``mdp.derived``).
 _TABLES_KEY, _FLAT_KEY = "sampling.outcome_tables", "sampling.flat_tables"
 
 
-def _build_outcome_tables(mdp: TabularMDP):
+def _outcome_tables(mdp: TabularMDP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The next-state draw over the support of every ``P(. | s, a)``, from ``mdp.transition_matrix``.
 
-    Returns ``(draw, next_states, rewards, cdf)``: ``draw(rows, u)`` gives, for the rows ``s*A + a``, a
-    position ``row*K + k`` into ``next_states`` and ``rewards`` (flat arrays); ``cdf`` (R, K - 1) is the table
-    it counts in.  A row's support (its stored CSR entries, index
-    order) is padded to the largest support ``K`` by repeating its last entry, with cumulative probability
-    ``inf``, so a count that reaches the padding (a cumulative sum a rounding below 1) still gives the last
-    next state, as :func:`sample_actions` caps it.  Deterministic worlds (``K = 1``) need no comparison.
+    Returns ``(next_states, rewards, cdf)``: row ``s*A + a`` of ``cdf`` (R, K) is the cumulative probability of
+    that row's support (its stored CSR entries, in index order), padded to the largest support ``K`` with entries
+    of probability zero (the cumulative sum repeated), and the position ``row*K + k`` of ``next_states`` and
+    ``rewards`` (flat) is its ``k``-th outcome (the padding repeats the last one).  :func:`sample_actions` on a
+    row draws ``k``, never a padding entry.
     """
     matrix = mdp.transition_matrix
     n_rows = matrix.shape[0]
@@ -543,14 +443,20 @@ def _build_outcome_tables(mdp: TabularMDP):
     probabilities = np.zeros((n_rows, K))
     probabilities[row_of_entry, column] = matrix.data
     cdf = np.cumsum(probabilities, axis=1)  # the same additions, in the same order, as on the support alone
-    cdf[np.arange(K) >= sizes[:, None]] = np.inf  # past the end of each support
     last = matrix.indptr[1:] - 1
     next_states = np.repeat(matrix.indices[last].astype(np.int64)[:, None], K, axis=1)
     next_states[row_of_entry, column] = matrix.indices
     rewards = np.repeat(mdp.transition_rewards[last][:, None], K, axis=1)
     rewards[row_of_entry, column] = mdp.transition_rewards
-    count = _count_table(cdf[:, :-1])
-    if K == 1:
-        return (lambda rows, u: rows), next_states.reshape(-1), rewards.reshape(-1), cdf[:, :-1]
-    return (lambda rows, u: rows * K + count(rows, u)), next_states.reshape(-1), rewards.reshape(-1), cdf[:, :-1]
+    return next_states.reshape(-1), rewards.reshape(-1), cdf
 
+
+def _flat_tables(mdp: TabularMDP) -> tuple:
+    """The outcome tables as the compiled loop reads them: flat, capped (:func:`capped_table`), last column dropped."""
+    outcome_next, outcome_reward, cdf = mdp.derived(_TABLES_KEY, _outcome_tables)
+    K = cdf.shape[1]
+    terminal = np.ascontiguousarray(mdp.terminal, dtype=np.bool_)
+    return (np.ascontiguousarray(capped_table(cdf)[:, :-1]).reshape(-1), K, outcome_next, terminal[outcome_next],
+            terminal, np.ascontiguousarray(outcome_reward, dtype=np.float64),
+            (np.arange(outcome_next.size, dtype=np.int64) // K) % mdp.n_actions,
+            capped_table(np.cumsum(mdp.initial)[None, :])[0])

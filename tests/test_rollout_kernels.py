@@ -14,7 +14,7 @@ from helpers import sparse_policy, wide_mdp
 from reinforce_edu import rollout_kernels, sampling
 from reinforce_edu.gridworld import LEFT, figure1_world, maze_world, open_grid_world, slippery_world
 from reinforce_edu.policies import deterministic_policy, uniform_policy
-from reinforce_edu.sampling import rollout_batch, sample_actions
+from reinforce_edu.sampling import capped_table, rollout_batch, sample_actions
 
 
 def test_numba_loads_and_rollout_batch_uses_the_compiled_loop():
@@ -23,14 +23,15 @@ def test_numba_loads_and_rollout_batch_uses_the_compiled_loop():
 
 @pytest.mark.parametrize("width", [0, 1, 2, 3, 7, 8, 9, 10, 17, 40])
 def test_the_kernels_count_is_the_inverse_cdf_rule(width):
-    # linear counts (width <= 8) and binary search (wider) both give sample_actions' index, ties included
+    # linear counts (width <= 8) and binary search (wider) on the capped table (sampling.capped_table, as the
+    # engine builds it) both give sample_actions' index: ties, zero-probability actions and the largest u included
     rng = np.random.default_rng(width)
     probabilities = rng.dirichlet(np.ones(width + 1), size=30)
     if width:
         probabilities[np.arange(10), rng.integers(0, width + 1, 10)] = 0.0  # flat cumulative sums: ties
         probabilities /= probabilities.sum(axis=1, keepdims=True)
     cdf = np.cumsum(probabilities, axis=1)
-    flat = np.ascontiguousarray(cdf[:, :-1]).reshape(-1)
+    flat = np.ascontiguousarray(capped_table(cdf)[:, :-1]).reshape(-1)
     for row in range(30):
         for u in np.concatenate([rng.random(40), cdf[row, :-1], [0.0, np.nextafter(1.0, 0.0)]]):
             expected = int(sample_actions(cdf[row], u))

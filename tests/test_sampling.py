@@ -9,11 +9,14 @@ bounds from the exact variance with a false-failure probability below 1e-6 per t
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 import pytest
 from helpers import random_mdp, random_policy, sparse_policy, wide_mdp
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from scipy.stats import chisquare
 
 from reinforce_edu import sampling
@@ -22,7 +25,7 @@ from reinforce_edu.mdp import TabularMDP
 from reinforce_edu.policies import deterministic_policy, uniform_policy
 from reinforce_edu.returns import discounted_returns
 from reinforce_edu.sampling import (
-    _count_table,
+    capped_table,
     rollout_batch,
     sample_action,
     sample_actions,
@@ -38,7 +41,7 @@ def engine(request, monkeypatch):
     if request.param == "numpy":
         monkeypatch.setattr(sampling, "_KERNELS", False)
     else:
-        assert sampling._compiled_kernels() is not None, "numba is a dependency: the compiled loop must load"
+        assert sampling._compiled_kernels() is not None, "the test extra installs numba: the compiled loop must load"
     return request.param
 
 
@@ -78,7 +81,7 @@ def test_sample_action_frequencies_match_the_probabilities():
     "probs, u, match",
     [
         ([0.5, 0.6], 0.1, "must sum to 1"),
-        ([1.2, -0.2], 0.1, r"probs\[1\] = -0.2"),
+        ([1.2, -0.2], 0.1, r"probabilities\[1\] = -0.2"),
         ([[0.5, 0.5]], 0.1, "1-D distribution"),
         ([0.5, 0.5], 1.0, r"u must lie in \[0, 1\), got 1.0"),
         ([0.5, 0.5], -0.1, r"u must lie in \[0, 1\)"),
@@ -108,6 +111,84 @@ def test_sample_actions_is_sample_action_row_by_row():
 def test_sample_actions_caps_a_cumulative_sum_below_one():
     cdf = np.array([0.5, 1.0 - 1e-16])  # rounding: the last cumulative sum may fall short of 1
     assert sample_actions(cdf, np.array([1.0 - 1e-17, 0.9999999999999999])).tolist() == [1, 1]
+
+
+LARGEST_U = float(np.nextafter(1.0, 0.0))  # the largest number rng.random() can return
+
+
+def test_the_referees_round_off_case_never_draws_the_zero_probability_action():
+    """Book referee report 2, G7: ten actions of 0.1 and one of 0 sum to 0.9999999999999999, which equals the
+    largest uniform; counting the cumulative sums <= u gives 11, and capping at K - 1 gave action 10, of
+    probability 0.  The draw is capped at the last action of positive probability instead."""
+    probs = [0.1] * 10 + [0.0]
+    assert np.cumsum(probs)[-1] == LARGEST_U  # the case is real
+    assert sample_action(probs, LARGEST_U) == 9
+    assert int(sample_actions(np.cumsum(probs), LARGEST_U)) == 9
+    assert int((capped_table(np.cumsum(probs)[None, :])[0] <= LARGEST_U).sum()) == 9  # the compiled engine's count
+
+
+@st.composite
+def distributions_with_zeros(draw):
+    """A probability vector with zero entries anywhere (leading, inner, trailing) and non-zero ones of any size."""
+    size = draw(st.integers(1, 12))
+    weights = draw(st.lists(st.one_of(st.just(0.0), st.floats(1e-6, 1.0), st.just(0.1)), min_size=size,
+                            max_size=size).filter(lambda w: sum(w) > 0))
+    total = math.fsum(weights)
+    return np.array([w / total for w in weights]) if draw(st.booleans()) else np.array(weights) / sum(weights)
+
+
+@settings(max_examples=300, deadline=None)
+@given(distributions_with_zeros(), st.one_of(st.floats(0.0, 1.0, exclude_max=True), st.just(LARGEST_U),
+                                             st.just(0.0)))
+def test_no_draw_ever_returns_an_index_of_probability_zero(probs, u):
+    """A Hypothesis property: for any probability vector with zeros and any u in [0, 1) (the largest u included),
+    every implementation of the draw returns an index of positive probability, and the same index."""
+    assume(abs(probs.sum() - 1.0) <= 1e-6)
+    index = sample_action(probs, u)
+    assert probs[index] > 0
+    cdf = np.cumsum(probs)
+    assert int(sample_actions(cdf, u)) == index
+    assert int((capped_table(cdf[None, :])[0][:-1] <= u).sum()) == index  # the compiled engine's table and count
+    # the reference loop: the first index whose cumulative sum exceeds u, else the last positive one
+    above = np.flatnonzero(cdf > u)
+    assert index == (above[0] if above.size else np.flatnonzero(probs > 0)[-1])
+
+
+class LargestUniforms:
+    """Stands in for a numpy Generator whose every uniform is the largest one, 1 - 2^-53 (what ``random`` returns
+    when the bit generator's 53 bits are all ones)."""
+
+    def random(self, size=None):
+        return LARGEST_U if size is None else np.full(size, LARGEST_U)
+
+
+def round_off_world() -> TabularMDP:
+    """The referee's row as a policy: state 0 has eleven actions, ten of probability 0.1 and one of 0, each moving
+    to the terminal state 1 and paid its own index as reward (so the reward names the action taken)."""
+    transitions = np.zeros((2, 11, 2))
+    transitions[:, :, 1] = 1.0
+    rewards = np.zeros((2, 11, 2))
+    rewards[0, :, 1] = np.arange(11)
+    return TabularMDP(transitions, rewards, 1.0, [1.0, 0.0], [False, True])
+
+
+def test_every_engine_draws_a_positive_action_on_the_round_off_row_and_they_agree(engine):
+    """With every uniform the largest: the numpy engine and the reference rule take action 9, not the action 10
+    of probability zero; the compiled engine's count on its capped table gives 9 too; and with ordinary uniforms
+    the engines agree draw for draw on this world (tested for every world in test_rollout_kernels.py)."""
+    mdp = round_off_world()
+    policy = np.tile([0.1] * 10 + [0.0], (2, 1))
+    batch = sampling._rollout_numpy(mdp, policy, 5, LargestUniforms(), None, 10, 10)
+    assert batch.actions[:, 0].tolist() == [9] * 5 and batch.rewards[:, 0].tolist() == [9.0] * 5
+    from reinforce_edu import rollout_kernels  # numba (the fast extra, which the test extra installs)
+
+    table = np.ascontiguousarray(capped_table(np.cumsum(policy, axis=1))[:, :-1]).reshape(-1)
+    assert rollout_kernels.count_at_most(table, 0, 10, LARGEST_U) == 9  # the compiled draw of an action in state 0
+    expected = rollout_batch(mdp, policy, 200, seed=7)  # this engine (the fixture sets it)
+    assert (expected.actions[:, 0] != 10).all()
+    for seed in range(3):
+        single = sample_trajectory(mdp, policy, seed)
+        assert single == rollout_batch(mdp, policy, 1, seed=seed).to_trajectories()[0]
 
 
 # ------------------------------------------------------------------ the reference loop
@@ -438,8 +519,8 @@ def test_rollout_batch_on_a_sparse_world_of_ten_thousand_states():
 
 
 @pytest.mark.parametrize("width", [0, 1, 2, 3, 7, 8, 9, 10, 17, 40])
-def test_the_vectorised_draws_are_the_inverse_cdf_rule(width):
-    # comparison counts (width <= 8) and binary search (wider) both give sample_actions' index, ties included
+def test_the_capped_tables_count_is_the_inverse_cdf_rule(width):
+    # counting the entries <= u of the capped table (the compiled engine's draw) gives sample_actions' index
     rng = np.random.default_rng(width)
     probabilities = rng.dirichlet(np.ones(width + 1), size=60)
     if width:
@@ -450,7 +531,8 @@ def test_the_vectorised_draws_are_the_inverse_cdf_rule(width):
     u = rng.random(5000)
     u[:1000] = cdf[rows[:1000], rng.integers(0, width + 1, 1000)] % 1.0  # u exactly on a cumulative sum
     u[1000:1100] = 0.0
-    drawn = _count_table(cdf[:, :-1])(rows, u)
+    u[1100:1200] = LARGEST_U
+    drawn = (capped_table(cdf)[:, :-1][rows] <= u[:, None]).sum(axis=1)
     np.testing.assert_array_equal(drawn, sample_actions(cdf[rows], u))
 
 
