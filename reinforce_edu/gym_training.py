@@ -2,7 +2,7 @@ r"""Training on Gymnasium's toy-text environments, through the plain Gymnasium A
 
 Gymnasium's FrozenLake and CliffWalking publish their dynamics as a table,
 ``env.unwrapped.P[s][a] = [(probability, next_state, reward, terminated), ...]``.
-:meth:`TabularMDP.from_gymnasium <reinforce_edu.mdp.TabularMDP.from_gymnasium>`
+:func:`~reinforce_edu.gymnasium_grid.from_gymnasium`
 reads it into a :class:`~reinforce_edu.mdp.TabularMDP`, so a policy trained by
 *sampling* the environment can be *scored exactly*, as on the book's own worlds.
 

@@ -2,10 +2,9 @@ r"""Gymnasium's toy-text grids (FrozenLake, CliffWalking) read into the book's t
 
 Gymnasium's FrozenLake and CliffWalking publish their dynamics as a table,
 ``env.unwrapped.P[s][a] = [(probability, next_state, reward, terminated), ...]``.
-:func:`gymnasium_world` reads it, through
-:meth:`TabularMDP.from_gymnasium <reinforce_edu.mdp.TabularMDP.from_gymnasium>`, into a
-:class:`GymnasiumGrid`: its :class:`~reinforce_edu.mdp.TabularMDP`, its cells and its arrows, so a
-policy trained by sampling the environment can be scored exactly, as on the book's own worlds.
+:func:`from_gymnasium` reads it into a :class:`~reinforce_edu.mdp.TabularMDP`, and :func:`gymnasium_world`
+into a :class:`GymnasiumGrid`: its MDP, its cells and its arrows, so a policy trained by sampling the
+environment can be scored exactly, as on the book's own worlds.
 
 Gymnasium is an optional dependency (``pip install "reinforce-edu[gym]"``): :func:`require_gymnasium`
 imports it when a function needs it, and raises an ``ImportError`` that says how to install it.
@@ -49,6 +48,71 @@ def require_gymnasium():
     return gymnasium
 
 
+def from_gymnasium(env: Any, gamma: float = 1.0, initial: Any = None) -> TabularMDP:
+    """Read a Gymnasium toy-text environment's transition table ``env.unwrapped.P``.
+
+    ``P[s][a]`` is a list of ``(probability, next_state, reward, terminated)``
+    tuples (FrozenLake, CliffWalking, Taxi).  Outcomes that repeat the same
+    next state are merged (their probabilities added; their rewards must
+    agree, or the probability-weighted mean is used when they differ).  A
+    state reached by a transition flagged ``terminated`` is made terminal:
+    absorbing, with zero reward, whatever its own row says.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        An environment whose ``unwrapped`` has a ``P`` table.
+    gamma : float
+        Discount factor of the resulting MDP.
+    initial : array_like, optional
+        Start distribution; defaults to ``env.unwrapped.initial_state_distrib``.
+
+    Examples
+    --------
+    The deterministic FrozenLake 4x4: holes and the goal are terminal, and the goal pays +1:
+
+    >>> env = require_gymnasium().make("FrozenLake-v1", is_slippery=False)
+    >>> mdp = from_gymnasium(env)
+    >>> mdp.n_states, np.flatnonzero(mdp.terminal).tolist(), float(mdp.rewards[14, 2, 15])
+    (16, [5, 7, 11, 12, 15], 1.0)
+    """
+    unwrapped = getattr(env, "unwrapped", env)
+    table = getattr(unwrapped, "P", None)
+    if table is None:
+        raise TypeError(
+            f"{type(unwrapped).__name__} has no transition table 'P'; from_gymnasium reads toy-text "
+            "environments such as FrozenLake-v1 and CliffWalking-v1"
+        )
+    n_states = int(unwrapped.observation_space.n)
+    n_actions = int(unwrapped.action_space.n)
+    transitions = np.zeros((n_states, n_actions, n_states))
+    reward_mass = np.zeros((n_states, n_actions, n_states))
+    terminal = np.zeros(n_states, dtype=bool)
+    for s in range(n_states):
+        for a in range(n_actions):
+            for probability, next_state, reward, terminated in table[s][a]:
+                transitions[s, a, next_state] += probability
+                reward_mass[s, a, next_state] += probability * reward
+                if terminated:
+                    terminal[next_state] = True
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rewards = np.where(transitions > 0, reward_mass / np.where(transitions > 0, transitions, 1.0), 0.0)
+    for s in np.flatnonzero(terminal):
+        transitions[s] = 0.0
+        transitions[s, :, s] = 1.0
+        rewards[s] = 0.0
+    if initial is None:
+        initial = getattr(unwrapped, "initial_state_distrib", None)
+        if initial is None:
+            raise ValueError(
+                f"{type(unwrapped).__name__} has no initial_state_distrib; pass initial= (shape ({n_states},))"
+            )
+    initial = np.asarray(initial, dtype=np.float64)
+    if initial.sum() > 0:
+        initial = initial / initial.sum()
+    return TabularMDP(transitions, rewards, gamma, initial, terminal)
+
+
 @dataclass(frozen=True)
 class GymnasiumGrid:
     """A Gymnasium grid environment read into the book's terms: its MDP, its cells, its arrows.
@@ -63,7 +127,7 @@ class GymnasiumGrid:
     env_id : str
         ``"FrozenLake-v1"`` or ``"CliffWalking-v1"``.
     mdp : TabularMDP
-        From ``env.unwrapped.P`` via :meth:`TabularMDP.from_gymnasium`.
+        From ``env.unwrapped.P`` via :func:`from_gymnasium`.
     shape : (int, int)
         ``(rows, columns)``; state ``s`` is row ``s // columns`` (row 0 on top), column ``s % columns``.
     labels : tuple of str
@@ -146,7 +210,7 @@ def gymnasium_world(env_id: str = "FrozenLake-v1", gamma: float = 1.0, **make_kw
     gymnasium = require_gymnasium()
     env = gymnasium.make(env_id, **make_kwargs)
     unwrapped = env.unwrapped
-    mdp = TabularMDP.from_gymnasium(env, gamma=gamma)
+    mdp = from_gymnasium(env, gamma=gamma)
     if env_id == "FrozenLake-v1":
         shape = (int(unwrapped.nrow), int(unwrapped.ncol))
         labels = tuple("." if c == "F" else c for c in (b.decode() for b in np.asarray(unwrapped.desc).reshape(-1)))

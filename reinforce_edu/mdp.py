@@ -42,90 +42,29 @@ case.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import scipy.sparse as sp
+
+from .mdp_rules import (
+    PROBABILITY_TOLERANCE,
+    as_float_array,
+    check_initial,
+    check_terminal_mask,
+    first_index,
+    frozen,
+    validated,
+)
 
 # The graph searches on an MDP's support live in reachability; re-exported here, where the book's chapter 8 imports
 # reachable_states from.
 from .reachability import describe_loop, non_terminating_states, reachable_states  # noqa: F401
 from .validation import check_gamma
 
-#: Tolerance for "a row of probabilities sums to one".
-PROBABILITY_TOLERANCE = 1e-9
-
 #: Largest number of entries ``S * A * S`` for which the dense arrays ``transitions`` / ``rewards`` are built
 #: on demand (10^7 float64 entries = 80 MB per array); a bigger world is used through ``transition_matrix``.
 DENSE_ENTRY_LIMIT = 10_000_000
-
-
-def _as_float_array(name: str, value: Any) -> np.ndarray:
-    """Convert ``value`` to a float64 array, with an error that names ``name``."""
-    try:
-        array = np.array(value, dtype=np.float64)  # a copy: the MDP freezes its arrays, not the caller's
-    except (TypeError, ValueError) as error:
-        raise TypeError(f"{name} must be an array of numbers, got {type(value).__name__}: {error}") from None
-    return array
-
-
-def _first_index(mask: np.ndarray) -> tuple[int, ...]:
-    """The first index (in C order) at which a boolean array is True."""
-    return tuple(int(i) for i in np.argwhere(mask)[0])
-
-
-def _frozen(array: np.ndarray) -> np.ndarray:
-    array.setflags(write=False)
-    return array
-
-
-def _check_terminal_mask(value: Any) -> np.ndarray:
-    terminal_raw = np.asarray(value)
-    if terminal_raw.dtype != bool:
-        if not np.issubdtype(terminal_raw.dtype, np.number) or not np.isin(terminal_raw, (0, 1)).all():
-            raise TypeError(f"terminal must be a boolean mask of shape (S,), got dtype {terminal_raw.dtype}")
-    return np.array(terminal_raw, dtype=bool)
-
-
-def _check_names(state_names: Any, action_names: Any, n_states: int, n_actions: int) -> tuple[tuple, tuple]:
-    state_names = tuple(str(n) for n in (state_names or ())) or tuple(f"s{i}" for i in range(n_states))
-    action_names = tuple(str(n) for n in (action_names or ())) or tuple(f"a{i}" for i in range(n_actions))
-    if len(state_names) != n_states:
-        raise ValueError(f"state_names must have {n_states} entries, got {len(state_names)}")
-    if len(action_names) != n_actions:
-        raise ValueError(f"action_names must have {n_actions} entries, got {len(action_names)}")
-    return state_names, action_names
-
-
-def _check_initial(initial: Any, n_states: int, state_names: tuple[str, ...]) -> np.ndarray:
-    initial = _as_float_array("initial", initial)
-    if initial.shape != (n_states,):
-        raise ValueError(f"initial must have shape (S,) = ({n_states},), got {initial.shape}")
-    bad = ~np.isfinite(initial)
-    if bad.any():
-        (s,) = _first_index(bad)
-        raise ValueError(f"initial must be finite, but initial[{s}] = {initial[s]}")
-    if (initial < 0).any():
-        s = int(np.argmax(initial < 0))
-        raise ValueError(
-            f"initial probabilities must be non-negative, but initial[{s}] ({state_names[s]}) = {initial[s]}"
-        )
-    if initial.sum() == 0:
-        raise ValueError("initial distribution is empty: all entries are 0, so no episode can start")
-    if abs(initial.sum() - 1.0) > PROBABILITY_TOLERANCE:
-        raise ValueError(
-            f"initial must sum to 1 (within {PROBABILITY_TOLERANCE:g}), got a sum of {float(initial.sum())!r}"
-        )
-    return _frozen(initial)
-
-
-def _row_sums(data: np.ndarray, indptr: np.ndarray) -> np.ndarray:
-    """Sum of each CSR row's stored entries, added in storage order (0 for an empty row)."""
-    sums = np.zeros(indptr.shape[0] - 1)
-    nonempty = np.diff(indptr) > 0
-    if nonempty.any():
-        sums[nonempty] = np.add.reduceat(data, indptr[:-1][nonempty])
-    return sums
 
 
 class TabularMDP:
@@ -161,6 +100,38 @@ class TabularMDP:
         state/action and the numbers.
     TypeError
         When an argument is not numeric at all.
+
+    Examples
+    --------
+    The notes' one slippery move, by hand: from ``s`` the action goes right with 0.8 and slips up with 0.2, both
+    paying the step cost -1, into two terminal cells.  The MDP keeps :math:`P` as a sparse matrix and the expected
+    reward :math:`r(s, a) = 0.8 \cdot (-1) + 0.2 \cdot (-1) = -1`:
+
+    >>> import numpy as np
+    >>> transitions = np.zeros((3, 1, 3))
+    >>> transitions[0, 0, 1:] = [0.8, 0.2]  # s -> s'_1 (right) or s'_2 (slipped up)
+    >>> transitions[1, 0, 1] = transitions[2, 0, 2] = 1.0  # the two outcomes are terminal: absorbing
+    >>> rewards = np.zeros((3, 1, 3))
+    >>> rewards[0, 0, 1:] = -1.0
+    >>> mdp = TabularMDP(transitions, rewards, 1.0, [1.0, 0.0, 0.0], [False, True, True], state_names=("s", "s1", "s2"))
+    >>> mdp.transition_matrix.toarray()[0].tolist(), mdp.expected_rewards[0].tolist()
+    ([0.0, 0.8, 0.2], [-1.0])
+
+    A broken rule is named, with the state, the action and the numbers:
+
+    >>> transitions[0, 0, 2] = 0.1
+    >>> TabularMDP(transitions, rewards, 1.0, [1.0, 0.0, 0.0], [False, True, True])
+    Traceback (most recent call last):
+    ...
+    ValueError: each row transitions[s, a, :] must sum to 1 (within 1e-09), but the row for state s0 (index 0),
+    action a0 (index 0) sums to 0.9
+
+    The Figure 1 world is an MDP of 16 states and 4 actions:
+
+    >>> import reinforce_edu as rl
+    >>> world_mdp = rl.figure1_world().to_mdp()
+    >>> world_mdp.n_states, world_mdp.n_actions, [world_mdp.state_names[s] for s in np.flatnonzero(world_mdp.terminal)]
+    (16, 4, ['(3,1)', '(0,3)', '(1,3)'])
     """
 
     __slots__ = (
@@ -178,10 +149,10 @@ class TabularMDP:
         state_names: Sequence[str] = (),
         action_names: Sequence[str] = (),
     ) -> None:
-        transitions = _as_float_array("transitions", transitions)
-        rewards = _as_float_array("rewards", rewards)
-        initial_raw = _as_float_array("initial", initial)
-        terminal = _check_terminal_mask(terminal)
+        transitions = as_float_array("transitions", transitions)
+        rewards = as_float_array("rewards", rewards)
+        initial_raw = as_float_array("initial", initial)
+        terminal = check_terminal_mask(terminal)
 
         if transitions.ndim != 3 or transitions.shape[0] != transitions.shape[2]:
             raise ValueError(f"transitions must have shape (S, A, S), got {transitions.shape}")
@@ -200,74 +171,27 @@ class TabularMDP:
         if terminal.shape != (n_states,):
             raise ValueError(f"terminal must have shape (S,) = ({n_states},), got {terminal.shape}")
 
-        gamma = check_gamma(gamma)
-
-        for name, array in (("transitions", transitions), ("rewards", rewards), ("initial", initial_raw)):
+        for name, array in (("transitions", transitions), ("rewards", rewards)):  # every dense entry, kept
             bad = ~np.isfinite(array)
             if bad.any():
-                index = _first_index(bad)
+                index = first_index(bad)
                 raise ValueError(f"{name} must be finite, but {name}[{', '.join(map(str, index))}] = {array[index]}")
-
-        state_names, action_names = _check_names(state_names, action_names, n_states, n_actions)
-
-        negative = transitions < 0
-        if negative.any():
-            s, a, s_next = _first_index(negative)
-            raise ValueError(
-                "transition probabilities must be non-negative, but "
-                f"P({state_names[s_next]} | {state_names[s]}, {action_names[a]}) = transitions[{s}, {a}, {s_next}] "
-                f"= {transitions[s, a, s_next]}"
-            )
-        row_sums = transitions.sum(axis=2)
-        off = np.abs(row_sums - 1.0) > PROBABILITY_TOLERANCE
-        if off.any():
-            s, a = _first_index(off)
-            raise ValueError(
-                f"each row transitions[s, a, :] must sum to 1 (within {PROBABILITY_TOLERANCE:g}), but the row for "
-                f"state {state_names[s]} (index {s}), action {action_names[a]} (index {a}) sums to "
-                f"{float(row_sums[s, a])!r}"
-            )
-        initial = _check_initial(initial_raw, n_states, state_names)
-        for s in np.flatnonzero(terminal):
-            for a in range(n_actions):
-                if abs(transitions[s, a, s] - 1.0) > PROBABILITY_TOLERANCE:
-                    leaves_to = int(np.argmax(np.where(np.arange(n_states) == s, -1.0, transitions[s, a])))
-                    raise ValueError(
-                        f"a terminal state must be absorbing (P(s | s, a) = 1 for every a), but terminal state "
-                        f"{state_names[s]} (index {s}) under action {action_names[a]} (index {a}) stays with "
-                        f"probability {transitions[s, a, s]} and moves to {state_names[leaves_to]} with probability "
-                        f"{transitions[s, a, leaves_to]}"
-                    )
-                if rewards[s, a, s] != 0.0:
-                    raise ValueError(
-                        f"a terminal state must pay zero reward once reached, but rewards[{s}, {a}, {s}] for terminal "
-                        f"state {state_names[s]} under action {action_names[a]} is {rewards[s, a, s]}"
-                    )
-
+        # The CSR form (the support of P, in row order) and the rewards on it, then the one validator.
         matrix = sp.csr_array(transitions.reshape(n_states * n_actions, n_states))
         matrix.eliminate_zeros()
         matrix.sort_indices()
         rows = np.repeat(np.arange(n_states * n_actions), np.diff(matrix.indptr))
         transition_rewards = rewards.reshape(n_states * n_actions, n_states)[rows, matrix.indices]
-        self._set(
-            matrix=matrix,
-            transition_rewards=transition_rewards,
-            has_transition_rewards=True,
-            expected_rewards=np.einsum("ijk,ijk->ij", transitions, rewards),
-            gamma=gamma,
-            initial=initial,
-            terminal=terminal,
-            state_names=state_names,
-            action_names=action_names,
-            dense=(transitions, rewards),
-        )
+        fields = validated(matrix, transition_rewards, np.einsum("ijk,ijk->ij", transitions, rewards), gamma,
+                            initial_raw, terminal, state_names, action_names, dense=True)
+        self._set(**fields, dense=(transitions, rewards))
 
     def _set(
         self, *, matrix, transition_rewards, has_transition_rewards, expected_rewards, gamma, initial, terminal,
         state_names, action_names, dense=None,
     ) -> None:
         for array in (matrix.data, matrix.indices, matrix.indptr, transition_rewards, expected_rewards, terminal):
-            _frozen(array)
+            frozen(array)
         setter = object.__setattr__
         setter(self, "_matrix", matrix)
         setter(self, "_transition_rewards", transition_rewards)
@@ -278,8 +202,8 @@ class TabularMDP:
         setter(self, "terminal", terminal)
         setter(self, "state_names", state_names)
         setter(self, "action_names", action_names)
-        setter(self, "_dense_transitions", None if dense is None else _frozen(dense[0]))
-        setter(self, "_dense_rewards", None if dense is None else _frozen(dense[1]))
+        setter(self, "_dense_transitions", None if dense is None else frozen(dense[0]))
+        setter(self, "_dense_rewards", None if dense is None else frozen(dense[1]))
         setter(self, "_cache", {})
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -349,7 +273,7 @@ class TabularMDP:
                 f"transition_matrix must be a scipy.sparse matrix of shape (S*A, S), got "
                 f"{type(transition_matrix).__name__}; use TabularMDP(transitions, ...) for dense arrays"
             )
-        terminal = _check_terminal_mask(terminal)
+        terminal = check_terminal_mask(terminal)
         if terminal.ndim != 1:
             raise ValueError(f"terminal must have shape (S,), got {terminal.shape}")
         n_states = terminal.shape[0]
@@ -358,7 +282,6 @@ class TabularMDP:
             raise ValueError(
                 f"transition_matrix must have shape (S*A, S) with S = len(terminal) = {n_states}, got {shape}"
             )
-        n_actions = shape[0] // n_states
         if transition_rewards is None:
             matrix = sp.csr_array(transition_matrix, dtype=np.float64, copy=True)
             matrix.sum_duplicates()
@@ -367,7 +290,7 @@ class TabularMDP:
             rewards_data = None
         else:
             coo = sp.coo_array(transition_matrix)
-            rewards_data = _as_float_array("transition_rewards", transition_rewards).ravel()
+            rewards_data = as_float_array("transition_rewards", transition_rewards).ravel()
             if rewards_data.shape != coo.data.shape:
                 raise ValueError(
                     f"transition_rewards must have one entry per stored entry of transition_matrix "
@@ -382,104 +305,12 @@ class TabularMDP:
             row, col, data, rewards_data = row[keep], col[keep], data[keep], rewards_data[order][keep]
             indptr = np.concatenate(([0], np.cumsum(np.bincount(row, minlength=shape[0]))))
             matrix = sp.csr_array((data, col, indptr), shape=shape)
-        gamma = check_gamma(gamma)
-        state_names, action_names = _check_names(state_names, action_names, n_states, n_actions)
-        indptr, indices, data = matrix.indptr, matrix.indices, matrix.data
-        rows = np.repeat(np.arange(n_states * n_actions), np.diff(indptr))
-
-        def where(row: int) -> str:
-            s, a = divmod(int(row), n_actions)
-            return f"state {state_names[s]} (index {s}), action {action_names[a]} (index {a})"
-
-        bad = ~np.isfinite(data)
-        if bad.any():
-            k = int(np.argmax(bad))
-            raise ValueError(f"transition_matrix must be finite, but the row for {where(rows[k])} holds {data[k]}")
-        negative = data < 0
-        if negative.any():
-            k = int(np.argmax(negative))
-            s, a = divmod(int(rows[k]), n_actions)
-            raise ValueError(
-                "transition probabilities must be non-negative, but "
-                f"P({state_names[indices[k]]} | {state_names[s]}, {action_names[a]}) = "
-                f"transition_matrix[{rows[k]}, {indices[k]}] = {data[k]}"
-            )
-        sums = _row_sums(data, indptr)
-        off = np.abs(sums - 1.0) > PROBABILITY_TOLERANCE
-        if off.any():
-            row = int(np.argmax(off))
-            raise ValueError(
-                f"each row transition_matrix[s*A + a, :] must sum to 1 (within {PROBABILITY_TOLERANCE:g}), but "
-                f"the row for {where(row)} sums to {float(sums[row])!r}"
-            )
-        if rewards_data is not None:
-            bad = ~np.isfinite(rewards_data)
-            if bad.any():
-                k = int(np.argmax(bad))
-                raise ValueError(f"transition_rewards must be finite, but the entry for {where(rows[k])} "
-                                 f"into {state_names[indices[k]]} is {rewards_data[k]}")
-            expected_from_data = _row_sums(data * rewards_data, indptr).reshape(n_states, n_actions)
-        if rewards_sa is None:
-            if rewards_data is None:
-                raise ValueError("give rewards_sa (shape (S, A)) or transition_rewards (or both)")
-            expected = expected_from_data
-        else:
-            expected = _as_float_array("rewards_sa", rewards_sa)
-            if expected.shape != (n_states, n_actions):
-                raise ValueError(f"rewards_sa must have shape (S, A) = {(n_states, n_actions)}, got {expected.shape}")
-            bad = ~np.isfinite(expected)
-            if bad.any():
-                s, a = _first_index(bad)
-                raise ValueError(f"rewards_sa must be finite, but rewards_sa[{s}, {a}] = {expected[s, a]}")
-            if rewards_data is not None:
-                gap = np.abs(expected - expected_from_data) > 1e-9 * np.maximum(1.0, np.abs(expected))
-                if gap.any():
-                    s, a = _first_index(gap)
-                    raise ValueError(
-                        f"rewards_sa must equal sum_s' P(s' | s, a) R(s, a, s') from transition_rewards, but for "
-                        f"state {state_names[s]}, action {action_names[a]} it is {expected[s, a]} against "
-                        f"{expected_from_data[s, a]}"
-                    )
-        initial = _check_initial(initial, n_states, state_names)
-        has_transition_rewards = rewards_data is not None
-        if rewards_data is None:
-            rewards_data = expected.reshape(-1)[rows]
-        for s in np.flatnonzero(terminal):
-            for a in range(n_actions):
-                row = s * n_actions + a
-                lo, hi = indptr[row], indptr[row + 1]
-                stay = data[lo:hi][indices[lo:hi] == s]
-                stay = float(stay[0]) if stay.size else 0.0
-                if abs(stay - 1.0) > PROBABILITY_TOLERANCE:
-                    others = np.where(indices[lo:hi] == s, -1.0, data[lo:hi])
-                    k = lo + int(np.argmax(others))
-                    raise ValueError(
-                        f"a terminal state must be absorbing (P(s | s, a) = 1 for every a), but terminal state "
-                        f"{state_names[s]} (index {s}) under action {action_names[a]} (index {a}) stays with "
-                        f"probability {stay} and moves to {state_names[indices[k]]} with probability {data[k]}"
-                    )
-                paid = rewards_data[lo:hi][indices[lo:hi] == s]
-                if expected[s, a] != 0.0 or (paid.size and paid[0] != 0.0):
-                    raise ValueError(
-                        f"a terminal state must pay zero reward once reached, but the reward for terminal "
-                        f"state {state_names[s]} under action {action_names[a]} is "
-                        f"{paid[0] if paid.size and paid[0] != 0.0 else expected[s, a]}"
-                    )
         mdp = cls.__new__(cls)
-        mdp._set(
-            matrix=matrix,
-            transition_rewards=np.array(rewards_data, dtype=np.float64),
-            has_transition_rewards=has_transition_rewards,
-            expected_rewards=expected,
-            gamma=gamma,
-            initial=initial,
-            terminal=terminal,
-            state_names=state_names,
-            action_names=action_names,
-        )
+        mdp._set(**validated(matrix, rewards_data, rewards_sa, gamma, initial, terminal, state_names, action_names,
+                              dense=False))
         return mdp
 
-    def _derived(self, **changes: Any) -> "TabularMDP":
+    def _with(self, **changes: Any) -> "TabularMDP":
         """A copy sharing the (immutable) dynamics, with ``gamma`` or ``initial`` changed and checked."""
         mdp = type(self).__new__(type(self))
         dense = None if self._dense_transitions is None else (self._dense_transitions, self._dense_rewards)
@@ -489,7 +320,7 @@ class TabularMDP:
             has_transition_rewards=self._has_transition_rewards,
             expected_rewards=self._expected_rewards,
             gamma=check_gamma(changes.get("gamma", self.gamma)),
-            initial=_check_initial(changes["initial"], self.n_states, self.state_names)
+            initial=check_initial(changes["initial"], self.n_states, self.state_names)
             if "initial" in changes else self.initial,
             terminal=self.terminal,
             state_names=self.state_names,
@@ -531,13 +362,14 @@ class TabularMDP:
     def transposed_transition_matrix(self) -> sp.csr_array:
         r""":math:`P^\top` as a CSR array of shape ``(S, S*A)`` (cached): ``transposed_transition_matrix @ x``
         pushes a state-action distribution ``x`` (flattened ``(S, A)``) one step forward."""
-        if "transposed" not in self._cache:
-            transposed = sp.csr_array(self._matrix.T)
+        def build(mdp: TabularMDP) -> sp.csr_array:
+            transposed = sp.csr_array(mdp._matrix.T)
             transposed.sort_indices()
             for array in (transposed.data, transposed.indices, transposed.indptr):
-                _frozen(array)
-            self._cache["transposed"] = transposed
-        return self._cache["transposed"]
+                frozen(array)
+            return transposed
+
+        return self.derived("mdp.transposed", build)
 
     @property
     def transition_rewards(self) -> np.ndarray:
@@ -548,6 +380,27 @@ class TabularMDP:
     def expected_rewards(self) -> np.ndarray:
         r"""``expected_rewards[s, a]`` :math:`= \sum_{s'} P(s' \mid s, a) R(s, a, s')`, shape (S, A) (computed once)."""
         return self._expected_rewards
+
+    def derived(self, key: str, build: Callable[["TabularMDP"], Any]) -> Any:
+        """A form derived from this MDP, built once by ``build(self)`` and kept under ``key`` (the MDP is immutable).
+
+        The per-MDP cache of the package: the dense arrays of a sparse world, :math:`P^\\top`, the solvers'
+        kernel, the samplers' outcome tables.  Name a key after its module (``"sampling.outcome_tables"``); a
+        copy of the MDP (``with_gamma``, ``with_initial``, pickling) starts with an empty cache.  Do not modify
+        what it returns.
+
+        Examples
+        --------
+        >>> import reinforce_edu as rl
+        >>> mdp = rl.figure1_world().to_mdp()
+        >>> first = mdp.derived("example.live_count", lambda m: int((~m.terminal).sum()))
+        >>> first, mdp.derived("example.live_count", lambda m: -1)  # built once: the second build is not called
+        (13, 13)
+        """
+        cache = self._cache
+        if key not in cache:
+            cache[key] = build(self)
+        return cache[key]
 
     def _check_dense_size(self, name: str) -> None:
         entries = self.n_states * self.n_actions * self.n_states
@@ -570,8 +423,7 @@ class TabularMDP:
         """
         if self._dense_transitions is None:
             self._check_dense_size("transitions")
-            self._cache.setdefault("transitions", _frozen(self._matrix.toarray().reshape(self._dense_shape)))
-            return self._cache["transitions"]
+            return self.derived("mdp.transitions", lambda mdp: frozen(mdp._matrix.toarray().reshape(mdp._dense_shape)))
         return self._dense_transitions
 
     @property
@@ -589,15 +441,7 @@ class TabularMDP:
         """
         if self._dense_rewards is None:
             self._check_dense_size("rewards")
-            if "rewards" not in self._cache:
-                if self._has_transition_rewards:
-                    matrix = self._matrix
-                    dense = sp.csr_array((self._transition_rewards, matrix.indices, matrix.indptr), shape=matrix.shape)
-                    rewards = dense.toarray().reshape(self._dense_shape)
-                else:
-                    rewards = np.broadcast_to(self._expected_rewards[:, :, None], self._dense_shape).copy()
-                self._cache["rewards"] = _frozen(rewards)
-            return self._cache["rewards"]
+            return self.derived("mdp.rewards", _dense_rewards_of)
         return self._dense_rewards
 
     @property
@@ -612,7 +456,7 @@ class TabularMDP:
 
     def with_gamma(self, gamma: float) -> "TabularMDP":
         """The same MDP with another discount factor."""
-        return self._derived(gamma=gamma)
+        return self._with(gamma=gamma)
 
     def with_initial(self, start: Any) -> "TabularMDP":
         r"""The same MDP (same :math:`P`, :math:`R`, :math:`\gamma`, terminals) with another start distribution.
@@ -641,7 +485,7 @@ class TabularMDP:
             initial[state] = 1.0  # rho_0 = a point mass on the new start
         else:
             initial = start
-        return self._derived(initial=initial)
+        return self._with(initial=initial)
 
     def __repr__(self) -> str:
         return (
@@ -657,21 +501,21 @@ class TabularMDP:
         state must be a probability distribution (rows of terminal states are
         never used and are not checked beyond being finite and non-negative).
         """
-        array = _as_float_array(name, policy)
+        array = as_float_array(name, policy)
         if array.shape != (self.n_states, self.n_actions):
             raise ValueError(
                 f"{name} must have shape (S, A) = ({self.n_states}, {self.n_actions}), got {array.shape}"
             )
         bad = ~np.isfinite(array)
         if bad.any():
-            s, a = _first_index(bad)
+            s, a = first_index(bad)
             raise ValueError(
                 f"{name} must be finite, but {name}[{s}, {a}] = pi({self.action_names[a]} | {self.state_names[s]}) "
                 f"= {array[s, a]}"
             )
         negative = array < 0
         if negative.any():
-            s, a = _first_index(negative)
+            s, a = first_index(negative)
             raise ValueError(
                 f"{name} probabilities must be non-negative, but pi({self.action_names[a]} | {self.state_names[s]}) "
                 f"= {name}[{s}, {a}] = {array[s, a]}"
@@ -745,67 +589,14 @@ class TabularMDP:
         lo, hi = self._matrix.indptr[row], self._matrix.indptr[row + 1]
         return self._matrix.indices[lo:hi], self._matrix.data[lo:hi], self._transition_rewards[lo:hi]
 
-    # ----------------------------------------------------------- gymnasium
-    @classmethod
-    def from_gymnasium(
-        cls,
-        env: Any,
-        gamma: float = 1.0,
-        initial: Any = None,
-    ) -> "TabularMDP":
-        """Read a Gymnasium toy-text environment's transition table ``env.unwrapped.P``.
 
-        ``P[s][a]`` is a list of ``(probability, next_state, reward, terminated)``
-        tuples (FrozenLake, CliffWalking, Taxi).  Outcomes that repeat the same
-        next state are merged (their probabilities added; their rewards must
-        agree, or the probability-weighted mean is used when they differ).  A
-        state reached by a transition flagged ``terminated`` is made terminal:
-        absorbing, with zero reward, whatever its own row says.
-
-        Parameters
-        ----------
-        env : gymnasium.Env
-            An environment whose ``unwrapped`` has a ``P`` table.
-        gamma : float
-            Discount factor of the resulting MDP.
-        initial : array_like, optional
-            Start distribution; defaults to ``env.unwrapped.initial_state_distrib``.
-        """
-        unwrapped = getattr(env, "unwrapped", env)
-        table = getattr(unwrapped, "P", None)
-        if table is None:
-            raise TypeError(
-                f"{type(unwrapped).__name__} has no transition table 'P'; from_gymnasium reads toy-text "
-                "environments such as FrozenLake-v1 and CliffWalking-v1"
-            )
-        n_states = int(unwrapped.observation_space.n)
-        n_actions = int(unwrapped.action_space.n)
-        transitions = np.zeros((n_states, n_actions, n_states))
-        reward_mass = np.zeros((n_states, n_actions, n_states))
-        terminal = np.zeros(n_states, dtype=bool)
-        for s in range(n_states):
-            for a in range(n_actions):
-                for probability, next_state, reward, terminated in table[s][a]:
-                    transitions[s, a, next_state] += probability
-                    reward_mass[s, a, next_state] += probability * reward
-                    if terminated:
-                        terminal[next_state] = True
-        with np.errstate(invalid="ignore", divide="ignore"):
-            rewards = np.where(transitions > 0, reward_mass / np.where(transitions > 0, transitions, 1.0), 0.0)
-        for s in np.flatnonzero(terminal):
-            transitions[s] = 0.0
-            transitions[s, :, s] = 1.0
-            rewards[s] = 0.0
-        if initial is None:
-            initial = getattr(unwrapped, "initial_state_distrib", None)
-            if initial is None:
-                raise ValueError(
-                    f"{type(unwrapped).__name__} has no initial_state_distrib; pass initial= (shape ({n_states},))"
-                )
-        initial = np.asarray(initial, dtype=np.float64)
-        if initial.sum() > 0:
-            initial = initial / initial.sum()
-        return cls(transitions, rewards, gamma, initial, terminal)
+def _dense_rewards_of(mdp: TabularMDP) -> np.ndarray:
+    """The dense (S, A, S) rewards of a sparse world (zero off the support when per-transition rewards were given)."""
+    if mdp._has_transition_rewards:
+        matrix = mdp._matrix
+        dense = sp.csr_array((mdp._transition_rewards, matrix.indices, matrix.indptr), shape=matrix.shape)
+        return frozen(dense.toarray().reshape(mdp._dense_shape))
+    return frozen(np.broadcast_to(mdp._expected_rewards[:, :, None], mdp._dense_shape).copy())
 
 
 def as_mdp(world: Any) -> TabularMDP:

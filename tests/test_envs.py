@@ -12,6 +12,7 @@ from gymnasium.utils.env_checker import check_env
 
 from reinforce_edu.envs import TABULAR_ENV_ID, TabularEnv, check_env_against_table
 from reinforce_edu.gridworld import LEFT, RIGHT, UP, GridWorld, figure1_world, open_grid_world, slippery_world
+from reinforce_edu.gymnasium_grid import from_gymnasium
 from reinforce_edu.mdp import TabularMDP
 
 
@@ -127,7 +128,7 @@ def test_render_ansi():
 # ------------------------------------------------------------------ the table check
 def frozen_lake(slippery: bool):
     env = gymnasium.make("FrozenLake-v1", is_slippery=slippery)
-    return env, TabularMDP.from_gymnasium(env)
+    return env, from_gymnasium(env)
 
 
 def reweighted(mdp: TabularMDP) -> TabularMDP:
