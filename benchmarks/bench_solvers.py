@@ -30,7 +30,8 @@ from reinforce_edu.gridworld import GridWorld
 from reinforce_edu.mdp import TabularMDP
 from reinforce_edu.objective import expected_return, surrogate_objective
 from reinforce_edu.policies import uniform_policy
-from reinforce_edu.solvers import _Kernel, solve
+from reinforce_edu.solver_kernel import Kernel
+from reinforce_edu.solvers import solve
 
 QUANTECON_METHODS = {
     "policy_iteration": "policy_iteration",
@@ -148,7 +149,7 @@ def main() -> None:
         ddp = quantecon_ddp(mdp, sparse_form)
         # the live-state, action-major kernel: built on an MDP's first solve and cached on it (as QuantEcon's
         # DiscreteDP does its preprocessing in its constructor, outside its solve times)
-        kernels.append((label, best_time(lambda: _Kernel(mdp), repeats)[0]))
+        kernels.append((label, best_time(lambda: Kernel(mdp), repeats)[0]))
         scale = float(np.max(np.abs(solve(mdp).values)))  # also a warm-up of both solvers
         ddp.solve("modified_policy_iteration")
         for method in QUANTECON_METHODS:

@@ -61,30 +61,19 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-import scipy.sparse as sparse
 
-try:  # scipy's C++ kernel behind ``csr @ x``, called directly: no dispatch, and it adds into a given output
-    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
-except ImportError:  # a scipy without it: the public product
-    _csr_matvec = None
-
-from .mdp import DENSE_ENTRY_LIMIT, TabularMDP, as_mdp
+from .mdp import as_mdp
 from .reachability import proper_actions
+from .solver_kernel import Kernel, kernel_of
 from .validation import check_choice, check_positive_int
-from .values import check_terminates, greedy_actions, solve_policy_system
+from .values import check_terminates, greedy_actions
 
 #: The methods :func:`solve` accepts.
 METHODS = ("policy_iteration", "modified_policy_iteration", "value_iteration")
 
-#: A transition matrix with at least this fraction of nonzeros is solved with dense linear algebra.
-DENSE_FRACTION = 0.05
-
 #: Policy iteration tries sweeps before the linear solve on dense kernels with at least this many live states, for at
 #: most this many sweeps (:func:`_evaluate_by_sweeps`).
 SWEEP_EVALUATION_STATES, SWEEP_EVALUATION_LIMIT = 64, 64
-
-#: Where :func:`solve` keeps an MDP's kernel in the MDP's cache of derived forms.
-_KERNEL_KEY = "solvers.kernel"
 
 
 # ------------------------------------------------------------------ the result record
@@ -125,7 +114,7 @@ class SolveResult:
     deltas: np.ndarray
     converged: bool = True
     history: np.ndarray | None = None
-    _kernel: _Kernel | None = field(default=None, repr=False)
+    _kernel: Kernel | None = field(default=None, repr=False)
     _live: tuple | None = field(default=None, repr=False)  # (live values, live Q or None)
 
     def _greedy_parts(self) -> tuple[np.ndarray, np.ndarray]:
@@ -164,215 +153,6 @@ class SolveResult:
         return np.argmax(self.policy, axis=1)
 
 
-# ------------------------------------------------------------------ the kernel: P and r on the live states
-def _gather_rows(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, rows: np.ndarray):
-    """``(indptr, indices, data)`` of the CSR rows ``rows`` of a CSR matrix, in that order (one vectorised gather)."""
-    starts = indptr[rows]
-    counts = indptr[rows + 1] - starts
-    new_indptr = np.zeros(len(rows) + 1, dtype=np.int64)
-    np.cumsum(counts, out=new_indptr[1:])
-    take = np.repeat(starts - new_indptr[:-1], counts) + np.arange(new_indptr[-1])
-    return new_indptr, indices[take], data[take]
-
-
-def _csr(indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, shape: tuple[int, int]) -> sparse.csr_array:
-    """A CSR array from arrays already in canonical form (sorted, no duplicates): no checks, no copies."""
-    out = sparse.csr_array((data, indices, indptr), shape=shape, copy=False)
-    out.has_sorted_indices = True
-    out.has_canonical_format = True
-    return out
-
-
-def _add_product(matrix: sparse.csr_array, x: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """``out += matrix @ x`` in place (``x`` and ``out`` contiguous float64)."""
-    if _csr_matvec is not None and matrix.indptr.dtype == matrix.indices.dtype:
-        _csr_matvec(matrix.shape[0], matrix.shape[1], matrix.indptr, matrix.indices, matrix.data, x, out)
-    else:
-        out += matrix @ x
-    return out
-
-
-class _Kernel:
-    """The live part of an MDP, built once per solve: ``matrix`` (L*A, L) and ``rewards`` (L, A).
-
-    Terminal states have value 0, so they drop out: ``matrix`` keeps the rows and columns of the live
-    states only (what flows into a terminal flows out of the system).  ``matrix`` is a dense array
-    (row ``s*A + a``) when the MDP is dense enough, else CSR with its rows in action-major order (row
-    ``a*L + s``), so that the maximum over actions runs over contiguous memory.
-    """
-
-    def __init__(self, mdp: TabularMDP):
-        self.mdp = mdp
-        self.n_states, self.n_actions, self.gamma = mdp.n_states, mdp.n_actions, float(mdp.gamma)
-        self.terminal = np.asarray(mdp.terminal, dtype=bool)
-        self.live = np.flatnonzero(~self.terminal)
-        self.has_terminals = len(self.live) < self.n_states
-        self.n_live = n_live = len(self.live)
-        n, a, live = self.n_states, self.n_actions, self.live
-        rewards = np.asarray(mdp.expected_rewards, dtype=np.float64)
-        rewards = rewards[live] if self.has_terminals else rewards
-        matrix = mdp.transition_matrix
-        self.dense = matrix.nnz >= DENSE_FRACTION * n * a * n and n * a * n <= DENSE_ENTRY_LIMIT
-        if self.dense:
-            full = mdp.transitions  # built once and kept by the MDP
-            if self.has_terminals:
-                full = full[live][:, :, live]
-            self.matrix = np.ascontiguousarray(full).reshape(n_live * a, n_live)
-            self.rewards = rewards
-            self.rows = np.arange(n_live) * a  # row of (s, a) is rows[s] + a
-            self.step = 1
-        else:
-            order = (np.arange(a)[:, None] + live[None, :] * a).reshape(-1)  # action-major rows
-            indptr, indices, data = _gather_rows(matrix.indptr, matrix.indices, matrix.data, order)
-            if self.has_terminals:  # drop the terminal columns (their values are 0)
-                kept = ~self.terminal[indices]
-                entry_rows = np.repeat(np.arange(len(order)), np.diff(indptr))
-                indptr = np.concatenate(([0], np.cumsum(np.bincount(entry_rows[kept], minlength=len(order)))))
-                renumber = np.cumsum(~self.terminal) - 1  # increasing: the column indices stay sorted
-                indices, data = renumber[indices[kept]], data[kept]
-            self.matrix = _csr(indptr, indices, data, (len(order), n_live))
-            self._scaled = _csr(indptr, indices, self.gamma * data, (len(order), n_live))  # gamma P: one pass less
-            # gamma P padded to K entries a row (when that wastes little): a policy's rows are then one np.take
-            counts = np.diff(indptr)
-            width = int(counts.max(initial=0))
-            self._padded = None
-            if width * len(counts) <= 1.25 * len(data) + len(counts):
-                inside = np.arange(width)[None, :] < counts[:, None]
-                padded_indices = np.zeros((len(counts), width), dtype=indices.dtype)
-                padded_data = np.zeros((len(counts), width))
-                padded_indices[inside], padded_data[inside] = indices, self._scaled.data
-                padded_indptr = np.arange(0, n_live * width + 1, width, dtype=indices.dtype)
-                self._padded = (padded_indices, padded_data, padded_indptr)
-            self._rewards_by_action = np.ascontiguousarray(rewards.T)
-            self.rewards = self._rewards_by_action.T
-            self.rows = np.arange(n_live)  # row of (s, a) is rows[s] + a * L
-            self.step = n_live
-
-    def policy_rows(self, actions: np.ndarray) -> np.ndarray:
-        """The rows of ``matrix`` of a deterministic policy's pairs ``(s, actions[s])``."""
-        return self.rows + actions * self.step
-
-    def policy_rewards(self, actions: np.ndarray) -> np.ndarray:
-        return self.rewards[np.arange(self.n_live), actions]
-
-    # ---------------------------------------------------------- backups
-    def expected_next(self, values: np.ndarray) -> np.ndarray:
-        """``P v`` on the live states, shape (L, A) (a transposed view in the action-major layout)."""
-        if self.dense:
-            return (self.matrix @ values).reshape(self.n_live, self.n_actions)
-        return (self.matrix @ values).reshape(self.n_actions, self.n_live).T
-
-    def q(self, values: np.ndarray) -> np.ndarray:
-        """``r + gamma P v`` on the live states, shape (L, A) (a transposed view in the action-major layout)."""
-        if self.dense:
-            pv = (self.matrix @ values).reshape(self.n_live, self.n_actions)
-            pv *= self.gamma
-            pv += self.rewards
-            return pv
-        # r + gamma (P v), in this order: from a constant start every action ties up to roundoff, and this
-        # roundoff is QuantEcon's (the same greedy steps); the sweeps of value iteration use gamma P (backup)
-        pv = _add_product(self.matrix, values, np.zeros(self.matrix.shape[0])).reshape(self.n_actions, self.n_live)
-        pv *= self.gamma
-        pv += self._rewards_by_action
-        return pv.T
-
-    def backup(self, values: np.ndarray) -> np.ndarray:
-        """``max_a [r + gamma P v]`` on the live states, shape (L,): one Bellman sweep."""
-        if self.dense:
-            return self.q(values).max(axis=1)
-        pv = _add_product(self._scaled, values, self._rewards_by_action.copy().reshape(-1))  # r + (gamma P) v
-        return pv.reshape(self.n_actions, self.n_live).max(axis=0)  # over the contiguous action-major rows
-
-    def policy_operator(self, actions: np.ndarray) -> tuple:
-        """``(P_sigma, factor, r_sigma)`` of a deterministic policy, for :meth:`sweep_policy` (once per policy).
-
-        Sparse: ``P_sigma`` already holds the factor gamma (``factor`` None); dense: ``factor`` is gamma.
-        """
-        rows = self.policy_rows(actions)
-        if self.dense:  # scaling the vector each sweep is cheaper than scaling this (L, L) block once
-            block, scale = np.take(self.matrix, rows, axis=0), self.gamma
-        else:
-            matrix, scale = self._scaled, None
-            if self._padded is not None:  # explicit zeros pad the rows: harmless in a product
-                padded_indices, padded_data, padded_indptr = self._padded
-                block = _csr(padded_indptr, np.take(padded_indices, rows, axis=0).reshape(-1),
-                             np.take(padded_data, rows, axis=0).reshape(-1), (len(rows), self.n_live))
-            else:
-                block = _csr(*_gather_rows(matrix.indptr, matrix.indices, matrix.data, rows), (len(rows), self.n_live))
-        return block, scale, self.policy_rewards(actions)
-
-    @staticmethod
-    def sweep_policy(operator: tuple, values: np.ndarray, sweeps: int, span_stop: float | None = None,
-                     has_terminals: bool = False) -> np.ndarray:
-        """Up to ``sweeps`` backups ``V <- r_sigma + gamma P_sigma V`` of a deterministic policy (partial evaluation).
-
-        With ``span_stop``, the sweeps stop early, after the first one whose change ``d`` has
-        ``max d - min d <= span_stop`` (with terminals, whose change is 0, counted in the span).  The span is
-        looked at after sweeps 1, 2, 4, 8, ... only: a sparse sweep costs about as much as the check.
-        """
-        block, scale, reward = operator
-        values = np.array(values, dtype=np.float64)
-        buffer = np.empty_like(values)
-        for sweep in range(1, sweeps + 1):
-            if scale is not None:  # dense: P_sigma v, then the factor
-                np.matmul(block, values, out=buffer)
-                buffer *= scale
-                buffer += reward
-            else:  # sparse: r_sigma + (gamma P_sigma) v, one pass
-                np.copyto(buffer, reward)
-                _add_product(block, values, buffer)
-            values, buffer = buffer, values
-            if span_stop is not None and sweep & (sweep - 1) == 0 and sweep < sweeps:
-                np.subtract(values, buffer, out=buffer)  # buffer is free until the next sweep writes it
-                high, low = float(buffer.max()), float(buffer.min())
-                if has_terminals:
-                    high, low = max(high, 0.0), min(low, 0.0)
-                if high - low <= span_stop:
-                    break
-        return values
-
-    def solve(self, actions: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-        """``V^sigma`` on the live states: ``(I - gamma P_sigma) V = r_sigma`` by the one linear solve."""
-        rows = self.policy_rows(actions)
-        if self.dense:  # a fresh (L, L) copy, which the solve may overwrite
-            block = np.take(self.matrix, rows, axis=0)
-        else:
-            matrix = self.matrix
-            block = _csr(*_gather_rows(matrix.indptr, matrix.indices, matrix.data, rows), (len(rows), self.n_live))
-        return solve_policy_system(block, rhs, None, self.gamma, overwrite=True)
-
-    def expand(self, live_values: np.ndarray) -> np.ndarray:
-        """Live values (L,) as values of every state (S,), zero on terminals."""
-        if not self.has_terminals:
-            return live_values
-        out = np.zeros(self.n_states)
-        out[self.live] = live_values
-        return out
-
-    def expand_q(self, live_q: np.ndarray) -> np.ndarray:
-        if not self.has_terminals:
-            return live_q
-        out = np.zeros((self.n_states, self.n_actions))
-        out[self.live] = live_q
-        return out
-
-
-def _kernel_of(mdp: TabularMDP) -> _Kernel:
-    """The MDP's kernel, built on its first solve and kept in the (immutable) MDP's cache of derived forms.
-
-    Like ``mdp.transition_matrix`` and QuantEcon's ``DiscreteDP`` constructor, the live-state, action-major form is
-    a one-off cost per MDP rather than per solve.  A dense kernel that copies its block (dense with terminals) is
-    not kept, so that the cache never doubles a big dense array.
-    """
-    cache = getattr(mdp, "_cache", None)
-    kernel = cache.get(_KERNEL_KEY) if isinstance(cache, dict) else None
-    if kernel is None:
-        kernel = _Kernel(mdp)
-        if isinstance(cache, dict) and not (kernel.dense and kernel.has_terminals):
-            cache[_KERNEL_KEY] = kernel
-    return kernel
-
-
 # ------------------------------------------------------------------ helpers
 def _best(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(argmax, max)`` over the actions of ``q`` (L, A): the first best action, as :func:`numpy.argmax`.
@@ -400,7 +180,7 @@ def _greedy(q: np.ndarray, current: np.ndarray, tolerance: float) -> tuple[np.nd
     return np.where(keep, current, best), high
 
 
-def _finish(kernel: _Kernel, live_values: np.ndarray, method: str, iterations: int, bound: float,
+def _finish(kernel: Kernel, live_values: np.ndarray, method: str, iterations: int, bound: float,
             deltas: list, converged: bool, history: list | None, live_q: np.ndarray | None = None) -> SolveResult:
     """The result record; ``action_values`` and ``policy`` (the tie-break) are left to first access."""
     return SolveResult(
@@ -427,7 +207,7 @@ def _roundoff_floor(values: np.ndarray) -> float:
 
 
 # ------------------------------------------------------------------ the three methods
-def _value_iteration(kernel: _Kernel, epsilon: float, max_iterations: int, keep_history: bool) -> SolveResult:
+def _value_iteration(kernel: Kernel, epsilon: float, max_iterations: int, keep_history: bool) -> SolveResult:
     gamma = kernel.gamma
     values = np.zeros(kernel.n_live)
     history = [values] if keep_history else None
@@ -457,12 +237,12 @@ def _value_iteration(kernel: _Kernel, epsilon: float, max_iterations: int, keep_
     )
 
 
-def _lower_start(kernel: _Kernel) -> np.ndarray:
+def _lower_start(kernel: Kernel) -> np.ndarray:
     """``min(r, 0) / (1 - gamma)`` everywhere: below V*, so that T V >= V (Puterman 1994, Theorem 6.5.5)."""
     return np.full(kernel.n_live, min(float(kernel.rewards.min()), 0.0) / (1.0 - kernel.gamma))
 
 
-def _warm_start(kernel: _Kernel, evaluation_sweeps: int, relative: float = 1e-6, max_steps: int = 100_000):
+def _warm_start(kernel: Kernel, evaluation_sweeps: int, relative: float = 1e-6, max_steps: int = 100_000):
     """The greedy actions of a coarse modified policy iteration (span bound <= ``relative * max |V|``)."""
     values = _lower_start(kernel)
     actions = np.zeros(kernel.n_live, dtype=np.int64)
@@ -476,7 +256,7 @@ def _warm_start(kernel: _Kernel, evaluation_sweeps: int, relative: float = 1e-6,
     return actions
 
 
-def _initial_policy(kernel: _Kernel, evaluation_sweeps: int = 20) -> np.ndarray:
+def _initial_policy(kernel: Kernel, evaluation_sweeps: int = 20) -> np.ndarray:
     """Where policy iteration starts.
 
     With gamma = 1: a policy that ends every episode (where one exists).  With gamma < 1: on a dense MDP
@@ -490,7 +270,7 @@ def _initial_policy(kernel: _Kernel, evaluation_sweeps: int = 20) -> np.ndarray:
     return _warm_start(kernel, evaluation_sweeps)
 
 
-def _check_terminates(kernel: _Kernel, actions: np.ndarray) -> None:
+def _check_terminates(kernel: Kernel, actions: np.ndarray) -> None:
     """With gamma = 1: :func:`~reinforce_edu.values.check_terminates`'s error when the policy can loop forever."""
     policy = np.zeros((kernel.n_states, kernel.n_actions))
     policy[kernel.live, actions] = 1.0
@@ -498,7 +278,7 @@ def _check_terminates(kernel: _Kernel, actions: np.ndarray) -> None:
     check_terminates(kernel.mdp, policy, "policy_iteration with gamma = 1")
 
 
-def _evaluate(kernel: _Kernel, actions: np.ndarray, start: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+def _evaluate(kernel: Kernel, actions: np.ndarray, start: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """``(values, error)``: the live values of a deterministic policy, within ``error`` (sup norm).
 
     By one linear solve (``error`` 0: exact up to roundoff), except on a dense kernel of at least
@@ -524,7 +304,7 @@ def _evaluate(kernel: _Kernel, actions: np.ndarray, start: np.ndarray | None = N
     return values, 0.0
 
 
-def _evaluate_by_sweeps(kernel: _Kernel, actions: np.ndarray, rhs: np.ndarray, start: np.ndarray | None):
+def _evaluate_by_sweeps(kernel: Kernel, actions: np.ndarray, rhs: np.ndarray, start: np.ndarray | None):
     r"""A dense policy's values by sweeps :math:`v \leftarrow r_\sigma + \gamma P_\sigma v` and the span bound, or None.
 
     After a sweep with change ``d``, :math:`V^\sigma` lies within
@@ -557,7 +337,7 @@ def _evaluate_by_sweeps(kernel: _Kernel, actions: np.ndarray, rhs: np.ndarray, s
     return None
 
 
-def _policy_iteration(kernel: _Kernel, max_iterations: int, keep_history: bool) -> SolveResult:
+def _policy_iteration(kernel: Kernel, max_iterations: int, keep_history: bool) -> SolveResult:
     if kernel.n_live == 0:
         return _finish(kernel, np.zeros(0), "policy_iteration", 0, 0.0, [], True, [np.zeros(0)] * keep_history)
     actions = _initial_policy(kernel)
@@ -593,7 +373,7 @@ def _policy_iteration(kernel: _Kernel, max_iterations: int, keep_history: bool) 
 
 
 def _modified_policy_iteration(
-    kernel: _Kernel, epsilon: float, max_iterations: int, evaluation_sweeps: int, keep_history: bool
+    kernel: Kernel, epsilon: float, max_iterations: int, evaluation_sweeps: int, keep_history: bool
 ) -> SolveResult:
     gamma = kernel.gamma
     if kernel.n_live == 0:
@@ -691,7 +471,7 @@ def solve(
     if max_iterations is not None and (isinstance(max_iterations, bool) or int(max_iterations) != max_iterations
                                        or max_iterations < 1):
         raise ValueError(f"max_iterations must be at least 1, got {max_iterations}")
-    kernel = _kernel_of(mdp)
+    kernel = kernel_of(mdp)
     if method == "value_iteration":
         return _value_iteration(kernel, epsilon, int(max_iterations or 10_000), keep_history)
     if method == "modified_policy_iteration":
@@ -713,6 +493,21 @@ def value_iteration(world, tol: float = 1e-10, max_sweeps: int = 10_000, *, keep
     ValueError
         When the sweeps have not converged after ``max_sweeps`` (with ``gamma = 1`` and a loop of positive
         reward the values grow without bound).
+
+    Examples
+    --------
+    The Figure 1 world: :math:`V^*` of the start is 2, of the cell below the +5 it is 5; the greedy arrows:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> solved = value_iteration(world)
+    >>> float(solved.values[world.state_index((0, 0))]), float(solved.values[world.state_index((3, 0))]), solved.sweeps
+    (2.0, 5.0, 5)
+    >>> print(world.render(policy=solved.policy))
+    -1 +4 ←  ↓
+    →  ↑  →  ↓
+    →  →  →  +5
+    →  →  →  ↑
     """
     if isinstance(max_sweeps, bool) or int(max_sweeps) != max_sweeps or max_sweeps < 1:
         raise ValueError(f"max_sweeps must be at least 1, got {max_sweeps}")
@@ -722,7 +517,14 @@ def value_iteration(world, tol: float = 1e-10, max_sweeps: int = 10_000, *, keep
 def optimal_return(world) -> float:
     r"""The optimum :math:`J^* = \sum_s \rho_0(s) V^*(s)` (what a trained policy is compared with).
 
-    By policy iteration (exact).
+    By policy iteration (exact).  With :math:`\gamma = 0.9` the Figure 1 path is worth
+    :math:`-1 - 0.9 - 0.81 + 0.729 \cdot 5 = 0.935`.
+
+    Examples
+    --------
+    >>> import reinforce_edu as rl
+    >>> optimal_return(rl.figure1_world()), optimal_return(rl.figure1_world(gamma=0.9))
+    (2.0, 0.935)
     """
     mdp = as_mdp(world)
     return float(mdp.initial @ solve(mdp, "policy_iteration").values)

@@ -32,6 +32,7 @@ LAYERS: dict[str, int] = {
     "arrays": 0,  # numpy or torch, duck-typed: imports nothing of ours
     "reachability": 1,  # graph searches on an MDP's support, duck-typed on the MDP (mdp re-exports three)
     "mdp": 1,
+    "mdp_rules": 1,  # the one validator of an MDP, on its CSR form
     "operators": 1,  # P and P_pi as numpy or torch operators
     "returns": 1,
     "sequences": 1,
@@ -48,6 +49,7 @@ LAYERS: dict[str, int] = {
     "worlds": 2,
     "monte_carlo": 2,
     "occupancy": 2,
+    "solver_kernel": 2,  # the live-state form the solvers iterate on
     "solvers": 2,
     # 3. estimators, losses, trainers, derivations
     "baselines": 3,

@@ -14,7 +14,7 @@ import pytest
 import scipy.sparse as sp
 from helpers import random_mdp, random_policy
 
-from reinforce_edu import solvers
+from reinforce_edu import solver_kernel, solvers
 from reinforce_edu.gridworld import (
     FIGURE1_LAYOUT,
     FIGURE1_REWARDS,
@@ -235,11 +235,11 @@ def test_dense_and_sparse_forms_and_both_kernels_give_the_same_answers(monkeypat
         )
         answers = []
         for fraction in (0.0, 2.0):  # every MDP through the dense kernel, then through the sparse one
-            monkeypatch.setattr(solvers, "DENSE_FRACTION", fraction)
+            monkeypatch.setattr(solver_kernel, "DENSE_FRACTION", fraction)
             for mdp in (dense, sparse):
                 mdp = copy.deepcopy(mdp)  # a fresh cache: the kernel is built (and kept) on the first solve
                 answers += [solve(mdp, method, epsilon=1e-11) for method in METHODS]
-                assert solvers._kernel_of(mdp).dense == (fraction == 0.0)
+                assert solver_kernel.kernel_of(mdp).dense == (fraction == 0.0)
         for result in answers[1:]:
             np.testing.assert_allclose(result.values, answers[0].values, atol=1e-9)
             np.testing.assert_array_equal(result.policy, answers[0].policy)
@@ -248,9 +248,9 @@ def test_dense_and_sparse_forms_and_both_kernels_give_the_same_answers(monkeypat
 def test_a_second_solve_reuses_the_kernel_and_gives_the_same_answers():
     mdp = open_grid(10).to_mdp()  # sparse: its kernel is kept
     first = [solve(mdp, method, epsilon=1e-11) for method in METHODS]
-    kernel = solvers._kernel_of(mdp)
+    kernel = solver_kernel.kernel_of(mdp)
     again = [solve(mdp, method, epsilon=1e-11) for method in METHODS]
-    assert solvers._kernel_of(mdp) is kernel
+    assert solver_kernel.kernel_of(mdp) is kernel
     for a, b in zip(first, again):
         np.testing.assert_array_equal(a.values, b.values)
         np.testing.assert_array_equal(a.policy, b.policy)
@@ -408,7 +408,7 @@ def test_a_partial_evaluation_stops_at_the_first_checked_sweep_whose_span_is_sma
     """sweep_policy with span_stop equals plain sweeps up to the first power-of-two sweep whose change has a span
     <= span_stop (terminals counted with change 0), and stops there; without span_stop it runs every sweep."""
     mdp = random_mdp(3, n_states=30, gamma=0.9) if dense else open_grid_world(10, gamma=0.9).to_mdp()
-    kernel = solvers._Kernel(mdp)
+    kernel = solver_kernel.Kernel(mdp)
     assert kernel.dense == dense
     actions = np.zeros(kernel.n_live, dtype=np.intp)
     operator = kernel.policy_operator(actions)
@@ -459,7 +459,7 @@ def dense_mdp(n_states: int, gamma: float, seed: int = 0, slow: bool = False) ->
 
 @pytest.mark.parametrize("gamma", [0.5, 0.95, 0.999])
 def test_a_dense_evaluation_by_sweeps_is_within_its_error_of_the_exact_solve(gamma):
-    kernel = solvers._Kernel(dense_mdp(120, gamma))
+    kernel = solver_kernel.Kernel(dense_mdp(120, gamma))
     assert kernel.dense and kernel.n_live >= solvers.SWEEP_EVALUATION_STATES
     for seed in range(3):
         actions = np.random.default_rng(seed).integers(0, 3, kernel.n_live)
@@ -475,7 +475,7 @@ def test_a_dense_evaluation_by_sweeps_is_within_its_error_of_the_exact_solve(gam
 
 def test_a_slowly_mixing_dense_policy_is_solved_exactly_instead():
     mdp = dense_mdp(100, 0.99, slow=True)
-    kernel = solvers._Kernel(mdp)
+    kernel = solver_kernel.Kernel(mdp)
     actions = np.zeros(kernel.n_live, dtype=np.intp)
     rhs = kernel.policy_rewards(actions)
     assert solvers._evaluate_by_sweeps(kernel, actions, rhs, None) is None  # the span shrinks about 1% a sweep
