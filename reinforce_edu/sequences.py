@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
+import scipy.sparse as sp
 
 from .mdp import TabularMDP
 
@@ -209,16 +210,27 @@ class SequenceTask:
         return self.state_index(prompt_id, prefix + (token,)), 0.0
 
     def to_mdp(self) -> TabularMDP:
-        """The prefix tree as a :class:`TabularMDP` (deterministic, reward only on the final move, gamma = 1)."""
+        """The prefix tree as a :class:`TabularMDP` (deterministic, reward only on the final move, gamma = 1).
+
+        Built in its sparse form (:meth:`TabularMDP.from_sparse <reinforce_edu.mdp.TabularMDP.from_sparse>`): each
+        row ``s*V + token`` has the one next prefix (or ``END``), so a task of :math:`10^4` prefixes needs a few
+        hundred kilobytes, not the :math:`S^2 V` entries of dense arrays.
+
+        Examples
+        --------
+        >>> mdp = arithmetic_task().to_mdp()
+        >>> mdp.n_states, mdp.n_actions, mdp.transition_matrix.nnz  # 15 prefixes and END; one entry a row
+        (16, 3, 48)
+        >>> float(mdp.expected_rewards[arithmetic_task().state_index(0, (1,)), 2])  # "2" then <eos>: right
+        1.0
+        """
         n, v = self.n_states, self.n_actions
-        transitions = np.zeros((n, v, n))
-        rewards = np.zeros((n, v, n))
+        next_states = np.full((n, v), self.end_state, dtype=np.int64)  # END's row: absorbing
+        rewards = np.zeros((n, v))
         for s in range(len(self.prefixes)):
             for token in range(v):
-                s_next, r = self._step(s, token)
-                transitions[s, token, s_next] = 1.0
-                rewards[s, token, s_next] = r
-        transitions[self.end_state, :, self.end_state] = 1.0
+                next_states[s, token], rewards[s, token] = self._step(s, token)
+        matrix = sp.csr_array((np.ones(n * v), next_states.reshape(-1), np.arange(n * v + 1)), shape=(n * v, n))
         terminal = np.zeros(n, dtype=bool)
         terminal[self.end_state] = True
         weights = np.ones(len(self.prompts)) if self.prompt_weights is None else np.asarray(self.prompt_weights)
@@ -228,7 +240,8 @@ class SequenceTask:
         names = tuple(
             f"{self.prompts[p].text}{''.join(self.vocabulary[t] for t in prefix)}" for p, prefix in self.prefixes
         ) + ("END",)
-        return TabularMDP(transitions, rewards, 1.0, initial, terminal, state_names=names, action_names=self.vocabulary)
+        return TabularMDP.from_sparse(matrix, None, 1.0, initial, terminal, state_names=names,
+                                      action_names=self.vocabulary, transition_rewards=rewards.reshape(-1))
 
     # -------------------------------------------------------------- answers
     def answers(self, prompt_id: int) -> list[tuple[int, ...]]:
