@@ -43,6 +43,18 @@ Episode end
 -----------
 Terminated when a terminal cell is entered.  Truncation (a step limit) belongs
 to the environment or the enumerator, not to the grid.
+
+Examples
+--------
+The actions ``RIGHT``, ``UP``, ``LEFT``, ``DOWN`` are 0, 1, 2, 3, printed with ``ACTION_ARROWS``; the notes'
+policy at (2, 3) is the row ``[0.4, 0.3, 0.2, 0.1]`` in that order:
+
+>>> (RIGHT, UP, LEFT, DOWN), ACTION_ARROWS
+((0, 1, 2, 3), ('→', '↑', '←', '↓'))
+>>> dict(zip(ACTION_ARROWS, [0.4, 0.3, 0.2, 0.1]))
+{'→': 0.4, '↑': 0.3, '←': 0.2, '↓': 0.1}
+>>> figure1_world().walk([RIGHT, UP, RIGHT, RIGHT]).returns()
+[2.0, 3.0, 4.0, 5.0]
 """
 
 from __future__ import annotations
@@ -228,15 +240,35 @@ class GridWorld:
         target = (cell[0] + dx, cell[1] + dy)
         return target if target in self._index else tuple(cell)  # type: ignore[attr-defined]
 
-    def move_outcomes(self, cell: Cell, action: int | str) -> dict[Cell, float]:
-        """Next cells of ``action`` from ``cell`` with their probabilities (slip included)."""
-        action = action_index(action)
+    def slip_attempts(self, action: int | str) -> list[tuple[int, float]]:
+        """The slip rule, once: the directions a move in ``action`` may go, each with its probability.
+
+        ``perpendicular``: the intended direction with ``1 - slip``, each perpendicular one with ``slip / 2``;
+        ``veer_left``: the intended direction with ``1 - slip``, a quarter turn counter-clockwise (in the order
+        → ↑ ← ↓) with ``slip``.  Directions of probability zero are listed too.
+
+        Examples
+        --------
+        >>> figure1_world(slip=0.2).slip_attempts("→")  # right, up, down
+        [(0, 0.8), (1, 0.1), (3, 0.1)]
+        >>> figure1_world(slip=0.2, slip_rule="veer_left").slip_attempts("→")  # the notes' 80% right, 20% up
+        [(0, 0.8), (1, 0.2)]
+        """
+        a, slip = action_index(action), float(self.slip)
         if self.slip_rule == "perpendicular":
-            attempts = [(action, 1.0 - self.slip), ((action + 1) % 4, self.slip / 2), ((action + 3) % 4, self.slip / 2)]
-        else:  # veer_left: a quarter turn counter-clockwise in the order → ↑ ← ↓
-            attempts = [(action, 1.0 - self.slip), ((action + 1) % 4, self.slip)]
+            return [(a, 1.0 - slip), ((a + 1) % 4, slip / 2), ((a + 3) % 4, slip / 2)]
+        return [(a, 1.0 - slip), ((a + 1) % 4, slip)]  # veer_left
+
+    def move_outcomes(self, cell: Cell, action: int | str) -> dict[Cell, float]:
+        """Next cells of ``action`` from ``cell`` with their probabilities (slip included).
+
+        Examples
+        --------
+        >>> figure1_world(slip=0.2).move_outcomes((0, 0), "→")  # the slip down bumps into the border
+        {(1, 0): 0.8, (0, 1): 0.1, (0, 0): 0.1}
+        """
         outcomes: dict[Cell, float] = {}
-        for attempted, probability in attempts:
+        for attempted, probability in self.slip_attempts(action):
             if probability > 0:
                 landing = self.intended_next_cell(cell, attempted)
                 outcomes[landing] = outcomes.get(landing, 0.0) + probability
@@ -277,15 +309,10 @@ class GridWorld:
             s = self._index[cell]  # type: ignore[attr-defined]
             terminal[s] = True
             entry_reward[s] = reward
-        slip = float(self.slip)
         row_list, col_list, prob_list = [], [], []
         states = np.arange(n)
         for a in range(4):
-            if self.slip_rule == "perpendicular":
-                attempts = [(a, 1.0 - slip), ((a + 1) % 4, slip / 2), ((a + 3) % 4, slip / 2)]
-            else:  # veer_left: a quarter turn counter-clockwise in the order → ↑ ← ↓
-                attempts = [(a, 1.0 - slip), ((a + 1) % 4, slip)]
-            attempts = [(neighbour[d], p) for d, p in attempts if p > 0]
+            attempts = [(neighbour[d], p) for d, p in self.slip_attempts(a) if p > 0]
             # Merge outcomes landing on the same state in attempt order, exactly as move_outcomes adds them.
             for k, (target, probability) in enumerate(attempts):
                 earlier = np.zeros(n, dtype=bool)
@@ -423,6 +450,21 @@ def figure1_world(slip: float = 0.0, gamma: float = 1.0, slip_rule: str = "perpe
     the notes' move from ``(2, 3)`` to the right must land on an ordinary cell
     ``(3, 3)`` with :math:`r = -1`.  The notes' "+5 in one corner" is loose:
     the figure does not put it in a corner, and the book follows the figure.
+
+    Examples
+    --------
+    The notes' Figure 1: the start ``S`` at (0, 0), the +5 at (3, 1), the +4 and the -1 in the top row.  The walk
+    right, up, right, right pays -1, -1, -1, +5, so its returns are 2, 3, 4, 5:
+
+    >>> world = figure1_world()
+    >>> print(world.render())
+    -1 +4 .  .
+    .  .  .  .
+    .  .  .  +5
+    S  .  .  .
+    >>> walk = world.walk("→↑→→")
+    >>> walk.rewards, walk.returns()
+    ((-1.0, -1.0, -1.0, 5.0), [2.0, 3.0, 4.0, 5.0])
     """
     return GridWorld(
         FIGURE1_LAYOUT, FIGURE1_REWARDS, step_cost=-1.0, slip=slip, slip_rule=slip_rule, gamma=gamma,
@@ -431,7 +473,15 @@ def figure1_world(slip: float = 0.0, gamma: float = 1.0, slip_rule: str = "perpe
 
 
 def slippery_world(slip: float = 0.2, gamma: float = 1.0) -> GridWorld:
-    """The Figure 1 world where each move slips perpendicular with total probability ``slip``."""
+    """The Figure 1 world where each move slips perpendicular with total probability ``slip``.
+
+    Examples
+    --------
+    From the start, "right" slips up or down with probability 0.1 each (down bumps into the border):
+
+    >>> slippery_world().move_outcomes((0, 0), "→")
+    {(1, 0): 0.8, (0, 1): 0.1, (0, 0): 0.1}
+    """
     return figure1_world(slip=slip, gamma=gamma)
 
 
@@ -448,14 +498,30 @@ MAZE_LAYOUT = (
 
 
 def maze_world(slip: float = 0.0, gamma: float = 1.0) -> GridWorld:
-    """An 8x8 maze with walls: +10 at the top-right, a -5 pit at the bottom-right, step cost -1."""
+    """An 8x8 maze with walls: +10 at the top-right, a -5 pit at the bottom-right, step cost -1.
+
+    Examples
+    --------
+    >>> maze = maze_world()
+    >>> maze.n_states, maze.start, maze.terminal_cells
+    (41, (0, 0), {(7, 1): -5.0, (7, 7): 10.0})
+    """
     return GridWorld(MAZE_LAYOUT, {"G": 10.0, "P": -5.0}, step_cost=-1.0, slip=slip, gamma=gamma, name="maze")
 
 
 def corridor_world(
     length: int = 3, reward: float = 1.0, step_cost: float = 0.0, gamma: float = 1.0, slip: float = 0.0
 ) -> GridWorld:
-    """A 1 x ``length`` corridor: start on the left, a terminal on the right (tiny world for checks)."""
+    """A 1 x ``length`` corridor: start on the left, a terminal on the right (tiny world for checks).
+
+    Examples
+    --------
+    >>> corridor = corridor_world(4)
+    >>> print(corridor.render())
+    S  .  .  +1
+    >>> corridor.walk("→→→").returns()
+    [1.0, 1.0, 1.0]
+    """
     if length < 2:
         raise ValueError(f"a corridor needs length >= 2, got {length}")
     return GridWorld(
@@ -472,6 +538,12 @@ def open_grid_world(
     Every other move pays the step cost -1; moves slip perpendicular with total
     probability ``slip``.  The big worlds of the benchmarks (20x20 to 100x100,
     up to 10^4 states) are built this way; their MDP is sparse.
+
+    Examples
+    --------
+    >>> grid = open_grid_world(50)
+    >>> grid.n_states, grid.to_mdp().is_sparse
+    (2500, True)
     """
     height = width if height is None else height
     if int(width) < 1 or int(height) < 1 or int(width) * int(height) < 2:
@@ -491,7 +563,13 @@ WORLDS = {
 
 
 def make_world(name: str, **kwargs) -> GridWorld:
-    """A named world from :data:`WORLDS`."""
+    """A named world from :data:`WORLDS`.
+
+    Examples
+    --------
+    >>> make_world("figure1-slippery").slip, sorted(WORLDS)
+    (0.2, ['figure1', 'figure1-slippery', 'maze'])
+    """
     check_choice(name, "world", sorted(WORLDS))
     return WORLDS[name](**kwargs)
 
@@ -514,6 +592,14 @@ def plus_four_trap_policy(world: GridWorld | None = None) -> np.ndarray:
     -------
     numpy.ndarray, shape (S, A)
         ``policy[s, a]`` is 1 for the trap's action in state ``s``, 0 otherwise.
+
+    Examples
+    --------
+    From the start the trap walks right once, then straight up into the +4: :math:`G_0 = 1`, the +5 never seen.
+
+    >>> world = figure1_world()
+    >>> world.walk("→↑↑↑").returns()[0], [ACTION_ARROWS[a] for a in plus_four_trap_policy(world)[[0, 1, 5]].argmax(1)]
+    (1.0, ['→', '↑', '↑'])
     """
     world = figure1_world() if world is None else world
     if not isinstance(world, GridWorld):

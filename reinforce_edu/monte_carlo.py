@@ -32,6 +32,13 @@ class Estimate:
 
     ``standard_error`` is the sample standard deviation (``ddof=1``) over
     :math:`\sqrt{n}`; ``samples`` holds the per-trajectory values.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> estimate = Estimate(2.0, 0.5, 4, np.array([1.0, 2.0, 2.0, 3.0]))
+    >>> estimate, estimate.interval(2.0)
+    (Estimate(2 ± 0.5, n=4), (1.0, 3.0))
     """
 
     value: float
@@ -60,6 +67,24 @@ def estimate_expected_return(
     r"""Monte Carlo :math:`\hat J = \frac1N \sum_i G_0(\tau_i)` from ``n`` sampled trajectories.
 
     Equations ``eq-monte-carlo`` and ``eq-standard-error``.
+
+    Examples
+    --------
+    The uniform policy on the Figure 1 world: 10,000 episodes land within a few standard errors of the exact
+    :math:`J = -12.9446`:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> policy = rl.uniform_policy(world)
+    >>> estimate = estimate_expected_return(world, policy, 10_000, seed=0)
+    >>> exact = rl.expected_return(world, policy)
+    >>> round(exact, 4), abs(estimate.value - exact) < 6 * estimate.standard_error
+    (-12.9446, True)
+
+    The optimal policy's return is the same in every episode, 2, with no spread:
+
+    >>> estimate_expected_return(world, rl.value_iteration(world).policy, 100, seed=0)
+    Estimate(2 ± 0, n=100)
     """
     mdp = as_mdp(world)
     batch = rollout_batch(mdp, policy, n, seed=seed, horizon=horizon, max_steps=max_steps)
@@ -75,6 +100,15 @@ def estimate_surrogate_objective(
     r"""Monte Carlo estimate of :math:`\mathbb{E}[\sum_t G_t \log \pi(a_t|s_t)]` from ``n`` trajectories.
 
     Equations ``eq-notes-objective-expectation`` and ``eq-standard-error``.
+
+    Examples
+    --------
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> policy = rl.uniform_policy(world)
+    >>> estimate = estimate_surrogate_objective(world, policy, 10_000, seed=0, horizon=6)
+    >>> abs(estimate.value - rl.surrogate_objective(world, policy, 6)) < 6 * estimate.standard_error
+    True
     """
     mdp = as_mdp(world)
     policy = mdp.check_policy(policy)

@@ -97,6 +97,19 @@ def expected_return(world, policy, horizon: int | None = None):
 
     Cost: ``H`` sparse matrix-vector products with a horizon (:math:`O(H \cdot \mathrm{nnz}(P))`),
     one sparse linear solve without.
+
+    Examples
+    --------
+    On the Figure 1 world: the optimal policy's :math:`J = 2` (three step costs, then the +5), the uniform policy's
+    long random walk, exactly and within a horizon of 6 steps:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> expected_return(world, rl.value_iteration(world).policy)
+    2.0
+    >>> uniform = rl.uniform_policy(world)
+    >>> round(expected_return(world, uniform), 4), round(expected_return(world, uniform, 6), 4)
+    (-12.9446, -5.3162)
     """
     mdp, policy, xp = _prepare(world, policy)
     horizon = check_horizon(horizon)
@@ -131,6 +144,18 @@ def surrogate_objective(world, policy, horizon: int | None = None, gamma_t: bool
     policy this is a number; *differentiated* (pass a tensor) it is not the
     policy gradient, because the sampling distribution moves too -- see
     :func:`surrogate_gradient_fixed_sampling`.
+
+    Examples
+    --------
+    The uniform policy on the Figure 1 world within 6 steps, by this dynamic programme and by the sum over all
+    :math:`4^6`-odd trajectories:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> policy = rl.uniform_policy(world)
+    >>> by_dp, by_sum = surrogate_objective(world, policy, 6), rl.surrogate_objective_by_enumeration(world, policy, 6)
+    >>> round(by_dp, 4), abs(by_dp - by_sum) < 1e-10
+    (24.1688, True)
     """
     mdp, policy, xp = _prepare(world, policy)
     result = _surrogate_dp(mdp, policy, _policy_log_policy(xp, policy), check_horizon(horizon), gamma_t, xp,
@@ -232,6 +257,17 @@ def surrogate_gradient_fixed_sampling(world, logits, horizon: int | None = None,
     It equals :math:`\sum_{t,s,a} w_t d_t(s) \pi(a|s) Q(s,a) \nabla \log \pi(a|s)`; with
     :math:`w_t = \gamma^t` this is the policy gradient theorem, so it equals
     :math:`\nabla J`.  Returns a tensor of the shape of ``logits``.
+
+    Examples
+    --------
+    With :math:`\gamma^t` weights and a horizon it is the policy gradient (the policy gradient theorem):
+
+    >>> import numpy as np
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> fixed = surrogate_gradient_fixed_sampling(world, np.zeros((16, 4)), horizon=6)
+    >>> bool(np.allclose(fixed.numpy(), rl.expected_return_gradient(world, np.zeros((16, 4)), 6).numpy()))
+    True
     """
     torch = _torch()
     mdp = as_mdp(world)
@@ -247,6 +283,18 @@ def expected_return_gradient(world, logits, horizon: int | None = None):
     r"""Exact :math:`\nabla_\theta J` for a softmax policy :math:`\pi = \mathrm{softmax}(\theta)` (rows).
 
     By autograd through the DP of :func:`expected_return` (equation ``eq-policy-gradient``).
+
+    Examples
+    --------
+    At uniform logits on the Figure 1 world with a horizon of 6, moving toward the +5 (right, up) raises
+    :math:`J` at the start, bumping (left, down) lowers it; a row's gradient sums to zero:
+
+    >>> import numpy as np
+    >>> import reinforce_edu as rl
+    >>> gradient = expected_return_gradient(rl.figure1_world(), np.zeros((16, 4)), horizon=6)
+    >>> start = gradient[0].numpy()
+    >>> bool(start[rl.RIGHT] > 0 and start[rl.UP] > 0 and start[rl.LEFT] < 0), round(float(start.sum()), 12)
+    (True, 0.0)
     """
     torch = _torch()
     theta = torch.as_tensor(logits, dtype=torch.float64).clone().requires_grad_(True)
@@ -257,7 +305,21 @@ def expected_return_gradient(world, logits, horizon: int | None = None):
 
 # ------------------------------------------------------------ exact by enumeration
 def trajectory_surrogate(trajectory: Trajectory, policy, gamma: float, gamma_t: bool = False) -> float:
-    r""":math:`\sum_t w_t G_t \log \pi(a_t \mid s_t)` of one trajectory (the notes' single-trajectory objective)."""
+    r""":math:`\sum_t w_t G_t \log \pi(a_t \mid s_t)` of one trajectory (the notes' single-trajectory objective).
+
+    Examples
+    --------
+    The notes' walk with the probabilities 0.4, 0.3, 0.5, 0.7 of its actions:
+    :math:`2 \log 0.4 + 3 \log 0.3 + 4 \log 0.5 + 5 \log 0.7 \approx -10.0`:
+
+    >>> import reinforce_edu as rl
+    >>> from reinforce_edu.policies import policy_with_probabilities
+    >>> world = rl.figure1_world()
+    >>> taken = {(0, 0): (rl.RIGHT, 0.4), (1, 0): (rl.UP, 0.3), (1, 1): (rl.RIGHT, 0.5), (2, 1): (rl.RIGHT, 0.7)}
+    >>> policy = policy_with_probabilities(world, {world.state_index(c): pair for c, pair in taken.items()})
+    >>> round(trajectory_surrogate(world.walk("→↑→→"), policy, world.gamma), 1)
+    -10.0
+    """
     policy = np.asarray(policy, dtype=np.float64)
     returns = trajectory.returns(gamma)
     total = 0.0
@@ -295,7 +357,16 @@ class Moments:
 
 
 def expected_return_by_enumeration(world, policy, horizon: int, limit: int = ENUMERATION_LIMIT) -> float:
-    r""":math:`J = \sum_\tau P(\tau) G_0(\tau)` over every trajectory of at most ``horizon`` steps."""
+    r""":math:`J = \sum_\tau P(\tau) G_0(\tau)` over every trajectory of at most ``horizon`` steps.
+
+    Examples
+    --------
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> policy = rl.uniform_policy(world)
+    >>> round(expected_return_by_enumeration(world, policy, 6), 10) == round(rl.expected_return(world, policy, 6), 10)
+    True
+    """
     mdp = as_mdp(world)
     pairs = enumerate_trajectories(mdp, policy, horizon, limit=limit)
     return math.fsum(p * t.total_return(mdp.gamma) for t, p in pairs)
@@ -304,7 +375,18 @@ def expected_return_by_enumeration(world, policy, horizon: int, limit: int = ENU
 def surrogate_objective_by_enumeration(
     world, policy, horizon: int, gamma_t: bool = False, limit: int = ENUMERATION_LIMIT
 ) -> float:
-    r""":math:`\sum_\tau P(\tau) \sum_t G_t \log \pi(a_t|s_t)` over every trajectory of at most ``horizon`` steps."""
+    r""":math:`\sum_\tau P(\tau) \sum_t G_t \log \pi(a_t|s_t)` over every trajectory of at most ``horizon`` steps.
+
+    Examples
+    --------
+    Three steps of the uniform policy never reach a terminal: every trajectory has returns -3, -2, -1 and
+    log-probabilities :math:`\log \frac14`, so the surrogate is :math:`6 \log 4 \approx 8.3178`:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> round(surrogate_objective_by_enumeration(world, rl.uniform_policy(world), 3), 4)
+    8.3178
+    """
     mdp = as_mdp(world)
     policy = mdp.check_policy(policy)
     return math.fsum(

@@ -17,7 +17,14 @@ from .validation import check_unit_interval
 
 
 def uniform_policy(world) -> np.ndarray:
-    """Every action equally likely in every state."""
+    """Every action equally likely in every state.
+
+    Examples
+    --------
+    >>> import reinforce_edu as rl
+    >>> uniform_policy(rl.figure1_world())[0].tolist()
+    [0.25, 0.25, 0.25, 0.25]
+    """
     mdp = as_mdp(world)
     return np.full((mdp.n_states, mdp.n_actions), 1.0 / mdp.n_actions)
 
@@ -40,6 +47,14 @@ def softmax_policy(logits) -> np.ndarray:
     r"""The tabular softmax policy :math:`\pi_\theta(a \mid s) = \mathrm{softmax}(\theta_s)_a` of logits (S, A).
 
     Equation ``eq-softmax``, applied to each state's row of logits.
+
+    Examples
+    --------
+    Logits :math:`\log 4, \log 3, \log 2, \log 1` give the notes' example row at (2, 3):
+
+    >>> import numpy as np
+    >>> softmax_policy(np.log([[4.0, 3.0, 2.0, 1.0]])).round(12).tolist()
+    [[0.4, 0.3, 0.2, 0.1]]
     """
     logits = np.asarray(logits, dtype=np.float64)
     if logits.ndim != 2:
@@ -100,6 +115,13 @@ def deterministic_policy(world, actions: Sequence[int] | Mapping[int, int]) -> n
 
     ``actions`` is a sequence of length S, or a mapping from state to action
     (states left out take action 0).
+
+    Examples
+    --------
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> deterministic_policy(world, {world.state_index((0, 0)): rl.UP})[0].tolist()  # others take action 0
+    [0.0, 1.0, 0.0, 0.0]
     """
     mdp = as_mdp(world)
     if isinstance(actions, Mapping):

@@ -106,6 +106,16 @@ def discounted_returns_batch(rewards: Any, mask: Any = None, gamma: float = 1.0)
 
     The loop runs over time only (``T`` vectorised steps over the batch); it is
     tested equal to :func:`discounted_returns` episode by episode.
+
+    Examples
+    --------
+    The notes' walk and a shorter episode (two real steps, then padding), in one batch:
+
+    >>> import numpy as np
+    >>> rewards = np.array([[-1.0, -1.0, -1.0, 5.0], [-1.0, 5.0, 0.0, 0.0]])
+    >>> mask = np.array([[True, True, True, True], [True, True, False, False]])
+    >>> discounted_returns_batch(rewards, mask).tolist()
+    [[2.0, 3.0, 4.0, 5.0], [4.0, 5.0, 0.0, 0.0]]
     """
     gamma = check_gamma(gamma)
     is_tensor = _is_tensor(rewards)
@@ -155,6 +165,11 @@ def discount_powers(length: int, gamma: float) -> np.ndarray:
     r"""``[1, gamma, gamma^2, ..., gamma^(length-1)]``: the weights :math:`\gamma^k` of a return.
 
     Equation ``eq-return``.
+
+    Examples
+    --------
+    >>> discount_powers(4, 0.9).tolist()
+    [1.0, 0.9, 0.81, 0.7290000000000001]
     """
     gamma = check_gamma(gamma)
     return gamma ** np.arange(int(length), dtype=np.float64)
@@ -172,6 +187,13 @@ def net_return(reward: float, steps: int, step_cost: float = -1.0, gamma: float 
     :math:`\sum_{k<n} \gamma^k c + \gamma^{n} R` with ``n = steps``, cost
     ``c`` and reward ``R``; the Figure 1 path (3 paid moves, then +5) is
     ``net_return(5, 3) == 2``.
+
+    Examples
+    --------
+    The notes' two paths to the +5: three paid moves net 2, ten net -5:
+
+    >>> net_return(5, 3), net_return(5, 10)
+    (2.0, -5.0)
     """
     steps = check_non_negative_int(steps, "steps")
     rewards = [float(step_cost)] * steps + [float(reward)]

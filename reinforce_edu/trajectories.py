@@ -57,6 +57,18 @@ class Trajectory:
         The last state is terminal.
     truncated : bool
         The episode was cut by a step limit before reaching a terminal.
+
+    Examples
+    --------
+    The notes' walk on the Figure 1 world (right, up, right, right into the +5): four actions, five states:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> walk = world.walk("→↑→→")
+    >>> walk.length, walk.returns(), walk.total_return()
+    (4, [2.0, 3.0, 4.0, 5.0], 2.0)
+    >>> walk.describe(world.to_mdp())
+    '((0,0), →, -1, (1,0), ↑, -1, (1,1), →, -1, (2,1), →, +5, (3,1))'
     """
 
     states: tuple[int, ...]
@@ -132,6 +144,16 @@ class TrajectoryBatch:
         True where step ``t`` of episode ``i`` happened.
     terminated : ndarray of bool, shape (N,)
     lengths : ndarray of int, shape (N,)
+
+    Examples
+    --------
+    Three episodes of the optimal policy on the Figure 1 world, each four moves into the +5:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> batch = rl.rollout_batch(world, rl.value_iteration(world).policy, 3, seed=0)
+    >>> batch.n, batch.states.shape, batch.returns(1.0)[:, 0].tolist()
+    (3, (3, 5), [2.0, 2.0, 2.0])
     """
 
     states: np.ndarray
@@ -265,6 +287,13 @@ def trajectory_log_probability(world, policy, trajectory: Trajectory) -> float:
     r""":math:`\log P(\tau)`, the log of :func:`trajectory_probability` (``-inf`` if impossible).
 
     Equation ``eq-trajectory-probability``.
+
+    Examples
+    --------
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> round(trajectory_log_probability(world, rl.uniform_policy(world), world.walk("→↑→→")), 4)  # log(1/4^4)
+    -5.5452
     """
     probability = trajectory_probability(world, policy, trajectory)
     return math.log(probability) if probability > 0 else -math.inf
@@ -289,6 +318,19 @@ def trajectory_probability(world, policy, trajectory: Trajectory) -> float:
         and actions.  It does not check the rewards against the MDP (use
         :func:`check_trajectory` for that); a trajectory that continues past a
         terminal state has probability 0.
+
+    Examples
+    --------
+    The notes' probabilities of the walk's four actions are 0.4, 0.3, 0.5 and 0.7, and the moves are sure, so
+    :math:`P(\tau) = 0.4 \cdot 0.3 \cdot 0.5 \cdot 0.7 = 0.042`:
+
+    >>> import reinforce_edu as rl
+    >>> from reinforce_edu.policies import policy_with_probabilities
+    >>> world = rl.figure1_world()
+    >>> taken = {(0, 0): (rl.RIGHT, 0.4), (1, 0): (rl.UP, 0.3), (1, 1): (rl.RIGHT, 0.5), (2, 1): (rl.RIGHT, 0.7)}
+    >>> policy = policy_with_probabilities(world, {world.state_index(c): pair for c, pair in taken.items()})
+    >>> round(float(trajectory_probability(world, policy, world.walk("→↑→→"))), 12)
+    0.042
     """
     mdp, policy = _policy_and_mdp(world, policy)
     _check_trajectory_indices(mdp, trajectory)
@@ -331,6 +373,17 @@ def count_trajectories(world, policy=None, horizon: int = 20) -> int:
     time, without listing them.  ``policy=None`` counts every action as
     possible, so a deterministic world without reachable terminals gives
     :math:`|\mathcal{A}|^H` -- the notes' :math:`4^{20}` for ``horizon=20``.
+
+    Examples
+    --------
+    With no terminal in reach every path of 20 steps is one trajectory: the notes' :math:`4^{20}`; the Figure 1
+    world's terminals end some paths early (3 steps reach none of them):
+
+    >>> import reinforce_edu as rl
+    >>> count_trajectories(rl.GridWorld(("S...", "...."), {})) == 4 ** 20
+    True
+    >>> count_trajectories(rl.figure1_world(), horizon=3), count_trajectories(rl.figure1_world())
+    (64, 352991159245)
     """
     mdp = as_mdp(world)
     policy = np.ones((mdp.n_states, mdp.n_actions)) / mdp.n_actions if policy is None else mdp.check_policy(policy)
@@ -377,6 +430,15 @@ def enumerate_trajectories(
     ValueError
         Before yielding anything, when more than ``limit`` trajectories would
         be listed; the message gives the count.
+
+    Examples
+    --------
+    Under the uniform policy, the four one-step trajectories from the start, a quarter each:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> [(t.actions, float(p)) for t, p in enumerate_trajectories(world, rl.uniform_policy(world), 1)]
+    [((0,), 0.25), ((1,), 0.25), ((2,), 0.25), ((3,), 0.25)]
     """
     mdp, policy = _policy_and_mdp(world, policy)
     horizon = check_non_negative_int(horizon, "horizon")
