@@ -255,8 +255,8 @@ def surrogate_gradient_fixed_sampling(world, logits, horizon: int | None = None,
     That is :math:`\mathbb{E}_{\tau \sim \pi_{\theta_0}}[\sum_t w_t G_t \nabla_\theta \log \pi_\theta(a_t \mid s_t)]`
     at :math:`\theta = \theta_0`, with :math:`w_t = \gamma^t` (``gamma_t``) or 1.
     It equals :math:`\sum_{t,s,a} w_t d_t(s) \pi(a|s) Q(s,a) \nabla \log \pi(a|s)`; with
-    :math:`w_t = \gamma^t` this is the policy gradient theorem, so it equals
-    :math:`\nabla J`.  Returns a tensor of the shape of ``logits``.
+    :math:`w_t = \gamma^t` this is the policy gradient theorem in its :math:`Q` form (equation
+    ``eq-policy-gradient-q``), so it equals :math:`\nabla J`.  Returns a tensor of the shape of ``logits``.
 
     Examples
     --------
@@ -332,7 +332,11 @@ def trajectory_surrogate(trajectory: Trajectory, policy, gamma: float, gamma_t: 
 def trajectory_moments(
     world, policy, horizon: int, statistic: Callable[[Trajectory], float], limit: int = ENUMERATION_LIMIT
 ) -> "Moments":
-    r"""Exact mean and variance of ``statistic(tau)`` over every trajectory, by enumeration."""
+    r"""Exact mean and variance of ``statistic(tau)`` over every trajectory, by enumeration.
+
+    The mean is the expectation :math:`\mathbb{E}[X] = \sum_x P(X = x)\, x` (equation ``eq-expectation``) with
+    :math:`X` the statistic of a trajectory drawn with probability :math:`P(\tau)`.
+    """
     values, weights = [], []
     for trajectory, probability in enumerate_trajectories(world, policy, horizon, limit=limit):
         values.append(statistic(trajectory))
@@ -376,6 +380,8 @@ def surrogate_objective_by_enumeration(
     world, policy, horizon: int, gamma_t: bool = False, limit: int = ENUMERATION_LIMIT
 ) -> float:
     r""":math:`\sum_\tau P(\tau) \sum_t G_t \log \pi(a_t|s_t)` over every trajectory of at most ``horizon`` steps.
+
+    Equation ``eq-notes-objective-expanded``: the probability of each trajectory times its value.
 
     Examples
     --------

@@ -484,9 +484,11 @@ def value_iteration(world, tol: float = 1e-10, max_sweeps: int = 10_000, *, keep
     r"""Value iteration: ``solve(world, "value_iteration", epsilon=tol, max_iterations=max_sweeps)``.
 
     Sweep ``k``: :math:`V_{k+1}(s) = \max_a \sum_{s'} P(s'|s,a)[R(s,a,s') + \gamma V_k(s')]`, from
-    :math:`V_0 = 0`.  With :math:`\gamma < 1` it stops once :math:`\lVert V - V^* \rVert_\infty \le` ``tol`` is
-    guaranteed by the span rule; with :math:`\gamma = 1`, once no value moves by more than ``tol``.  The
-    ``history`` of the sweeps is kept only with ``keep_history=True`` (the ``deltas`` always are).
+    :math:`V_0 = 0` (equation ``eq-bellman-value-iteration``; one sweep is
+    :func:`~reinforce_edu.values.bellman_operator`).  With :math:`\gamma < 1` it stops once
+    :math:`\lVert V - V^* \rVert_\infty \le` ``tol`` is guaranteed by the span rule; with :math:`\gamma = 1`, once
+    no value moves by more than ``tol``.  The ``history`` of the sweeps is kept only with ``keep_history=True``
+    (the ``deltas`` always are).
 
     Raises
     ------

@@ -45,6 +45,9 @@ DEFAULT_MAX_STEPS = 10_000
 class Trajectory:
     """One episode: ``states`` (T + 1), ``actions`` (T), ``rewards`` (T), and how it ended.
 
+    The trajectory :math:`\\tau = (s_0, a_0, r_0, \\ldots, s_{T-1}, a_{T-1}, r_{T-1}, s_T)` of equation
+    ``eq-returns-trajectory``.
+
     Attributes
     ----------
     states : tuple of int

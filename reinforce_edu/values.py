@@ -250,9 +250,10 @@ def v_from_q(policy, action_values) -> np.ndarray:
 def bellman_backup(world, values, state: int, action: int) -> float:
     r"""The expected one-step target :math:`\mathbb{E}[r + \gamma V(s') \mid s, a]` for one pair.
 
-    Written out as the sum over next states, each outcome weighted by its probability (equation
-    ``eq-expectations-backup``) -- the notes' 80/20 example is
-    ``0.8 * (-1 + gamma * V[s1]) + 0.2 * (-1 + gamma * V[s2])``.
+    A conditional expectation (equation ``eq-expectations-conditional``) written out as the sum over next
+    states, each outcome weighted by its probability (equation ``eq-expectations-backup``) -- the notes' 80/20
+    example is ``0.8 * (-1 + gamma * V[s1]) + 0.2 * (-1 + gamma * V[s2])`` (equation
+    ``eq-expectations-eighty-twenty``).
 
     Examples
     --------
@@ -349,9 +350,11 @@ def bellman_operator(world, values) -> tuple[np.ndarray, np.ndarray]:
 
     .. math:: (T V)(s) = \max_a Q(s, a), \qquad Q(s, a) = \sum_{s'} P(s' \mid s, a)\,[R(s, a, s') + \gamma V(s')]
 
-    (equation ``eq-bellman-general``; :math:`Q` is :func:`q_from_v`), and in each state an action that attains
-    the maximum, ties broken by the one tie-break of :func:`greedy_actions` (the fewest expected steps to the
-    end, then the lowest index).  :math:`V^*` is its fixed point, :math:`T V^* = V^*`.  Terminal states get
+    (equation ``eq-bellman-general``, the expectation form ``eq-bellman-general-expectation``; on a deterministic
+    world ``eq-bellman-discount``, with :math:`\gamma = 1` ``eq-bellman-step-cost``, without a step cost
+    ``eq-bellman-simple``; :math:`Q` is :func:`q_from_v`), and in each state an action that attains the maximum,
+    ties broken by the one tie-break of :func:`greedy_actions` (the fewest expected steps to the end, then the
+    lowest index).  :math:`V^*` is its fixed point, :math:`T V^* = V^*`.  Terminal states get
     value 0 and action 0.
 
     Parameters
@@ -525,7 +528,7 @@ def policy_evaluation(world, policy, horizon: int | None = None, states=None, ev
 
 
 def action_values(world, policy, horizon: int | None = None) -> np.ndarray:
-    r""":math:`Q^\pi`, shape (S, A): one backup of :math:`V^\pi` (equation ``eq-q-from-v``).
+    r""":math:`Q^\pi`, shape (S, A): one backup of :math:`V^\pi` (equations ``eq-q-def`` and ``eq-q-from-v``).
 
     With ``horizon``, :math:`Q_H` from :math:`V_{H-1}`.
 

@@ -30,6 +30,7 @@ LAYERS: dict[str, int] = {
     # 1. data model
     "validation": 0,
     "arrays": 0,  # numpy or torch, duck-typed: imports nothing of ours
+    "equation_index": 0,  # the book's equations and the docstrings that cite them, read with ast
     "reachability": 1,  # graph searches on an MDP's support, duck-typed on the MDP (mdp re-exports three)
     "mdp": 1,
     "mdp_rules": 1,  # the one validator of an MDP, on its CSR form
