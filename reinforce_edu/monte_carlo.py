@@ -24,6 +24,7 @@ from .objective import expected_return
 from .occupancy import return_variance
 from .sampling import rollout_batch
 from .trajectories import DEFAULT_MAX_STEPS
+from .validation import check_positive_int
 
 
 @dataclass(frozen=True)
@@ -211,13 +212,11 @@ def monte_carlo_study(
         Estimates with the exact :math:`J` and :math:`\sigma` to compare them with.
     """
     mdp = as_mdp(world)
-    ns = tuple(int(n) for n in ns)
-    if not ns or min(ns) < 1:
-        raise ValueError(f"ns must be a non-empty sequence of positive sample sizes, got {ns}")
-    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
-        if seeds < 1:
-            raise ValueError(f"seeds must be a positive count or a sequence of seeds, got {seeds}")
-        seeds = tuple(range(int(seeds)))
+    ns = tuple(check_positive_int(n, f"ns[{i}]") for i, n in enumerate(ns))
+    if not ns:
+        raise ValueError("ns must be a non-empty sequence of positive sample sizes, got ()")
+    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):  # a count of seeds
+        seeds = tuple(range(check_positive_int(seeds, "seeds (a count)")))
     else:
         seeds = tuple(int(s) for s in seeds)
         if not seeds:

@@ -36,6 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .mdp import TabularMDP
+from .validation import check_choice, check_positive_int
 
 EOS = "<eos>"
 
@@ -122,13 +123,9 @@ class SequenceTask:
             raise ValueError(f"the vocabulary needs at least 2 tokens, got {vocabulary}")
         if len(set(vocabulary)) != len(vocabulary):
             raise ValueError(f"vocabulary tokens must be distinct, got {vocabulary}")
-        length = self.max_length
-        if isinstance(length, bool) or not isinstance(length, (int, np.integer)) or length < 1:
-            raise ValueError(f"max_length must be a positive integer, got {self.max_length!r}")
-        if isinstance(self.verifier, str) and self.verifier not in VERIFIERS:
-            raise ValueError(
-                f"unknown verifier {self.verifier!r}; valid verifiers are {sorted(VERIFIERS)} or a callable"
-            )
+        check_positive_int(self.max_length, "max_length")
+        if isinstance(self.verifier, str):  # a callable is a verifier too
+            check_choice(self.verifier, "verifier", sorted(VERIFIERS))
         weights = self.prompt_weights
         if weights is not None:
             weights = tuple(float(w) for w in weights)

@@ -65,7 +65,7 @@ import numpy as np
 from .mdp import as_mdp
 from .reachability import proper_actions
 from .solver_kernel import Kernel, kernel_of
-from .validation import check_choice, check_positive_int
+from .validation import check_choice, check_positive_float, check_positive_int
 from .values import check_terminates, greedy_actions
 
 #: The methods :func:`solve` accepts.
@@ -464,13 +464,10 @@ def solve(
     """
     mdp = as_mdp(world)
     check_choice(method, "method", METHODS)
-    epsilon = float(epsilon)
-    if not epsilon > 0 or not math.isfinite(epsilon):
-        raise ValueError(f"epsilon must be a positive finite number, got {epsilon}")
+    epsilon = check_positive_float(epsilon, "epsilon")
     evaluation_sweeps = check_positive_int(evaluation_sweeps, "evaluation_sweeps")
-    if max_iterations is not None and (isinstance(max_iterations, bool) or int(max_iterations) != max_iterations
-                                       or max_iterations < 1):
-        raise ValueError(f"max_iterations must be at least 1, got {max_iterations}")
+    if max_iterations is not None:
+        max_iterations = check_positive_int(max_iterations, "max_iterations")
     kernel = kernel_of(mdp)
     if method == "value_iteration":
         return _value_iteration(kernel, epsilon, int(max_iterations or 10_000), keep_history)
@@ -511,9 +508,8 @@ def value_iteration(world, tol: float = 1e-10, max_sweeps: int = 10_000, *, keep
     →  →  →  +5
     →  →  →  ↑
     """
-    if isinstance(max_sweeps, bool) or int(max_sweeps) != max_sweeps or max_sweeps < 1:
-        raise ValueError(f"max_sweeps must be at least 1, got {max_sweeps}")
-    return solve(world, "value_iteration", epsilon=tol, max_iterations=int(max_sweeps), keep_history=keep_history)
+    max_sweeps = check_positive_int(max_sweeps, "max_sweeps")
+    return solve(world, "value_iteration", epsilon=tol, max_iterations=max_sweeps, keep_history=keep_history)
 
 
 def optimal_return(world) -> float:

@@ -174,8 +174,8 @@ def test_monte_carlo_estimates_centre_on_j_with_spread_sigma_over_root_n():
 
 @pytest.mark.parametrize(
     "ns, seeds, match",
-    [((), 3, "ns must be a non-empty sequence"), ((10, 0), 3, "positive sample sizes"),
-     ((10,), 0, "seeds must be a positive count"),
+    [((), 3, "ns must be a non-empty sequence"), ((10, 0), 3, r"ns\[1\] must be a positive integer, got 0"),
+     ((10,), 0, r"seeds \(a count\) must be a positive integer, got 0"),
      ((10,), [], "seeds must not be empty")],
 )
 def test_monte_carlo_study_rejects_bad_sizes(ns, seeds, match):

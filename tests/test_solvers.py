@@ -274,10 +274,14 @@ def test_a_grid_of_2500_states_is_solved_in_its_sparse_form():
 def test_solve_rejects_bad_arguments():
     with pytest.raises(ValueError, match="method"):
         solve(figure1_world(), "simplex")
-    with pytest.raises(ValueError, match="epsilon must be a positive finite number, got 0.0"):
+    with pytest.raises(ValueError, match="epsilon must be positive, got 0.0"):
         solve(figure1_world(), "value_iteration", epsilon=0)
-    with pytest.raises(ValueError, match="max_iterations must be at least 1, got 0"):
+    with pytest.raises(ValueError, match="epsilon must be finite, got inf"):
+        solve(figure1_world(), "value_iteration", epsilon=float("inf"))
+    with pytest.raises(ValueError, match="max_iterations must be a positive integer, got 0"):
         solve(figure1_world(), max_iterations=0)
+    with pytest.raises(TypeError, match="max_iterations must be a positive integer, got 2.5"):
+        solve(figure1_world(), max_iterations=2.5)
     with pytest.raises(ValueError, match="evaluation_sweeps"):
         solve(figure1_world(), "modified_policy_iteration", evaluation_sweeps=0)
     with pytest.raises(TypeError):
@@ -390,7 +394,7 @@ def test_value_iteration_without_a_fixed_point_raises():
     paid_to_wander = GridWorld(("S.",), {}, step_cost=1.0)  # +1 forever, gamma = 1: values grow without bound
     with pytest.raises(ValueError, match=r"did not converge in 50 sweeps \(last change 1 > tol = 1e-10\)"):
         value_iteration(paid_to_wander, max_sweeps=50)
-    with pytest.raises(ValueError, match="max_sweeps must be at least 1, got 0"):
+    with pytest.raises(ValueError, match="max_sweeps must be a positive integer, got 0"):
         value_iteration(figure1_world(), max_sweeps=0)
     assert value_iteration(GridWorld(("S.",), {}, step_cost=1.0, gamma=0.5)).values == pytest.approx([2.0, 2.0])
 
