@@ -7,7 +7,8 @@ a_indices)`` for the grids.  For each MDP and method (policy iteration, modified
 iteration) it prints both times (medians of interleaved calls), their ratio ours/QuantEcon, the time of our
 tie-broken policy (computed on first access, outside the ratio, and a second ratio that includes it), and the
 largest relative difference in V* (both solvers asked for ||V - V*|| <= 1e-10 * max|V*|).  Then the 100x100
-grid's time and peak memory, and J and the surrogate on the 50x50 grid at horizon 100.
+grid's time and peak memory, a 3,281-state token task (``SequenceTask.to_mdp``, sparse) built and solved with its
+peak memory, and J and the surrogate on the 50x50 grid at horizon 100.
 
     python benchmarks/bench_solvers.py            # the full run (about 40 s on 2 cores)
     python benchmarks/bench_solvers.py --quick    # a smoke run: the small rows only
@@ -30,8 +31,9 @@ from reinforce_edu.gridworld import GridWorld
 from reinforce_edu.mdp import TabularMDP
 from reinforce_edu.objective import expected_return, surrogate_objective
 from reinforce_edu.policies import uniform_policy
+from reinforce_edu.sequences import SequenceTask, addition_prompts
 from reinforce_edu.solver_kernel import Kernel
-from reinforce_edu.solvers import solve
+from reinforce_edu.solvers import optimal_return, solve
 
 QUANTECON_METHODS = {
     "policy_iteration": "policy_iteration",
@@ -178,6 +180,23 @@ def main() -> None:
     print(f"{size}x{size} slippery grid ({grid_mdp.n_states} states): built in {built:.3f} s, V* and policy by policy "
           f"iteration in {total - built:.3f} s ({solved.iterations} evaluations); "
           f"traced peak memory {peak / 1e6:.1f} MB, process peak RSS {rss:.0f} MB")
+
+    # issue 20 item 6: a token task of 3,281 prefix states (3 digits and <eos>, answers of up to 8 tokens) as a
+    # sparse MDP; dense (S, V, S) transitions and rewards would take 2 x 8 S^2 V bytes
+    task = SequenceTask(addition_prompts([(1, 2)]), ("1", "2", "3", "<eos>"), max_length=8)
+    tracemalloc.start()
+    start = time.perf_counter()
+    task_mdp = task.to_mdp()
+    built = time.perf_counter() - start
+    task_value = optimal_return(task_mdp)
+    total = time.perf_counter() - start
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    dense_bytes = 2 * 8 * task_mdp.n_states ** 2 * task_mdp.n_actions
+    print(f"SequenceTask of {task_mdp.n_states:,} states x {task_mdp.n_actions} tokens (sparse, "
+          f"{task_mdp.transition_matrix.nnz:,} entries): to_mdp in {built:.3f} s, J* = {task_value:g} by policy "
+          f"iteration in {total - built:.3f} s; traced peak memory {peak / 1e6:.1f} MB (dense arrays would be "
+          f"{dense_bytes / 1e9:.2f} GB)")
 
     world = slippery_grid(50)
     policy = uniform_policy(world)

@@ -2,9 +2,11 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from reinforce_edu import count_trajectories, enumerate_trajectories, expected_return, uniform_policy, value_iteration
+from reinforce_edu.mdp import DENSE_ENTRY_LIMIT
 from reinforce_edu.sequences import (
     EOS,
     Prompt,
@@ -83,3 +85,33 @@ def test_bad_tasks_are_refused(kwargs, message):
         SequenceTask(**args)
 
 
+
+
+def test_to_mdp_is_sparse_one_entry_a_row_and_equals_the_dense_prefix_tree():
+    """Issue 20 item 6: the MDP is built from its sparse form; entry by entry it is the tree written out densely."""
+    task = SequenceTask(addition_prompts([(1, 1), (2, 3)]), ("1", "2", "5", EOS), max_length=3, verifier="partial")
+    mdp = task.to_mdp()
+    n, v = task.n_states, task.n_actions
+    assert mdp.is_sparse and mdp.transition_matrix.nnz == n * v  # one next state a (prefix, token)
+    transitions, rewards = np.zeros((n, v, n)), np.zeros((n, v, n))
+    for s, (prompt_id, prefix) in enumerate(task.prefixes):
+        for token in range(v):
+            finished = token == task.eos or len(prefix) + 1 == task.max_length
+            s_next = task.end_state if finished else task.state_index(prompt_id, prefix + (token,))
+            transitions[s, token, s_next] = 1.0
+            rewards[s, token, s_next] = task.reward(prompt_id, prefix + (token,)) if finished else 0.0
+    transitions[task.end_state, :, task.end_state] = 1.0
+    np.testing.assert_array_equal(mdp.transitions, transitions)
+    np.testing.assert_array_equal(mdp.rewards, rewards)
+    np.testing.assert_array_equal(mdp.initial[[task.state_index(0, ()), task.state_index(1, ())]], [0.5, 0.5])
+
+
+def test_a_task_too_big_for_dense_arrays_is_built_without_them():
+    """3,281 prefix states x 4 tokens: dense (S, V, S) arrays would hold 43 million entries each (0.69 GB for
+    the two); the sparse MDP is solved without them, and asking for them is refused."""
+    task = SequenceTask(addition_prompts([(1, 2)]), ("1", "2", "3", EOS), max_length=8)
+    mdp = task.to_mdp()
+    assert mdp.n_states == 3281 and mdp.n_states ** 2 * mdp.n_actions > DENSE_ENTRY_LIMIT
+    with pytest.raises(ValueError, match="use mdp.transition_matrix"):
+        mdp.transitions
+    assert value_iteration(mdp).values[task.state_index(0, ())] == 1.0  # "3<eos>" is right
