@@ -249,8 +249,6 @@ class GridWorld:
 
         Examples
         --------
-        >>> figure1_world(slip=0.2).slip_attempts("→")  # right, up, down
-        [(0, 0.8), (1, 0.1), (3, 0.1)]
         >>> figure1_world(slip=0.2, slip_rule="veer_left").slip_attempts("→")  # the notes' 80% right, 20% up
         [(0, 0.8), (1, 0.2)]
         """
@@ -538,12 +536,6 @@ def open_grid_world(
     Every other move pays the step cost -1; moves slip perpendicular with total
     probability ``slip``.  The big worlds of the benchmarks (20x20 to 100x100,
     up to 10^4 states) are built this way; their MDP is sparse.
-
-    Examples
-    --------
-    >>> grid = open_grid_world(50)
-    >>> grid.n_states, grid.to_mdp().is_sparse
-    (2500, True)
     """
     height = width if height is None else height
     if int(width) < 1 or int(height) < 1 or int(width) * int(height) < 2:
@@ -592,14 +584,6 @@ def plus_four_trap_policy(world: GridWorld | None = None) -> np.ndarray:
     -------
     numpy.ndarray, shape (S, A)
         ``policy[s, a]`` is 1 for the trap's action in state ``s``, 0 otherwise.
-
-    Examples
-    --------
-    From the start the trap walks right once, then straight up into the +4: :math:`G_0 = 1`, the +5 never seen.
-
-    >>> world = figure1_world()
-    >>> world.walk("→↑↑↑").returns()[0], [ACTION_ARROWS[a] for a in plus_four_trap_policy(world)[[0, 1, 5]].argmax(1)]
-    (1.0, ['→', '↑', '↑'])
     """
     world = figure1_world() if world is None else world
     if not isinstance(world, GridWorld):

@@ -208,3 +208,50 @@ def validated(matrix: sp.csr_array, rewards_data: np.ndarray | None, rewards_sa:
     return dict(matrix=matrix, transition_rewards=np.array(rewards_data, dtype=np.float64),
                 has_transition_rewards=has_transition_rewards, expected_rewards=expected, gamma=gamma,
                 initial=initial, terminal=terminal, state_names=state_names, action_names=action_names)
+
+
+def sparse_form(transition_matrix: Any, transition_rewards: Any, terminal: Any):
+    """``(matrix, rewards_data, terminal)``: the input of ``TabularMDP.from_sparse`` in canonical CSR form.
+
+    ``matrix`` is a float64 CSR copy with sorted indices, no duplicates and no explicit zeros; ``rewards_data``
+    the per-entry rewards aligned with it (None when not given).  Checks the types and shapes; the rules of the
+    numbers are :func:`validated`'s.
+    """
+    if not sp.issparse(transition_matrix):
+        raise TypeError(
+            f"transition_matrix must be a scipy.sparse matrix of shape (S*A, S), got "
+            f"{type(transition_matrix).__name__}; use TabularMDP(transitions, ...) for dense arrays"
+        )
+    terminal = check_terminal_mask(terminal)
+    if terminal.ndim != 1:
+        raise ValueError(f"terminal must have shape (S,), got {terminal.shape}")
+    n_states = terminal.shape[0]
+    shape = transition_matrix.shape
+    if n_states == 0 or shape[1] != n_states or shape[0] % n_states != 0 or shape[0] == 0:
+        raise ValueError(
+            f"transition_matrix must have shape (S*A, S) with S = len(terminal) = {n_states}, got {shape}"
+        )
+    if transition_rewards is None:
+        matrix = sp.csr_array(transition_matrix, dtype=np.float64, copy=True)
+        matrix.sum_duplicates()
+        matrix.sort_indices()
+        matrix.eliminate_zeros()
+        rewards_data = None
+    else:
+        coo = sp.coo_array(transition_matrix)
+        rewards_data = as_float_array("transition_rewards", transition_rewards).ravel()
+        if rewards_data.shape != coo.data.shape:
+            raise ValueError(
+                f"transition_rewards must have one entry per stored entry of transition_matrix "
+                f"({coo.data.shape[0]}), got shape {rewards_data.shape}"
+            )
+        order = np.lexsort((coo.col, coo.row))
+        row, col = coo.row[order].astype(np.int64), coo.col[order].astype(np.int64)
+        if ((np.diff(row) == 0) & (np.diff(col) == 0)).any():
+            raise ValueError("transition_matrix has duplicate entries: merge them before giving transition_rewards")
+        data = np.asarray(coo.data[order], dtype=np.float64)
+        keep = data != 0
+        row, col, data, rewards_data = row[keep], col[keep], data[keep], rewards_data[order][keep]
+        indptr = np.concatenate(([0], np.cumsum(np.bincount(row, minlength=shape[0]))))
+        matrix = sp.csr_array((data, col, indptr), shape=shape)
+    return matrix, rewards_data, terminal

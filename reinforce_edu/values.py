@@ -357,18 +357,8 @@ def bellman_operator(world, values) -> tuple[np.ndarray, np.ndarray]:
     lowest index).  :math:`V^*` is its fixed point, :math:`T V^* = V^*`.  Terminal states get
     value 0 and action 0.
 
-    Parameters
-    ----------
-    world : TabularMDP or GridWorld
-    values : array_like, shape (S,)
-        ``values[s]`` is :math:`V(s)`.
-
-    Returns
-    -------
-    backed_up : ndarray, shape (S,)
-        :math:`T V`.
-    actions : ndarray of int, shape (S,)
-        The greedy actions (0 →, 1 ↑, 2 ←, 3 ↓ in a grid world).
+    ``values`` (S,) is :math:`V`; returns ``backed_up`` (S,), :math:`T V`, and ``actions`` (S,) of int, the
+    greedy actions (0 →, 1 ↑, 2 ←, 3 ↓ in a grid world).
 
     Examples
     --------
@@ -383,10 +373,7 @@ def bellman_operator(world, values) -> tuple[np.ndarray, np.ndarray]:
     (-1.0, 5.0)
     >>> rl.ACTION_ARROWS[actions[world.state_index((3, 0))]]
     '↑'
-
-    :math:`V^*` is a fixed point, and the greedy step reads the optimal arrows off it:
-
-    >>> solved = rl.value_iteration(world)
+    >>> solved = rl.value_iteration(world)  # V* is a fixed point; the greedy step reads the optimal arrows off it
     >>> backed_up, actions = bellman_operator(world, solved.values)
     >>> bool(np.allclose(backed_up, solved.values)), bool(np.array_equal(actions, solved.greedy_actions))
     (True, True)
