@@ -7,35 +7,52 @@ hypothesis or gymnasium).
 
 Everything else is imported from its module, as the book does:
 
-=============================  ===========================================================================
-module                         idea
-=============================  ===========================================================================
-``reinforce_edu.validation``   one rule, one message: the checks every public function uses
-``reinforce_edu.mdp``          the finite MDP as arrays (:class:`TabularMDP`)
-``reinforce_edu.gridworld``    grid worlds as data; the notes' Figure 1 world
-``reinforce_edu.returns``      discounted returns :math:`G_t`, computed backward
-``reinforce_edu.trajectories`` :math:`\tau`: its probability, counting and enumeration
-``reinforce_edu.sampling``     drawing actions and trajectories: the reference loop and the batched rollout
-``reinforce_edu.policies``     tabular policies :math:`\pi(a \mid s)` as arrays
-``reinforce_edu.values``       :math:`V^\pi`, :math:`Q^\pi`, Bellman backups, value iteration
-``reinforce_edu.objective``    :math:`J`, the notes' surrogate :math:`\tilde J` and their gradients, exactly
-``reinforce_edu.monte_carlo``  Monte Carlo estimates of :math:`J` and :math:`\tilde J` with standard errors
-``reinforce_edu.occupancy``    where a policy's episodes go: visits, final states, the variance of :math:`G_0`
-``reinforce_edu.envs``         a Gymnasium environment over a :class:`TabularMDP`
-``reinforce_edu.worlds``       a world by name (grid worlds and Gymnasium's toy-text worlds)
-``reinforce_edu.policy_models`` trainable policies :math:`\pi_\theta` in torch
-``reinforce_edu.loss``         the REINFORCE loss, whose gradient is the policy-gradient estimate
-``reinforce_edu.baselines``    baselines :math:`b`: batch mean, leave-one-out, a learned :math:`V`
-``reinforce_edu.runs``         run records and exact scoring, shared by every trainer
-``reinforce_edu.reinforce``    the notes' training loop, one trajectory per update
-``reinforce_edu.trainer``      the batched trainer
-``reinforce_edu.gradient_variance`` exact mean and variance of gradient estimators
-``reinforce_edu.sequences``    token sequences as an MDP of prefixes (Part III)
-``reinforce_edu.group_estimators`` REINFORCE, RLOO and GRPO on groups of answers
-``reinforce_edu.symbolic``     SymPy: symbolic worlds, exact rational solvers and the book's derivations
-``reinforce_edu.plotting``     the book's figures
-``reinforce_edu.grading``      the exercises' grader
-=============================  ===========================================================================
+=====================================  ======================================================================
+module                                 idea
+=====================================  ======================================================================
+``reinforce_edu.validation``           one rule, one message: the checks every public function uses
+``reinforce_edu.arrays``               numpy or torch: the array plumbing the exact dynamic programmes share
+``reinforce_edu.mdp``                  the finite MDP as arrays (:class:`TabularMDP`), held sparse
+``reinforce_edu.mdp_rules``            the rules an MDP must obey, checked once on its sparse form
+``reinforce_edu.reachability``         where a policy can go: reachable states, loops, proper policies
+``reinforce_edu.operators``            :math:`P` and :math:`P_\pi` as numpy or torch operators
+``reinforce_edu.gridworld``            grid worlds as data; the notes' Figure 1 world and the book's other grids
+``reinforce_edu.returns``              discounted returns :math:`G_t`, computed backward
+``reinforce_edu.trajectories``         :math:`\tau`: its probability, counting, enumeration, padded batches
+``reinforce_edu.sampling``             the one inverse-CDF draw, the reference loop and the batched rollout
+``reinforce_edu.policies``             tabular policies :math:`\pi(a \mid s)` as arrays
+``reinforce_edu.values``               :math:`V^\pi`, :math:`Q^\pi`, the Bellman operators, the one linear solve
+``reinforce_edu.solvers``              :math:`V^*`: policy, modified policy and value iteration
+``reinforce_edu.solver_kernel``        the live-state form of an MDP the solvers iterate on
+``reinforce_edu.objective``            :math:`J`, the notes' surrogate :math:`\tilde J` and their gradients, exactly
+``reinforce_edu.monte_carlo``          Monte Carlo estimates of :math:`J` and :math:`\tilde J` with standard errors
+``reinforce_edu.occupancy``            where a policy's episodes go: visits, final states, the variance of :math:`G_0`
+``reinforce_edu.sequences``            token sequences as an MDP of prefixes (Part III)
+``reinforce_edu.equation_index``       the book's equations and the functions whose docstrings cite them
+``reinforce_edu.envs``                 a Gymnasium environment over a :class:`TabularMDP`
+``reinforce_edu.gymnasium_grid``       Gymnasium's toy-text grids read into a :class:`TabularMDP`
+``reinforce_edu.worlds``               a world by name (grid worlds and Gymnasium's toy-text worlds)
+``reinforce_edu.policy_models``        trainable policies :math:`\pi_\theta` in torch
+``reinforce_edu.loss``                 the REINFORCE loss, whose gradient is the policy-gradient estimate
+``reinforce_edu.baselines``            baselines :math:`b`: batch mean, leave-one-out, a learned :math:`V`
+``reinforce_edu.runs``                 run records and exact scoring, shared by every trainer
+``reinforce_edu.reinforce``            the notes' training loop, one trajectory per update
+``reinforce_edu.trainer``              the batched trainer
+``reinforce_edu.gradient_variance``    exact mean and variance of gradient estimators
+``reinforce_edu.group_estimators``     REINFORCE, RLOO and GRPO on groups of answers
+``reinforce_edu.symbolic``             SymPy: symbolic worlds, exact rational solvers and the book's derivations
+``reinforce_edu.plotting``             the book's figures
+``reinforce_edu.grading``              the exercises' grader
+=====================================  ======================================================================
+
+Examples
+--------
+The notes' walk on their Figure 1 world, its returns, and the optimum:
+
+>>> import reinforce_edu as rl
+>>> world = rl.figure1_world()
+>>> rl.discounted_returns(world.walk("→↑→→").rewards), rl.optimal_return(world)
+([2.0, 3.0, 4.0, 5.0], 2.0)
 """
 
 from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
