@@ -20,12 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from .arrays import is_tensor
 from .validation import check_gamma, check_non_negative_int
-
-
-def _is_tensor(value: Any) -> bool:
-    """True for a torch tensor, recognised without importing torch (``import reinforce_edu`` stays torch-free)."""
-    return hasattr(value, "detach") and hasattr(value, "new_zeros")
 
 
 def discounted_returns(rewards: Any, gamma: float = 1.0):
@@ -53,7 +49,7 @@ def discounted_returns(rewards: Any, gamma: float = 1.0):
     [2.0, 3.0, 4.0, 5.0]
     """
     gamma = check_gamma(gamma)
-    if _is_tensor(rewards):
+    if is_tensor(rewards):
         import torch  # only a tensor input needs torch: import reinforce_edu stays torch-free
 
         if rewards.ndim != 1:
@@ -118,8 +114,8 @@ def discounted_returns_batch(rewards: Any, mask: Any = None, gamma: float = 1.0)
     [[2.0, 3.0, 4.0, 5.0], [4.0, 5.0, 0.0, 0.0]]
     """
     gamma = check_gamma(gamma)
-    is_tensor = _is_tensor(rewards)
-    if is_tensor:
+    tensor = is_tensor(rewards)
+    if tensor:
         import torch  # only a tensor input needs torch: import reinforce_edu stays torch-free
 
         r = rewards
@@ -131,7 +127,7 @@ def discounted_returns_batch(rewards: Any, mask: Any = None, gamma: float = 1.0)
         raise ValueError(f"rewards must have shape (N, T), got {tuple(r.shape)}")
     if tuple(m.shape) != tuple(r.shape):
         raise ValueError(f"mask must have the shape of rewards {tuple(r.shape)}, got {tuple(m.shape)}")
-    m_np = m.cpu().numpy() if is_tensor else m
+    m_np = m.cpu().numpy() if tensor else m
     if m_np.shape[1] > 1:
         gaps = (~m_np[:, :-1]) & m_np[:, 1:]
         if gaps.any():
@@ -140,7 +136,7 @@ def discounted_returns_batch(rewards: Any, mask: Any = None, gamma: float = 1.0)
                 f"mask must be true on a prefix of each row, but episode {i} has a real step at t = {t + 1} "
                 f"after padding at t = {t}"
             )
-    if is_tensor:
+    if tensor:
         r = torch.where(m, r, torch.zeros_like(r))
         columns = []
         running = torch.zeros_like(r[:, 0]) if r.shape[1] else r.new_zeros(r.shape[0])

@@ -50,8 +50,13 @@ The tie-broken policy and :math:`Q^*` are computed on first access to ``result.p
 Every sweep is one matrix-vector product with the state-action by next-state matrix
 (``mdp.transition_matrix``, CSR, restricted to the live states, rows in action-major order, the factor
 :math:`\gamma` folded in; dense when the MDP is dense) and the cached expected rewards ``mdp.expected_rewards``.
-That kernel is built on an MDP's first solve and kept in the MDP's cache of derived forms (the MDP is
-immutable), so that solving one MDP again, by another method, costs only the iterations.
+That kernel (:mod:`reinforce_edu.solver_kernel`) is built on an MDP's first solve and kept by
+``mdp.derived`` (the MDP is immutable), so that solving one MDP again, by another method, costs only the
+iterations.  A sweep is the maximum of :math:`T V` only; the greedy step with its tie-break is
+:func:`reinforce_edu.values.greedy_actions`, applied once to the result (``SolveResult.policy``).  An exact
+policy evaluation is the package's one linear solve, :func:`reinforce_edu.values.solve_policy_system`; the
+sweeps that policy iteration tries first on dense MDPs (and modified policy iteration's partial evaluations)
+are iterations of the policy's own operator, with their error bound, not a second solver.
 """
 
 from __future__ import annotations
