@@ -10,7 +10,6 @@ import scipy.sparse as sp
 import torch
 from helpers import random_mdp, random_policy
 from hypothesis import assume, given, settings
-from hypothesis import strategies as st
 
 from reinforce_edu.gridworld import (
     LEFT,
@@ -392,7 +391,7 @@ def test_the_tie_break_prefers_the_fewest_expected_steps_then_the_lowest_index()
 
 
 @settings(max_examples=60, deadline=None)
-@given(grid_worlds(step_costs=st.sampled_from([-1.0, -0.5, 0.0])))
+@given(grid_worlds())
 def test_greedy_policy_of_q_star_is_the_solvers_policy_on_every_drawn_grid(world):
     """Issue 20: ``greedy_policy(value_iteration(w).action_values, w) == value_iteration(w).policy``."""
     try:
