@@ -9,10 +9,16 @@ dropped, every other tag is stripped, entities are decoded and each line is whit
 dropped.  Then the two texts of each page are diffed (``difflib.unified_diff``); a page in only one build is
 reported as added or removed.
 
-``--ignore-timings`` also prints which differing lines are only timings: a line whose differences from its
-partner are all numbers next to a time unit (``12.3 s``, ``45 ms``, ``0:01:02``, ``1.2 s``) or the execution
-report's "Last executed" / "Run time" cells.  The exit status is 1 when any other line differs, 0 otherwise, so
-the script can stand in a check.  It uses the standard library only.
+``--ignore-timings`` sorts the differing lines into three kinds and counts each:
+
+* *timings*: the line and its partner differ only in numbers with a unit of time (``12.3 s``, ``45 ms``,
+  ``0:01:02``);
+* *numbers only*: they differ only in numbers (no word changed), e.g. a table cell of seconds or a speed-up
+  ratio, which the text around them says are timings; listed for a reader to confirm;
+* *text*: anything else (a line added, removed, or with words changed).
+
+The exit status is 0 when every difference is a timing, 2 when numbers-only lines remain (to be confirmed), and 1
+when a text line differs, so the script can stand in a check.  It uses the standard library only.
 """
 
 from __future__ import annotations
@@ -27,6 +33,9 @@ from pathlib import Path
 
 #: Folders and pages of a Sphinx build that are not pages a reader reads.
 SKIPPED = ("_static", "_sources", "_images", "genindex.html", "search.html", "searchindex.js", "objects.inv")
+
+#: A number as a page prints it: 1,234.5, -0.25, 1e-6, 12%.
+NUMBER = re.compile(r"[-+−]?\d[\d,]*(?:\.\d+)?(?:e[-+]?\d+)?%?")
 
 #: A time: a number with a unit of time, or h:mm:ss.
 TIME = re.compile(
@@ -81,57 +90,64 @@ def pages(root: Path) -> dict[str, Path]:
     return found
 
 
-def only_timings(removed: str, added: str) -> bool:
-    """True when two lines differ only in times (numbers with a time unit, or h:mm:ss)."""
-    if removed == added:
-        return True
-    return TIME.sub("<time>", removed) == TIME.sub("<time>", added)
+def kind_of_change(removed: str, added: str) -> str:
+    """``"timing"``, ``"numbers only"`` or ``"text"``: how a line and its partner differ."""
+    if TIME.sub("<time>", removed) == TIME.sub("<time>", added):
+        return "timing"
+    if NUMBER.sub("<number>", removed) == NUMBER.sub("<number>", added):
+        return "numbers only"
+    return "text"
 
 
-def compare(before: Path, after: Path, ignore_timings: bool) -> int:
-    """Print the diff of every page; return the number of differing lines that are not timings."""
+def compare(before: Path, after: Path) -> dict[str, list[str]]:
+    """Print the diff of every page; return the differing lines by kind (``"timing"``, ``"numbers only"``,
+    ``"text"``), each as ``page: before -> after``."""
     old, new = pages(before), pages(after)
-    substantive = 0
+    kinds: dict[str, list[str]] = {"timing": [], "numbers only": [], "text": []}
     for name in sorted(set(old) | set(new)):
-        if name not in new:
-            print(f"=== removed page: {name}")
-            substantive += 1
-            continue
-        if name not in old:
-            print(f"=== added page: {name}")
-            substantive += 1
+        if name not in new or name not in old:
+            print(f"=== {'removed' if name not in new else 'added'} page: {name}")
+            kinds["text"].append(f"{name}: the whole page")
             continue
         a, b = page_text(old[name]), page_text(new[name])
         if a == b:
             continue
-        diff = list(difflib.unified_diff(a, b, f"before/{name}", f"after/{name}", n=1, lineterm=""))
-        print("\n".join(diff))
+        print("\n".join(difflib.unified_diff(a, b, f"before/{name}", f"after/{name}", n=1, lineterm="")))
         matcher = difflib.SequenceMatcher(a=a, b=b, autojunk=False)
         for op, i1, i2, j1, j2 in matcher.get_opcodes():
+            removed, added = a[i1:i2], b[j1:j2]
             if op == "equal":
                 continue
-            removed, added = a[i1:i2], b[j1:j2]
-            if ignore_timings and op == "replace" and len(removed) == len(added):
-                substantive += sum(not only_timings(r, s) for r, s in zip(removed, added))
+            if op == "replace" and len(removed) == len(added):
+                for r, s in zip(removed, added):
+                    kinds[kind_of_change(r, s)].append(f"{name}: {r!r} -> {s!r}")
             else:
-                substantive += max(len(removed), len(added))
-    return substantive
+                kinds["text"].extend(f"{name}: {'-' if line in removed else '+'} {line!r}" for line in removed + added)
+    return kinds
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("before", type=Path, help="the first build's html folder")
     parser.add_argument("after", type=Path, help="the second build's html folder")
-    parser.add_argument("--ignore-timings", action="store_true", help="count differences that are only timings "
-                        "apart, and exit 0 when nothing else differs")
+    parser.add_argument("--ignore-timings", action="store_true", help="sort the differences into timings, numbers "
+                        "only and text; exit 0 when all are timings, 2 when numbers-only lines remain, 1 on text")
     args = parser.parse_args(argv)
     for folder in (args.before, args.after):
         if not folder.is_dir():
             parser.error(f"{folder} is not a folder")
-    substantive = compare(args.before, args.after, args.ignore_timings)
-    what = "lines that differ in more than timings" if args.ignore_timings else "differing lines"
-    print(f"--- {len(pages(args.before))} pages before, {len(pages(args.after))} after; {substantive} {what}")
-    return 1 if substantive else 0
+    kinds = compare(args.before, args.after)
+    print(f"--- {len(pages(args.before))} pages before, {len(pages(args.after))} after")
+    if not args.ignore_timings:
+        total = sum(len(lines) for lines in kinds.values())
+        print(f"--- {total} differing lines")
+        return 1 if total else 0
+    for kind, lines in kinds.items():
+        print(f"--- {len(lines)} differing lines of kind {kind!r}")
+        if kind != "timing":
+            for line in lines:
+                print(f"    {line}")
+    return 1 if kinds["text"] else 2 if kinds["numbers only"] else 0
 
 
 if __name__ == "__main__":
