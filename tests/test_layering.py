@@ -32,8 +32,10 @@ LAYERS: dict[str, int] = {
     "validation": 0,
     "extras": 0,  # require(module, extra): the optional parts and their pip commands
     "arrays": 0,  # numpy or torch, duck-typed: imports nothing of ours
+    "equation_index": 0,  # the book's equations and the docstrings that cite them, read with ast
     "reachability": 1,  # graph searches on an MDP's support, duck-typed on the MDP (mdp re-exports three)
     "mdp": 1,
+    "mdp_rules": 1,  # the one validator of an MDP, on its CSR form
     "operators": 1,  # P and P_pi as numpy or torch operators
     "returns": 1,
     "sequences": 1,
@@ -50,6 +52,7 @@ LAYERS: dict[str, int] = {
     "worlds": 2,
     "monte_carlo": 2,
     "occupancy": 2,
+    "solver_kernel": 2,  # the live-state form the solvers iterate on
     "solvers": 2,
     # 3. estimators, losses, trainers, derivations
     "baselines": 3,
