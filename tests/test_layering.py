@@ -17,6 +17,7 @@ inside a function without a reason.  ``python tests/test_layering.py`` prints th
 from __future__ import annotations
 
 import ast
+import functools
 import subprocess
 import sys
 from pathlib import Path
@@ -29,7 +30,13 @@ PACKAGE = Path(__file__).resolve().parent.parent / "reinforce_edu"
 LAYERS: dict[str, int] = {
     # 1. data model
     "validation": 0,
+    "extras": 0,  # require(module, extra): the optional parts and their pip commands
+    "arrays": 0,  # numpy or torch, duck-typed: imports nothing of ours
+    "equation_index": 0,  # the book's equations and the docstrings that cite them, read with ast
+    "reachability": 1,  # graph searches on an MDP's support, duck-typed on the MDP (mdp re-exports three)
     "mdp": 1,
+    "mdp_rules": 1,  # the one validator of an MDP, on its CSR form
+    "operators": 1,  # P and P_pi as numpy or torch operators
     "returns": 1,
     "sequences": 1,
     # 2. exact solvers, enumeration, sampling
@@ -45,10 +52,13 @@ LAYERS: dict[str, int] = {
     "worlds": 2,
     "monte_carlo": 2,
     "occupancy": 2,
+    "solver_kernel": 2,  # the live-state form the solvers iterate on
     "solvers": 2,
     # 3. estimators, losses, trainers, derivations
     "baselines": 3,
     "loss": 3,
+    "records": 3,  # torch-free run records (the plotting reads them; greedy_path is read from policy_models on use)
+    "scoring": 2,  # exact scores of a policy table
     "runs": 3,
     "policy_models": 3,
     "trainer": 3,
@@ -68,10 +78,12 @@ LAYERS: dict[str, int] = {
     "__main__": 4,
 }
 
-#: Third-party modules that may be imported inside a function (an optional dependency, or a heavy one that a
-#: torch-free or matplotlib-free path must not pay for); each such import carries a comment saying why.
+#: Third-party modules that may be imported inside a function (an optional dependency, an extra of pyproject.toml:
+#: reinforce_edu/extras.py, or a heavy one that a torch-free or matplotlib-free path must not pay for); each such
+#: import carries a comment saying why.
 OPTIONAL_IMPORTS = {
     "gymnasium", "torch", "matplotlib", "tqdm", "trl", "transformers", "tokenizers", "datasets", "IPython", "numba",
+    "sympy", "hypothesis",
 }
 #: Standard-library modules that exist on POSIX only (the grader's sandbox imports them where it needs them).
 POSIX_ONLY = {"fcntl", "resource", "ctypes"}  # ctypes: prctl, a Linux call
@@ -88,8 +100,14 @@ def module_name(path: Path) -> str:
     return ".".join(parts)
 
 
+@functools.lru_cache(maxsize=None)
+def _modules() -> tuple[tuple[str, Path], ...]:
+    return tuple((module_name(path), path) for path in sorted(PACKAGE.rglob("*.py")) if module_name(path))
+
+
 def modules() -> dict[str, Path]:
-    return {module_name(path): path for path in sorted(PACKAGE.rglob("*.py")) if module_name(path)}
+    """Every module of the package by name (read once per test session)."""
+    return dict(_modules())
 
 
 def _resolve(current: str, is_package: bool, node: ast.ImportFrom) -> list[str]:
@@ -110,6 +128,7 @@ def _resolve(current: str, is_package: bool, node: ast.ImportFrom) -> list[str]:
     return [t for t in targets if t != current]
 
 
+@functools.lru_cache(maxsize=None)
 def imports_of(name: str, path: Path) -> list[tuple[str, ast.stmt, bool]]:
     """``(target, node, at_top)`` for every import in a module; ``target`` is a package module or a
     third-party top-level name; ``at_top`` is False for an import inside a function or class body."""
@@ -262,12 +281,19 @@ def test_the_layering_test_sees_a_circle_and_an_upward_arrow():
     assert layer("trainer") > layer("values")
 
 
+@functools.lru_cache(maxsize=None)
+def _loaded_by_import() -> frozenset[str]:
+    """The top-level modules in ``sys.modules`` after ``import reinforce_edu`` in a fresh interpreter."""
+    code = "import sys, reinforce_edu; print(' '.join(sorted({name.split('.')[0] for name in sys.modules})))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return frozenset(out.split())
+
+
 @pytest.mark.parametrize("heavy", HEAVY_MODULES)
 def test_import_is_light(heavy):
     """``import reinforce_edu`` loads the exact core only (none of the HEAVY_MODULES: torch, numba, ...)."""
-    code = f"import sys, reinforce_edu; print({heavy!r} in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
-    assert out == "False", f"import reinforce_edu imported {heavy}"
+    assert "numpy" in _loaded_by_import()  # the fresh interpreter did import the package
+    assert heavy not in _loaded_by_import(), f"import reinforce_edu imported {heavy}"
 
 
 def test_top_level_names_exist_and_are_exactly_all():
