@@ -13,6 +13,11 @@ Every command of the table, ``python -c pass`` included, runs the same way, so t
 
     .venv/bin/python benchmarks/bench_grade.py                      # ex07 and ex12, 7 runs each
     .venv/bin/python benchmarks/bench_grade.py --all --repeats 5    # all seventeen
+    .venv/bin/python benchmarks/bench_grade.py --before /tmp/old    # and an older tree's grader, interleaved
+
+``--before PATH`` also times the grader of another tree of the repository (for example ``git archive 7dbce14
+reinforce_edu tests/solutions | tar -x -C /tmp/old``), run from the same interpreter with ``PYTHONPATH=PATH`` on
+its own solutions, in the same interleaved rounds.
 """
 
 from __future__ import annotations
@@ -58,16 +63,19 @@ def student_wrapper(user: str) -> tuple[list[str], str]:
     return ["unshare", "--mount", "--propagation", "private", "sh", "-c", script, "sh"], how
 
 
-def commands(exercises: list[str], wrapper: list[str]) -> dict[str, list[str]]:
+def commands(exercises: list[str], wrapper: list[str], before: Path | None = None) -> dict[str, list[str]]:
     python = sys.executable
-    out = {"python -c pass": [python, "-c", "pass"]}
+    out = {"python -c pass": wrapper + [python, "-c", "pass"]}
     script = Path(python).with_name("reinforce-edu")
-    for exercise in exercises:
-        path = str(next(SOLUTIONS.glob(f"{exercise}_*.py")))
-        out[f"python -m reinforce_edu.grading {exercise}"] = [python, "-m", "reinforce_edu.grading", path]
-        if script.exists():
-            out[f"reinforce-edu grade {exercise}"] = [str(script), "grade", path]
-    return {name: wrapper + command for name, command in out.items()}
+    for tree, label in ((before, "before: "), (ROOT, "")) if before is not None else ((ROOT, ""),):
+        prefix = ["env", f"PYTHONPATH={tree}"] if tree != ROOT else []
+        for exercise in exercises:
+            path = str(next((tree / "tests" / "solutions").glob(f"{exercise}_*.py")))
+            out[f"{label}python -m reinforce_edu.grading {exercise}"] = wrapper + prefix + [
+                python, "-m", "reinforce_edu.grading", path]
+            if script.exists():
+                out[f"{label}reinforce-edu grade {exercise}"] = wrapper + prefix + [str(script), "grade", path]
+    return out
 
 
 def measure(runs: dict[str, list[str]], repeats: int) -> dict[str, list[float]]:
@@ -89,6 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--all", action="store_true", help="all seventeen exercises")
     parser.add_argument("--repeats", type=int, default=7, help="runs of each command (default 7)")
     parser.add_argument("--as-user", default="nobody", help="the account the commands run as when root")
+    parser.add_argument("--before", metavar="PATH", type=Path, help="also time the grader of this older tree")
     parser.add_argument("--json", metavar="PATH", help="also write every time to a JSON file")
     options = parser.parse_args(argv)
     exercises = [f"ex{n:02d}" for n in range(1, 18)] if options.all else options.exercises
@@ -97,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"{wrapper[0]} is not installed (util-linux)")
     before = os.getloadavg()
     started = time.monotonic()
-    times = measure(commands(exercises, wrapper), options.repeats)
+    times = measure(commands(exercises, wrapper, options.before), options.repeats)
     after = os.getloadavg()
     floor = statistics.median(times["python -c pass"])
     print(f"{options.repeats} interleaved runs of each command, {how}; load average (1, 5, 15 min) "
@@ -108,7 +117,8 @@ def main(argv: list[str] | None = None) -> int:
     for name, values in times.items():
         median = statistics.median(values)
         print(f"| `{name}` | {median:.3f} | {min(values):.3f} | {max(values):.3f} | {median - floor:+.3f} |")
-    gradings = {name: statistics.median(v) for name, v in times.items() if name != "python -c pass"}
+    gradings = {name: statistics.median(v) for name, v in times.items()
+                if name != "python -c pass" and not name.startswith("before")}
     slowest = max(gradings, key=gradings.get)
     print(f"slowest grading: {slowest}, {gradings[slowest]:.3f} s (target {TARGET:g} s: "
           f"{'met' if gradings[slowest] <= TARGET else 'not met'})")

@@ -12,10 +12,8 @@ def value_iteration(mdp, tol=1e-10):
                 continue
             best = -np.inf
             for a in range(mdp.n_actions):
-                q = 0.0
-                for s_next in range(mdp.n_states):
-                    p = mdp.transitions[s, a, s_next]
-                    q += p * (mdp.rewards[s, a, s_next] + mdp.gamma * values[s_next])
+                # sum over s' of P(s'|s,a) [R(s,a,s') + gamma V(s')]: one dot product
+                q = mdp.transitions[s, a] @ (mdp.rewards[s, a] + mdp.gamma * values)
                 best = max(best, q)
             new[s] = best
         change = np.max(np.abs(new - values))

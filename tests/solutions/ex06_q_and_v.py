@@ -8,10 +8,8 @@ def q_from_v(mdp, values):
     for s in range(mdp.n_states):
         if mdp.terminal[s]:
             continue  # terminal rows stay 0
-        for a in range(mdp.n_actions):
-            for s_next in range(mdp.n_states):
-                p = mdp.transitions[s, a, s_next]
-                action_values[s, a] += p * (mdp.rewards[s, a, s_next] + mdp.gamma * values[s_next])
+        for a in range(mdp.n_actions):  # sum over s' of P(s'|s,a) [R(s,a,s') + gamma V(s')]
+            action_values[s, a] = mdp.transitions[s, a] @ (mdp.rewards[s, a] + mdp.gamma * values)
     return action_values
 
 

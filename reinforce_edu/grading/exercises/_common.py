@@ -22,19 +22,21 @@ FIGURE1_VALUES = [2.0, 3.0, 4.0, 5.0, 3.0, 4.0, 5.0, 0.0, 3.0, 4.0, 4.0, 5.0, 0.
 NOTES_LOG_PROBS = [math.log(0.4), math.log(0.3), math.log(0.5), math.log(0.7)]
 #: An episode of 1,500 steps: deeper than Python's recursion limit, and gamma^t underflows for gamma <= 0.6.
 LONG_REWARDS = [-1.0] * 1499 + [5.0]
+#: Generated cases per check of the exercises whose cases are worlds (each is built into an MDP: the cost of a case).
+WORLD_COUNT = 12
 #: Finite numbers that padded entries may hold ("arbitrary numbers: ignore them").
 PADDING = (0.0, 7.5, -2.0, 1e300, -1e300)
 
 
 def contract(function: FunctionSpec, chapter, generator=None, examples: tuple = (), name: str = "contract",
-             hidden: bool = False) -> Check:
+             hidden: bool = False, count: int = 20) -> Check:
     """The check of the whole contract: the right numbers, of the documented type, every argument left unchanged."""
     documented = function.returns.documented()
     return Check(name, f"{function.name} returns what the task says, of the documented type, and leaves its "
                  "arguments unchanged", 1, function,
                  f"{function.name} returns {documented} (the shape the task states), and never changes the arrays or "
                  "lists it is given (the caller still needs them).", chapter, examples=examples, generator=generator,
-                 contract=True, hidden=hidden)
+                 contract=True, hidden=hidden, count=count)
 
 
 def with_options(generator, **options):

@@ -10,7 +10,7 @@ from ..domains import FIGURE1, SLIPS, any_world, grid_spec, tabular_spec, trajec
 from ..outputs import Number, Returns
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import contract
+from ._common import WORLD_COUNT, contract
 
 
 def _product(mdp, policy, trajectory, *, start=True, moves=True, steps=None, floor=0.0):
@@ -56,6 +56,9 @@ _NOTES_POLICY[5] = [0.5, 0.2, 0.2, 0.1]     # pi(→ | (1,1)) = 0.5
 _NOTES_POLICY[6] = [0.7, 0.1, 0.1, 0.1]     # pi(→ | (2,1)) = 0.7
 _NOTES_PATH = {"states": [0, 1, 5, 6, 7], "actions": [0, 1, 0, 0]}
 _RARE = [[1, 999, 0, 0]] + [[1, 1, 1, 1]] * 15  # pi(→ | (0,0)) = 0.001
+#: Two states, the start either with probability 1/2; action 0 moves 0 -> 1 (terminal), action 1 stays.
+_HALF_START = {"kind": "tabular", "transitions": [[[0, 1], [1, 0]], [[0, 1], [0, 1]]],
+               "rewards": [[[0, 0], [0, 0]]] * 2, "initial": [1, 1], "terminal": [False, True], "gamma": 1.0}
 
 
 def _deterministic_moves(d):
@@ -84,21 +87,24 @@ EX03 = Exercise(
               examples=({"world": FIGURE1, "policy": _NOTES_POLICY, **_NOTES_PATH},
                         {"world": FIGURE1, "policy": [[1, 1, 1, 1]] * 16, **_NOTES_PATH})),
         Check("deterministic_worlds", "random trajectories of deterministic grid worlds", 3, TRAJECTORY_PROBABILITY,
-              _P_TAU, CH[10], generator=lambda d: trajectory_case(d, grid_spec(d))),
+              _P_TAU, CH[10], generator=lambda d: trajectory_case(d, grid_spec(d)), count=WORLD_COUNT),
         Check("slippery_worlds", "random trajectories of slippery grid worlds (P(s'|s,a) < 1)", 3,
               TRAJECTORY_PROBABILITY, _P_TAU + " With slip, P(s_{t+1} | s_t, a_t) is not 1.", CH[10],
-              generator=lambda d: trajectory_case(d, grid_spec(d, slip=SLIPS))),
+              generator=lambda d: trajectory_case(d, grid_spec(d, slip=SLIPS)), count=WORLD_COUNT),
         Check("start_distribution", "MDPs with a random start distribution rho_0", 1, TRAJECTORY_PROBABILITY,
-              _P_TAU + " The first factor is rho_0(s_0).", CH[10], generator=_deterministic_moves),
+              _P_TAU + " The first factor is rho_0(s_0).", CH[10], generator=_deterministic_moves,
+              examples=({"world": _HALF_START, "policy": [[1, 1], [1, 1]], "states": [0, 1], "actions": [0]},),
+              count=WORLD_COUNT),
         Check("impossible_trajectories", "trajectories with a step of probability 0", 1, TRAJECTORY_PROBABILITY,
               "An impossible step or start makes P(tau) = 0.", CH[10], hidden=True,
-              generator=lambda d: trajectory_case(d, grid_spec(d, slip=SLIPS), possible=False)),
+              generator=lambda d: trajectory_case(d, grid_spec(d, slip=SLIPS), possible=False), count=WORLD_COUNT),
         Check("domain", "the whole domain: grids, random MDPs and Figure 1, empty and long trajectories, "
               "probabilities of 0 and of 0.001", 2, TRAJECTORY_PROBABILITY, _P_TAU, CH[10],
               examples=({"world": FIGURE1, "policy": _RARE, "states": [0, 1, 5, 6, 7], "actions": [0, 1, 0, 0]},
                         {"world": FIGURE1, "policy": _RARE, "states": [0], "actions": []},
                         {"world": FIGURE1, "policy": _RARE, "states": [0, 0], "actions": [2]}),
-              generator=_anything, count=30),
-        contract(TRAJECTORY_PROBABILITY, CH[10], generator=lambda d: trajectory_case(d, any_world(d))),
+              generator=_anything, count=2 * WORLD_COUNT),
+        contract(TRAJECTORY_PROBABILITY, CH[10], count=WORLD_COUNT,
+                 generator=lambda d: trajectory_case(d, any_world(d))),
     ),
 )

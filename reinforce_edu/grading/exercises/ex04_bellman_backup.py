@@ -10,7 +10,7 @@ from ..domains import DISCOUNTS, SLIPS, any_world, build_world, grid_spec, tabul
 from ..outputs import Number, Returns
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import FIGURE1_VALUES, contract
+from ._common import FIGURE1_VALUES, WORLD_COUNT, contract
 
 
 def _backup(mdp, values, state, action, *, next_value="expected", reward="expected", gamma=True):
@@ -66,18 +66,21 @@ EX04 = Exercise(
               CH[5], examples=({"world": _VEER, "values": FIGURE1_VALUES, "state": 5, "action": 0},
                                {"world": _VEER, "values": FIGURE1_VALUES, "state": 10, "action": 1})),
         Check("deterministic", "deterministic grid worlds, gamma = 1", 2, BELLMAN_BACKUP,
-              "In a deterministic world the sum has one term: R(s, a, s'_a) + gamma V(s'_a).", CH[5], generator=_cases),
+              "In a deterministic world the sum has one term: R(s, a, s'_a) + gamma V(s'_a).", CH[5], generator=_cases,
+              count=WORLD_COUNT),
         Check("slippery", "slippery grid worlds, gamma = 1", 3, BELLMAN_BACKUP, _BACKUP, CH[5],
-              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, slip=SLIPS))),
+              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, slip=SLIPS)), count=WORLD_COUNT),
         Check("discounted", "deterministic grid worlds, gamma < 1", 2, BELLMAN_BACKUP, _BACKUP, CH[5],
-              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, gammas=DISCOUNTS))),
+              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, gammas=DISCOUNTS)), count=WORLD_COUNT),
         Check("next_state_rewards", "random MDPs whose reward depends on s'", 1, BELLMAN_BACKUP, _BACKUP, CH[5],
-              hidden=True, generator=lambda d: _cases(d, world=lambda d: tabular_spec(d, gammas=(1.0, 0.9)))),
+              hidden=True, generator=lambda d: _cases(d, world=lambda d: tabular_spec(d, gammas=(1.0, 0.9))),
+              count=WORLD_COUNT),
         Check("domain", "the whole domain: grids, random MDPs and Figure 1, gamma = 0 and 1, next states of "
               "probability 0 and of 0.001, values up to 1e6", 2, BELLMAN_BACKUP, _BACKUP, CH[5],
               examples=({"world": {**_VEER, "gamma": 0.0}, "values": FIGURE1_VALUES, "state": 5, "action": 0},),
-              generator=lambda d: _cases(d, big=True, world=lambda d: d.choice((any_world, _rare))(d)), count=30),
-        contract(BELLMAN_BACKUP, CH[5], generator=lambda d: _cases(d, world=any_world)),
+              generator=lambda d: _cases(d, big=True, world=lambda d: d.choice((any_world, _rare))(d)),
+              count=2 * WORLD_COUNT),
+        contract(BELLMAN_BACKUP, CH[5], count=WORLD_COUNT, generator=lambda d: _cases(d, world=any_world)),
     ),
 )
 

@@ -12,7 +12,7 @@ from ..domains import DISCOUNTS, FIGURE1, SLIPS, grid_spec, tabular_spec
 from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import contract, most_likely_mdp
+from ._common import WORLD_COUNT, contract, most_likely_mdp
 
 
 def sweeps(mdp, tol=1e-10, *, next_value=True, limit=1_000_000):
@@ -74,16 +74,19 @@ EX05 = Exercise(
               "On the Figure 1 world V*((0,0)) = 2: three steps of -1, then +5.", CH[4],
               examples=({"world": FIGURE1},)),
         Check("deterministic", "deterministic grid worlds, gamma = 1", 2, VALUE_ITERATION, _VI, CH[4],
-              generator=lambda d: {"world": grid_spec(d)}),
+              generator=lambda d: {"world": grid_spec(d)}, count=WORLD_COUNT),
         Check("discounted", "deterministic grid worlds, gamma < 1", 2, VALUE_ITERATION, _VI, CH[4],
-              generator=lambda d: {"world": grid_spec(d, gammas=DISCOUNTS)}),
+              generator=lambda d: {"world": grid_spec(d, gammas=DISCOUNTS)}, count=WORLD_COUNT),
         Check("slippery", "slippery grid worlds, gamma = 1", 2, VALUE_ITERATION, _VI, CH[5],
-              generator=lambda d: {"world": grid_spec(d, slip=SLIPS, max_side=2)}),
+              generator=lambda d: {"world": grid_spec(d, slip=SLIPS, max_side=2)}, count=WORLD_COUNT),
         Check("random_mdps", "random MDPs that always terminate", 2, VALUE_ITERATION, _VI, CH[4], hidden=True,
-              generator=lambda d: {"world": tabular_spec(d, max_states=4, gammas=(1.0, 0.9), acyclic=True)}),
+              generator=lambda d: {"world": tabular_spec(d, max_states=4, gammas=(1.0, 0.9), acyclic=True)},
+              count=WORLD_COUNT),
         Check("domain", "the whole domain: grids, random MDPs and Figure 1, gamma = 0 and 1, gamma = 0.99 "
               "(thousands of sweeps)", 2, VALUE_ITERATION, _VI, CH[4],
-              examples=({"world": {**_RING, "gamma": 0.99}}, {"world": {**FIGURE1, "gamma": 0.0}}), generator=_worlds),
-        contract(VALUE_ITERATION, CH[4], generator=lambda d: {"world": grid_spec(d, gammas=DISCOUNTS)}),
+              examples=({"world": {**_RING, "gamma": 0.99}}, {"world": {**FIGURE1, "gamma": 0.0}}), generator=_worlds,
+              count=WORLD_COUNT),
+        contract(VALUE_ITERATION, CH[4], count=WORLD_COUNT,
+                 generator=lambda d: {"world": grid_spec(d, gammas=DISCOUNTS)}),
     ),
 )

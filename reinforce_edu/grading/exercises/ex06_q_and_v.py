@@ -10,7 +10,7 @@ from ..domains import DISCOUNTS, FIGURE1, SLIPS, any_world, build_world, grid_sp
 from ..outputs import Matrix, Returns, Vector
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import FIGURE1_VALUES, contract
+from ._common import FIGURE1_VALUES, WORLD_COUNT, contract
 
 
 def _q(mdp, values, *, gamma=True, reward=True, next_value=True, terminal_rows=True):
@@ -79,27 +79,29 @@ EX06 = Exercise(
               "From (0,0), → leads to (1,0) with V* = 3, so Q*((0,0), →) = -1 + 3 = 2.", CH[6],
               examples=({"world": FIGURE1, "values": FIGURE1_VALUES},)),
         Check("q_deterministic", "q_from_v on deterministic grid worlds, gamma = 1", 2, Q_FROM_V, _QV, CH[6],
-              generator=_q_cases),
+              generator=_q_cases, count=WORLD_COUNT),
         Check("q_discounted", "q_from_v with gamma < 1", 2, Q_FROM_V, _QV, CH[6],
-              generator=lambda d: _q_cases(d, world=lambda d: grid_spec(d, gammas=DISCOUNTS))),
+              generator=lambda d: _q_cases(d, world=lambda d: grid_spec(d, gammas=DISCOUNTS)), count=WORLD_COUNT),
         Check("q_slippery", "q_from_v on slippery grid worlds", 2, Q_FROM_V, _QV, CH[6],
-              generator=lambda d: _q_cases(d, world=lambda d: grid_spec(d, slip=SLIPS))),
-        Check("v_from_q", "v_from_q for random policies", 2, V_FROM_Q, _V, CH[6], generator=_v_cases),
+              generator=lambda d: _q_cases(d, world=lambda d: grid_spec(d, slip=SLIPS)), count=WORLD_COUNT),
+        Check("v_from_q", "v_from_q for random policies", 2, V_FROM_Q, _V, CH[6], generator=_v_cases,
+              count=WORLD_COUNT),
         Check("q_random_mdps", "q_from_v on random MDPs with rewards depending on s'", 1, Q_FROM_V, _QV, CH[6],
-              hidden=True, generator=lambda d: _q_cases(d, world=lambda d: tabular_spec(d, gammas=(1.0, 0.9)))),
+              hidden=True, generator=lambda d: _q_cases(d, world=lambda d: tabular_spec(d, gammas=(1.0, 0.9))),
+              count=WORLD_COUNT),
         Check("q_domain", "q_from_v on the whole domain: grids, random MDPs and Figure 1, gamma = 0 and 1, values that "
               "are not 0 at terminal states", 2, Q_FROM_V, _QV, CH[6],
               examples=({"world": FIGURE1, "values": _TERMINAL_VALUES},
                         {"world": {**FIGURE1, "gamma": 0.0}, "values": FIGURE1_VALUES}),
               generator=lambda d: _q_cases(d, world=lambda d: any_world(d, gammas=(0.0, 1.0, 0.9)),
-                                           terminal_values=True)),
+                                           terminal_values=True), count=WORLD_COUNT),
         Check("v_domain", "v_from_q on the whole domain: one state or one action, actions of probability 0 and of "
               "0.001, values that cancel", 1, V_FROM_Q, _V, CH[6],
               examples=({"policy": [[1]], "action_values": [[-2.5]]},
                         {"policy": [[1, 9]], "action_values": [[9e6, -1e6]]}),
-              generator=lambda d: _v_cases(d, weights=(0, 1, 999))),
-        contract(Q_FROM_V, CH[6], name="q_contract",
+              generator=lambda d: _v_cases(d, weights=(0, 1, 999)), count=WORLD_COUNT),
+        contract(Q_FROM_V, CH[6], count=WORLD_COUNT, name="q_contract",
                  generator=lambda d: _q_cases(d, world=any_world, terminal_values=True)),
-        contract(V_FROM_Q, CH[6], name="v_contract", generator=_v_cases),
+        contract(V_FROM_Q, CH[6], count=WORLD_COUNT, name="v_contract", generator=_v_cases),
     ),
 )

@@ -11,7 +11,7 @@ from ..domains import DISCOUNTS, FIGURE1, SLIPS, any_world, build_world, grid_sp
 from ..outputs import Number, Returns
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import contract, most_likely_mdp
+from ._common import WORLD_COUNT, contract, most_likely_mdp
 
 
 def exact_expected_return(mdp, policy, horizon):
@@ -83,19 +83,22 @@ EX09 = Exercise(
               "Following →↑→→ the episode ends after 4 actions with G_0 = 2; cut at horizon 3 it has G_0 = -3.", CH[10],
               examples=tuple({"world": FIGURE1, "policy": _SHORTEST, "horizon": h} for h in (4, 3, 6))),
         Check("deterministic", "deterministic grid worlds, gamma = 1", 2, EXACT_RETURN, _EXACT, CH[10],
-              generator=_cases),
+              generator=_cases, count=WORLD_COUNT),
         Check("discounted", "deterministic grid worlds, gamma < 1", 2, EXACT_RETURN, _EXACT, CH[10],
-              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, gammas=DISCOUNTS))),
+              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, gammas=DISCOUNTS)), count=WORLD_COUNT),
         Check("slippery", "slippery grid worlds, gamma = 1", 2, EXACT_RETURN, _EXACT, CH[10],
-              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, slip=SLIPS), horizons=(1, 3))),
+              generator=lambda d: _cases(d, world=lambda d: grid_spec(d, slip=SLIPS), horizons=(1, 3)),
+              count=WORLD_COUNT),
         Check("random_mdps", "random MDPs, gamma = 1 or 0.9", 2, EXACT_RETURN, _EXACT, CH[10], hidden=True,
-              generator=lambda d: _cases(d, world=lambda d: tabular_spec(d, gammas=(1.0, 0.9)), horizons=(1, 3))),
+              generator=lambda d: _cases(d, world=lambda d: tabular_spec(d, gammas=(1.0, 0.9)), horizons=(1, 3)),
+              count=WORLD_COUNT),
         Check("domain", "the whole domain: grids, random MDPs and Figure 1, gamma = 0 and 1, horizon 0, 1 and 15, "
               "actions of probability 0.001", 2, EXACT_RETURN, _EXACT, CH[10],
               examples=({"world": FIGURE1, "policy": _RARE, "horizon": 6}, {"world": FIGURE1, "policy": _RARE,
                                                                              "horizon": 0},
                         {"world": _CORRIDOR, "policy": [[1, 0, 0, 0]] * 12, "horizon": 15}),
-              generator=_anything, count=30),
-        contract(EXACT_RETURN, CH[10], generator=lambda d: _cases(d, world=any_world, horizons=(1, 3))),
+              generator=_anything, count=2 * WORLD_COUNT),
+        contract(EXACT_RETURN, CH[10], count=WORLD_COUNT,
+                 generator=lambda d: _cases(d, world=any_world, horizons=(1, 3))),
     ),
 )
