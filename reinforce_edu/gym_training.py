@@ -2,7 +2,7 @@ r"""Training on Gymnasium's toy-text environments, through the plain Gymnasium A
 
 Gymnasium's FrozenLake and CliffWalking publish their dynamics as a table,
 ``env.unwrapped.P[s][a] = [(probability, next_state, reward, terminated), ...]``.
-:meth:`TabularMDP.from_gymnasium <reinforce_edu.mdp.TabularMDP.from_gymnasium>`
+:func:`~reinforce_edu.gymnasium_grid.from_gymnasium`
 reads it into a :class:`~reinforce_edu.mdp.TabularMDP`, so a policy trained by
 *sampling* the environment can be *scored exactly*, as on the book's own worlds.
 
@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from .gymnasium_grid import gymnasium_world, require_gymnasium
-from .runs import TrainingResult
+from .records import TrainingResult
 from .sampling import sample_actions
 from .trainer import TrainerConfig, make_config, train
 from .trajectories import TrajectoryBatch
@@ -188,7 +188,7 @@ def train_gymnasium(
     -------
     TrainingResult
         ``result.world`` is the :class:`~reinforce_edu.gymnasium_grid.GymnasiumGrid`;
-        ``result.world.render(policy=result.table)``
+        ``result.world.render(policy=result.policy)``
         prints the policy with the environment's arrows.
     """
     check_choice(backend, "backend", BACKENDS)

@@ -48,39 +48,26 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import scipy.sparse as sp
 
+from .arrays import checked_policy, constant, is_tensor
+from .extras import require
 from .mdp import TabularMDP, as_mdp
+from .occupancy import expected_visits
+from .operators import transition_operators
 from .trajectories import ENUMERATION_LIMIT, Trajectory, enumerate_trajectories
 from .validation import check_horizon
-from .values import (
-    checked_policy,
-    is_tensor,
-    live_policy_matrix,
-    policy_evaluation,
-    solvable_states,
-    solve_on_states,
-    transition_operators,
-)
+from .values import policy_evaluation, solvable_states
 
 
 def _torch():
     """The torch module, imported on first use."""
-    import torch  # optional here: only tensor policies and gradients need torch; `import reinforce_edu` must not
-
-    return torch
+    return require("torch", "torch")  # optional here: only tensor policies and gradients need torch
 
 
 def _prepare(world, policy):
     """The MDP, the checked policy (kept as a tensor when it is one, for autograd) and its array module."""
     mdp = as_mdp(world)
     return mdp, checked_policy(mdp, policy), (_torch() if is_tensor(policy) else np)
-
-
-def _constant(xp, array: np.ndarray, like):
-    if xp is np:
-        return np.asarray(array, dtype=np.float64)
-    return xp.tensor(np.array(array), dtype=like.dtype, device=like.device)
 
 
 def _policy_log_policy(xp, policy):
@@ -109,6 +96,19 @@ def expected_return(world, policy, horizon: int | None = None):
 
     Cost: ``H`` sparse matrix-vector products with a horizon (:math:`O(H \cdot \mathrm{nnz}(P))`),
     one sparse linear solve without.
+
+    Examples
+    --------
+    On the Figure 1 world: the optimal policy's :math:`J = 2` (three step costs, then the +5), the uniform policy's
+    long random walk, exactly and within a horizon of 6 steps:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> expected_return(world, rl.value_iteration(world).policy)
+    2.0
+    >>> uniform = rl.uniform_policy(world)
+    >>> round(expected_return(world, uniform), 4), round(expected_return(world, uniform, 6), 4)
+    (-12.9446, -5.3162)
     """
     mdp, policy, xp = _prepare(world, policy)
     horizon = check_horizon(horizon)
@@ -117,7 +117,7 @@ def expected_return(world, policy, horizon: int | None = None):
         what = "expected_return with gamma = 1 and no horizon" if mdp.gamma == 1.0 else None
         states = solvable_states(mdp, policy, what)
     values = policy_evaluation(mdp, policy, horizon, states=states)
-    result = (_constant(xp, mdp.initial, policy) * values).sum()
+    result = (constant(xp, mdp.initial, policy) * values).sum()
     return float(result) if xp is np else result
 
 
@@ -143,6 +143,18 @@ def surrogate_objective(world, policy, horizon: int | None = None, gamma_t: bool
     policy this is a number; *differentiated* (pass a tensor) it is not the
     policy gradient, because the sampling distribution moves too -- see
     :func:`surrogate_gradient_fixed_sampling`.
+
+    Examples
+    --------
+    The uniform policy on the Figure 1 world within 6 steps, by this dynamic programme and by the sum over all
+    :math:`4^6`-odd trajectories:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> policy = rl.uniform_policy(world)
+    >>> by_dp, by_sum = surrogate_objective(world, policy, 6), rl.surrogate_objective_by_enumeration(world, policy, 6)
+    >>> round(by_dp, 4), abs(by_dp - by_sum) < 1e-10
+    (24.1688, True)
     """
     mdp, policy, xp = _prepare(world, policy)
     result = _surrogate_dp(mdp, policy, _policy_log_policy(xp, policy), check_horizon(horizon), gamma_t, xp,
@@ -162,44 +174,31 @@ def _surrogate_dp(mdp: TabularMDP, sampling, weighted_log_policy, horizon: int |
     """
     weight = mdp.gamma if gamma_t else 1.0
     n_states, n_actions = mdp.n_states, mdp.n_actions
-    forward, backward = transition_operators(mdp, sampling)  # P (S*A, S) and P^T (S, S*A), sparse for numpy
-    expected_rewards = _constant(xp, mdp.expected_rewards, sampling)
-    live = _constant(xp, (~mdp.terminal).astype(np.float64), sampling)
-    rho = _constant(xp, mdp.initial, sampling) * live  # d_0
+    forward, _ = transition_operators(mdp, sampling)  # P (S*A, S), sparse for numpy
+    expected_rewards = constant(xp, mdp.expected_rewards, sampling)
     if horizon is None:
         index = solvable_states(mdp, sampling, f"{what} without a horizon")
         values = policy_evaluation(mdp, sampling, states=index)
         action_values = expected_rewards + mdp.gamma * (forward @ values).reshape(n_states, n_actions)  # Q(s, a)
         # Expected (weight^t-discounted) visits: eta^T = rho_0^T (I - weight P_pi)^{-1} on live reachable states.
-        if xp is np:
-            system = sp.identity(n_states, format="csr") - weight * mdp.policy_matrix(sampling)
-        else:
-            transition_pi = xp.einsum("sa,sak->sk", sampling, _constant(xp, mdp.transitions, sampling)) * live[:, None]
-            system = _constant(xp, np.eye(n_states), sampling) - weight * transition_pi
-        visits = solve_on_states(system, rho, index, transpose=True)
+        visits = expected_visits(mdp, sampling, discount=weight, states=index)
         return (visits[:, None] * weighted_log_policy * action_values).sum()
     values = policy_evaluation(mdp, sampling, horizon, every_step=True)  # values[h] = V_h
     # (P V_h)(s, a) for h = 0 .. H-1 at once: one sparse matrix times the (S, H) block of values.
     next_values = forward @ values[:horizon].T  # (S*A, H)
-    occupancy = rho
-    total = occupancy.sum() * 0.0
-    if xp is np:  # the occupancies d_0 .. d_{H-1} first (d_{t+1} = P_pi^T d_t), then one weighted sum
-        transition_pi_t = sp.csr_array(live_policy_matrix(mdp, sampling).T)
-        occupancies = np.empty((horizon, n_states))
-        for t in range(horizon):
-            occupancies[t] = occupancy
-            occupancy = transition_pi_t @ occupancy
+    occupancies = expected_visits(mdp, sampling, horizon, every_step=True)  # d_0 .. d_{H-1}, (H, S)
+    if xp is np:
         # sum_t w_t sum_{s,a} d_t(s) [pi log pi](s, a) Q_{H-t}(s, a) with Q_{H-t} = r + gamma (P V_{H-t-1}):
         # index the steps by u = H-1-t, the age of the values, so that both factors are read in order.
         weighted = np.ascontiguousarray(((weight ** np.arange(horizon))[:, None] * occupancies)[::-1].T)  # (S, H)
         future = (next_values.reshape(n_states, n_actions, horizon) * weighted[:, None, :]).sum(axis=2)  # (S, A)
         return float((weighted_log_policy * (weighted.sum(axis=1)[:, None] * expected_rewards
                                              + mdp.gamma * future)).sum())
+    total = expected_rewards.sum() * 0.0
     for t in range(horizon):
         step_values = next_values[:, horizon - t - 1].reshape(n_states, n_actions)
         action_values = expected_rewards + mdp.gamma * step_values  # Q_{H-t}
-        total = total + (weight ** t) * (occupancy[:, None] * weighted_log_policy * action_values).sum()
-        occupancy = (backward @ (occupancy[:, None] * sampling).reshape(-1)) * live  # d_{t+1} = d_t P_pi
+        total = total + (weight ** t) * (occupancies[t][:, None] * weighted_log_policy * action_values).sum()
     return total
 
 
@@ -238,8 +237,8 @@ def fixed_sample_surrogate(world, sampling, log_policy, horizon: int | None = No
         log_policy, xp = np.asarray(log_policy, dtype=np.float64), np
     else:
         xp = _torch()
-        sampling = sampling if is_tensor(sampling) else _constant(xp, sampling, tensor)
-        log_policy = log_policy if is_tensor(log_policy) else _constant(xp, log_policy, tensor)
+        sampling = sampling if is_tensor(sampling) else constant(xp, sampling, tensor)
+        log_policy = log_policy if is_tensor(log_policy) else constant(xp, log_policy, tensor)
     if log_policy.shape != sampling.shape:
         raise ValueError(
             f"log_policy must have the shape of the policy, {tuple(sampling.shape)}, got {tuple(log_policy.shape)}"
@@ -255,8 +254,19 @@ def surrogate_gradient_fixed_sampling(world, logits, horizon: int | None = None,
     That is :math:`\mathbb{E}_{\tau \sim \pi_{\theta_0}}[\sum_t w_t G_t \nabla_\theta \log \pi_\theta(a_t \mid s_t)]`
     at :math:`\theta = \theta_0`, with :math:`w_t = \gamma^t` (``gamma_t``) or 1.
     It equals :math:`\sum_{t,s,a} w_t d_t(s) \pi(a|s) Q(s,a) \nabla \log \pi(a|s)`; with
-    :math:`w_t = \gamma^t` this is the policy gradient theorem, so it equals
-    :math:`\nabla J`.  Returns a tensor of the shape of ``logits``.
+    :math:`w_t = \gamma^t` this is the policy gradient theorem in its :math:`Q` form (equation
+    ``eq-policy-gradient-q``), so it equals :math:`\nabla J`.  Returns a tensor of the shape of ``logits``.
+
+    Examples
+    --------
+    With :math:`\gamma^t` weights and a horizon it is the policy gradient (the policy gradient theorem):
+
+    >>> import numpy as np
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> fixed = surrogate_gradient_fixed_sampling(world, np.zeros((16, 4)), horizon=6)
+    >>> bool(np.allclose(fixed.numpy(), rl.expected_return_gradient(world, np.zeros((16, 4)), 6).numpy()))
+    True
     """
     torch = _torch()
     mdp = as_mdp(world)
@@ -272,6 +282,18 @@ def expected_return_gradient(world, logits, horizon: int | None = None):
     r"""Exact :math:`\nabla_\theta J` for a softmax policy :math:`\pi = \mathrm{softmax}(\theta)` (rows).
 
     By autograd through the DP of :func:`expected_return` (equation ``eq-policy-gradient``).
+
+    Examples
+    --------
+    At uniform logits on the Figure 1 world with a horizon of 6, moving toward the +5 (right, up) raises
+    :math:`J` at the start, bumping (left, down) lowers it; a row's gradient sums to zero:
+
+    >>> import numpy as np
+    >>> import reinforce_edu as rl
+    >>> gradient = expected_return_gradient(rl.figure1_world(), np.zeros((16, 4)), horizon=6)
+    >>> start = gradient[0].numpy()
+    >>> bool(start[rl.RIGHT] > 0 and start[rl.UP] > 0 and start[rl.LEFT] < 0), round(float(start.sum()), 12)
+    (True, 0.0)
     """
     torch = _torch()
     theta = torch.as_tensor(logits, dtype=torch.float64).clone().requires_grad_(True)
@@ -282,7 +304,21 @@ def expected_return_gradient(world, logits, horizon: int | None = None):
 
 # ------------------------------------------------------------ exact by enumeration
 def trajectory_surrogate(trajectory: Trajectory, policy, gamma: float, gamma_t: bool = False) -> float:
-    r""":math:`\sum_t w_t G_t \log \pi(a_t \mid s_t)` of one trajectory (the notes' single-trajectory objective)."""
+    r""":math:`\sum_t w_t G_t \log \pi(a_t \mid s_t)` of one trajectory (the notes' single-trajectory objective).
+
+    Examples
+    --------
+    The notes' walk with the probabilities 0.4, 0.3, 0.5, 0.7 of its actions:
+    :math:`2 \log 0.4 + 3 \log 0.3 + 4 \log 0.5 + 5 \log 0.7 \approx -10.0`:
+
+    >>> import reinforce_edu as rl
+    >>> from reinforce_edu.policies import policy_with_probabilities
+    >>> world = rl.figure1_world()
+    >>> taken = {(0, 0): (rl.RIGHT, 0.4), (1, 0): (rl.UP, 0.3), (1, 1): (rl.RIGHT, 0.5), (2, 1): (rl.RIGHT, 0.7)}
+    >>> policy = policy_with_probabilities(world, {world.state_index(c): pair for c, pair in taken.items()})
+    >>> round(trajectory_surrogate(world.walk("→↑→→"), policy, world.gamma), 1)
+    -10.0
+    """
     policy = np.asarray(policy, dtype=np.float64)
     returns = trajectory.returns(gamma)
     total = 0.0
@@ -295,7 +331,11 @@ def trajectory_surrogate(trajectory: Trajectory, policy, gamma: float, gamma_t: 
 def trajectory_moments(
     world, policy, horizon: int, statistic: Callable[[Trajectory], float], limit: int = ENUMERATION_LIMIT
 ) -> "Moments":
-    r"""Exact mean and variance of ``statistic(tau)`` over every trajectory, by enumeration."""
+    r"""Exact mean and variance of ``statistic(tau)`` over every trajectory, by enumeration.
+
+    The mean is the expectation :math:`\mathbb{E}[X] = \sum_x P(X = x)\, x` (equation ``eq-expectation``) with
+    :math:`X` the statistic of a trajectory drawn with probability :math:`P(\tau)`.
+    """
     values, weights = [], []
     for trajectory, probability in enumerate_trajectories(world, policy, horizon, limit=limit):
         values.append(statistic(trajectory))
@@ -320,7 +360,16 @@ class Moments:
 
 
 def expected_return_by_enumeration(world, policy, horizon: int, limit: int = ENUMERATION_LIMIT) -> float:
-    r""":math:`J = \sum_\tau P(\tau) G_0(\tau)` over every trajectory of at most ``horizon`` steps."""
+    r""":math:`J = \sum_\tau P(\tau) G_0(\tau)` over every trajectory of at most ``horizon`` steps.
+
+    Examples
+    --------
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> policy = rl.uniform_policy(world)
+    >>> round(expected_return_by_enumeration(world, policy, 6), 10) == round(rl.expected_return(world, policy, 6), 10)
+    True
+    """
     mdp = as_mdp(world)
     pairs = enumerate_trajectories(mdp, policy, horizon, limit=limit)
     return math.fsum(p * t.total_return(mdp.gamma) for t, p in pairs)
@@ -329,7 +378,20 @@ def expected_return_by_enumeration(world, policy, horizon: int, limit: int = ENU
 def surrogate_objective_by_enumeration(
     world, policy, horizon: int, gamma_t: bool = False, limit: int = ENUMERATION_LIMIT
 ) -> float:
-    r""":math:`\sum_\tau P(\tau) \sum_t G_t \log \pi(a_t|s_t)` over every trajectory of at most ``horizon`` steps."""
+    r""":math:`\sum_\tau P(\tau) \sum_t G_t \log \pi(a_t|s_t)` over every trajectory of at most ``horizon`` steps.
+
+    Equation ``eq-notes-objective-expanded``: the probability of each trajectory times its value.
+
+    Examples
+    --------
+    Three steps of the uniform policy never reach a terminal: every trajectory has returns -3, -2, -1 and
+    log-probabilities :math:`\log \frac14`, so the surrogate is :math:`6 \log 4 \approx 8.3178`:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> round(surrogate_objective_by_enumeration(world, rl.uniform_policy(world), 3), 4)
+    8.3178
+    """
     mdp = as_mdp(world)
     policy = mdp.check_policy(policy)
     return math.fsum(

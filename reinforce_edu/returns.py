@@ -20,12 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from .arrays import is_tensor
 from .validation import check_gamma, check_non_negative_int
-
-
-def _is_tensor(value: Any) -> bool:
-    """True for a torch tensor, recognised without importing torch (``import reinforce_edu`` stays torch-free)."""
-    return hasattr(value, "detach") and hasattr(value, "new_zeros")
 
 
 def discounted_returns(rewards: Any, gamma: float = 1.0):
@@ -53,7 +49,7 @@ def discounted_returns(rewards: Any, gamma: float = 1.0):
     [2.0, 3.0, 4.0, 5.0]
     """
     gamma = check_gamma(gamma)
-    if _is_tensor(rewards):
+    if is_tensor(rewards):
         import torch  # only a tensor input needs torch: import reinforce_edu stays torch-free
 
         if rewards.ndim != 1:
@@ -106,10 +102,20 @@ def discounted_returns_batch(rewards: Any, mask: Any = None, gamma: float = 1.0)
 
     The loop runs over time only (``T`` vectorised steps over the batch); it is
     tested equal to :func:`discounted_returns` episode by episode.
+
+    Examples
+    --------
+    The notes' walk and a shorter episode (two real steps, then padding), in one batch:
+
+    >>> import numpy as np
+    >>> rewards = np.array([[-1.0, -1.0, -1.0, 5.0], [-1.0, 5.0, 0.0, 0.0]])
+    >>> mask = np.array([[True, True, True, True], [True, True, False, False]])
+    >>> discounted_returns_batch(rewards, mask).tolist()
+    [[2.0, 3.0, 4.0, 5.0], [4.0, 5.0, 0.0, 0.0]]
     """
     gamma = check_gamma(gamma)
-    is_tensor = _is_tensor(rewards)
-    if is_tensor:
+    tensor = is_tensor(rewards)
+    if tensor:
         import torch  # only a tensor input needs torch: import reinforce_edu stays torch-free
 
         r = rewards
@@ -121,7 +127,7 @@ def discounted_returns_batch(rewards: Any, mask: Any = None, gamma: float = 1.0)
         raise ValueError(f"rewards must have shape (N, T), got {tuple(r.shape)}")
     if tuple(m.shape) != tuple(r.shape):
         raise ValueError(f"mask must have the shape of rewards {tuple(r.shape)}, got {tuple(m.shape)}")
-    m_np = m.cpu().numpy() if is_tensor else m
+    m_np = m.cpu().numpy() if tensor else m
     if m_np.shape[1] > 1:
         gaps = (~m_np[:, :-1]) & m_np[:, 1:]
         if gaps.any():
@@ -130,7 +136,7 @@ def discounted_returns_batch(rewards: Any, mask: Any = None, gamma: float = 1.0)
                 f"mask must be true on a prefix of each row, but episode {i} has a real step at t = {t + 1} "
                 f"after padding at t = {t}"
             )
-    if is_tensor:
+    if tensor:
         r = torch.where(m, r, torch.zeros_like(r))
         columns = []
         running = torch.zeros_like(r[:, 0]) if r.shape[1] else r.new_zeros(r.shape[0])
@@ -155,6 +161,11 @@ def discount_powers(length: int, gamma: float) -> np.ndarray:
     r"""``[1, gamma, gamma^2, ..., gamma^(length-1)]``: the weights :math:`\gamma^k` of a return.
 
     Equation ``eq-return``.
+
+    Examples
+    --------
+    >>> discount_powers(4, 0.9).tolist()
+    [1.0, 0.9, 0.81, 0.7290000000000001]
     """
     gamma = check_gamma(gamma)
     return gamma ** np.arange(int(length), dtype=np.float64)
@@ -172,6 +183,13 @@ def net_return(reward: float, steps: int, step_cost: float = -1.0, gamma: float 
     :math:`\sum_{k<n} \gamma^k c + \gamma^{n} R` with ``n = steps``, cost
     ``c`` and reward ``R``; the Figure 1 path (3 paid moves, then +5) is
     ``net_return(5, 3) == 2``.
+
+    Examples
+    --------
+    The notes' two paths to the +5: three paid moves net 2, ten net -5:
+
+    >>> net_return(5, 3), net_return(5, 10)
+    (2.0, -5.0)
     """
     steps = check_non_negative_int(steps, "steps")
     rewards = [float(step_cost)] * steps + [float(reward)]

@@ -35,7 +35,7 @@ How one update runs, with no Python loop over episodes:
    differentiated, and Adam takes one step.
 
 Scoring.  Every policy the trainer produces is a table, so it is scored
-*exactly* (:class:`~reinforce_edu.runs.Scorer`, through
+*exactly* (:class:`~reinforce_edu.scoring.Scorer`, through
 :func:`~reinforce_edu.values.policy_evaluation`): no sampling noise
 in "how good is it".  Two numbers are kept: :math:`J` with the world's own
 discount (``gamma = 1`` for the notes' world, where the optimum is
@@ -48,35 +48,29 @@ the training discount (``gamma = 0.99`` by default, optimum
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
-import torch
 
-from .baselines import BASELINES, StateValueBaseline
-from .loss import baseline_targets, batch_baseline, weighted_loss, weights_from_returns
-from .mdp import TabularMDP
+from .extras import require
+
+try:
+    import torch
+except ModuleNotFoundError:  # the torch extra
+    torch = require("torch", "torch")
+
+from .baselines import StateValueBaseline
+from .loss import EstimatorOptions, batch_weights, weighted_loss
 from .policy_models import ACTIVATIONS, POLICY_KINDS, PolicyModel, make_policy
-from .runs import (
-    Recorder,
-    Scorer,
-    TrainingResult,
-    check_finite_policy,
-    check_model_fits,
-    episode_returns,
-    finish_run,
-    progress_bar,
-    relative_gap,
-    replace_fields,
-    torch_single_thread,
-)
+from .records import TrainingResult, episode_returns
+from .runs import Run, check_model_fits, replace_fields
 from .sampling import rollout_batch
 from .trajectories import TrajectoryBatch
 from .validation import (
     check_choice,
     check_gamma,
+    check_int_at_least,
     check_non_negative_int,
     check_positive_float,
     check_positive_int,
@@ -176,11 +170,10 @@ class TrainerConfig:
         check_positive_int(self.evaluate_every, "evaluate_every")
         check_choice(self.model, "model", POLICY_KINDS)
         check_choice(self.activation, "activation", sorted(ACTIVATIONS))
-        check_choice(self.baseline, "baseline", BASELINES)
+        self.estimator_options  # the estimator's own rules: gamma, the baseline's name, the group size
         if self.baseline == "rloo":
             size = self.episodes_per_update if self.group_size is None else self.group_size
-            if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 2:
-                raise ValueError(f"the rloo baseline needs groups of at least 2 episodes, got group size {size!r}")
+            check_int_at_least(size, "group_size", 2, "the rloo baseline needs groups of at least 2 episodes")
             if self.episodes_per_update % size:
                 raise ValueError(
                     f"episodes_per_update ({self.episodes_per_update}) must be a multiple of group_size ({size})"
@@ -196,6 +189,13 @@ class TrainerConfig:
             raise ValueError(f"stop_within must lie in [0, 1) or be None, got {self.stop_within}")
         check_non_negative_int(self.seed, "seed")
         object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))
+
+    @property
+    def estimator_options(self) -> EstimatorOptions:
+        """The estimator's choices among these settings (:class:`reinforce_edu.loss.EstimatorOptions`), which the
+        loss takes."""
+        return EstimatorOptions(self.gamma, self.reward_to_go, self.baseline, self.group_size, self.gamma_t,
+                                self.normalize)
 
 
 #: Settings that train reliably on each named world (measured over seeds 0-9 or 0-4; benchmarks/README.md
@@ -285,55 +285,50 @@ def train(
         finite (the message names the update and what to try).
     """
     config = make_config(config, **overrides)
-    world, mdp = resolve_world(world)
-    with torch_single_thread():
-        return _train(world, mdp, config, policy, sampler)
-
-
-def _train(
-    world: Any, mdp: TabularMDP, config: TrainerConfig, policy: PolicyModel | None, sampler: Sampler | None,
-) -> TrainingResult:
-    """The body of :func:`train` (arguments already checked)."""
+    world, mdp = resolve_world(world)  # converted once, at the door
     policy = check_model_fits(new_policy(world, config) if policy is None else policy, mdp)
+    with Run(world, mdp, config, "batched", total=config.num_updates, record_tables=config.record_tables) as run:
+        _train(run, config, policy, sampler)
+        return run.finish(policy)
+
+
+def _train(run: Run, config: TrainerConfig, policy: PolicyModel, sampler: Sampler | None) -> None:
+    """The body of :func:`train` (arguments already checked): the updates, recorded in ``run``."""
+    mdp = run.mdp
     if sampler is None:
         def sampler(table: np.ndarray, n: int, rng: np.random.Generator) -> TrajectoryBatch:
             return rollout_batch(mdp, table, n, seed=rng, horizon=config.max_steps)
 
-    scorer = Scorer(mdp, config.gamma)
     optimizer = torch.optim.Adam(policy.parameters(), lr=config.learning_rate)
     rng = np.random.default_rng(config.seed)
     learned = config.baseline == "learned"
     value_baseline = StateValueBaseline(mdp.n_states, config.value_learning_rate) if learned else None
-    recorder = Recorder(config.record_tables)
     all_states = torch.arange(mdp.n_states)
     clip = float("inf") if config.max_grad_norm is None else float(config.max_grad_norm)
     episodes = steps = 0
-    start = time.perf_counter()
-    bar = progress_bar(config.progress, total=config.num_updates, desc="REINFORCE", unit="update", leave=False)
     for update in range(config.num_updates):
-        seconds = time.perf_counter() - start
+        seconds = run.seconds
         # 1. log pi(a|s) for every state at once; its exponential is the table the sampler takes.
         log_table = policy.log_probs(all_states)
         table = log_table.detach().exp().numpy()
-        check_finite_policy(table, update, config.learning_rate)
+        run.check(table, update)
         exact = discounted_exact = float("nan")
         if update % config.evaluate_every == 0:
-            exact, discounted_exact = scorer.score(table)
-            if config.stop_within is not None and relative_gap(exact, scorer.optimal_return) <= config.stop_within:
+            exact, discounted_exact = run.score(table)
+            if run.reached(exact):
                 break
         # 2. N episodes in lockstep.
         batch = sampler(table, config.episodes_per_update, rng)
         # 3. R_t (G_t or G_0), once; the baseline b_t of every step (the learned one is read before it sees
         #    this batch, then fitted on R_t).
-        returns = baseline_targets(config, batch)
-        baseline = batch_baseline(config, batch, value_baseline, returns)
+        #    The weights w_t Psi_t come from them (loss.batch_weights, with the config's estimator options).
+        returns, weights = batch_weights(config.estimator_options, batch, value_baseline)
         if value_baseline is not None:
             value_baseline.fit(batch.states[:, :-1], returns, batch.mask)  # after use
         # 4. The loss: -(1/N) sum_i sum_t w_t Psi_t log pi(a_t|s_t), minus the entropy bonus.
         mask_t = torch.as_tensor(batch.mask)
         visited = torch.as_tensor(batch.states[:, :-1])
         log_probs = log_table[visited, torch.as_tensor(batch.actions)]  # log pi(a_t|s_t), (N, T)
-        weights = weights_from_returns(returns, batch.mask, config.gamma, baseline, config.gamma_t, config.normalize)
         loss = weighted_loss(log_probs, weights, batch.mask)
         entropy_per_state = -(log_table.exp() * log_table).sum(dim=1)  # H(pi(.|s)), (S,)
         entropy_sum = torch.where(mask_t, entropy_per_state[visited], 0.0).sum()  # sum_i sum_t H(pi(.|s_t))
@@ -351,7 +346,7 @@ def _train(
             )
         optimizer.step()
         sampled = episode_returns(batch.rewards, mdp.gamma)  # G_0 of each episode, world discount
-        recorder.add(
+        run.recorder.add(
             table if config.record_tables else None,
             update=update, episodes=episodes, steps=steps, seconds=seconds, mean_return=float(sampled.mean()),
             exact_return=exact, exact_discounted_return=discounted_exact, grad_norm=grad_norm,
@@ -359,8 +354,4 @@ def _train(
         )
         episodes += batch.n
         steps += int(batch.mask.sum())
-        bar.update(1)
-        if update % 10 == 0 and math.isfinite(exact):
-            bar.set_postfix(J=f"{exact:.3f}", optimum=f"{scorer.optimal_return:.3f}")
-    bar.close()
-    return finish_run(policy, scorer, recorder, config, "batched", start, world)
+        run.bar.update(1)

@@ -45,6 +45,9 @@ DEFAULT_MAX_STEPS = 10_000
 class Trajectory:
     """One episode: ``states`` (T + 1), ``actions`` (T), ``rewards`` (T), and how it ended.
 
+    The trajectory :math:`\\tau = (s_0, a_0, r_0, \\ldots, s_{T-1}, a_{T-1}, r_{T-1}, s_T)` of equation
+    ``eq-returns-trajectory``.
+
     Attributes
     ----------
     states : tuple of int
@@ -57,6 +60,18 @@ class Trajectory:
         The last state is terminal.
     truncated : bool
         The episode was cut by a step limit before reaching a terminal.
+
+    Examples
+    --------
+    The notes' walk on the Figure 1 world (right, up, right, right into the +5): four actions, five states:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> walk = world.walk("→↑→→")
+    >>> walk.length, walk.returns(), walk.total_return()
+    (4, [2.0, 3.0, 4.0, 5.0], 2.0)
+    >>> walk.describe(world.to_mdp())
+    '((0,0), →, -1, (1,0), ↑, -1, (1,1), →, -1, (2,1), →, +5, (3,1))'
     """
 
     states: tuple[int, ...]
@@ -132,6 +147,16 @@ class TrajectoryBatch:
         True where step ``t`` of episode ``i`` happened.
     terminated : ndarray of bool, shape (N,)
     lengths : ndarray of int, shape (N,)
+
+    Examples
+    --------
+    Three episodes of the optimal policy on the Figure 1 world, each four moves into the +5:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> batch = rl.rollout_batch(world, rl.value_iteration(world).policy, 3, seed=0)
+    >>> batch.n, batch.states.shape, batch.returns(1.0)[:, 0].tolist()
+    (3, (3, 5), [2.0, 2.0, 2.0])
     """
 
     states: np.ndarray
@@ -140,6 +165,72 @@ class TrajectoryBatch:
     mask: np.ndarray
     terminated: np.ndarray
     lengths: np.ndarray
+
+    @classmethod
+    def from_episodes(cls, states, actions, rewards, terminated) -> "TrajectoryBatch":
+        r"""Pack ``N`` episodes of any lengths into one padded batch: the package's one batch packer.
+
+        Episode ``i`` has ``T_i`` actions, ``T_i`` rewards and ``T_i + 1`` states (the time-indexing rule of
+        :class:`Trajectory`).  The batch is padded to ``T = max_i T_i``: after its end an episode repeats its
+        last state, takes action 0, is paid 0, and ``mask`` is False.
+
+        Parameters
+        ----------
+        states : sequence of N sequences of int
+            ``states[i]`` is :math:`s_0, \dots, s_{T_i}` of episode ``i``.
+        actions : sequence of N sequences of int
+            ``actions[i]`` is :math:`a_0, \dots, a_{T_i - 1}`.
+        rewards : sequence of N sequences of float
+            ``rewards[i]`` is :math:`r_0, \dots, r_{T_i - 1}`.
+        terminated : sequence of N bool
+            Episode ``i`` ended in a terminal state (else it was truncated).
+
+        Raises
+        ------
+        ValueError
+            The four sequences do not have one entry per episode, or an episode has the wrong number of
+            states or rewards (the message names the episode).
+
+        Examples
+        --------
+        The notes' walk right, up, right, right into the +5 of Figure 1, and a walk cut after one step:
+
+        >>> batch = TrajectoryBatch.from_episodes([[0, 1, 5, 6, 7], [0, 4]], [[0, 1, 0, 0], [1]],
+        ...                                       [[-1.0, -1.0, -1.0, 5.0], [-1.0]], [True, False])
+        >>> batch.states.tolist()
+        [[0, 1, 5, 6, 7], [0, 4, 4, 4, 4]]
+        >>> batch.returns(1.0).tolist()
+        [[2.0, 3.0, 4.0, 5.0], [-1.0, 0.0, 0.0, 0.0]]
+        >>> batch.lengths.tolist(), int(batch.mask.sum())
+        ([4, 1], 5)
+        """
+        n = len(states)
+        if not len(actions) == len(rewards) == len(terminated) == n:
+            raise ValueError(
+                "states, actions, rewards and terminated must have one entry per episode, got "
+                f"{n}, {len(actions)}, {len(rewards)} and {len(terminated)}"
+            )
+        lengths = np.array([len(a) for a in actions], dtype=np.int64)
+        for i in range(n):
+            if len(states[i]) != lengths[i] + 1:
+                raise ValueError(f"episode {i} has {lengths[i]} actions, so it needs {lengths[i] + 1} states, "
+                                 f"got {len(states[i])}")
+            if len(rewards[i]) != lengths[i]:
+                raise ValueError(f"episode {i} has {lengths[i]} actions, so it needs as many rewards, "
+                                 f"got {len(rewards[i])}")
+        T = int(lengths.max(initial=0))
+        mask = np.arange(T) < lengths[:, None]  # (N, T): step t of episode i happened
+        seen = np.arange(T + 1) < lengths[:, None] + 1  # (N, T + 1): state t of episode i exists
+        out_states = np.zeros((n, T + 1), dtype=np.int64)
+        out_actions = np.zeros((n, T), dtype=np.int64)
+        out_rewards = np.zeros((n, T))
+        if n:  # row-major boolean assignment fills episode after episode, in time order
+            out_states[seen] = np.concatenate([np.asarray(s, dtype=np.int64).reshape(-1) for s in states])
+            out_actions[mask] = np.concatenate([np.asarray(a, dtype=np.int64).reshape(-1) for a in actions])
+            out_rewards[mask] = np.concatenate([np.asarray(r, dtype=np.float64).reshape(-1) for r in rewards])
+            last = out_states[np.arange(n), lengths]
+            out_states = np.where(seen, out_states, last[:, None])  # a finished episode repeats its last state
+        return cls(out_states, out_actions, out_rewards, mask, np.asarray(terminated, dtype=bool).reshape(n), lengths)
 
     @property
     def n(self) -> int:
@@ -199,6 +290,13 @@ def trajectory_log_probability(world, policy, trajectory: Trajectory) -> float:
     r""":math:`\log P(\tau)`, the log of :func:`trajectory_probability` (``-inf`` if impossible).
 
     Equation ``eq-trajectory-probability``.
+
+    Examples
+    --------
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> round(trajectory_log_probability(world, rl.uniform_policy(world), world.walk("→↑→→")), 4)  # log(1/4^4)
+    -5.5452
     """
     probability = trajectory_probability(world, policy, trajectory)
     return math.log(probability) if probability > 0 else -math.inf
@@ -223,6 +321,19 @@ def trajectory_probability(world, policy, trajectory: Trajectory) -> float:
         and actions.  It does not check the rewards against the MDP (use
         :func:`check_trajectory` for that); a trajectory that continues past a
         terminal state has probability 0.
+
+    Examples
+    --------
+    The notes' probabilities of the walk's four actions are 0.4, 0.3, 0.5 and 0.7, and the moves are sure, so
+    :math:`P(\tau) = 0.4 \cdot 0.3 \cdot 0.5 \cdot 0.7 = 0.042`:
+
+    >>> import reinforce_edu as rl
+    >>> from reinforce_edu.policies import policy_with_probabilities
+    >>> world = rl.figure1_world()
+    >>> taken = {(0, 0): (rl.RIGHT, 0.4), (1, 0): (rl.UP, 0.3), (1, 1): (rl.RIGHT, 0.5), (2, 1): (rl.RIGHT, 0.7)}
+    >>> policy = policy_with_probabilities(world, {world.state_index(c): pair for c, pair in taken.items()})
+    >>> round(float(trajectory_probability(world, policy, world.walk("→↑→→"))), 12)
+    0.042
     """
     mdp, policy = _policy_and_mdp(world, policy)
     _check_trajectory_indices(mdp, trajectory)
@@ -265,6 +376,17 @@ def count_trajectories(world, policy=None, horizon: int = 20) -> int:
     time, without listing them.  ``policy=None`` counts every action as
     possible, so a deterministic world without reachable terminals gives
     :math:`|\mathcal{A}|^H` -- the notes' :math:`4^{20}` for ``horizon=20``.
+
+    Examples
+    --------
+    With no terminal in reach every path of 20 steps is one trajectory: the notes' :math:`4^{20}`; the Figure 1
+    world's terminals end some paths early (3 steps reach none of them):
+
+    >>> import reinforce_edu as rl
+    >>> count_trajectories(rl.GridWorld(("S...", "...."), {})) == 4 ** 20
+    True
+    >>> count_trajectories(rl.figure1_world(), horizon=3), count_trajectories(rl.figure1_world())
+    (64, 352991159245)
     """
     mdp = as_mdp(world)
     policy = np.ones((mdp.n_states, mdp.n_actions)) / mdp.n_actions if policy is None else mdp.check_policy(policy)
@@ -311,6 +433,15 @@ def enumerate_trajectories(
     ValueError
         Before yielding anything, when more than ``limit`` trajectories would
         be listed; the message gives the count.
+
+    Examples
+    --------
+    Under the uniform policy, the four one-step trajectories from the start, a quarter each:
+
+    >>> import reinforce_edu as rl
+    >>> world = rl.figure1_world()
+    >>> [(t.actions, float(p)) for t, p in enumerate_trajectories(world, rl.uniform_policy(world), 1)]
+    [((0,), 0.25), ((1,), 0.25), ((2,), 0.25), ((3,), 0.25)]
     """
     mdp, policy = _policy_and_mdp(world, policy)
     horizon = check_non_negative_int(horizon, "horizon")
