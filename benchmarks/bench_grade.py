@@ -3,8 +3,9 @@
 Each command runs as a fresh process, the way a student runs it, interleaved with the others (pass, then each
 grading, then pass again, ...) so that they share the machine's load; the table gives the median wall time of
 ``--repeats`` runs, its range, and the median less that of ``python -c pass`` (the interpreter's own start).  The
-load average is printed before and after.  The solutions are the correct, torch-free reference solutions of
-tests/solutions.
+load average is printed before and after, and the CPU time (user + system, the command and every process it
+started) beside each wall time: on a loaded machine the wall time waits for the other jobs, the CPU time much
+less.  The solutions are the correct, torch-free reference solutions of tests/solutions.
 
 Run as root, the gradings run as an unprivileged account instead (``--as-user``, default ``nobody``), as a
 student's would: with ``runuser``, inside a private mount namespace in which the interpreter's folders are
@@ -25,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -78,17 +80,24 @@ def commands(exercises: list[str], wrapper: list[str], before: Path | None = Non
     return out
 
 
-def measure(runs: dict[str, list[str]], repeats: int) -> dict[str, list[float]]:
+def _cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def measure(runs: dict[str, list[str]], repeats: int) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
+    """Wall and CPU seconds of each command, ``repeats`` interleaved rounds."""
     times: dict[str, list[float]] = {name: [] for name in runs}
+    cpu: dict[str, list[float]] = {name: [] for name in runs}
     for _ in range(repeats):
         for name, command in runs.items():
-            started = time.perf_counter()
+            started, used = time.perf_counter(), _cpu()
             done = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tempfile.gettempdir())
-            seconds = time.perf_counter() - started
+            times[name].append(time.perf_counter() - started)
+            cpu[name].append(_cpu() - used)
             if name != "python -c pass" and (done.returncode != 0 or b"all checks pass" not in done.stdout):
                 raise SystemExit(f"{name} did not give full marks (exit {done.returncode}):\n{done.stdout.decode()}")
-            times[name].append(seconds)
-    return times
+    return times, cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -106,17 +115,18 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"{wrapper[0]} is not installed (util-linux)")
     before = os.getloadavg()
     started = time.monotonic()
-    times = measure(commands(exercises, wrapper, options.before), options.repeats)
+    times, cpu = measure(commands(exercises, wrapper, options.before), options.repeats)
     after = os.getloadavg()
     floor = statistics.median(times["python -c pass"])
     print(f"{options.repeats} interleaved runs of each command, {how}; load average (1, 5, 15 min) "
           f"{before[0]:.2f} {before[1]:.2f} {before[2]:.2f} before, {after[0]:.2f} {after[1]:.2f} {after[2]:.2f} "
           f"after; {time.monotonic() - started:.0f} s")
-    print("| command | median s | min s | max s | median - python -c pass |")
-    print("|---|---:|---:|---:|---:|")
+    print("| command | median wall s | min | max | median - python -c pass | median CPU s |")
+    print("|---|---:|---:|---:|---:|---:|")
     for name, values in times.items():
         median = statistics.median(values)
-        print(f"| `{name}` | {median:.3f} | {min(values):.3f} | {max(values):.3f} | {median - floor:+.3f} |")
+        print(f"| `{name}` | {median:.3f} | {min(values):.3f} | {max(values):.3f} | {median - floor:+.3f} | "
+              f"{statistics.median(cpu[name]):.3f} |")
     gradings = {name: statistics.median(v) for name, v in times.items()
                 if name != "python -c pass" and not name.startswith("before")}
     slowest = max(gradings, key=gradings.get)
@@ -124,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{'met' if gradings[slowest] <= TARGET else 'not met'})")
     if options.json:
         Path(options.json).write_text(json.dumps({"how": how, "load_before": before, "load_after": after,
-                                                  "times": times}, indent=2) + "\n")
+                                                  "times": times, "cpu": cpu}, indent=2) + "\n")
     return 0
 
 

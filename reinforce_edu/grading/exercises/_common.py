@@ -39,6 +39,16 @@ def contract(function: FunctionSpec, chapter, generator=None, examples: tuple = 
                  contract=True, hidden=hidden, count=count)
 
 
+def given_as(container: str, function: FunctionSpec, chapter, generator) -> Check:
+    """The hidden check of one documented container: the same rules with every array argument given as
+    ``container`` (``"list"``: ``list_input``, ``"ndarray"``: ``numpy_input``)."""
+    names = [p.name for p in function.params if p.kind == "array" and container in p.containers]
+    what = {"list": "Python lists", "ndarray": "numpy arrays"}[container]
+    return Check(f"{'list' if container == 'list' else 'numpy'}_input", f"{' and '.join(names)} given as {what}", 1,
+                 function, f"{' and '.join(names)} may be {what}.", chapter, hidden=True,
+                 generator=lambda d: {**generator(d), "types": dict.fromkeys(names, container)})
+
+
 def with_options(generator, **options):
     """``generator`` with keyword options fixed (a check's generator takes only the draw)."""
     return partial(generator, **options)

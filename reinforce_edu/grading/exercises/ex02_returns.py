@@ -13,6 +13,7 @@ from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
 from ._common import (
     LONG_REWARDS,
     contract,
+    given_as,
     normalised,
     returns_forward,
     returns_over_gamma_power,
@@ -87,9 +88,7 @@ EX02 = Exercise(
               "No rewards give no returns ([]); one reward r_0 gives [r_0]; with gamma = 0 each G_t is r_t.", CH[4],
               examples=({"rewards": [], "gamma": 0.9}, {"rewards": [3.0], "gamma": 0.9},
                         {"rewards": [1.0, 2.0, 3.0], "gamma": 0.0})),
-        Check("numpy_input", "rewards given as a numpy array", 1, RETURNS, "rewards may be a list or a numpy array.",
-              CH[3], hidden=True, generator=lambda d: {**_rewards(d, sizes=(0, 6), gammas=(1.0,)),
-                                                        "types": {"rewards": "ndarray"}}),
+        given_as("ndarray", RETURNS, CH[3], with_options(_rewards, sizes=(0, 6), gammas=(1.0,))),
         Check("domain", "the whole domain: lists and arrays, int and float rewards, T = 0 and 1, episodes of "
               "thousands of steps, gamma = 1 and gamma so small that gamma^t underflows", 2, RETURNS, _RETURNS_HINT,
               CH[4], examples=({"rewards": LONG_REWARDS, "gamma": 0.5}, {"rewards": LONG_REWARDS, "gamma": 1},

@@ -10,7 +10,7 @@ import numpy as np
 from ..outputs import Pair, Returns
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import contract
+from ._common import contract, given_as
 
 
 def monte_carlo_estimate(samples):
@@ -76,8 +76,7 @@ EX10 = Exercise(
               "The estimate of J is the sample mean (1/N) sum_i G_0(tau_i).", CH[10], generator=_samples),
         Check("standard_error", "the standard error of random samples", 4, MONTE_CARLO_SE, _SE, CH[10],
               generator=_samples),
-        Check("numpy_input", "samples as a numpy array", 1, MONTE_CARLO, "samples may be a list or a numpy array.",
-              CH[10], hidden=True, generator=lambda d: {**_samples(d, sizes=(2, 40)), "types": {"samples": "ndarray"}}),
+        given_as("ndarray", MONTE_CARLO, CH[10], lambda d: _samples(d, sizes=(2, 40))),
         Check("domain", "the whole domain: lists and arrays, int samples, n = 2 and n = 2000, equal samples, samples "
               "near 1e6", 2, MONTE_CARLO, _SE, CH[10],
               examples=({"samples": [1e6 + 1, 1e6 + 2, 1e6 + 4]}, {"samples": [3, 3]},

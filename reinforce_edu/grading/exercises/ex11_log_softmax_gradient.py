@@ -9,7 +9,7 @@ from ...policies import softmax
 from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import UNSTABLE_SHIFTS, contract, softmax_shifted, spread_logits
+from ._common import UNSTABLE_SHIFTS, contract, given_as, softmax_shifted, spread_logits
 
 
 def log_softmax_gradient(logits, action, *, shift="max", sign=1.0, onehot=True, log=True):
@@ -66,8 +66,7 @@ EX11 = Exercise(
         Check("large_logits", "logits near +-1000 (numerical stability)", 2, LOG_SOFTMAX_GRADIENT,
               _GRAD + " Compute softmax from z - max(z): exp(1000) overflows.", CH[12],
               generator=lambda d: _cases(d, offsets=(800.0, -800.0, 1000.0))),
-        Check("list_input", "logits given as a Python list", 1, LOG_SOFTMAX_GRADIENT, "logits may be a list.",
-              CH[12], hidden=True, generator=lambda d: {**_cases(d), "types": {"logits": "list"}}),
+        given_as("list", LOG_SOFTMAX_GRADIENT, CH[12], _cases),
         Check("domain", "the whole domain: lists and arrays, int logits, two logits, logits far apart with the "
               "largest first, in the middle or last, the first and last action", 2, LOG_SOFTMAX_GRADIENT,
               _GRAD + " Compute softmax from z - max(z): every exponent is then <= 0.", CH[12],

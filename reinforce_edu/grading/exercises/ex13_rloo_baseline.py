@@ -9,7 +9,7 @@ from ...baselines import rloo_advantages
 from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import contract, group, with_options
+from ._common import contract, given_as, group, with_options
 
 
 def _others(rewards, divisor=-1):
@@ -46,8 +46,7 @@ EX13 = Exercise(
               generator=with_options(group, sizes=(2, 6), low=0, high=3, equal=False)),
         Check("pairs", "groups of two: A = (r_0 - r_1, r_1 - r_0)", 1, RLOO, _RLOO, CH[13],
               generator=with_options(group, sizes=(2, 2), low=-3, high=3)),
-        Check("list_input", "rewards given as a Python list", 1, RLOO, "rewards may be a list.", CH[13], hidden=True,
-              generator=lambda d: {**group(d), "types": {"rewards": "list"}}),
+        given_as("list", RLOO, CH[13], group),
         Check("domain", "the whole domain: arrays and lists, int rewards, groups of two and of 50, equal rewards, "
               "rewards up to 1000", 2, RLOO, _RLOO, CH[13],
               examples=({"rewards": [3, 3]}, {"rewards": [float(k % 4) for k in range(50)]},

@@ -9,7 +9,7 @@ from ...group_estimators import grpo_advantages as library_grpo_advantages
 from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import contract, group
+from ._common import contract, given_as, group
 
 
 def grpo_advantages(rewards):
@@ -71,8 +71,7 @@ EX14 = Exercise(
               generator=lambda d: _unequal(group(d, sizes=(2, 6), low=0, high=3, equal=False))),
         Check("all_equal", "groups where every answer has the same reward (no signal: all zeros)", 2, GRPO, _GRPO,
               CH[15], generator=lambda d: {"rewards": [float(d.integer(-2, 3))] * d.integer(2, 5)}),
-        Check("list_input", "rewards given as a Python list", 1, GRPO, "rewards may be a list.", CH[15], hidden=True,
-              generator=lambda d: {**group(d), "types": {"rewards": "list"}}),
+        given_as("list", GRPO, CH[15], group),
         Check("domain", "the whole domain: arrays and lists, int rewards, groups of two and of 50, equal rewards, "
               "rewards near 1e6", 2, GRPO, _GRPO, CH[15],
               examples=({"rewards": [1e6 + 1, 1e6, 1e6, 1e6 + 3]}, {"rewards": [1e6 + 0.5] * 4},

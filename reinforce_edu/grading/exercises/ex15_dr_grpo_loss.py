@@ -10,7 +10,7 @@ from ..domains import log_probs
 from ..outputs import Number, Returns
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import PADDING, contract
+from ._common import PADDING, contract, given_as
 
 
 def dr_grpo_loss(rewards, token_log_probs, mask, max_length):
@@ -117,10 +117,7 @@ EX15 = Exercise(
               generator=lambda d: group_case(d, spare=True)),
         Check("all_equal", "groups where every answer has the same reward (the loss is 0)", 1, DR_GRPO_LOSS, _LOSS,
               CH[15], generator=lambda d: group_case(d, equal=True, padding=True)),
-        Check("list_input", "rewards and log-probs given as Python lists", 1, DR_GRPO_LOSS,
-              "The arguments may be lists.", CH[15], hidden=True,
-              generator=lambda d: {**group_case(d, padding=True, spare=True),
-                                   "types": {"rewards": "list", "token_log_probs": "list"}}),
+        given_as("list", DR_GRPO_LOSS, CH[15], lambda d: group_case(d, padding=True, spare=True)),
         Check("domain", "the whole domain: arrays and lists, int rewards, one-token and empty answers, equal rewards, "
               "log-probabilities of 0, padding holding any finite number (1e300 too)", 2, DR_GRPO_LOSS, _LOSS, CH[15],
               examples=({"rewards": [1, 0, 0], "token_log_probs": [[0.0, 1e300], [-1.0, -1e300], [-0.5, 0.0]],

@@ -10,7 +10,7 @@ from ..domains import log_probs
 from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import contract
+from ._common import contract, given_as
 
 
 def k3_kl(log_probs, ref_log_probs):
@@ -92,9 +92,7 @@ EX16 = Exercise(
               generator=lambda d: pair_case(d, equal=True)),
         Check("far_apart", "log-probs far from the reference's (down to -8)", 2, K3, _K3, CH[15],
               generator=lambda d: {key: [v / 125 for v in values] for key, values in pair_case(d, far=True).items()}),
-        Check("list_input", "log-probs given as Python lists", 1, K3, "The arguments may be lists.", CH[15],
-              hidden=True, generator=lambda d: {**pair_case(d), "types": {"log_probs": "list",
-                                                                          "ref_log_probs": "list"}}),
+        given_as("list", K3, CH[15], pair_case),
         Check("domain", "the whole domain: arrays and lists, no token and one token, log-probabilities of 0 and as "
               "low as -1000, log-ratios up to 700", 2, K3, _K3, CH[15],
               examples=({"log_probs": [], "ref_log_probs": []}, {"log_probs": [-1000.0, -30.0, 0.0],

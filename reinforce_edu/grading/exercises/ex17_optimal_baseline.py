@@ -9,7 +9,7 @@ from ...policies import softmax
 from ..outputs import Number, Returns
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import contract, softmax_shifted
+from ._common import contract, given_as, softmax_shifted
 
 
 def _baseline(logits, rewards, *, power=2.0, policy_weights=True, shift="max"):
@@ -86,9 +86,7 @@ EX17 = Exercise(
               generator=_bandits),
         Check("two_actions", "two actions: b* = pi_1 r_0 + pi_0 r_1", 1, OPTIMAL_BASELINE, _BSTAR, CH[13],
               generator=lambda d: _bandits(d, sizes=(2, 2))),
-        Check("list_input", "logits and rewards given as Python lists", 1, OPTIMAL_BASELINE,
-              "logits and rewards may be lists.", CH[13], hidden=True,
-              generator=lambda d: {**_bandits(d), "types": {"logits": "list", "rewards": "list"}}),
+        given_as("list", OPTIMAL_BASELINE, CH[13], _bandits),
         Check("domain", "the whole domain: arrays and lists, int values, two actions and eight, equal rewards, logits "
               "near 1000 and 20 apart", 2, OPTIMAL_BASELINE, _BSTAR, CH[13],
               examples=({"logits": [1000.0, 1001.0], "rewards": [1, 0]}, {"logits": [0, 20, 3], "rewards": [2, 2, 2]},
