@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from .child import Limits, to_plain
 from .domains import generate, shrink
 from .outputs import WrongOutput, describe_result
-from .sandbox import CallResult, Limits, Sandbox, to_plain
 from .spec import Check, Exercise, FunctionSpec, Mistake
 
 #: Statuses of a check result.
@@ -131,7 +131,7 @@ class CheckResult:
         return self.status == PASSED
 
 
-def evaluate(function: FunctionSpec, case: dict, box: Sandbox, contract: bool = False) -> Outcome:
+def evaluate(function: FunctionSpec, case: dict, box: Any, contract: bool = False) -> Outcome:
     """Build the arguments, compute the reference, call the student, and judge (in the grader's process).
 
     With ``contract`` the judgement is the whole contract: the right numbers, of the documented type (the result's
@@ -139,7 +139,7 @@ def evaluate(function: FunctionSpec, case: dict, box: Sandbox, contract: bool = 
     """
     args, kwargs = function.build(case)
     expected = function.reference(*args, **kwargs)
-    call: CallResult = box.call(function.name, args, kwargs)
+    call = box.call(function.name, args, kwargs)  # a sandbox.CallResult (not imported: sandbox imports report)
     outcome = Outcome(case, "passed", expected=expected, args=args, kwargs=kwargs, seconds=call.seconds)
     if call.status != "ok":
         outcome.traceback = call.traceback
@@ -198,7 +198,7 @@ def _group(outcome: Outcome) -> str:
 class CheckRunner:
     """Runs one check of one exercise against one submission's sandbox."""
 
-    def __init__(self, exercise: Exercise, check: Check, box: Sandbox, settings: GradeSettings):
+    def __init__(self, exercise: Exercise, check: Check, box: Any, settings: GradeSettings):
         self.exercise, self.check, self.box, self.settings = exercise, check, box, settings
         self.failures: list[Outcome] = []
         self.examples_run = 0
@@ -487,7 +487,7 @@ def _as_plain(value: Any) -> Any:
     return to_plain(value)
 
 
-def run_checks(exercise: Exercise, box: Sandbox, settings: GradeSettings) -> list[CheckResult]:
+def run_checks(exercise: Exercise, box: Any, settings: GradeSettings) -> list[CheckResult]:
     """Every selected check of ``exercise`` against the submission in ``box``, in order.
 
     A file that cannot be loaded (a syntax error, an exception at import) is

@@ -23,6 +23,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ..trajectories import Trajectory
 from .cases import lit, policy_code, preamble, world_code, world_imports
 from .domains import build_world, case_seed, policy_from_weights
 from .outputs import Output, Returns
@@ -199,9 +200,7 @@ def _copy(value: Any) -> Any:
     return [_copy(v) for v in value] if isinstance(value, list) else value
 
 
-def _trajectory(case: dict):
-    from ..trajectories import Trajectory
-
+def _trajectory(case: dict) -> Trajectory:
     mdp = build_world(case["world"])
     states, actions = case["states"], case["actions"]
     rewards = [float(mdp.rewards[states[t], actions[t], states[t + 1]]) for t in range(len(actions))]
