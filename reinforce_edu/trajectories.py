@@ -218,6 +218,37 @@ class TrajectoryBatch:
             if len(rewards[i]) != lengths[i]:
                 raise ValueError(f"episode {i} has {lengths[i]} actions, so it needs as many rewards, "
                                  f"got {len(rewards[i])}")
+        if not n:
+            return cls.from_ragged(lengths, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), terminated)
+        return cls.from_ragged(
+            lengths, np.concatenate([np.asarray(s, dtype=np.int64).reshape(-1) for s in states]),
+            np.concatenate([np.asarray(a, dtype=np.int64).reshape(-1) for a in actions]),
+            np.concatenate([np.asarray(r, dtype=np.float64).reshape(-1) for r in rewards]), terminated,
+        )
+
+    @classmethod
+    def from_ragged(cls, lengths, states, actions, rewards, terminated) -> "TrajectoryBatch":
+        """The packing of :meth:`from_episodes`, from the episodes laid end to end in flat arrays.
+
+        ``lengths`` (N,) are the ``T_i``; ``states`` (sum of ``T_i + 1``,) holds episode 0's states, then episode
+        1's, ...; ``actions`` and ``rewards`` (sum of ``T_i``,) likewise; ``terminated`` (N,).  The one
+        implementation of the padding: :meth:`from_episodes` concatenates its sequences and calls it, and the
+        numpy engine of :func:`~reinforce_edu.sampling.rollout_batch` calls it on its draws.
+
+        Examples
+        --------
+        >>> batch = TrajectoryBatch.from_ragged([4, 1], [0, 1, 5, 6, 7, 0, 4], [0, 1, 0, 0, 1],
+        ...                                     [-1.0, -1.0, -1.0, 5.0, -1.0], [True, False])
+        >>> batch.states.tolist(), batch.actions.tolist()
+        ([[0, 1, 5, 6, 7], [0, 4, 4, 4, 4]], [[0, 1, 0, 0], [1, 0, 0, 0]])
+        """
+        lengths = np.asarray(lengths, dtype=np.int64).reshape(-1)
+        states, actions = np.asarray(states, dtype=np.int64), np.asarray(actions, dtype=np.int64)
+        rewards = np.asarray(rewards, dtype=np.float64)
+        n, steps = len(lengths), int(lengths.sum())
+        if (lengths < 0).any() or states.shape != (steps + n,) or {actions.shape, rewards.shape} != {(steps,)}:
+            raise ValueError(f"lengths {lengths.tolist()} need {steps + n} states and {steps} actions and rewards, "
+                             f"got {states.shape}, {actions.shape} and {rewards.shape}")
         T = int(lengths.max(initial=0))
         mask = np.arange(T) < lengths[:, None]  # (N, T): step t of episode i happened
         seen = np.arange(T + 1) < lengths[:, None] + 1  # (N, T + 1): state t of episode i exists
@@ -225,9 +256,7 @@ class TrajectoryBatch:
         out_actions = np.zeros((n, T), dtype=np.int64)
         out_rewards = np.zeros((n, T))
         if n:  # row-major boolean assignment fills episode after episode, in time order
-            out_states[seen] = np.concatenate([np.asarray(s, dtype=np.int64).reshape(-1) for s in states])
-            out_actions[mask] = np.concatenate([np.asarray(a, dtype=np.int64).reshape(-1) for a in actions])
-            out_rewards[mask] = np.concatenate([np.asarray(r, dtype=np.float64).reshape(-1) for r in rewards])
+            out_states[seen], out_actions[mask], out_rewards[mask] = states, actions, rewards
             last = out_states[np.arange(n), lengths]
             out_states = np.where(seen, out_states, last[:, None])  # a finished episode repeats its last state
         return cls(out_states, out_actions, out_rewards, mask, np.asarray(terminated, dtype=bool).reshape(n), lengths)
