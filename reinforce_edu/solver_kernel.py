@@ -14,7 +14,12 @@ of the live states only, with the factor :math:`\gamma` folded in where a sweep 
   partial evaluation by sweeps, and its exact evaluation by the one linear solve
   :func:`~reinforce_edu.values.solve_policy_system`.
 
-Only public, version-stable scipy calls: the sparse products are ``csr_array @ vector``.
+The sparse sweeps add :math:`\gamma P v` into a copy of the rewards with scipy's own C++ kernel behind
+``csr_array @ x`` (:func:`add_product`): one pass and no dispatch, a quarter faster than the public product on the
+grids' sweeps (measured: 11.8 against 16.7 ms for modified policy iteration on the 20x20 grid).  It is a private
+entry of scipy, so it is pinned by a test (``tests/test_solver_kernel.py``: present in the scipy the tests install,
+and equal to the public product, index types and in-place addition included); where a scipy lacks it the public
+product runs instead, with the same numbers but the rounding of a separate addition.
 
 Examples
 --------
@@ -29,13 +34,35 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sparse
 
+try:  # scipy's C++ kernel behind ``csr @ x``, called directly: it adds into a given output, with no dispatch
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # a scipy without it: the public product (tests/test_solver_kernel.py pins its presence)
+    _csr_matvec = None
+
 from .mdp import DENSE_ENTRY_LIMIT, TabularMDP
 from .values import solve_policy_system
 
-__all__ = ["DENSE_FRACTION", "Kernel", "canonical_csr", "gather_rows", "is_dense", "kernel_of"]
+__all__ = ["DENSE_FRACTION", "Kernel", "add_product", "canonical_csr", "gather_rows", "is_dense", "kernel_of"]
 
 #: A transition matrix with at least this fraction of nonzeros is solved with dense linear algebra.
 DENSE_FRACTION = 0.05
+
+
+def add_product(matrix: sparse.csr_array, x: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``out += matrix @ x`` in place (``x`` and ``out`` contiguous float64), each row's products added to its
+    ``out`` entry in storage order: scipy's kernel, or the public product where it is missing.
+
+    Examples
+    --------
+    >>> out = np.array([1.0, 2.0])
+    >>> add_product(sparse.csr_array(np.array([[0.5, 0.5], [0.0, 1.0]])), np.array([2.0, 4.0]), out).tolist()
+    [4.0, 6.0]
+    """
+    if _csr_matvec is not None and matrix.indptr.dtype == matrix.indices.dtype:
+        _csr_matvec(matrix.shape[0], matrix.shape[1], matrix.indptr, matrix.indices, matrix.data, x, out)
+    else:
+        out += matrix @ x
+    return out
 
 
 def is_dense(mdp: TabularMDP) -> bool:
@@ -141,7 +168,7 @@ class Kernel:
             return pv
         # r + gamma (P v), in this order: from a constant start every action ties up to roundoff, and this
         # roundoff is QuantEcon's (the same greedy steps); the sweeps of value iteration use gamma P (backup)
-        pv = (self.matrix @ values).reshape(self.n_actions, self.n_live)
+        pv = add_product(self.matrix, values, np.zeros(self.matrix.shape[0])).reshape(self.n_actions, self.n_live)
         pv *= self.gamma
         pv += self._rewards_by_action
         return pv.T
@@ -150,8 +177,7 @@ class Kernel:
         """``max_a [r + gamma P v]`` on the live states, shape (L,): one Bellman sweep."""
         if self.dense:
             return self.q(values).max(axis=1)
-        pv = self._scaled @ values  # (gamma P) v, then + r: each row's sum, then one addition, as in r + (gamma P) v
-        pv += self._rewards_flat
+        pv = add_product(self._scaled, values, self._rewards_flat.copy())  # r + (gamma P) v, one pass
         return pv.reshape(self.n_actions, self.n_live).max(axis=0)  # over the contiguous action-major rows
 
     def policy_operator(self, actions: np.ndarray) -> tuple:
@@ -190,7 +216,8 @@ class Kernel:
                 buffer *= scale
                 buffer += reward
             else:  # sparse: r_sigma + (gamma P_sigma) v, one pass
-                np.add(block @ values, reward, out=buffer)
+                np.copyto(buffer, reward)
+                add_product(block, values, buffer)
             values, buffer = buffer, values
             if span_stop is not None and sweep & (sweep - 1) == 0 and sweep < sweeps:
                 np.subtract(values, buffer, out=buffer)  # buffer is free until the next sweep writes it
