@@ -40,8 +40,11 @@ QUANTECON_METHODS = {
     "modified_policy_iteration": "modified_policy_iteration",
     "value_iteration": "value_iteration",
 }
-#: Rows whose first pair of calls takes under SHORT_ROW_SECONDS are repeated SHORT_ROW_REPEATS times.
+#: Rows whose first pair of calls takes under SHORT_ROW_SECONDS are repeated SHORT_ROW_REPEATS times, and rows of a
+#: few milliseconds a pair (under TINY_ROW_SECONDS) TINY_ROW_REPEATS times: on a loaded machine one stall of a
+#: millisecond moves the median of 21 calls of 1 ms.
 SHORT_ROW_SECONDS, SHORT_ROW_REPEATS = 0.05, 21
+TINY_ROW_SECONDS, TINY_ROW_REPEATS = 0.005, 101
 SHORT = {"policy_iteration": "PI", "modified_policy_iteration": "MPI", "value_iteration": "VI"}
 
 
@@ -96,9 +99,11 @@ def run_row(label: str, mdp: TabularMDP, ddp: DiscreteDP, method: str, repeats: 
     qe_kwargs = {"max_iter": qe_cap} if method == "policy_iteration" else {"epsilon": 2 * epsilon, "max_iter": qe_cap}
     ours_times, policy_times, qe_times = [], [], []
     capped = False
-    for repeat in range(max(repeats, SHORT_ROW_REPEATS)):
+    for repeat in range(max(repeats, SHORT_ROW_REPEATS, TINY_ROW_REPEATS)):
         if repeat == repeats and ours_times[0] + qe_times[0] > SHORT_ROW_SECONDS:
             break  # only rows of a few ms get the extra repeats (under load one stall moves a median of 5)
+        if repeat == SHORT_ROW_REPEATS and ours_times[0] + qe_times[0] > TINY_ROW_SECONDS:
+            break
         start = time.perf_counter()
         ours = solve(mdp, method, **ours_kwargs)
         middle = time.perf_counter()
@@ -131,7 +136,8 @@ def main() -> None:
     repeats = 3 if args.quick else 5
     print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} CPUs)")
     print(f"times in ms, medians of {repeats} interleaved calls ({SHORT_ROW_REPEATS} for rows under "
-          f"{SHORT_ROW_SECONDS * 1e3:.0f} ms; QuantEcon once when it hits its PI cap "
+          f"{SHORT_ROW_SECONDS * 1e3:.0f} ms, {TINY_ROW_REPEATS} under {TINY_ROW_SECONDS * 1e3:.0f} ms; "
+          "QuantEcon once when it hits its PI cap "
           "or its VI takes seconds); "
           "ours = V* and its bound, the policy left to first access; +policy = that first access (Q* and the "
           "tie-break toward ending soonest), not in the ratio; QuantEcon's time includes its greedy sigma; "
