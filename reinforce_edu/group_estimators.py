@@ -1,4 +1,4 @@
-r"""Group estimators of the policy gradient -- REINFORCE, RLOO, GRPO -- and their exact bias and variance.
+r"""Group estimators of the policy gradient -- REINFORCE, RLOO, GRPO, Dr. GRPO: their vocabulary and formulas.
 
 For one prompt, draw a *group* of ``group_size`` (:math:`K`) answers :math:`o_1, \ldots, o_K` from
 the policy, score them :math:`r_i = R(o_i)`, and form the update
@@ -20,12 +20,12 @@ estimator           advantage :math:`A_i`                                    wei
 ``grpo``            :math:`(r_i - \bar r) / (\mathrm{std}(r) + \epsilon)`      :math:`1/|o_i|`
 ``grpo_no_std``     :math:`r_i - \bar r`                                     :math:`1/|o_i|`
 ``grpo_no_length``  :math:`(r_i - \bar r) / (\mathrm{std}(r) + \epsilon)`      1
-``dr_grpo``         :math:`r_i - \bar r`                                     :math:`1/L`
+``dr_grpo``         :math:`r_i - \bar r`                                     :math:`1/H`
 ==================  =======================================================  ==================
 
 ``dr_grpo`` (:data:`DR_GRPO`, Liu et al., 2025) removes both the std divisor and the per-answer length, dividing
-every answer by the same constant :math:`L` (the longest possible answer, ``task.max_length``): it is the batch
-mean divided by :math:`L`, so unbiased for :math:`\frac{K-1}{K L}\nabla J`.  It is not in :data:`ESTIMATORS`
+every answer by the same constant :math:`H` (the longest possible answer, ``task.max_length``): it is the batch
+mean divided by :math:`H`, so unbiased for :math:`\frac{K-1}{K H}\nabla J`.  It is not in :data:`ESTIMATORS`
 (the trainers of :mod:`reinforce_edu.sequence_training` weight by ``normalize_length`` only);
 :func:`get_estimator` knows its name.
 
@@ -41,39 +41,32 @@ group's standard deviation or by the answer length changes the expectation in
 ways that are not a rescaling of :math:`\nabla J` in general (Liu et al.,
 2025, "Understanding R1-Zero-Like Training: A Critical Perspective").
 
-Exact analysis.  By exchangeability :math:`\mathbb{E}[u] = \mathbb{E}[A_1 w_1 s_1]`
-with :math:`s_i = \nabla \log \pi_\theta(o_i)`, and :math:`A_1` depends on the
-other answers only through their rewards.  So the expectation needs the
-answers of a single draw (enumerated) and the reward *values* of the other
-``K - 1`` draws (their distribution enumerated), which keeps it exact and
-cheap; the variance needs pairs.  See :func:`exact_group_analysis`.
+This module holds the vocabulary (:class:`GroupEstimator`, :data:`ESTIMATORS`, :data:`DR_GRPO`), the
+advantages (:func:`group_advantages`, :func:`grpo_advantages`), the weights (:func:`answer_weights`) and Dr.
+GRPO's loss of one group (:func:`dr_grpo_loss`).  The exact bias and variance of each estimator, for one prompt
+and across prompts, are in :mod:`reinforce_edu.group_analysis`; several steps on one batch (PPO's ratio and
+clip) and the KL penalty (k1, k3) in :mod:`reinforce_edu.ppo_clip`.
 
-Beyond one on-policy step.  GRPO (Shao et al., 2024, DeepSeekMath) takes several gradient steps on one batch
-drawn from :math:`\pi_{\text{old}}`, with PPO's per-token importance ratio and clipping;
-:func:`exact_clipped_update` is the exact expected update at a policy :math:`\theta \ne \theta_{\text{old}}`.
-Its KL penalty uses the k3 estimator (:func:`k3_kl_estimate`); :func:`exact_kl_moments` gives its exact mean and
-variance against the exact KL.  Across prompts, :func:`exact_task_analysis` sums one group per prompt: there the
-std divisor reweights each prompt by a factor that depends on its success rate (Liu et al.'s difficulty bias).
-
-The baselines are those of :mod:`reinforce_edu.baselines` (``"none"``,
-``"mean"``, ``"rloo"``); the leave-one-out advantages are computed there
-(:func:`~reinforce_edu.baselines.leave_one_out_advantages`).
+The baselines are those of :mod:`reinforce_edu.baselines` (``"none"`` and its
+:data:`~reinforce_edu.baselines.GROUP_BASELINES`, ``"mean"`` and ``"rloo"``); the leave-one-out advantages are
+computed there (:func:`~reinforce_edu.baselines.leave_one_out_advantages`).
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .baselines import leave_one_out_advantages
-from .sequences import SequenceTask
+from .baselines import GROUP_BASELINES, leave_one_out_advantages
 from .validation import check_choice, check_positive_int
 
-#: The baselines a group estimator may subtract (names of :mod:`reinforce_edu.baselines`).
-GROUP_ESTIMATOR_BASELINES = ("none", "mean", "rloo")
+#: The baselines a group estimator may subtract: none, or one of the group baselines of :mod:`reinforce_edu.baselines`.
+GROUP_ESTIMATOR_BASELINES = ("none",) + GROUP_BASELINES
+
+#: :math:`\epsilon_{\mathrm{std}}`, added to a group's standard deviation (as in TRL and common GRPO code).
+STD_EPS = 1e-4
 
 
 @dataclass(frozen=True)
@@ -98,7 +91,7 @@ class GroupEstimator:
     baseline: str = "none"
     normalize_std: bool = False
     normalize_length: bool = False
-    eps: float = 1e-4
+    eps: float = STD_EPS
     constant_length: bool = False
 
     def __post_init__(self) -> None:
@@ -135,8 +128,13 @@ def get_estimator(estimator: str | GroupEstimator) -> GroupEstimator:
     return NAMED_ESTIMATORS[estimator]
 
 
+def estimator_name(estimator: str | GroupEstimator) -> str:
+    """The name of a named estimator, ``"custom"`` for a :class:`GroupEstimator` given directly."""
+    return estimator if isinstance(estimator, str) else "custom"
+
+
 def answer_weights(estimator: str | GroupEstimator, lengths, max_length: int) -> np.ndarray:
-    r"""The per-answer weights :math:`w_i` of equation ``eq-group-update``: 1, :math:`1/|o_i|` or :math:`1/L`."""
+    r"""The per-answer weights :math:`w_i` of equation ``eq-group-update``: 1, :math:`1/|o_i|` or :math:`1/H`."""
     estimator = get_estimator(estimator)
     lengths = np.asarray(lengths, dtype=np.float64)
     if estimator.normalize_length:
@@ -146,22 +144,17 @@ def answer_weights(estimator: str | GroupEstimator, lengths, max_length: int) ->
     return np.ones_like(lengths)
 
 
-def rloo_advantages(rewards) -> np.ndarray:
-    r"""Leave-one-out advantages :math:`A_i = r_i - \frac{1}{K-1}\sum_{j \ne i} r_j` over the last axis (K >= 2).
-
-    :func:`group_advantages` with the ``"rloo"`` estimator, i.e.
-    :func:`reinforce_edu.baselines.leave_one_out_advantages` after the checks.
-    """
-    return group_advantages(rewards, "rloo")
-
-
-def grpo_advantages(rewards, eps: float = 1e-4) -> np.ndarray:
+def grpo_advantages(rewards, eps: float = STD_EPS) -> np.ndarray:
     r"""GRPO advantages :math:`(r_i - \bar r) / (\mathrm{std}(r) + \epsilon)` (sample std, ``ddof = 1``), last axis."""
     return group_advantages(rewards, GroupEstimator("mean", normalize_std=True, normalize_length=True, eps=eps))
 
 
 def group_advantages(rewards, estimator: str | GroupEstimator = "rloo") -> np.ndarray:
-    """Advantages of a group of rewards, shape (..., K) -> (..., K), with K = ``group_size``."""
+    """Advantages of a group of rewards, shape (..., K) -> (..., K), with K = ``group_size``.
+
+    ``group_advantages(r, "rloo")`` is the leave-one-out advantage :math:`r_i - \\frac{1}{K-1}\\sum_{j \\ne i} r_j`
+    (:func:`reinforce_edu.baselines.leave_one_out_advantages` after the checks here).
+    """
     estimator = get_estimator(estimator)
     r = np.asarray(rewards, dtype=np.float64)
     if r.ndim == 0 or r.shape[-1] < 1:
@@ -183,490 +176,9 @@ def group_advantages(rewards, estimator: str | GroupEstimator = "rloo") -> np.nd
     return advantages
 
 
-# ------------------------------------------------------------------ exact analysis
-def answer_table(task: SequenceTask, logits: np.ndarray, prompt_id: int = 0):
-    r"""Every answer to a prompt with its probability, reward, length and score vector.
-
-    Parameters
-    ----------
-    task : SequenceTask
-    logits : ndarray, shape (S, V)
-        Tabular softmax logits :math:`\theta`, one row per prefix state.
-
-    Returns
-    -------
-    answers : list of token tuples
-    probabilities : ndarray (K,)
-    rewards : ndarray (K,)
-    lengths : ndarray (K,)
-    scores : ndarray (K, S * V)
-        :math:`\nabla_\theta \log \pi_\theta(o)`, flattened: for a softmax row,
-        :math:`\partial \log \pi(a \mid s) / \partial \theta_{s,b} = [a = b] - \pi(b \mid s)`.
-    """
-    logits = np.asarray(logits, dtype=np.float64)
-    if logits.shape != (task.n_states, task.n_actions):
-        raise ValueError(f"logits must have shape (S, V) = ({task.n_states}, {task.n_actions}), got {logits.shape}")
-    z = logits - logits.max(axis=1, keepdims=True)
-    policy = np.exp(z) / np.exp(z).sum(axis=1, keepdims=True)
-    answers = task.answers(prompt_id)
-    probabilities, rewards, lengths, scores = [], [], [], []
-    for tokens in answers:
-        states = task.answer_states(prompt_id, tokens)
-        score = np.zeros_like(policy)
-        probability = 1.0
-        for s, a in zip(states, tokens):
-            probability *= policy[s, a]
-            score[s] -= policy[s]
-            score[s, a] += 1.0
-        probabilities.append(probability)
-        rewards.append(task.reward(prompt_id, tokens))
-        lengths.append(len(tokens))
-        scores.append(score.ravel())
-    return answers, np.array(probabilities), np.array(rewards), np.array(lengths, dtype=float), np.array(scores)
-
-
-class _UpdateGeometry:
-    """Bias, angle and scale of an ``expected_update`` against a ``gradient`` (both flattened)."""
-
-    expected_update: np.ndarray
-    gradient: np.ndarray
-
-    @property
-    def bias(self) -> np.ndarray:
-        return self.expected_update - self.gradient
-
-    @property
-    def relative_bias(self) -> float:
-        r""":math:`\|\mathbb{E}[u] - \nabla J\| / \|\nabla J\|`."""
-        norm = np.linalg.norm(self.gradient)
-        return float(np.linalg.norm(self.bias) / norm) if norm > 0 else float(np.linalg.norm(self.bias))
-
-    @property
-    def cosine(self) -> float:
-        """Cosine of the angle between the expected update and the true gradient."""
-        a, b = np.linalg.norm(self.expected_update), np.linalg.norm(self.gradient)
-        return float(self.expected_update @ self.gradient / (a * b)) if a > 0 and b > 0 else float("nan")
-
-    @property
-    def angle_degrees(self) -> float:
-        """The angle between the expected update and the true gradient, in degrees."""
-        return float(np.degrees(np.arccos(np.clip(self.cosine, -1.0, 1.0))))
-
-    @property
-    def best_scale(self) -> float:
-        r"""The :math:`c` minimising :math:`\|\mathbb{E}[u] - c \nabla J\|`: how much of the bias is a rescaling."""
-        g2 = float(self.gradient @ self.gradient)
-        return float(self.expected_update @ self.gradient / g2) if g2 > 0 else float("nan")
-
-    @property
-    def residual_bias(self) -> float:
-        r"""Relative size of the part of :math:`\mathbb{E}[u]` that no rescaling of :math:`\nabla J` explains."""
-        norm = np.linalg.norm(self.gradient)
-        if norm == 0:
-            return float(np.linalg.norm(self.expected_update))
-        return float(np.linalg.norm(self.expected_update - self.best_scale * self.gradient) / norm)
-
-
-@dataclass(frozen=True)
-class GroupAnalysis(_UpdateGeometry):
-    r"""Exact properties of one estimator at one policy.
-
-    Attributes
-    ----------
-    expected_reward : float
-        :math:`J = \mathbb{E}[R(o)]`.
-    gradient : ndarray (S * V,)
-        :math:`\nabla_\theta J`.
-    expected_update : ndarray (S * V,)
-        :math:`\mathbb{E}[u]`.
-    variance : ndarray (S * V,)
-        Per-parameter variance of :math:`u`.
-    """
-
-    estimator: str
-    group_size: int
-    expected_reward: float
-    gradient: np.ndarray
-    expected_update: np.ndarray
-    variance: np.ndarray
-
-    @property
-    def total_variance(self) -> float:
-        return float(self.variance.sum())
-
-
-def _conditional_moments(values, probs, estimator: GroupEstimator, group_size: int):
-    """E[A_1 | r_1], E[A_1^2 | r_1] (vectors over reward values) and E[A_1 A_2 | r_1, r_2] (matrix).
-
-    The other answers' rewards are enumerated over the distinct reward values
-    (all ``k^(K-1)`` tuples at once, as one array of groups, ``K = group_size``).
-    """
-    k = len(values)
-
-    def others(n):
-        """All n-tuples of reward-value indices, with their probabilities."""
-        if n == 0:
-            return np.zeros((1, 0), dtype=int), np.ones(1)
-        tuples = np.array(list(itertools.product(range(k), repeat=n)), dtype=int)
-        return tuples, np.prod(probs[tuples], axis=1)
-
-    rest, weight = others(group_size - 1)
-    m1, m2 = np.zeros(k), np.zeros(k)
-    for i in range(k):
-        groups = np.concatenate([np.full((len(rest), 1), values[i]), values[rest]], axis=1)
-        first = group_advantages(groups, estimator)[:, 0]
-        m1[i], m2[i] = weight @ first, weight @ first ** 2
-    cross = np.zeros((k, k))
-    if group_size >= 2:
-        rest, weight = others(group_size - 2)
-        for i in range(k):
-            for j in range(k):
-                head = np.tile([values[i], values[j]], (len(rest), 1))
-                advantages = group_advantages(np.concatenate([head, values[rest]], axis=1), estimator)
-                cross[i, j] = weight @ (advantages[:, 0] * advantages[:, 1])
-    return m1, m2, cross
-
-
-def exact_group_analysis(
-    task: SequenceTask, logits, estimator: str | GroupEstimator, group_size: int, prompt_id: int = 0
-) -> GroupAnalysis:
-    r"""Exact :math:`J`, :math:`\nabla J`, :math:`\mathbb{E}[u]` and per-parameter :math:`\mathrm{Var}[u]`, one prompt.
-
-    With :math:`c_i = A_i w_i` and scores :math:`s_i`,
-
-    .. math::
-
-        \mathbb{E}[u] = \sum_k m_k S_k, \qquad
-        \mathbb{E}[u_d^2] = \tfrac{1}{K} \sum_k m^{(2)}_k T_{k,d} + \tfrac{K-1}{K} \sum_{k,l} M_{kl} S_{k,d} S_{l,d},
-
-    where :math:`k` runs over reward values, :math:`S_k = \sum_{o: R(o) = v_k} P(o) w_o s_o`,
-    :math:`T_{k,d} = \sum_{o: R(o)=v_k} P(o) w_o^2 s_{o,d}^2`, and
-    :math:`m_k, m^{(2)}_k, M_{kl}` are the conditional moments of the advantages
-    given the rewards (enumerated over the other answers' reward values), and
-    :math:`K` = ``group_size`` (equation ``eq-group-update``).
-    """
-    name = estimator if isinstance(estimator, str) else "custom"
-    estimator = get_estimator(estimator)
-    group_size = check_positive_int(group_size, "group_size")
-    _, probabilities, rewards, lengths, scores = answer_table(task, logits, prompt_id)
-    values, inverse = np.unique(rewards, return_inverse=True)
-    value_probs = np.bincount(inverse, weights=probabilities, minlength=len(values))
-    if len(values) ** max(group_size - 1, 0) > 2_000_000:
-        raise ValueError(
-            f"{len(values)} reward values and group_size = {group_size} need {len(values) ** (group_size - 1):,} "
-            "terms; use a smaller group"
-        )
-    weights = answer_weights(estimator, lengths, task.max_length)
-    m1, m2, cross = _conditional_moments(values, value_probs, estimator, group_size)
-    gradient = (probabilities * rewards) @ scores  # grad J = E[R s]
-    S = np.stack([(probabilities * weights * (inverse == k)) @ scores for k in range(len(values))])
-    T = np.stack([(probabilities * weights ** 2 * (inverse == k)) @ scores ** 2 for k in range(len(values))])
-    mean = m1 @ S
-    second = (m2 @ T) / group_size + (group_size - 1) / group_size * np.einsum("kl,kd,ld->d", cross, S, S)
-    variance = np.maximum(second - mean ** 2, 0.0)
-    return GroupAnalysis(name, group_size, float(probabilities @ rewards), gradient, mean, variance)
-
-
-def sample_group_update(
-    task: SequenceTask, logits, estimator: str | GroupEstimator, group_size: int, rng, prompt_id: int = 0,
-) -> np.ndarray:
-    r"""One sampled update :math:`u` (flattened, S * V) from ``group_size`` answers (equation ``eq-group-update``).
-
-    The Monte Carlo counterpart of :func:`exact_group_analysis`.
-    """
-    estimator = get_estimator(estimator)
-    rng = np.random.default_rng(rng)
-    answers, probabilities, rewards, lengths, scores = answer_table(task, logits, prompt_id)
-    picks = rng.choice(len(answers), size=int(group_size), p=probabilities / probabilities.sum())
-    advantages = group_advantages(rewards[picks], estimator)
-    weights = answer_weights(estimator, lengths[picks], task.max_length)
-    return (advantages * weights) @ scores[picks] / len(picks)
-
-
-def bias_variance_table(
-    task: SequenceTask, logits, group_size: int, estimators=None, prompt_id: int = 0,
-) -> list[dict]:
-    """Rows (one per estimator): relative bias, best scale, residual bias, cosine with the true gradient, total
-    variance, and the variance divided by the squared best scale (so that estimators that merely shrink the step
-    are compared fairly)."""
-    rows = []
-    for name in estimators or ESTIMATORS:
-        analysis = exact_group_analysis(task, logits, name, group_size, prompt_id)
-        rows.append({
-            "estimator": name,
-            "relative bias": analysis.relative_bias,
-            "best scale": analysis.best_scale,
-            "residual bias": analysis.residual_bias,
-            "cosine": analysis.cosine,
-            "total variance": analysis.total_variance,
-            # Variance per unit of useful signal: an update scaled by c has variance c^2 times larger.
-            "variance / scale²": (analysis.total_variance / analysis.best_scale ** 2 if analysis.best_scale
-                                  else float("inf")),
-        })
-    return rows
-
-
-# ------------------------------------------------------------------ across prompts: the difficulty bias
-@dataclass(frozen=True)
-class TaskAnalysis(_UpdateGeometry):
-    r"""One group per prompt, the updates summed with the prompts' weights :math:`p_x`.
-
-    ``expected_update`` is :math:`\sum_x p_x \mathbb{E}[u_x]`, ``gradient`` is
-    :math:`\nabla J = \sum_x p_x \nabla J_x`, ``variance`` is :math:`\sum_x p_x^2 \mathrm{Var}[u_x]`
-    (the groups are independent), and ``prompts`` holds each prompt's :class:`GroupAnalysis`.
-    """
-
-    estimator: str
-    group_size: int
-    expected_reward: float
-    gradient: np.ndarray
-    expected_update: np.ndarray
-    variance: np.ndarray
-    prompts: tuple[GroupAnalysis, ...]
-
-    @property
-    def total_variance(self) -> float:
-        return float(self.variance.sum())
-
-    @property
-    def prompt_scales(self) -> tuple[float, ...]:
-        """Each prompt's best scale (its expected update over its own gradient, when that is a rescaling)."""
-        return tuple(p.best_scale for p in self.prompts)
-
-
-def prompt_weights(task: SequenceTask) -> np.ndarray:
-    """The start distribution over the task's prompts (uniform unless ``prompt_weights`` says otherwise)."""
-    weights = np.ones(len(task.prompts)) if task.prompt_weights is None else np.asarray(task.prompt_weights, float)
-    return weights / weights.sum()
-
-
-def exact_task_analysis(task: SequenceTask, logits, estimator: str | GroupEstimator, group_size: int) -> TaskAnalysis:
-    r"""Exact expected update of one group per prompt, summed over prompts, against :math:`\nabla J` of the task.
-
-    Within a prompt with a 0/1 verifier, std normalisation only rescales that prompt's gradient; the scale
-    depends on the prompt's success rate, so across prompts the sum is bent away from :math:`\nabla J`
-    (Liu et al., 2025: the difficulty bias).
-    """
-    name = estimator if isinstance(estimator, str) else "custom"
-    weights = prompt_weights(task)
-    prompts = tuple(exact_group_analysis(task, logits, estimator, group_size, x) for x in range(len(task.prompts)))
-    return TaskAnalysis(
-        name, int(group_size),
-        float(sum(w * p.expected_reward for w, p in zip(weights, prompts))),
-        sum(w * p.gradient for w, p in zip(weights, prompts)),
-        sum(w * p.expected_update for w, p in zip(weights, prompts)),
-        sum(w ** 2 * p.variance for w, p in zip(weights, prompts)),
-        prompts,
-    )
-
-
-def difficulty_bias_table(task: SequenceTask, logits, group_sizes=(4, 8, 16), estimator="grpo_no_length") -> list[dict]:
-    """Rows (one per group size): each prompt's J and scale, and the angle between the summed update and grad J."""
-    rows = []
-    for group_size in group_sizes:
-        analysis = exact_task_analysis(task, logits, estimator, group_size)
-        rows.append({
-            "group size": int(group_size),
-            "J per prompt": tuple(p.expected_reward for p in analysis.prompts),
-            "scale per prompt": analysis.prompt_scales,
-            "angle (degrees)": analysis.angle_degrees,
-            "residual bias": analysis.residual_bias,
-        })
-    return rows
-
-
-# ------------------------------------------------------------------ more than one step per batch: ratio and clip
-def softmax_rows(logits) -> np.ndarray:
-    """Row-wise softmax of a (S, V) logit table (a tabular policy)."""
-    z = np.asarray(logits, dtype=np.float64)
-    z = z - z.max(axis=1, keepdims=True)
-    e = np.exp(z)
-    return e / e.sum(axis=1, keepdims=True)
-
-
-@dataclass(frozen=True)
-class ClippedUpdate(_UpdateGeometry):
-    r"""The exact expected clipped update at :math:`\theta` from groups drawn at :math:`\theta_{\text{old}}`.
-
-    Attributes
-    ----------
-    expected_reward : float
-        :math:`J(\theta)`.
-    gradient : ndarray (S * V,)
-        :math:`\nabla J(\theta)`.
-    expected_update : ndarray (S * V,)
-        :math:`\mathbb{E}_{\text{groups} \sim \pi_{\text{old}}}[u]`.
-    clipped_probability : float
-        The share of the terms' :math:`|A|`-weighted mass (under :math:`\pi_{\text{old}}`) whose gradient the clip
-        removes.
-    """
-
-    estimator: str
-    group_size: int
-    ratio: str
-    clip_epsilon: float
-    expected_reward: float
-    gradient: np.ndarray
-    expected_update: np.ndarray
-    clipped_probability: float
-
-
-#: Where the importance ratio is taken: per token (PPO, GRPO, TRL) or per answer (one ratio for the sequence).
-RATIO_LEVELS = ("token", "sequence")
-
-
-def _signed_conditional_means(values, probs, estimator: GroupEstimator, group_size: int):
-    """E[max(A_1, 0) | r_1] and E[min(A_1, 0) | r_1] over reward values (the other answers enumerated)."""
-    k = len(values)
-    rest = np.array(list(itertools.product(range(k), repeat=group_size - 1)), dtype=int).reshape(-1, group_size - 1)
-    weight = np.prod(probs[rest], axis=1) if group_size > 1 else np.ones(1)
-    positive, negative = np.zeros(k), np.zeros(k)
-    for i in range(k):
-        groups = np.concatenate([np.full((len(rest), 1), values[i]), values[rest]], axis=1)
-        first = group_advantages(groups, estimator)[:, 0]
-        positive[i], negative[i] = weight @ np.maximum(first, 0.0), weight @ np.minimum(first, 0.0)
-    return positive, negative
-
-
-def exact_clipped_update(
-    task: SequenceTask, logits, old_logits, estimator: str | GroupEstimator, group_size: int,
-    clip_epsilon: float | None = 0.2, ratio: str = "token", prompt_id: int = 0,
-) -> ClippedUpdate:
-    r"""Exact expected update of PPO's clipped objective at :math:`\theta` = ``logits``, groups from ``old_logits``.
-
-    GRPO (Shao et al., 2024) draws a group from :math:`\pi_{\text{old}}` and takes several gradient steps on
-
-    .. math::
-
-        \frac{1}{K}\sum_i w_i \sum_t \min\big(\rho_{i,t} A_i,\ \mathrm{clip}(\rho_{i,t}, 1-\epsilon, 1+\epsilon)
-        A_i\big), \qquad \rho_{i,t} = \frac{\pi_\theta(o_{i,t} \mid o_{i,<t})}{\pi_{\text{old}}(o_{i,t} \mid o_{i,<t})},
-
-    whose gradient in one term is :math:`A_i \rho_{i,t} \nabla \log \pi_\theta(o_{i,t} \mid o_{i,<t})` unless the
-    clip is active (:math:`A_i > 0, \rho > 1 + \epsilon` or :math:`A_i < 0, \rho < 1 - \epsilon`), where it is 0.
-    The first step (:math:`\theta = \theta_{\text{old}}`, every ratio 1) is :func:`exact_group_analysis`; a later
-    step is at a :math:`\theta` the earlier steps moved to.  Here :math:`\theta` is given (held fixed, not a
-    function of the batch), and the expectation is over the groups.  ``ratio="sequence"`` uses one ratio
-    :math:`\pi_\theta(o_i)/\pi_{\text{old}}(o_i)` per answer and the answer's score; without clipping
-    (``clip_epsilon=None``) and with a baseline that ignores :math:`o_i` (``reinforce``, ``rloo``) that is exact
-    importance sampling and unbiased for :math:`\nabla J(\theta)`.  The per-token ratio corrects only the last
-    token's distribution, not the prefix's, so it is biased even without clipping once :math:`\theta \ne
-    \theta_{\text{old}}`.
-    """
-    name = estimator if isinstance(estimator, str) else "custom"
-    estimator = get_estimator(estimator)
-    group_size = check_positive_int(group_size, "group_size")
-    ratio = check_choice(ratio, "ratio", RATIO_LEVELS)
-    if clip_epsilon is not None and not (0 < clip_epsilon < 1):
-        raise ValueError(f"clip_epsilon must be None or in (0, 1), got {clip_epsilon}")
-    upper = math.inf if clip_epsilon is None else 1.0 + clip_epsilon
-    lower = -math.inf if clip_epsilon is None else 1.0 - clip_epsilon
-    policy = softmax_rows(logits)
-    answers, old_probabilities, rewards, lengths, _ = answer_table(task, old_logits, prompt_id)
-    _, probabilities, _, _, scores = answer_table(task, logits, prompt_id)
-    values, inverse = np.unique(rewards, return_inverse=True)
-    value_probs = np.bincount(inverse, weights=old_probabilities, minlength=len(values))
-    if len(values) ** max(group_size - 1, 0) > 2_000_000:
-        raise ValueError(f"{len(values)} reward values and group_size = {group_size} are too many; use a smaller group")
-    positive, negative = _signed_conditional_means(values, value_probs, estimator, group_size)
-    old_policy = softmax_rows(old_logits)
-    weights = answer_weights(estimator, lengths, task.max_length)
-    expected = np.zeros(policy.size)
-    clipped, terms = 0.0, 0.0  # |A|-weighted mass of the clipped terms, and of all terms
-    for o, tokens in enumerate(answers):
-        k = inverse[o]
-        mass = old_probabilities[o] * weights[o]
-        if ratio == "sequence":
-            pairs = [(probabilities[o] / old_probabilities[o], scores[o])]
-        else:
-            pairs = []
-            for s, a in zip(task.answer_states(prompt_id, tokens), tokens):
-                token_score = np.zeros_like(policy)
-                token_score[s] -= policy[s]
-                token_score[s, a] += 1.0
-                pairs.append((policy[s, a] / old_policy[s, a], token_score.ravel()))
-        for rho, score in pairs:
-            keep_pos, keep_neg = rho <= upper, rho >= lower
-            expected += mass * rho * (positive[k] * keep_pos + negative[k] * keep_neg) * score
-            clipped += old_probabilities[o] * (abs(positive[k]) * (not keep_pos) + abs(negative[k]) * (not keep_neg))
-            terms += old_probabilities[o] * (abs(positive[k]) + abs(negative[k]))
-    gradient = (probabilities * rewards) @ scores
-    return ClippedUpdate(name, group_size, ratio, clip_epsilon if clip_epsilon is not None else float("inf"),
-                         float(probabilities @ rewards), gradient, expected, clipped / terms if terms > 0 else 0.0)
-
-
-# ------------------------------------------------------------------ the KL penalty: k1 and k3 against the exact KL
-def k3_kl_estimate(log_probs, ref_log_probs) -> np.ndarray:
-    r"""The k3 estimator of :math:`\mathrm{KL}(\pi_\theta \| \pi_{\text{ref}})`, per sampled token.
-
-    With :math:`x = \log \pi_{\text{ref}}(o_t \mid o_{<t}) - \log \pi_\theta(o_t \mid o_{<t})` for a token drawn
-    from :math:`\pi_\theta`, :math:`k_3 = e^{x} - x - 1 \ge 0` (used by GRPO, Shao et al., 2024; the estimator is
-    Schulman's, 2020).  Its mean over the token is :math:`\sum_a \pi_\theta(a)(\pi_{\text{ref}}(a)/\pi_\theta(a)
-    - 1) + \mathrm{KL} = \mathrm{KL}`: unbiased.  Elementwise; shapes must agree.
-    """
-    log_probs = np.asarray(log_probs, dtype=np.float64)
-    ref_log_probs = np.asarray(ref_log_probs, dtype=np.float64)
-    if log_probs.shape != ref_log_probs.shape:
-        raise ValueError(f"log_probs and ref_log_probs must have the same shape, got {log_probs.shape} and "
-                         f"{ref_log_probs.shape}")
-    x = ref_log_probs - log_probs
-    return np.expm1(x) - x
-
-
-@dataclass(frozen=True)
-class KLMoments:
-    r"""The exact KL of the answers' distribution and the exact mean and variance of two estimators of it.
-
-    ``k1`` is :math:`\sum_t (\log\pi_\theta - \log\pi_{\text{ref}})` over a sampled answer's tokens, ``k3`` the sum
-    of :func:`k3_kl_estimate` over them; both are unbiased for ``kl``.
-    """
-
-    kl: float
-    k1_mean: float
-    k1_variance: float
-    k3_mean: float
-    k3_variance: float
-
-
-def sequence_kl(task: SequenceTask, policy, reference, prompt_id: int | None = None) -> float:
-    r"""Exact :math:`\mathrm{KL}(\pi \| \pi_{\text{ref}})` of the answers' distributions, by enumerating answers.
-
-    ``policy`` and ``reference`` are (S, V) tables of next-token probabilities.  With ``prompt_id=None`` the
-    prompts' KLs are averaged with the prompts' weights.
-    """
-    if prompt_id is None:
-        return float(sum(w * sequence_kl(task, policy, reference, x) for x, w in enumerate(prompt_weights(task))))
-    return exact_kl_moments(task, policy, reference, prompt_id).kl
-
-
-def exact_kl_moments(task: SequenceTask, policy, reference, prompt_id: int = 0) -> KLMoments:
-    r"""Exact KL from enumerating every answer :math:`o`, and the exact moments of k1 and k3 under :math:`\pi`.
-
-    :math:`\mathrm{KL} = \sum_o \pi(o) \log(\pi(o) / \pi_{\text{ref}}(o))` with the answers' probabilities
-    (products over tokens, equation ``eq-sequence-log-prob``).
-    """
-    policy = np.asarray(policy, dtype=np.float64)
-    reference = np.asarray(reference, dtype=np.float64)
-    for label, table in (("policy", policy), ("reference", reference)):
-        if table.shape != (task.n_states, task.n_actions):
-            raise ValueError(f"{label} must have shape (S, V) = ({task.n_states}, {task.n_actions}), "
-                             f"got {table.shape}")
-    probabilities, kl_terms, k1, k3 = [], [], [], []
-    for tokens in task.answers(prompt_id):
-        states = task.answer_states(prompt_id, tokens)
-        log_p = np.log(np.array([policy[s, a] for s, a in zip(states, tokens)]))
-        log_ref = np.log(np.array([reference[s, a] for s, a in zip(states, tokens)]))
-        probabilities.append(math.exp(log_p.sum()))
-        k1.append(float((log_p - log_ref).sum()))
-        k3.append(float(k3_kl_estimate(log_p, log_ref).sum()))
-        kl_terms.append(log_p.sum() - log_ref.sum())
-    p, k1, k3 = np.array(probabilities), np.array(k1), np.array(k3)
-    kl = float(p @ np.array(kl_terms))
-    return KLMoments(kl, float(p @ k1), float(p @ (k1 - p @ k1) ** 2), float(p @ k3), float(p @ (k3 - p @ k3) ** 2))
-
-
 # ------------------------------------------------------------------ Dr. GRPO's loss of one group
 def dr_grpo_loss(rewards, token_log_probs, mask, max_length: int) -> float:
-    r"""Dr. GRPO's loss of one group (on-policy, no KL): :math:`-\frac{1}{K L}\sum_i (r_i - \bar r)\sum_t m_{i,t}
+    r"""Dr. GRPO's loss of one group (on-policy, no KL): :math:`-\frac{1}{K H}\sum_i (r_i - \bar r)\sum_t m_{i,t}
     \log \pi_\theta(o_{i,t} \mid o_{i,<t})`.
 
     Parameters
@@ -678,10 +190,10 @@ def dr_grpo_loss(rewards, token_log_probs, mask, max_length: int) -> float:
     mask : array (K, T) of 0/1
         1 on the answer's tokens, 0 on padding.
     max_length : int
-        :math:`L`, the constant every answer is divided by (the longest possible answer, ``max_completion_length``).
+        :math:`H`, the constant every answer is divided by (the longest possible answer, ``max_completion_length``).
 
     Its gradient is the ``dr_grpo`` update of equation ``eq-group-update`` (advantage :math:`r_i - \bar r`, weight
-    :math:`1/L`), with a minus sign because an optimiser minimises a loss.
+    :math:`1/H`), with a minus sign because an optimiser minimises a loss.
     """
     rewards = np.asarray(rewards, dtype=np.float64)
     token_log_probs = np.asarray(token_log_probs, dtype=np.float64)

@@ -17,7 +17,8 @@ from reinforce_edu.grading import grade_file
 from reinforce_edu.grading.exercises import EXERCISES
 from reinforce_edu.grading.exercises import ex15_dr_grpo_loss as ex15
 from reinforce_edu.grading.exercises import ex16_k3_kl as ex16
-from reinforce_edu.group_estimators import dr_grpo_loss, k3_kl_estimate
+from reinforce_edu.group_estimators import dr_grpo_loss
+from reinforce_edu.ppo_clip import k3_kl_estimate
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLUTIONS = ROOT / "tests" / "solutions"

@@ -55,6 +55,8 @@ LAYERS: dict[str, int] = {
     "reinforce": 3,
     "gym_training": 3,
     "group_estimators": 3,
+    "group_analysis": 3,
+    "ppo_clip": 3,
     "gradient_variance": 3,
     "sequence_training": 3,
     "trl_grpo": 3,

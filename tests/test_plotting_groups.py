@@ -6,7 +6,8 @@ matplotlib.use("Agg")
 
 import numpy as np
 
-from reinforce_edu.group_estimators import ESTIMATORS, bias_variance_table
+from reinforce_edu.group_analysis import bias_variance_table
+from reinforce_edu.group_estimators import ESTIMATORS
 from reinforce_edu.plotting import plot_bias_variance, plot_estimator_curves
 from reinforce_edu.sequences import two_prompt_task
 

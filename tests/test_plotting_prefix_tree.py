@@ -7,8 +7,8 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
-from reinforce_edu.group_estimators import softmax_rows
 from reinforce_edu.plotting import plot_prefix_tree, prefix_tree_layout
+from reinforce_edu.policies import softmax_policy
 from reinforce_edu.sequences import arithmetic_task, two_prompt_task
 
 
@@ -27,7 +27,7 @@ def test_layout_has_one_leaf_per_answer_and_a_tree_of_edges(max_length):
 
 def test_figure_draws_every_leaf_and_labels_edges_with_probabilities():
     task = two_prompt_task(max_length=2)
-    policy = softmax_rows(np.random.default_rng(0).normal(size=(task.n_states, task.n_actions)))
+    policy = softmax_policy(np.random.default_rng(0).normal(size=(task.n_states, task.n_actions)))
     figure = plot_prefix_tree(task, policy, prompt_id=1)
     ax = figure.axes[0]
     leaves = [c for c in ax.collections if c.get_gid() == "leaf"]

@@ -36,7 +36,7 @@ def plot_estimator_curves(curves: Mapping[str, np.ndarray], optimum: float | Non
 
 
 def plot_bias_variance(rows: Sequence[dict], axes=None, title: str | None = None):
-    """Two bar charts from :func:`reinforce_edu.group_estimators.bias_variance_table`.
+    """Two bar charts from :func:`reinforce_edu.group_analysis.bias_variance_table`.
 
     Left the relative bias, right the total variance.
     """

@@ -1,6 +1,6 @@
 r"""Exercise 16, the k3 estimator of the KL penalty: ``k3_kl(log_probs, ref_log_probs)``.
 
-The reference is :func:`reinforce_edu.group_estimators.k3_kl_estimate`; the known mistakes are the reversed ratio,
+The reference is :func:`reinforce_edu.ppo_clip.k3_kl_estimate`; the known mistakes are the reversed ratio,
 k1 (the plain log-ratio), k2 (half its square), and a missing term.  Then the checks, each worth points.
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import strategies as st
 
-from ...group_estimators import k3_kl_estimate
+from ...ppo_clip import k3_kl_estimate
 from ...strategies import Arg, draw_container, draw_element, draw_length, log_probabilities
 from ..cases import lit
 from ..outputs import Vector
@@ -20,7 +20,7 @@ from ..spec import Check, Exercise, FunctionSpec, Mistake
 def k3_kl(log_probs, ref_log_probs):
     r""":math:`e^{x} - x - 1` with :math:`x = \log\pi_{\text{ref}} - \log\pi_\theta`, elementwise.
 
-    The library's implementation, :func:`reinforce_edu.group_estimators.k3_kl_estimate`.
+    The library's implementation, :func:`reinforce_edu.ppo_clip.k3_kl_estimate`.
     """
     return k3_kl_estimate(np.asarray(log_probs, dtype=float), np.asarray(ref_log_probs, dtype=float))
 
