@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 import trl  # noqa: F401  (an optional dependency of the package; the test extra installs it)
+from properties import bernstein_radius
 
 from reinforce_edu import trl_grpo
 from reinforce_edu.sequences import arithmetic_task, two_prompt_task
@@ -62,7 +63,7 @@ def test_exact_reward_against_monte_carlo_with_a_bernstein_bound():
     n = 4000
     estimate = trl_grpo.monte_carlo_reward(model, tokenizer, task, n, seed=0)
     # partial credit lies in [0, 1]; false-failure probability 1e-6
-    assert abs(estimate - exact) <= trl_grpo.bernstein_radius(variance, n, 1.0, 1e-6)
+    assert abs(estimate - exact) <= bernstein_radius(variance, 1.0, n, 1e-6)
 
 
 def test_exact_reward_of_a_model_sure_of_the_answer():
@@ -169,3 +170,117 @@ def test_training_is_deterministic_and_records_exact_reward_each_step():
     assert first.expected_rewards[0] == trl_grpo.exact_expected_reward(fresh, tokenizer, task)
     assert first.expected_rewards[-1] == trl_grpo.exact_expected_reward(first.model, tokenizer, task)
     assert all(0.0 <= j <= 1.0 for j in first.expected_rewards)
+
+
+# ------------------------------------------------------------------ what the book reads from TRL
+def test_the_installed_trl_is_in_the_declared_range():
+    declared = trl_grpo.declared_trl_range()
+    assert declared.startswith(">=") and ",<" in declared
+    assert trl_grpo.trl_in_declared_range(), (trl_grpo.trl_version(), declared)
+    assert trl_grpo.trl_version() == trl.__version__
+
+
+def test_grpo_config_defaults_are_the_dataclass_defaults():
+    defaults = trl_grpo.grpo_config_defaults()
+    assert set(defaults) == set(trl_grpo.REPORTED_SETTINGS)
+    resolved = trl_grpo.resolved_config()
+    # what __post_init__ does not fill in is the field default itself
+    for name in ("loss_type", "scale_rewards", "beta", "epsilon", "num_generations", "use_bias_correction_kl"):
+        assert resolved[name] == defaults[name]
+    assert resolved["steps_per_generation"] >= 1  # filled in from gradient_accumulation_steps
+    with pytest.raises(ValueError, match="no field"):
+        trl_grpo.grpo_config_defaults(["not_a_setting"])
+
+
+def test_the_library_passes_every_explicit_setting_itself(monkeypatch, tmp_path):
+    seen = {}
+
+    class Recorder(trl.GRPOConfig):
+        def __init__(self, **settings):
+            seen.update(settings)
+            super().__init__(**settings)
+
+    monkeypatch.setattr(trl_grpo.train, "GRPOConfig", Recorder)
+    task = two_prompt_task()
+    config = trl_grpo.grpo_config(task, str(tmp_path), kl_ratio=False)
+    assert set(trl_grpo.EXPLICIT_SETTINGS) <= set(seen)
+    assert config.use_bias_correction_kl is False and config.pad_to_multiple_of is None
+    assert config.max_completion_length == task.max_length
+
+
+def test_a_run_records_the_settings_it_ran_with():
+    task = arithmetic_task()
+    run = trl_grpo.train_grpo(task, steps=1, group_size=4, loss_type="dapo", scale_rewards="none")
+    assert run.settings["num_generations"] == 4
+    assert run.settings["per_device_train_batch_size"] == 4 * len(task.prompts)
+    assert run.settings["loss_type"] == "dapo" and run.settings["scale_rewards"] == "none"
+    assert run.settings["epsilon_high"] == run.settings["epsilon_low"] == run.settings["epsilon"]
+    assert run.settings["use_bias_correction_kl"] is True
+
+
+def test_exact_sums_are_float64_for_a_float32_model():
+    task = arithmetic_task(verifier="partial")
+    tokenizer, model = trl_grpo.make_tokenizer(task), trl_grpo.make_model(task, seed=3)
+    assert next(model.parameters()).dtype == torch.float32
+    double = trl_grpo.float64_model(model)
+    assert next(double.parameters()).dtype == torch.float64 and trl_grpo.float64_model(double) is double
+    exact = trl_grpo.exact_expected_reward(model, tokenizer, task)
+    assert exact == trl_grpo.exact_expected_reward(double, tokenizer, task)
+    with torch.no_grad():  # the same sum in float32 differs at float32 rounding, not more
+        single = float(trl_grpo.answer_log_probs(model, tokenizer, task).exp().double().numpy()
+                       @ np.array([task.reward(0, a) for a in task.answers(0)]))
+    assert abs(single - exact) < 1e-6
+    probabilities = trl_grpo.answer_probabilities(model, tokenizer, task)
+    assert probabilities.dtype == np.float64 and abs(probabilities.sum() - 1.0) < 1e-12
+
+
+def test_library_loss_refuses_a_sequence_ratio_with_a_kl_term():
+    logps = torch.zeros((1, 2), dtype=torch.float64)
+    with pytest.raises(ValueError, match="beta = 0 only"):
+        trl_grpo.library_loss(logps, logps, logps, torch.ones((1, 2)), [1.0], "grpo", beta=0.1,
+                              importance_sampling_level="sequence")
+
+
+@pytest.mark.parametrize("case", [
+    dict(loss_type="grpo", scale_rewards="group", num_iterations=2, kl_ratio=False),
+    dict(loss_type="bnpo", scale_rewards="none", num_iterations=2, kl_ratio=False),
+    dict(loss_type="grpo", scale_rewards="group", num_iterations=2, beta=0.0, importance_sampling_level="sequence"),
+    dict(loss_type="dapo", scale_rewards="none", num_iterations=2, beta=0.0, importance_sampling_level="sequence"),
+    dict(loss_type="bnpo", scale_rewards="none", steps_per_generation=2, part=0),
+    dict(loss_type="dapo", scale_rewards="none", steps_per_generation=2, part=1),
+    dict(loss_type="grpo", scale_rewards="group", steps_per_generation=2, part=1),
+])
+def test_library_loss_equals_trl_loss_in_the_special_cases(check_setup, case):
+    task, tokenizer, batch, models = check_setup
+    if case.get("steps_per_generation", 1) > 1:
+        batch = trl_grpo.uneven_batch(task)
+    case = {"beta": 0.04, **case}
+    check = trl_grpo.cross_check(task, batch=batch, models=models, tokenizer=tokenizer, **case)
+    assert check.loss_difference <= TOLERANCE and check.gradient_difference <= TOLERANCE
+    assert check.gradient_norm > 0.01
+    assert check.trl_settings["use_bias_correction_kl"] == case.get("kl_ratio", True)
+    assert check.trl_settings["steps_per_generation"] == case.get("steps_per_generation", 1)
+
+
+def test_without_the_ratio_the_k3_term_is_a_different_loss(check_setup):
+    task, tokenizer, batch, models = check_setup
+    with_ratio = trl_grpo.cross_check(task, "grpo", "group", 2, 0.04, batch, models, tokenizer)
+    without = trl_grpo.cross_check(task, "grpo", "group", 2, 0.04, batch, models, tokenizer, kl_ratio=False)
+    assert abs(with_ratio.trl_loss - without.trl_loss) > 100 * TOLERANCE
+
+
+def test_bnpo_and_dapo_part_ways_when_one_generation_serves_two_steps(check_setup):
+    """One process, no accumulation: with steps_per_generation = 2 dapo divides by half the generation batch's
+    tokens, bnpo by the micro-batch's own, so the two losses differ by the ratio of the two counts."""
+    task, tokenizer, _, models = check_setup
+    batch = trl_grpo.uneven_batch(task)
+    bnpo = trl_grpo.cross_check(task, "bnpo", "none", 1, 0.0, batch, models, tokenizer, steps_per_generation=2)
+    dapo = trl_grpo.cross_check(task, "dapo", "none", 1, 0.0, batch, models, tokenizer, steps_per_generation=2)
+    same_one = trl_grpo.cross_check(task, "dapo", "none", 1, 0.0, batch, models, tokenizer)
+    same_bnpo = trl_grpo.cross_check(task, "bnpo", "none", 1, 0.0, batch, models, tokenizer)
+    assert abs(same_one.trl_loss - same_bnpo.trl_loss) < TOLERANCE  # one micro-batch per generation: equal
+    lengths = [len(c) for c in batch.completions]
+    half = len(lengths) // 2
+    factor = (sum(lengths) / 2) / sum(lengths[:half])
+    assert sum(lengths[:half]) != sum(lengths) / 2  # the two micro-batches have different token counts
+    assert bnpo.trl_loss == pytest.approx(dapo.trl_loss * factor, rel=1e-6)

@@ -91,7 +91,6 @@ use_offline_hub()
 
 from .analysis import (  # noqa: E402
     SettingAnalysis,
-    bernstein_radius,
     exact_setting_analysis,
     exact_update_table,
     monte_carlo_reward,
@@ -99,9 +98,14 @@ from .analysis import (  # noqa: E402
     trl_coefficients,
 )
 from .crosscheck import (  # noqa: E402
+    IMPORTANCE_SAMPLING_LEVELS,
+    LOSS_AGGREGATIONS,
+    TOKEN_LOSS,
     CheckModels,
+    CheckSettings,
     CrossCheck,
     FixedBatch,
+    aggregate_token_loss,
     batch_advantages,
     batch_rewards,
     book_update_on_batch,
@@ -114,7 +118,19 @@ from .crosscheck import (  # noqa: E402
     library_loss,
     library_loss_on_batch,
     perturb,
+    special_cases_table,
     trl_loss_on_batch,
+    uneven_batch,
+)
+from .defaults import (  # noqa: E402
+    EXPLICIT_SETTINGS,
+    REPORTED_SETTINGS,
+    declared_trl_range,
+    grpo_config_defaults,
+    resolved_config,
+    run_settings,
+    trl_in_declared_range,
+    trl_version,
 )
 from .model import (  # noqa: E402
     LOSS_TYPES,
@@ -127,11 +143,12 @@ from .model import (  # noqa: E402
     AnswerMaskedGPT2Config,
     AnswerMaskedGPT2LMHeadModel,
     answer_log_probs,
+    answer_probabilities,
     answer_scores,
     exact_expected_reward,
+    float64_model,
     make_model,
     make_tokenizer,
-    prompt_distribution,
     prompt_token_ids,
     sequence_log_probs,
     token_list,
@@ -154,16 +171,21 @@ __all__ = [
     # model, tokenizer, exact sums
     "LOSS_TYPES", "SCALE_REWARDS", "STD_EPS", "MASK_LOGIT", "PAD", "UNK", "MODEL_TYPE",
     "AnswerMaskedGPT2Config", "AnswerMaskedGPT2LMHeadModel", "token_list", "make_tokenizer", "make_model",
-    "prompt_token_ids", "sequence_log_probs", "answer_log_probs", "prompt_distribution", "exact_expected_reward",
-    "trainable_parameters", "answer_scores",
+    "prompt_token_ids", "sequence_log_probs", "answer_log_probs", "float64_model", "answer_probabilities",
+    "exact_expected_reward", "trainable_parameters", "answer_scores",
+    # what TRL says: version, tested range, defaults
+    "trl_version", "declared_trl_range", "trl_in_declared_range", "grpo_config_defaults", "resolved_config",
+    "run_settings", "REPORTED_SETTINGS", "EXPLICIT_SETTINGS",
     # training
     "task_reward_function", "prompt_dataset", "ExactRewardCallback", "grpo_config", "make_trainer",
     "save_reference", "GRPORun", "train_grpo", "learning_curves",
     # the loss, TRL's and ours
+    "TOKEN_LOSS", "LOSS_AGGREGATIONS", "IMPORTANCE_SAMPLING_LEVELS", "aggregate_token_loss",
     "FixedBatch", "fixed_batch", "distinct_length_batches", "batch_rewards", "batch_advantages", "library_loss",
-    "perturb", "CheckModels", "check_models", "library_loss_on_batch", "trl_loss_on_batch", "CrossCheck",
-    "cross_check", "cross_check_table", "book_update_on_batch", "estimator_table",
+    "perturb", "CheckModels", "check_models", "CheckSettings", "library_loss_on_batch", "trl_loss_on_batch",
+    "CrossCheck", "cross_check", "cross_check_table", "special_cases_table", "uneven_batch", "book_update_on_batch",
+    "estimator_table",
     # exact expected update of a TRL setting
     "trl_coefficients", "SettingAnalysis", "exact_setting_analysis", "exact_update_table", "monte_carlo_reward",
-    "reward_moments", "bernstein_radius",
+    "reward_moments",
 ]

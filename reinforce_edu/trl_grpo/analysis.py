@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
+from ..group_analysis import ExactMoments, check_enumeration
 from ..sequences import SequenceTask
 from ..validation import check_choice, check_positive_int
 from .crosscheck import _default_task
@@ -16,7 +16,7 @@ from .model import (
     LOSS_TYPES,
     SCALE_REWARDS,
     STD_EPS,
-    answer_log_probs,
+    answer_probabilities,
     answer_scores,
     make_model,
     make_tokenizer,
@@ -47,9 +47,10 @@ def trl_coefficients(rewards, lengths, loss_type: str, scale_rewards: str, max_c
 
 
 @dataclass(frozen=True)
-class SettingAnalysis:
+class SettingAnalysis(ExactMoments):
     r"""Exact :math:`J`, :math:`\nabla J`, :math:`\mathbb{E}[u]` and per-parameter :math:`\mathrm{Var}[u]` of one
-    TRL setting on one prompt (the attributes of :class:`reinforce_edu.group_estimators.GroupAnalysis`)."""
+    TRL setting on one prompt; bias, angle, best scale, residual bias and total variance from
+    :class:`reinforce_edu.group_analysis.ExactMoments`."""
 
     loss_type: str
     scale_rewards: str
@@ -59,38 +60,9 @@ class SettingAnalysis:
     expected_update: np.ndarray
     variance: np.ndarray
 
-    @property
-    def best_scale(self) -> float:
-        return float(self.expected_update @ self.gradient / (self.gradient @ self.gradient))
-
-    @property
-    def relative_bias(self) -> float:
-        return float(np.linalg.norm(self.expected_update - self.gradient) / np.linalg.norm(self.gradient))
-
-    @property
-    def residual_bias(self) -> float:
-        r""":math:`\|\mathbb{E}[u] - c \nabla J\| / \|\nabla J\|` at the best scale :math:`c`: the bias no step size
-        removes."""
-        rest = self.expected_update - self.best_scale * self.gradient
-        return float(np.linalg.norm(rest) / np.linalg.norm(self.gradient))
-
-    @property
-    def cosine(self) -> float:
-        norms = np.linalg.norm(self.expected_update) * np.linalg.norm(self.gradient)
-        return float(self.expected_update @ self.gradient / norms)
-
-    @property
-    def angle_degrees(self) -> float:
-        return float(np.degrees(np.arccos(np.clip(self.cosine, -1.0, 1.0))))
-
-    @property
-    def total_variance(self) -> float:
-        return float(self.variance.sum())
-
 
 def exact_setting_analysis(model, tokenizer, task: SequenceTask, loss_type: str, scale_rewards: str,
-                           group_size: int = 4, prompt_id: int = 0, limit: int = 2_000_000,
-                           table=None) -> SettingAnalysis:
+                           group_size: int = 4, prompt_id: int = 0, table=None) -> SettingAnalysis:
     r"""Exact expected update and variance of TRL's on-policy update for one group of ``group_size`` answers.
 
     By exchangeability :math:`\mathbb{E}[u] = K\,\mathbb{E}[c_1 s_1]`, and :math:`c_1` depends on the answers
@@ -104,8 +76,8 @@ def exact_setting_analysis(model, tokenizer, task: SequenceTask, loss_type: str,
 
     with :math:`m_k = \mathbb{E}[c_1 \mid k_1 = k]`, :math:`m^{(2)}_k = \mathbb{E}[c_1^2 \mid k_1 = k]` and
     :math:`M_{kl} = \mathbb{E}[c_1 c_2 \mid k_1 = k, k_2 = l]`, each enumerated over the other answers' classes
-    (as :func:`reinforce_edu.group_estimators.exact_group_analysis` does over reward values).  ``table`` is
-    :func:`answer_scores` of the model and prompt, when already computed.
+    (as :func:`reinforce_edu.group_analysis.exact_group_analysis` does over reward values).  ``table`` is
+    :func:`answer_scores` of the model and prompt (float64), when already computed.
     """
     group_size = check_positive_int(group_size, "group_size")
     if group_size < 2:
@@ -117,9 +89,7 @@ def exact_setting_analysis(model, tokenizer, task: SequenceTask, loss_type: str,
     class_reward = np.array([k[0] for k in keys])
     class_length = np.array([k[1] for k in keys])
     class_prob = np.bincount(inverse, weights=probabilities, minlength=len(keys))
-    if len(keys) ** (group_size - 1) > limit:
-        raise ValueError(f"{len(keys)} answer classes and group_size = {group_size} need "
-                         f"{len(keys) ** (group_size - 1):,} terms (more than {limit:,}); use a smaller group")
+    check_enumeration(len(keys), group_size, "answer classes")
 
     def moments(head):
         """E over the other answers' classes of c_1 (and c_1 c_2), the first len(head) classes fixed."""
@@ -196,16 +166,9 @@ def monte_carlo_reward(model, tokenizer, task: SequenceTask, n: int, seed: int =
 
 
 def reward_moments(model, tokenizer, task: SequenceTask, prompt_id: int = 0) -> tuple[float, float]:
-    """Exact mean and variance of the reward of one sampled answer to one prompt."""
-    with torch.no_grad():
-        probabilities = answer_log_probs(model, tokenizer, task, prompt_id).double().exp().numpy()
+    """Exact mean and variance of the reward of one sampled answer to one prompt (float64)."""
+    probabilities = answer_probabilities(model, tokenizer, task, prompt_id)
     rewards = np.array([task.reward(prompt_id, a) for a in task.answers(prompt_id)])
     mean = float(probabilities @ rewards)
     return mean, float(probabilities @ (rewards - mean) ** 2)
 
-
-def bernstein_radius(variance: float, n: int, reward_range: float, delta: float) -> float:
-    r"""Bernstein's bound: :math:`|\bar R_n - J| \le \sqrt{2 \sigma^2 \ln(2/\delta) / n} + 2 b \ln(2/\delta) / (3n)`
-    with probability at least :math:`1 - \delta`, for rewards in an interval of length :math:`b`."""
-    log_term = math.log(2.0 / delta)
-    return math.sqrt(2.0 * variance * log_term / n) + 2.0 * reward_range * log_term / (3.0 * n)

@@ -1,4 +1,19 @@
-"""The library's formula for TRL's loss (:func:`library_loss`), checked against TRL's own on fixed batches.
+r"""The library's formula for TRL's loss (:func:`library_loss`), checked against TRL's own on fixed batches.
+
+The per-token loss, with advantages :math:`A_i`, ratios :math:`\rho_{i,t} = \exp(\log\pi_\theta -
+\log\pi_{\text{old}})` and the k3 term :math:`k_{i,t} = e^{x_{i,t}} - x_{i,t} - 1`,
+:math:`x_{i,t} = \log\pi_{\text{ref}} - \log\pi_\theta`, is (:data:`TOKEN_LOSS`)
+
+.. math::
+
+    \ell_{i,t} = -\min\big(r_{i,t} A_i,\ \mathrm{clip}(r_{i,t}, 1 - \epsilon_{\text{low}}, 1 + \epsilon_{\text{high}})
+    A_i\big) + \beta\, \rho_{i,t}\, k_{i,t},
+
+with :math:`r_{i,t} = \rho_{i,t}` (``importance_sampling_level="token"``) or the geometric mean
+:math:`r_i = \exp\big(\frac{1}{|o_i|}\sum_t \log\rho_{i,t}\big)` of the answer's token ratios (``"sequence"``), and
+the ratio :math:`\rho_{i,t}` on the KL term differentiable (TRL's ``use_bias_correction_kl=True``; without it the
+term is :math:`\beta k_{i,t}`).  Each ``loss_type`` sums :math:`\ell` over the completion tokens of a micro-batch
+of :math:`B` answers and divides as :data:`LOSS_AGGREGATIONS` says.
 
 :func:`trl_loss_on_batch` drives TRL's own ``_generate_and_score_completions`` (completions supplied through TRL's
 ``rollout_func`` hook) and ``compute_loss``.  :func:`cross_check` compares the two losses and every parameter's
@@ -18,7 +33,7 @@ import torch
 
 from ..group_estimators import ESTIMATORS, get_estimator, group_advantages
 from ..sequences import SequenceTask, two_prompt_task
-from ..validation import check_choice
+from ..validation import check_choice, check_positive_int
 from .model import (
     LOSS_TYPES,
     SCALE_REWARDS,
@@ -71,6 +86,18 @@ def distinct_length_batches(task: SequenceTask, group_size: int = 4, n: int = 2)
     raise ValueError(f"fewer than {n} distinct total lengths among 1000 batches of this task")
 
 
+def uneven_batch(task: SequenceTask, group_size: int = 4, parts: int = 2) -> FixedBatch:
+    """The first :func:`fixed_batch` (seed 0, 1, ...) whose ``parts`` equal micro-batches do not all have the same
+    number of completion tokens (so that ``bnpo`` and ``dapo`` can differ on it)."""
+    for seed in range(1000):
+        batch = fixed_batch(task, group_size, seed)
+        size = len(batch.completions) // parts
+        counts = {sum(len(c) for c in batch.completions[k * size:(k + 1) * size]) for k in range(parts)}
+        if len(counts) > 1:
+            return batch
+    raise ValueError(f"no batch among 1000 whose {parts} micro-batches differ in their numbers of tokens")
+
+
 def batch_rewards(task: SequenceTask, batch: FixedBatch) -> np.ndarray:
     return np.array([task.reward(p, c) for p, c in zip(batch.prompt_rows, batch.completions)])
 
@@ -87,37 +114,95 @@ def batch_advantages(rewards, group_size: int, scale_rewards: str) -> np.ndarray
     return centred / (np.std(groups, ddof=1) + STD_EPS)
 
 
+#: The per-token loss that every ``loss_type`` aggregates (LaTeX; the module docstring defines the symbols).
+TOKEN_LOSS = (r"\ell_{i,t} = -\min\big(r_{i,t} A_i,\ \operatorname{clip}(r_{i,t},\, 1-\epsilon_{\mathrm{low}},\, "
+              r"1+\epsilon_{\mathrm{high}})\, A_i\big) + \beta\, \rho_{i,t}\, k_{3,i,t}")
+
+#: How each loss type of :data:`LOSS_TYPES` turns the token losses of a micro-batch of B answers into the loss
+#: (LaTeX; :math:`g` is ``gradient_accumulation_steps``, :math:`s` ``steps_per_generation``, :math:`P` the number
+#: of processes, :math:`N_{\mathrm{gen}}` the completion tokens of the whole generation batch on all processes).
+LOSS_AGGREGATIONS = {
+    "grpo": r"\frac{1}{g}\cdot\frac{1}{B}\sum_i \frac{1}{\lvert o_i\rvert}\sum_t \ell_{i,t}",
+    "bnpo": r"\frac{1}{g}\cdot\frac{\sum_{i,t} \ell_{i,t}}{\sum_i \lvert o_i\rvert}",
+    "dr_grpo": r"\frac{1}{g}\cdot\frac{\sum_{i,t} \ell_{i,t}}{B\, H}",
+    "dapo": r"\frac{\sum_{i,t} \ell_{i,t}}{N_{\mathrm{gen}}\, g / (s\, P)}",
+}
+
+#: TRL's ``importance_sampling_level`` values: one ratio per token, or the geometric mean over the answer's tokens.
+IMPORTANCE_SAMPLING_LEVELS = ("token", "sequence")
+
+
 def library_loss(logps, old_logps, ref_logps, mask, advantages, loss_type: str, beta: float = 0.0,
                  epsilon_low: float = 0.2, epsilon_high: float = 0.2, max_completion_length: int | None = None,
-                 kl_ratio: bool = True, gradient_accumulation_steps: int = 1, dapo_tokens: float | None = None):
-    r"""The clipped-ratio loss with the k3 KL term and ``loss_type``'s averaging (module docstring), a tensor.
+                 kl_ratio: bool = True, gradient_accumulation_steps: int = 1, dapo_tokens: float | None = None,
+                 importance_sampling_level: str = "token"):
+    r"""The loss of the module docstring (:data:`TOKEN_LOSS` aggregated as :data:`LOSS_AGGREGATIONS` says), a tensor.
 
     ``logps``, ``old_logps``, ``ref_logps`` and ``mask`` have shape (B, T); ``advantages`` shape (B,).
-    ``kl_ratio`` multiplies the k3 term by the (unclipped) ratio :math:`\rho_{i,t}`, as TRL's
-    ``use_bias_correction_kl`` (on by default in TRL 1.x): the answers were drawn from the old model, so this
-    makes the KL term an importance-weighted estimate of the KL of the current one.  As in TRL, ``grpo``, ``bnpo``
-    and ``dr_grpo`` are divided by ``gradient_accumulation_steps``; ``dapo`` divides the token sum by
-    ``dapo_tokens`` (TRL: the generation batch's tokens x accumulation steps / steps per generation / processes),
-    by default this batch's number of tokens, where it equals ``bnpo``.
+    ``kl_ratio`` multiplies the k3 term by the (unclipped, differentiable) per-token ratio :math:`\rho_{i,t}`, as
+    TRL's ``use_bias_correction_kl``: the answers were drawn from the old model, so this makes the KL term an
+    importance-weighted estimate of the per-token KL of the current one (chapter 15 computes what it does to the
+    gradient).  As in TRL, ``grpo``, ``bnpo`` and ``dr_grpo`` are divided by ``gradient_accumulation_steps``;
+    ``dapo`` divides the token sum by ``dapo_tokens`` (TRL: the generation batch's tokens x accumulation steps /
+    steps per generation / processes), by default this batch's number of tokens, where it equals ``bnpo``.
+    ``importance_sampling_level="sequence"`` replaces :math:`\rho_{i,t}` in the clipped term by the geometric mean
+    of the answer's token ratios; with a KL term (``beta != 0``) it is refused, because TRL releases inside the
+    tested range weight the KL term differently there (by the sequence ratio, or by the token ratio).
     """
     check_choice(loss_type, "loss_type", LOSS_TYPES)
+    check_choice(importance_sampling_level, "importance_sampling_level", IMPORTANCE_SAMPLING_LEVELS)
     mask = mask.to(logps.dtype)
     advantages = torch.as_tensor(advantages, dtype=logps.dtype)[:, None]
     ratio = torch.exp(logps - old_logps)
-    clipped = torch.clamp(ratio, 1 - epsilon_low, 1 + epsilon_high)
-    per_token = -torch.min(ratio * advantages, clipped * advantages)
+    if importance_sampling_level == "sequence":
+        if beta != 0.0:
+            raise ValueError("importance_sampling_level='sequence' is checked with beta = 0 only: TRL releases weight "
+                             "the KL term by the sequence ratio or by the token ratio there")
+        # r_i = exp(mean_t log rho_{i,t}), one ratio per answer
+        weight = torch.exp(((logps - old_logps) * mask).sum(-1, keepdim=True) / mask.sum(-1, keepdim=True).clamp(min=1))
+    else:
+        weight = ratio
+    clipped = torch.clamp(weight, 1 - epsilon_low, 1 + epsilon_high)
+    per_token = -torch.min(weight * advantages, clipped * advantages)
     if beta != 0.0:
         k3 = torch.exp(ref_logps - logps) - (ref_logps - logps) - 1
         per_token = per_token + beta * (k3 * ratio if kl_ratio else k3)
+    per_token = per_token.expand_as(mask)  # a sequence-level ratio gives one column: the same loss on every token
+    return aggregate_token_loss(per_token, mask, loss_type, max_completion_length, gradient_accumulation_steps,
+                                dapo_tokens)
+
+
+def aggregate_token_loss(per_token_loss, mask, loss_type: str, max_completion_length: int | None = None,
+                         gradient_accumulation_steps: int = 1, dapo_tokens: float | None = None):
+    r"""The token losses :math:`\ell_{i,t}` of a micro-batch, shape (B, T), turned into ``loss_type``'s loss.
+
+    :data:`LOSS_AGGREGATIONS`, with :math:`P = 1` process: ``grpo`` averages each answer's tokens, then the
+    answers; ``bnpo`` averages all the micro-batch's tokens; ``dr_grpo`` divides the sum by :math:`B H` with
+    :math:`H` = ``max_completion_length``; these three are divided by ``gradient_accumulation_steps``.  ``dapo``
+    divides the sum by ``dapo_tokens`` (:math:`N_{\mathrm{gen}}\, g / s`), by default the micro-batch's own number
+    of tokens.  ``mask`` is 1 on the completion tokens and 0 on padding; works on tensors and on numpy arrays.
+    """
+    check_choice(loss_type, "loss_type", LOSS_TYPES)
+    if not isinstance(per_token_loss, torch.Tensor):
+        return float(aggregate_token_loss(torch.as_tensor(np.asarray(per_token_loss, dtype=np.float64)),
+                                          torch.as_tensor(np.asarray(mask, dtype=np.float64)), loss_type,
+                                          max_completion_length, gradient_accumulation_steps, dapo_tokens))
+    mask = mask.to(per_token_loss.dtype)
+    if mask.shape != per_token_loss.shape:
+        raise ValueError(f"mask must have the shape of per_token_loss {tuple(per_token_loss.shape)}, "
+                         f"got {tuple(mask.shape)}")
+    total = (per_token_loss * mask).sum()
     if loss_type == "dapo":
         tokens = mask.sum().clamp(min=1.0) if dapo_tokens is None else max(float(dapo_tokens), 1.0)
-        return (per_token * mask).sum() / tokens
+        return total / tokens
     if loss_type == "grpo":
-        loss = ((per_token * mask).sum(-1) / mask.sum(-1).clamp(min=1.0)).mean()
+        loss = ((per_token_loss * mask).sum(-1) / mask.sum(-1).clamp(min=1.0)).mean()
     elif loss_type == "bnpo":
-        loss = (per_token * mask).sum() / mask.sum().clamp(min=1.0)
+        loss = total / mask.sum().clamp(min=1.0)
     else:
-        loss = (per_token * mask).sum() / (logps.shape[0] * max_completion_length)
+        if max_completion_length is None:
+            raise ValueError("loss_type='dr_grpo' divides by max_completion_length: pass it")
+        loss = total / (per_token_loss.shape[0] * check_positive_int(max_completion_length, "max_completion_length"))
     return loss / gradient_accumulation_steps
 
 
@@ -153,81 +238,145 @@ def _rows(task, tokenizer, batch):
     return prompts, [list(c) for c in batch.completions]
 
 
-def library_loss_on_batch(models: CheckModels, tokenizer, task: SequenceTask, batch: FixedBatch, loss_type: str,
-                          scale_rewards: str, num_iterations: int, beta: float, epsilon: float = 0.2):
-    """The library's loss on the batch at ``models.current`` (old = current when ``num_iterations == 1``)."""
+@dataclass(frozen=True)
+class CheckSettings:
+    """The TRL settings of one cross-check (each is passed to ``GRPOConfig`` explicitly).
+
+    ``steps_per_generation > 1`` makes the fixed batch a *generation* batch of that many micro-batches (TRL
+    generates once and trains on the micro-batches in turn); the loss is compared on micro-batch ``part``.
+    """
+
+    loss_type: str
+    scale_rewards: str
+    num_iterations: int = 1
+    beta: float = 0.04
+    epsilon: float = 0.2
+    kl_ratio: bool = True
+    importance_sampling_level: str = "token"
+    steps_per_generation: int = 1
+    part: int = 0
+
+    def __post_init__(self) -> None:
+        check_choice(self.loss_type, "loss_type", LOSS_TYPES)
+        check_choice(self.scale_rewards, "scale_rewards", SCALE_REWARDS)
+        check_choice(self.importance_sampling_level, "importance_sampling_level", IMPORTANCE_SAMPLING_LEVELS)
+        check_positive_int(self.num_iterations, "num_iterations")
+        check_positive_int(self.steps_per_generation, "steps_per_generation")
+        if not 0 <= self.part < self.steps_per_generation:
+            raise ValueError(f"part must be in [0, steps_per_generation = {self.steps_per_generation}), "
+                             f"got {self.part}")
+
+
+def _micro_batch(batch: FixedBatch, settings: CheckSettings) -> slice:
+    size, rest = divmod(len(batch.completions), settings.steps_per_generation)
+    if rest:
+        raise ValueError(f"a generation batch of {len(batch.completions)} answers does not split into "
+                         f"steps_per_generation = {settings.steps_per_generation} equal micro-batches")
+    return slice(settings.part * size, (settings.part + 1) * size)
+
+
+def library_loss_on_batch(models: CheckModels, tokenizer, task: SequenceTask, batch: FixedBatch,
+                          settings: CheckSettings):
+    """The library's loss on the batch at ``models.current`` (old = current when ``num_iterations == 1``).
+
+    The advantages come from the whole (generation) batch; the loss is that of micro-batch ``settings.part``,
+    with ``dapo``'s divisor from the whole generation batch's tokens (:func:`library_loss`).
+    """
     prompts, completions = _rows(task, tokenizer, batch)
+    rows = _micro_batch(batch, settings)
     pad = tokenizer.pad_token_id
-    logps, mask = sequence_log_probs(models.current, prompts, completions, pad)
+    logps, mask = sequence_log_probs(models.current, prompts[rows], completions[rows], pad)
     with torch.no_grad():
-        old = logps.detach() if num_iterations == 1 else sequence_log_probs(models.old, prompts, completions, pad)[0]
-        ref = sequence_log_probs(models.reference, prompts, completions, pad)[0]
-    advantages = batch_advantages(batch_rewards(task, batch), batch.group_size, scale_rewards)
-    return library_loss(logps, old, ref, mask, advantages, loss_type, beta, epsilon, epsilon, task.max_length)
+        if settings.num_iterations == 1 and settings.part == 0:  # the step right after the generation: ratio 1
+            old = logps.detach()
+        else:
+            old = sequence_log_probs(models.old, prompts[rows], completions[rows], pad)[0]
+        ref = sequence_log_probs(models.reference, prompts[rows], completions[rows], pad)[0]
+    advantages = batch_advantages(batch_rewards(task, batch), batch.group_size, settings.scale_rewards)[rows]
+    generation_tokens = sum(len(c) for c in completions)
+    # One process, gradient_accumulation_steps = 1: dapo divides by N_gen / steps_per_generation.
+    return library_loss(logps, old, ref, mask, advantages, settings.loss_type, settings.beta, settings.epsilon,
+                        settings.epsilon, task.max_length, settings.kl_ratio,
+                        dapo_tokens=generation_tokens / settings.steps_per_generation,
+                        importance_sampling_level=settings.importance_sampling_level)
 
 
-def trl_loss_on_batch(models: CheckModels, tokenizer, task: SequenceTask, batch: FixedBatch, loss_type: str,
-                      scale_rewards: str, num_iterations: int, beta: float, epsilon: float = 0.2):
+def trl_loss_on_batch(models: CheckModels, tokenizer, task: SequenceTask, batch: FixedBatch,
+                      settings: CheckSettings):
     """TRL's loss on the batch: ``GRPOTrainer`` scores the completions (rewards, advantages, old log-probs at
     ``models.old``, reference log-probs from ``models.reference``) and ``compute_loss`` runs at ``models.current``.
 
     The completions enter through TRL's ``rollout_func`` hook; the trainer's model is a copy of ``models.old``
-    whose weights are set to ``models.current`` between scoring and the loss (as after one optimizer step).
-    Returns ``(loss, model)`` with the gradient left in the model's ``.grad``.
+    whose weights are set to ``models.current`` between scoring and the loss (as after one optimizer step).  With
+    ``steps_per_generation > 1`` TRL scores the whole generation batch and the loss is computed on the rows of
+    micro-batch ``settings.part`` (TRL's training loop cuts the generation batch into such micro-batches).
+    Returns ``(loss, model, args)`` with the gradient left in the model's ``.grad``.
     """
     prompts, completions = _rows(task, tokenizer, batch)
 
     def rollout(prompt_texts, trainer):
         return {"prompt_ids": prompts, "completion_ids": completions, "logprobs": None}
 
-    model = copy.deepcopy(models.old if num_iterations > 1 else models.current)
+    later_step = settings.num_iterations > 1 or settings.part > 0  # the model has moved since the generation
+    model = copy.deepcopy(models.old if later_step else models.current)
+    micro = len(batch.prompt_rows) // settings.steps_per_generation
     with tempfile.TemporaryDirectory() as directory:
-        if beta != 0.0:
+        if settings.beta != 0.0:
             save_reference(models.reference, os.path.join(directory, "reference"))
             model.config._name_or_path = models.reference.config._name_or_path
-        args = grpo_config(task, directory, loss_type=loss_type, scale_rewards=scale_rewards,
-                           group_size=batch.group_size, prompts_per_step=len(batch.prompt_rows) // batch.group_size,
-                           beta=beta, num_iterations=num_iterations, epsilon=epsilon, steps=1)
+        args = grpo_config(task, directory, loss_type=settings.loss_type, scale_rewards=settings.scale_rewards,
+                           group_size=batch.group_size, prompts_per_step=micro // batch.group_size,
+                           beta=settings.beta, num_iterations=settings.num_iterations, epsilon=settings.epsilon,
+                           kl_ratio=settings.kl_ratio, importance_sampling_level=settings.importance_sampling_level,
+                           steps_per_generation=settings.steps_per_generation, steps=1)
+        if micro % batch.group_size:
+            raise ValueError(f"a micro-batch of {micro} answers does not hold whole groups of {batch.group_size}")
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*rollout_func.*")  # TRL calls the hook experimental
             trainer = make_trainer(model, tokenizer, task, args, rollout_func=rollout)
-        if beta != 0.0:
+        if settings.beta != 0.0:
             trainer.ref_model.to(models.reference.dtype)
         model.train()
         rows = [{"prompt": task.prompts[p].text, "prompt_id": p} for p in batch.prompt_rows]
         inputs = trainer._generate_and_score_completions(rows)
-        if num_iterations > 1:
-            if "old_per_token_logps" not in inputs:
-                raise RuntimeError("TRL did not keep old log-probabilities for num_iterations > 1")
+        if later_step:
+            if "old_per_token_logps" not in inputs or inputs["old_per_token_logps"] is None:
+                raise RuntimeError("TRL did not keep old log-probabilities for a later step on the generation batch")
             model.load_state_dict(models.current.state_dict())
+        part = _micro_batch(batch, settings)
+        # The micro-batch's rows of every per-answer tensor; scalars (num_items_in_batch) stay whole.
+        inputs = {key: value[part] if isinstance(value, (torch.Tensor, list)) and getattr(value, "ndim", 1) > 0
+                  else value for key, value in inputs.items()}
         model.zero_grad()
         trainer.current_gradient_accumulation_steps = args.gradient_accumulation_steps  # as its training loop does
         loss = trainer.compute_loss(model, inputs)
         loss.backward()
-    return loss.detach(), model
+    return loss.detach(), model, args
 
 
 @dataclass(frozen=True)
 class CrossCheck:
     """TRL's loss and the library's on one batch, and their largest differences (loss, any gradient entry)."""
 
-    loss_type: str
-    scale_rewards: str
-    num_iterations: int
-    beta: float
+    settings: CheckSettings
     trl_loss: float
     library_loss: float
     loss_difference: float
     gradient_difference: float
     gradient_norm: float
     clipped_fraction: float
+    trl_settings: dict
 
     def as_row(self) -> dict:
-        return {"loss_type": self.loss_type, "scale_rewards": self.scale_rewards,
-                "num_iterations": self.num_iterations, "beta": self.beta, "TRL loss": self.trl_loss,
+        s = self.settings
+        return {"loss_type": s.loss_type, "scale_rewards": s.scale_rewards, "num_iterations": s.num_iterations,
+                "beta": s.beta, "use_bias_correction_kl": s.kl_ratio,
+                "importance_sampling_level": s.importance_sampling_level,
+                "steps_per_generation": s.steps_per_generation, "TRL loss": self.trl_loss,
                 "library loss": self.library_loss, "|loss diff|": self.loss_difference,
                 "max |grad diff|": self.gradient_difference, "|grad|": self.gradient_norm,
-                "clipped tokens": self.clipped_fraction}
+                "clipped tokens": self.clipped_fraction, "group size": self.trl_settings["num_generations"],
+                "batch size": self.trl_settings["per_device_train_batch_size"]}
 
 
 def _flat_grad(model) -> torch.Tensor:
@@ -235,38 +384,46 @@ def _flat_grad(model) -> torch.Tensor:
                       for p in trainable_parameters(model)])
 
 
-def _clipped_fraction(models, tokenizer, task, batch, num_iterations, epsilon):
-    if num_iterations == 1:
+def _clipped_fraction(models, tokenizer, task, batch, settings: CheckSettings):
+    if settings.num_iterations == 1 and settings.part == 0:
         return 0.0
     prompts, completions = _rows(task, tokenizer, batch)
+    rows = _micro_batch(batch, settings)
     with torch.no_grad():
-        now, mask = sequence_log_probs(models.current, prompts, completions, tokenizer.pad_token_id)
-        old, _ = sequence_log_probs(models.old, prompts, completions, tokenizer.pad_token_id)
+        now, mask = sequence_log_probs(models.current, prompts[rows], completions[rows], tokenizer.pad_token_id)
+        old, _ = sequence_log_probs(models.old, prompts[rows], completions[rows], tokenizer.pad_token_id)
     ratio = torch.exp(now - old)
-    outside = ((ratio < 1 - epsilon) | (ratio > 1 + epsilon)) & mask.bool()
+    if settings.importance_sampling_level == "sequence":
+        ratio = torch.exp(((now - old) * mask).sum(-1, keepdim=True) / mask.sum(-1, keepdim=True)).expand_as(now)
+    outside = ((ratio < 1 - settings.epsilon) | (ratio > 1 + settings.epsilon)) & mask.bool()
     return float(outside.sum() / mask.sum())
 
 
 def cross_check(task: SequenceTask, loss_type: str, scale_rewards: str, num_iterations: int = 1, beta: float = 0.04,
                 batch: FixedBatch | None = None, models: CheckModels | None = None, tokenizer=None,
-                epsilon: float = 0.2) -> CrossCheck:
-    """TRL's loss and gradient against :func:`library_loss` on one fixed batch (float64 models)."""
+                epsilon: float = 0.2, **options) -> CrossCheck:
+    """TRL's loss and gradient against :func:`library_loss` on one fixed batch (float64 models).
+
+    ``options`` are the other fields of :class:`CheckSettings` (``kl_ratio``, ``importance_sampling_level``,
+    ``steps_per_generation``, ``part``).
+    """
+    settings = CheckSettings(loss_type, scale_rewards, num_iterations, beta, epsilon, **options)
     tokenizer = make_tokenizer(task) if tokenizer is None else tokenizer
     batch = fixed_batch(task) if batch is None else batch
     models = check_models(task) if models is None else models
     mine_model = copy.deepcopy(models.current)
     mine_models = CheckModels(models.reference, models.old, mine_model)
-    mine = library_loss_on_batch(mine_models, tokenizer, task, batch, loss_type, scale_rewards, num_iterations, beta,
-                                 epsilon)
+    mine = library_loss_on_batch(mine_models, tokenizer, task, batch, settings)
     mine_model.zero_grad()
     mine.backward()
     mine = mine.detach()
-    theirs, trl_model = trl_loss_on_batch(models, tokenizer, task, batch, loss_type, scale_rewards, num_iterations,
-                                          beta, epsilon)
+    theirs, trl_model, args = trl_loss_on_batch(models, tokenizer, task, batch, settings)
     g_mine, g_trl = _flat_grad(mine_model), _flat_grad(trl_model)
-    return CrossCheck(loss_type, scale_rewards, num_iterations, beta, float(theirs), float(mine),
-                      abs(float(theirs) - float(mine)), float((g_trl - g_mine).abs().max()),
-                      float(g_mine.norm()), _clipped_fraction(models, tokenizer, task, batch, num_iterations, epsilon))
+    ran = {"num_generations": args.num_generations, "per_device_train_batch_size": args.per_device_train_batch_size,
+           "steps_per_generation": args.steps_per_generation, "use_bias_correction_kl": args.use_bias_correction_kl}
+    return CrossCheck(settings, float(theirs), float(mine), abs(float(theirs) - float(mine)),
+                      float((g_trl - g_mine).abs().max()), float(g_mine.norm()),
+                      _clipped_fraction(models, tokenizer, task, batch, settings), ran)
 
 
 def cross_check_table(task: SequenceTask | None = None, beta: float = 0.04, num_iterations=(1, 2),
@@ -277,6 +434,30 @@ def cross_check_table(task: SequenceTask | None = None, beta: float = 0.04, num_
     tokenizer, batch, models = make_tokenizer(task), fixed_batch(task, group_size, seed), check_models(task, seed)
     return [cross_check(task, lt, sr, n, beta, batch, models, tokenizer).as_row()
             for lt in loss_types for sr in scale_rewards for n in num_iterations]
+
+
+def special_cases_table(task: SequenceTask | None = None, group_size: int = 4, seed: int = 0) -> list[dict]:
+    """:func:`cross_check` rows of the settings chapter 16 discusses beyond the main table.
+
+    * the k3 term without the ratio (``use_bias_correction_kl=False``), against the library with ``kl_ratio=False``;
+    * TRL's sequence-level ratio (``importance_sampling_level="sequence"``, ``beta = 0``), against the geometric mean;
+    * one generation batch of two micro-batches (``steps_per_generation = 2``), micro-batch 0 and micro-batch 1
+      (a later optimizer step on the same generation: ratios differ from 1 with ``num_iterations = 1``), for
+      ``bnpo`` and ``dapo``, on :func:`uneven_batch` (micro-batches with different numbers of tokens).
+    """
+    task = _default_task() if task is None else task
+    tokenizer, batch, models = make_tokenizer(task), fixed_batch(task, group_size, seed), check_models(task, seed)
+    split = uneven_batch(task, group_size)
+    cases = [(batch, dict(loss_type="grpo", scale_rewards="group", num_iterations=2, kl_ratio=False)),
+             (batch, dict(loss_type="grpo", scale_rewards="group", num_iterations=2, beta=0.0,
+                          importance_sampling_level="sequence"))]
+    cases += [(split, dict(loss_type=lt, scale_rewards="none", steps_per_generation=2, part=part))
+              for lt in ("bnpo", "dapo") for part in (0, 1)]
+    rows = []
+    for case_batch, case in cases:
+        case = {"beta": 0.04, **case}
+        rows.append(cross_check(task, batch=case_batch, models=models, tokenizer=tokenizer, **case).as_row())
+    return rows
 
 
 def _default_task() -> SequenceTask:
@@ -322,7 +503,8 @@ def estimator_table(task: SequenceTask | None = None, group_size: int = 4, n_bat
         for scale in scale_rewards:
             trl_updates = []
             for b in batches:
-                _, trl_model = trl_loss_on_batch(models, tokenizer, task, b, loss_type, scale, 1, 0.0)
+                settings = CheckSettings(loss_type, scale, 1, 0.0)
+                _, trl_model, _ = trl_loss_on_batch(models, tokenizer, task, b, settings)
                 trl_updates.append(-_flat_grad(trl_model))
             match, scales = None, [float("nan")] * len(batches)
             for name, updates in book.items():

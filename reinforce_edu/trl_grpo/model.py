@@ -1,5 +1,9 @@
 """The tiny GPT-2 of chapter 16, its word-level tokenizer, and the exact sums over a task's answers.
 
+The exact sums (:func:`exact_expected_reward`, :func:`answer_scores`, :func:`reward_moments`) run a float64 copy of
+the model (:func:`float64_model`), whatever the model's own dtype: the parameters are the same numbers, and every
+probability, J and score is then exact to float64 rounding, also for the float32 model that TRL trains.
+
 :func:`make_tokenizer` (task -> ``PreTrainedTokenizerFast``): word-level, one word per character of a prompt.
 Token id ``k`` *is* the task's token ``task.vocabulary[k]`` for ``k < V``; ``<pad>``, ``<unk>`` and the prompts'
 other characters follow.  :func:`make_model` (task, seed) -> :class:`AnswerMaskedGPT2LMHeadModel`, a tiny GPT-2
@@ -10,6 +14,7 @@ in the exact sums.  Every prompt of a task must have the same number of tokens (
 
 from __future__ import annotations
 
+import copy
 from dataclasses import field
 
 import numpy as np
@@ -17,14 +22,16 @@ import torch
 from tokenizers import Regex, Tokenizer, decoders, models, pre_tokenizers
 from transformers import AutoConfig, AutoModelForCausalLM, GPT2Config, GPT2LMHeadModel, PreTrainedTokenizerFast
 
+from ..group_analysis import prompt_weights
+from ..group_estimators import STD_EPS as GROUP_STD_EPS
 from ..sequences import EOS, SequenceTask
 
 #: The loss types checked here (TRL 1.x accepts more: cispo, sapo, luspo, vespo).
 LOSS_TYPES = ("grpo", "bnpo", "dr_grpo", "dapo")
 #: TRL's values of ``scale_rewards`` (``True`` means ``"group"`` and ``False`` means ``"none"`` in TRL).
 SCALE_REWARDS = ("group", "batch", "none")
-#: Added to the reward standard deviation, as in TRL and in :mod:`reinforce_edu.group_estimators`.
-STD_EPS = 1e-4
+#: Added to the reward standard deviation, as in TRL: :data:`reinforce_edu.group_estimators.STD_EPS`.
+STD_EPS = GROUP_STD_EPS
 #: Logit bias of the tokens an answer may not use: exp(-1e9) is exactly 0 in float32 and float64.
 MASK_LOGIT = -1e9
 PAD = "<pad>"
@@ -129,26 +136,44 @@ def sequence_log_probs(model, prompt_ids, completions, pad_id: int):
 
 
 def answer_log_probs(model, tokenizer, task: SequenceTask, prompt_id: int = 0):
-    r""":math:`\log \pi_\theta(o \mid x)` for every answer ``o`` in ``task.answers(prompt_id)`` (differentiable)."""
+    r""":math:`\log \pi_\theta(o \mid x)` for every answer ``o`` in ``task.answers(prompt_id)`` (differentiable), in the
+    model's dtype."""
     answers = [list(a) for a in task.answers(prompt_id)]
     prompt = prompt_token_ids(tokenizer, task, prompt_id)
     logps, _ = sequence_log_probs(model, [prompt] * len(answers), answers, tokenizer.pad_token_id)
     return logps.sum(dim=1)
 
 
-def prompt_distribution(task: SequenceTask) -> np.ndarray:
-    weights = np.ones(len(task.prompts)) if task.prompt_weights is None else np.asarray(task.prompt_weights, float)
-    return weights / weights.sum()
+def float64_model(model):
+    """The model itself when its parameters are float64, else a float64 model with the same parameter values.
+
+    The copy is a new instance of the model's class built from its config, with the weights loaded: a deep copy
+    would keep what a trainer attached to the instance (``accelerate`` wraps ``forward`` so that its outputs are
+    cast to float32), and the sums would silently be float32 again.  The global random state is left untouched.
+    """
+    if all(p.dtype == torch.float64 for p in model.parameters()) and "forward" not in vars(model):
+        return model
+    with torch.random.fork_rng(devices=[]):
+        double = type(model)(copy.deepcopy(model.config))
+    double.load_state_dict(model.state_dict())
+    return double.to(torch.float64).eval()
+
+
+def answer_probabilities(model, tokenizer, task: SequenceTask, prompt_id: int = 0) -> np.ndarray:
+    r""":math:`\pi_\theta(o \mid x)` of every answer, computed in float64 (:func:`float64_model`)."""
+    with torch.no_grad():
+        return answer_log_probs(float64_model(model), tokenizer, task, prompt_id).exp().numpy()
 
 
 def exact_expected_reward(model, tokenizer, task: SequenceTask) -> float:
-    r"""Exact :math:`J = \sum_x w_x \sum_o \pi_\theta(o \mid x) R(x, o)`: every answer enumerated, no sampling."""
+    r"""Exact :math:`J = \sum_x w_x \sum_o \pi_\theta(o \mid x) R(x, o)`: every answer enumerated, no sampling, in
+    float64 (:func:`float64_model`)."""
+    model = float64_model(model)
     total = 0.0
-    with torch.no_grad():
-        for prompt_id, weight in enumerate(prompt_distribution(task)):
-            probabilities = answer_log_probs(model, tokenizer, task, prompt_id).double().exp().numpy()
-            rewards = np.array([task.reward(prompt_id, a) for a in task.answers(prompt_id)])
-            total += weight * float(probabilities @ rewards)
+    for prompt_id, weight in enumerate(prompt_weights(task)):
+        probabilities = answer_probabilities(model, tokenizer, task, prompt_id)
+        rewards = np.array([task.reward(prompt_id, a) for a in task.answers(prompt_id)])
+        total += weight * float(probabilities @ rewards)
     return total
 
 
@@ -160,17 +185,19 @@ def answer_scores(model, tokenizer, task: SequenceTask, prompt_id: int = 0):
     r"""Every answer's probability, reward, length (tokens, ``<eos>`` included) and score vector.
 
     Returns ``(probabilities, rewards, lengths, scores)``: arrays (n,), (n,), (n,) and (n, P) with
-    ``scores[o]`` the flattened :math:`\nabla_\theta \log \pi_\theta(o)` over the trainable parameters.
+    ``scores[o]`` the flattened :math:`\nabla_\theta \log \pi_\theta(o)` over the trainable parameters, all computed
+    in float64 (:func:`float64_model`).
     """
+    model = float64_model(model)
     params = trainable_parameters(model)
     logps = answer_log_probs(model, tokenizer, task, prompt_id)
     # one backward pass per answer, batched: the rows of the identity pick the answers
     grads = torch.autograd.grad(logps, params, grad_outputs=torch.eye(len(logps), dtype=logps.dtype),
                                 is_grads_batched=True)
-    scores = torch.cat([g.reshape(len(logps), -1) for g in grads], dim=1).double().numpy()
+    scores = torch.cat([g.reshape(len(logps), -1) for g in grads], dim=1).numpy()
     answers = task.answers(prompt_id)
     rewards = np.array([task.reward(prompt_id, a) for a in answers])
     lengths = np.array([len(a) for a in answers], dtype=float)
-    return logps.detach().double().exp().numpy(), rewards, lengths, scores
+    return logps.detach().exp().numpy(), rewards, lengths, scores
 
 

@@ -13,6 +13,7 @@ from trl import GRPOConfig, GRPOTrainer
 
 from ..sequences import SequenceTask
 from ..validation import check_choice, check_positive_int
+from .defaults import run_settings
 from .model import LOSS_TYPES, SCALE_REWARDS, exact_expected_reward, make_model, make_tokenizer
 
 
@@ -54,10 +55,19 @@ class ExactRewardCallback(TrainerCallback):
 
 
 def grpo_config(task: SequenceTask, output_dir: str, *, loss_type: str = "grpo", scale_rewards: str = "group",
-                group_size: int = 4, prompts_per_step: int | None = None, steps: int = 10,
+                group_size: int = 8, prompts_per_step: int | None = None, steps: int = 10,
                 learning_rate: float = 0.01, beta: float = 0.0, num_iterations: int = 1, epsilon: float = 0.2,
-                seed: int = 0, **overrides) -> GRPOConfig:
-    """The :class:`trl.GRPOConfig` used here: CPU, no logging service, no checkpoints, constant learning rate."""
+                kl_ratio: bool = True, seed: int = 0, **overrides) -> GRPOConfig:
+    """The :class:`trl.GRPOConfig` used here: CPU, no logging service, no checkpoints, constant learning rate.
+
+    Every setting of :data:`~reinforce_edu.trl_grpo.defaults.EXPLICIT_SETTINGS` is passed explicitly, so a run
+    never depends on a TRL default that has changed between releases: ``loss_type`` and ``scale_rewards`` (this
+    package's choice ``"grpo"``/``"group"`` is the original GRPO; TRL's own default is read by
+    :func:`~reinforce_edu.trl_grpo.defaults.grpo_config_defaults`), ``use_bias_correction_kl=kl_ratio`` (the k3 term
+    times the ratio, as :func:`~reinforce_edu.trl_grpo.crosscheck.library_loss` computes it),
+    ``pad_to_multiple_of=None`` and ``max_completion_length`` (the task's ``max_length``).  ``group_size`` is
+    ``num_generations``; the batch holds one group per prompt (``prompts_per_step`` prompts, default all).
+    """
     check_choice(loss_type, "loss_type", LOSS_TYPES + ("cispo", "sapo", "luspo", "vespo"))
     check_choice(scale_rewards, "scale_rewards", SCALE_REWARDS)
     group_size = check_positive_int(group_size, "group_size")
@@ -69,7 +79,8 @@ def grpo_config(task: SequenceTask, output_dir: str, *, loss_type: str = "grpo",
         learning_rate=learning_rate, lr_scheduler_type="constant", warmup_steps=0, weight_decay=0.0,
         logging_steps=1, save_strategy="no", report_to="none", use_cpu=True, seed=seed, data_seed=seed,
         loss_type=loss_type, scale_rewards=scale_rewards, beta=beta, num_iterations=num_iterations,
-        epsilon=epsilon, temperature=1.0, top_p=1.0, top_k=0, disable_tqdm=True, dataloader_num_workers=0,
+        epsilon=epsilon, use_bias_correction_kl=kl_ratio, pad_to_multiple_of=None,
+        temperature=1.0, top_p=1.0, top_k=0, disable_tqdm=True, dataloader_num_workers=0,
         log_completions=False, bf16=False, fp16=False,
     )
     settings.update(overrides)
@@ -95,13 +106,19 @@ def save_reference(model, directory: str) -> None:
 
 @dataclass(frozen=True)
 class GRPORun:
-    """One TRL run: ``expected_rewards[k]`` is the exact J after ``steps[k]`` optimizer steps (``steps[0] = 0``)."""
+    """One TRL run: ``expected_rewards[k]`` is the exact J after ``steps[k]`` optimizer steps (``steps[0] = 0``).
+
+    ``settings`` are the values the trainer ran with, read back from it
+    (:func:`~reinforce_edu.trl_grpo.defaults.run_settings`: group size ``num_generations``, batch size
+    ``per_device_train_batch_size``, ``loss_type``, ``beta``, ...).
+    """
 
     loss_type: str
     scale_rewards: str
     steps: np.ndarray
     expected_rewards: np.ndarray
     sampled_rewards: np.ndarray
+    settings: dict = field(repr=False)
     model: object = field(repr=False)
     tokenizer: object = field(repr=False)
 
@@ -115,7 +132,8 @@ def train_grpo(task: SequenceTask, *, loss_type: str = "grpo", scale_rewards: st
     keyword arguments go to :func:`grpo_config` (and on to :class:`trl.GRPOConfig`).  On
     ``arithmetic_task()`` the defaults (Adam, learning rate 0.01, groups of 8) take the exact J from 0.11 to about
     0.98 in 30 steps with ``loss_type="grpo"`` or ``"dr_grpo"``; much larger learning rates overshoot (Adam keeps
-    moving through the steps whose groups all score 0) and J can collapse.
+    moving through the steps whose groups all score 0) and J can collapse.  The exact J is computed in float64
+    (:func:`~reinforce_edu.trl_grpo.model.exact_expected_reward`), the training in the model's float32.
     """
     tokenizer = make_tokenizer(task)
     model = make_model(task, model_seed) if model is None else model
@@ -130,7 +148,7 @@ def train_grpo(task: SequenceTask, *, loss_type: str = "grpo", scale_rewards: st
         trainer.train()
     sampled = [row["reward"] for row in trainer.state.log_history if "reward" in row]
     return GRPORun(loss_type, scale_rewards, np.array(callback.steps), np.array(callback.expected_rewards),
-                   np.array(sampled), trainer.model, tokenizer)
+                   np.array(sampled), run_settings(trainer), trainer.model, tokenizer)
 
 
 def learning_curves(task: SequenceTask, loss_types=LOSS_TYPES, **kwargs) -> dict[str, GRPORun]:
