@@ -44,7 +44,9 @@ The library's formula for TRL's loss, checked against TRL
 (both losses, max |difference| of loss and of every parameter's gradient); :func:`cross_check_table` -> rows for all
 of :data:`LOSS_TYPES` x :data:`SCALE_REWARDS` x ``num_iterations`` in {1, 2} (default task:
 ``two_prompt_task()``, one group of 4 per prompt, ``beta = 0.04``; float64 models from :func:`check_models`:
-reference, old = reference + noise, current = old + noise, so ratios differ from 1 and clipping acts).
+reference, old = reference + noise, current = old + noise, so ratios differ from 1 and clipping acts);
+:func:`special_cases_table` -> the rows without the KL ratio, with TRL's sequence-level ratio and with a generation
+batch of two micro-batches.
 :func:`estimator_table` -> rows ``{"loss_type", "scale_rewards", "book estimator" (a name of
 group_estimators.ESTIMATORS or None), "scale (batch 1)", "scale (batch 2)", "constant scale"}``: "this book's
 estimator is TRL's setting X", decided numerically on two fixed batches with different numbers of tokens.
@@ -56,22 +58,18 @@ Exact expected update of each TRL setting
 ``relative_bias``, ``best_scale``, ``residual_bias``, ``cosine``, ``angle_degrees``, ``total_variance``), by
 enumerating groups (one prompt, one group per batch, on-policy, ``beta = 0``; :func:`trl_coefficients` gives each
 answer's coefficient).  :func:`exact_update_table` -> one row per setting with those numbers and ``follows grad J``.
-:func:`monte_carlo_reward`, :func:`reward_moments` and :func:`bernstein_radius` serve the statistical test of J.
+:func:`monte_carlo_reward` and :func:`reward_moments` serve the statistical test of J.
 
-With advantages :math:`A_i = r_i - \bar r_{g(i)}` divided by ``std + 1e-4`` (sample std over the group for
-``scale_rewards="group"``, over the whole batch for ``"batch"``, no division for ``"none"``), ratios
-:math:`\rho_{i,t} = \exp(\log\pi_\theta - \log\pi_{\text{old}})` and the k3 estimator
-:math:`k_{i,t} = e^{\log\pi_{\text{ref}} - \log\pi_\theta} - (\log\pi_{\text{ref}} - \log\pi_\theta) - 1`
-weighted by the ratio (TRL's ``use_bias_correction_kl``, on by default),
+The loss that :func:`library_loss` computes, and that :func:`cross_check` compares with TRL's, is written out in
+:mod:`~reinforce_edu.trl_grpo.crosscheck` (:data:`TOKEN_LOSS`, the per-token loss with the k3 term times the
+differentiable ratio when ``use_bias_correction_kl`` is on, and :data:`LOSS_AGGREGATIONS`, each ``loss_type``'s
+division).  ``bnpo`` and ``dapo`` coincide only while one generation batch is one micro-batch (one process, no
+gradient accumulation, ``steps_per_generation = 1``): ``dapo`` divides by the whole generation batch's tokens,
+``bnpo`` by the micro-batch's own.
 
-.. math::
-
-    \ell_{i,t} = -\min\big(\rho_{i,t} A_i,\ \mathrm{clip}(\rho_{i,t}, 1 - \epsilon_{\text{low}},
-    1 + \epsilon_{\text{high}}) A_i\big) + \beta \rho_{i,t} k_{i,t},
-
-and the loss averages :math:`\ell` over the completion tokens: per answer then over answers (``grpo``), over all
-tokens of the batch (``bnpo``; ``dapo`` too, on one process without gradient accumulation), or as
-:math:`\sum_{i,t} \ell_{i,t} / (B L_{\max})` (``dr_grpo``, :math:`L_{\max}` = ``max_completion_length``).
+What TRL does by default, its version and the range this package is tested with are read from the installed TRL
+by :mod:`~reinforce_edu.trl_grpo.defaults` (:func:`grpo_config_defaults`, :func:`trl_version`,
+:func:`declared_trl_range`); the settings a run depends on are passed explicitly (:data:`EXPLICIT_SETTINGS`).
 """
 
 from __future__ import annotations

@@ -324,11 +324,13 @@ def trl_loss_on_batch(models: CheckModels, tokenizer, task: SequenceTask, batch:
         if settings.beta != 0.0:
             save_reference(models.reference, os.path.join(directory, "reference"))
             model.config._name_or_path = models.reference.config._name_or_path
+        # The generation batch holds every row; each micro-batch (one process) holds `micro` of them.
         args = grpo_config(task, directory, loss_type=settings.loss_type, scale_rewards=settings.scale_rewards,
-                           group_size=batch.group_size, prompts_per_step=micro // batch.group_size,
+                           group_size=batch.group_size, prompts_per_step=len(batch.prompt_rows) // batch.group_size,
                            beta=settings.beta, num_iterations=settings.num_iterations, epsilon=settings.epsilon,
                            kl_ratio=settings.kl_ratio, importance_sampling_level=settings.importance_sampling_level,
-                           steps_per_generation=settings.steps_per_generation, steps=1)
+                           steps_per_generation=settings.steps_per_generation, per_device_train_batch_size=micro,
+                           steps=1)
         if micro % batch.group_size:
             raise ValueError(f"a micro-batch of {micro} answers does not hold whole groups of {batch.group_size}")
         with warnings.catch_warnings():
@@ -376,7 +378,8 @@ class CrossCheck:
                 "library loss": self.library_loss, "|loss diff|": self.loss_difference,
                 "max |grad diff|": self.gradient_difference, "|grad|": self.gradient_norm,
                 "clipped tokens": self.clipped_fraction, "group size": self.trl_settings["num_generations"],
-                "batch size": self.trl_settings["per_device_train_batch_size"]}
+                "batch size": self.trl_settings["per_device_train_batch_size"],
+                "TRL loss dtype": self.trl_settings["loss dtype"]}
 
 
 def _flat_grad(model) -> torch.Tensor:
@@ -420,7 +423,8 @@ def cross_check(task: SequenceTask, loss_type: str, scale_rewards: str, num_iter
     theirs, trl_model, args = trl_loss_on_batch(models, tokenizer, task, batch, settings)
     g_mine, g_trl = _flat_grad(mine_model), _flat_grad(trl_model)
     ran = {"num_generations": args.num_generations, "per_device_train_batch_size": args.per_device_train_batch_size,
-           "steps_per_generation": args.steps_per_generation, "use_bias_correction_kl": args.use_bias_correction_kl}
+           "steps_per_generation": args.steps_per_generation, "use_bias_correction_kl": args.use_bias_correction_kl,
+           "loss dtype": str(theirs.dtype).replace("torch.", ""), "model dtype": str(models.current.dtype)}
     return CrossCheck(settings, float(theirs), float(mine), abs(float(theirs) - float(mine)),
                       float((g_trl - g_mine).abs().max()), float(g_mine.norm()),
                       _clipped_fraction(models, tokenizer, task, batch, settings), ran)
