@@ -374,7 +374,7 @@ class CrossCheck:
         return {"loss_type": s.loss_type, "scale_rewards": s.scale_rewards, "num_iterations": s.num_iterations,
                 "beta": s.beta, "use_bias_correction_kl": s.kl_ratio,
                 "importance_sampling_level": s.importance_sampling_level,
-                "steps_per_generation": s.steps_per_generation, "TRL loss": self.trl_loss,
+                "steps_per_generation": s.steps_per_generation, "micro-batch": s.part, "TRL loss": self.trl_loss,
                 "library loss": self.library_loss, "|loss diff|": self.loss_difference,
                 "max |grad diff|": self.gradient_difference, "|grad|": self.gradient_norm,
                 "clipped tokens": self.clipped_fraction, "group size": self.trl_settings["num_generations"],
