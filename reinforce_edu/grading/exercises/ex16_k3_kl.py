@@ -1,11 +1,11 @@
 r"""Exercise 16, the k3 estimator of the KL penalty: ``k3_kl(log_probs, ref_log_probs)``; the reference is
-:func:`reinforce_edu.group_estimators.k3_kl_estimate`; the mistakes are k1, k2, a missing term, underflow, a clamp."""
+:func:`reinforce_edu.ppo_clip.k3_kl_estimate`; the mistakes are k1, k2, a missing term, underflow, a clamp."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ...group_estimators import k3_kl_estimate
+from ...ppo_clip import k3_kl_estimate
 from ..domains import log_probs
 from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
@@ -16,7 +16,7 @@ from ._common import contract, given_as
 def k3_kl(log_probs, ref_log_probs):
     r""":math:`e^{x} - x - 1` with :math:`x = \log\pi_{\text{ref}} - \log\pi_\theta`, elementwise.
 
-    The library's implementation, :func:`reinforce_edu.group_estimators.k3_kl_estimate`.
+    The library's implementation, :func:`reinforce_edu.ppo_clip.k3_kl_estimate`.
     """
     return k3_kl_estimate(np.asarray(log_probs, dtype=float), np.asarray(ref_log_probs, dtype=float))
 
