@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,14 +56,27 @@ def grpo_config(task: SequenceTask, output_dir: str, *, loss_type: str = "grpo",
                 group_size: int = 4, prompts_per_step: int | None = None, steps: int = 10,
                 learning_rate: float = 0.01, beta: float = 0.0, num_iterations: int = 1, epsilon: float = 0.2,
                 seed: int = 0, **overrides) -> GRPOConfig:
-    """The :class:`trl.GRPOConfig` used here: CPU, no logging service, no checkpoints, constant learning rate."""
+    """The :class:`trl.GRPOConfig` used here: CPU, no logging service, no checkpoints, constant learning rate.
+
+    One generation batch holds ``group_size * prompts_per_step`` answers in all: it is the same batch on any number
+    of processes.  TRL's ``per_device_train_batch_size`` is its share: the batch divided by the number of processes
+    (the launcher's world size, 1 without one: :func:`~reinforce_edu.trl_grpo.distributed.launched_world_size`) and by
+    ``steps_per_generation`` (default ``gradient_accumulation_steps``, default 1), unless
+    ``per_device_train_batch_size`` is given.
+    """
+    from .distributed import launched_world_size, per_device_batch_size  # distributed.py imports this module
+
     check_choice(loss_type, "loss_type", LOSS_TYPES + ("cispo", "sapo", "luspo", "vespo"))
     check_choice(scale_rewards, "scale_rewards", SCALE_REWARDS)
     group_size = check_positive_int(group_size, "group_size")
     prompts_per_step = len(task.prompts) if prompts_per_step is None else check_positive_int(prompts_per_step,
                                                                                                "prompts_per_step")
+    splits = overrides.get("steps_per_generation") or overrides.get("gradient_accumulation_steps") or 1
+    if "per_device_train_batch_size" not in overrides:
+        overrides["per_device_train_batch_size"] = per_device_batch_size(group_size * prompts_per_step,
+                                                                         launched_world_size(), splits)
     settings = dict(
-        output_dir=output_dir, per_device_train_batch_size=group_size * prompts_per_step,
+        output_dir=output_dir,
         num_generations=group_size, max_completion_length=task.max_length, max_steps=steps,
         learning_rate=learning_rate, lr_scheduler_type="constant", warmup_steps=0, weight_decay=0.0,
         logging_steps=1, save_strategy="no", report_to="none", use_cpu=True, seed=seed, data_seed=seed,
@@ -88,8 +100,15 @@ def make_trainer(model, tokenizer, task: SequenceTask, config: GRPOConfig, callb
 
 
 def save_reference(model, directory: str) -> None:
-    """Save ``model`` to ``directory`` and point its config there: TRL loads the reference model from it."""
+    """Save ``model`` to ``directory`` and point its config there: TRL loads the reference model from it.
+
+    On several processes only rank 0 writes (transformers' rule), so ``directory`` must be one that every rank
+    shares (:func:`~reinforce_edu.trl_grpo.distributed.shared_temporary_directory`); the ranks wait for the write.
+    """
+    from .distributed import barrier
+
     model.save_pretrained(directory)
+    barrier()
     model.config._name_or_path = directory
 
 
@@ -108,10 +127,12 @@ class GRPORun:
 
 def train_grpo(task: SequenceTask, *, loss_type: str = "grpo", scale_rewards: str = "group", steps: int = 10,
                group_size: int = 8, learning_rate: float = 0.01, beta: float = 0.0, num_iterations: int = 1,
-               seed: int = 0, model_seed: int = 0, model=None, **config) -> GRPORun:
+               seed: int = 0, model_seed: int = 0, model=None, on_trainer=None, **config) -> GRPORun:
     """Train the task with TRL's ``GRPOTrainer`` (offline, CPU, seeded), recording the exact J after every step.
 
-    ``model`` defaults to :func:`make_model` (task, ``model_seed``) and is trained in place when given.  Extra
+    ``model`` defaults to :func:`make_model` (task, ``model_seed``) and is trained in place when given.
+    ``on_trainer`` (optional) is called with the :class:`trl.GRPOTrainer` before it trains (the multi-process runs of
+    :mod:`~reinforce_edu.trl_grpo.distributed` record with it what each process holds).  Extra
     keyword arguments go to :func:`grpo_config` (and on to :class:`trl.GRPOConfig`).  On
     ``arithmetic_task()`` the defaults (Adam, learning rate 0.01, groups of 8) take the exact J from 0.11 to about
     0.98 in 30 steps with ``loss_type="grpo"`` or ``"dr_grpo"``; much larger learning rates overshoot (Adam keeps
@@ -120,13 +141,17 @@ def train_grpo(task: SequenceTask, *, loss_type: str = "grpo", scale_rewards: st
     tokenizer = make_tokenizer(task)
     model = make_model(task, model_seed) if model is None else model
     callback = ExactRewardCallback(task, tokenizer)
-    with tempfile.TemporaryDirectory() as directory:
+    from .distributed import shared_temporary_directory  # one directory for every rank (the KL reference)
+
+    with shared_temporary_directory() as directory:
         if beta != 0.0:
             save_reference(model, os.path.join(directory, "reference"))
         args = grpo_config(task, directory, loss_type=loss_type, scale_rewards=scale_rewards, steps=steps,
                            group_size=group_size, learning_rate=learning_rate, beta=beta,
                            num_iterations=num_iterations, seed=seed, **config)
         trainer = make_trainer(model, tokenizer, task, args, callbacks=[callback])
+        if on_trainer is not None:
+            on_trainer(trainer)
         trainer.train()
     sampled = [row["reward"] for row in trainer.state.log_history if "reward" in row]
     return GRPORun(loss_type, scale_rewards, np.array(callback.steps), np.array(callback.expected_rewards),
