@@ -28,6 +28,7 @@ parts:
     chapters:
       - file: chapters/15_language_models
       - file: chapters/16_trl
+      - file: chapters/17_distributed
   - caption: "Back matter"
     chapters:
       - file: notation

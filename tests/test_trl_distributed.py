@@ -30,7 +30,7 @@ def setup():
 @pytest.fixture(scope="module")
 def two_processes(setup):
     """One 2-process launch: the training run, then every probe of the comparison."""
-    probes, run = dist.probe_on_processes(TWO, train_steps=4, timeout=300)
+    probes, run = dist.probe_on_processes(TWO, train_steps=4, timeout=300)[TWO]
     task, batch, models = setup
     return run, probes, dist.comparison_rows(task, batch, models, probes)
 
@@ -41,7 +41,8 @@ def test_every_setting_is_measured_on_two_processes(two_processes):
     _, probes, rows = two_processes
     settings = {(r.loss_type, r.scale_rewards, r.scale_out.gradient_accumulation_steps,
                  r.scale_out.steps_per_generation) for r in rows}
-    assert settings == {(lt, sr, g, s) for lt in LOSS_TYPES for sr in SCALE_REWARDS for g, s in dist.SPLITS}
+    assert settings == {(lt, sr, m, s) for lt in LOSS_TYPES for m, s, scales in dist.PLAN for sr in scales}
+    assert {sr for _, _, scales in dist.PLAN for sr in scales} == set(SCALE_REWARDS)
     assert all(r.scale_out.num_processes == TWO for r in rows)
     for p in probes:  # S / G optimizer steps, each of G micro-steps on each rank
         assert len(p.gradients) == p.scale_out.optimizer_steps
@@ -146,6 +147,31 @@ def test_a_launch_that_outlives_its_timeout_is_killed_with_all_its_ranks():
         time.sleep(0.1)
     else:
         pytest.fail("processes of the killed launch are still running")
+
+
+@pytest.mark.distributed
+def test_the_forking_launcher_computes_what_torchrun_computes(two_processes):
+    """The book's launcher (ranks forked from one process that imported the libraries once) runs the same code:
+    the same gradient, bit for bit, as the torchrun launch for a setting of the plan."""
+    _, probes, _ = two_processes
+    plan = ((2, 2, ("batch",)),)
+    forked, run = dist.probe_on_processes([TWO], plan, loss_types=("bnpo",), fork=True, timeout=300)[TWO]
+    assert run is None and len(forked) == 1
+    same = next(p for p in probes if p.loss_type == "bnpo" and p.scale_rewards == "batch"
+                and p.scale_out == dist.ScaleOut(TWO, 2, 2))
+    assert [m.rows for m in forked[0].micro_batches] == [m.rows for m in same.micro_batches]
+    for mine, theirs in zip(forked[0].gradients, same.gradients, strict=True):
+        np.testing.assert_array_equal(mine, theirs)
+
+
+@pytest.mark.distributed
+def test_which_launch_starts_how_many_processes():
+    """accelerate's --cpu launcher starts one process without a world; --multi_gpu (torchrun) starts two, also
+    without GPUs."""
+    assert dist.processes_started_by(["accelerate.commands.launch", "--cpu", "--num_processes", "2"]) == [
+        "process None of None"]
+    assert dist.processes_started_by(["accelerate.commands.launch", "--multi_gpu", "--num_processes", "2"]) == [
+        "process 0 of 2", "process 1 of 2"]
 
 
 def test_accelerate_launch_cpu_is_refused_not_run_on_one_process(monkeypatch):

@@ -72,6 +72,7 @@ CHAPTERS: dict[int, Chapter] = {
         Chapter(14, "14_surrogate", "What the notes' J really is"),
         Chapter(15, "15_language_models", "From grid worlds to language models"),
         Chapter(16, "16_trl", "The same algorithm in TRL"),
+        Chapter(17, "17_distributed", "GRPO on several processes"),
     )
 }
 

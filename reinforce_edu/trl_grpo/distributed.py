@@ -13,61 +13,64 @@ is a per-process number, so keeping chapter 16's value on N processes asks each 
 prompts as the dataset has, and TRL's sampler drops the incomplete batch.  :func:`~.train.grpo_config` now gives
 each process its share of one fixed global batch (:func:`per_device_batch_size`).
 
-Symbols
--------
+Symbols (chapter 17's)
+----------------------
 :math:`B` answers in one generation batch (the *global batch*), in groups of :math:`K` answers to one prompt;
-:math:`N` processes, :math:`G` gradient accumulation steps, :math:`S` steps per generation (TRL's
-``steps_per_generation``, default :math:`G`); :math:`b = B / (N S)` answers per process and micro-step (TRL's
-``per_device_train_batch_size``); :math:`n` completion tokens in the generation batch, :math:`n_c` in micro-batch
-:math:`c`; :math:`L` = ``max_completion_length``.  One generation batch feeds :math:`S / G` optimizer steps.
+:math:`D` processes (data-parallel ranks), :math:`M` gradient accumulation steps (micro-steps per optimizer step),
+:math:`S` steps per generation (TRL's ``steps_per_generation``, default :math:`M`); :math:`B/(DS)` answers per
+process and micro-step (TRL's ``per_device_train_batch_size``); :math:`n` completion tokens in the generation batch,
+:math:`n_c` in micro-batch :math:`c`; :math:`H` = ``max_completion_length``.  One generation batch feeds
+:math:`S / M` optimizer steps.
 
 How TRL 1.x splits a generation batch (``trl/trainer/grpo_trainer.py``)
 -----------------------------------------------------------------------
 1. **Which rows a process holds.**  TRL's ``RepeatSampler`` lists each prompt :math:`K` times in a row; accelerate's
-   ``BatchSamplerShard`` hands process :math:`r` the :math:`r`-th consecutive slice of :math:`bS` rows.  So rank
-   :math:`r` holds rows :math:`[rbS, (r+1)bS)` of the generation batch (:func:`rank_rows`), and a group may straddle
-   two ranks (with :math:`B = 12`, :math:`K = 6` and :math:`N = 3`, rank 1 holds two answers of each prompt).
+   ``BatchSamplerShard`` hands process :math:`r` the :math:`r`-th consecutive slice of :math:`B/D` rows.  So rank
+   :math:`r` holds rows :math:`[rB/D, (r+1)B/D)` of the generation batch (:func:`rank_rows`), and a group may
+   straddle two ranks (with :math:`B = 12`, :math:`K = 6` and :math:`D = 3`, rank 1 holds two answers of each
+   prompt).
 2. **Rewards are gathered before advantages.**  Each rank generates (or the rollout hook supplies) its rows and
    scores them; ``_calculate_rewards`` then gathers the rewards of all ranks in rank order, the group means and
    standard deviations (or the batch standard deviation for ``scale_rewards="batch"``) are computed on the whole
    generation batch, and each rank keeps its slice of the advantages.  An answer's advantage is therefore the
-   one-process advantage whatever :math:`N`, :math:`G` and :math:`S`, for every ``scale_rewards``.  The token count
+   one-process advantage whatever :math:`D`, :math:`M` and :math:`S`, for every ``scale_rewards``.  The token count
    :math:`n` (``num_items_in_batch``) is gathered too.
-3. **Micro-batches.**  Each rank shuffles its rows, deals them to its :math:`S` slices of :math:`b` rows (in the
-   order of the optimizer steps, each slice sorted by completion length) and an optimizer step runs :math:`G`
-   slices.  DDP sums a rank's :math:`G` gradients locally (``no_sync``) and *averages* over the ranks in its
+3. **Micro-batches.**  Each rank shuffles its rows, deals them to its :math:`S` slices of :math:`B/(DS)` rows (in
+   the order of the optimizer steps, each slice sorted by completion length) and an optimizer step runs :math:`M`
+   slices.  DDP sums a rank's :math:`M` gradients locally (``no_sync``) and *averages* over the ranks in its
    all-reduce at the last one.
 4. **The loss of a micro-batch** :math:`c` (rows :math:`i \in c`, per-token loss :math:`\ell_{i,t}`):
-   ``grpo``: :math:`\frac{1}{bG}\sum_{i} \frac{1}{|o_i|}\sum_t \ell_{i,t}`;
-   ``bnpo``: :math:`\frac{1}{G n_c}\sum_{i,t} \ell_{i,t}`;
-   ``dr_grpo``: :math:`\frac{1}{bLG}\sum_{i,t} \ell_{i,t}`;
-   ``dapo``: :math:`\frac{NS}{nG}\sum_{i,t} \ell_{i,t}` (its normaliser ``num_items_in_batch / N * G / S``).
+   ``grpo``: :math:`\frac{DS}{BM}\sum_{i} \frac{1}{|o_i|}\sum_t \ell_{i,t}`;
+   ``bnpo``: :math:`\frac{1}{M n_c}\sum_{i,t} \ell_{i,t}`;
+   ``dr_grpo``: :math:`\frac{DS}{BHM}\sum_{i,t} \ell_{i,t}`;
+   ``dapo``: :math:`\frac{DS}{nM}\sum_{i,t} \ell_{i,t}` (its normaliser is ``num_items_in_batch / D * M / S``).
 
 The relation (:func:`factor`)
 -----------------------------
-Write :math:`g_1` for the one-process gradient on the whole batch and :math:`g_1|_c` for the part of it that comes
-from the answers of micro-batch :math:`c`.  Summing step 4 over the :math:`G` micro-steps and averaging over the
-:math:`N` ranks, the gradient of one optimizer step after DDP's all-reduce is
+Write :math:`g^{(1)}` for the one-process gradient on the whole batch and :math:`g^{(1)}|_c` for the part of it that
+comes from the answers of micro-batch :math:`c`.  Summing step 4 over the :math:`M` micro-steps and averaging over
+the :math:`D` ranks, the gradient of one optimizer step after DDP's all-reduce is
 
 .. math::
 
-    g = \sum_{c \in \text{step}} f_c \, g_1|_c, \qquad
-    f_c = \begin{cases} S / G & \text{grpo, dr\_grpo, dapo} \\ n / (N G n_c) & \text{bnpo.} \end{cases}
+    g^{(D)} = \sum_{c \in \text{step}} \omega_c \, g^{(1)}|_c, \qquad
+    \omega_c = \begin{cases} S / M & \text{grpo, dr\_grpo, dapo} \\ n / (D M n_c) & \text{bnpo.} \end{cases}
 
-With :math:`S = G` (the default: one optimizer step per generation) the step holds every answer and ``grpo``,
-``dr_grpo`` and ``dapo`` give :math:`g = g_1` on any number of processes: ``grpo`` averages per-answer means and
-``dr_grpo`` divides by :math:`bL` on each of :math:`N` ranks, which DDP's average turns into :math:`BL`; ``dapo``
-divides by the gathered count.  ``bnpo`` divides each micro-batch by its own tokens: it equals :math:`g_1` only when
-every micro-batch holds :math:`n / (NG)` tokens.  With :math:`S > G` a step sees :math:`G / S` of the generation
-batch and ``grpo``, ``dr_grpo`` and ``dapo`` are means over that part, hence the :math:`S/G`; ``bnpo`` and ``dapo``
-then differ even on one process (``bnpo / dapo`` = :math:`(n/S) / n_c` per micro-batch with :math:`N = G = 1`).
-None of this depends on ``scale_rewards`` (point 2).
+With :math:`S = M` (the default: one optimizer step per generation) the step holds every answer and ``grpo``,
+``dr_grpo`` and ``dapo`` give :math:`g^{(D)} = g^{(1)}` on any number of processes: ``grpo`` and ``dr_grpo`` divide
+by the answers of one rank, :math:`B/D`, which DDP's average over :math:`D` ranks turns into :math:`B`; ``dapo``
+divides by the gathered count :math:`n/D`, the same way.  ``bnpo`` divides each micro-batch by its own tokens: it
+equals :math:`g^{(1)}` only when every micro-batch holds :math:`n / (DM)` tokens.  With :math:`S > M` a step sees
+:math:`M / S` of the generation batch and ``grpo``, ``dr_grpo`` and ``dapo`` are means over that part, hence the
+:math:`S/M`; ``bnpo`` and ``dapo`` then differ even on one process (``bnpo / dapo`` = :math:`(n/S) / n_c` per
+micro-batch with :math:`D = M = 1`).  None of this depends on ``scale_rewards`` (point 2).
 
-:func:`compare` measures it: for one fixed global batch (:func:`uneven_batch`, completions supplied through TRL's
+:func:`probe` measures it: for one fixed global batch (:func:`uneven_batch`, completions supplied through TRL's
 ``rollout_func`` hook, so every rank holds its share of the same answers), learning rate 0 (every optimizer step at
 the same parameters) and no gradient clipping, it records TRL's gradient after DDP's all-reduce at every optimizer
-step and the micro-batches TRL formed, and fits the factors :math:`f_c` by least squares on the library's
-:math:`g_1|_c` (chapter 16's :func:`~.crosscheck.library_loss`, float64).  :data:`TOLERANCE` states the agreement.
+step and the micro-batches TRL formed; :func:`compare_probe` fits the factors :math:`\omega_c` by least squares on
+the library's :math:`g^{(1)}|_c` (chapter 16's :func:`~.crosscheck.library_loss`, float64) and compares them, and the
+gradient, with the stated ones.  :data:`TOLERANCE` states the agreement.
 """
 
 from __future__ import annotations
@@ -93,6 +96,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from transformers import TrainerCallback
+from trl import GRPOConfig
 
 from ..sequences import SequenceTask, two_prompt_task
 from ..validation import check_choice, check_positive_int
@@ -127,8 +131,18 @@ LAUNCH_TIMEOUT = 600.0
 #: units in the last place) leaves a margin for the longer sums of a split batch, and the nearest wrong relation of
 #: the comparison (:func:`comparison_rows`, column ``"naive"``) is at least 100 times farther.
 TOLERANCE = 1e-5
-#: The scale-out settings of the comparison: (gradient_accumulation_steps, steps_per_generation).
-SPLITS = ((1, 1), (2, 2), (1, 2))
+#: No activation (gradient) checkpointing, under the name the installed transformers uses (``gradient_checkpointing``
+#: became a deprecated alias of ``activation_checkpointing`` in transformers 5.x).
+NO_CHECKPOINTING = ({"activation_checkpointing": False} if "activation_checkpointing" in GRPOConfig.__dataclass_fields__
+                    else {"gradient_checkpointing": False})
+#: The comparison's settings besides the number of processes: (gradient_accumulation_steps, steps_per_generation,
+#: the scale_rewards to run).  The whole product: every loss type and scale_rewards, on the batch split over the
+#: processes only (M = S = 1), with gradient accumulation (M = S = 2) and with two optimizer steps per generation
+#: (M = 1, S = 2).
+PLAN = ((1, 1, SCALE_REWARDS), (2, 2, SCALE_REWARDS), (1, 2, SCALE_REWARDS))
+#: The book's share of :data:`PLAN` (chapter 17 keeps its cells short): every scale_rewards when the batch is only
+#: split, ``"group"`` with accumulation and with S > M (the test suite runs the whole plan on two processes).
+BOOK_PLAN = ((1, 1, SCALE_REWARDS), (2, 2, ("group",)), (1, 2, ("group",)))
 
 
 # ------------------------------------------------------------------------------------------- the launcher
@@ -155,7 +169,7 @@ def process_rank() -> int:
 
 
 def per_device_batch_size(global_batch: int, num_processes: int, steps_per_generation: int = 1) -> int:
-    """TRL's ``per_device_train_batch_size`` for one generation batch of ``global_batch`` answers: B / (N S)."""
+    """TRL's ``per_device_train_batch_size`` for one generation batch of ``global_batch`` answers: B / (D S)."""
     global_batch = check_positive_int(global_batch, "global_batch")
     num_processes = check_positive_int(num_processes, "num_processes")
     steps_per_generation = check_positive_int(steps_per_generation, "steps_per_generation")
@@ -228,45 +242,100 @@ def _tail(text: str, lines: int = 40) -> str:
     return "\n".join(text.strip().splitlines()[-lines:])
 
 
+def _launch_environment() -> dict:
+    environment = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1", "TRL_EXPERIMENTAL_SILENCE": "1"}
+    for name in ("RANK", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT", *WORLD_SIZE_VARIABLES):
+        environment.pop(name, None)
+    return environment
+
+
+def _run(command: list[str], what: str, timeout: float, logs: str | None = None) -> subprocess.CompletedProcess:
+    """Run ``command`` in a session of its own; kill the whole session after ``timeout`` seconds (:class:`LaunchError`),
+    and raise :class:`LaunchError` with the end of the ranks' error output (``logs``: torchrun's log directory) or of
+    the command's own if it fails."""
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env=_launch_environment(), start_new_session=True)
+    try:
+        stdout, stderr = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)  # the launcher and every rank: they share its session
+        stdout, stderr = process.communicate()
+        raise LaunchError(f"{what} did not finish within {timeout:g} s and was killed; last output:\n"
+                          f"{_tail(stdout + stderr)}", process.pid) from None
+    if process.returncode != 0:
+        ranks = sorted(Path(logs).glob("**/stderr.log"), key=lambda path: path.parent.name) if logs else []
+        details = "\n".join(f"--- rank {path.parent.name} ---\n{_tail(path.read_text(), 15)}" for path in ranks)
+        raise LaunchError(f"{what} failed (exit code {process.returncode}):\n{details or _tail(stderr)}", process.pid)
+    return subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
+
+
 def launch(arguments: list[str], num_processes: int, *, timeout: float = LAUNCH_TIMEOUT,
            group_timeout: float = PROCESS_GROUP_TIMEOUT) -> subprocess.CompletedProcess:
-    """Run ``python -m reinforce_edu.trl_grpo.distributed <arguments>`` on ``num_processes`` CPU processes (torchrun).
+    """Run ``python -m reinforce_edu.trl_grpo.distributed <arguments>`` on ``num_processes`` CPU processes with
+    torchrun (``--standalone``: a free port on this machine), as the README's launch command does.
 
     The run is killed (its whole process group) after ``timeout`` seconds and :class:`LaunchError` raised; a run that
     fails raises :class:`LaunchError` with the end of every rank's error output.  Returns the completed process
     (stdout, stderr: rank 0's printed lines are in stdout).
     """
     num_processes = check_positive_int(num_processes, "num_processes")
-    environment = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1", "TRL_EXPERIMENTAL_SILENCE": "1"}
-    for name in ("RANK", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT", *WORLD_SIZE_VARIABLES):
-        environment.pop(name, None)
     with tempfile.TemporaryDirectory() as logs:
         command = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={num_processes}",
                    "--max_restarts=0", "--monitor_interval=0.5", f"--log_dir={logs}", "--redirects=2", "--tee=2",
                    "-m", "reinforce_edu.trl_grpo.distributed", "--group-timeout", str(group_timeout), *arguments]
-        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                   env=environment, start_new_session=True)
-        try:
-            stdout, stderr = process.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)  # the launcher and every rank: they share its session
-            stdout, stderr = process.communicate()
-            raise LaunchError(f"{num_processes}-process run {arguments} did not finish within {timeout:g} s and "
-                              f"was killed; last output:\n{_tail(stdout + stderr)}", process.pid) from None
-        if process.returncode != 0:
-            ranks = sorted(Path(logs).glob("**/stderr.log"), key=lambda path: path.parent.name)
-            details = "\n".join(f"--- rank {path.parent.name} ---\n{_tail(path.read_text(), 15)}" for path in ranks)
-            raise LaunchError(f"{num_processes}-process run {arguments} failed (exit code {process.returncode}):\n"
-                              f"{details or _tail(stderr)}", process.pid)
-    return subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
+        return _run(command, f"{num_processes}-process run {arguments}", timeout, logs)
+
+
+def launch_forked(arguments: list[str], process_counts, *, timeout: float = LAUNCH_TIMEOUT,
+                  group_timeout: float = PROCESS_GROUP_TIMEOUT) -> subprocess.CompletedProcess:
+    """Run ``<arguments>`` on each of ``process_counts`` processes in turn, the ranks forked from one Python process.
+
+    The same ranks as :func:`launch` (torchrun's elastic agent, :func:`torch.distributed.launcher.api.elastic_launch`,
+    with ``start_method="fork"``), but the libraries are imported once, in that one process, before any rank starts
+    and before it runs any computation; each rank then works with one thread.  On two cores importing torch,
+    transformers and TRL costs more than the runs, so the book launches its runs this way.  ``{processes}`` in an
+    argument is replaced by each count.  Timeouts and errors as :func:`launch`.
+    """
+    counts = [check_positive_int(n, "process count") for n in process_counts]
+    command = [sys.executable, "-m", "reinforce_edu.trl_grpo.distributed", "--group-timeout", str(group_timeout),
+               "fork", "--processes", *map(str, counts), "--", *arguments]
+    return _run(command, f"forked runs on {counts} processes of {arguments}", timeout)
+
+
+def _forked_rank(argv: list[str]) -> int:
+    """One forked rank: one thread (the parent imported torch but never computed), then the command; an error is
+    printed with its rank before it propagates (the agent reports only that the rank failed)."""
+    torch.set_num_threads(1)
+    try:
+        return main(argv)
+    except BaseException:
+        import traceback
+
+        print(f"[rank {process_rank()}] " + traceback.format_exc(), file=sys.stderr, flush=True)
+        raise
+
+
+def _fork_runs(process_counts, argv: list[str], timeout: float) -> None:
+    """The parent of :func:`launch_forked`: one elastic launch (fork) per count, one after the other."""
+    import uuid
+
+    from torch.distributed.launcher.api import LaunchConfig, elastic_launch
+
+    for count in process_counts:
+        config = LaunchConfig(min_nodes=1, max_nodes=1, nproc_per_node=count, run_id=str(uuid.uuid4()),
+                              rdzv_backend="c10d", rdzv_endpoint="localhost:0", rdzv_configs={"timeout": timeout},
+                              max_restarts=0, monitor_interval=0.5, start_method="fork")
+        rank_argv = ["--group-timeout", str(timeout), *[a.replace("{processes}", str(count)) for a in argv]]
+        elastic_launch(config, _forked_rank)(rank_argv)
 
 
 # ------------------------------------------------------------------------------------------- the layout
 @dataclass(frozen=True)
 class ScaleOut:
-    """How one generation batch is split: processes N, gradient accumulation G, steps per generation S (default G).
+    """How one generation batch is split: processes D, gradient accumulation steps M, steps per generation S
+    (default M).
 
-    ``optimizer_steps`` = S / G optimizer steps per generation; ``per_device(B)`` = B / (N S) answers per process and
+    ``optimizer_steps`` = S / M optimizer steps per generation; ``per_device(B)`` = B / (D S) answers per process and
     micro-step.
     """
 
@@ -293,11 +362,11 @@ class ScaleOut:
         return per_device_batch_size(global_batch, self.num_processes, self.steps_per_generation)
 
     def label(self) -> str:
-        return f"N={self.num_processes}, G={self.gradient_accumulation_steps}, S={self.steps_per_generation}"
+        return f"D={self.num_processes}, M={self.gradient_accumulation_steps}, S={self.steps_per_generation}"
 
 
 def rank_rows(global_batch: int, scale_out: ScaleOut, rank: int) -> list[int]:
-    """The rows of the generation batch that TRL gives process ``rank``: the ``rank``-th slice of B / N rows."""
+    """The rows of the generation batch that TRL gives process ``rank``: the ``rank``-th slice of B / D rows."""
     share = scale_out.per_device(global_batch) * scale_out.steps_per_generation
     if not 0 <= rank < scale_out.num_processes:
         raise ValueError(f"rank must be in 0..{scale_out.num_processes - 1}, got {rank}")
@@ -340,16 +409,17 @@ def uneven_batch(task: SequenceTask | None = None, group_size: int = 6,
 # ------------------------------------------------------------------------------------------- the relation
 #: The stated relation of each loss type (module docstring), in words.
 RELATIONS = {
-    "grpo": "S/G x g1 on the step's answers (= g1 when S = G)",
-    "dr_grpo": "S/G x g1 on the step's answers (= g1 when S = G)",
-    "dapo": "S/G x g1 on the step's answers (= g1 when S = G)",
-    "bnpo": "n/(N G n_c) x g1 on micro-batch c's answers",
+    "grpo": "S/M x g1 on the step's answers (= g1 when S = M)",
+    "dr_grpo": "S/M x g1 on the step's answers (= g1 when S = M)",
+    "dapo": "S/M x g1 on the step's answers (= g1 when S = M)",
+    "bnpo": "n/(D M n_c) x g1 on micro-batch c's answers",
 }
 
 
 def factor(loss_type: str, scale_out: ScaleOut, total_tokens: int, micro_tokens: int) -> Fraction:
-    r"""The factor :math:`f_c` of micro-batch :math:`c` (``micro_tokens`` = :math:`n_c`) in :math:`g = \sum_c f_c
-    g_1|_c`: :math:`S/G` for grpo, dr_grpo and dapo, :math:`n / (N G n_c)` for bnpo (module docstring)."""
+    r"""The factor :math:`\omega_c` of micro-batch :math:`c` (``micro_tokens`` = :math:`n_c`) in
+    :math:`g^{(D)} = \sum_c \omega_c g^{(1)}|_c`: :math:`S/M` for grpo, dr_grpo and dapo, :math:`n / (D M n_c)`
+    for bnpo (module docstring)."""
     check_choice(loss_type, "loss_type", LOSS_TYPES)
     if loss_type == "bnpo":
         return Fraction(total_tokens, scale_out.num_processes * scale_out.gradient_accumulation_steps * micro_tokens)
@@ -358,9 +428,9 @@ def factor(loss_type: str, scale_out: ScaleOut, total_tokens: int, micro_tokens:
 
 def one_process_part(models: CheckModels, tokenizer, task: SequenceTask, batch: FixedBatch, loss_type: str,
                      scale_rewards: str, beta: float, rows) -> np.ndarray:
-    r""":math:`g_1|_c`: the gradient of the one-process loss on the whole batch, counting only the tokens of
+    r""":math:`g^{(1)}|_c`: the gradient of the one-process loss on the whole batch, counting only the tokens of
     ``rows`` (float64, on-policy: old = current).  Built from :func:`~.crosscheck.library_loss` with the other rows
-    masked out and the whole batch's normaliser kept (``grpo``: :math:`1/B` per answer; ``dr_grpo``: :math:`1/(BL)`;
+    masked out and the whole batch's normaliser kept (``grpo``: :math:`1/B` per answer; ``dr_grpo``: :math:`1/(BH)`;
     ``bnpo`` and ``dapo``: :math:`1/n`)."""
     prompts = [prompt_token_ids(tokenizer, task, p) for p in batch.prompt_rows]
     logps, mask = sequence_log_probs(models.current, prompts, [list(c) for c in batch.completions],
@@ -439,7 +509,8 @@ def probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, loss_type:
     calls this together; on one process, without a launcher, it is the one-process run).
 
     Learning rate 0 (each optimizer step at the same parameters), no gradient clipping, no dataset shuffling (the
-    prompts come in order, so row ``i`` of the generation batch is ``batch``'s row ``i``); the completions are
+    prompts come in order, so row ``i`` of the generation batch is ``batch``'s row ``i``); plain SGD and no gradient
+    checkpointing, which change nothing in a gradient taken before the first step and save time; the completions are
     supplied by TRL's ``rollout_func`` hook, which checks that TRL asks this rank for the prompts of
     :func:`rank_rows`.  The trainer's model is a copy of ``models.current``; ``models.reference`` is the KL reference.
     """
@@ -475,7 +546,7 @@ def probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, loss_type:
         args = grpo_config(
             task, directory, loss_type=loss_type, scale_rewards=scale_rewards, group_size=batch.group_size,
             prompts_per_step=size // batch.group_size, beta=beta, steps=scale_out.optimizer_steps, learning_rate=0.0,
-            max_grad_norm=0.0, shuffle_dataset=False, seed=seed,
+            max_grad_norm=0.0, shuffle_dataset=False, seed=seed, optim="sgd", **NO_CHECKPOINTING,
             gradient_accumulation_steps=scale_out.gradient_accumulation_steps,
             steps_per_generation=scale_out.steps_per_generation)
         with warnings.catch_warnings():
@@ -512,21 +583,36 @@ def probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, loss_type:
                  advantages, everyone[0][2]["tokens"], spread, layout_lines(task, batch, scale_out))
 
 
-def probe_all(task: SequenceTask, batch: FixedBatch, models: CheckModels, scale_outs, loss_types=LOSS_TYPES,
-              scale_rewards=SCALE_REWARDS, beta: float = 0.04) -> list[Probe]:
-    """:func:`probe` for every scale-out, ``loss_type`` and ``scale_rewards``, in that order.
+def probe_all(task: SequenceTask, batch: FixedBatch, models: CheckModels, plan=PLAN, loss_types=LOSS_TYPES,
+              beta: float = 0.04) -> list[Probe]:
+    """:func:`probe` for every (M, S, scale_rewards) of ``plan`` and every ``loss_type``, on this launch's processes.
 
     The objects alive before the runs are left out of the garbage collector's passes meanwhile (``gc.freeze``):
     accelerate collects garbage after every run, and with transformers and TRL loaded that pass alone costs more than
     the run's forward and backward passes.
     """
+    world = launched_world_size()
     gc.collect()
     gc.freeze()
     try:
-        return [probe(task, batch, models, lt, sr, so, beta) for so in scale_outs for lt in loss_types
-                for sr in scale_rewards]
+        return [probe(task, batch, models, lt, sr, ScaleOut(world, m, s), beta) for m, s, scales in plan
+                for lt in loss_types for sr in scales]
     finally:
         gc.unfreeze()
+
+
+def _plan_arguments(plan) -> list[str]:
+    return [f"{m}:{s}:{','.join(scales)}" for m, s, scales in plan]
+
+
+def _parse_plan(entries) -> tuple:
+    plan = []
+    for entry in entries:
+        m, s, scales = entry.split(":")
+        for scale in scales.split(","):
+            check_choice(scale, "scale_rewards", SCALE_REWARDS)
+        plan.append((int(m), int(s), tuple(scales.split(","))))
+    return tuple(plan)
 
 
 # ------------------------------------------------------------------------------------------- measured vs stated
@@ -534,10 +620,11 @@ def probe_all(task: SequenceTask, batch: FixedBatch, models: CheckModels, scale_
 class Comparison:
     """One row of the comparison: a TRL setting on one scale-out, against the stated relation.
 
-    ``predicted``/``measured``: the factors :math:`f_c` of every micro-batch of every optimizer step (stated, and
-    fitted by least squares to TRL's gradient); ``error``: :math:`\\max |g - \\sum_c f_c g_1|_c| / \\max |g|` over the
-    steps with the stated factors; ``naive``: the same with every :math:`f_c = 1` (the belief "the split changes
-    nothing"); ``advantage_error``: the largest difference between TRL's advantages and the one-process ones.
+    ``predicted``/``measured``: the factors :math:`\\omega_c` of every micro-batch of every optimizer step (stated,
+    and fitted by least squares to TRL's gradient); ``error``: :math:`\\max |g - \\sum_c \\omega_c g^{(1)}|_c| /
+    \\max |g|` over the steps with the stated factors; ``naive``: the same with every :math:`\\omega_c = 1` (the
+    belief "the split changes nothing"); ``advantage_error``: the largest difference between TRL's advantages and
+    the one-process ones.
     """
 
     loss_type: str
@@ -559,18 +646,31 @@ class Comparison:
 
     def as_row(self) -> dict:
         return {"loss_type": self.loss_type, "scale_rewards": self.scale_rewards,
-                "N": self.scale_out.num_processes, "G": self.scale_out.gradient_accumulation_steps,
+                "D": self.scale_out.num_processes, "M": self.scale_out.gradient_accumulation_steps,
                 "S": self.scale_out.steps_per_generation, "relation": RELATIONS[self.loss_type],
                 "tokens n_c": ", ".join(map(str, self.micro_tokens)),
-                "predicted f_c": ", ".join(str(f) for f in self.predicted),
-                "measured f_c": ", ".join(f"{f:.6f}" for f in self.measured),
+                "stated ω_c": ", ".join(str(f) for f in self.predicted),
+                "measured ω_c": ", ".join(f"{f:.6f}" for f in self.measured),
                 "error": self.error, "naive": self.naive, "holds": self.holds}
 
 
 def compare_probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, measured: Probe,
-                  beta: float = 0.04, tokenizer=None) -> Comparison:
-    """Measured (a :class:`Probe`) against the stated relation: :math:`g = \\sum_c f_c g_1|_c` per optimizer step."""
+                  beta: float = 0.04, tokenizer=None, parts: dict | None = None) -> Comparison:
+    """Measured (a :class:`Probe`) against the stated relation :math:`g^{(D)} = \\sum_c \\omega_c g^{(1)}|_c`, per
+    optimizer step.
+
+    ``parts`` (optional) keeps the :math:`g^{(1)}|_c` already computed, by (loss_type, scale_rewards, rows).
+    """
     tokenizer = make_tokenizer(task) if tokenizer is None else tokenizer
+    parts = {} if parts is None else parts
+
+    def part(rows):
+        key = (measured.loss_type, measured.scale_rewards, tuple(sorted(rows)))
+        if key not in parts:
+            parts[key] = one_process_part(models, tokenizer, task, batch, measured.loss_type, measured.scale_rewards,
+                                          beta, rows)
+        return parts[key]
+
     total = sum(len(c) for c in batch.completions)
     if measured.total_tokens != total:
         raise RuntimeError(f"TRL counted {measured.total_tokens} tokens in the batch, the batch has {total}")
@@ -578,14 +678,13 @@ def compare_probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, me
     predicted, fitted, tokens, errors, naive = [], [], [], [], []
     for step, gradient in enumerate(measured.gradients):
         cells = [m for m in measured.micro_batches if m.step == step]
-        parts = np.stack([one_process_part(models, tokenizer, task, batch, measured.loss_type, measured.scale_rewards,
-                                           beta, m.rows) for m in cells], axis=1)
+        pieces = np.stack([part(m.rows) for m in cells], axis=1)
         n_c = [sum(len(batch.completions[i]) for i in m.rows) for m in cells]
         f = [factor(measured.loss_type, measured.scale_out, total, n) for n in n_c]
         scale = np.max(np.abs(gradient))
-        errors.append(np.max(np.abs(gradient - parts @ np.array([float(x) for x in f]))) / scale)
-        naive.append(np.max(np.abs(gradient - parts.sum(axis=1))) / scale)
-        fitted += list(np.linalg.lstsq(parts, gradient, rcond=None)[0])
+        errors.append(np.max(np.abs(gradient - pieces @ np.array([float(x) for x in f]))) / scale)
+        naive.append(np.max(np.abs(gradient - pieces.sum(axis=1))) / scale)
+        fitted += list(np.linalg.lstsq(pieces, gradient, rcond=None)[0])
         predicted += f
         tokens += n_c
     factor_error = max(abs(a - float(b)) / float(b) for a, b in zip(fitted, predicted))
@@ -596,8 +695,48 @@ def compare_probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, me
 
 def comparison_rows(task: SequenceTask, batch: FixedBatch, models: CheckModels, probes, beta: float = 0.04):
     """:func:`compare_probe` for each probe, as :class:`Comparison` records."""
-    tokenizer = make_tokenizer(task)
-    return [compare_probe(task, batch, models, p, beta, tokenizer) for p in probes]
+    tokenizer, parts = make_tokenizer(task), {}
+    return [compare_probe(task, batch, models, p, beta, tokenizer, parts) for p in probes]
+
+
+def comparison_markdown(comparisons, collapse_scale_rewards: bool = False) -> str:
+    """A Markdown table of :class:`Comparison` rows (one per setting, or, with ``collapse_scale_rewards``, one per
+    loss type and scale-out with the largest errors over its ``scale_rewards``)."""
+    groups: dict = {}
+    for c in comparisons:
+        key = (c.loss_type, c.scale_out) if collapse_scale_rewards else (c.loss_type, c.scale_out, c.scale_rewards)
+        groups.setdefault(key, []).append(c)
+    head = ["loss_type", *([] if collapse_scale_rewards else ["scale_rewards"]), "D", "M", "S", "tokens n_c",
+            "stated ω_c", "measured ω_c", "error" + (" (largest)" if collapse_scale_rewards else ""),
+            "naive" + (" (smallest)" if collapse_scale_rewards else "")]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for cs in groups.values():
+        c = max(cs, key=lambda x: x.error)
+        so = c.scale_out
+        cells = [c.loss_type, *([] if collapse_scale_rewards else [c.scale_rewards]), so.num_processes,
+                 so.gradient_accumulation_steps, so.steps_per_generation, ", ".join(map(str, c.micro_tokens)),
+                 ", ".join(str(f) for f in c.predicted), ", ".join(f"{f:.6f}" for f in c.measured),
+                 f"{max(x.error for x in cs):.1e}", f"{min(x.naive for x in cs):.1e}"]
+        lines.append("| " + " | ".join(str(x).replace("_", "\\_") if i == 0 else str(x)
+                                      for i, x in enumerate(cells)) + " |")
+    return "\n".join(lines)
+
+
+_REPORT_RANK = "import os; print('process', os.environ.get('RANK'), 'of', os.environ.get('WORLD_SIZE'), flush=True)"
+
+
+def processes_started_by(launcher: list[str], timeout: float = 120.0) -> list[str]:
+    """The processes a launcher starts: ``python -m <launcher...> script`` with a script that prints its rank and
+    world size; returns the lines printed ("process 0 of 2", "process None of None" without a world)."""
+    with tempfile.TemporaryDirectory() as directory:
+        script = Path(directory) / "report_rank.py"
+        script.write_text(_REPORT_RANK + "\n")
+        environment = {k: v for k, v in os.environ.items() if k not in ("RANK", "LOCAL_RANK", *WORLD_SIZE_VARIABLES)}
+        done = subprocess.run([sys.executable, "-m", *launcher, str(script)], capture_output=True, text=True,
+                              timeout=timeout, env={**environment, "OMP_NUM_THREADS": "1"}, cwd=directory)
+    if done.returncode != 0:
+        raise LaunchError(f"{launcher} failed (exit code {done.returncode}):\n{_tail(done.stderr)}")
+    return sorted(line for line in done.stdout.splitlines() if line.startswith("process "))
 
 
 # ------------------------------------------------------------------------------------------- the runs
@@ -724,20 +863,29 @@ def _run_from_payload(d: dict, stdout: str = "") -> DistributedRun:
                           d["group_size"], np.array(d["expected_rewards"]), d["rank_spread"], d["first_step"], stdout)
 
 
-def probe_on_processes(num_processes: int, splits=SPLITS, *, loss_types=LOSS_TYPES, scale_rewards=SCALE_REWARDS,
-                       train_steps: int = 0, timeout: float = LAUNCH_TIMEOUT):
-    """Launch :func:`probe_all` (and, with ``train_steps > 0``, first a training run) on ``num_processes``
-    processes.  Returns ``(probes, run)`` (``run`` None without training)."""
+def probe_on_processes(process_counts, plan=PLAN, *, loss_types=LOSS_TYPES, train_steps: int = 0,
+                       fork: bool = False, timeout: float = LAUNCH_TIMEOUT) -> dict:
+    """:func:`probe_all` (and, with ``train_steps > 0``, first a training run: :func:`train_rank`) on each of
+    ``process_counts`` processes (one count or several): ``{count: (probes, run)}``, ``run`` None without training.
+
+    Launched with torchrun (:func:`launch`, one launch per count) or, with ``fork``, from one forking process
+    (:func:`launch_forked`).
+    """
+    counts = [process_counts] if isinstance(process_counts, int) else list(process_counts)
     with tempfile.TemporaryDirectory() as directory:
-        out = os.path.join(directory, "compare.json")
-        arguments = ["compare", "--output", out, "--splits", *[f"{g}:{s}" for g, s in splits],
-                     "--loss-types", *loss_types, "--scale-rewards", *scale_rewards]
+        out = os.path.join(directory, "compare-{processes}.json")
+        arguments = ["compare", "--output", out, "--plan", *_plan_arguments(plan), "--loss-types", *loss_types]
         if train_steps:
             arguments += ["--train-steps", str(train_steps)]
-        done = launch(arguments, num_processes, timeout=timeout)
-        record = json.loads(Path(out).read_text())
-    run = _run_from_payload(record["train"], done.stdout) if record.get("train") else None
-    return [_probe_from_payload(p) for p in record["probes"]], run
+        if fork:
+            done = dict.fromkeys(counts, launch_forked(arguments, counts, timeout=timeout))
+        else:
+            done = {n: launch([a.replace("{processes}", str(n)) for a in arguments], n, timeout=timeout)
+                    for n in counts}
+        records = {n: json.loads(Path(out.replace("{processes}", str(n))).read_text()) for n in counts}
+    return {n: ([_probe_from_payload(p) for p in record["probes"]],
+                _run_from_payload(record["train"], done[n].stdout) if record.get("train") else None)
+            for n, record in records.items()}
 
 
 # ------------------------------------------------------------------------------------------- command line
@@ -760,16 +908,22 @@ def _parser() -> argparse.ArgumentParser:
     compare = commands.add_parser("compare", help="the gradient after DDP's all-reduce on one fixed batch, for "
                                                   "every loss_type and scale_rewards")
     compare.add_argument("--output", required=True, help="write the probes (JSON) here (rank 0)")
-    compare.add_argument("--splits", nargs="+", default=[f"{g}:{s}" for g, s in SPLITS],
-                         help="gradient_accumulation_steps:steps_per_generation pairs")
+    compare.add_argument("--plan", nargs="+", default=_plan_arguments(PLAN),
+                         help="gradient_accumulation_steps:steps_per_generation:scale_rewards,... entries")
     compare.add_argument("--loss-types", nargs="+", default=list(LOSS_TYPES), choices=LOSS_TYPES)
-    compare.add_argument("--scale-rewards", nargs="+", default=list(SCALE_REWARDS), choices=SCALE_REWARDS)
     compare.add_argument("--train-steps", type=int, default=0, help="first train this many steps (as `train`)")
+    fork = commands.add_parser("fork", help="run a command on several process counts, the ranks forked from this "
+                                            "process (the book's launcher: libraries imported once)")
+    fork.add_argument("--processes", nargs="+", type=int, required=True)
+    fork.add_argument("rank_command", nargs=argparse.REMAINDER, help="-- then the command each rank runs")
     return parser
 
 
 def main(argv=None) -> int:
     arguments = _parser().parse_args(argv)
+    if arguments.command == "fork":
+        _fork_runs(arguments.processes, [a for a in arguments.rank_command if a != "--"], arguments.group_timeout)
+        return 0
     start_process_group(arguments.group_timeout)
     rank, world = process_rank(), launched_world_size()
     task = two_prompt_task()
@@ -786,10 +940,8 @@ def main(argv=None) -> int:
         payload = {}
         if arguments.train_steps:
             payload["train"] = train_rank(task, steps=arguments.train_steps)
-        splits = [tuple(int(x) for x in s.split(":")) for s in arguments.splits]
         _, batch, models = comparison_setup()
-        probes = probe_all(task, batch, models, [ScaleOut(world, g, s) for g, s in splits], arguments.loss_types,
-                           arguments.scale_rewards)
+        probes = probe_all(task, batch, models, _parse_plan(arguments.plan), arguments.loss_types)
         payload["probes"] = [_probe_payload(p) for p in probes]
         if rank == 0:
             _save(arguments.output, payload)
