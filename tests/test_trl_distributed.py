@@ -8,7 +8,6 @@ nothing else (no GPU, no network); one launch runs the whole comparison (every l
 
 from __future__ import annotations
 
-import os
 import socket
 import time
 from fractions import Fraction
@@ -135,18 +134,28 @@ def test_a_process_group_that_cannot_start_raises_within_its_timeout(monkeypatch
 
 @pytest.mark.distributed
 def test_a_launch_that_outlives_its_timeout_is_killed_with_all_its_ranks():
+    """torchrun starts each rank in a session of its own: the launcher, its agent and both ranks must all go."""
+    import psutil
+
     started = time.monotonic()
-    with pytest.raises(dist.LaunchError, match="did not finish within 2 s and was killed") as caught:
-        dist.launch(["train", "--steps", "1"], TWO, timeout=2)
+    with pytest.raises(dist.LaunchError, match=r"did not finish within 10 s and was killed with its \d+ processes") \
+            as caught:
+        dist.launch(["train", "--steps", "1"], TWO, timeout=10)
     assert time.monotonic() - started < 30
-    for _ in range(100):  # the launcher and its ranks shared one process group: it must be empty
+    assert len(caught.value.pids) >= 1 + TWO  # the launcher and its two ranks (torchrun starts them within seconds)
+
+    def alive(pid):
         try:
-            os.killpg(caught.value.pid, 0)
-        except ProcessLookupError:
+            return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return False
+
+    for _ in range(100):
+        if not any(alive(pid) for pid in caught.value.pids):
             break
         time.sleep(0.1)
     else:
-        pytest.fail("processes of the killed launch are still running")
+        pytest.fail(f"processes of the killed launch are still running: {caught.value.pids}")
 
 
 @pytest.mark.distributed

@@ -135,6 +135,8 @@ TOLERANCE = 1e-5
 #: became a deprecated alias of ``activation_checkpointing`` in transformers 5.x).
 NO_CHECKPOINTING = ({"activation_checkpointing": False} if "activation_checkpointing" in GRPOConfig.__dataclass_fields__
                     else {"gradient_checkpointing": False})
+#: transformers' log level on every rank during a run (the Trainer sets it from these): errors only.
+QUIET = {"log_level": "error", "log_level_replica": "error"}
 #: The comparison's settings besides the number of processes: (gradient_accumulation_steps, steps_per_generation,
 #: the scale_rewards to run).  The whole product: every loss type and scale_rewards, on the batch split over the
 #: processes only (M = S = 1), with gradient accumulation (M = S = 2) and with two optimizer steps per generation
@@ -230,12 +232,33 @@ def barrier() -> None:
 
 
 class LaunchError(RuntimeError):
-    """A multi-process run failed or timed out; the message carries the end of its output, ``pid`` the launcher's
-    process id (also the id of the process group of the launcher and its ranks)."""
+    """A multi-process run failed or timed out; the message carries the end of its output, ``pids`` the process ids
+    of the launcher and of every process under it when it was killed (empty if it ended by itself)."""
 
-    def __init__(self, message: str, pid: int | None = None):
+    def __init__(self, message: str, pids=()):
         super().__init__(message)
-        self.pid = pid
+        self.pids = tuple(pids)
+
+
+def _kill_tree(pid: int) -> list[int]:
+    """Kill (SIGKILL) the process ``pid`` and every process under it; returns their ids.
+
+    torchrun starts each rank in a session of its own, so killing the launcher's session is not enough: a rank whose
+    agent is gone would wait for its peers until the process-group timeout.  The ranks are found as children
+    (psutil, which accelerate requires) before anything is killed.
+    """
+    import psutil
+
+    try:
+        family = psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        family = []
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(pid, signal.SIGKILL)  # the launcher and what shares its session
+    for child in family:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            child.kill()
+    return [pid, *(child.pid for child in family)]
 
 
 def _tail(text: str, lines: int = 40) -> str:
@@ -258,14 +281,14 @@ def _run(command: list[str], what: str, timeout: float, logs: str | None = None)
     try:
         stdout, stderr = process.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        os.killpg(process.pid, signal.SIGKILL)  # the launcher and every rank: they share its session
+        killed = _kill_tree(process.pid)
         stdout, stderr = process.communicate()
-        raise LaunchError(f"{what} did not finish within {timeout:g} s and was killed; last output:\n"
-                          f"{_tail(stdout + stderr)}", process.pid) from None
+        raise LaunchError(f"{what} did not finish within {timeout:g} s and was killed with its {len(killed) - 1} "
+                          f"processes; last output:\n{_tail(stdout + stderr)}", killed) from None
     if process.returncode != 0:
         ranks = sorted(Path(logs).glob("**/stderr.log"), key=lambda path: path.parent.name) if logs else []
         details = "\n".join(f"--- rank {path.parent.name} ---\n{_tail(path.read_text(), 15)}" for path in ranks)
-        raise LaunchError(f"{what} failed (exit code {process.returncode}):\n{details or _tail(stderr)}", process.pid)
+        raise LaunchError(f"{what} failed (exit code {process.returncode}):\n{details or _tail(stderr)}")
     return subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
 
 
@@ -504,7 +527,7 @@ def _all_gather(value):
 
 
 def probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, loss_type: str, scale_rewards: str,
-          scale_out: ScaleOut, beta: float = 0.04, seed: int = 0) -> Probe:
+          scale_out: ScaleOut, beta: float = 0.04, seed: int = 0, reference_saved: bool = False) -> Probe:
     """Run TRL's training loop for one generation of ``batch`` on this process's share and record it (every rank
     calls this together; on one process, without a launcher, it is the one-process run).
 
@@ -512,7 +535,8 @@ def probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, loss_type:
     prompts come in order, so row ``i`` of the generation batch is ``batch``'s row ``i``); plain SGD and no gradient
     checkpointing, which change nothing in a gradient taken before the first step and save time; the completions are
     supplied by TRL's ``rollout_func`` hook, which checks that TRL asks this rank for the prompts of
-    :func:`rank_rows`.  The trainer's model is a copy of ``models.current``; ``models.reference`` is the KL reference.
+    :func:`rank_rows`.  The trainer's model is a copy of ``models.current``; ``models.reference`` is the KL reference,
+    saved for TRL to load unless ``reference_saved`` (already saved where its config points, by :func:`probe_all`).
     """
     check_choice(loss_type, "loss_type", LOSS_TYPES)
     check_choice(scale_rewards, "scale_rewards", SCALE_REWARDS)
@@ -541,12 +565,13 @@ def probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, loss_type:
     model = copy.deepcopy(models.current)
     with shared_temporary_directory() as directory:
         if beta != 0.0:
-            save_reference(models.reference, os.path.join(directory, "reference"))
+            if not reference_saved:
+                save_reference(models.reference, os.path.join(directory, "reference"))
             model.config._name_or_path = models.reference.config._name_or_path
         args = grpo_config(
             task, directory, loss_type=loss_type, scale_rewards=scale_rewards, group_size=batch.group_size,
             prompts_per_step=size // batch.group_size, beta=beta, steps=scale_out.optimizer_steps, learning_rate=0.0,
-            max_grad_norm=0.0, shuffle_dataset=False, seed=seed, optim="sgd", **NO_CHECKPOINTING,
+            max_grad_norm=0.0, shuffle_dataset=False, seed=seed, optim="sgd", **NO_CHECKPOINTING, **QUIET,
             gradient_accumulation_steps=scale_out.gradient_accumulation_steps,
             steps_per_generation=scale_out.steps_per_generation)
         with warnings.catch_warnings():
@@ -595,8 +620,10 @@ def probe_all(task: SequenceTask, batch: FixedBatch, models: CheckModels, plan=P
     gc.collect()
     gc.freeze()
     try:
-        return [probe(task, batch, models, lt, sr, ScaleOut(world, m, s), beta) for m, s, scales in plan
-                for lt in loss_types for sr in scales]
+        with shared_temporary_directory() as directory:  # the KL reference, saved once for all the runs
+            save_reference(models.reference, os.path.join(directory, "reference"))
+            return [probe(task, batch, models, lt, sr, ScaleOut(world, m, s), beta, reference_saved=True)
+                    for m, s, scales in plan for lt in loss_types for sr in scales]
     finally:
         gc.unfreeze()
 
@@ -812,7 +839,7 @@ def train_rank(task: SequenceTask, *, loss_type: str = "dapo", scale_rewards: st
         trainer._generate_and_score_completions = recorded
 
     run = train_grpo(task, loss_type=loss_type, scale_rewards=scale_rewards, steps=steps, group_size=group_size,
-                     learning_rate=learning_rate, seed=seed, on_trainer=record)
+                     learning_rate=learning_rate, seed=seed, on_trainer=record, **QUIET)
     everyone = _all_gather((run.expected_rewards.tolist(), first))
     curves = np.array([c for c, _ in everyone])
     world = launched_world_size()
@@ -919,8 +946,22 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _quiet() -> None:
+    """Keep the command's output to its report: transformers' and datasets' advice and progress bars off."""
+    import datasets
+    import transformers
+
+    transformers.utils.logging.set_verbosity_error()
+    transformers.utils.logging.disable_progress_bar()
+    datasets.disable_progress_bars()
+    warnings.filterwarnings("ignore", category=UserWarning)
+    warnings.filterwarnings("ignore", category=FutureWarning)
+
+
 def main(argv=None) -> int:
+    """The command line (``--help``); run by every rank of a launch."""
     arguments = _parser().parse_args(argv)
+    _quiet()
     if arguments.command == "fork":
         _fork_runs(arguments.processes, [a for a in arguments.rank_command if a != "--"], arguments.group_timeout)
         return 0
