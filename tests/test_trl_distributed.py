@@ -176,11 +176,12 @@ def test_the_forking_launcher_computes_what_torchrun_computes(two_processes):
 @pytest.mark.distributed
 def test_which_launch_starts_how_many_processes():
     """accelerate's --cpu launcher starts one process without a world; --multi_gpu (torchrun) starts two, also
-    without GPUs."""
+    without GPUs.  (A free port of our own: accelerate's default, 29500, is torchrun's default too, and another job
+    on the machine may hold it.)"""
     assert dist.processes_started_by(["accelerate.commands.launch", "--cpu", "--num_processes", "2"]) == [
         "process None of None"]
-    assert dist.processes_started_by(["accelerate.commands.launch", "--multi_gpu", "--num_processes", "2"]) == [
-        "process 0 of 2", "process 1 of 2"]
+    assert dist.processes_started_by(["accelerate.commands.launch", "--multi_gpu", "--num_processes", "2",
+                                      "--main_process_port", str(_free_port())]) == ["process 0 of 2", "process 1 of 2"]
 
 
 def test_accelerate_launch_cpu_is_refused_not_run_on_one_process(monkeypatch):

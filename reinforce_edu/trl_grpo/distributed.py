@@ -81,20 +81,25 @@ import copy
 import gc
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
 import tempfile
 import time
+import traceback
+import uuid
 import warnings
 from dataclasses import dataclass, field
 from datetime import timedelta
 from fractions import Fraction
 from pathlib import Path
 
+import datasets
 import numpy as np
+import psutil
 import torch
+import transformers
+from torch.distributed.launcher.api import LaunchConfig, elastic_launch
 from transformers import TrainerCallback
 from trl import GRPOConfig
 
@@ -117,10 +122,15 @@ from .model import (
     sequence_log_probs,
     trainable_parameters,
 )
+from .ranks import (
+    WORLD_SIZE_VARIABLES,
+    launched_world_size,
+    per_device_batch_size,
+    process_rank,
+    shared_temporary_directory,
+)
 from .train import grpo_config, make_trainer, save_reference, train_grpo
 
-#: Variables through which launchers give a process the world size (accelerate reads the same list).
-WORLD_SIZE_VARIABLES = ("WORLD_SIZE", "PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MV2_COMM_WORLD_SIZE")
 #: Seconds a rank waits for the others when the process group starts, and in any collective afterwards.
 PROCESS_GROUP_TIMEOUT = 120.0
 #: Seconds :func:`launch` lets a whole multi-process run take before it kills it.
@@ -148,41 +158,6 @@ BOOK_PLAN = ((1, 1, SCALE_REWARDS), (2, 2, ("group",)), (1, 2, ("group",)))
 
 
 # ------------------------------------------------------------------------------------------- the launcher
-def launched_world_size() -> int:
-    """The number of processes the launcher started (1 without a launcher), read from the environment.
-
-    Raises :class:`RuntimeError` for ``accelerate launch --cpu --num_processes N`` (N > 1), which starts one process
-    (it sets ``ACCELERATE_USE_CPU`` and a ``MASTER_ADDR`` but no world size): training would silently run on one.
-    """
-    for name in WORLD_SIZE_VARIABLES:
-        if os.environ.get(name):
-            return check_positive_int(int(os.environ[name]), name)
-    if os.environ.get("ACCELERATE_USE_CPU", "").lower() == "true" and os.environ.get("MASTER_ADDR"):
-        raise RuntimeError(
-            "this process was started by `accelerate launch --cpu` with --num_processes > 1, which starts ONE process "
-            "(accelerate's CPU launcher needs MPI, --mpirun_hostfile, for several). Start N CPU processes with "
-            "`torchrun --standalone --nproc_per_node N ...` or `accelerate launch --multi_gpu --num_processes N ...`")
-    return 1
-
-
-def process_rank() -> int:
-    """This process's rank (0 without a launcher)."""
-    return int(os.environ.get("RANK", os.environ.get("PMI_RANK", os.environ.get("OMPI_COMM_WORLD_RANK", "0"))))
-
-
-def per_device_batch_size(global_batch: int, num_processes: int, steps_per_generation: int = 1) -> int:
-    """TRL's ``per_device_train_batch_size`` for one generation batch of ``global_batch`` answers: B / (D S)."""
-    global_batch = check_positive_int(global_batch, "global_batch")
-    num_processes = check_positive_int(num_processes, "num_processes")
-    steps_per_generation = check_positive_int(steps_per_generation, "steps_per_generation")
-    if global_batch % (num_processes * steps_per_generation):
-        raise ValueError(
-            f"the global batch must split evenly over the processes and the steps per generation: global batch "
-            f"{global_batch} (group_size x prompts_per_step) is not divisible by num_processes ({num_processes}) x "
-            f"steps_per_generation ({steps_per_generation}) = {num_processes * steps_per_generation}")
-    return global_batch // (num_processes * steps_per_generation)
-
-
 def start_process_group(timeout: float = PROCESS_GROUP_TIMEOUT) -> bool:
     """Start torch.distributed (gloo) for a launched process; False (nothing to do) on one process.
 
@@ -203,34 +178,6 @@ def start_process_group(timeout: float = PROCESS_GROUP_TIMEOUT) -> bool:
     return True
 
 
-@contextlib.contextmanager
-def shared_temporary_directory():
-    """A temporary directory that every rank sees under the same name (rank 0 makes and removes it).
-
-    transformers' ``save_pretrained`` writes only on rank 0 once torch.distributed runs, so a model saved for the
-    other ranks to load (TRL's KL reference) must go to a directory they share.  On one process it is an ordinary
-    :class:`tempfile.TemporaryDirectory`.
-    """
-    if not torch.distributed.is_initialized():
-        with tempfile.TemporaryDirectory() as directory:
-            yield directory
-        return
-    made = [tempfile.mkdtemp(prefix="reinforce_edu_") if torch.distributed.get_rank() == 0 else None]
-    torch.distributed.broadcast_object_list(made, src=0)
-    try:
-        yield made[0]
-    finally:
-        torch.distributed.barrier()  # every rank is done with it
-        if torch.distributed.get_rank() == 0:
-            shutil.rmtree(made[0], ignore_errors=True)
-
-
-def barrier() -> None:
-    """Wait for every rank (nothing to do on one process)."""
-    if torch.distributed.is_initialized():
-        torch.distributed.barrier()
-
-
 class LaunchError(RuntimeError):
     """A multi-process run failed or timed out; the message carries the end of its output, ``pids`` the process ids
     of the launcher and of every process under it when it was killed (empty if it ended by itself)."""
@@ -247,8 +194,6 @@ def _kill_tree(pid: int) -> list[int]:
     agent is gone would wait for its peers until the process-group timeout.  The ranks are found as children
     (psutil, which accelerate requires) before anything is killed.
     """
-    import psutil
-
     try:
         family = psutil.Process(pid).children(recursive=True)
     except psutil.NoSuchProcess:
@@ -332,18 +277,12 @@ def _forked_rank(argv: list[str]) -> int:
     try:
         return main(argv)
     except BaseException:
-        import traceback
-
         print(f"[rank {process_rank()}] " + traceback.format_exc(), file=sys.stderr, flush=True)
         raise
 
 
 def _fork_runs(process_counts, argv: list[str], timeout: float) -> None:
     """The parent of :func:`launch_forked`: one elastic launch (fork) per count, one after the other."""
-    import uuid
-
-    from torch.distributed.launcher.api import LaunchConfig, elastic_launch
-
     for count in process_counts:
         config = LaunchConfig(min_nodes=1, max_nodes=1, nproc_per_node=count, run_id=str(uuid.uuid4()),
                               rdzv_backend="c10d", rdzv_endpoint="localhost:0", rdzv_configs={"timeout": timeout},
@@ -948,9 +887,6 @@ def _parser() -> argparse.ArgumentParser:
 
 def _quiet() -> None:
     """Keep the command's output to its report: transformers' and datasets' advice and progress bars off."""
-    import datasets
-    import transformers
-
     transformers.utils.logging.set_verbosity_error()
     transformers.utils.logging.disable_progress_bar()
     datasets.disable_progress_bars()

@@ -13,6 +13,7 @@ from trl import GRPOConfig, GRPOTrainer
 from ..sequences import SequenceTask
 from ..validation import check_choice, check_positive_int
 from .model import LOSS_TYPES, SCALE_REWARDS, exact_expected_reward, make_model, make_tokenizer
+from .ranks import barrier, launched_world_size, per_device_batch_size, shared_temporary_directory
 
 
 def task_reward_function(task: SequenceTask):
@@ -60,12 +61,10 @@ def grpo_config(task: SequenceTask, output_dir: str, *, loss_type: str = "grpo",
 
     One generation batch holds ``group_size * prompts_per_step`` answers in all: it is the same batch on any number
     of processes.  TRL's ``per_device_train_batch_size`` is its share: the batch divided by the number of processes
-    (the launcher's world size, 1 without one: :func:`~reinforce_edu.trl_grpo.distributed.launched_world_size`) and by
+    (the launcher's world size, 1 without one: :func:`~reinforce_edu.trl_grpo.ranks.launched_world_size`) and by
     ``steps_per_generation`` (default ``gradient_accumulation_steps``, default 1), unless
     ``per_device_train_batch_size`` is given.
     """
-    from .distributed import launched_world_size, per_device_batch_size  # distributed.py imports this module
-
     check_choice(loss_type, "loss_type", LOSS_TYPES + ("cispo", "sapo", "luspo", "vespo"))
     check_choice(scale_rewards, "scale_rewards", SCALE_REWARDS)
     group_size = check_positive_int(group_size, "group_size")
@@ -103,10 +102,8 @@ def save_reference(model, directory: str) -> None:
     """Save ``model`` to ``directory`` and point its config there: TRL loads the reference model from it.
 
     On several processes only rank 0 writes (transformers' rule), so ``directory`` must be one that every rank
-    shares (:func:`~reinforce_edu.trl_grpo.distributed.shared_temporary_directory`); the ranks wait for the write.
+    shares (:func:`~reinforce_edu.trl_grpo.ranks.shared_temporary_directory`); the ranks wait for the write.
     """
-    from .distributed import barrier
-
     model.save_pretrained(directory)
     barrier()
     model.config._name_or_path = directory
@@ -141,9 +138,7 @@ def train_grpo(task: SequenceTask, *, loss_type: str = "grpo", scale_rewards: st
     tokenizer = make_tokenizer(task)
     model = make_model(task, model_seed) if model is None else model
     callback = ExactRewardCallback(task, tokenizer)
-    from .distributed import shared_temporary_directory  # one directory for every rank (the KL reference)
-
-    with shared_temporary_directory() as directory:
+    with shared_temporary_directory() as directory:  # one directory for every rank (the KL reference)
         if beta != 0.0:
             save_reference(model, os.path.join(directory, "reference"))
         args = grpo_config(task, directory, loss_type=loss_type, scale_rewards=scale_rewards, steps=steps,
