@@ -11,6 +11,7 @@ from __future__ import annotations
 import socket
 import time
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -182,6 +183,14 @@ def test_which_launch_starts_how_many_processes():
         "process None of None"]
     assert dist.processes_started_by(["accelerate.commands.launch", "--multi_gpu", "--num_processes", "2",
                                       "--main_process_port", str(_free_port())]) == ["process 0 of 2", "process 1 of 2"]
+
+
+def test_the_readme_the_book_and_ci_give_one_launch_command():
+    root = Path(__file__).resolve().parents[1]
+    command = ".venv/bin/torchrun --standalone --nproc_per_node 2 -m reinforce_edu.trl_grpo.distributed train"
+    for path in ("README.md", "book/chapters/17_distributed.md"):
+        assert command in (root / path).read_text().splitlines(), path
+    assert f"README_LAUNCH_COMMAND='{command}'" in (root / ".ci" / "run").read_text()
 
 
 def test_accelerate_launch_cpu_is_refused_not_run_on_one_process(monkeypatch):
