@@ -137,9 +137,10 @@ PROCESS_GROUP_TIMEOUT = 120.0
 LAUNCH_TIMEOUT = 600.0
 #: Agreement of TRL's measured gradient with the stated relation, relative to the gradient's largest entry.
 #: TRL keeps rewards and advantages in float32 and its log-probability kernel accumulates in float32, even for a
-#: float64 model; chapter 16 measured TRL against the same formula to 8.9e-7 relative.  1e-5 (about 170 float32
-#: units in the last place) leaves a margin for the longer sums of a split batch, and the nearest wrong relation of
-#: the comparison (:func:`comparison_rows`, column ``"naive"``) is at least 100 times farther.
+#: float64 model, so its gradients differ from the library's float64 formula by a few float32 epsilons (about 1e-7
+#: relative; chapter 16's check on one process finds the same).  1e-5 (about 80 epsilons) leaves a margin for the
+#: longer sums of a split batch, and the nearest wrong relation of the comparison (:class:`Comparison`, ``naive``) is
+#: at least 100 times farther.
 TOLERANCE = 1e-5
 #: No activation (gradient) checkpointing, under the name the installed transformers uses (``gradient_checkpointing``
 #: became a deprecated alias of ``activation_checkpointing`` in transformers 5.x).
@@ -242,9 +243,9 @@ def launch(arguments: list[str], num_processes: int, *, timeout: float = LAUNCH_
     """Run ``python -m reinforce_edu.trl_grpo.distributed <arguments>`` on ``num_processes`` CPU processes with
     torchrun (``--standalone``: a free port on this machine), as the README's launch command does.
 
-    The run is killed (its whole process group) after ``timeout`` seconds and :class:`LaunchError` raised; a run that
-    fails raises :class:`LaunchError` with the end of every rank's error output.  Returns the completed process
-    (stdout, stderr: rank 0's printed lines are in stdout).
+    After ``timeout`` seconds the run is killed, the launcher and every process under it, and :class:`LaunchError`
+    raised; a run that fails raises :class:`LaunchError` with the end of every rank's error output.  Returns the
+    completed process (stdout, stderr: rank 0's printed lines are in stdout).
     """
     num_processes = check_positive_int(num_processes, "num_processes")
     with tempfile.TemporaryDirectory() as logs:
@@ -323,8 +324,6 @@ class ScaleOut:
     def per_device(self, global_batch: int) -> int:
         return per_device_batch_size(global_batch, self.num_processes, self.steps_per_generation)
 
-    def label(self) -> str:
-        return f"D={self.num_processes}, M={self.gradient_accumulation_steps}, S={self.steps_per_generation}"
 
 
 def rank_rows(global_batch: int, scale_out: ScaleOut, rank: int) -> list[int]:
@@ -809,19 +808,6 @@ def train_report(run: DistributedRun) -> str:
                  f"(the largest difference between two ranks' J: {run.rank_spread:.1e})")
     lines.append(f"J rose from {j[0]:.4f} to {j.max():.4f}" if j.max() > j[0] else "J did not rise")
     return "\n".join(lines)
-
-
-def train_on_processes(num_processes: int, *, loss_type: str = "dapo", scale_rewards: str = "group",
-                       steps: int = 10, group_size: int = 6, learning_rate: float = 0.01, seed: int = 0,
-                       timeout: float = LAUNCH_TIMEOUT) -> DistributedRun:
-    """Launch :func:`train_rank` on ``num_processes`` processes (:func:`launch`) and read its record."""
-    with tempfile.TemporaryDirectory() as directory:
-        out = os.path.join(directory, "train.json")
-        done = launch(["train", "--loss-type", loss_type, "--scale-rewards", scale_rewards, "--steps", str(steps),
-                       "--group-size", str(group_size), "--learning-rate", str(learning_rate), "--seed", str(seed),
-                       "--output", out], num_processes, timeout=timeout)
-        record = json.loads(Path(out).read_text())
-    return _run_from_payload(record, done.stdout)
 
 
 def _run_from_payload(d: dict, stdout: str = "") -> DistributedRun:
