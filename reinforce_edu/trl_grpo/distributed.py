@@ -665,15 +665,15 @@ def comparison_rows(task: SequenceTask, batch: FixedBatch, models: CheckModels, 
 
 
 def comparison_markdown(comparisons, collapse_scale_rewards: bool = False) -> str:
-    """A Markdown table of :class:`Comparison` rows (one per setting, or, with ``collapse_scale_rewards``, one per
-    loss type and scale-out with the largest errors over its ``scale_rewards``)."""
+    """A Markdown table of :class:`Comparison` rows: one per setting, or, with ``collapse_scale_rewards``, one per
+    loss type and scale-out (no ``scale_rewards`` column), with the largest ``error`` and the smallest ``naive``
+    over its ``scale_rewards``."""
     groups: dict = {}
     for c in comparisons:
         key = (c.loss_type, c.scale_out) if collapse_scale_rewards else (c.loss_type, c.scale_out, c.scale_rewards)
         groups.setdefault(key, []).append(c)
     head = ["loss_type", *([] if collapse_scale_rewards else ["scale_rewards"]), "D", "M", "S", "tokens n_c",
-            "stated ω_c", "measured ω_c", "error" + (" (largest)" if collapse_scale_rewards else ""),
-            "naive" + (" (smallest)" if collapse_scale_rewards else "")]
+            "stated ω_c", "measured ω_c", "error", "naive"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for cs in groups.values():
         c = max(cs, key=lambda x: x.error)
