@@ -238,7 +238,7 @@ def run_train(args: argparse.Namespace) -> int:
 
 def configure_grade(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The options of ``grade``: the grader's own (:func:`reinforce_edu.grading.cli.configure`)."""
-    from .grading.cli import DESCRIPTION, configure  # the grading package only (hypothesis, no torch)
+    from .grading.cli import DESCRIPTION, configure  # a subcommand's package, loaded when it runs (no torch)
 
     parser.description = DESCRIPTION
     return configure(parser)
@@ -246,7 +246,7 @@ def configure_grade(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def configure_gradescope(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The options of ``gradescope``: :func:`reinforce_edu.grading.gradescope.add_parser` fills this parser."""
-    from .grading.gradescope import add_parser  # the grading package only, as for `grade`
+    from .grading.gradescope import add_parser  # a subcommand's package, as for `grade`
 
     class _This:  # the subparsers object add_parser expects, handing it the parser that already exists
         @staticmethod

@@ -181,7 +181,8 @@ def _check_tables(task: SequenceTask, policy, reference):
 
 
 def sequence_kl(task: SequenceTask, policy, reference, prompt_id: int | None = None) -> float:
-    r"""Exact :math:`\mathrm{KL}(\pi \| \pi_{\text{ref}})` of the answers' distributions, by enumerating answers.
+    r"""Exact :math:`\mathrm{KL}(\pi \| \pi_{\text{ref}})` of the answers' distributions, by enumerating answers
+    (equation ``eq-kl`` with the answers as outcomes).
 
     ``policy`` and ``reference`` are (S, V) tables of next-token probabilities.  With ``prompt_id=None`` the
     prompts' KLs are averaged with the prompts' weights.

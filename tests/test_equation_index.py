@@ -22,6 +22,8 @@ BOOK = Path(__file__).resolve().parents[1] / "book"
 
 #: label -> the name of a function (or class) that computes it and must cite it.
 COMPUTED_BY = {
+    "eq-kl": "sequence_kl",
+    "eq-split-relation": "factor",
     "eq-mdp-step": "sample_trajectory",
     "eq-returns-trajectory": "Trajectory",
     "eq-returns-undiscounted": "net_return",

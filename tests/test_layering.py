@@ -258,15 +258,21 @@ def heavy_modules() -> set[str]:
     return heavy
 
 
+#: The command line's subcommands that it loads only when they run (``LazyParser``): the grader's own parser is light
+#: (no torch, no Hypothesis), but ``reinforce-edu train --help`` has no reason to import the grading package either.
+LAZY_SUBCOMMANDS = {("cli", "grading.cli"), ("cli", "grading.gradescope")}
+
+
 def test_no_hidden_imports():
     """An import inside a function is only of an optional dependency (or of a package module that imports one, or
-    of a POSIX-only module), with a comment on its line or the one above saying why."""
+    of a POSIX-only module, or a subcommand of the command line), with a comment on its line or the one above
+    saying why."""
     allowed = OPTIONAL_IMPORTS | POSIX_ONLY | heavy_modules()
     bad = []
     for name, path in modules().items():
         lines = path.read_text().splitlines()
         for target, node, at_top in imports_of(name, path):
-            if at_top:
+            if at_top or (name, target) in LAZY_SUBCOMMANDS:
                 continue
             line = lines[node.lineno - 1]
             above = lines[node.lineno - 2] if node.lineno >= 2 else ""

@@ -18,6 +18,7 @@ import pytest
 
 from reinforce_edu.trl_grpo import LOSS_TYPES, SCALE_REWARDS
 from reinforce_edu.trl_grpo import distributed as dist
+from reinforce_edu.trl_grpo.ranks import WORLD_SIZE_VARIABLES
 
 TWO = 2
 
@@ -194,7 +195,7 @@ def test_the_readme_the_book_and_ci_give_one_launch_command():
 
 
 def test_accelerate_launch_cpu_is_refused_not_run_on_one_process(monkeypatch):
-    for name in dist.WORLD_SIZE_VARIABLES:
+    for name in WORLD_SIZE_VARIABLES:
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("ACCELERATE_USE_CPU", "True")
     monkeypatch.setenv("MASTER_ADDR", "127.0.0.1")

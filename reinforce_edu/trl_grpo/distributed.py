@@ -22,48 +22,8 @@ process and micro-step (TRL's ``per_device_train_batch_size``); :math:`n` comple
 :math:`n_c` in micro-batch :math:`c`; :math:`H` = ``max_completion_length``.  One generation batch feeds
 :math:`S / M` optimizer steps.
 
-How TRL 1.x splits a generation batch (``trl/trainer/grpo_trainer.py``)
------------------------------------------------------------------------
-1. **Which rows a process holds.**  TRL's ``RepeatSampler`` lists each prompt :math:`K` times in a row; accelerate's
-   ``BatchSamplerShard`` hands process :math:`r` the :math:`r`-th consecutive slice of :math:`B/D` rows.  So rank
-   :math:`r` holds rows :math:`[rB/D, (r+1)B/D)` of the generation batch (:func:`rank_rows`), and a group may
-   straddle two ranks (with :math:`B = 12`, :math:`K = 6` and :math:`D = 3`, rank 1 holds two answers of each
-   prompt).
-2. **Rewards are gathered before advantages.**  Each rank generates (or the rollout hook supplies) its rows and
-   scores them; ``_calculate_rewards`` then gathers the rewards of all ranks in rank order, the group means and
-   standard deviations (or the batch standard deviation for ``scale_rewards="batch"``) are computed on the whole
-   generation batch, and each rank keeps its slice of the advantages.  An answer's advantage is therefore the
-   one-process advantage whatever :math:`D`, :math:`M` and :math:`S`, for every ``scale_rewards``.  The token count
-   :math:`n` (``num_items_in_batch``) is gathered too.
-3. **Micro-batches.**  Each rank shuffles its rows, deals them to its :math:`S` slices of :math:`B/(DS)` rows (in
-   the order of the optimizer steps, each slice sorted by completion length) and an optimizer step runs :math:`M`
-   slices.  DDP sums a rank's :math:`M` gradients locally (``no_sync``) and *averages* over the ranks in its
-   all-reduce at the last one.
-4. **The loss of a micro-batch** :math:`c` (rows :math:`i \in c`, per-token loss :math:`\ell_{i,t}`):
-   ``grpo``: :math:`\frac{DS}{BM}\sum_{i} \frac{1}{|o_i|}\sum_t \ell_{i,t}`;
-   ``bnpo``: :math:`\frac{1}{M n_c}\sum_{i,t} \ell_{i,t}`;
-   ``dr_grpo``: :math:`\frac{DS}{BHM}\sum_{i,t} \ell_{i,t}`;
-   ``dapo``: :math:`\frac{DS}{nM}\sum_{i,t} \ell_{i,t}` (its normaliser is ``num_items_in_batch / D * M / S``).
-
-The relation (:func:`factor`)
------------------------------
-Write :math:`g^{(1)}` for the one-process gradient on the whole batch and :math:`g^{(1)}|_c` for the part of it that
-comes from the answers of micro-batch :math:`c`.  Summing step 4 over the :math:`M` micro-steps and averaging over
-the :math:`D` ranks, the gradient of one optimizer step after DDP's all-reduce is
-
-.. math::
-
-    g^{(D)} = \sum_{c \in \text{step}} \omega_c \, g^{(1)}|_c, \qquad
-    \omega_c = \begin{cases} S / M & \text{grpo, dr\_grpo, dapo} \\ n / (D M n_c) & \text{bnpo.} \end{cases}
-
-With :math:`S = M` (the default: one optimizer step per generation) the step holds every answer and ``grpo``,
-``dr_grpo`` and ``dapo`` give :math:`g^{(D)} = g^{(1)}` on any number of processes: ``grpo`` and ``dr_grpo`` divide
-by the answers of one rank, :math:`B/D`, which DDP's average over :math:`D` ranks turns into :math:`B`; ``dapo``
-divides by the gathered count :math:`n/D`, the same way.  ``bnpo`` divides each micro-batch by its own tokens: it
-equals :math:`g^{(1)}` only when every micro-batch holds :math:`n / (DM)` tokens.  With :math:`S > M` a step sees
-:math:`M / S` of the generation batch and ``grpo``, ``dr_grpo`` and ``dapo`` are means over that part, hence the
-:math:`S/M`; ``bnpo`` and ``dapo`` then differ even on one process (``bnpo / dapo`` = :math:`(n/S) / n_c` per
-micro-batch with :math:`D = M = 1`).  None of this depends on ``scale_rewards`` (point 2).
+The split of a generation batch over processes and the relation of the gradients are explained in
+:mod:`reinforce_edu.trl_grpo.scale_out`; starting and killing the processes is :mod:`reinforce_edu.trl_grpo.launcher`.
 
 :func:`probe` measures it: for one fixed global batch (:func:`uneven_batch`, completions supplied through TRL's
 ``rollout_func`` hook, so every rank holds its share of the same answers), learning rate 0 (every optimizer step at
@@ -76,13 +36,10 @@ gradient, with the stated ones.  :data:`TOLERANCE` states the agreement.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import copy
 import gc
 import json
 import os
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -90,13 +47,10 @@ import traceback
 import uuid
 import warnings
 from dataclasses import dataclass, field
-from datetime import timedelta
-from fractions import Fraction
 from pathlib import Path
 
 import datasets
 import numpy as np
-import psutil
 import torch
 import transformers
 from torch.distributed.launcher.api import LaunchConfig, elastic_launch
@@ -104,44 +58,50 @@ from transformers import TrainerCallback
 from trl import GRPOConfig
 
 from ..sequences import SequenceTask, two_prompt_task
-from ..validation import check_choice, check_positive_int
+from ..validation import check_choice
 from .crosscheck import (
     CheckModels,
     FixedBatch,
-    batch_advantages,
-    batch_rewards,
     check_models,
-    fixed_batch,
-    library_loss,
+)
+from .launcher import (  # noqa: F401  (re-exported: the launcher's names are this module's public ones too)
+    LAUNCH_TIMEOUT,
+    PROCESS_GROUP_TIMEOUT,
+    LaunchError,
+    launch,
+    launch_forked,
+    processes_started_by,
+    start_process_group,
 )
 from .model import (
     LOSS_TYPES,
     SCALE_REWARDS,
     make_tokenizer,
     prompt_token_ids,
-    sequence_log_probs,
     trainable_parameters,
 )
 from .ranks import (
-    WORLD_SIZE_VARIABLES,
     launched_world_size,
     per_device_batch_size,
     process_rank,
     shared_temporary_directory,
 )
+from .scale_out import (  # noqa: F401  (re-exported, as above)
+    RELATIONS,
+    TOLERANCE,
+    Comparison,
+    ScaleOut,
+    compare_probe,
+    comparison_markdown,
+    comparison_rows,
+    factor,
+    layout_lines,
+    one_process_part,
+    rank_rows,
+    uneven_batch,
+)
 from .train import grpo_config, make_trainer, save_reference, train_grpo
 
-#: Seconds a rank waits for the others when the process group starts, and in any collective afterwards.
-PROCESS_GROUP_TIMEOUT = 120.0
-#: Seconds :func:`launch` lets a whole multi-process run take before it kills it.
-LAUNCH_TIMEOUT = 600.0
-#: Agreement of TRL's measured gradient with the stated relation, relative to the gradient's largest entry.
-#: TRL keeps rewards and advantages in float32 and its log-probability kernel accumulates in float32, even for a
-#: float64 model, so its gradients differ from the library's float64 formula by a few float32 epsilons (about 1e-7
-#: relative; chapter 16's check on one process finds the same).  1e-5 (about 80 epsilons) leaves a margin for the
-#: longer sums of a split batch, and the nearest wrong relation of the comparison (:class:`Comparison`, ``naive``) is
-#: at least 100 times farther.
-TOLERANCE = 1e-5
 #: No activation (gradient) checkpointing, under the name the installed transformers uses (``gradient_checkpointing``
 #: became a deprecated alias of ``activation_checkpointing`` in transformers 5.x).
 NO_CHECKPOINTING = ({"activation_checkpointing": False} if "activation_checkpointing" in GRPOConfig.__dataclass_fields__
@@ -156,119 +116,6 @@ PLAN = ((1, 1, SCALE_REWARDS), (2, 2, SCALE_REWARDS), (1, 2, SCALE_REWARDS))
 #: The book's share of :data:`PLAN` (chapter 17 keeps its cells short): every scale_rewards when the batch is only
 #: split, ``"group"`` with accumulation and with S > M (the test suite runs the whole plan on two processes).
 BOOK_PLAN = ((1, 1, SCALE_REWARDS), (2, 2, ("group",)), (1, 2, ("group",)))
-
-
-# ------------------------------------------------------------------------------------------- the launcher
-def start_process_group(timeout: float = PROCESS_GROUP_TIMEOUT) -> bool:
-    """Start torch.distributed (gloo) for a launched process; False (nothing to do) on one process.
-
-    The process group waits at most ``timeout`` seconds for the other ranks (and in every later collective); a rank
-    that cannot reach them raises :class:`RuntimeError` naming the rank, the world size and the address, not a hang.
-    Accelerate (and so TRL) then uses this group.
-    """
-    world = launched_world_size()
-    if world == 1 or torch.distributed.is_initialized():
-        return world > 1
-    where = f"{os.environ.get('MASTER_ADDR', '?')}:{os.environ.get('MASTER_PORT', '?')}"
-    try:
-        torch.distributed.init_process_group(backend="gloo", timeout=timedelta(seconds=timeout))
-    except Exception as error:  # DistStoreError, DistNetworkError, ValueError: one message for all of them
-        raise RuntimeError(
-            f"rank {process_rank()} of {world} could not start the gloo process group at {where} within {timeout:g} s: "
-            f"{type(error).__name__}: {error}") from error
-    return True
-
-
-class LaunchError(RuntimeError):
-    """A multi-process run failed or timed out; the message carries the end of its output, ``pids`` the process ids
-    of the launcher and of every process under it when it was killed (empty if it ended by itself)."""
-
-    def __init__(self, message: str, pids=()):
-        super().__init__(message)
-        self.pids = tuple(pids)
-
-
-def _kill_tree(pid: int) -> list[int]:
-    """Kill (SIGKILL) the process ``pid`` and every process under it; returns their ids.
-
-    torchrun starts each rank in a session of its own, so killing the launcher's session is not enough: a rank whose
-    agent is gone would wait for its peers until the process-group timeout.  The ranks are found as children
-    (psutil, which accelerate requires) before anything is killed.
-    """
-    try:
-        family = psutil.Process(pid).children(recursive=True)
-    except psutil.NoSuchProcess:
-        family = []
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(pid, signal.SIGKILL)  # the launcher and what shares its session
-    for child in family:
-        with contextlib.suppress(psutil.NoSuchProcess):
-            child.kill()
-    return [pid, *(child.pid for child in family)]
-
-
-def _tail(text: str, lines: int = 40) -> str:
-    return "\n".join(text.strip().splitlines()[-lines:])
-
-
-def _launch_environment() -> dict:
-    environment = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1", "TRL_EXPERIMENTAL_SILENCE": "1"}
-    for name in ("RANK", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT", *WORLD_SIZE_VARIABLES):
-        environment.pop(name, None)
-    return environment
-
-
-def _run(command: list[str], what: str, timeout: float, logs: str | None = None) -> subprocess.CompletedProcess:
-    """Run ``command`` in a session of its own; kill the whole session after ``timeout`` seconds (:class:`LaunchError`),
-    and raise :class:`LaunchError` with the end of the ranks' error output (``logs``: torchrun's log directory) or of
-    the command's own if it fails."""
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               env=_launch_environment(), start_new_session=True)
-    try:
-        stdout, stderr = process.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        killed = _kill_tree(process.pid)
-        stdout, stderr = process.communicate()
-        raise LaunchError(f"{what} did not finish within {timeout:g} s and was killed with its {len(killed) - 1} "
-                          f"processes; last output:\n{_tail(stdout + stderr)}", killed) from None
-    if process.returncode != 0:
-        ranks = sorted(Path(logs).glob("**/stderr.log"), key=lambda path: path.parent.name) if logs else []
-        details = "\n".join(f"--- rank {path.parent.name} ---\n{_tail(path.read_text(), 15)}" for path in ranks)
-        raise LaunchError(f"{what} failed (exit code {process.returncode}):\n{details or _tail(stderr)}")
-    return subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
-
-
-def launch(arguments: list[str], num_processes: int, *, timeout: float = LAUNCH_TIMEOUT,
-           group_timeout: float = PROCESS_GROUP_TIMEOUT) -> subprocess.CompletedProcess:
-    """Run ``python -m reinforce_edu.trl_grpo.distributed <arguments>`` on ``num_processes`` CPU processes with
-    torchrun (``--standalone``: a free port on this machine), as the README's launch command does.
-
-    After ``timeout`` seconds the run is killed, the launcher and every process under it, and :class:`LaunchError`
-    raised; a run that fails raises :class:`LaunchError` with the end of every rank's error output.  Returns the
-    completed process (stdout, stderr: rank 0's printed lines are in stdout).
-    """
-    num_processes = check_positive_int(num_processes, "num_processes")
-    with tempfile.TemporaryDirectory() as logs:
-        command = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={num_processes}",
-                   "--max_restarts=0", "--monitor_interval=0.5", f"--log_dir={logs}", "--redirects=2", "--tee=2",
-                   "-m", "reinforce_edu.trl_grpo.distributed", "--group-timeout", str(group_timeout), *arguments]
-        return _run(command, f"{num_processes}-process run {arguments}", timeout, logs)
-
-
-def launch_forked(arguments: list[str], process_counts, *, timeout: float = LAUNCH_TIMEOUT,
-                  group_timeout: float = PROCESS_GROUP_TIMEOUT) -> subprocess.CompletedProcess:
-    """Run ``<arguments>`` on each of ``process_counts`` processes in turn, the ranks forked from one Python process.
-
-    The same ranks as :func:`launch` (torchrun's elastic agent, :func:`torch.distributed.launcher.api.elastic_launch`,
-    with ``start_method="fork"``), but the libraries are imported once, in that one process, before any rank starts
-    and before it runs any computation; each rank then works with one thread.  On two cores importing torch,
-    transformers and TRL costs more than the runs, so the book launches its runs this way.  ``{processes}`` in an
-    argument is replaced by each count.  Timeouts and errors as :func:`launch`.
-    """
-    counts = [check_positive_int(n, "process count") for n in process_counts]
-    command = [sys.executable, "-m", "reinforce_edu.trl_grpo.distributed", "--group-timeout", str(group_timeout),
-               "fork", "--processes", *map(str, counts), "--", *arguments]
-    return _run(command, f"forked runs on {counts} processes of {arguments}", timeout)
 
 
 def _forked_rank(argv: list[str]) -> int:
@@ -290,123 +137,6 @@ def _fork_runs(process_counts, argv: list[str], timeout: float) -> None:
                               max_restarts=0, monitor_interval=0.5, start_method="fork")
         rank_argv = ["--group-timeout", str(timeout), *[a.replace("{processes}", str(count)) for a in argv]]
         elastic_launch(config, _forked_rank)(rank_argv)
-
-
-# ------------------------------------------------------------------------------------------- the layout
-@dataclass(frozen=True)
-class ScaleOut:
-    """How one generation batch is split: processes D, gradient accumulation steps M, steps per generation S
-    (default M).
-
-    ``optimizer_steps`` = S / M optimizer steps per generation; ``per_device(B)`` = B / (D S) answers per process and
-    micro-step.
-    """
-
-    num_processes: int = 1
-    gradient_accumulation_steps: int = 1
-    steps_per_generation: int | None = None
-
-    def __post_init__(self):
-        check_positive_int(self.num_processes, "num_processes")
-        check_positive_int(self.gradient_accumulation_steps, "gradient_accumulation_steps")
-        if self.steps_per_generation is None:
-            object.__setattr__(self, "steps_per_generation", self.gradient_accumulation_steps)
-        check_positive_int(self.steps_per_generation, "steps_per_generation")
-        if self.steps_per_generation % self.gradient_accumulation_steps:
-            raise ValueError(f"steps_per_generation ({self.steps_per_generation}) must be a multiple of "
-                             f"gradient_accumulation_steps ({self.gradient_accumulation_steps}) here, so that a "
-                             "generation batch feeds whole optimizer steps")
-
-    @property
-    def optimizer_steps(self) -> int:
-        return self.steps_per_generation // self.gradient_accumulation_steps
-
-    def per_device(self, global_batch: int) -> int:
-        return per_device_batch_size(global_batch, self.num_processes, self.steps_per_generation)
-
-
-
-def rank_rows(global_batch: int, scale_out: ScaleOut, rank: int) -> list[int]:
-    """The rows of the generation batch that TRL gives process ``rank``: the ``rank``-th slice of B / D rows."""
-    share = scale_out.per_device(global_batch) * scale_out.steps_per_generation
-    if not 0 <= rank < scale_out.num_processes:
-        raise ValueError(f"rank must be in 0..{scale_out.num_processes - 1}, got {rank}")
-    return list(range(rank * share, (rank + 1) * share))
-
-
-def layout_lines(task: SequenceTask, batch: FixedBatch, scale_out: ScaleOut) -> list[str]:
-    """One line per rank: its rows, and which answers of which group (prompt) they are."""
-    lines = []
-    for rank in range(scale_out.num_processes):
-        rows = rank_rows(len(batch.prompt_rows), scale_out, rank)
-        parts = []
-        for group in sorted({row // batch.group_size for row in rows}):
-            mine = [row % batch.group_size + 1 for row in rows if row // batch.group_size == group]
-            prompt = task.prompts[batch.prompt_rows[group * batch.group_size]].text
-            parts.append(f"group {group} ({prompt}) answers {mine[0]}-{mine[-1]} of {batch.group_size}")
-        tokens = sum(len(batch.completions[row]) for row in rows)
-        lines.append(f"rank {rank}: rows {rows[0]}-{rows[-1]}, {tokens} tokens: " + "; ".join(parts))
-    return lines
-
-
-def uneven_batch(task: SequenceTask | None = None, group_size: int = 6,
-                 process_counts=(2, 3)) -> FixedBatch:
-    """The first :func:`~.crosscheck.fixed_batch` (seed 0, 1, ...) whose ranks hold different numbers of tokens
-    for every count in ``process_counts``: so that a per-rank token normalisation shows."""
-    task = two_prompt_task() if task is None else task
-    for seed in range(1000):
-        batch = fixed_batch(task, group_size, seed)
-        size = len(batch.prompt_rows)
-        if any(size % n for n in process_counts):
-            raise ValueError(f"a batch of {size} answers does not split over {process_counts} processes")
-        counts_differ = all(
-            len({sum(len(batch.completions[row]) for row in rank_rows(size, ScaleOut(n), r)) for r in range(n)}) == n
-            for n in process_counts)
-        if counts_differ:
-            return batch
-    raise ValueError(f"no batch among 1000 seeds gives every rank a different token count for {process_counts}")
-
-
-# ------------------------------------------------------------------------------------------- the relation
-#: The stated relation of each loss type (module docstring), in words.
-RELATIONS = {
-    "grpo": "S/M x g1 on the step's answers (= g1 when S = M)",
-    "dr_grpo": "S/M x g1 on the step's answers (= g1 when S = M)",
-    "dapo": "S/M x g1 on the step's answers (= g1 when S = M)",
-    "bnpo": "n/(D M n_c) x g1 on micro-batch c's answers",
-}
-
-
-def factor(loss_type: str, scale_out: ScaleOut, total_tokens: int, micro_tokens: int) -> Fraction:
-    r"""The factor :math:`\omega_c` of micro-batch :math:`c` (``micro_tokens`` = :math:`n_c`) in
-    :math:`g^{(D)} = \sum_c \omega_c g^{(1)}|_c`: :math:`S/M` for grpo, dr_grpo and dapo, :math:`n / (D M n_c)`
-    for bnpo (module docstring)."""
-    check_choice(loss_type, "loss_type", LOSS_TYPES)
-    if loss_type == "bnpo":
-        return Fraction(total_tokens, scale_out.num_processes * scale_out.gradient_accumulation_steps * micro_tokens)
-    return Fraction(scale_out.steps_per_generation, scale_out.gradient_accumulation_steps)
-
-
-def one_process_part(models: CheckModels, tokenizer, task: SequenceTask, batch: FixedBatch, loss_type: str,
-                     scale_rewards: str, beta: float, rows) -> np.ndarray:
-    r""":math:`g^{(1)}|_c`: the gradient of the one-process loss on the whole batch, counting only the tokens of
-    ``rows`` (float64, on-policy: old = current).  Built from :func:`~.crosscheck.library_loss` with the other rows
-    masked out and the whole batch's normaliser kept (``grpo``: :math:`1/B` per answer; ``dr_grpo``: :math:`1/(BH)`;
-    ``bnpo`` and ``dapo``: :math:`1/n`)."""
-    prompts = [prompt_token_ids(tokenizer, task, p) for p in batch.prompt_rows]
-    logps, mask = sequence_log_probs(models.current, prompts, [list(c) for c in batch.completions],
-                                     tokenizer.pad_token_id)
-    with torch.no_grad():
-        ref = sequence_log_probs(models.reference, prompts, [list(c) for c in batch.completions],
-                                 tokenizer.pad_token_id)[0]
-    advantages = batch_advantages(batch_rewards(task, batch), batch.group_size, scale_rewards)
-    keep = torch.zeros(len(batch.prompt_rows), 1, dtype=mask.dtype)
-    keep[list(rows)] = 1
-    kind, tokens = ("dapo", float(mask.sum())) if loss_type in ("bnpo", "dapo") else (loss_type, None)
-    loss = library_loss(logps, logps.detach(), ref, mask * keep, advantages, kind, beta,
-                        max_completion_length=task.max_length, dapo_tokens=tokens)
-    grads = torch.autograd.grad(loss, trainable_parameters(models.current))
-    return torch.cat([g.reshape(-1) for g in grads]).double().numpy()
 
 
 # ------------------------------------------------------------------------------------------- one rank's probe
@@ -578,130 +308,6 @@ def _parse_plan(entries) -> tuple:
             check_choice(scale, "scale_rewards", SCALE_REWARDS)
         plan.append((int(m), int(s), tuple(scales.split(","))))
     return tuple(plan)
-
-
-# ------------------------------------------------------------------------------------------- measured vs stated
-@dataclass(frozen=True)
-class Comparison:
-    """One row of the comparison: a TRL setting on one scale-out, against the stated relation.
-
-    ``predicted``/``measured``: the factors :math:`\\omega_c` of every micro-batch of every optimizer step (stated,
-    and fitted by least squares to TRL's gradient); ``error``: :math:`\\max |g - \\sum_c \\omega_c g^{(1)}|_c| /
-    \\max |g|` over the steps with the stated factors; ``naive``: the same with every :math:`\\omega_c = 1` (the
-    belief "the split changes nothing"); ``advantage_error``: the largest difference between TRL's advantages and
-    the one-process ones.
-    """
-
-    loss_type: str
-    scale_rewards: str
-    scale_out: ScaleOut
-    predicted: tuple[Fraction, ...]
-    measured: tuple[float, ...]
-    micro_tokens: tuple[int, ...]
-    total_tokens: int
-    error: float
-    factor_error: float
-    naive: float
-    advantage_error: float
-    rank_spread: float
-
-    @property
-    def holds(self) -> bool:
-        return self.error <= TOLERANCE and self.advantage_error <= TOLERANCE and self.rank_spread == 0.0
-
-    def as_row(self) -> dict:
-        return {"loss_type": self.loss_type, "scale_rewards": self.scale_rewards,
-                "D": self.scale_out.num_processes, "M": self.scale_out.gradient_accumulation_steps,
-                "S": self.scale_out.steps_per_generation, "relation": RELATIONS[self.loss_type],
-                "tokens n_c": ", ".join(map(str, self.micro_tokens)),
-                "stated ω_c": ", ".join(str(f) for f in self.predicted),
-                "measured ω_c": ", ".join(f"{f:.6f}" for f in self.measured),
-                "error": self.error, "naive": self.naive, "holds": self.holds}
-
-
-def compare_probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, measured: Probe,
-                  beta: float = 0.04, tokenizer=None, parts: dict | None = None) -> Comparison:
-    """Measured (a :class:`Probe`) against the stated relation :math:`g^{(D)} = \\sum_c \\omega_c g^{(1)}|_c`, per
-    optimizer step.
-
-    ``parts`` (optional) keeps the :math:`g^{(1)}|_c` already computed, by (loss_type, scale_rewards, rows).
-    """
-    tokenizer = make_tokenizer(task) if tokenizer is None else tokenizer
-    parts = {} if parts is None else parts
-
-    def part(rows):
-        key = (measured.loss_type, measured.scale_rewards, tuple(sorted(rows)))
-        if key not in parts:
-            parts[key] = one_process_part(models, tokenizer, task, batch, measured.loss_type, measured.scale_rewards,
-                                          beta, rows)
-        return parts[key]
-
-    total = sum(len(c) for c in batch.completions)
-    if measured.total_tokens != total:
-        raise RuntimeError(f"TRL counted {measured.total_tokens} tokens in the batch, the batch has {total}")
-    one = batch_advantages(batch_rewards(task, batch), batch.group_size, measured.scale_rewards)
-    predicted, fitted, tokens, errors, naive = [], [], [], [], []
-    for step, gradient in enumerate(measured.gradients):
-        cells = [m for m in measured.micro_batches if m.step == step]
-        pieces = np.stack([part(m.rows) for m in cells], axis=1)
-        n_c = [sum(len(batch.completions[i]) for i in m.rows) for m in cells]
-        f = [factor(measured.loss_type, measured.scale_out, total, n) for n in n_c]
-        scale = np.max(np.abs(gradient))
-        errors.append(np.max(np.abs(gradient - pieces @ np.array([float(x) for x in f]))) / scale)
-        naive.append(np.max(np.abs(gradient - pieces.sum(axis=1))) / scale)
-        fitted += list(np.linalg.lstsq(pieces, gradient, rcond=None)[0])
-        predicted += f
-        tokens += n_c
-    factor_error = max(abs(a - float(b)) / float(b) for a, b in zip(fitted, predicted))
-    return Comparison(measured.loss_type, measured.scale_rewards, measured.scale_out, tuple(predicted),
-                      tuple(float(x) for x in fitted), tuple(tokens), total, float(max(errors)), float(factor_error),
-                      float(max(naive)), float(np.max(np.abs(measured.advantages - one))), measured.rank_spread)
-
-
-def comparison_rows(task: SequenceTask, batch: FixedBatch, models: CheckModels, probes, beta: float = 0.04):
-    """:func:`compare_probe` for each probe, as :class:`Comparison` records."""
-    tokenizer, parts = make_tokenizer(task), {}
-    return [compare_probe(task, batch, models, p, beta, tokenizer, parts) for p in probes]
-
-
-def comparison_markdown(comparisons, collapse_scale_rewards: bool = False) -> str:
-    """A Markdown table of :class:`Comparison` rows: one per setting, or, with ``collapse_scale_rewards``, one per
-    loss type and scale-out (no ``scale_rewards`` column), with the largest ``error`` and the smallest ``naive``
-    over its ``scale_rewards``."""
-    groups: dict = {}
-    for c in comparisons:
-        key = (c.loss_type, c.scale_out) if collapse_scale_rewards else (c.loss_type, c.scale_out, c.scale_rewards)
-        groups.setdefault(key, []).append(c)
-    head = ["loss_type", *([] if collapse_scale_rewards else ["scale_rewards"]), "D", "M", "S", "tokens n_c",
-            "stated ω_c", "measured ω_c", "error", "naive"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for cs in groups.values():
-        c = max(cs, key=lambda x: x.error)
-        so = c.scale_out
-        cells = [c.loss_type, *([] if collapse_scale_rewards else [c.scale_rewards]), so.num_processes,
-                 so.gradient_accumulation_steps, so.steps_per_generation, ", ".join(map(str, c.micro_tokens)),
-                 ", ".join(str(f) for f in c.predicted), ", ".join(f"{f:.6f}" for f in c.measured),
-                 f"{max(x.error for x in cs):.1e}", f"{min(x.naive for x in cs):.1e}"]
-        lines.append("| " + " | ".join(str(x).replace("_", "\\_") if i == 0 else str(x)
-                                      for i, x in enumerate(cells)) + " |")
-    return "\n".join(lines)
-
-
-_REPORT_RANK = "import os; print('process', os.environ.get('RANK'), 'of', os.environ.get('WORLD_SIZE'), flush=True)"
-
-
-def processes_started_by(launcher: list[str], timeout: float = 120.0) -> list[str]:
-    """The processes a launcher starts: ``python -m <launcher...> script`` with a script that prints its rank and
-    world size; returns the lines printed ("process 0 of 2", "process None of None" without a world)."""
-    with tempfile.TemporaryDirectory() as directory:
-        script = Path(directory) / "report_rank.py"
-        script.write_text(_REPORT_RANK + "\n")
-        environment = {k: v for k, v in os.environ.items() if k not in ("RANK", "LOCAL_RANK", *WORLD_SIZE_VARIABLES)}
-        done = subprocess.run([sys.executable, "-m", *launcher, str(script)], capture_output=True, text=True,
-                              timeout=timeout, env={**environment, "OMP_NUM_THREADS": "1"}, cwd=directory)
-    if done.returncode != 0:
-        raise LaunchError(f"{launcher} failed (exit code {done.returncode}):\n{_tail(done.stderr)}")
-    return sorted(line for line in done.stdout.splitlines() if line.startswith("process "))
 
 
 # ------------------------------------------------------------------------------------------- the runs
