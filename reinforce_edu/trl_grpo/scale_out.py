@@ -229,8 +229,8 @@ class Comparison:
 
 def compare_probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, measured,
                   beta: float = 0.04, tokenizer=None, parts: dict | None = None) -> Comparison:
-    """Measured (a :class:`~reinforce_edu.trl_grpo.distributed.Probe`) against the stated relation :math:`g^{(D)} = \\sum_c \\omega_c g^{(1)}|_c`, per
-    optimizer step.
+    """Measured (a :class:`~reinforce_edu.trl_grpo.distributed.Probe`) against the stated relation
+    :math:`g^{(D)} = \\sum_c \\omega_c g^{(1)}|_c`, per optimizer step.
 
     ``parts`` (optional) keeps the :math:`g^{(1)}|_c` already computed, by (loss_type, scale_rewards, rows).
     """
