@@ -232,7 +232,7 @@ def test_in_a_weak_practice_batch_killing_or_stopping_the_grader_process_stops_o
     give_to_nobody(folder)
     script = ("from reinforce_edu.grading import GradeSettings, grade_class\n"
               "grade_class('class', 'grades', ['ex02'], GradeSettings(only=('edge_cases', 'discounted'), "
-              "show_hidden=True), official=False, weak=True, student_timeout=60)\n")
+              "show_hidden=True), official=False, weak=True, student_timeout=30)\n")
     done = as_nobody([sys.executable, "-c", script], folder, bwrap=False, timeout=900)
     assert done.returncode == 0, done.stdout + done.stderr
     rows = {row[0]: row for row in csv.reader(open(os.path.join(folder, "grades", "grades.csv")))}
