@@ -46,6 +46,7 @@ def test_every_extra_installs_the_modules_it_is_named_for():
 def test_the_test_and_book_extras_install_every_extra_and_the_exercises_no_torch():
     every = set().union(*(_names(OPTIONAL[extra]) for extra in EXTRAS))
     assert every <= _names(OPTIONAL["test"]) and every <= _names(OPTIONAL["book"])
+    assert _names(OPTIONAL["book"]) <= _names(OPTIONAL["test"])  # the README's test command runs the book's tests too
     assert _names(OPTIONAL["exercises"]) == {"hypothesis"}  # the grader alone: no torch, no language models
 
 
