@@ -22,6 +22,7 @@ import pytest
 from sandbox_helpers import ROOT, SOLUTIONS, gone, needs_root, running, triggered, write
 from sandbox_helpers import seen as helpers_seen
 
+import reinforce_edu
 from reinforce_edu.grading import GradeSettings, Limits, grade_file, official
 from reinforce_edu.grading.official import Sandboxing
 from reinforce_edu.grading.sandbox import FunctionsTarget, Sandbox, _Timeout
@@ -108,6 +109,8 @@ def test_the_student_sees_a_read_only_system_its_own_files_an_empty_tmp_and_noth
                           ("write_own_file", lambda: open(__file__, "a").write("# changed")),
                           ("write_root", lambda: open("/planted", "w")),
                           ("write_package", lambda: open(os.__file__ + ".x", "w")),
+                          ("write_library", lambda: open(os.path.join(os.path.dirname(importlib.util.find_spec(
+                              "reinforce_edu").origin), "planted.py"), "w")),
                           ("write_tmp", lambda: open("/tmp/mine", "w").write("x"))):
             found[name] = attempt(act)
         print("SEEN", repr(found))
@@ -120,10 +123,14 @@ def test_the_student_sees_a_read_only_system_its_own_files_an_empty_tmp_and_noth
     assert found["pidns"] != os.readlink("/proc/self/ns/pid") and found["hostname"] == os.uname().nodename
     assert found["nproc"][0] == found["nproc"][1]  # a hard limit
     assert not found["solutions"] and not found["results"] and found["exercises"] == []
-    assert found["files"] == ["ex02_returns.py"] and found["tmp"] == [] and found["shm"] == []
+    # /tmp is a private tmpfs; the only thing in it is the read-only path to the grader's own install when that
+    # lives under /tmp (a clone in /tmp/ci, a venv there), which the student must see to run Python at all
+    install = {os.path.realpath(p) for p in (sys.prefix, os.path.dirname(os.path.dirname(reinforce_edu.__file__)))}
+    under_tmp = sorted({os.path.relpath(p, "/tmp").split(os.sep)[0] for p in install if p.startswith("/tmp/")})
+    assert found["files"] == ["ex02_returns.py"] and found["tmp"] == under_tmp and found["shm"] == []
     assert set(found["top"]) <= {"bin", "dev", "etc", "lib", "lib32", "lib64", "libx32", "proc", "root", "sbin",
                                  "submission", "tmp", "usr", "work", "home", "opt", "sys", "var"}
-    for act in ("mem", "signal", "write_own_file", "write_root", "write_package"):
+    for act in ("mem", "signal", "write_own_file", "write_root", "write_package", "write_library"):
         assert found[act] != "done", (act, found)
     assert found["write_tmp"] == "done"  # a private /tmp of its own
     assert not os.path.exists("/planted")
