@@ -5,22 +5,22 @@ Read: chapter 13, "Reward-to-go, baselines and variance"
 
 Task
 ----
-Write ``rloo_advantages(rewards)``: for a group of :math:`G` episodes (for a
-language model: G answers to the same prompt) with rewards :math:`r_1, \ldots, r_G`,
+Write ``rloo_advantages(rewards)``: for a group of :math:`K` episodes (for a
+language model: K answers to the same prompt) with rewards :math:`r_1, \ldots, r_K`,
 the advantage of each episode against the mean of the *other* episodes,
 
-.. math:: A_i = r_i - \frac{1}{G - 1} \sum_{j \ne i} r_j.
+.. math:: A_i = r_i - \frac{1}{K - 1} \sum_{j \ne i} r_j.
 
 Leaving episode i out of its own baseline keeps the baseline independent of
 episode i's action, so the policy gradient stays unbiased.
 
 Parameters
 ----------
-rewards : 1-d numpy array of float (or a list of numbers), length G >= 2
+rewards : 1-d numpy array of float (or a list of numbers), length K >= 2 (the group size)
 
 Returns
 -------
-numpy array of float64, shape (G,) (``rewards`` is left unchanged)
+numpy array of float64, shape (K,) (``rewards`` is left unchanged)
 
 Example
 -------

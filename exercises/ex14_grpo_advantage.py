@@ -5,16 +5,16 @@ Read: chapter 15, "From grid worlds to language models"
 
 Task
 ----
-Write ``grpo_advantages(rewards)``: for a group of :math:`G` answers to the same
-prompt with verifier rewards :math:`r_1, \ldots, r_G`, GRPO's advantage of each
+Write ``grpo_advantages(rewards)``: for a group of :math:`K` answers to the same
+prompt with verifier rewards :math:`r_1, \ldots, r_K`, GRPO's advantage of each
 answer is its reward minus the group mean, divided by the group's standard
 deviation plus a small constant,
 
 .. math:: A_i = \frac{r_i - \bar r}{\operatorname{std}(r) + \epsilon},
-          \qquad \bar r = \frac{1}{G}\sum_j r_j, \qquad \epsilon = 10^{-4},
+          \qquad \bar r = \frac{1}{K}\sum_j r_j, \qquad \epsilon = 10^{-4},
 
 where :math:`\operatorname{std}` is the *sample* standard deviation
-(``ddof = 1``: divide the sum of squared deviations by :math:`G - 1`), as in
+(``ddof = 1``: divide the sum of squared deviations by :math:`K - 1`), as in
 common GRPO code.  A group whose answers all score the same carries no signal:
 every advantage is 0.  Compute the standard deviation from the deviations
 :math:`r_i - \bar r`: rewards can be large (near :math:`10^6`), where
@@ -22,11 +22,11 @@ every advantage is 0.  Compute the standard deviation from the deviations
 
 Parameters
 ----------
-rewards : 1-d numpy array of float (or a list of numbers), length G >= 2
+rewards : 1-d numpy array of float (or a list of numbers), length K >= 2 (the group size)
 
 Returns
 -------
-numpy array of float64, shape (G,) (``rewards`` is left unchanged)
+numpy array of float64, shape (K,) (``rewards`` is left unchanged)
 
 Example
 -------

@@ -176,6 +176,8 @@ def test_docstrings_use_the_books_notation():
     assert r"\pi(a_t \mid s_t)" in text["ex03_trajectory_probability.py"]
     assert r"\log \pi_\theta(a_t \mid s_t)" in text["ex08_single_trajectory_objective.py"]
     assert r"\gamma^t" in text["ex12_reinforce_loss.py"]
+    for name in ("ex13_rloo_baseline.py", "ex14_grpo_advantage.py"):  # K is the group size; G is the return
+        assert "group of :math:`K`" in text[name] and "r_K" in text[name] and "r_G" not in text[name], name
 
 
 def test_readme_explains_grading_notebooks_solutions_gradescope_and_instructor_mode():

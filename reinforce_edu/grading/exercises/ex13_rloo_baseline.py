@@ -13,7 +13,7 @@ from ._common import contract, given_as, group, with_options
 
 
 def _others(rewards, divisor=-1):
-    """The mean of the other rewards of each member: their sum over G - 1 (or over G, ``divisor=0``)."""
+    """The mean of the other rewards of each member: their sum over K - 1 (or over K, ``divisor=0``)."""
     r = np.asarray(rewards, dtype=np.float64)
     return r, (r.sum() - r) / (len(r) + divisor)
 
@@ -24,9 +24,9 @@ RLOO = FunctionSpec(
                             length_rule="one advantage per member of the group"), Returns("array"),
     mistakes=(
         Mistake("including_self", "the baseline included the episode's own reward (r_i - mean of the whole group); "
-                "leave-one-out averages the *other* G - 1 rewards",
+                "leave-one-out averages the *other* K - 1 rewards",
                 lambda rewards: np.asarray(rewards, dtype=np.float64) - np.mean(rewards)),
-        Mistake("divided_by_group_size", "the sum of the others was divided by G; there are G - 1 others",
+        Mistake("divided_by_group_size", "the sum of the others was divided by K; there are K - 1 others",
                 lambda rewards: np.subtract(*_others(rewards, divisor=0))),
         Mistake("sign", "the sign is flipped: A_i = r_i - baseline", lambda rewards: -rloo_advantages(rewards)),
         Mistake("baseline_only", "this is the baseline mean_{j != i} r_j; the advantage is r_i minus it",
@@ -34,7 +34,7 @@ RLOO = FunctionSpec(
     ),
 )
 
-_RLOO = "A_i = r_i - (1 / (G - 1)) sum_{j != i} r_j: each episode is compared with the mean of the others."
+_RLOO = "A_i = r_i - (1 / (K - 1)) sum_{j != i} r_j: each episode is compared with the mean of the others."
 
 EX13 = Exercise(
     13, "rloo_baseline", "rloo_baseline", "The leave-one-out (RLOO) group baseline", (CH[13],), (RLOO,),
