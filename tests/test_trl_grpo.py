@@ -180,6 +180,28 @@ def test_the_installed_trl_is_in_the_declared_range():
     assert trl_grpo.trl_version() == trl.__version__
 
 
+def test_the_micro_batch_order_is_read_from_trl_and_the_oldest_release_does_not_sort():
+    """Chapter 16: which answers share a micro-batch changed inside the declared range.  The book's build asserts
+    that its TRL sorts each optimizer step by completion length; this test, which CI's trl-oldest stage runs at the
+    range's lower bound, asserts that the oldest release does not."""
+    lower = trl_grpo.declared_trl_range().split(",")[0].removeprefix(">=")
+    if trl_grpo.trl_version() == lower:
+        assert trl_grpo.sorts_micro_batches_by_length() is False
+
+
+def test_the_micro_batch_order_reader_tells_sorting_from_shuffling(monkeypatch):
+    def sorting(self, generation_batch):
+        return permute_sequence_dict(generation_batch, order)  # noqa: F821  (read, never run)
+
+    def shuffling(self, generation_batch):
+        return shuffle_sequence_dict(generation_batch)  # noqa: F821  (read, never run)
+
+    monkeypatch.setattr(trl.GRPOTrainer, "_prepare_inputs", sorting)
+    assert trl_grpo.sorts_micro_batches_by_length() is True
+    monkeypatch.setattr(trl.GRPOTrainer, "_prepare_inputs", shuffling)
+    assert trl_grpo.sorts_micro_batches_by_length() is False
+
+
 def test_grpo_config_defaults_are_the_dataclass_defaults():
     defaults = trl_grpo.grpo_config_defaults()
     assert set(defaults) == set(trl_grpo.REPORTED_SETTINGS)

@@ -127,6 +127,7 @@ from .defaults import (  # noqa: E402
     grpo_config_defaults,
     resolved_config,
     run_settings,
+    sorts_micro_batches_by_length,
     trl_in_declared_range,
     trl_version,
 )
@@ -173,7 +174,7 @@ __all__ = [
     "exact_expected_reward", "trainable_parameters", "answer_scores",
     # what TRL says: version, tested range, defaults
     "trl_version", "declared_trl_range", "trl_in_declared_range", "grpo_config_defaults", "resolved_config",
-    "run_settings", "REPORTED_SETTINGS", "EXPLICIT_SETTINGS",
+    "run_settings", "sorts_micro_batches_by_length", "REPORTED_SETTINGS", "EXPLICIT_SETTINGS",
     # training
     "task_reward_function", "prompt_dataset", "ExactRewardCallback", "grpo_config", "make_trainer",
     "save_reference", "GRPORun", "train_grpo", "learning_curves",

@@ -6,14 +6,17 @@ The per-token loss, with advantages :math:`A_i`, ratios :math:`\rho_{i,t} = \exp
 
 .. math::
 
-    \ell_{i,t} = -\min\big(r_{i,t} A_i,\ \mathrm{clip}(r_{i,t}, 1 - \epsilon_{\text{low}}, 1 + \epsilon_{\text{high}})
-    A_i\big) + \beta\, \rho_{i,t}\, k_{i,t},
+    \ell_{i,t} = -\min\big(\rho_{i,t} A_i,\ \mathrm{clip}(\rho_{i,t}, 1 - \epsilon_{\text{low}},
+    1 + \epsilon_{\text{high}}) A_i\big) + \beta\, \rho_{i,t}\, k_{i,t},
 
-with :math:`r_{i,t} = \rho_{i,t}` (``importance_sampling_level="token"``) or the geometric mean
-:math:`r_i = \exp\big(\frac{1}{|o_i|}\sum_t \log\rho_{i,t}\big)` of the answer's token ratios (``"sequence"``), and
-the ratio :math:`\rho_{i,t}` on the KL term differentiable (TRL's ``use_bias_correction_kl=True``; without it the
-term is :math:`\beta k_{i,t}`).  Each ``loss_type`` sums :math:`\ell` over the completion tokens of a micro-batch
-of :math:`B` answers and divides as :data:`LOSS_AGGREGATIONS` says.
+with the token's ratio :math:`\rho_{i,t}` in the clipped term (``importance_sampling_level="token"``), or there the
+geometric mean :math:`\tilde\rho_i = \exp\big(\frac{1}{|o_i|}\sum_t \log\rho_{i,t}\big)` of the answer's token
+ratios (``"sequence"``), and the ratio :math:`\rho_{i,t}` on the KL term differentiable (TRL's
+``use_bias_correction_kl=True``; without it the term is :math:`\beta k_{i,t}`).  Each ``loss_type`` sums
+:math:`\ell` over the completion tokens of a micro-batch and divides as :data:`LOSS_AGGREGATIONS` says.  The
+letters are chapter 17's (:mod:`~reinforce_edu.trl_grpo.scale_out`): :math:`D` processes, :math:`M` accumulation
+steps, :math:`S` steps per generation, :math:`B` answers and :math:`n` completion tokens in the generation batch
+on all processes; a micro-batch holds :math:`B/(DS)` answers and :math:`n_c` tokens.
 
 :func:`trl_loss_on_batch` drives TRL's own ``_generate_and_score_completions`` (completions supplied through TRL's
 ``rollout_func`` hook) and ``compute_loss``.  :func:`cross_check` compares the two losses and every parameter's
@@ -115,17 +118,18 @@ def batch_advantages(rewards, group_size: int, scale_rewards: str) -> np.ndarray
 
 
 #: The per-token loss that every ``loss_type`` aggregates (LaTeX; the module docstring defines the symbols).
-TOKEN_LOSS = (r"\ell_{i,t} = -\min\big(r_{i,t} A_i,\ \operatorname{clip}(r_{i,t},\, 1-\epsilon_{\mathrm{low}},\, "
+TOKEN_LOSS = (r"\ell_{i,t} = -\min\big(\rho_{i,t} A_i,\ \operatorname{clip}(\rho_{i,t},\, 1-\epsilon_{\mathrm{low}},\, "
               r"1+\epsilon_{\mathrm{high}})\, A_i\big) + \beta\, \rho_{i,t}\, k_{3,i,t}")
 
-#: How each loss type of :data:`LOSS_TYPES` turns the token losses of a micro-batch of B answers into the loss
-#: (LaTeX; :math:`g` is ``gradient_accumulation_steps``, :math:`s` ``steps_per_generation``, :math:`P` the number
-#: of processes, :math:`N_{\mathrm{gen}}` the completion tokens of the whole generation batch on all processes).
+#: How each loss type of :data:`LOSS_TYPES` turns the token losses of a micro-batch into the loss (LaTeX, in
+#: chapter 17's letters: :math:`M` is ``gradient_accumulation_steps``, :math:`S` ``steps_per_generation``,
+#: :math:`D` the number of processes, :math:`B` and :math:`n` the answers and the completion tokens of the whole
+#: generation batch on all processes, so that a micro-batch holds :math:`B/(DS)` answers; :math:`n_c` its tokens).
 LOSS_AGGREGATIONS = {
-    "grpo": r"\frac{1}{g}\cdot\frac{1}{B}\sum_i \frac{1}{\lvert o_i\rvert}\sum_t \ell_{i,t}",
-    "bnpo": r"\frac{1}{g}\cdot\frac{\sum_{i,t} \ell_{i,t}}{\sum_i \lvert o_i\rvert}",
-    "dr_grpo": r"\frac{1}{g}\cdot\frac{\sum_{i,t} \ell_{i,t}}{B\, H}",
-    "dapo": r"\frac{\sum_{i,t} \ell_{i,t}}{N_{\mathrm{gen}}\, g / (s\, P)}",
+    "grpo": r"\frac{1}{M}\cdot\frac{DS}{B}\sum_i \frac{1}{\lvert o_i\rvert}\sum_t \ell_{i,t}",
+    "bnpo": r"\frac{1}{M}\cdot\frac{\sum_{i,t} \ell_{i,t}}{n_c}",
+    "dr_grpo": r"\frac{1}{M}\cdot\frac{DS\,\sum_{i,t} \ell_{i,t}}{B\, H}",
+    "dapo": r"\frac{\sum_{i,t} \ell_{i,t}}{n M / (S D)}",
 }
 
 #: TRL's ``importance_sampling_level`` values: one ratio per token, or the geometric mean over the answer's tokens.
@@ -138,7 +142,7 @@ def library_loss(logps, old_logps, ref_logps, mask, advantages, loss_type: str, 
                  importance_sampling_level: str = "token"):
     r"""The loss of the module docstring (:data:`TOKEN_LOSS` aggregated as :data:`LOSS_AGGREGATIONS` says), a tensor.
 
-    ``logps``, ``old_logps``, ``ref_logps`` and ``mask`` have shape (B, T); ``advantages`` shape (B,).
+    ``logps``, ``old_logps``, ``ref_logps`` and ``mask`` have shape (answers, T); ``advantages`` shape (answers,).
     ``kl_ratio`` multiplies the k3 term by the (unclipped, differentiable) per-token ratio :math:`\rho_{i,t}`, as
     TRL's ``use_bias_correction_kl``: the answers were drawn from the old model, so this makes the KL term an
     importance-weighted estimate of the per-token KL of the current one (chapter 15 computes what it does to the
@@ -158,7 +162,7 @@ def library_loss(logps, old_logps, ref_logps, mask, advantages, loss_type: str, 
         if beta != 0.0:
             raise ValueError("importance_sampling_level='sequence' is checked with beta = 0 only: TRL releases weight "
                              "the KL term by the sequence ratio or by the token ratio there")
-        # r_i = exp(mean_t log rho_{i,t}), one ratio per answer
+        # tilde rho_i = exp(mean_t log rho_{i,t}), one ratio per answer
         weight = torch.exp(((logps - old_logps) * mask).sum(-1, keepdim=True) / mask.sum(-1, keepdim=True).clamp(min=1))
     else:
         weight = ratio
@@ -174,12 +178,13 @@ def library_loss(logps, old_logps, ref_logps, mask, advantages, loss_type: str, 
 
 def aggregate_token_loss(per_token_loss, mask, loss_type: str, max_completion_length: int | None = None,
                          gradient_accumulation_steps: int = 1, dapo_tokens: float | None = None):
-    r"""The token losses :math:`\ell_{i,t}` of a micro-batch, shape (B, T), turned into ``loss_type``'s loss.
+    r"""The token losses :math:`\ell_{i,t}` of a micro-batch, shape (answers, T), turned into ``loss_type``'s loss.
 
-    :data:`LOSS_AGGREGATIONS`, with :math:`P = 1` process: ``grpo`` averages each answer's tokens, then the
-    answers; ``bnpo`` averages all the micro-batch's tokens; ``dr_grpo`` divides the sum by :math:`B H` with
+    :data:`LOSS_AGGREGATIONS`, with :math:`D = 1` process: ``grpo`` averages each answer's tokens, then the
+    answers; ``bnpo`` averages all the micro-batch's tokens; ``dr_grpo`` divides the sum by the micro-batch's
+    number of answers times :math:`H`, with
     :math:`H` = ``max_completion_length``; these three are divided by ``gradient_accumulation_steps``.  ``dapo``
-    divides the sum by ``dapo_tokens`` (:math:`N_{\mathrm{gen}}\, g / s`), by default the micro-batch's own number
+    divides the sum by ``dapo_tokens`` (:math:`n M / S`), by default the micro-batch's own number
     of tokens.  ``mask`` is 1 on the completion tokens and 0 on padding; works on tensors and on numpy arrays.
     """
     check_choice(loss_type, "loss_type", LOSS_TYPES)
@@ -294,7 +299,7 @@ def library_loss_on_batch(models: CheckModels, tokenizer, task: SequenceTask, ba
         ref = sequence_log_probs(models.reference, prompts[rows], completions[rows], pad)[0]
     advantages = batch_advantages(batch_rewards(task, batch), batch.group_size, settings.scale_rewards)[rows]
     generation_tokens = sum(len(c) for c in completions)
-    # One process, gradient_accumulation_steps = 1: dapo divides by N_gen / steps_per_generation.
+    # One process, gradient_accumulation_steps = 1: dapo divides by n / steps_per_generation.
     return library_loss(logps, old, ref, mask, advantages, settings.loss_type, settings.beta, settings.epsilon,
                         settings.epsilon, task.max_length, settings.kl_ratio,
                         dapo_tokens=generation_tokens / settings.steps_per_generation,

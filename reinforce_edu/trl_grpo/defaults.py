@@ -13,16 +13,20 @@ the book is built, through these helpers.
 * :data:`EXPLICIT_SETTINGS`: the settings the library always passes to ``GRPOConfig`` itself, whatever TRL's
   default, because the library's formula depends on them or TRL has changed their default between releases;
   :func:`run_settings`: the values a trainer actually ran with, read back from it.
+* :func:`sorts_micro_batches_by_length`: whether the installed TRL orders the answers of an optimizer step by
+  completion length before it cuts them into micro-batches (newer releases of the range do, the oldest does not),
+  which decides which answers share a micro-batch under gradient accumulation.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import tempfile
 from importlib import metadata
 
 from packaging.requirements import Requirement
-from trl import GRPOConfig
+from trl import GRPOConfig, GRPOTrainer
 
 #: The ``GRPOConfig`` settings chapter 16 reports (defaults, and the values of the runs).
 REPORTED_SETTINGS = (
@@ -111,3 +115,11 @@ def run_settings(trainer) -> dict:
     out["epsilon_low"], out["epsilon_high"] = float(trainer.epsilon_low), float(trainer.epsilon_high)
     out["prompts_per_batch"] = args.per_device_train_batch_size // args.num_generations
     return out
+
+
+def sorts_micro_batches_by_length() -> bool:
+    """Whether the installed ``GRPOTrainer`` orders the rows of each optimizer step by completion length before it
+    cuts the generation batch into micro-batches (``permute_sequence_dict`` in its ``_prepare_inputs``), or only
+    shuffles and cuts.  Read from TRL's source, because no setting controls it; with gradient accumulation it
+    decides which answers share a micro-batch, and with them ``bnpo``'s update (chapter 17)."""
+    return "permute_sequence_dict(" in inspect.getsource(GRPOTrainer._prepare_inputs)
