@@ -9,7 +9,9 @@ policy over the prefixes (:func:`reinforce_edu.group_analysis.answer_table`):
 * :func:`exact_clipped_update` -> :class:`ClippedUpdate`: the expected update at :math:`\theta \ne
   \theta_{\text{old}}` over groups drawn at :math:`\theta_{\text{old}}`, per-token or per-answer ratio, clipped or
   not.
-* :func:`k3_kl_estimate`: Schulman's k3 estimator of the KL, token by token;
+* :func:`k3_kl_estimate`: Schulman's k3 estimator of the KL, token by token; :func:`ratio_k3_estimate` and
+  :func:`ratio_k3_derivative`: the k3 term times the importance ratio (TRL's), and its derivative in
+  :math:`\log\pi_\theta`;
   :func:`exact_kl_moments` -> :class:`KLMoments`: the exact KL and the exact mean and variance of k1 and k3;
   :func:`sequence_kl`: the exact KL of the answers' distributions.
 * :func:`kl_penalty_gradients` -> :class:`PenaltyGradient` per penalty: what each way of putting the KL into a
@@ -155,6 +157,63 @@ def k3_kl_estimate(log_probs, ref_log_probs) -> np.ndarray:
     return np.expm1(x) - x
 
 
+def ratio_k3_estimate(log_probs, old_log_probs, ref_log_probs) -> np.ndarray:
+    r"""The k3 term times the importance ratio, :math:`\rho\, k_3`, per sampled token (TRL's
+    ``use_bias_correction_kl=True``).
+
+    The token was drawn from :math:`\pi_{\text{old}}`, so :math:`\rho = \pi_\theta / \pi_{\text{old}} =
+    e^{\log\pi_\theta - \log\pi_{\text{old}}}` makes :math:`\rho k_3` an importance-weighted estimate of the
+    next-token :math:`\mathrm{KL}(\pi_\theta \,\|\, \pi_{\text{ref}})`, with :math:`k_3` of
+    :func:`k3_kl_estimate` (equation ``eq-k3``).  At :math:`\rho = 1` (the first step after a generation) it is
+    :math:`k_3` in value.  Elementwise; the three arrays have one shape.  Both exponents are computed from the
+    log-probabilities (a probability :math:`e^{-1000}` is 0 in floats).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> float(ratio_k3_estimate([np.log(0.5)], [np.log(0.25)], [np.log(0.25)])[0])  # 2 * (1/2 + log 2 - 1)
+    0.386294...
+    """
+    log_probs, old_log_probs, ref_log_probs = _same_shape(log_probs, old_log_probs, ref_log_probs)
+    return np.exp(log_probs - old_log_probs) * k3_kl_estimate(log_probs, ref_log_probs)
+
+
+def ratio_k3_derivative(log_probs, old_log_probs, ref_log_probs) -> np.ndarray:
+    r""":math:`\partial(\rho\, k_3) / \partial \log\pi_\theta` per token, the old and reference log-probs held fixed.
+
+    With :math:`y = \log\pi_\theta`, :math:`\rho = e^{y - \log\pi_{\text{old}}}` and :math:`x =
+    \log\pi_{\text{ref}} - y`: :math:`\partial\rho/\partial y = \rho` and :math:`\partial k_3/\partial y = 1 -
+    e^{x}`, so
+
+    .. math:: \frac{\partial(\rho k_3)}{\partial y} = \rho\,(k_3 + 1 - e^{x}) = \rho\,(\log\pi_\theta -
+              \log\pi_{\text{ref}}),
+
+    because :math:`k_3 + 1 - e^x = -x` exactly.  The right-hand side is what is computed: the left one subtracts two
+    numbers near :math:`e^{x}` and loses every digit once :math:`x` is large.  Times the token's score
+    :math:`\nabla_\theta \log\pi_\theta` this is the token's gradient of the penalty (:func:`kl_penalty_gradients`,
+    ``"ratio_k3"``, at :math:`\rho = 1`); ``tests/test_ppo_clip.py`` checks it against autograd through TRL's
+    per-token loss (:func:`reinforce_edu.trl_grpo.library_loss`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> float(ratio_k3_derivative([np.log(0.5)], [np.log(0.25)], [np.log(0.25)])[0])  # 2 * log 2
+    1.386294...
+    """
+    log_probs, old_log_probs, ref_log_probs = _same_shape(log_probs, old_log_probs, ref_log_probs)
+    return np.exp(log_probs - old_log_probs) * (log_probs - ref_log_probs)
+
+
+def _same_shape(*arrays):
+    """The arrays as float64, refused unless they have one shape."""
+    arrays = [np.asarray(a, dtype=np.float64) for a in arrays]
+    names = ("log_probs", "old_log_probs", "ref_log_probs")
+    for name, a in zip(names[1:], arrays[1:]):
+        if a.shape != arrays[0].shape:
+            raise ValueError(f"{name} must have the shape of log_probs {arrays[0].shape}, got {a.shape}")
+    return arrays
+
+
 @dataclass(frozen=True)
 class KLMoments:
     r"""The exact KL of the answers' distribution and the exact mean and variance of two estimators of it.
@@ -272,8 +331,8 @@ def kl_penalty_gradients(task: SequenceTask, logits, ref_logits, prompt_id: int 
         states = np.array(task.answer_states(prompt_id, tokens), dtype=np.int64)
         actions = np.array(tokens, dtype=np.int64)
         probability = float(np.prod(policy[states, actions]))
-        x = np.log(reference[states, actions]) - np.log(policy[states, actions])  # log pi_ref - log pi, per token
-        k3 = np.expm1(x) - x
+        log_pi, log_ref = np.log(policy[states, actions]), np.log(reference[states, actions])
+        x = log_ref - log_pi  # log pi_ref - log pi, per token
         scores = softmax_score(policy, states, actions).reshape(len(tokens), -1)  # s_t, (T, S * V)
         k1 = float(-x.sum())
         kl += probability * k1
@@ -284,7 +343,7 @@ def kl_penalty_gradients(task: SequenceTask, logits, ref_logits, prompt_id: int 
             "k1": scores.sum(axis=0),
             "k2": (-x) @ scores,
             "k3": (1.0 - np.exp(x)) @ scores,
-            "ratio_k3": (k3 + 1.0 - np.exp(x)) @ scores,
+            "ratio_k3": ratio_k3_derivative(log_pi, log_pi, log_ref) @ scores,  # rho = 1 on policy
             "token_kl": token_kl.ravel(),
             "k1_reward": k1 * scores.sum(axis=0),
         }

@@ -266,3 +266,36 @@ def arithmetic_task(verifier: str = "exact", max_length: int = 4) -> SequenceTas
 def two_prompt_task(verifier: str = "partial", max_length: int = 3) -> SequenceTask:
     """Two prompts, ``1+1=`` (answer ``2``) and ``5+7=`` (answer ``12``), tokens ``1``, ``2``, ``<eos>``."""
     return SequenceTask(addition_prompts([(1, 1), (5, 7)]), ("1", "2", EOS), max_length=max_length, verifier=verifier)
+
+
+def reward_table_task(rewards) -> SequenceTask:
+    r"""One prompt whose answers are all the strings of ``L`` tokens, scored by a table ``rewards[o_1, ..., o_L]``.
+
+    ``rewards`` is an array of shape (V,) * L (``L = rewards.ndim``, V >= 2 tokens ``"a"``, ``"b"``, ...; no
+    ``<eos>``), so the verifier can be any function of the answer.  The prefix states are the task's usual ones:
+    for ``L = 2``, state 0 is the empty prefix and state ``1 + a`` the prefix ``(a,)``; state ``1 + V`` is ``END``.
+    The graded exercise ex20 (the exact expected clipped update of one group) uses the two-token form.
+
+    Examples
+    --------
+    >>> task = reward_table_task([[1.0, 0.0], [0.5, 2.0]])
+    >>> task.n_states, task.answers(0), task.reward(0, (1, 1)), task.answer_states(0, (1, 0))
+    (4, [(0, 0), (0, 1), (1, 0), (1, 1)], 2.0, [0, 2])
+    """
+    table = np.asarray(rewards, dtype=np.float64)
+    size = table.shape[0] if table.ndim else 0
+    if table.ndim < 1 or size < 2 or any(n != size for n in table.shape):
+        raise ValueError(f"rewards must have shape (V,) * L with V >= 2 tokens, got shape {table.shape}")
+    if size > 26:
+        raise ValueError(f"a reward table has at most 26 tokens (a to z), got V = {size}")
+    if not np.isfinite(table).all():
+        raise ValueError(f"rewards must be finite, got {table[~np.isfinite(table)][0]} at index "
+                         f"{tuple(int(k) for k in np.argwhere(~np.isfinite(table))[0])}")
+    vocabulary = tuple(chr(ord("a") + k) for k in range(size))
+    scores = {"".join(vocabulary[k] for k in index): float(table[index]) for index in np.ndindex(table.shape)}
+
+    def table_reward(target: str, answer: str) -> float:
+        """The table's entry of the answer (the prompt's target is not used)."""
+        return scores[answer]
+
+    return SequenceTask((Prompt("?", ""),), vocabulary, max_length=table.ndim, verifier=table_reward)

@@ -67,6 +67,7 @@ LAYERS: dict[str, int] = {
     "group_estimators": 3,
     "group_analysis": 3,
     "ppo_clip": 3,
+    "loss_aggregation": 3,  # TRL's loss_type normalisations, numpy or torch (duck-typed; imports no torch)
     "gradient_variance": 3,
     "sequence_training": 3,
     "trl_grpo": 3,

@@ -18,6 +18,8 @@ from reinforce_edu.ppo_clip import (
     exact_kl_moments,
     k3_kl_estimate,
     kl_penalty_gradients,
+    ratio_k3_derivative,
+    ratio_k3_estimate,
     sequence_kl,
 )
 from reinforce_edu.sequences import EOS, SequenceTask, addition_prompts, arithmetic_task, two_prompt_task
@@ -224,3 +226,39 @@ def test_a_penalty_name_is_checked():
     task, logits, ref = _penalty_setting()
     with pytest.raises(ValueError, match="valid penalty"):
         kl_penalty_gradients(task, logits, ref, penalties=("k4",))
+
+
+# ------------------------------------------------------------- k3 times the ratio (TRL's KL term) and its derivative
+def _ratio_k3_cases():
+    rng = np.random.default_rng(3)
+    log_probs = -rng.uniform(0, 6, size=40)
+    return log_probs, log_probs + rng.uniform(-3, 3, size=40), log_probs + rng.uniform(-4, 4, size=40)
+
+
+def test_ratio_k3_is_k3_at_ratio_one_and_rho_times_k3_otherwise():
+    log_probs, old, ref = _ratio_k3_cases()
+    np.testing.assert_array_equal(ratio_k3_estimate(log_probs, log_probs, ref), k3_kl_estimate(log_probs, ref))
+    np.testing.assert_allclose(ratio_k3_estimate(log_probs, old, ref),
+                               np.exp(log_probs - old) * k3_kl_estimate(log_probs, ref), rtol=1e-15)
+    with pytest.raises(ValueError, match=r"old_log_probs must have the shape of log_probs \(40,\)"):
+        ratio_k3_estimate(log_probs, old[:3], ref)
+
+
+def test_ratio_k3_derivative_is_autograds_derivative_of_rho_k3():
+    log_probs, old, ref = _ratio_k3_cases()
+    y = torch.tensor(log_probs, requires_grad=True)
+    x = torch.tensor(ref) - y
+    value = torch.exp(y - torch.tensor(old)) * (torch.exp(x) - x - 1)  # rho * k3, as TRL writes it
+    (derivative,) = torch.autograd.grad(value.sum(), y)
+    np.testing.assert_allclose(ratio_k3_derivative(log_probs, old, ref), derivative.numpy(), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(value.detach().numpy(), ratio_k3_estimate(log_probs, old, ref), rtol=1e-12)
+
+
+def test_ratio_k3_derivative_keeps_its_digits_where_the_formula_as_written_loses_them():
+    """At x = 40, k3 + 1 - e^x as written is a difference of two numbers near 2.4e17 (a spacing of 32 there): the
+    simplified rho (log pi - log pi_ref) is exact."""
+    log_probs, old, ref = np.array([-40.0]), np.array([-40.0]), np.array([0.0])
+    assert ratio_k3_derivative(log_probs, old, ref)[0] == -40.0
+    x = ref - log_probs
+    as_written = (np.exp(x) - x - 1) + 1 - np.exp(x)
+    assert abs(as_written[0] - (-40.0)) > 1.0

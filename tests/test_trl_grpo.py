@@ -269,6 +269,33 @@ def test_without_the_ratio_the_k3_term_is_a_different_loss(check_setup):
     assert abs(with_ratio.trl_loss - without.trl_loss) > 100 * TOLERANCE
 
 
+def test_the_kl_terms_derivative_is_the_librarys_ratio_k3_derivative():
+    """Autograd through library_loss (the loss checked against TRL) with zero advantages: the gradient in the
+    token log-probs is beta / (B H) times ppo_clip.ratio_k3_derivative, token by token (dr_grpo: a constant
+    divisor); its value is beta / (B H) times the sum of ppo_clip.ratio_k3_estimate."""
+    from reinforce_edu.ppo_clip import ratio_k3_derivative, ratio_k3_estimate
+
+    rng = np.random.default_rng(5)
+    shape, beta, length = (3, 4), 0.04, 5
+    logps = torch.tensor(-rng.uniform(0.1, 4, size=shape), requires_grad=True)
+    old = logps.detach() + torch.tensor(rng.uniform(-1, 1, size=shape))
+    ref = logps.detach() + torch.tensor(rng.uniform(-2, 2, size=shape))
+    loss = trl_grpo.library_loss(logps, old, ref, torch.ones(shape), np.zeros(3), "dr_grpo", beta=beta,
+                                 max_completion_length=length)
+    (gradient,) = torch.autograd.grad(loss, logps)
+    arrays = [t.detach().numpy() for t in (logps, old, ref)]
+    scale = beta / (shape[0] * length)
+    np.testing.assert_allclose(gradient.numpy(), scale * ratio_k3_derivative(*arrays), rtol=1e-12)
+    assert loss.item() == pytest.approx(scale * ratio_k3_estimate(*arrays).sum(), rel=1e-12)
+
+
+def test_the_trainers_aggregation_is_the_torch_free_one_the_grader_uses():
+    from reinforce_edu import loss_aggregation
+
+    assert trl_grpo.aggregate_token_loss is loss_aggregation.aggregate_token_losses
+    assert trl_grpo.LOSS_TYPES is loss_aggregation.LOSS_TYPES
+
+
 def test_bnpo_and_dapo_part_ways_when_one_generation_serves_two_steps(check_setup):
     """One process, no accumulation: with steps_per_generation = 2 dapo divides by half the generation batch's
     tokens, bnpo by the micro-batch's own, so the two losses differ by the ratio of the two counts."""

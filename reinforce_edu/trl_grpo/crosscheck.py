@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 from ..group_estimators import ESTIMATORS, get_estimator, group_advantages
+from ..loss_aggregation import aggregate_token_losses, dapo_divisor
 from ..sequences import SequenceTask, two_prompt_task
 from ..validation import check_choice, check_positive_int
 from .model import (
@@ -125,7 +126,7 @@ LOSS_AGGREGATIONS = {
     "grpo": r"\frac{1}{g}\cdot\frac{1}{B}\sum_i \frac{1}{\lvert o_i\rvert}\sum_t \ell_{i,t}",
     "bnpo": r"\frac{1}{g}\cdot\frac{\sum_{i,t} \ell_{i,t}}{\sum_i \lvert o_i\rvert}",
     "dr_grpo": r"\frac{1}{g}\cdot\frac{\sum_{i,t} \ell_{i,t}}{B\, H}",
-    "dapo": r"\frac{\sum_{i,t} \ell_{i,t}}{N_{\mathrm{gen}}\, g / (s\, P)}",
+    "dapo": r"\frac{\sum_{i,t} \ell_{i,t}}{\max(N_{\mathrm{gen}}, 1)\, g / (s\, P)}",
 }
 
 #: TRL's ``importance_sampling_level`` values: one ratio per token, or the geometric mean over the answer's tokens.
@@ -172,38 +173,10 @@ def library_loss(logps, old_logps, ref_logps, mask, advantages, loss_type: str, 
                                 dapo_tokens)
 
 
-def aggregate_token_loss(per_token_loss, mask, loss_type: str, max_completion_length: int | None = None,
-                         gradient_accumulation_steps: int = 1, dapo_tokens: float | None = None):
-    r"""The token losses :math:`\ell_{i,t}` of a micro-batch, shape (B, T), turned into ``loss_type``'s loss.
-
-    :data:`LOSS_AGGREGATIONS`, with :math:`P = 1` process: ``grpo`` averages each answer's tokens, then the
-    answers; ``bnpo`` averages all the micro-batch's tokens; ``dr_grpo`` divides the sum by :math:`B H` with
-    :math:`H` = ``max_completion_length``; these three are divided by ``gradient_accumulation_steps``.  ``dapo``
-    divides the sum by ``dapo_tokens`` (:math:`N_{\mathrm{gen}}\, g / s`), by default the micro-batch's own number
-    of tokens.  ``mask`` is 1 on the completion tokens and 0 on padding; works on tensors and on numpy arrays.
-    """
-    check_choice(loss_type, "loss_type", LOSS_TYPES)
-    if not isinstance(per_token_loss, torch.Tensor):
-        return float(aggregate_token_loss(torch.as_tensor(np.asarray(per_token_loss, dtype=np.float64)),
-                                          torch.as_tensor(np.asarray(mask, dtype=np.float64)), loss_type,
-                                          max_completion_length, gradient_accumulation_steps, dapo_tokens))
-    mask = mask.to(per_token_loss.dtype)
-    if mask.shape != per_token_loss.shape:
-        raise ValueError(f"mask must have the shape of per_token_loss {tuple(per_token_loss.shape)}, "
-                         f"got {tuple(mask.shape)}")
-    total = (per_token_loss * mask).sum()
-    if loss_type == "dapo":
-        tokens = mask.sum().clamp(min=1.0) if dapo_tokens is None else max(float(dapo_tokens), 1.0)
-        return total / tokens
-    if loss_type == "grpo":
-        loss = ((per_token_loss * mask).sum(-1) / mask.sum(-1).clamp(min=1.0)).mean()
-    elif loss_type == "bnpo":
-        loss = total / mask.sum().clamp(min=1.0)
-    else:
-        if max_completion_length is None:
-            raise ValueError("loss_type='dr_grpo' divides by max_completion_length: pass it")
-        loss = total / (per_token_loss.shape[0] * check_positive_int(max_completion_length, "max_completion_length"))
-    return loss / gradient_accumulation_steps
+#: The aggregation itself is the library's torch-free :func:`reinforce_edu.loss_aggregation.aggregate_token_losses`
+#: (written once for tensors and numpy arrays; the graded exercise ex18 uses its numpy form), under the name this
+#: module has always given it.
+aggregate_token_loss = aggregate_token_losses
 
 
 def perturb(model, scale: float, seed: int):
@@ -294,10 +267,10 @@ def library_loss_on_batch(models: CheckModels, tokenizer, task: SequenceTask, ba
         ref = sequence_log_probs(models.reference, prompts[rows], completions[rows], pad)[0]
     advantages = batch_advantages(batch_rewards(task, batch), batch.group_size, settings.scale_rewards)[rows]
     generation_tokens = sum(len(c) for c in completions)
-    # One process, gradient_accumulation_steps = 1: dapo divides by N_gen / steps_per_generation.
+    # One process, gradient_accumulation_steps = 1: dapo divides by max(N_gen, 1) / steps_per_generation.
     return library_loss(logps, old, ref, mask, advantages, settings.loss_type, settings.beta, settings.epsilon,
                         settings.epsilon, task.max_length, settings.kl_ratio,
-                        dapo_tokens=generation_tokens / settings.steps_per_generation,
+                        dapo_tokens=dapo_divisor(generation_tokens, settings.steps_per_generation),
                         importance_sampling_level=settings.importance_sampling_level)
 
 

@@ -24,10 +24,9 @@ from transformers import AutoConfig, AutoModelForCausalLM, GPT2Config, GPT2LMHea
 
 from ..group_analysis import prompt_weights
 from ..group_estimators import STD_EPS as GROUP_STD_EPS
+from ..loss_aggregation import LOSS_TYPES  # noqa: F401  (the loss types checked here; re-exported)
 from ..sequences import EOS, SequenceTask
 
-#: The loss types checked here (TRL 1.x accepts more: cispo, sapo, luspo, vespo).
-LOSS_TYPES = ("grpo", "bnpo", "dr_grpo", "dapo")
 #: TRL's values of ``scale_rewards`` (``True`` means ``"group"`` and ``False`` means ``"none"`` in TRL).
 SCALE_REWARDS = ("group", "batch", "none")
 #: Added to the reward standard deviation, as in TRL: :data:`reinforce_edu.group_estimators.STD_EPS`.
