@@ -1,4 +1,4 @@
-r"""The seventeen graded exercises, one module per exercise.
+r"""The twenty graded exercises, one module per exercise.
 
 ``exNN_<slug>.py`` holds everything the grader knows about the starter file
 ``exercises/exNN_<slug>.py``: its :class:`~reinforce_edu.grading.spec.FunctionSpec`\ s,
@@ -37,9 +37,12 @@ from .ex14_grpo_advantage import EX14
 from .ex15_dr_grpo_loss import EX15
 from .ex16_k3_kl import EX16
 from .ex17_optimal_baseline import EX17
+from .ex18_trl_token_loss import EX18
+from .ex19_k3_with_ratio import EX19
+from .ex20_clipped_group_update import EX20
 
 #: Every exercise, in order.
 EXERCISES: tuple[Exercise, ...] = (EX01, EX02, EX03, EX04, EX05, EX06, EX07, EX08, EX09, EX10, EX11, EX12, EX13, EX14,
-                                   EX15, EX16, EX17)
+                                   EX15, EX16, EX17, EX18, EX19, EX20)
 
 __all__ = ["EXERCISES"]
