@@ -13,7 +13,7 @@ reachable by that account when one of their parents is not (here the interpreter
 Every command of the table, ``python -c pass`` included, runs the same way, so the wrapper's own cost is in every row.
 
     .venv/bin/python benchmarks/bench_grade.py                      # ex07 and ex12, 7 runs each
-    .venv/bin/python benchmarks/bench_grade.py --all --repeats 5    # all seventeen
+    .venv/bin/python benchmarks/bench_grade.py --all --repeats 5    # every exercise
     .venv/bin/python benchmarks/bench_grade.py --before /tmp/old    # and an older tree's grader, interleaved
 
 ``--before PATH`` also times the grader of another tree of the repository (for example ``git archive 7dbce14
@@ -103,7 +103,7 @@ def measure(runs: dict[str, list[str]], repeats: int) -> tuple[dict[str, list[fl
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("exercises", nargs="*", default=["ex07", "ex12"], help="exercise ids (default: ex07 ex12)")
-    parser.add_argument("--all", action="store_true", help="all seventeen exercises")
+    parser.add_argument("--all", action="store_true", help="every exercise")
     parser.add_argument("--repeats", type=int, default=7, help="runs of each command (default 7)")
     parser.add_argument("--as-user", default="nobody", help="the account the commands run as when root")
     parser.add_argument("--before", metavar="PATH", type=Path, help="also time the grader of this older tree")

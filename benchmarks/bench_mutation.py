@@ -32,7 +32,7 @@ GOAL = 0.95
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("exercises", nargs="*", help="exercise ids (default: all seventeen)")
+    parser.add_argument("exercises", nargs="*", help="exercise ids (default: all of them)")
     parser.add_argument("--survivors", action="store_true", help="list every surviving mutant")
     options = parser.parse_args(argv)
     chosen = [pick(EXERCISES, name) for name in options.exercises] or list(EXERCISES)

@@ -91,6 +91,9 @@ FIXED = {
     "ex15_dr_grpo_loss.py": ["dr_grpo_loss"],
     "ex16_k3_kl.py": ["k3_kl"],
     "ex17_optimal_baseline.py": ["optimal_baseline"],
+    "ex18_trl_token_loss.py": ["trl_token_loss"],
+    "ex19_k3_with_ratio.py": ["k3_with_ratio", "k3_with_ratio_derivative"],
+    "ex20_clipped_group_update.py": ["expected_clipped_update"],
 }
 
 
@@ -568,7 +571,8 @@ def test_reinforce_edu_command_dispatches_grade(capsys):
 
 
 @pytest.mark.parametrize("solution", ["ex07_softmax_policy.py", "ex12_reinforce_loss.py",
-                                      "ex03_trajectory_probability.py"])
+                                      "ex03_trajectory_probability.py", "ex18_trl_token_loss.py",
+                                      "ex19_k3_with_ratio.py", "ex20_clipped_group_update.py"])
 def test_grading_a_torch_free_solution_imports_neither_torch_nor_gymnasium_nor_hypothesis(solution):
     """The instant grader (issue 20, item 5): the grading package, the exercise specs and a whole grading of a
     submission that does not import them load none of the heavy libraries."""
@@ -767,7 +771,7 @@ def test_grading_a_folder_ends_with_one_line_per_exercise(capsys):
     assert [row.split()[0] for row in rows] == sorted(FIXED)
     assert all(row.split()[1].startswith("0/") and row.endswith("not written yet") for row in rows)
     total = sum(exercise.max_points for exercise in EXERCISES)
-    assert tail.rstrip().endswith(f"TOTAL 0/{total} points; 0 of 17 exercises pass every check")
+    assert tail.rstrip().endswith(f"TOTAL 0/{total} points; 0 of {len(EXERCISES)} exercises pass every check")
 
 
 def test_check_of_an_imported_module_replays_with_the_module_not_the_notebooks_names(capsys):

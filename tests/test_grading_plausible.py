@@ -21,6 +21,10 @@ from reinforce_edu.grading.spec import pick
 
 SOLUTIONS = Path(__file__).parent / "solutions"
 EX07 = (SOLUTIONS / "ex07_softmax_policy.py").read_text()
+EX18, EX19, EX20 = ((SOLUTIONS / name).read_text() for name in ("ex18_trl_token_loss.py", "ex19_k3_with_ratio.py",
+                                                               "ex20_clipped_group_update.py"))
+#: The last line of the reference derivative of ex19 (rho (log pi - log pi_ref)).
+EX19_DERIVATIVE = "    return rho * (np.asarray(log_probs, dtype=float) - ref_log_probs)"
 #: A helper the ex12 solutions below share (the returns of one episode, backward).
 RETURNS = '''
         def returns(rewards, gamma):
@@ -64,6 +68,21 @@ def _after(source: str, code: str) -> str:
 #: class -> [(label, exercise, source, checks that must fail, {check: mistake named there})]
 WRONG = {
     "input mutation": [
+        ("padding zeroed in the caller's token losses", "ex18", '''
+        def trl_token_loss(per_token_loss, mask, loss_type, max_completion_length, generation_tokens=None,
+                           steps_per_generation=1):
+            per_token_loss *= mask
+            lengths = mask.sum(axis=1)
+            if loss_type == "grpo":
+                return float((per_token_loss.sum(axis=1) / np.maximum(lengths, 1)).mean())
+            if loss_type == "bnpo":
+                return float(per_token_loss.sum() / max(lengths.sum(), 1))
+            if loss_type == "dr_grpo":
+                return float(per_token_loss.sum() / (len(mask) * max_completion_length))
+            n = lengths.sum() if generation_tokens is None else generation_tokens
+            return float(per_token_loss.sum() / (max(n, 1) / steps_per_generation))
+        ''',
+         {"contract"}, {}),
         ("softmax in place", "ex07", _after(EX07, '''
         def softmax(logits):
             z = np.asarray(logits, dtype=float)
@@ -94,6 +113,12 @@ WRONG = {
          {"contract"}, {}),
     ],
     "output types": [
+        ("the expected update as nested lists", "ex20",
+         _edit(EX20, "    return update\n", "    return update.tolist()\n"),
+         {"contract"}, {}),
+        ("rho k3 as a list", "ex19", _edit(EX19, "    return rho * (np.expm1(x) - x)",
+                                           "    return list(rho * (np.expm1(x) - x))"),
+         {"value_contract"}, {}),
         ("softmax returns a list", "ex07", _edit(EX07, "    return e / e.sum()", "    return list(e / e.sum())"),
          {"softmax_contract"}, {}),
         ("sample_action returns a float", "ex07",
@@ -124,6 +149,10 @@ WRONG = {
          {"contract", "domain"}, {}),
     ],
     "numerically unstable": [
+        ("the derivative of rho k3 as written", "ex19", _edit(
+            EX19, EX19_DERIVATIVE, "    x = np.asarray(ref_log_probs, dtype=float) - log_probs\n"
+            "    return rho * ((np.exp(x) - x - 1) + 1 - np.exp(x))"),
+         {"derivative_domain"}, {}),
         ("softmax centred on the mean", "ex07", _edit(EX07, "z - z.max()", "z - z.mean()"),
          {"softmax_domain"}, {"softmax_domain": "centred_on_mean"}),
         ("softmax centred on the last logit", "ex11", '''
@@ -182,6 +211,11 @@ WRONG = {
          {"domain"}, {"domain": "ratio_of_probabilities"}),
     ],
     "rules no check reached": [
+        ("grpo divided by an empty answer's zero length", "ex18", _edit(EX18, "np.maximum(lengths, 1.0)", "lengths"),
+         {"empty_answers", "domain"}, {}),
+        ("clip_epsilon None read as the default 0.2", "ex20", _edit(
+            EX20, "(-np.inf, np.inf) if clip_epsilon is None else ", "(0.8, 1.2) if clip_epsilon is None else "),
+         {"no_clip", "domain"}, {}),
         ("terminal rows of Q left as the backup", "ex06", '''
         def q_from_v(mdp, values):
             return np.einsum('sat,sat->sa', mdp.transitions, mdp.rewards + mdp.gamma * np.asarray(values))
@@ -229,6 +263,10 @@ WRONG = {
          {"sample_action_domain"}, {"sample_action_domain": "zero_probability_at_the_end"}),
     ],
     "thresholds and caps past the domain": [
+        ("the importance ratio's log clamped at 20", "ex19", _edit(
+            EX19, "rho = np.exp(np.asarray(log_probs, dtype=float) - old_log_probs)",
+            "rho = np.exp(np.clip(np.asarray(log_probs, dtype=float) - old_log_probs, -20, 20))"),  # both functions
+         {"value_domain"}, {"value_domain": "clamped_log_ratio"}),
         ("branches below 1% pruned", "ex09", '''
         def exact_expected_return(mdp, policy, horizon):
             total = 0.0

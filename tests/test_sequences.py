@@ -14,6 +14,7 @@ from reinforce_edu.sequences import (
     addition_prompts,
     arithmetic_task,
     partial_credit_reward,
+    reward_table_task,
     two_prompt_task,
 )
 
@@ -115,3 +116,16 @@ def test_a_task_too_big_for_dense_arrays_is_built_without_them():
     with pytest.raises(ValueError, match="use mdp.transition_matrix"):
         mdp.transitions
     assert value_iteration(mdp).values[task.state_index(0, ())] == 1.0  # "3<eos>" is right
+
+
+def test_a_reward_table_task_pays_its_table_and_has_the_prefix_states_of_its_length():
+    table = np.arange(8.0).reshape(2, 2, 2)
+    task = reward_table_task(table)
+    assert task.max_length == 3 and task.n_states == 1 + 2 + 4 + 1 and task.eos is None
+    for tokens in task.answers(0):
+        assert task.reward(0, tokens) == table[tokens]
+    assert task.answer_states(0, (1, 0, 1)) == [0, 2, task.state_index(0, (1, 0))]
+    for bad, match in (([1.0], r"V >= 2 tokens, got shape \(1,\)"), ([[1.0, 2.0]], r"shape \(1, 2\)"),
+                       ([[0.0, np.nan], [0.0, 0.0]], r"finite, got nan at index \(0, 1\)")):
+        with pytest.raises(ValueError, match=match):
+            reward_table_task(bad)

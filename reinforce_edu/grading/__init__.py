@@ -22,7 +22,7 @@ module             idea
 ``domains``        the inputs: seeded draws that replay and shrink, seeds from a secret
 ``outputs``        reading a student's result as plain numbers, its documented type
 ``cases``          the Python code that rebuilds a check's input
-``exercises/``     the seventeen exercises, one module each: specs, references,
+``exercises/``     the twenty exercises, one module each: specs, references,
                    known mistakes and checks
 ``engine``         running checks, shrinking, recognising mistakes
 ``child``          the student's process: hard limits, seccomp, the guard, serving calls

@@ -329,7 +329,7 @@ class Exercise:
     Attributes
     ----------
     number : int
-        1 to 17; the file is ``exercises/ex{number:02d}_{slug}.py``.
+        1 to 20; the file is ``exercises/ex{number:02d}_{slug}.py``.
     slug : str
         File name after the number (``"trajectory_probability"``).
     key : str

@@ -34,7 +34,7 @@ def _loss(per_token_loss, mask, loss_type, max_completion_length, generation_tok
     rows = np.where(m > 0, losses, 0.0).sum(axis=1)
     lengths = m.sum(axis=1)
     total, tokens, answers = rows.sum(), lengths.sum(), len(rows)
-    own = int(round(float(np.asarray(mask, dtype=np.float64).sum())))
+    own = int(round(float(m.sum())))  # N_gen's default: the micro-batch's tokens (all entries when padding counts)
     n_gen = own if generation_tokens is None else int(generation_tokens)
     s = int(steps_per_generation)
     rule = {"grpo": grpo, "bnpo": bnpo, "dr_grpo": dr_grpo, "dapo": dapo}[loss_type]
