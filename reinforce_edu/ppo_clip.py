@@ -191,8 +191,9 @@ def ratio_k3_derivative(log_probs, old_log_probs, ref_log_probs) -> np.ndarray:
     because :math:`k_3 + 1 - e^x = -x` exactly.  The right-hand side is what is computed: the left one subtracts two
     numbers near :math:`e^{x}` and loses every digit once :math:`x` is large.  Times the token's score
     :math:`\nabla_\theta \log\pi_\theta` this is the token's gradient of the penalty (:func:`kl_penalty_gradients`,
-    ``"ratio_k3"``, at :math:`\rho = 1`); ``tests/test_ppo_clip.py`` checks it against autograd through TRL's
-    per-token loss (:func:`reinforce_edu.trl_grpo.library_loss`).
+    ``"ratio_k3"``, at :math:`\rho = 1`); ``tests/test_ppo_clip.py`` checks it against autograd of
+    :math:`\rho k_3`, and ``tests/test_trl_grpo.py`` against autograd through TRL's per-token loss
+    (:func:`reinforce_edu.trl_grpo.library_loss`).
 
     Examples
     --------
