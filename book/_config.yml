@@ -118,8 +118,11 @@ sphinx:
         \setlength{\tymin}{48pt}
         \makeatletter\patchcmd{\l@chapter}{1.5em}{2.2em}{}{}\patchcmd{\l@section}{2.3em}{2.8em}{}{}\renewcommand{\@pnumwidth}{2.2em}\makeatother
         \RenewEnviron{equation*}{\begin{center}\renewenvironment{split}{\begin{aligned}}{\end{aligned}}\adjustbox{max width=\linewidth}{$\displaystyle\BODY$}\end{center}}
-        % A line may break after an underscore (grpo_no_length, group_estimators in narrow table cells).
-        \makeatletter\DeclareRobustCommand{\_}{\ifmmode\nfss@text{\textunderscore}\else\textunderscore\allowbreak\fi}\makeatother
+        % A line may break after an underscore (grpo_no_length, group_estimators in narrow table cells), and the
+        % word after it may be hyphenated (num_iterations in a narrow column).
+        \makeatletter\DeclareRobustCommand{\_}{\ifmmode\nfss@text{\textunderscore}\else\textunderscore\allowbreak\hspace{0pt}\fi}\makeatother
+        % ... and after a hyphen inside inline code (eq-bellman-general-expectation in the table of equations).
+        \protected\def\hyphenthenbreak#1{\mbox{-}\allowbreak}\renewcommand*{\sphinxhyphenininlineliteral}{\hyphenthenbreak}
         % The bibliography sits on the references page (_ext/latex_fixes.py moves it there): no chapter of its own.
         \makeatletter\renewenvironment{sphinxthebibliography}[1]{\begingroup\let\chapter\@gobbletwo\let\@mkboth\@gobbletwo\begin{thebibliography}{#1}}{\end{thebibliography}\endgroup}\makeatother
       # Code and outputs wrap: at spaces, and inside a long word if need be.

@@ -24,6 +24,12 @@
    table gets column widths in proportion to its longest cells (capped), so it wraps;
    one whose "l" columns fit the line is left alone. (The preamble also lets a line
    break after an underscore, for code names in narrow cells.)
+
+5. Wide tables. A table whose cells, side by side, are wider than the line (a data frame of a
+   dozen settings, the notation's table of equations and the functions that compute them) is
+   set in the footnote size, or the script size when it is more than two and a half lines wide
+   or has ten columns or more, so that its columns wrap less
+   and nothing runs into the margin.
 """
 
 from __future__ import annotations
@@ -143,12 +149,36 @@ def wrap_long_tables(doctree: nodes.document) -> None:
         table["classes"].append("colwidths-given")
 
 
+def natural_width(table: nodes.table) -> float:
+    """The characters of a table's widest row, cell by cell at their natural widths (0 if it has no rows)."""
+    widths: list[float] = []
+    for row in table.findall(nodes.row):
+        for i, entry in enumerate(e for e in row.children if isinstance(e, nodes.entry)):
+            if i == len(widths):
+                widths.append(0.0)
+            widths[i] = max(widths[i], cell_widths(entry)[0])
+    return sum(widths) + 2 * len(widths)
+
+
+def small_wide_tables(doctree: nodes.document) -> None:
+    """A table wider than the line, in the footnote size (raw LaTeX around it: the HTML never sees it)."""
+    for table in list(doctree.findall(nodes.table)):
+        width = natural_width(table)
+        if width > LINE_CHARS and table.parent is not None:
+            columns = max((len(row.children) for row in table.findall(nodes.row)), default=0)
+            size = "\\scriptsize" if width > 2.5 * LINE_CHARS or columns >= 10 else "\\footnotesize"
+            parent = table.parent
+            parent.insert(parent.index(table), nodes.raw("", f"\\begingroup{size}\n", format="latex"))
+            parent.insert(parent.index(table) + 1, nodes.raw("", "\\endgroup\n", format="latex"))
+
+
 def fix_latex_doctree(app: Sphinx, doctree: nodes.document, docname: str) -> None:
     if app.builder.format != "latex":
         return
     latex_parts(app, doctree)
     bibliography_to_references_page(app, doctree)
     wrap_long_tables(doctree)
+    small_wide_tables(doctree)
 
 
 def setup(app: Sphinx) -> dict:
