@@ -274,3 +274,24 @@ def test_the_feedback_handed_back_leaves_hidden_inputs_out(tmp_path):
     assert summary[0] == ["exercise", "check", "points", "passed", "failed", "not submitted", "grader error"]
     assert {row[1] for row in summary[1:]} == {c.name for c in EX02.checks}
     assert stat.S_IMODE(os.stat(out / "grades.csv").st_mode) == 0o644
+
+
+# ------------------------------------------------------------------ the red team's batch findings (round 3)
+@needs_root
+def test_a_folder_name_that_is_not_utf8_and_a_hidden_student_folder_are_graded_like_the_others(tmp_path):
+    """An LMS zip can name a folder in bytes that are not UTF-8, and a student can name theirs ``..dots``: both get a
+    row, a report and their grade, and the batch's grades.csv, grades.json and summary.csv are all written."""
+    root, out = tmp_path / "class", tmp_path / "grades"
+    odd = os.fsdecode(b"\xff\xfebad")
+    for student in (odd, "..dots", "alice"):
+        write(root / student / "ex02_returns.py", solution("ex02_returns.py"))
+    os.makedirs(root / ".git")  # a tool's folder: never a student
+    summary = grade_class(str(root), str(out), ["ex02"], QUICK, official=True)
+    rows = rows_of(out)
+    assert set(rows) == {"\\xff\\xfebad", "..dots", "alice"}, rows
+    assert {row["ex02"] for row in rows.values()} == {"4"} and {row["status"] for row in rows.values()} == {"graded"}
+    students = json.loads((out / "grades.json").read_text())["students"]
+    assert sorted(s["student"] for s in students) == sorted(rows) and (out / "summary.csv").exists()
+    assert len({os.path.basename(path) for path in summary.json_paths.values()}) == 3
+    assert "\\xff\\xfebad" in summary.table()
+

@@ -28,7 +28,7 @@ from typing import Callable, Iterable, Sequence
 
 from .engine import GradeSettings
 from .exercises import EXERCISES
-from .files import Discovery, batch_folder, discover, private_copy
+from .files import JUNK_FOLDERS, Discovery, batch_folder, discover, private_copy
 from .flags import scan_submission
 from .grader import grade_file, missing_report
 from .official import Sandboxing, batch_mode, fingerprint, lock_down_grader
@@ -37,11 +37,22 @@ from .spec import Exercise, pick
 
 
 def student_folders(root: str) -> list[tuple[str, str]]:
-    """``(student, folder)`` for every sub-folder of ``root`` (symbolic links included, to be refused), by name."""
+    """``(student, folder)`` for every sub-folder of ``root`` (symbolic links included, to be refused), by name.
+
+    ``student`` is the folder's name as text: a name that is not UTF-8 (an LMS zip can make one) shows its odd
+    bytes as ``\\xff``, so that every report, the CSV and the JSON can hold it, and no two students share one.
+    """
     if not os.path.isdir(root):
         raise ValueError(f"the submissions folder {root!r} does not exist")
-    folders = [(name, os.path.join(root, name)) for name in sorted(os.listdir(root))
-               if os.path.isdir(os.path.join(root, name)) and not name.startswith(".")]
+    folders, taken = [], set()
+    for name in sorted(os.listdir(root)):
+        if not os.path.isdir(os.path.join(root, name)) or name in JUNK_FOLDERS:  # ".x" is a student's: graded
+            continue
+        student = base = os.fsencode(name).decode("utf-8", "backslashreplace")
+        while student in taken:  # a real name that looks like an escaped one
+            student = f"{base} ({len(taken)})"
+        taken.add(student)
+        folders.append((student, os.path.join(root, name)))
     if not folders:
         raise ValueError(f"{root!r} has no sub-folders; instructor mode expects one folder per student")
     return folders

@@ -59,6 +59,10 @@ def exercise_for_file(path: str) -> Exercise:
 
 
 #: What a private copy of a student's folder may hold.
+#: Folders that are never a student's work (version control, editors, zip tools, caches): skipped without a note.
+JUNK_FOLDERS = frozenset({".git", ".svn", ".hg", ".idea", ".vscode", ".ipynb_checkpoints", ".DS_Store", ".Trash",
+                          ".cache", ".venv", "__MACOSX", "__pycache__"})
+
 MAX_COPIED_FILES, MAX_COPIED_BYTES, MAX_DEPTH = 200, 16 << 20, 4
 
 

@@ -57,8 +57,10 @@ _ESCAPES = re.compile(r"\x1b(\[[0-9;?]*[ -/]*[@-~]|\][^\x07\x1b]*(\x07|\x1b\\)?|
 
 
 def clean_text(text: str) -> str:
-    """``text`` without terminal escape sequences and control characters (newlines and tabs kept)."""
-    return _ESCAPES.sub("", str(text).replace("\r\n", "\n").replace("\r", "\n"))
+    """``text`` without terminal escape sequences and control characters (newlines and tabs kept); what UTF-8
+    cannot hold (a lone surrogate from a file name that is not UTF-8) shown as ``\\udcff``."""
+    text = str(text).encode("utf-8", "backslashreplace").decode("utf-8")
+    return _ESCAPES.sub("", text.replace("\r\n", "\n").replace("\r", "\n"))
 
 
 def safe_cell(value):
@@ -273,7 +275,7 @@ def _write_atomically(path: str, write, newline: str | None) -> None:
     os.makedirs(directory, exist_ok=True)
     descriptor, temporary = tempfile.mkstemp(dir=directory, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
     try:
-        with os.fdopen(descriptor, "w", encoding="utf-8", newline=newline) as stream:
+        with os.fdopen(descriptor, "w", encoding="utf-8", errors="backslashreplace", newline=newline) as stream:
             write(stream)
             stream.flush()
             os.fsync(stream.fileno())
