@@ -116,11 +116,14 @@ def test_the_zip_has_what_gradescope_expects(bundle, tmp_path):
     assert (target / "reinforce_edu" / "grading" / "gradescope.py").is_file()
 
 
-def run_bundle(bundle, tmp_path, submission: dict[str, str]):
-    """Unpack the bundle into a Gradescope-like root, write ``submission`` (path -> text), run run_autograder."""
+def run_bundle(bundle, tmp_path, submission: dict[str, str], metadata: dict | None = None):
+    """Unpack the bundle into a Gradescope-like root, write ``submission`` (path -> text) and Gradescope's
+    ``submission_metadata.json`` (``metadata``, if given), run run_autograder."""
     root = tmp_path / "autograder"
     (root / "source").mkdir(parents=True)
     (root / "submission").mkdir(parents=True)
+    if metadata is not None:
+        (root / "submission_metadata.json").write_text(json.dumps(metadata))
     with zipfile.ZipFile(bundle) as archive:
         archive.extractall(root / "source")
     for script in ("setup.sh", "run_autograder"):
@@ -189,25 +192,29 @@ def test_run_autograder_grades_a_correct_a_wrong_a_missing_and_a_hostile_file(bu
 
 @needs_root
 def test_one_folder_gets_one_grade_from_the_instructor_batch_and_from_the_bundle(bundle, tmp_path):
-    """The same discovery rule and the same secret: newcomer-3's folder (19/30 against 13/30) scores alike."""
+    """The same discovery rule and the same secret: newcomer-3's folder (19/30 against 13/30) scores alike.
+
+    The hidden inputs are keyed by the submission's id too: Gradescope's submission 4242 is the folder
+    ``submission_4242`` of its export, graded by an instructor batch."""
     reference = open(os.path.join(SOLUTIONS, "ex07_softmax_policy.py")).read()
     folder = {"hw3/ex07_softmax_policy.py": reference,  # nested, as an LMS download is
               "ex07.py": reference.replace("z - z.max()", "z"),  # look-alikes: reported, never chosen
               "softmax_policy.py": "def softmax(logits):\n    while True:\n        pass\n",
               "ex02_returns.ipynb": "{}",  # a notebook: reported, not graded
               "hw3/ex13_rloo_baseline.py": open(os.path.join(SOLUTIONS, "ex13_rloo_baseline.py")).read()}
-    done, results = run_bundle(bundle, tmp_path / "gradescope", folder)
+    done, results = run_bundle(bundle, tmp_path / "gradescope", folder, metadata={"id": 4242, "users": []})
     document = json.loads(results.read_text())
     by_bundle = {key: sum(t["score"] for t in tests) for key, tests in scores_by_exercise(document).items()}
     root = tmp_path / "class"
     for name, text in folder.items():
-        write(root / "carol" / name, text)
+        write(root / "submission_4242" / name, text)
     settings = GradeSettings(limits=Limits(), show_hidden=True, secret=load_secret(str(bundle.parent /
                                                                                       "autograder.secret")))
     summary = grade_class(str(root), str(tmp_path / "grades"), ["ex02", "ex13", "ex07", "ex14"], settings,
                           official=True)
-    by_batch = summary.scores["carol"]
+    by_batch = summary.scores["submission_4242"]
     assert by_batch == {key: int(score) for key, score in by_bundle.items()}, (by_batch, by_bundle)
     assert by_batch["ex07"] == pick(EXERCISES, "ex07").max_points and by_batch["ex13"] > 0
+    assert "keyed by the submission id (submission_4242)" in document["output"]
     notes = document["output"] + json.dumps(document["tests"])
     assert "not graded: ex07.py" in notes and "the notebook ex02_returns.ipynb" in notes

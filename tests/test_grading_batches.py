@@ -295,3 +295,40 @@ def test_a_folder_name_that_is_not_utf8_and_a_hidden_student_folder_are_graded_l
     assert len({os.path.basename(path) for path in summary.json_paths.values()}) == 3
     assert "\\xff\\xfebad" in summary.table()
 
+
+#: Prints every input it is called with, then answers right: what a student's print shows of the official inputs.
+LEAKER = '''
+import numpy as np
+
+def discounted_returns(rewards, gamma):
+    print("LEAK", gamma, [float(r) for r in np.asarray(rewards, dtype=float)])
+    out, running = [0.0] * len(rewards), 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        running = float(rewards[t]) + gamma * running
+        out[t] = running
+    return out
+'''
+
+
+@needs_root
+def test_official_inputs_reach_no_student_document_and_differ_from_one_submission_to_the_next(tmp_path):
+    """Red team F1: a student who prints the official inputs reads none of them back (the feedback, and the
+    top-level output that Gradescope shows them, leave the printed output out; the instructor keeps it), and with
+    one course secret two submissions meet different generated inputs, so a table learnt from one is useless."""
+    root, out = tmp_path / "class", tmp_path / "grades"
+    for student in ("ann", "ben"):
+        write(root / student / "ex02_returns.py", LEAKER)
+    settings = dataclasses.replace(QUICK, secret=b"course secret of this test".ljust(32, b"."))
+    grade_class(str(root), str(out), ["ex02"], settings, official=True)
+    printed = {}
+    for student in ("ann", "ben"):
+        for name in (f"{student}.json", f"{student}.txt"):
+            assert "LEAK" not in (out / "feedback" / name).read_text(), name
+        assert "not shown in an official grade" in (out / "feedback" / f"{student}.txt").read_text()
+        instructor = json.loads((out / f"{student}.json").read_text())
+        assert "LEAK" not in instructor["output"]  # Gradescope shows the top-level output to the student
+        kept = [t for t in instructor["tests"] if "LEAK" in t["output"]]
+        assert [t["visibility"] for t in kept] == ["hidden"], kept  # for the instructor only
+        printed[student] = sorted(line for line in kept[0]["output"].splitlines() if "LEAK" in line)
+    assert printed["ann"] and printed["ben"] and printed["ann"] != printed["ben"]
+    assert official.submission_secret(b"s" * 32, "ann") != official.submission_secret(b"s" * 32, "ben")

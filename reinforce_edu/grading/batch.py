@@ -31,7 +31,7 @@ from .exercises import EXERCISES
 from .files import JUNK_FOLDERS, Discovery, batch_folder, discover, private_copy
 from .flags import scan_submission
 from .grader import grade_file, missing_report
-from .official import Sandboxing, batch_mode, fingerprint, lock_down_grader
+from .official import Sandboxing, batch_mode, fingerprint, lock_down_grader, submission_secret
 from .report import InstructorSummary, Report, gradescope_results, write_json
 from .spec import Exercise, pick
 
@@ -75,7 +75,8 @@ def grade_class(root: str, out: str, exercises: Iterable[Exercise | str] | None 
         settings = dataclasses.replace(settings, secret=os.urandom(32))
         line += f"\nhidden inputs: a fresh secret for this run (fingerprint {fingerprint(settings.secret)}, not kept)"
     elif settings.secret is not None:
-        line += f"\nhidden inputs: the course secret (fingerprint {fingerprint(settings.secret)})"
+        line += (f"\nhidden inputs: the course secret (fingerprint {fingerprint(settings.secret)}), keyed by each "
+                 "student's folder name")
     folders = student_folders(root)
     if exercises is None:
         found = {e for _, folder in folders if not os.path.islink(folder) for e in discover(folder, EXERCISES).files}
@@ -97,7 +98,9 @@ def grade_class(root: str, out: str, exercises: Iterable[Exercise | str] | None 
                 found, result = None, _no_result(chosen, "not graded: the folder is a symbolic link (not followed)")
             else:
                 found = discover(folder, chosen)
-                result = grade_student(folder, found, chosen, settings, mode, work, number, timeout)
+                own = settings if settings.secret is None else dataclasses.replace(
+                    settings, secret=submission_secret(settings.secret, student))  # inputs of this submission only
+                result = grade_student(folder, found, chosen, own, mode, work, number, timeout)
             flags = [f for e in chosen if found and e.id in found.files for f in scan_submission(found.files[e.id], e)]
             summary.flags[student] = list(dict.fromkeys(flags + result["flags"]))
             summary.scores[student], summary.statuses[student] = result["scores"], result["status"]

@@ -95,6 +95,7 @@ def grade_file(path: str, exercise: Exercise | str | None = None, settings: Grad
                     cpu_seconds=time.process_time() - cpu, mode=mode.line() if mode else line, notes=notes)
     if mode is not None:
         report.flags = list(dict.fromkeys(scan_submission(path, exercise) + (box.flags if box else [])))
+        report.private_output = mode.for_credit
     if error:
         report.grader_error = error
         report.results = [CheckResult(exercise.id, c.name, c.title, c.points, 0, c.hidden, FAILED, "grader_error",

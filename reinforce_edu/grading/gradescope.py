@@ -53,7 +53,7 @@ from .batch import _student_timeout, grade_student
 from .engine import GradeSettings
 from .exercises import EXERCISES
 from .files import Discovery, batch_folder, discover
-from .official import batch_mode, fingerprint, load_secret
+from .official import batch_mode, fingerprint, load_secret, submission_secret
 from .report import write_json
 from .sandbox import Limits
 from .spec import Exercise, pick
@@ -173,8 +173,10 @@ def run(root: str, config_path: str) -> dict:
     chosen = [pick(EXERCISES, key) for key in config["exercises"]]
     source = os.path.dirname(os.path.abspath(config_path))
     limits = Limits(timeout=float(config.get("timeout", 2.0)), memory_mb=int(config.get("memory_mb", 512)))
+    course = load_secret(os.path.join(source, SECRET_NAME))
+    identity = submission_id(root)
     settings = GradeSettings(limits=limits, check_budget=float(config.get("budget", 20.0)), show_hidden=True,
-                             secret=load_secret(os.path.join(source, SECRET_NAME)))
+                             secret=submission_secret(course, identity))
     submission = os.path.join(root, "submission")
     results = os.path.join(root, "results", "results.json")
     try:
@@ -192,10 +194,22 @@ def run(root: str, config_path: str) -> dict:
         shutil.rmtree(work, ignore_errors=True)
     document = result["instructor"]
     document["output"] = (f"status: {result['status']}\n" * (result["status"] != "graded") + document["output"]
-                          + f"\nhidden inputs: the course secret (fingerprint {fingerprint(settings.secret)})")
+                          + f"\nhidden inputs: the course secret (fingerprint {fingerprint(course)}), "
+                            f"keyed by the submission id ({identity})")
     document["execution_time"] = round(time.monotonic() - started, 3)
     write_json(results, document)  # once, atomically, after every check
     return document
+
+
+def submission_id(root: str) -> str:
+    """``submission_<id>``: Gradescope's id of this submission (submission_metadata.json), as its export names the
+    folder; ``submission`` where there is none."""
+    try:
+        with open(os.path.join(root, "submission_metadata.json"), encoding="utf-8") as stream:
+            number = json.load(stream)["id"]
+        return f"submission_{int(number)}"
+    except (OSError, ValueError, KeyError, TypeError):
+        return "submission"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import hmac
 import os
 import pwd
 import re
@@ -215,6 +216,19 @@ def load_secret(path: str) -> bytes:
     if len(secret) < 16:
         raise ValueError(f"the secret in {path!r} has {len(secret)} bytes; a course secret needs at least 16")
     return secret
+
+
+def submission_secret(secret: bytes, submission: str) -> bytes:
+    """The secret of one submission's inputs: ``HMAC(course secret, submission id)``.
+
+    Every case seed is a keyed hash of this and the exercise and check (:func:`~reinforce_edu.grading.domains.
+    case_seed`), so the official inputs are those of ``HMAC(secret, exercise, check, submission id)``: what one
+    submission learns of its inputs (printed, raised, returned) is of no use to the next.  The id is the student's
+    folder name in a batch and ``submission_<id>`` on Gradescope (the folder name of Gradescope's export), so an
+    instructor batch of that export draws the same inputs and gives the same grade.
+    """
+    label = b"reinforce-edu submission\x00" + submission.encode("utf-8", "surrogateescape")
+    return hmac.new(secret, label, hashlib.sha256).digest()
 
 
 def fingerprint(secret: bytes) -> str:

@@ -91,6 +91,9 @@ class Report:
     flags: list[str] = field(default_factory=list)
     #: Set when the grader, not the student's code, failed (the sandbox did not start, a file unreadable...).
     grader_error: str = ""
+    #: An official grade for credit: what the student's code printed (which can carry the hidden inputs it was
+    #: called with) is for the instructor only, never in a student's view.
+    private_output: bool = False
 
     @property
     def score(self) -> int:
@@ -145,7 +148,9 @@ class Report:
             lines.extend("  " + line for line in result.details)
             if result.replay and result.reason not in ("not_implemented", "missing", "import_error"):
                 lines.append(f"  replay: {self.replay_command(result)}")
-        if self.output.strip():
+        if self.output.strip() and self.private_output and not show_hidden:
+            lines += ["", PRIVATE_OUTPUT]
+        elif self.output.strip():
             lines.append("")
             lines.append("output of your code (stdout and stderr; shown for information, never parsed):")
             lines.append(clean_output(self.output))
@@ -182,6 +187,11 @@ class Report:
                 "visibility": "hidden" if result.hidden else "visible",
             })
         return tests
+
+
+#: What a student reads instead of their printed output in an official grade.
+PRIVATE_OUTPUT = ("output of your code: not shown in an official grade (it could carry the hidden inputs); "
+                  "your instructor has it, and the practice grade shows it")
 
 
 def _points(n: int) -> str:
@@ -226,12 +236,15 @@ def gradescope_results(reports: Sequence[Report], show_hidden: bool = True, seco
 
     The top-level ``score`` is the grader's own sum of the checks' scores;
     ``output`` carries the (cleaned, truncated) printed output of the student's
-    code, clearly labelled.
+    code, clearly labelled, except in an official grade (``private_output``):
+    there it is only in a hidden test (instructors only; with ``show_hidden``),
+    since Gradescope shows the top-level ``output`` to the student.
     """
     tests = []
     for report in reports:
         tests.extend(report.gradescope_tests(show_hidden, prefix=len(reports) > 1))
     printed = [f"{r.exercise.filename}:\n{clean_output(r.output)}" for r in reports if r.output.strip()]
+    private = any(r.private_output for r in reports)
     output = total_line(reports)
     errors = [f"GRADER ERROR ({r.exercise.id}): {r.grader_error}; no grade" for r in reports if r.grader_error]
     lines = list(dict.fromkeys([*errors, *(line for r in reports for line in [r.mode, *r.notes] if line)]))
@@ -241,8 +254,12 @@ def gradescope_results(reports: Sequence[Report], show_hidden: bool = True, seco
     if flags and show_hidden:  # for instructors only: Gradescope never shows a hidden test to students
         tests.append({"name": "flags for the instructor", "score": 0.0, "max_score": 0.0, "status": "failed",
                       "output": clean_text("\n".join(flags)), "visibility": "hidden"})
+    if printed and private and show_hidden:
+        tests.append({"name": "output of the student's code (for the instructor)", "score": 0.0, "max_score": 0.0,
+                      "status": "passed", "output": clean_text("\n".join(printed)), "visibility": "hidden"})
     if printed:
-        output += "\n\nOutput of your code (for information):\n" + "\n".join(printed)
+        output += "\n\n" + (PRIVATE_OUTPUT if private else "Output of your code (for information):\n"
+                            + "\n".join(printed))
     document = {
         "score": float(sum(r.score for r in reports)),
         "output": clean_text(output),
