@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import os
 import shutil
 import subprocess
@@ -295,8 +296,8 @@ def test_the_librarys_own_implementation_is_not_held_and_every_way_to_it_is_flag
     write(root / "honest" / starter, solution(starter))
     settings = GradeSettings(limits=Limits(timeout=10.0, import_timeout=30.0), max_examples=5, show_hidden=True)
     summary = grade_class(str(root), str(out), [exercise], settings, official=True)
-    hunter = open(out / "hunter.json").read()
-    at_import = seen(hunter.replace("\\n", "\n"))
+    hunter = json.loads((out / "hunter.json").read_text())  # its printed output: in a test for the instructor
+    at_import = seen("\n".join([hunter["output"]] + [test["output"] for test in hunter["tests"]]))
     assert at_import["originals"] == []  # the library's own function is not in the process when the student's code runs
     assert (at_import["modules"] == 0) == (exercise == "ex02")  # ex03's arguments need the library: imported, scrubbed
     flags = summary.flags["hunter"]
