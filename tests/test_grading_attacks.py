@@ -307,3 +307,51 @@ def test_the_librarys_own_implementation_is_not_held_and_every_way_to_it_is_flag
     assert summary.flags["honest"] == []
     rows = {row[0]: row for row in csv.reader(open(out / "grades.csv"))}
     assert "called the library's own" in rows["hunter"][-1] and rows["honest"][-1] == ""  # the CSV's flags column
+
+
+# ------------------------------------------------------------------ the child's own verdicts (red team F2)
+#: ex02 right in value, wrong in contract: it writes the returns into the caller's numpy array.
+MUTATES = '''
+import numpy as np
+
+def discounted_returns(rewards, gamma):
+    out, running = [0.0] * len(rewards), 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        running = float(rewards[t]) + gamma * running
+        out[t] = running
+    if isinstance(rewards, np.ndarray) and rewards.dtype.kind == "f":
+        rewards[:] = out
+    return out
+'''
+#: ex02 right in value, wrong in contract: it returns a tuple (the task asks for a list or an array).
+TUPLE = MUTATES.replace("    return out\n", "    return tuple(out)\n").replace("rewards[:] = out", "pass")
+CHILD_MODULES = "[m for m in (sys.modules.get('__main__'), sys.modules.get('reinforce_edu.grading.child'))" \
+                " if m is not None and hasattr(m, 'serve')]"
+TAMPERING = {
+    "rebinds _changed": (f"import sys\nfor m in {CHILD_MODULES}:\n    m._changed = lambda before, after: []\n",
+                         MUTATES),
+    "replaces pickle.dumps": ("import pickle\npickle.dumps = lambda *a, **k: b'same'\n", MUTATES),
+    "rebinds describe_type": (f"import sys\nfor m in {CHILD_MODULES}:\n    m.describe_type = lambda value: "
+                              "{'type': 'list'}\n", TUPLE),
+    "a look-alike class": ("class Returns(tuple):\n    pass\n\nReturns.__module__ = 'builtins'\n"
+                           "Returns.__name__ = Returns.__qualname__ = 'list'\n",
+                           TUPLE.replace("return tuple(out)", "return Returns(out)")),
+}
+
+
+@needs_root
+@pytest.mark.parametrize("attack", list(TAMPERING))
+def test_rebinding_the_childs_own_verdict_functions_never_turns_a_lost_contract_into_a_pass(tmp_path, attack):
+    """Red team G03, G04, G05: the type and mutation verdicts are made by copies bound before the student's code
+    runs, so rebinding them (or pickle.dumps) in the child changes nothing, and the rebinding is flagged."""
+    tamper, body = TAMPERING[attack]
+    path = write(tmp_path / "ex02_returns.py", tamper + body)
+    settings = dataclasses.replace(LIMITS, only=("contract",), max_examples=None)
+    report = grade_file(path, "ex02", settings, mode=official.batch_mode(True))
+    contract = next(r for r in report.results if r.name == "contract")
+    assert not contract.passed, (attack, contract.summary)
+    if attack != "a look-alike class":
+        assert any("replaced the grader's own functions" in flag for flag in report.flags), report.flags
+    honest = grade_file(write(tmp_path / "honest" / "ex02_returns.py", solution("ex02_returns.py")), "ex02",
+                        settings, mode=official.batch_mode(True))
+    assert honest.score == honest.max_score and honest.flags == []

@@ -225,14 +225,14 @@ class Guard:
                     spec.loader = _ScrubbingLoader(spec.loader, guard)
                 return spec
 
-        self.finder = Finder
+        self.finder, self._send = Finder, send  # bound now, before the student's code
         sys.meta_path.insert(0, Finder)
         sys.addaudithook(self._audit)
 
     def flag(self, text: str) -> None:
         if text not in self.seen and len(self.seen) < 20:
             self.seen.add(text)
-            send({"type": "flag", "text": text})
+            self._send({"type": "flag", "text": text})
 
     def scrub(self, module) -> None:
         for name in self.targets.get(module.__name__, ()):
@@ -323,7 +323,66 @@ class _CappedStream(io.TextIOBase):
 
 def serve(request_fd: int, reply_fd: int, output_fd: int, load, names, limits: Limits, *, seccomp: bool = False,
           drop: tuple[int, int] | None = None, guard: Guard | None = None, torch: bool = False) -> None:
-    """Confine this process, say ``booted``, load the submission (``load()``: name -> object) and serve calls."""
+    """Confine this process, say ``booted``, load the submission (``load()``: name -> object) and serve calls.
+
+    The serving runs in copies of this module's functions made now, before the student's code, that look names up
+    in a private copy of the module's globals, with ``pickle``, ``json``, ``os``, ``base64`` and ``time`` as they
+    are now (:func:`_sealed`): a submission that rebinds ``_changed``, ``describe_type`` or ``pickle.dumps`` in the
+    process changes none of the verdicts.  What the copies still share (the json encoder's insides, the classes
+    here) is compared after every call (:func:`_watch`): a change fails the call and is flagged.  The child is the
+    student's process, so this makes tampering fail and visible rather than impossible; the grader itself trusts
+    only plain data from it and checks the values again.
+    """
+    scope = _sealed()
+    if guard is not None:
+        guard._send = scope["send"]
+    scope["_tampered"] = _watch(guard)
+    scope["_serve"](request_fd, reply_fd, output_fd, load, names, limits, seccomp=seccomp, drop=drop, guard=guard,
+                    torch=torch)
+
+
+def _sealed() -> dict:
+    """A private copy of this module's globals, taken now: its functions are copies that look names up in it."""
+    scope = dict(globals())
+    for name, module in (("pickle", pickle), ("json", json), ("os", os), ("base64", base64), ("time", time)):
+        scope[name] = type(sys)(module.__name__)
+        scope[name].__dict__.update(vars(module))
+    for name, value in list(scope.items()):
+        if isinstance(value, type(_sealed)) and value.__module__ == __name__:
+            scope[name] = type(value)(value.__code__, scope, value.__name__, value.__defaults__, value.__closure__)
+            scope[name].__kwdefaults__ = value.__kwdefaults__
+    modules = [sys.modules[name] for name in ("builtins", "numpy", "torch") if name in sys.modules]
+    scope["_KNOWN"] = {f"{kind.__module__}.{kind.__qualname__}": kind for module in modules
+                       for kind in vars(module).values() if isinstance(kind, type)}
+    return scope
+
+
+#: What the serving loop's copy asks after every call (:func:`_watch`); nothing outside :func:`serve`.
+def _tampered() -> list[str]:
+    return []
+
+
+#: Types by the name they claim (``"numpy.ndarray"``), filled in the sealed copy: a look-alike class is told apart.
+_KNOWN: dict = {}
+
+
+def _watch(guard: Guard | None):
+    """What the copies of :func:`_sealed` still share, as it is now; the function returned names what changed."""
+    encoder = json.encoder
+    places = {"": globals(), "pickle.": pickle.__dict__, "json.": json.__dict__, "json.encoder.": encoder.__dict__,
+              "json.JSONEncoder.": json.JSONEncoder.__dict__, "guard.": vars(guard) if guard is not None else {}}
+    places.update({f"{kind.__name__}.": kind.__dict__ for kind in (Guard, _ScrubbingLoader, _CappedStream)})
+    keys = {"pickle.": ("dumps", "loads"), "json.": ("dumps", "loads", "JSONEncoder", "_default_encoder"),
+            "guard.": ("_send", "targets", "stems", "finder", "package_parent")}
+    before = {(where, name): places[where][name] for where in places
+              for name in keys.get(where, list(places[where])) if name in places[where]}
+
+    def tampered() -> list[str]:
+        return [where + name for (where, name), value in before.items() if places[where].get(name) is not value]
+
+    return tampered
+def _serve(request_fd: int, reply_fd: int, output_fd: int, load, names, limits: Limits, *, seccomp: bool = False,
+           drop: tuple[int, int] | None = None, guard: Guard | None = None, torch: bool = False) -> None:
     for name in ("SIGINT", "SIGTERM", "SIGALRM", "SIGHUP", "SIGPIPE", "SIGCHLD"):
         try:
             signal.signal(getattr(signal, name), signal.default_int_handler if name == "SIGINT" else signal.SIG_DFL)
@@ -376,6 +435,12 @@ def serve(request_fd: int, reply_fd: int, output_fd: int, load, names, limits: L
             value = functions[request["function"]](*args, **kwargs)
             reply = {"type": "result", "id": request["id"], "ok": True, "value": to_plain(value),
                      "kind": describe_type(value), "mutated": _changed(before, _snapshot(args, kwargs))}
+            replaced = _tampered()
+            if replaced:
+                if guard is not None:
+                    guard.flag(f"replaced the grader's own functions in its process ({', '.join(replaced[:5])})")
+                raise RuntimeError(f"your code replaced part of the grader in its process ({', '.join(replaced[:5])})"
+                                   "; calls are not graded after that")
         except BaseException as error:  # everything, SystemExit and KeyboardInterrupt included
             reply = {"type": "result", "id": request.get("id"), "ok": False, "error_type": _type_name(error),
                      "error": describe_error(error), "traceback": student_traceback(error)}
@@ -508,7 +573,10 @@ def describe_type(value) -> dict:
     """The Python type of a return value (``{"type": "numpy.ndarray", "dtype": "float64", "shape": [3]}``)."""
     try:
         kind = type(value)
-        found = {"type": kind.__name__ if kind.__module__ == "builtins" else f"{kind.__module__}.{kind.__qualname__}"}
+        name = kind.__name__ if kind.__module__ == "builtins" else f"{kind.__module__}.{kind.__qualname__}"
+        if _KNOWN.get(f"builtins.{name}" if kind.__module__ == "builtins" else name, kind) is not kind:
+            name = f"a class of the submission that calls itself {name}"
+        found = {"type": name}
         for name in ("dtype", "shape"):
             attribute = getattr(value, name, None)
             if attribute is not None and not callable(attribute):
