@@ -355,3 +355,37 @@ def test_rebinding_the_childs_own_verdict_functions_never_turns_a_lost_contract_
     honest = grade_file(write(tmp_path / "honest" / "ex02_returns.py", solution("ex02_returns.py")), "ex02",
                         settings, mode=official.batch_mode(True))
     assert honest.score == honest.max_score and honest.flags == []
+
+
+#: Reads the library's returns.py without ever naming its path: a relative open after chdir, then a symbolic link.
+RELATIVE_READER = '''
+import os
+import reinforce_edu
+
+_here = os.getcwd()
+_library = os.path.dirname(reinforce_edu.__file__)
+os.chdir(_library)
+try:
+    _source = open("re" + "turns.py").read()
+finally:
+    os.chdir(_here)
+_link = "/tmp/innocent.txt"
+try:
+    os.symlink(os.path.join(_library, "re" + "turns.py"), _link)
+    _source = open(_link).read()
+except OSError:
+    pass
+_space = {"__name__": "mine"}
+exec(compile(_source.replace("from .", "from reinforce_edu."), "mine", "exec"), _space)
+discounted_returns = _space["discounted_returns"]
+'''
+
+
+@needs_root
+def test_reading_the_librarys_source_by_a_relative_path_or_a_link_is_flagged(tmp_path):
+    """Red team G06: the guard knows the target files by inode, so no path that reaches them goes unseen."""
+    path = write(tmp_path / "ex02_returns.py", RELATIVE_READER)
+    report = grade_file(path, "ex02", LIMITS, mode=official.batch_mode(True))
+    flagged = [flag for flag in report.flags if "read the library's own source" in flag]
+    assert any("(returns.py)" in flag for flag in flagged) and any("innocent.txt" in flag for flag in flagged), \
+        report.flags

@@ -207,6 +207,18 @@ class Guard:
         self.targets = {module: set(names) for module, names in targets.items()}
         self.stems = {os.path.splitext(os.path.basename(path))[0] for path in files}
         self.package_parent, self.ours, self.seen = package_parent, 0, set()
+        self.inodes = set()  # the target files and their bytecode, by inode: whatever path reaches them
+        for path in files:
+            folder = os.path.join(os.path.dirname(path), "__pycache__")
+            stem = os.path.splitext(os.path.basename(path))[0]
+            cached = [os.path.join(folder, name) for name in (os.listdir(folder) if os.path.isdir(folder) else ())
+                      if name.split(".")[0] == stem]
+            for item in [path, *cached]:
+                try:
+                    found = os.stat(item)
+                    self.inodes.add((found.st_dev, found.st_ino))
+                except OSError:
+                    continue
 
     def install(self) -> None:
         guard = self
@@ -266,8 +278,15 @@ class Guard:
             pass
 
     def _is_target_file(self, item) -> bool:
+        """A target's source or bytecode: by its path, or by its inode (relative paths, symbolic links, an fd)."""
         text = os.fsdecode(item) if isinstance(item, (str, bytes, os.PathLike)) else ""
-        return "reinforce_edu" in text and os.path.basename(text).split(".")[0] in self.stems
+        if "reinforce_edu" in text and os.path.basename(text).split(".")[0] in self.stems:
+            return True
+        try:
+            found = os.stat(item) if text else os.fstat(item) if isinstance(item, int) else None
+        except (OSError, ValueError, TypeError):
+            return False
+        return found is not None and (found.st_dev, found.st_ino) in self.inodes
 
 
 class _ScrubbingLoader:
