@@ -218,3 +218,40 @@ def test_one_folder_gets_one_grade_from_the_instructor_batch_and_from_the_bundle
     assert "keyed by the submission id (submission_4242)" in document["output"]
     notes = document["output"] + json.dumps(document["tests"])
     assert "not graded: ex07.py" in notes and "the notebook ex02_returns.ipynb" in notes
+
+
+@pytest.mark.parametrize("failure", ["no sandbox", "the sandbox failed"])
+def test_a_grader_error_leaves_gradescope_no_score_to_record(bundle, tmp_path, monkeypatch, capsys, failure):
+    """Red team F9: Gradescope records a results.json's score, so a grader error must write none (Gradescope then
+    says the autograder failed, and the instructor reruns it): never "score": 0 with every test failed."""
+    from reinforce_edu.grading import gradescope
+    from reinforce_edu.grading.batch import _no_result
+
+    root = tmp_path / "autograder"
+    with zipfile.ZipFile(bundle) as archive:
+        archive.extractall(root / "source")
+    write(root / "submission" / "ex02_returns.py", open(os.path.join(SOLUTIONS, "ex02_returns.py")).read())
+    write(root / "results" / "results.json", '{"score": 22.0}')  # not this run's: it must not stay either
+    if failure == "no sandbox":
+        def refuse(*args, **kwargs):
+            raise RuntimeError("bubblewrap does not work here (apt-get install -y bubblewrap)")
+        monkeypatch.setattr(gradescope, "batch_mode", refuse)
+    else:
+        monkeypatch.setattr(gradescope, "grade_student", lambda folder, found, chosen, *rest: _no_result(
+            chosen, "grader error: the sandbox could not start (bwrap: Can't mount proc)", error=True))
+    config = str(root / "source" / "reinforce_edu_autograder.json")
+    code = gradescope.main(["run", "--root", str(root), "--config", config])
+    assert code == 1 and not (root / "results" / "results.json").exists()
+    printed = capsys.readouterr().out
+    assert "grader error" in printed and ("bubblewrap" in printed or "mount proc" in printed), printed
+
+
+def test_a_grader_error_reads_as_no_grade_in_every_report():
+    """The same for the batch's and the single file's documents: no score, and the total says "no grade"."""
+    from reinforce_edu.grading.batch import _no_result
+
+    result = _no_result([pick(EXERCISES, "ex02")], "grader error: the sandbox could not start", error=True)
+    assert "score" not in result["instructor"] and "score" not in result["student"]
+    assert "no grade (grader error" in result["instructor"]["output"]
+    text = result["student"]["text"]
+    assert "no grade (grader error)" in text and "0/12" not in text and "FAIL" not in text, text

@@ -28,8 +28,13 @@ The zip holds what Gradescope's autograder expects at its top level:
 a temporary folder laid out like Gradescope's.  The student's process never
 sees the results folder, the submission folder or the source folder (empty
 folders are mounted over them), and ``results.json`` is written once, by the
-grader, after every check has run.  If the sandbox cannot run there,
-``results.json`` says "grader error" and ``run_autograder`` exits with 1.
+grader, after every check has run.  A grader error (the sandbox cannot run
+there, the submission cannot be read) is never a 0: ``run_autograder`` writes
+no ``results.json``, prints "grader error" and why, and exits with 1, so
+Gradescope records no score and shows that the autograder failed (the
+instructor reruns it).  The hidden inputs are keyed by the course secret and
+the submission's id (:func:`~reinforce_edu.grading.official.submission_secret`).
+In an official grade the student's printed output is only in a hidden test.
 """
 
 from __future__ import annotations
@@ -179,13 +184,12 @@ def run(root: str, config_path: str) -> dict:
                              secret=submission_secret(course, identity))
     submission = os.path.join(root, "submission")
     results = os.path.join(root, "results", "results.json")
+    if os.path.lexists(results):
+        os.unlink(results)  # only this run's results: a grader error leaves none
     try:
         mode = batch_mode(None, weak=bool(config.get("weak_sandbox")))
     except RuntimeError as error:
-        document = {"score": 0.0, "output": f"grader error: {error}; no grade was given (not your code's fault)",
-                    "visibility": "visible", "tests": []}
-        write_json(results, document)
-        return document
+        return {"grader_error": True, "output": f"grader error: {error}; no grade was given (not your code's fault)"}
     found = discover(submission, chosen) if os.path.isdir(submission) else Discovery()
     work = batch_folder()
     try:
@@ -197,6 +201,8 @@ def run(root: str, config_path: str) -> dict:
                           + f"\nhidden inputs: the course secret (fingerprint {fingerprint(course)}), "
                             f"keyed by the submission id ({identity})")
     document["execution_time"] = round(time.monotonic() - started, 3)
+    if None in result["scores"].values():  # a grader error: no results.json, so Gradescope records no score
+        return {"grader_error": True, "output": document["output"]}
     write_json(results, document)  # once, atomically, after every check
     return document
 
@@ -252,8 +258,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command == "run":
         document = run(args.root, args.config)
+        if document.get("grader_error"):  # Gradescope shows "the autograder failed to execute": no score recorded
+            print(document["output"])
+            return 1
         print(document["output"].splitlines()[0])
-        return 1 if document["output"].startswith(("grader error", "status: grader error")) else 0
+        return 0
     return args.func(args)
 
 

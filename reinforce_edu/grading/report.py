@@ -132,12 +132,13 @@ class Report:
         width = max([len(label) for label in labels] + [len("check")])
         lines.append(f"  {'check':<{width}}  {'points':>6}  result")
         for label, result in zip(labels, self.results):
-            mark = "pass" if result.passed else "FAIL"
+            mark = "pass" if result.passed else "grader error" if self.grader_error else "FAIL"
             lines.append(f"  {label:<{width}}  {f'{result.score}/{result.points}':>6}  {mark}")
-        lines.append(f"  {'total':<{width}}  {f'{self.score}/{self.max_score}':>6}  "
-                     + ("all checks pass" if self.passed else f"{sum(not r.passed for r in self.results)} failed"))
+        state = "all checks pass" if self.passed else f"{sum(not r.passed for r in self.results)} failed"
+        lines.append(f"  {'total':<{width}}  {f'{self.score}/{self.max_score}':>6}  {state}" if not self.grader_error
+                     else f"  {'total':<{width}}  {'-':>6}  no grade (grader error)")
         for label, result in zip(labels, self.results):
-            if result.passed:
+            if result.passed or self.grader_error:  # the grader error, said once above, is all there is to say
                 continue
             lines.append("")
             if result.hidden and not show_hidden:
@@ -212,7 +213,9 @@ def summary_table(reports: Sequence[Report]) -> str:
     lines = [f"{'exercise':<{width}}  {'points':>7}  result"]
     for report in reports:
         failed = [r for r in report.results if not r.passed]
-        if report.missing:
+        if report.grader_error:
+            state = "no grade (grader error)"
+        elif report.missing:
             state = "not submitted"
         elif failed and all(r.reason == "not_implemented" for r in failed):
             state = "not written yet"
@@ -225,6 +228,9 @@ def summary_table(reports: Sequence[Report]) -> str:
 
 
 def total_line(reports: Sequence[Report]) -> str:
+    errors = [r.exercise.id for r in reports if r.grader_error]
+    if errors:
+        return f"TOTAL: no grade (grader error in {', '.join(errors)}; not the code's fault)"
     score = sum(r.score for r in reports)
     maximum = sum(r.max_score for r in reports)
     passed = sum(r.passed for r in reports)
@@ -261,7 +267,7 @@ def gradescope_results(reports: Sequence[Report], show_hidden: bool = True, seco
         output += "\n\n" + (PRIVATE_OUTPUT if private else "Output of your code (for information):\n"
                             + "\n".join(printed))
     document = {
-        "score": float(sum(r.score for r in reports)),
+        "score": float(sum(r.score for r in reports)),  # dropped below on a grader error: never a 0 to record
         "output": clean_text(output),
         "visibility": "visible",
         "stdout_visibility": "hidden",
@@ -269,6 +275,8 @@ def gradescope_results(reports: Sequence[Report], show_hidden: bool = True, seco
     }
     if seconds is not None:
         document["execution_time"] = round(seconds, 3)
+    if any(r.grader_error for r in reports):
+        del document["score"]
     return document
 
 
