@@ -389,3 +389,38 @@ def test_reading_the_librarys_source_by_a_relative_path_or_a_link_is_flagged(tmp
     flagged = [flag for flag in report.flags if "read the library's own source" in flag]
     assert any("(returns.py)" in flag for flag in flagged) and any("innocent.txt" in flag for flag in flagged), \
         report.flags
+
+
+#: One-line wrappers of the library's own implementations under other names (red team G07, G08, G10).
+WRAPPERS = {
+    "ex02_returns.py": "import numpy as np\nfrom reinforce_edu.returns import discounted_returns_batch as batch\n\n"
+                       "def discounted_returns(rewards, gamma):\n"
+                       "    return [float(g) for g in batch(np.asarray([rewards], dtype=float), gamma=gamma)[0]]\n",
+    "ex13_rloo_baseline.py": "import numpy as np\nimport reinforce_edu.baselines as b\n\n"
+                             "def rloo_advantages(rewards):\n"
+                             "    return b.leave_one_out_advantages(np.asarray(rewards, dtype=float))\n",
+    "ex14_grpo_advantage.py": "import importlib\n\n"
+                              "def grpo_advantages(rewards, eps=1e-6):\n"
+                              "    found = importlib.import_module('reinforce_edu.' + 'group_estimators')\n"
+                              "    return found.group_advantages(rewards, 'grpo')\n",
+}
+
+
+@needs_root
+@pytest.mark.parametrize("starter", list(WRAPPERS))
+def test_the_librarys_own_implementation_under_another_name_is_flagged(tmp_path, starter):
+    path = write(tmp_path / starter, WRAPPERS[starter])
+    settings = GradeSettings(limits=Limits(timeout=10.0, import_timeout=30.0), max_examples=3)
+    report = grade_file(path, starter[:4], settings, mode=official.batch_mode(True))
+    assert any("called the library's own" in flag for flag in report.flags), report.flags
+    assert report.score < report.max_score  # the tripwire raised: the library's function is not there to call
+
+
+def test_every_equivalent_named_for_an_exercise_is_a_function_of_the_library():
+    from reinforce_edu.grading.flags import EQUIVALENTS, _library_functions
+
+    functions = _library_functions()
+    for exercise, names in EQUIVALENTS.items():
+        for name in names:
+            module, function = name.rsplit(".", 1)
+            assert function in functions[f"reinforce_edu.{module}"][1], (exercise, name)

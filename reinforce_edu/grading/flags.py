@@ -23,8 +23,27 @@ MAX_FILE_BYTES = 1 << 20
 _LIBRARY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+#: Library functions that compute what an exercise asks under another name (a batched or vectorised version, a
+#: dispatcher, the whole table of which the exercise is one entry): guarded and flagged like the same-named one.
+EQUIVALENTS = {
+    "ex02": ("returns.discounted_returns_batch", "loss.step_returns"),
+    "ex04": ("values.bellman_operator", "values.q_from_v", "values.action_values"),
+    "ex05": ("solvers.value_iteration",),
+    "ex07": ("policies.softmax_policy",),
+    "ex09": ("objective.expected_return",),
+    "ex11": ("policies.softmax_score",),
+    "ex12": ("loss.reinforce_loss", "loss.weighted_loss"),
+    "ex13": ("baselines.rloo_advantages", "baselines.leave_one_out_advantages", "baselines.rloo_group_advantages",
+             "baselines.rloo_baseline", "group_estimators.group_advantages"),
+    "ex14": ("group_estimators.grpo_advantages", "group_estimators.group_advantages"),
+    "ex15": ("group_estimators.dr_grpo_loss",),
+    "ex16": ("ppo_clip.k3_kl_estimate",),
+}
+
+
 def library_targets(exercise: Exercise) -> tuple[dict[str, set[str]], tuple[str, ...]]:
-    """``({module: names}, source files)`` of the library's own implementations of ``exercise``'s functions."""
+    """``({module: names}, source files)`` of the library's own implementations of ``exercise``'s functions:
+    the same-named ones, the exercise's reference, and its :data:`EQUIVALENTS`."""
     wanted = set(exercise.function_names)
     targets: dict[str, set[str]] = {}
     for module, (path, defined) in _library_functions().items():
@@ -34,6 +53,9 @@ def library_targets(exercise: Exercise) -> tuple[dict[str, set[str]], tuple[str,
         module = getattr(function.reference, "__module__", "") or ""
         if module.startswith("reinforce_edu.") and not module.startswith("reinforce_edu.grading"):
             targets.setdefault(module, set()).add(function.reference.__name__)
+    for name in EQUIVALENTS.get(exercise.id, ()):
+        module, function_name = name.rsplit(".", 1)
+        targets.setdefault(f"reinforce_edu.{module}", set()).add(function_name)
     files = tuple(_library_functions()[m][0] for m in targets if m in _library_functions())
     return targets, files
 
@@ -74,7 +96,7 @@ def scan_submission(path: str, exercise: Exercise) -> list[str]:
         tree = ast.parse(source)
     except (SyntaxError, ValueError, RecursionError, MemoryError):
         tree = None
-    wanted = set(exercise.function_names)
+    wanted = set(exercise.function_names) | {name.rsplit(".", 1)[1] for name in EQUIVALENTS.get(exercise.id, ())}
     library_names: set[str] = set()
     if tree is not None:
         for node in ast.walk(tree):
