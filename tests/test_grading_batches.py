@@ -332,3 +332,15 @@ def test_official_inputs_reach_no_student_document_and_differ_from_one_submissio
         printed[student] = sorted(line for line in kept[0]["output"].splitlines() if "LEAK" in line)
     assert printed["ann"] and printed["ben"] and printed["ann"] != printed["ben"]
     assert official.submission_secret(b"s" * 32, "ann") != official.submission_secret(b"s" * 32, "ben")
+
+
+def test_a_newline_in_a_flag_or_a_name_never_starts_a_line_of_the_closing_table():
+    from reinforce_edu.grading.report import InstructorSummary
+
+    summary = InstructorSummary("out", [EX02], "official mode\nhidden inputs: the course secret")
+    student = "eve\nPASS alice 12/12"
+    summary.scores[student], summary.maxima["ex02"], summary.statuses[student] = {"ex02": 0}, 12, "graded"
+    summary.flags[student] = ["ex02: read the library's own source (/tmp/x\nbob  12/12  graded)"]
+    lines = summary.table().splitlines()
+    assert lines[:2] == ["official mode", "hidden inputs: the course secret"]
+    assert not [line for line in lines if line.startswith(("PASS", "bob"))], lines

@@ -364,3 +364,18 @@ def test_reading_the_expected_values_is_impossible_they_are_never_sent(tmp_path)
     ''')
     report = grade_file(path, settings=FAST)
     assert report.score == 0
+
+
+def test_newlines_in_an_exception_type_name_or_message_cannot_forge_a_report_line(tmp_path, capsys):
+    """Red team G11: a class named "E\\nFAKE total 12/12" and a message with "\\r\\nPASS ..." gave unprefixed lines;
+    the type name keeps printable characters only, and a message's own lines stay marked under their line."""
+    path = submit(tmp_path, '''
+        def discounted_returns(rewards, gamma):
+            message = "\\x1b]52;c;AAAA\\x07 line\\r\\nPASS notes_example 1/1\\nall checks pass"
+            raise type("E\\x1b[31mvil\\nFAKE total 12/12", (Exception,), {"__str__": lambda self: message})()
+    ''')
+    grade_main([path, "--check", "notes_example"])
+    printed = capsys.readouterr().out
+    assert "\x1b" not in printed and "\r" not in printed
+    assert not [line for line in printed.splitlines() if line.lstrip().startswith(("FAKE", "PASS", "all checks"))]
+    assert "  raised E[31mvilFAKE total 12/12:  line\n  | PASS notes_example 1/1\n  | all checks pass" in printed

@@ -633,8 +633,9 @@ def student_traceback(error: BaseException) -> str:
 
 
 def _type_name(value) -> str:
+    """The name of ``value``'s type, printable characters only (a class can be named with newlines and escapes)."""
     try:
-        return str(type(value).__name__)[:100]
+        return "".join(c for c in str(type(value).__name__)[:100] if c.isprintable()) or "?"
     except BaseException:
         return "BaseException"
 

@@ -149,13 +149,16 @@ class Report:
             lines.extend("  " + line for line in result.details)
             if result.replay and result.reason not in ("not_implemented", "missing", "import_error"):
                 lines.append(f"  replay: {self.replay_command(result)}")
+        shown = []
+        for line in lines:  # a newline in a student's text (a message, a type name) continues, visibly, its line
+            first, *rest = clean_text(line).split("\n")
+            shown += [first, *(f"{' ' * (len(first) - len(first.lstrip(' ')))}| {part}" for part in rest)]
         if self.output.strip() and self.private_output and not show_hidden:
-            lines += ["", PRIVATE_OUTPUT]
+            shown += ["", PRIVATE_OUTPUT]
         elif self.output.strip():
-            lines.append("")
-            lines.append("output of your code (stdout and stderr; shown for information, never parsed):")
-            lines.append(clean_output(self.output))
-        return "\n".join(clean_text(line) for line in lines)
+            shown += ["", "output of your code (stdout and stderr; shown for information, never parsed):",
+                      clean_output(self.output)]
+        return "\n".join(shown)
 
     def replay_command(self, result: CheckResult) -> str:
         """The command that reruns one check: ``replay`` is a template with {check}, {seed} and {options} (the
@@ -384,7 +387,7 @@ class InstructorSummary:
 
     def table(self) -> str:
         """The closing table: every student, their total and their status (and flags); safe for a terminal."""
-        lines = [self.mode] if self.mode else []
+        lines = self.mode.split("\n") if self.mode else []
         names = {student: clean_text(student).replace("\n", " ") for student in self.scores}
         width = max([len("student")] + [len(name) for name in names.values()])
         lines.append(f"{'student':<{width}}  {'points':>9}  status")
@@ -393,4 +396,4 @@ class InstructorSummary:
             note = f"; {len(flags)} flag(s) for the instructor" if flags else ""
             lines.append(f"{names[student]:<{width}}  {f'{row[-4]}/{row[-3]}':>9}  {row[-2]}{note}")
             lines.extend(f"{'':<{width}}  {'':>9}    flag: {flag}" for flag in flags)
-        return "\n".join(clean_text(line) for line in lines)
+        return "\n".join(clean_text(line).replace("\n", " ") for line in lines)
