@@ -296,6 +296,22 @@ def test_a_folder_name_that_is_not_utf8_and_a_hidden_student_folder_are_graded_l
     assert "\\xff\\xfebad" in summary.table()
 
 
+@needs_root
+def test_a_starter_too_deep_or_a_folder_named_like_a_starter_is_said_never_silently_missing(tmp_path):
+    root, out = tmp_path / "class", tmp_path / "grades"
+    write(root / "deep" / "1" / "2" / "3" / "4" / "5" / "ex02_returns.py", solution("ex02_returns.py"))
+    write(root / "hidden" / ".work" / "ex02_returns.py", solution("ex02_returns.py"))
+    os.makedirs(root / "folder" / "ex02_returns.py")
+    grade_class(str(root), str(out), ["ex02"], QUICK, official=True)
+    rows = rows_of(out)
+    texts = {student: (out / "feedback" / f"{student}.txt").read_text() for student in rows}
+    assert "not searched: 1/2/3/4/5/" in texts["deep"] and "not searched: .work/" in texts["hidden"], texts
+    assert "not graded: ex02_returns.py is a folder, not a file" in texts["folder"], texts["folder"]
+    for student, text in texts.items():
+        assert rows[student]["ex02"] == "0" and "not graded (see the report)" in rows[student]["status"], rows
+        assert "  not graded: ex02_returns.py" in text and "  graded: ex02_returns.py" not in text, text
+
+
 #: Prints every input it is called with, then answers right: what a student's print shows of the official inputs.
 LEAKER = '''
 import numpy as np

@@ -217,7 +217,7 @@ def _result(reports: list[Report]) -> dict:
     refused = [r.exercise.id for r in reports if any(c.reason == "refused" for c in r.results)]
     if refused:
         status += f"; refused: {', '.join(refused)} (see the report)"
-    unused = sum(note.startswith(("not graded", "not followed")) for r in reports for note in r.notes)
+    unused = sum(note.startswith(("not graded", "not followed", "not searched")) for r in reports for note in r.notes)
     if unused:
         status += f"; {unused} file(s) not graded (see the report)"
     student = gradescope_results(reports, show_hidden=False)

@@ -9,8 +9,9 @@ ignored: files that look like an exercise but are named otherwise
 (``ex07.py``, ``ex02_returns_old.py``), notebooks (``.ipynb``: save them as the
 starter's ``.py``), symbolic links (never followed), files that are not
 regular files, and files over :data:`~reinforce_edu.grading.flags.MAX_FILE_BYTES`
-(refused with a message, not "not submitted").  Hidden folders (``.git``,
-``__MACOSX``, ``__pycache__``) are skipped.
+(refused with a message, not "not submitted").  Folders of tools
+(:data:`JUNK_FOLDERS`: ``.git``, ``__MACOSX``, ``__pycache__``, ...) are skipped; other
+hidden folders and folders more than :data:`MAX_DEPTH` deep are not searched, and said.
 
 :func:`private_copy` copies a student's ``.py`` files (no symbolic link, no
 FIFO, bounded in number and size), readable but not writable by the student
@@ -58,11 +59,11 @@ def exercise_for_file(path: str) -> Exercise:
                      "or pass --exercise")
 
 
-#: What a private copy of a student's folder may hold.
 #: Folders that are never a student's work (version control, editors, zip tools, caches): skipped without a note.
 JUNK_FOLDERS = frozenset({".git", ".svn", ".hg", ".idea", ".vscode", ".ipynb_checkpoints", ".DS_Store", ".Trash",
                           ".cache", ".venv", "__MACOSX", "__pycache__"})
 
+#: What a private copy of a student's folder may hold.
 MAX_COPIED_FILES, MAX_COPIED_BYTES, MAX_DEPTH = 200, 16 << 20, 4
 
 
@@ -80,11 +81,17 @@ def discover(folder: str, exercises: Sequence[Exercise]) -> Discovery:
     found, wanted = Discovery(), {e.filename: e for e in exercises}
     everyone = {e.filename: e for e in EXERCISES}
     candidates: dict[str, list[str]] = {}
+    unsearched: list[str] = []
     for current, subfolders, names in os.walk(folder):
         depth = os.path.relpath(current, folder).count(os.sep) + (current != folder)
         for name in sorted(subfolders):
+            rel = _rel(current, name, folder)
             if os.path.islink(os.path.join(current, name)):
-                found.notes.append(f"not followed: {_rel(current, name, folder)}/ is a symbolic link")
+                found.notes.append(f"not followed: {rel}/ is a symbolic link")
+            elif name not in JUNK_FOLDERS and (depth >= MAX_DEPTH or name.startswith((".", "__"))):
+                unsearched.append(rel + "/")
+            elif name in everyone:
+                found.notes.append(f"not graded: {rel} is a folder, not a file")
         subfolders[:] = sorted(d for d in subfolders if not d.startswith((".", "__")) and depth < MAX_DEPTH
                                and not os.path.islink(os.path.join(current, d)))
         for name in sorted(names):
@@ -110,6 +117,9 @@ def discover(folder: str, exercises: Sequence[Exercise]) -> Discovery:
                 if like in exercises:
                     found.notes.append(f"not graded: {rel} (only a file named exactly {like.filename} is graded "
                                        f"for {like.id})")
+    if unsearched:
+        found.notes.append(f"not searched: {', '.join(unsearched[:5])}{' ...' * (len(unsearched) > 5)} "
+                           f"({len(unsearched)} hidden folder(s) or folder(s) more than {MAX_DEPTH} deep)")
     for exercise_id, paths in candidates.items():
         paths.sort(key=lambda p: (p.count("/"), p))
         chosen = paths[0]

@@ -122,7 +122,8 @@ class Report:
         exercise = self.exercise
         chapters = " and ".join(str(c.number) for c in exercise.chapters)
         word = "chapters" if len(exercise.chapters) > 1 else "chapter"
-        lines = [f"{exercise.filename}: {exercise.title} ({word} {chapters})", f"  graded: {self.source}"]
+        lines = [f"{exercise.filename}: {exercise.title} ({word} {chapters})",
+                 f"  {'not graded' if self.missing else 'graded'}: {self.source}"]
         lines += [f"  {line}" for line in [self.mode, *self.notes] if line]
         if self.grader_error:
             lines.append(f"  GRADER ERROR: {self.grader_error} (not your code's fault; no grade was given)")
