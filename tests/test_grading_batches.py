@@ -360,3 +360,17 @@ def test_a_newline_in_a_flag_or_a_name_never_starts_a_line_of_the_closing_table(
     lines = summary.table().splitlines()
     assert lines[:2] == ["official mode", "hidden inputs: the course secret"]
     assert not [line for line in lines if line.startswith(("PASS", "bob"))], lines
+
+
+def test_python_dash_m_refuses_to_grade_with_the_working_folder_on_its_path(tmp_path):
+    """Red team F10: ``python -m`` puts the working folder first on sys.path, so a student's numpy.py or
+    reinforce_edu/ there would run as the grader; the module refuses and names the safe commands, which work."""
+    write(tmp_path / "ex02_returns.py", solution("ex02_returns.py"))
+    plain = subprocess.run([sys.executable, "-m", "reinforce_edu.grading", "ex02_returns.py", "--check", "edge_cases"],
+                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert plain.returncode != 0 and "python -I -m reinforce_edu.grading" in plain.stderr, plain
+    isolated = subprocess.run([sys.executable, "-I", "-m", "reinforce_edu.grading", "ex02_returns.py", "--check",
+                               "edge_cases"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert isolated.returncode == 0 and "edge_cases" in isolated.stdout, isolated
+    from reinforce_edu.grading.gradescope import RUN_AUTOGRADER
+    assert " -I -m reinforce_edu.grading.gradescope" in RUN_AUTOGRADER

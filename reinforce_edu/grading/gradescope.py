@@ -96,7 +96,7 @@ RUN_AUTOGRADER = r"""#!/usr/bin/env bash
 # Gradescope runs this for every submission, as root: official mode, then results/results.json.
 ROOT="${AUTOGRADER_ROOT:-/autograder}"
 mkdir -p "$ROOT/results"
-exec "${REINFORCE_EDU_PYTHON:-python3}" -m reinforce_edu.grading.gradescope run --root "$ROOT" \
+exec "${REINFORCE_EDU_PYTHON:-python3}" -I -m reinforce_edu.grading.gradescope run --root "$ROOT" \
     --config "$(cd "$(dirname "$0")" && pwd)/reinforce_edu_autograder.json"
 """
 
