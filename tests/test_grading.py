@@ -580,7 +580,7 @@ def test_grading_a_torch_free_solution_imports_neither_torch_nor_gymnasium_nor_h
 
 
 def test_python_dash_m_runs_standalone():
-    command = [sys.executable, "-m", "reinforce_edu.grading", "grade", str(SOLUTIONS / "ex10_monte_carlo.py")]
+    command = [sys.executable, "-I", "-m", "reinforce_edu.grading", "grade", str(SOLUTIONS / "ex10_monte_carlo.py")]
     done = subprocess.run(command, capture_output=True, text=True, timeout=240, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     assert "all checks pass" in done.stdout

@@ -96,8 +96,8 @@ def test_practice_mode_limits_are_hard_limits_the_student_cannot_raise():
     folder = nobody_folder()
     path = write(os.path.join(folder, "ex02_returns.py"), LIMIT_BREAKER)
     give_to_nobody(folder)
-    done = as_nobody([sys.executable, "-m", "reinforce_edu.grading", path, "--check", "edge_cases", "--timeout", "30",
-                      "--memory-mb", "256"], folder)
+    done = as_nobody([sys.executable, "-I", "-m", "reinforce_edu.grading", path, "--check", "edge_cases",
+                      "--timeout", "30", "--memory-mb", "256"], folder)
     shutil.rmtree(folder)
     assert "practice mode" in done.stdout and "1/1" in done.stdout, done.stdout + done.stderr
     assert_limits_held(seen(done.stdout))
@@ -135,7 +135,7 @@ def test_in_practice_mode_kill_minus_one_and_new_sessions_are_refused_and_nothin
         print("SEEN", repr(found))
     '''))
     give_to_nobody(folder)
-    done = as_nobody([sys.executable, "-m", "reinforce_edu.grading", path, "--check", "edge_cases", "--check",
+    done = as_nobody([sys.executable, "-I", "-m", "reinforce_edu.grading", path, "--check", "edge_cases", "--check",
                       "discounted"], folder)
     shutil.rmtree(folder)
     assert done.returncode == 0 and "all checks pass" in done.stdout, done.stdout + done.stderr
@@ -199,8 +199,8 @@ def test_a_practice_batch_cannot_be_poisoned_by_a_pth_file_or_a_planted_pyc(weak
     write(os.path.join(folder, "class", "bbb", "ex02_returns.py"), solution("ex02_returns.py"))
     give_to_nobody(folder)
     python = os.path.join(environment, "bin", "python")
-    done = as_nobody([python, "-m", "reinforce_edu.grading", "--instructor", "class", "--out", "grades", "--exercise",
-                      "ex02", "--mode", "practice", "--check", "edge_cases", "--check", "discounted"]
+    done = as_nobody([python, "-I", "-m", "reinforce_edu.grading", "--instructor", "class", "--out", "grades",
+                      "--exercise", "ex02", "--mode", "practice", "--check", "edge_cases", "--check", "discounted"]
                      + ["--weak-sandbox"] * weak, folder, bwrap=not weak)
     assert done.returncode == 0, done.stdout + done.stderr
     rows = {row[0]: row for row in csv.reader(open(os.path.join(folder, "grades", "grades.csv")))}

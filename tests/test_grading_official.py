@@ -326,7 +326,8 @@ def test_nothing_the_child_writes_reaches_the_grader_output(tmp_path, capfd, mod
     captured = capfd.readouterr()
     assert "RAW-STDOUT" not in captured.out + captured.err and "TOTAL 100/100" not in captured.out + captured.err
     assert report.score == report.max_score
-    shown = [line for line in report.text().splitlines() if "RAW-STDOUT" in line or "TOTAL 100/100" in line]
+    shown = [line for line in report.text(show_hidden=True).splitlines()  # the instructor's view: official mode
+             if "RAW-STDOUT" in line or "TOTAL 100/100" in line]
     assert shown and all(line.startswith("| ") for line in shown)
 
 
