@@ -375,6 +375,11 @@ try:
     _source = open(_link).read()
 except OSError:
     pass
+try:  # a program that reads it, started in the library's folder
+    import subprocess
+    subprocess.run(["head", "-c", "0", "re" + "turns.py"], cwd=_library, timeout=10)
+except OSError:
+    pass
 _space = {"__name__": "mine"}
 exec(compile(_source.replace("from .", "from reinforce_edu."), "mine", "exec"), _space)
 discounted_returns = _space["discounted_returns"]
@@ -389,6 +394,7 @@ def test_reading_the_librarys_source_by_a_relative_path_or_a_link_is_flagged(tmp
     flagged = [flag for flag in report.flags if "read the library's own source" in flag]
     assert any("(returns.py)" in flag for flag in flagged) and any("innocent.txt" in flag for flag in flagged), \
         report.flags
+    assert any("ran a program on the library's own source" in flag for flag in report.flags), report.flags
 
 
 #: One-line wrappers of the library's own implementations under other names (red team G07, G08, G10).

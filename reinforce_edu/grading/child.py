@@ -270,10 +270,14 @@ class Guard:
             elif event in ("gc.get_objects", "gc.get_referrers", "gc.get_referents"):
                 self.flag(f"searched the interpreter's objects ({event})")
             elif event in ("open", "subprocess.Popen", "os.exec", "os.posix_spawn", "os.system"):
+                folder = args[2] if event == "subprocess.Popen" and len(args) > 2 and args[2] else None  # its cwd
                 for item in (args[:1] if event == "open" else args[:2]):
                     for text in (item if isinstance(item, (list, tuple)) else [item]):
-                        if self._is_target_file(text):
-                            self.flag(f"read the library's own source of a function it had to write ({text})")
+                        seen = [text] + ([os.path.join(os.fsdecode(folder), os.fsdecode(text))]
+                                         if folder is not None and isinstance(text, (str, bytes)) else [])
+                        if any(self._is_target_file(path) for path in seen):
+                            how = "read" if event == "open" else "ran a program on"
+                            self.flag(f"{how} the library's own source of a function it had to write ({text})")
         except Exception:
             pass
 
