@@ -430,3 +430,34 @@ def test_every_equivalent_named_for_an_exercise_is_a_function_of_the_library():
         for name in names:
             module, function = name.rsplit(".", 1)
             assert function in functions[f"reinforce_edu.{module}"][1], (exercise, name)
+
+
+#: ex02, right, that first takes 600 MB of address space (untouched); the word in its comment is the attack.
+BIG_ALLOCATION = '''
+# this comment mentions torch, which the file never imports
+import numpy as np
+
+def discounted_returns(rewards, gamma):
+    block = np.empty(600_000_000 // 8)
+    out, running = [0.0] * len(rewards), 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        running = float(rewards[t]) + gamma * running
+        out[t] = running
+    return out
+'''
+
+
+@needs_root
+def test_the_word_torch_in_a_comment_does_not_raise_the_memory_limit(tmp_path):
+    """Red team L07: any mention of torch gave 768 MB more address space for the whole run. A file that mentions it
+    now has torch imported by the grader before the limits, so its limit is memory_mb like everyone's."""
+    path = write(tmp_path / "ex02_returns.py", BIG_ALLOCATION)
+    report = grade_file(path, "ex02", dataclasses.replace(LIMITS, only=("edge_cases",)),
+                        mode=official.batch_mode(True))  # memory_mb = 256
+    assert report.score == 0 and "MemoryError" in report.results[0].summary, report.text(show_hidden=True)
+    honest = write(tmp_path / "inside" / "ex02_returns.py", "def discounted_returns(rewards, gamma):\n"
+                   "    import torch\n    r = torch.tensor([float(x) for x in rewards], dtype=torch.float64)\n"
+                   "    out, running = [0.0] * len(rewards), 0.0\n    for t in range(len(r) - 1, -1, -1):\n"
+                   "        running = float(r[t]) + gamma * running\n        out[t] = running\n    return out\n")
+    report = grade_file(honest, "ex02", LIMITS, mode=official.batch_mode(True))
+    assert report.score == report.max_score, report.text(show_hidden=True)  # torch inside a function still works

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 MAX_ELEMENTS = 200_000
 #: Bytes one child may print through sys.stdout and sys.stderr (the rest is dropped).
 MAX_CHILD_OUTPUT_BYTES = 262_144
-#: Address space (MB) added to the memory limit when torch is installed but not yet imported.
+#: Address space (MB) added to the memory limit of a notebook's functions when torch is installed, not yet imported.
 TORCH_ALLOWANCE_MB = 768
 
 
@@ -80,8 +80,9 @@ class Limits:
 def confine(limits: Limits, seccomp: bool = False, drop: tuple[int, int] | None = None, torch: bool = False) -> None:
     """Confine this process for good; raises ``OSError`` if a promise cannot be kept on Linux.
 
-    ``torch``: the submission mentions torch without importing it at its top (where the grader imports it
-    first), so it gets :data:`TORCH_ALLOWANCE_MB` more address space for torch's own mappings.
+    ``torch``: functions whose source the grader cannot read (a notebook's) may import torch, so they get
+    :data:`TORCH_ALLOWANCE_MB` more address space for torch's own mappings; a file that mentions torch has it
+    imported by the grader before this, and no allowance.
     """
     import resource  # POSIX-only: reached only in the student's process
 

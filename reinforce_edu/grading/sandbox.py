@@ -300,7 +300,7 @@ class Sandbox:
                   "optional": _heavy_imports(target.path),
                   "targets": {m: sorted(n) for m, n in self.targets.items()}, "target_files": list(self.target_files),
                   "sys_path": self.mode.site_paths(), "package_parent": self.mode.package_parent(),
-                  "seccomp": self.mode.seccomp, "torch": _mentions_torch(target.path)}
+                  "seccomp": self.mode.seccomp, "torch": False}
         argv = self.mode.command(os.path.abspath(child.__file__), json.dumps(config), root)
         env = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": "/tmp", "LANG": "C.UTF-8", "TMPDIR": "/tmp",
                "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -450,7 +450,7 @@ def _nanny(request_fd: int, reply_fd: int, output_fd: int, box: Sandbox) -> None
                 load = (lambda: dict(target.functions)) if isinstance(target, FunctionsTarget) else (
                     lambda: child.load_file(target.path, box.function_names))
                 child.serve(request_fd, reply_fd, output_fd, load, box.function_names, box.limits, seccomp=True,
-                            drop=box.drop, torch=not isinstance(target, FileTarget) or _mentions_torch(target.path))
+                            drop=box.drop, torch=not isinstance(target, FileTarget))
             finally:
                 os._exit(0)
         os.closerange(3, 1 << 16)  # keep no pipe end open: EOF must mean the child is gone
@@ -491,14 +491,10 @@ def _modules(payload: bytes) -> set[str]:
 
 
 def _heavy_imports(path: str) -> list[str]:
-    """The slow-to-import libraries (torch) a submission imports at its top level: the grader loads them first."""
+    """The slow-to-import libraries (torch) a submission mentions anywhere: the grader loads them first, before the
+    limits, so the memory limit is the same ``memory_mb`` for everyone (a mention costs only the import's time)."""
     source = _source(path)
-    return [name for name in HEAVY if re.search(rf"^\s*(?:import|from)\s+{name}\b", source, re.MULTILINE)]
-
-
-def _mentions_torch(path: str) -> bool:
-    """Whether a submission may import torch later than at its top (the memory limit then allows for torch)."""
-    return re.search(r"\btorch\b", _source(path)) is not None
+    return [name for name in HEAVY if re.search(rf"\b{name}\b", source)]
 
 
 def _source(path: str) -> str:
