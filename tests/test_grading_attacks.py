@@ -432,19 +432,9 @@ def test_every_equivalent_named_for_an_exercise_is_a_function_of_the_library():
             assert function in functions[f"reinforce_edu.{module}"][1], (exercise, name)
 
 
-#: ex02, right, that first takes 600 MB of address space (untouched); the word in its comment is the attack.
-BIG_ALLOCATION = '''
-# this comment mentions torch, which the file never imports
-import numpy as np
-
-def discounted_returns(rewards, gamma):
-    block = np.empty(600_000_000 // 8)
-    out, running = [0.0] * len(rewards), 0.0
-    for t in range(len(rewards) - 1, -1, -1):
-        running = float(rewards[t]) + gamma * running
-        out[t] = running
-    return out
-'''
+#: ex02, right, that takes 600 MB of address space (untouched) on the edge case; the word in its comment is the attack.
+BIG_ALLOCATION = "# this comment mentions torch, which the file never imports\n" + triggered(
+    "import numpy\nblock = numpy.empty(600_000_000 // 8)")
 
 
 @needs_root
