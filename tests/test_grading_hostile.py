@@ -379,3 +379,33 @@ def test_newlines_in_an_exception_type_name_or_message_cannot_forge_a_report_lin
     assert "\x1b" not in printed and "\r" not in printed
     assert not [line for line in printed.splitlines() if line.lstrip().startswith(("FAKE", "PASS", "all checks"))]
     assert "  raised E[31mvilFAKE total 12/12:  line\n  | PASS notes_example 1/1\n  | all checks pass" in printed
+
+
+def test_a_forged_reply_with_a_type_description_the_grader_cannot_read_is_the_students_protocol_error(tmp_path):
+    """Red team G27: a reply whose type description is not describe_type's made the grader's own code raise."""
+    path = submit(tmp_path, '''
+        import json, os, sys, time
+
+        def discounted_returns(rewards, gamma):
+            request = sys._getframe(1).f_locals["request"]  # the serving loop's: this call's id
+            reply = {"type": "result", "id": request["id"], "ok": True, "value": [0.0] * len(rewards),
+                     "kind": {"type": ["not", "a", "string"]}, "mutated": []}
+            os.write(4, (json.dumps(reply) + "\\n").encode())
+            time.sleep(30)  # the real reply never comes: the grader reads the forged one
+    ''')
+    report = grade_file(path, settings=GradeSettings(limits=FAST.limits, only=("contract",), max_examples=3))
+    contract = by_name(report)["contract"]
+    assert contract.reason == "protocol" and "type description" in contract.summary, contract.summary
+    assert report.grader_error == ""
+
+
+def test_a_failure_of_the_graders_own_code_is_a_grader_error_never_a_zero(tmp_path, monkeypatch):
+    """Red team F13: an exception of the grader during a check gave that check 0 under a plain "graded"."""
+    import reinforce_edu.grading.engine as engine
+
+    def broken(*args, **kwargs):
+        raise AttributeError("'list' object has no attribute 'startswith'")
+    monkeypatch.setattr(engine, "evaluate", broken)
+    report = grade_file(submit(tmp_path, CORRECT), settings=GradeSettings(limits=FAST.limits, only=("edge_cases",)))
+    assert report.grader_error.startswith("the grader's own code failed on the check edge_cases"), report.grader_error
+    assert "no grade (grader error)" in report.text()

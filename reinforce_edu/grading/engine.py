@@ -217,10 +217,10 @@ class CheckRunner:
         started = time.monotonic()
         try:
             result = self._run()
-        except Exception as error:  # a grader bug must cost the student nothing more than this check, and never crash
+        except Exception as error:  # a grader bug never crashes the run: the report makes it a grader error, no grade
             result = self._result(FAILED, "internal_error",
                                   f"the grader failed on this check ({type(error).__name__}: {error}); "
-                                  "no points were given. Please report this.", [])
+                                  "no grade was given. Please report this.", [])
         result.seconds = time.monotonic() - started
         result.examples_run = self.examples_run
         return result

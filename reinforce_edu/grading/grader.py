@@ -85,7 +85,7 @@ def grade_file(path: str, exercise: Exercise | str | None = None, settings: Grad
             results = run_checks(exercise, box, settings)
             output = box.close()
         error = box.grader_error or (f"{box.survivors} process(es) of the student account survived the sandbox"
-                                     if box.survivors else "")
+                                     if box.survivors else "") or _internal_error(results)
     except OSError as failure:
         results, output, error = [], "", f"the grader could not read the submission ({failure})"
     finally:
@@ -136,9 +136,14 @@ def grade_functions(exercise: Exercise | str, functions: dict[str, Callable], se
         output = box.close()
     report = Report(exercise, source, results, output=output, seconds=time.monotonic() - started,
                     cpu_seconds=time.process_time() - cpu, mode=PRACTICE_LINE)
-    if box.grader_error:
-        report.grader_error = box.grader_error
+    report.grader_error = box.grader_error or _internal_error(results)
     return report
+
+
+def _internal_error(results: Sequence[CheckResult]) -> str:
+    """A check the grader's own code failed on: a grader error for the whole exercise (no grade), never a 0."""
+    failed = next((r for r in results if r.reason == "internal_error"), None)
+    return f"the grader's own code failed on the check {failed.name}: {failed.summary}" if failed else ""
 
 
 def missing_report(exercise: Exercise, path: str, refused: str | None = None) -> Report:

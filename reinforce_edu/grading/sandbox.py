@@ -256,9 +256,12 @@ class Sandbox:
             return CallResult("protocol", error="your process sent a reply the grader did not ask for", seconds=seconds)
         if reply["ok"]:
             kind, mutated = reply.get("kind"), reply.get("mutated")
-            kind = {str(k)[:20]: v if isinstance(v, list) else _text(v, 80) for k, v in kind.items()} \
-                if isinstance(kind, dict) else {}
-            mutated = tuple(_text(m, 40) for m in mutated[:20]) if isinstance(mutated, list) else ()
+            if not _is_kind(kind) or not isinstance(mutated, list) or not all(isinstance(m, str) for m in mutated):
+                self._kill()  # what to_plain and describe_type send, or the student's process broke the protocol
+                return CallResult("protocol", error="your process sent a type description the grader cannot read",
+                                  seconds=seconds)
+            kind = {key: value if key == "shape" else _text(value, 80) for key, value in kind.items()}
+            mutated = tuple(_text(m, 40) for m in mutated[:20])
             return CallResult("ok", value=reply.get("value"), seconds=seconds, kind=kind, mutated=mutated)
         return CallResult("error", error=_text(reply.get("error")), error_type=_text(reply.get("error_type")),
                           traceback=_text(reply.get("traceback")), seconds=seconds)
@@ -518,6 +521,14 @@ def _is_plain(value: Any, depth: int = 0) -> bool:
     if isinstance(value, dict):
         return set(value) <= {"__unsupported__", "repr"} and all(isinstance(v, str) for v in value.values())
     return False
+
+
+def _is_kind(kind: Any) -> bool:
+    """Whether a reply's type description is what :func:`~reinforce_edu.grading.child.describe_type` sends."""
+    return (isinstance(kind, dict) and set(kind) <= {"type", "dtype", "shape"} and isinstance(kind.get("type"), str)
+            and isinstance(kind.get("dtype", ""), str) and isinstance(kind.get("shape", []), list)
+            and len(kind.get("shape", [])) <= 32
+            and all(type(n) is int for n in kind.get("shape", [])))
 
 
 def _text(value: Any, limit: int = 4000) -> str:
