@@ -374,3 +374,17 @@ def test_python_dash_m_refuses_to_grade_with_the_working_folder_on_its_path(tmp_
     assert isolated.returncode == 0 and "edge_cases" in isolated.stdout, isolated
     from reinforce_edu.grading.gradescope import RUN_AUTOGRADER
     assert " -I -m reinforce_edu.grading.gradescope" in RUN_AUTOGRADER
+
+
+@needs_root
+def test_helpers_past_the_bounds_of_a_copy_are_said_and_those_the_starter_imports_are_copied_first(tmp_path):
+    """Red team B11b: 250 helpers, the starter importing the 99th (sorted past the 200-file bound)."""
+    root, out = tmp_path / "class", tmp_path / "grades"
+    for i in range(1, 251):
+        write(root / "many" / f"aaa_helper_{i}.py", f"X = {i}\n")
+    write(root / "many" / "ex02_returns.py", "from aaa_helper_99 import X as _X\n" + solution("ex02_returns.py"))
+    grade_class(str(root), str(out), ["ex02"], QUICK, official=True)
+    row = rows_of(out)["many"]
+    assert row["ex02"] == "4" and "1 file(s) not graded" in row["status"], row  # the imported helper was copied
+    text = (out / "feedback" / "many.txt").read_text()
+    assert "not copied: 51 helper file(s)" in text, text

@@ -141,7 +141,7 @@ def grade_student(folder: str, found: Discovery, exercises: Sequence[Exercise], 
     private = os.path.join(work, "private")
     copy = os.path.join(work, f"student{number}")
     try:
-        private_copy(folder, copy, found.files.values())
+        private_copy(folder, copy, found.files.values(), found.notes)
     except OSError as error:
         shutil.rmtree(copy, ignore_errors=True)
         return _no_result(exercises, f"grader error: the grader could not read the submission ({error})", error=True)
@@ -217,7 +217,8 @@ def _result(reports: list[Report]) -> dict:
     refused = [r.exercise.id for r in reports if any(c.reason == "refused" for c in r.results)]
     if refused:
         status += f"; refused: {', '.join(refused)} (see the report)"
-    unused = sum(note.startswith(("not graded", "not followed", "not searched")) for r in reports for note in r.notes)
+    unused = sum(note.startswith(("not graded", "not followed", "not searched", "not copied")) for r in reports
+                 for note in r.notes)
     if unused:
         status += f"; {unused} file(s) not graded (see the report)"
     student = gradescope_results(reports, show_hidden=False)

@@ -134,11 +134,12 @@ def discover(folder: str, exercises: Sequence[Exercise]) -> Discovery:
     return found
 
 
-def private_copy(folder: str, copy: str, required: Iterable[str] = ()) -> str:
+def private_copy(folder: str, copy: str, required: Iterable[str] = (), notes: list[str] | None = None) -> str:
     """Copy the ``.py`` files of ``folder`` (no symbolic link, bounded) to ``copy``, readable, not writable, by others.
 
     ``required`` (paths under ``folder``) are copied first, and an ``OSError`` is raised when one cannot be read
-    (the caller's grader error); other files are helpers, copied while the bounds allow.
+    (the caller's grader error); other files are helpers, copied while the bounds allow, those the required files
+    import first.  Helpers left out are said in one line appended to ``notes``.
     """
     os.mkdir(copy, 0o755)
     required = [os.path.relpath(p, folder) for p in required]
@@ -147,7 +148,16 @@ def private_copy(folder: str, copy: str, required: Iterable[str] = ()) -> str:
         depth = os.path.relpath(current, folder).count(os.sep) + (current != folder)
         subfolders[:] = sorted(d for d in subfolders if not d.startswith((".", "__")) and depth < MAX_DEPTH)
         helpers += [_rel(current, n, folder) for n in sorted(names) if n.endswith(".py")]
-    copied, size = 0, 0
+    imported = set()
+    for rel in required:
+        try:
+            with open(os.path.join(folder, rel), "rb") as stream:
+                text = stream.read(MAX_FILE_BYTES).decode("utf-8", errors="replace")
+            imported |= {part for name in _IMPORTS.findall(text) for part in name.split(".")}
+        except OSError:
+            continue
+    helpers.sort(key=lambda rel: not set(rel[:-3].replace("/", ".").split(".")) & imported)  # stable: then by name
+    copied, size, skipped = 0, 0, []
     for rel in required + [h for h in helpers if h not in required]:
         source, target = os.path.join(folder, rel), os.path.join(copy, rel)
         try:
@@ -168,7 +178,16 @@ def private_copy(folder: str, copy: str, required: Iterable[str] = ()) -> str:
         except OSError:
             if rel in required:
                 raise
+            skipped.append(rel)
+    if skipped and notes is not None:
+        shown = ", ".join(skipped[:3]) + ", ..." * (len(skipped) > 3)
+        notes.append(f"not copied: {len(skipped)} helper file(s) ({shown}), unreadable or past a copy's bounds "
+                     f"({MAX_COPIED_FILES} files, {MAX_COPIED_BYTES >> 20} MiB, {MAX_FILE_BYTES:,} bytes a file): "
+                     "importing them fails")
     return copy
+
+
+_IMPORTS = re.compile(r"^\s*(?:from|import)\s+([\w.]+)", re.MULTILINE)
 
 
 def batch_folder() -> str:

@@ -77,7 +77,7 @@ def grade_file(path: str, exercise: Exercise | str | None = None, settings: Grad
     try:
         if root is None and mode is not None:
             work = batch_folder()
-            root = private_copy(os.path.dirname(os.path.abspath(path)), os.path.join(work, "submission"), [path])
+            root = private_copy(os.path.dirname(os.path.abspath(path)), os.path.join(work, "submission"), [path], notes)
             path = os.path.join(root, os.path.basename(path))
         targets, files = library_targets(exercise) if mode is not None else ({}, ())
         with Sandbox(FileTarget(path, root), exercise.function_names, settings.limits, mode=mode, targets=targets,
