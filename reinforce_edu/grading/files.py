@@ -148,36 +148,37 @@ def private_copy(folder: str, copy: str, required: Iterable[str] = (), notes: li
         depth = os.path.relpath(current, folder).count(os.sep) + (current != folder)
         subfolders[:] = sorted(d for d in subfolders if not d.startswith((".", "__")) and depth < MAX_DEPTH)
         helpers += [_rel(current, n, folder) for n in sorted(names) if n.endswith(".py")]
-    imported = set()
-    for rel in required:
-        try:
-            with open(os.path.join(folder, rel), "rb") as stream:
-                text = stream.read(MAX_FILE_BYTES).decode("utf-8", errors="replace")
-            imported |= {part for name in _IMPORTS.findall(text) for part in name.split(".")}
-        except OSError:
-            continue
-    helpers.sort(key=lambda rel: not set(rel[:-3].replace("/", ".").split(".")) & imported)  # stable: then by name
-    copied, size, skipped = 0, 0, []
-    for rel in required + [h for h in helpers if h not in required]:
+    copied, size = 0, 0
+
+    def copy_one(rel: str) -> bytes:
+        nonlocal copied, size
         source, target = os.path.join(folder, rel), os.path.join(copy, rel)
+        descriptor = os.open(source, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+        with os.fdopen(descriptor, "rb") as stream:
+            if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):
+                raise OSError(f"{rel} is not a regular file")
+            data = stream.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES or copied >= MAX_COPIED_FILES or size + len(data) > MAX_COPIED_BYTES:
+            raise OSError(f"{rel} is over the size limit")
+        for parent in reversed([os.path.dirname(target)] + _ancestors(os.path.dirname(target), copy)):
+            if not os.path.isdir(parent):
+                os.mkdir(parent, 0o755)
+        with open(target, "xb") as stream:
+            stream.write(data)
+        os.chmod(target, 0o644)
+        copied, size = copied + 1, size + len(data)
+        return data
+
+    imported = set()
+    for rel in required:  # an OSError here is the caller's grader error
+        text = copy_one(rel).decode("utf-8", errors="replace")
+        imported |= {part for name in _IMPORTS.findall(text) for part in name.split(".")}
+    skipped = []
+    for rel in sorted((h for h in helpers if h not in required),  # those the graded files import first
+                      key=lambda rel: not set(rel[:-3].replace("/", ".").split(".")) & imported):
         try:
-            descriptor = os.open(source, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
-            with os.fdopen(descriptor, "rb") as stream:
-                if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):
-                    raise OSError(f"{rel} is not a regular file")
-                data = stream.read(MAX_FILE_BYTES + 1)
-            if len(data) > MAX_FILE_BYTES or copied >= MAX_COPIED_FILES or size + len(data) > MAX_COPIED_BYTES:
-                raise OSError(f"{rel} is over the size limit")
-            for parent in reversed([os.path.dirname(target)] + _ancestors(os.path.dirname(target), copy)):
-                if not os.path.isdir(parent):
-                    os.mkdir(parent, 0o755)
-            with open(target, "xb") as stream:
-                stream.write(data)
-            os.chmod(target, 0o644)
-            copied, size = copied + 1, size + len(data)
+            copy_one(rel)
         except OSError:
-            if rel in required:
-                raise
             skipped.append(rel)
     if skipped and notes is not None:
         shown = ", ".join(skipped[:3]) + ", ..." * (len(skipped) > 3)
