@@ -96,6 +96,7 @@ def test_a_batch_reports_refusals_subfolders_notebooks_and_a_symlinked_student_f
     assert "the notebook ex02_returns.ipynb" in open(out / "feedback" / "frank.txt").read()
     assert summary.statuses["erin"] == "graded" and rows["erin"]["flags"] == ""
     assert "the library's own implementation" in rows["copycat"]["flags"]  # a flagged copy, visible in the CSV
+    assert rows["copycat"]["flags"].count("the library's own implementation") == 1  # once, not bare and prefixed
 
 
 @needs_root

@@ -32,7 +32,7 @@ from .files import JUNK_FOLDERS, Discovery, batch_folder, discover, private_copy
 from .flags import scan_submission
 from .grader import grade_file, missing_report
 from .official import Sandboxing, batch_mode, fingerprint, lock_down_grader, submission_secret
-from .report import InstructorSummary, Report, gradescope_results, write_json
+from .report import InstructorSummary, Report, clean_text, gradescope_results, write_json
 from .spec import Exercise, pick
 
 
@@ -93,7 +93,7 @@ def grade_class(root: str, out: str, exercises: Iterable[Exercise | str] | None 
     try:
         for number, (student, folder) in enumerate(folders):
             if progress is not None:
-                progress(f"{student} ({number + 1} of {len(folders)})")
+                progress(f"{clean_text(student).replace(chr(10), ' ')} ({number + 1} of {len(folders)})")
             if os.path.islink(folder):
                 found, result = None, _no_result(chosen, "not graded: the folder is a symbolic link (not followed)")
             else:
@@ -101,7 +101,8 @@ def grade_class(root: str, out: str, exercises: Iterable[Exercise | str] | None 
                 own = settings if settings.secret is None else dataclasses.replace(
                     settings, secret=submission_secret(settings.secret, student))  # inputs of this submission only
                 result = grade_student(folder, found, chosen, own, mode, work, number, timeout)
-            flags = [f for e in chosen if found and e.id in found.files for f in scan_submission(found.files[e.id], e)]
+            flags = [f"{e.id}: {f}" for e in chosen if found and e.id in found.files  # as the report's own say them
+                     for f in scan_submission(found.files[e.id], e)]
             summary.flags[student] = list(dict.fromkeys(flags + result["flags"]))
             summary.scores[student], summary.statuses[student] = result["scores"], result["status"]
             summary.maxima.update(result["maxima"])
