@@ -190,7 +190,7 @@ def test_a_sandbox_that_fails_or_a_file_it_cannot_read_is_a_grader_error_with_no
     assert "did not start" in summary.statuses["alice"]
     import reinforce_edu.grading.batch as batch  # where grade_student finds private_copy
 
-    def unreadable(folder, copy, required=()):
+    def unreadable(folder, copy, required=(), notes=None):
         raise PermissionError(13, "Permission denied", required and next(iter(required)))
     monkeypatch.setattr(batch, "private_copy", unreadable)
     grade_class(str(root), str(out), ["ex02"], QUICK, official=True)
