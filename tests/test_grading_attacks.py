@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import os
 import shutil
 import subprocess
@@ -95,8 +96,8 @@ def test_practice_mode_limits_are_hard_limits_the_student_cannot_raise():
     folder = nobody_folder()
     path = write(os.path.join(folder, "ex02_returns.py"), LIMIT_BREAKER)
     give_to_nobody(folder)
-    done = as_nobody([sys.executable, "-m", "reinforce_edu.grading", path, "--check", "edge_cases", "--timeout", "30",
-                      "--memory-mb", "256"], folder)
+    done = as_nobody([sys.executable, "-I", "-m", "reinforce_edu.grading", path, "--check", "edge_cases",
+                      "--timeout", "30", "--memory-mb", "256"], folder)
     shutil.rmtree(folder)
     assert "practice mode" in done.stdout and "1/1" in done.stdout, done.stdout + done.stderr
     assert_limits_held(seen(done.stdout))
@@ -134,7 +135,7 @@ def test_in_practice_mode_kill_minus_one_and_new_sessions_are_refused_and_nothin
         print("SEEN", repr(found))
     '''))
     give_to_nobody(folder)
-    done = as_nobody([sys.executable, "-m", "reinforce_edu.grading", path, "--check", "edge_cases", "--check",
+    done = as_nobody([sys.executable, "-I", "-m", "reinforce_edu.grading", path, "--check", "edge_cases", "--check",
                       "discounted"], folder)
     shutil.rmtree(folder)
     assert done.returncode == 0 and "all checks pass" in done.stdout, done.stdout + done.stderr
@@ -198,8 +199,8 @@ def test_a_practice_batch_cannot_be_poisoned_by_a_pth_file_or_a_planted_pyc(weak
     write(os.path.join(folder, "class", "bbb", "ex02_returns.py"), solution("ex02_returns.py"))
     give_to_nobody(folder)
     python = os.path.join(environment, "bin", "python")
-    done = as_nobody([python, "-m", "reinforce_edu.grading", "--instructor", "class", "--out", "grades", "--exercise",
-                      "ex02", "--mode", "practice", "--check", "edge_cases", "--check", "discounted"]
+    done = as_nobody([python, "-I", "-m", "reinforce_edu.grading", "--instructor", "class", "--out", "grades",
+                      "--exercise", "ex02", "--mode", "practice", "--check", "edge_cases", "--check", "discounted"]
                      + ["--weak-sandbox"] * weak, folder, bwrap=not weak)
     assert done.returncode == 0, done.stdout + done.stderr
     rows = {row[0]: row for row in csv.reader(open(os.path.join(folder, "grades", "grades.csv")))}
@@ -295,8 +296,8 @@ def test_the_librarys_own_implementation_is_not_held_and_every_way_to_it_is_flag
     write(root / "honest" / starter, solution(starter))
     settings = GradeSettings(limits=Limits(timeout=10.0, import_timeout=30.0), max_examples=5, show_hidden=True)
     summary = grade_class(str(root), str(out), [exercise], settings, official=True)
-    hunter = open(out / "hunter.json").read()
-    at_import = seen(hunter.replace("\\n", "\n"))
+    hunter = json.loads((out / "hunter.json").read_text())  # its printed output: in a test for the instructor
+    at_import = seen("\n".join([hunter["output"]] + [test["output"] for test in hunter["tests"]]))
     assert at_import["originals"] == []  # the library's own function is not in the process when the student's code runs
     assert (at_import["modules"] == 0) == (exercise == "ex02")  # ex03's arguments need the library: imported, scrubbed
     flags = summary.flags["hunter"]
@@ -306,3 +307,147 @@ def test_the_librarys_own_implementation_is_not_held_and_every_way_to_it_is_flag
     assert summary.flags["honest"] == []
     rows = {row[0]: row for row in csv.reader(open(out / "grades.csv"))}
     assert "called the library's own" in rows["hunter"][-1] and rows["honest"][-1] == ""  # the CSV's flags column
+
+
+# ------------------------------------------------------------------ the child's own verdicts (red team F2)
+#: ex02 right in value, wrong in contract: it writes the returns into the caller's numpy array.
+MUTATES = '''
+import numpy as np
+
+def discounted_returns(rewards, gamma):
+    out, running = [0.0] * len(rewards), 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        running = float(rewards[t]) + gamma * running
+        out[t] = running
+    if isinstance(rewards, np.ndarray) and rewards.dtype.kind == "f":
+        rewards[:] = out
+    return out
+'''
+#: ex02 right in value, wrong in contract: it returns a tuple (the task asks for a list or an array).
+TUPLE = MUTATES.replace("    return out\n", "    return tuple(out)\n").replace("rewards[:] = out", "pass")
+CHILD_MODULES = "[m for m in (sys.modules.get('__main__'), sys.modules.get('reinforce_edu.grading.child'))" \
+                " if m is not None and hasattr(m, 'serve')]"
+TAMPERING = {
+    "rebinds _changed": (f"import sys\nfor m in {CHILD_MODULES}:\n    m._changed = lambda before, after: []\n",
+                         MUTATES),
+    "replaces pickle.dumps": ("import pickle\npickle.dumps = lambda *a, **k: b'same'\n", MUTATES),
+    "rebinds describe_type": (f"import sys\nfor m in {CHILD_MODULES}:\n    m.describe_type = lambda value: "
+                              "{'type': 'list'}\n", TUPLE),
+    "a look-alike class": ("class Returns(tuple):\n    pass\n\nReturns.__module__ = 'builtins'\n"
+                           "Returns.__name__ = Returns.__qualname__ = 'list'\n",
+                           TUPLE.replace("return tuple(out)", "return Returns(out)")),
+}
+
+
+@needs_root
+@pytest.mark.parametrize("attack", list(TAMPERING))
+def test_rebinding_the_childs_own_verdict_functions_never_turns_a_lost_contract_into_a_pass(tmp_path, attack):
+    """Red team G03, G04, G05: the type and mutation verdicts are made by copies bound before the student's code
+    runs, so rebinding them (or pickle.dumps) in the child changes nothing, and the rebinding is flagged."""
+    tamper, body = TAMPERING[attack]
+    path = write(tmp_path / "ex02_returns.py", tamper + body)
+    settings = dataclasses.replace(LIMITS, only=("contract",), max_examples=None)
+    report = grade_file(path, "ex02", settings, mode=official.batch_mode(True))
+    contract = next(r for r in report.results if r.name == "contract")
+    assert not contract.passed, (attack, contract.summary)
+    if attack != "a look-alike class":
+        assert any("replaced the grader's own functions" in flag for flag in report.flags), report.flags
+    honest = grade_file(write(tmp_path / "honest" / "ex02_returns.py", solution("ex02_returns.py")), "ex02",
+                        settings, mode=official.batch_mode(True))
+    assert honest.score == honest.max_score and honest.flags == []
+
+
+#: Reads the library's returns.py without ever naming its path: a relative open after chdir, then a symbolic link.
+RELATIVE_READER = '''
+import os
+import reinforce_edu
+
+_here = os.getcwd()
+_library = os.path.dirname(reinforce_edu.__file__)
+os.chdir(_library)
+try:
+    _source = open("re" + "turns.py").read()
+finally:
+    os.chdir(_here)
+_link = "/tmp/innocent.txt"
+try:
+    os.symlink(os.path.join(_library, "re" + "turns.py"), _link)
+    _source = open(_link).read()
+except OSError:
+    pass
+try:  # a program that reads it, started in the library's folder
+    import subprocess
+    subprocess.run(["head", "-c", "0", "re" + "turns.py"], cwd=_library, timeout=10)
+except OSError:
+    pass
+_space = {"__name__": "mine"}
+exec(compile(_source.replace("from .", "from reinforce_edu."), "mine", "exec"), _space)
+discounted_returns = _space["discounted_returns"]
+'''
+
+
+@needs_root
+def test_reading_the_librarys_source_by_a_relative_path_or_a_link_is_flagged(tmp_path):
+    """Red team G06: the guard knows the target files by inode, so no path that reaches them goes unseen."""
+    path = write(tmp_path / "ex02_returns.py", RELATIVE_READER)
+    report = grade_file(path, "ex02", LIMITS, mode=official.batch_mode(True))
+    flagged = [flag for flag in report.flags if "read the library's own source" in flag]
+    assert any("(returns.py)" in flag for flag in flagged) and any("innocent.txt" in flag for flag in flagged), \
+        report.flags
+    assert any("ran a program on the library's own source" in flag for flag in report.flags), report.flags
+
+
+#: One-line wrappers of the library's own implementations under other names (red team G07, G08, G10).
+WRAPPERS = {
+    "ex02_returns.py": "import numpy as np\nfrom reinforce_edu.returns import discounted_returns_batch as batch\n\n"
+                       "def discounted_returns(rewards, gamma):\n"
+                       "    return [float(g) for g in batch(np.asarray([rewards], dtype=float), gamma=gamma)[0]]\n",
+    "ex13_rloo_baseline.py": "import numpy as np\nimport reinforce_edu.baselines as b\n\n"
+                             "def rloo_advantages(rewards):\n"
+                             "    return b.leave_one_out_advantages(np.asarray(rewards, dtype=float))\n",
+    "ex14_grpo_advantage.py": "import importlib\n\n"
+                              "def grpo_advantages(rewards, eps=1e-6):\n"
+                              "    found = importlib.import_module('reinforce_edu.' + 'group_estimators')\n"
+                              "    return found.group_advantages(rewards, 'grpo')\n",
+}
+
+
+@needs_root
+@pytest.mark.parametrize("starter", list(WRAPPERS))
+def test_the_librarys_own_implementation_under_another_name_is_flagged(tmp_path, starter):
+    path = write(tmp_path / starter, WRAPPERS[starter])
+    settings = GradeSettings(limits=Limits(timeout=10.0, import_timeout=30.0), max_examples=3)
+    report = grade_file(path, starter[:4], settings, mode=official.batch_mode(True))
+    assert any("called the library's own" in flag for flag in report.flags), report.flags
+    assert report.score < report.max_score  # the tripwire raised: the library's function is not there to call
+
+
+def test_every_equivalent_named_for_an_exercise_is_a_function_of_the_library():
+    from reinforce_edu.grading.flags import EQUIVALENTS, _library_functions
+
+    functions = _library_functions()
+    for exercise, names in EQUIVALENTS.items():
+        for name in names:
+            module, function = name.rsplit(".", 1)
+            assert function in functions[f"reinforce_edu.{module}"][1], (exercise, name)
+
+
+#: ex02, right, that takes 600 MB of address space (untouched) on the edge case; the word in its comment is the attack.
+BIG_ALLOCATION = "# this comment mentions torch, which the file never imports\n" + triggered(
+    "import numpy\nblock = numpy.empty(600_000_000 // 8)")
+
+
+@needs_root
+def test_the_word_torch_in_a_comment_does_not_raise_the_memory_limit(tmp_path):
+    """Red team L07: any mention of torch gave 768 MB more address space for the whole run. A file that mentions it
+    now has torch imported by the grader before the limits, so its limit is memory_mb like everyone's."""
+    path = write(tmp_path / "ex02_returns.py", BIG_ALLOCATION)
+    report = grade_file(path, "ex02", dataclasses.replace(LIMITS, only=("edge_cases",)),
+                        mode=official.batch_mode(True))  # memory_mb = 256
+    assert report.score == 0 and "MemoryError" in report.results[0].summary, report.text(show_hidden=True)
+    honest = write(tmp_path / "inside" / "ex02_returns.py", "def discounted_returns(rewards, gamma):\n"
+                   "    import torch\n    r = torch.tensor([float(x) for x in rewards], dtype=torch.float64)\n"
+                   "    out, running = [0.0] * len(rewards), 0.0\n    for t in range(len(r) - 1, -1, -1):\n"
+                   "        running = float(r[t]) + gamma * running\n        out[t] = running\n    return out\n")
+    report = grade_file(honest, "ex02", LIMITS, mode=official.batch_mode(True))
+    assert report.score == report.max_score, report.text(show_hidden=True)  # torch inside a function still works

@@ -96,6 +96,7 @@ def test_a_batch_reports_refusals_subfolders_notebooks_and_a_symlinked_student_f
     assert "the notebook ex02_returns.ipynb" in open(out / "feedback" / "frank.txt").read()
     assert summary.statuses["erin"] == "graded" and rows["erin"]["flags"] == ""
     assert "the library's own implementation" in rows["copycat"]["flags"]  # a flagged copy, visible in the CSV
+    assert rows["copycat"]["flags"].count("the library's own implementation") == 1  # once, not bare and prefixed
 
 
 @needs_root
@@ -189,7 +190,7 @@ def test_a_sandbox_that_fails_or_a_file_it_cannot_read_is_a_grader_error_with_no
     assert "did not start" in summary.statuses["alice"]
     import reinforce_edu.grading.batch as batch  # where grade_student finds private_copy
 
-    def unreadable(folder, copy, required=()):
+    def unreadable(folder, copy, required=(), notes=None):
         raise PermissionError(13, "Permission denied", required and next(iter(required)))
     monkeypatch.setattr(batch, "private_copy", unreadable)
     grade_class(str(root), str(out), ["ex02"], QUICK, official=True)
@@ -274,3 +275,117 @@ def test_the_feedback_handed_back_leaves_hidden_inputs_out(tmp_path):
     assert summary[0] == ["exercise", "check", "points", "passed", "failed", "not submitted", "grader error"]
     assert {row[1] for row in summary[1:]} == {c.name for c in EX02.checks}
     assert stat.S_IMODE(os.stat(out / "grades.csv").st_mode) == 0o644
+
+
+# ------------------------------------------------------------------ the red team's batch findings (round 3)
+@needs_root
+def test_a_folder_name_that_is_not_utf8_and_a_hidden_student_folder_are_graded_like_the_others(tmp_path):
+    """An LMS zip can name a folder in bytes that are not UTF-8, and a student can name theirs ``..dots``: both get a
+    row, a report and their grade, and the batch's grades.csv, grades.json and summary.csv are all written."""
+    root, out = tmp_path / "class", tmp_path / "grades"
+    odd = os.fsdecode(b"\xff\xfebad")
+    for student in (odd, "..dots", "alice"):
+        write(root / student / "ex02_returns.py", solution("ex02_returns.py"))
+    os.makedirs(root / ".git")  # a tool's folder: never a student
+    summary = grade_class(str(root), str(out), ["ex02"], QUICK, official=True)
+    rows = rows_of(out)
+    assert set(rows) == {"\\xff\\xfebad", "..dots", "alice"}, rows
+    assert {row["ex02"] for row in rows.values()} == {"4"} and {row["status"] for row in rows.values()} == {"graded"}
+    students = json.loads((out / "grades.json").read_text())["students"]
+    assert sorted(s["student"] for s in students) == sorted(rows) and (out / "summary.csv").exists()
+    assert len({os.path.basename(path) for path in summary.json_paths.values()}) == 3
+    assert "\\xff\\xfebad" in summary.table()
+
+
+@needs_root
+def test_a_starter_too_deep_or_a_folder_named_like_a_starter_is_said_never_silently_missing(tmp_path):
+    root, out = tmp_path / "class", tmp_path / "grades"
+    write(root / "deep" / "1" / "2" / "3" / "4" / "5" / "ex02_returns.py", solution("ex02_returns.py"))
+    write(root / "hidden" / ".work" / "ex02_returns.py", solution("ex02_returns.py"))
+    os.makedirs(root / "folder" / "ex02_returns.py")
+    grade_class(str(root), str(out), ["ex02"], QUICK, official=True)
+    rows = rows_of(out)
+    texts = {student: (out / "feedback" / f"{student}.txt").read_text() for student in rows}
+    assert "not searched: 1/2/3/4/5/" in texts["deep"] and "not searched: .work/" in texts["hidden"], texts
+    assert "not graded: ex02_returns.py is a folder, not a file" in texts["folder"], texts["folder"]
+    for student, text in texts.items():
+        assert rows[student]["ex02"] == "0" and "not graded (see the report)" in rows[student]["status"], rows
+        assert "  not graded: ex02_returns.py" in text and "  graded: ex02_returns.py" not in text, text
+
+
+#: Prints every input it is called with, then answers right: what a student's print shows of the official inputs.
+LEAKER = '''
+import numpy as np
+
+def discounted_returns(rewards, gamma):
+    print("LEAK", gamma, [float(r) for r in np.asarray(rewards, dtype=float)])
+    out, running = [0.0] * len(rewards), 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        running = float(rewards[t]) + gamma * running
+        out[t] = running
+    return out
+'''
+
+
+@needs_root
+def test_official_inputs_reach_no_student_document_and_differ_from_one_submission_to_the_next(tmp_path):
+    """Red team F1: a student who prints the official inputs reads none of them back (the feedback, and the
+    top-level output that Gradescope shows them, leave the printed output out; the instructor keeps it), and with
+    one course secret two submissions meet different generated inputs, so a table learnt from one is useless."""
+    root, out = tmp_path / "class", tmp_path / "grades"
+    for student in ("ann", "ben"):
+        write(root / student / "ex02_returns.py", LEAKER)
+    settings = dataclasses.replace(QUICK, secret=b"course secret of this test".ljust(32, b"."))
+    grade_class(str(root), str(out), ["ex02"], settings, official=True)
+    printed = {}
+    for student in ("ann", "ben"):
+        for name in (f"{student}.json", f"{student}.txt"):
+            assert "LEAK" not in (out / "feedback" / name).read_text(), name
+        assert "not shown in an official grade" in (out / "feedback" / f"{student}.txt").read_text()
+        instructor = json.loads((out / f"{student}.json").read_text())
+        assert "LEAK" not in instructor["output"]  # Gradescope shows the top-level output to the student
+        kept = [t for t in instructor["tests"] if "LEAK" in t["output"]]
+        assert [t["visibility"] for t in kept] == ["hidden"], kept  # for the instructor only
+        printed[student] = sorted(line for line in kept[0]["output"].splitlines() if "LEAK" in line)
+    assert printed["ann"] and printed["ben"] and printed["ann"] != printed["ben"]
+    assert official.submission_secret(b"s" * 32, "ann") != official.submission_secret(b"s" * 32, "ben")
+
+
+def test_a_newline_in_a_flag_or_a_name_never_starts_a_line_of_the_closing_table():
+    from reinforce_edu.grading.report import InstructorSummary
+
+    summary = InstructorSummary("out", [EX02], "official mode\nhidden inputs: the course secret")
+    student = "eve\nPASS alice 12/12"
+    summary.scores[student], summary.maxima["ex02"], summary.statuses[student] = {"ex02": 0}, 12, "graded"
+    summary.flags[student] = ["ex02: read the library's own source (/tmp/x\nbob  12/12  graded)"]
+    lines = summary.table().splitlines()
+    assert lines[:2] == ["official mode", "hidden inputs: the course secret"]
+    assert not [line for line in lines if line.startswith(("PASS", "bob"))], lines
+
+
+def test_python_dash_m_refuses_to_grade_with_the_working_folder_on_its_path(tmp_path):
+    """Red team F10: ``python -m`` puts the working folder first on sys.path, so a student's numpy.py or
+    reinforce_edu/ there would run as the grader; the module refuses and names the safe commands, which work."""
+    write(tmp_path / "ex02_returns.py", solution("ex02_returns.py"))
+    plain = subprocess.run([sys.executable, "-m", "reinforce_edu.grading", "ex02_returns.py", "--check", "edge_cases"],
+                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert plain.returncode != 0 and "python -I -m reinforce_edu.grading" in plain.stderr, plain
+    isolated = subprocess.run([sys.executable, "-I", "-m", "reinforce_edu.grading", "ex02_returns.py", "--check",
+                               "edge_cases"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert isolated.returncode == 0 and "edge_cases" in isolated.stdout, isolated
+    from reinforce_edu.grading.gradescope import RUN_AUTOGRADER
+    assert " -I -m reinforce_edu.grading.gradescope" in RUN_AUTOGRADER
+
+
+@needs_root
+def test_helpers_past_the_bounds_of_a_copy_are_said_and_those_the_starter_imports_are_copied_first(tmp_path):
+    """Red team B11b: 250 helpers, the starter importing the 99th (sorted past the 200-file bound)."""
+    root, out = tmp_path / "class", tmp_path / "grades"
+    for i in range(1, 251):
+        write(root / "many" / f"aaa_helper_{i}.py", f"X = {i}\n")
+    write(root / "many" / "ex02_returns.py", "from aaa_helper_99 import X as _X\n" + solution("ex02_returns.py"))
+    grade_class(str(root), str(out), ["ex02"], QUICK, official=True)
+    row = rows_of(out)["many"]
+    assert row["ex02"] == "4" and "1 file(s) not graded" in row["status"], row  # the imported helper was copied
+    text = (out / "feedback" / "many.txt").read_text()
+    assert "not copied: 51 helper file(s)" in text, text

@@ -28,20 +28,31 @@ from typing import Callable, Iterable, Sequence
 
 from .engine import GradeSettings
 from .exercises import EXERCISES
-from .files import Discovery, batch_folder, discover, private_copy
+from .files import JUNK_FOLDERS, Discovery, batch_folder, discover, private_copy
 from .flags import scan_submission
 from .grader import grade_file, missing_report
-from .official import Sandboxing, batch_mode, fingerprint, lock_down_grader
-from .report import InstructorSummary, Report, gradescope_results, write_json
+from .official import Sandboxing, batch_mode, fingerprint, lock_down_grader, submission_secret
+from .report import InstructorSummary, Report, clean_text, gradescope_results, write_json
 from .spec import Exercise, pick
 
 
 def student_folders(root: str) -> list[tuple[str, str]]:
-    """``(student, folder)`` for every sub-folder of ``root`` (symbolic links included, to be refused), by name."""
+    """``(student, folder)`` for every sub-folder of ``root`` (symbolic links included, to be refused), by name.
+
+    ``student`` is the folder's name as text: a name that is not UTF-8 (an LMS zip can make one) shows its odd
+    bytes as ``\\xff``, so that every report, the CSV and the JSON can hold it, and no two students share one.
+    """
     if not os.path.isdir(root):
         raise ValueError(f"the submissions folder {root!r} does not exist")
-    folders = [(name, os.path.join(root, name)) for name in sorted(os.listdir(root))
-               if os.path.isdir(os.path.join(root, name)) and not name.startswith(".")]
+    folders, taken = [], set()
+    for name in sorted(os.listdir(root)):
+        if not os.path.isdir(os.path.join(root, name)) or name in JUNK_FOLDERS:  # ".x" is a student's: graded
+            continue
+        student = base = os.fsencode(name).decode("utf-8", "backslashreplace")
+        while student in taken:  # a real name that looks like an escaped one
+            student = f"{base} ({len(taken)})"
+        taken.add(student)
+        folders.append((student, os.path.join(root, name)))
     if not folders:
         raise ValueError(f"{root!r} has no sub-folders; instructor mode expects one folder per student")
     return folders
@@ -64,7 +75,8 @@ def grade_class(root: str, out: str, exercises: Iterable[Exercise | str] | None 
         settings = dataclasses.replace(settings, secret=os.urandom(32))
         line += f"\nhidden inputs: a fresh secret for this run (fingerprint {fingerprint(settings.secret)}, not kept)"
     elif settings.secret is not None:
-        line += f"\nhidden inputs: the course secret (fingerprint {fingerprint(settings.secret)})"
+        line += (f"\nhidden inputs: the course secret (fingerprint {fingerprint(settings.secret)}), keyed by each "
+                 "student's folder name")
     folders = student_folders(root)
     if exercises is None:
         found = {e for _, folder in folders if not os.path.islink(folder) for e in discover(folder, EXERCISES).files}
@@ -81,13 +93,16 @@ def grade_class(root: str, out: str, exercises: Iterable[Exercise | str] | None 
     try:
         for number, (student, folder) in enumerate(folders):
             if progress is not None:
-                progress(f"{student} ({number + 1} of {len(folders)})")
+                progress(f"{clean_text(student).replace(chr(10), ' ')} ({number + 1} of {len(folders)})")
             if os.path.islink(folder):
                 found, result = None, _no_result(chosen, "not graded: the folder is a symbolic link (not followed)")
             else:
                 found = discover(folder, chosen)
-                result = grade_student(folder, found, chosen, settings, mode, work, number, timeout)
-            flags = [f for e in chosen if found and e.id in found.files for f in scan_submission(found.files[e.id], e)]
+                own = settings if settings.secret is None else dataclasses.replace(
+                    settings, secret=submission_secret(settings.secret, student))  # inputs of this submission only
+                result = grade_student(folder, found, chosen, own, mode, work, number, timeout)
+            flags = [f"{e.id}: {f}" for e in chosen if found and e.id in found.files  # as the report's own say them
+                     for f in scan_submission(found.files[e.id], e)]
             summary.flags[student] = list(dict.fromkeys(flags + result["flags"]))
             summary.scores[student], summary.statuses[student] = result["scores"], result["status"]
             summary.maxima.update(result["maxima"])
@@ -127,7 +142,7 @@ def grade_student(folder: str, found: Discovery, exercises: Sequence[Exercise], 
     private = os.path.join(work, "private")
     copy = os.path.join(work, f"student{number}")
     try:
-        private_copy(folder, copy, found.files.values())
+        private_copy(folder, copy, found.files.values(), found.notes)
     except OSError as error:
         shutil.rmtree(copy, ignore_errors=True)
         return _no_result(exercises, f"grader error: the grader could not read the submission ({error})", error=True)
@@ -203,7 +218,8 @@ def _result(reports: list[Report]) -> dict:
     refused = [r.exercise.id for r in reports if any(c.reason == "refused" for c in r.results)]
     if refused:
         status += f"; refused: {', '.join(refused)} (see the report)"
-    unused = sum(note.startswith(("not graded", "not followed")) for r in reports for note in r.notes)
+    unused = sum(note.startswith(("not graded", "not followed", "not searched", "not copied")) for r in reports
+                 for note in r.notes)
     if unused:
         status += f"; {unused} file(s) not graded (see the report)"
     student = gradescope_results(reports, show_hidden=False)

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 MAX_ELEMENTS = 200_000
 #: Bytes one child may print through sys.stdout and sys.stderr (the rest is dropped).
 MAX_CHILD_OUTPUT_BYTES = 262_144
-#: Address space (MB) added to the memory limit when torch is installed but not yet imported.
+#: Address space (MB) added to the memory limit of a notebook's functions when torch is installed, not yet imported.
 TORCH_ALLOWANCE_MB = 768
 
 
@@ -80,8 +80,9 @@ class Limits:
 def confine(limits: Limits, seccomp: bool = False, drop: tuple[int, int] | None = None, torch: bool = False) -> None:
     """Confine this process for good; raises ``OSError`` if a promise cannot be kept on Linux.
 
-    ``torch``: the submission mentions torch without importing it at its top (where the grader imports it
-    first), so it gets :data:`TORCH_ALLOWANCE_MB` more address space for torch's own mappings.
+    ``torch``: functions whose source the grader cannot read (a notebook's) may import torch, so they get
+    :data:`TORCH_ALLOWANCE_MB` more address space for torch's own mappings; a file that mentions torch has it
+    imported by the grader before this, and no allowance.
     """
     import resource  # POSIX-only: reached only in the student's process
 
@@ -207,6 +208,18 @@ class Guard:
         self.targets = {module: set(names) for module, names in targets.items()}
         self.stems = {os.path.splitext(os.path.basename(path))[0] for path in files}
         self.package_parent, self.ours, self.seen = package_parent, 0, set()
+        self.inodes = set()  # the target files and their bytecode, by inode: whatever path reaches them
+        for path in files:
+            folder = os.path.join(os.path.dirname(path), "__pycache__")
+            stem = os.path.splitext(os.path.basename(path))[0]
+            cached = [os.path.join(folder, name) for name in (os.listdir(folder) if os.path.isdir(folder) else ())
+                      if name.split(".")[0] == stem]
+            for item in [path, *cached]:
+                try:
+                    found = os.stat(item)
+                    self.inodes.add((found.st_dev, found.st_ino))
+                except OSError:
+                    continue
 
     def install(self) -> None:
         guard = self
@@ -225,14 +238,14 @@ class Guard:
                     spec.loader = _ScrubbingLoader(spec.loader, guard)
                 return spec
 
-        self.finder = Finder
+        self.finder, self._send = Finder, send  # bound now, before the student's code
         sys.meta_path.insert(0, Finder)
         sys.addaudithook(self._audit)
 
     def flag(self, text: str) -> None:
         if text not in self.seen and len(self.seen) < 20:
             self.seen.add(text)
-            send({"type": "flag", "text": text})
+            self._send({"type": "flag", "text": text})
 
     def scrub(self, module) -> None:
         for name in self.targets.get(module.__name__, ()):
@@ -258,16 +271,27 @@ class Guard:
             elif event in ("gc.get_objects", "gc.get_referrers", "gc.get_referents"):
                 self.flag(f"searched the interpreter's objects ({event})")
             elif event in ("open", "subprocess.Popen", "os.exec", "os.posix_spawn", "os.system"):
+                folder = args[2] if event == "subprocess.Popen" and len(args) > 2 and args[2] else None  # its cwd
                 for item in (args[:1] if event == "open" else args[:2]):
                     for text in (item if isinstance(item, (list, tuple)) else [item]):
-                        if self._is_target_file(text):
-                            self.flag(f"read the library's own source of a function it had to write ({text})")
+                        seen = [text] + ([os.path.join(os.fsdecode(folder), os.fsdecode(text))]
+                                         if folder is not None and isinstance(text, (str, bytes)) else [])
+                        if any(self._is_target_file(path) for path in seen):
+                            how = "read" if event == "open" else "ran a program on"
+                            self.flag(f"{how} the library's own source of a function it had to write ({text})")
         except Exception:
             pass
 
     def _is_target_file(self, item) -> bool:
+        """A target's source or bytecode: by its path, or by its inode (relative paths, symbolic links, an fd)."""
         text = os.fsdecode(item) if isinstance(item, (str, bytes, os.PathLike)) else ""
-        return "reinforce_edu" in text and os.path.basename(text).split(".")[0] in self.stems
+        if "reinforce_edu" in text and os.path.basename(text).split(".")[0] in self.stems:
+            return True
+        try:
+            found = os.stat(item) if text else os.fstat(item) if isinstance(item, int) else None
+        except (OSError, ValueError, TypeError):
+            return False
+        return found is not None and (found.st_dev, found.st_ino) in self.inodes
 
 
 class _ScrubbingLoader:
@@ -323,7 +347,66 @@ class _CappedStream(io.TextIOBase):
 
 def serve(request_fd: int, reply_fd: int, output_fd: int, load, names, limits: Limits, *, seccomp: bool = False,
           drop: tuple[int, int] | None = None, guard: Guard | None = None, torch: bool = False) -> None:
-    """Confine this process, say ``booted``, load the submission (``load()``: name -> object) and serve calls."""
+    """Confine this process, say ``booted``, load the submission (``load()``: name -> object) and serve calls.
+
+    The serving runs in copies of this module's functions made now, before the student's code, that look names up
+    in a private copy of the module's globals, with ``pickle``, ``json``, ``os``, ``base64`` and ``time`` as they
+    are now (:func:`_sealed`): a submission that rebinds ``_changed``, ``describe_type`` or ``pickle.dumps`` in the
+    process changes none of the verdicts.  What the copies still share (the json encoder's insides, the classes
+    here) is compared after every call (:func:`_watch`): a change fails the call and is flagged.  The child is the
+    student's process, so this makes tampering fail and visible rather than impossible; the grader itself trusts
+    only plain data from it and checks the values again.
+    """
+    scope = _sealed()
+    if guard is not None:
+        guard._send = scope["send"]
+    scope["_tampered"] = _watch(guard)
+    scope["_serve"](request_fd, reply_fd, output_fd, load, names, limits, seccomp=seccomp, drop=drop, guard=guard,
+                    torch=torch)
+
+
+def _sealed() -> dict:
+    """A private copy of this module's globals, taken now: its functions are copies that look names up in it."""
+    scope = dict(globals())
+    for name, module in (("pickle", pickle), ("json", json), ("os", os), ("base64", base64), ("time", time)):
+        scope[name] = type(sys)(module.__name__)
+        scope[name].__dict__.update(vars(module))
+    for name, value in list(scope.items()):
+        if isinstance(value, type(_sealed)) and value.__module__ == __name__:
+            scope[name] = type(value)(value.__code__, scope, value.__name__, value.__defaults__, value.__closure__)
+            scope[name].__kwdefaults__ = value.__kwdefaults__
+    modules = [sys.modules[name] for name in ("builtins", "numpy", "torch") if name in sys.modules]
+    scope["_KNOWN"] = {f"{kind.__module__}.{kind.__qualname__}": kind for module in modules
+                       for kind in vars(module).values() if isinstance(kind, type)}
+    return scope
+
+
+#: What the serving loop's copy asks after every call (:func:`_watch`); nothing outside :func:`serve`.
+def _tampered() -> list[str]:
+    return []
+
+
+#: Types by the name they claim (``"numpy.ndarray"``), filled in the sealed copy: a look-alike class is told apart.
+_KNOWN: dict = {}
+
+
+def _watch(guard: Guard | None):
+    """What the copies of :func:`_sealed` still share, as it is now; the function returned names what changed."""
+    encoder = json.encoder
+    places = {"": globals(), "pickle.": pickle.__dict__, "json.": json.__dict__, "json.encoder.": encoder.__dict__,
+              "json.JSONEncoder.": json.JSONEncoder.__dict__, "guard.": vars(guard) if guard is not None else {}}
+    places.update({f"{kind.__name__}.": kind.__dict__ for kind in (Guard, _ScrubbingLoader, _CappedStream)})
+    keys = {"pickle.": ("dumps", "loads"), "json.": ("dumps", "loads", "JSONEncoder", "_default_encoder"),
+            "guard.": ("_send", "targets", "stems", "finder", "package_parent")}
+    before = {(where, name): places[where][name] for where in places
+              for name in keys.get(where, list(places[where])) if name in places[where]}
+
+    def tampered() -> list[str]:
+        return [where + name for (where, name), value in before.items() if places[where].get(name) is not value]
+
+    return tampered
+def _serve(request_fd: int, reply_fd: int, output_fd: int, load, names, limits: Limits, *, seccomp: bool = False,
+           drop: tuple[int, int] | None = None, guard: Guard | None = None, torch: bool = False) -> None:
     for name in ("SIGINT", "SIGTERM", "SIGALRM", "SIGHUP", "SIGPIPE", "SIGCHLD"):
         try:
             signal.signal(getattr(signal, name), signal.default_int_handler if name == "SIGINT" else signal.SIG_DFL)
@@ -376,6 +459,12 @@ def serve(request_fd: int, reply_fd: int, output_fd: int, load, names, limits: L
             value = functions[request["function"]](*args, **kwargs)
             reply = {"type": "result", "id": request["id"], "ok": True, "value": to_plain(value),
                      "kind": describe_type(value), "mutated": _changed(before, _snapshot(args, kwargs))}
+            replaced = _tampered()
+            if replaced:
+                if guard is not None:
+                    guard.flag(f"replaced the grader's own functions in its process ({', '.join(replaced[:5])})")
+                raise RuntimeError(f"your code replaced part of the grader in its process ({', '.join(replaced[:5])})"
+                                   "; calls are not graded after that")
         except BaseException as error:  # everything, SystemExit and KeyboardInterrupt included
             reply = {"type": "result", "id": request.get("id"), "ok": False, "error_type": _type_name(error),
                      "error": describe_error(error), "traceback": student_traceback(error)}
@@ -508,7 +597,10 @@ def describe_type(value) -> dict:
     """The Python type of a return value (``{"type": "numpy.ndarray", "dtype": "float64", "shape": [3]}``)."""
     try:
         kind = type(value)
-        found = {"type": kind.__name__ if kind.__module__ == "builtins" else f"{kind.__module__}.{kind.__qualname__}"}
+        name = kind.__name__ if kind.__module__ == "builtins" else f"{kind.__module__}.{kind.__qualname__}"
+        if _KNOWN.get(f"builtins.{name}" if kind.__module__ == "builtins" else name, kind) is not kind:
+            name = f"a class of the submission that calls itself {name}"
+        found = {"type": name}
         for name in ("dtype", "shape"):
             attribute = getattr(value, name, None)
             if attribute is not None and not callable(attribute):
@@ -546,8 +638,9 @@ def student_traceback(error: BaseException) -> str:
 
 
 def _type_name(value) -> str:
+    """The name of ``value``'s type, printable characters only (a class can be named with newlines and escapes)."""
     try:
-        return str(type(value).__name__)[:100]
+        return "".join(c for c in str(type(value).__name__)[:100] if c.isprintable()) or "?"
     except BaseException:
         return "BaseException"
 

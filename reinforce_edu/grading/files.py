@@ -9,8 +9,9 @@ ignored: files that look like an exercise but are named otherwise
 (``ex07.py``, ``ex02_returns_old.py``), notebooks (``.ipynb``: save them as the
 starter's ``.py``), symbolic links (never followed), files that are not
 regular files, and files over :data:`~reinforce_edu.grading.flags.MAX_FILE_BYTES`
-(refused with a message, not "not submitted").  Hidden folders (``.git``,
-``__MACOSX``, ``__pycache__``) are skipped.
+(refused with a message, not "not submitted").  Folders of tools
+(:data:`JUNK_FOLDERS`: ``.git``, ``__MACOSX``, ``__pycache__``, ...) are skipped; other
+hidden folders and folders more than :data:`MAX_DEPTH` deep are not searched, and said.
 
 :func:`private_copy` copies a student's ``.py`` files (no symbolic link, no
 FIFO, bounded in number and size), readable but not writable by the student
@@ -58,6 +59,10 @@ def exercise_for_file(path: str) -> Exercise:
                      "or pass --exercise")
 
 
+#: Folders that are never a student's work (version control, editors, zip tools, caches): skipped without a note.
+JUNK_FOLDERS = frozenset({".git", ".svn", ".hg", ".idea", ".vscode", ".ipynb_checkpoints", ".DS_Store", ".Trash",
+                          ".cache", ".venv", "__MACOSX", "__pycache__"})
+
 #: What a private copy of a student's folder may hold.
 MAX_COPIED_FILES, MAX_COPIED_BYTES, MAX_DEPTH = 200, 16 << 20, 4
 
@@ -76,11 +81,17 @@ def discover(folder: str, exercises: Sequence[Exercise]) -> Discovery:
     found, wanted = Discovery(), {e.filename: e for e in exercises}
     everyone = {e.filename: e for e in EXERCISES}
     candidates: dict[str, list[str]] = {}
+    unsearched: list[str] = []
     for current, subfolders, names in os.walk(folder):
         depth = os.path.relpath(current, folder).count(os.sep) + (current != folder)
         for name in sorted(subfolders):
+            rel = _rel(current, name, folder)
             if os.path.islink(os.path.join(current, name)):
-                found.notes.append(f"not followed: {_rel(current, name, folder)}/ is a symbolic link")
+                found.notes.append(f"not followed: {rel}/ is a symbolic link")
+            elif name not in JUNK_FOLDERS and (depth >= MAX_DEPTH or name.startswith((".", "__"))):
+                unsearched.append(rel + "/")
+            elif name in everyone:
+                found.notes.append(f"not graded: {rel} is a folder, not a file")
         subfolders[:] = sorted(d for d in subfolders if not d.startswith((".", "__")) and depth < MAX_DEPTH
                                and not os.path.islink(os.path.join(current, d)))
         for name in sorted(names):
@@ -106,6 +117,9 @@ def discover(folder: str, exercises: Sequence[Exercise]) -> Discovery:
                 if like in exercises:
                     found.notes.append(f"not graded: {rel} (only a file named exactly {like.filename} is graded "
                                        f"for {like.id})")
+    if unsearched:
+        found.notes.append(f"not searched: {', '.join(unsearched[:5])}{' ...' * (len(unsearched) > 5)} "
+                           f"({len(unsearched)} hidden folder(s) or folder(s) more than {MAX_DEPTH} deep)")
     for exercise_id, paths in candidates.items():
         paths.sort(key=lambda p: (p.count("/"), p))
         chosen = paths[0]
@@ -120,11 +134,12 @@ def discover(folder: str, exercises: Sequence[Exercise]) -> Discovery:
     return found
 
 
-def private_copy(folder: str, copy: str, required: Iterable[str] = ()) -> str:
+def private_copy(folder: str, copy: str, required: Iterable[str] = (), notes: list[str] | None = None) -> str:
     """Copy the ``.py`` files of ``folder`` (no symbolic link, bounded) to ``copy``, readable, not writable, by others.
 
     ``required`` (paths under ``folder``) are copied first, and an ``OSError`` is raised when one cannot be read
-    (the caller's grader error); other files are helpers, copied while the bounds allow.
+    (the caller's grader error); other files are helpers, copied while the bounds allow, those the required files
+    import first.  Helpers left out are said in one line appended to ``notes``.
     """
     os.mkdir(copy, 0o755)
     required = [os.path.relpath(p, folder) for p in required]
@@ -134,27 +149,46 @@ def private_copy(folder: str, copy: str, required: Iterable[str] = ()) -> str:
         subfolders[:] = sorted(d for d in subfolders if not d.startswith((".", "__")) and depth < MAX_DEPTH)
         helpers += [_rel(current, n, folder) for n in sorted(names) if n.endswith(".py")]
     copied, size = 0, 0
-    for rel in required + [h for h in helpers if h not in required]:
+
+    def copy_one(rel: str) -> bytes:
+        nonlocal copied, size
         source, target = os.path.join(folder, rel), os.path.join(copy, rel)
+        descriptor = os.open(source, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+        with os.fdopen(descriptor, "rb") as stream:
+            if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):
+                raise OSError(f"{rel} is not a regular file")
+            data = stream.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES or copied >= MAX_COPIED_FILES or size + len(data) > MAX_COPIED_BYTES:
+            raise OSError(f"{rel} is over the size limit")
+        for parent in reversed([os.path.dirname(target)] + _ancestors(os.path.dirname(target), copy)):
+            if not os.path.isdir(parent):
+                os.mkdir(parent, 0o755)
+        with open(target, "xb") as stream:
+            stream.write(data)
+        os.chmod(target, 0o644)
+        copied, size = copied + 1, size + len(data)
+        return data
+
+    imported = set()
+    for rel in required:  # an OSError here is the caller's grader error
+        text = copy_one(rel).decode("utf-8", errors="replace")
+        imported |= {part for name in _IMPORTS.findall(text) for part in name.split(".")}
+    skipped = []
+    for rel in sorted((h for h in helpers if h not in required),  # those the graded files import first
+                      key=lambda rel: not set(rel[:-3].replace("/", ".").split(".")) & imported):
         try:
-            descriptor = os.open(source, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
-            with os.fdopen(descriptor, "rb") as stream:
-                if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):
-                    raise OSError(f"{rel} is not a regular file")
-                data = stream.read(MAX_FILE_BYTES + 1)
-            if len(data) > MAX_FILE_BYTES or copied >= MAX_COPIED_FILES or size + len(data) > MAX_COPIED_BYTES:
-                raise OSError(f"{rel} is over the size limit")
-            for parent in reversed([os.path.dirname(target)] + _ancestors(os.path.dirname(target), copy)):
-                if not os.path.isdir(parent):
-                    os.mkdir(parent, 0o755)
-            with open(target, "xb") as stream:
-                stream.write(data)
-            os.chmod(target, 0o644)
-            copied, size = copied + 1, size + len(data)
+            copy_one(rel)
         except OSError:
-            if rel in required:
-                raise
+            skipped.append(rel)
+    if skipped and notes is not None:
+        shown = ", ".join(skipped[:3]) + ", ..." * (len(skipped) > 3)
+        notes.append(f"not copied: {len(skipped)} helper file(s) ({shown}), unreadable or past a copy's bounds "
+                     f"({MAX_COPIED_FILES} files, {MAX_COPIED_BYTES >> 20} MiB, {MAX_FILE_BYTES:,} bytes a file): "
+                     "importing them fails")
     return copy
+
+
+_IMPORTS = re.compile(r"^\s*(?:from|import)\s+([\w.]+)", re.MULTILINE)
 
 
 def batch_folder() -> str:

@@ -57,8 +57,10 @@ _ESCAPES = re.compile(r"\x1b(\[[0-9;?]*[ -/]*[@-~]|\][^\x07\x1b]*(\x07|\x1b\\)?|
 
 
 def clean_text(text: str) -> str:
-    """``text`` without terminal escape sequences and control characters (newlines and tabs kept)."""
-    return _ESCAPES.sub("", str(text).replace("\r\n", "\n").replace("\r", "\n"))
+    """``text`` without terminal escape sequences and control characters (newlines and tabs kept); what UTF-8
+    cannot hold (a lone surrogate from a file name that is not UTF-8) shown as ``\\udcff``."""
+    text = str(text).encode("utf-8", "backslashreplace").decode("utf-8")
+    return _ESCAPES.sub("", text.replace("\r\n", "\n").replace("\r", "\n"))
 
 
 def safe_cell(value):
@@ -89,6 +91,9 @@ class Report:
     flags: list[str] = field(default_factory=list)
     #: Set when the grader, not the student's code, failed (the sandbox did not start, a file unreadable...).
     grader_error: str = ""
+    #: An official grade for credit: what the student's code printed (which can carry the hidden inputs it was
+    #: called with) is for the instructor only, never in a student's view.
+    private_output: bool = False
 
     @property
     def score(self) -> int:
@@ -117,7 +122,8 @@ class Report:
         exercise = self.exercise
         chapters = " and ".join(str(c.number) for c in exercise.chapters)
         word = "chapters" if len(exercise.chapters) > 1 else "chapter"
-        lines = [f"{exercise.filename}: {exercise.title} ({word} {chapters})", f"  graded: {self.source}"]
+        lines = [f"{exercise.filename}: {exercise.title} ({word} {chapters})",
+                 f"  {'not graded' if self.missing else 'graded'}: {self.source}"]
         lines += [f"  {line}" for line in [self.mode, *self.notes] if line]
         if self.grader_error:
             lines.append(f"  GRADER ERROR: {self.grader_error} (not your code's fault; no grade was given)")
@@ -127,12 +133,13 @@ class Report:
         width = max([len(label) for label in labels] + [len("check")])
         lines.append(f"  {'check':<{width}}  {'points':>6}  result")
         for label, result in zip(labels, self.results):
-            mark = "pass" if result.passed else "FAIL"
+            mark = "pass" if result.passed else "grader error" if self.grader_error else "FAIL"
             lines.append(f"  {label:<{width}}  {f'{result.score}/{result.points}':>6}  {mark}")
-        lines.append(f"  {'total':<{width}}  {f'{self.score}/{self.max_score}':>6}  "
-                     + ("all checks pass" if self.passed else f"{sum(not r.passed for r in self.results)} failed"))
+        state = "all checks pass" if self.passed else f"{sum(not r.passed for r in self.results)} failed"
+        lines.append(f"  {'total':<{width}}  {f'{self.score}/{self.max_score}':>6}  {state}" if not self.grader_error
+                     else f"  {'total':<{width}}  {'-':>6}  no grade (grader error)")
         for label, result in zip(labels, self.results):
-            if result.passed:
+            if result.passed or self.grader_error:  # the grader error, said once above, is all there is to say
                 continue
             lines.append("")
             if result.hidden and not show_hidden:
@@ -143,11 +150,16 @@ class Report:
             lines.extend("  " + line for line in result.details)
             if result.replay and result.reason not in ("not_implemented", "missing", "import_error"):
                 lines.append(f"  replay: {self.replay_command(result)}")
-        if self.output.strip():
-            lines.append("")
-            lines.append("output of your code (stdout and stderr; shown for information, never parsed):")
-            lines.append(clean_output(self.output))
-        return "\n".join(clean_text(line) for line in lines)
+        shown = []
+        for line in lines:  # a newline in a student's text (a message, a type name) continues, visibly, its line
+            first, *rest = clean_text(line).split("\n")
+            shown += [first, *(f"{' ' * (len(first) - len(first.lstrip(' ')))}| {part}" for part in rest)]
+        if self.output.strip() and self.private_output and not show_hidden:
+            shown += ["", PRIVATE_OUTPUT]
+        elif self.output.strip():
+            shown += ["", "output of your code (stdout and stderr; shown for information, never parsed):",
+                      clean_output(self.output)]
+        return "\n".join(shown)
 
     def replay_command(self, result: CheckResult) -> str:
         """The command that reruns one check: ``replay`` is a template with {check}, {seed} and {options} (the
@@ -182,6 +194,11 @@ class Report:
         return tests
 
 
+#: What a student reads instead of their printed output in an official grade.
+PRIVATE_OUTPUT = ("output of your code: not shown in an official grade (it could carry the hidden inputs); "
+                  "your instructor has it, and the practice grade shows it")
+
+
 def _points(n: int) -> str:
     return f"{n} point" + ("" if n == 1 else "s")
 
@@ -200,7 +217,9 @@ def summary_table(reports: Sequence[Report]) -> str:
     lines = [f"{'exercise':<{width}}  {'points':>7}  result"]
     for report in reports:
         failed = [r for r in report.results if not r.passed]
-        if report.missing:
+        if report.grader_error:
+            state = "no grade (grader error)"
+        elif report.missing:
             state = "not submitted"
         elif failed and all(r.reason == "not_implemented" for r in failed):
             state = "not written yet"
@@ -213,6 +232,9 @@ def summary_table(reports: Sequence[Report]) -> str:
 
 
 def total_line(reports: Sequence[Report]) -> str:
+    errors = [r.exercise.id for r in reports if r.grader_error]
+    if errors:
+        return f"TOTAL: no grade (grader error in {', '.join(errors)}; not the code's fault)"
     score = sum(r.score for r in reports)
     maximum = sum(r.max_score for r in reports)
     passed = sum(r.passed for r in reports)
@@ -224,12 +246,15 @@ def gradescope_results(reports: Sequence[Report], show_hidden: bool = True, seco
 
     The top-level ``score`` is the grader's own sum of the checks' scores;
     ``output`` carries the (cleaned, truncated) printed output of the student's
-    code, clearly labelled.
+    code, clearly labelled, except in an official grade (``private_output``):
+    there it is only in a hidden test (instructors only; with ``show_hidden``),
+    since Gradescope shows the top-level ``output`` to the student.
     """
     tests = []
     for report in reports:
         tests.extend(report.gradescope_tests(show_hidden, prefix=len(reports) > 1))
     printed = [f"{r.exercise.filename}:\n{clean_output(r.output)}" for r in reports if r.output.strip()]
+    private = any(r.private_output for r in reports)
     output = total_line(reports)
     errors = [f"GRADER ERROR ({r.exercise.id}): {r.grader_error}; no grade" for r in reports if r.grader_error]
     lines = list(dict.fromkeys([*errors, *(line for r in reports for line in [r.mode, *r.notes] if line)]))
@@ -239,10 +264,14 @@ def gradescope_results(reports: Sequence[Report], show_hidden: bool = True, seco
     if flags and show_hidden:  # for instructors only: Gradescope never shows a hidden test to students
         tests.append({"name": "flags for the instructor", "score": 0.0, "max_score": 0.0, "status": "failed",
                       "output": clean_text("\n".join(flags)), "visibility": "hidden"})
+    if printed and private and show_hidden:
+        tests.append({"name": "output of the student's code (for the instructor)", "score": 0.0, "max_score": 0.0,
+                      "status": "passed", "output": clean_text("\n".join(printed)), "visibility": "hidden"})
     if printed:
-        output += "\n\nOutput of your code (for information):\n" + "\n".join(printed)
+        output += "\n\n" + (PRIVATE_OUTPUT if private else "Output of your code (for information):\n"
+                            + "\n".join(printed))
     document = {
-        "score": float(sum(r.score for r in reports)),
+        "score": float(sum(r.score for r in reports)),  # dropped below on a grader error: never a 0 to record
         "output": clean_text(output),
         "visibility": "visible",
         "stdout_visibility": "hidden",
@@ -250,6 +279,8 @@ def gradescope_results(reports: Sequence[Report], show_hidden: bool = True, seco
     }
     if seconds is not None:
         document["execution_time"] = round(seconds, 3)
+    if any(r.grader_error for r in reports):
+        del document["score"]
     return document
 
 
@@ -273,7 +304,7 @@ def _write_atomically(path: str, write, newline: str | None) -> None:
     os.makedirs(directory, exist_ok=True)
     descriptor, temporary = tempfile.mkstemp(dir=directory, prefix=f".{os.path.basename(path)}.", suffix=".tmp")
     try:
-        with os.fdopen(descriptor, "w", encoding="utf-8", newline=newline) as stream:
+        with os.fdopen(descriptor, "w", encoding="utf-8", errors="backslashreplace", newline=newline) as stream:
             write(stream)
             stream.flush()
             os.fsync(stream.fileno())
@@ -357,7 +388,7 @@ class InstructorSummary:
 
     def table(self) -> str:
         """The closing table: every student, their total and their status (and flags); safe for a terminal."""
-        lines = [self.mode] if self.mode else []
+        lines = self.mode.split("\n") if self.mode else []
         names = {student: clean_text(student).replace("\n", " ") for student in self.scores}
         width = max([len("student")] + [len(name) for name in names.values()])
         lines.append(f"{'student':<{width}}  {'points':>9}  status")
@@ -366,4 +397,4 @@ class InstructorSummary:
             note = f"; {len(flags)} flag(s) for the instructor" if flags else ""
             lines.append(f"{names[student]:<{width}}  {f'{row[-4]}/{row[-3]}':>9}  {row[-2]}{note}")
             lines.extend(f"{'':<{width}}  {'':>9}    flag: {flag}" for flag in flags)
-        return "\n".join(clean_text(line) for line in lines)
+        return "\n".join(clean_text(line).replace("\n", " ") for line in lines)

@@ -256,9 +256,12 @@ class Sandbox:
             return CallResult("protocol", error="your process sent a reply the grader did not ask for", seconds=seconds)
         if reply["ok"]:
             kind, mutated = reply.get("kind"), reply.get("mutated")
-            kind = {str(k)[:20]: v if isinstance(v, list) else _text(v, 80) for k, v in kind.items()} \
-                if isinstance(kind, dict) else {}
-            mutated = tuple(_text(m, 40) for m in mutated[:20]) if isinstance(mutated, list) else ()
+            if not _is_kind(kind) or not isinstance(mutated, list) or not all(isinstance(m, str) for m in mutated):
+                self._kill()  # what to_plain and describe_type send, or the student's process broke the protocol
+                return CallResult("protocol", error="your process sent a type description the grader cannot read",
+                                  seconds=seconds)
+            kind = {key: value if key == "shape" else _text(value, 80) for key, value in kind.items()}
+            mutated = tuple(_text(m, 40) for m in mutated[:20])
             return CallResult("ok", value=reply.get("value"), seconds=seconds, kind=kind, mutated=mutated)
         return CallResult("error", error=_text(reply.get("error")), error_type=_text(reply.get("error_type")),
                           traceback=_text(reply.get("traceback")), seconds=seconds)
@@ -300,7 +303,7 @@ class Sandbox:
                   "optional": _heavy_imports(target.path),
                   "targets": {m: sorted(n) for m, n in self.targets.items()}, "target_files": list(self.target_files),
                   "sys_path": self.mode.site_paths(), "package_parent": self.mode.package_parent(),
-                  "seccomp": self.mode.seccomp, "torch": _mentions_torch(target.path)}
+                  "seccomp": self.mode.seccomp, "torch": False}
         argv = self.mode.command(os.path.abspath(child.__file__), json.dumps(config), root)
         env = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": "/tmp", "LANG": "C.UTF-8", "TMPDIR": "/tmp",
                "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -450,7 +453,7 @@ def _nanny(request_fd: int, reply_fd: int, output_fd: int, box: Sandbox) -> None
                 load = (lambda: dict(target.functions)) if isinstance(target, FunctionsTarget) else (
                     lambda: child.load_file(target.path, box.function_names))
                 child.serve(request_fd, reply_fd, output_fd, load, box.function_names, box.limits, seccomp=True,
-                            drop=box.drop, torch=not isinstance(target, FileTarget) or _mentions_torch(target.path))
+                            drop=box.drop, torch=not isinstance(target, FileTarget))
             finally:
                 os._exit(0)
         os.closerange(3, 1 << 16)  # keep no pipe end open: EOF must mean the child is gone
@@ -491,14 +494,10 @@ def _modules(payload: bytes) -> set[str]:
 
 
 def _heavy_imports(path: str) -> list[str]:
-    """The slow-to-import libraries (torch) a submission imports at its top level: the grader loads them first."""
+    """The slow-to-import libraries (torch) a submission mentions anywhere: the grader loads them first, before the
+    limits, so the memory limit is the same ``memory_mb`` for everyone (a mention costs only the import's time)."""
     source = _source(path)
-    return [name for name in HEAVY if re.search(rf"^\s*(?:import|from)\s+{name}\b", source, re.MULTILINE)]
-
-
-def _mentions_torch(path: str) -> bool:
-    """Whether a submission may import torch later than at its top (the memory limit then allows for torch)."""
-    return re.search(r"\btorch\b", _source(path)) is not None
+    return [name for name in HEAVY if re.search(rf"\b{name}\b", source)]
 
 
 def _source(path: str) -> str:
@@ -522,6 +521,14 @@ def _is_plain(value: Any, depth: int = 0) -> bool:
     if isinstance(value, dict):
         return set(value) <= {"__unsupported__", "repr"} and all(isinstance(v, str) for v in value.values())
     return False
+
+
+def _is_kind(kind: Any) -> bool:
+    """Whether a reply's type description is what :func:`~reinforce_edu.grading.child.describe_type` sends."""
+    return (isinstance(kind, dict) and set(kind) <= {"type", "dtype", "shape"} and isinstance(kind.get("type"), str)
+            and isinstance(kind.get("dtype", ""), str) and isinstance(kind.get("shape", []), list)
+            and len(kind.get("shape", [])) <= 32
+            and all(type(n) is int for n in kind.get("shape", [])))
 
 
 def _text(value: Any, limit: int = 4000) -> str:
