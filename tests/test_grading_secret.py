@@ -128,3 +128,29 @@ def test_a_case_that_does_not_fit_the_check_is_refused_clearly(tmp_path, capsys)
     assert grade_main([str(solution), "--check", "discounted", "--case", "[1, 2]"]) == 2
     assert grade_main([str(solution), "--case", "{}"]) == 2
     assert "--case needs exactly one --check" in capsys.readouterr().err
+
+
+def test_an_official_single_file_grade_keys_the_course_secret_by_the_folder_as_a_batch_does(tmp_path, monkeypatch,
+                                                                                              capsys):
+    """With --secret-file, what one student's official report shows of its inputs is of no use to the next student:
+    the hidden inputs of a single-file grade are keyed by the name of the folder that holds the file, the id an
+    --instructor batch gives that student (red team 2, R7)."""
+    from reinforce_edu.grading import cli
+    from reinforce_edu.grading.official import submission_secret
+
+    drawn = []
+    monkeypatch.setattr(cli, "batch_mode", lambda official, weak: object())
+    monkeypatch.setattr(cli, "grade_paths", lambda paths, exercises, settings, mode=None: drawn.append(settings.secret))
+    secret_file = tmp_path / "course.secret"
+    secret_file.write_text(SECRET.hex())
+    for student in ("alice", "bob"):
+        path = tmp_path / student / "ex02_returns.py"
+        path.parent.mkdir()
+        path.write_text("")
+        cli.main(["--mode", "official", "--secret-file", str(secret_file), str(path)])
+    assert drawn == [submission_secret(SECRET, "alice"), submission_secret(SECRET, "bob")]
+    assert drawn[0] != drawn[1] != SECRET
+    assert "submission id 'alice'" in capsys.readouterr().err
+    both = [str(tmp_path / student / "ex02_returns.py") for student in ("alice", "bob")]
+    assert cli.main(["--mode", "official", "--secret-file", str(secret_file), *both]) == 2  # two students at once
+    assert "one student's folder at a time" in capsys.readouterr().err

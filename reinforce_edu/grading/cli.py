@@ -31,7 +31,7 @@ from .batch import grade_class
 from .engine import GradeSettings
 from .exercises import EXERCISES
 from .grader import grade_paths
-from .official import batch_mode, fingerprint, load_secret
+from .official import batch_mode, fingerprint, load_secret, submission_secret
 from .report import gradescope_results, summary_table, total_line, write_json
 from .sandbox import Limits
 from .spec import pick
@@ -99,6 +99,18 @@ def _settings(args) -> GradeSettings:
                          secret=load_secret(args.secret_file) if args.secret_file else None, cases=_case(args))
 
 
+def submission_id(paths) -> str:
+    """The submission id of an official single-student grade: the name of the folder that holds the files (a
+    folder's own name when a folder is given), the id an ``--instructor`` batch gives that student's folder."""
+    folders = {os.path.basename(os.path.abspath(p if os.path.isdir(p) else os.path.dirname(os.path.abspath(p))))
+               for p in paths}
+    if len(folders) != 1:
+        raise ValueError(f"an official grade with --secret-file grades one student's folder at a time (the folder's "
+                         f"name keys the hidden inputs); got files of {len(folders)} folders: use --instructor for "
+                         "a class")
+    return folders.pop()
+
+
 def _case(args) -> tuple[dict, ...] | None:
     """The input of ``--case`` (a JSON object, for one ``--check``)."""
     if getattr(args, "case", None) is None:
@@ -161,6 +173,11 @@ def run(args) -> int:
             settings = dataclasses.replace(settings, secret=os.urandom(32))
             print(f"official mode: hidden inputs from a fresh secret (fingerprint {fingerprint(settings.secret)}, "
                   "not kept)", file=sys.stderr)
+        elif mode is not None:  # a course secret: keyed by the submission, as a batch keys it by the student's folder
+            submission = submission_id(args.paths)
+            settings = dataclasses.replace(settings, secret=submission_secret(settings.secret, submission))
+            print(f"official mode: hidden inputs keyed by the course secret and the submission id {submission!r} "
+                  "(the name of the folder that holds the files, as in an --instructor batch)", file=sys.stderr)
         reports = grade_paths(args.paths, exercises, settings, mode=mode)
         if not reports:
             raise ValueError(f"no exercise files (named like {EXERCISES[0].filename}) in {', '.join(args.paths)}")

@@ -38,6 +38,10 @@ EQUIVALENTS = {
     "ex14": ("group_estimators.grpo_advantages", "group_estimators.group_advantages"),
     "ex15": ("group_estimators.dr_grpo_loss",),
     "ex16": ("ppo_clip.k3_kl_estimate",),
+    "ex10": ("monte_carlo._estimate",),
+    "ex18": ("loss_aggregation.aggregate_token_losses", "loss_aggregation.trl_token_loss"),
+    "ex19": ("ppo_clip.ratio_k3_estimate", "ppo_clip.ratio_k3_derivative"),
+    "ex20": ("ppo_clip.exact_clipped_update",),
 }
 
 
