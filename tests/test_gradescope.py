@@ -255,3 +255,20 @@ def test_a_grader_error_reads_as_no_grade_in_every_report():
     assert "no grade (grader error" in result["instructor"]["output"]
     text = result["student"]["text"]
     assert "no grade (grader error)" in text and "0/12" not in text and "FAIL" not in text, text
+
+
+def test_a_single_file_grade_with_json_writes_no_results_file_on_a_grader_error(tmp_path, monkeypatch, capsys):
+    """Red team 2, R6: without "score" Gradescope sums the tests' scores, so a results file of a grader error would
+    still record a 0: ``reinforce-edu grade FILE --json`` writes none (and removes an old one)."""
+    from reinforce_edu.grading import cli
+    from reinforce_edu.grading.report import Report
+
+    exercise = pick(EXERCISES, "ex02")
+    failed = Report(exercise=exercise, source=str(tmp_path / exercise.filename), results=[],
+                    grader_error="the sandbox could not start")
+    monkeypatch.setattr(cli, "grade_paths", lambda *args, **kwargs: [failed])
+    results = tmp_path / "results.json"
+    results.write_text('{"score": 12.0}')  # an older run's: it must not stay
+    (tmp_path / exercise.filename).write_text("")
+    assert cli.main([str(tmp_path / exercise.filename), "--json", str(results)]) == 1
+    assert not results.exists() and "no " + str(results) + " written" in capsys.readouterr().out

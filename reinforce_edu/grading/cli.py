@@ -190,11 +190,16 @@ def run(args) -> int:
         print(report.text(show_hidden=settings.show_hidden))
     if len(reports) > 1:
         print("\n" + "=" * 72 + "\n\n" + summary_table(reports) + "\n\n" + total_line(reports))
-    if args.json:
+    if args.json and any(r.grader_error for r in reports):
+        # no results file: Gradescope sums the tests' scores when "score" is absent, so any file would record a 0
+        if os.path.lexists(args.json):
+            os.remove(args.json)
+        print(f"grader error: no {args.json} written, so that no score is recorded (see the report above)")
+    elif args.json:
         write_json(args.json, gradescope_results(reports, show_hidden=settings.show_hidden,
                                                  seconds=time.monotonic() - started))
         print(f"wrote {args.json}")
-    return 0 if all(r.passed for r in reports) else 1
+    return 0 if all(r.passed and not r.grader_error for r in reports) else 1
 
 
 def main(argv: list[str] | None = None) -> int:
