@@ -303,11 +303,13 @@ def test_a_starter_too_deep_or_a_folder_named_like_a_starter_is_said_never_silen
     write(root / "deep" / "1" / "2" / "3" / "4" / "5" / "ex02_returns.py", solution("ex02_returns.py"))
     write(root / "hidden" / ".work" / "ex02_returns.py", solution("ex02_returns.py"))
     os.makedirs(root / "folder" / "ex02_returns.py")
+    write(root / "shouting" / "EX02_RETURNS.PY", solution("ex02_returns.py"))  # red team 2, R6 (F05)
     grade_class(str(root), str(out), ["ex02"], QUICK, official=True)
     rows = rows_of(out)
     texts = {student: (out / "feedback" / f"{student}.txt").read_text() for student in rows}
     assert "not searched: 1/2/3/4/5/" in texts["deep"] and "not searched: .work/" in texts["hidden"], texts
     assert "not graded: ex02_returns.py is a folder, not a file" in texts["folder"], texts["folder"]
+    assert "not graded: EX02_RETURNS.PY (only a file named exactly ex02_returns.py" in texts["shouting"], texts
     for student, text in texts.items():
         assert rows[student]["ex02"] == "0" and "not graded (see the report)" in rows[student]["status"], rows
         assert "  not graded: ex02_returns.py" in text and "  graded: ex02_returns.py" not in text, text

@@ -109,9 +109,9 @@ def discover(folder: str, exercises: Sequence[Exercise]) -> Discovery:
             elif name.endswith(".ipynb"):
                 found.notes.append(f"not graded: the notebook {rel} (save it as a .py file named like the starter, "
                                    "for example ex07_softmax_policy.py)")
-            elif name.endswith(".py"):
+            elif name.lower().endswith(".py"):
                 try:
-                    like = exercise_for_file(name)
+                    like = exercise_for_file(name.lower())  # EX02_RETURNS.PY is said too, never just "not submitted"
                 except ValueError:
                     continue  # a helper module: copied, importable, not graded
                 if like in exercises:
