@@ -73,8 +73,11 @@ def commands(exercises: list[str], wrapper: list[str], before: Path | None = Non
         prefix = ["env", f"PYTHONPATH={tree}"] if tree != ROOT else []
         for exercise in exercises:
             path = str(next((tree / "tests" / "solutions").glob(f"{exercise}_*.py")))
-            out[f"{label}python -m reinforce_edu.grading {exercise}"] = wrapper + prefix + [
-                python, "-m", "reinforce_edu.grading", path]
+            # -I, as the README says (the module entry refuses the working folder on sys.path); an older tree is
+            # found through PYTHONPATH, which -I would ignore, and has no such refusal
+            isolated = ["-I"] if tree == ROOT else []
+            out[f"{label}python {'-I ' if isolated else ''}-m reinforce_edu.grading {exercise}"] = wrapper + prefix + [
+                python, *isolated, "-m", "reinforce_edu.grading", path]
             if script.exists():
                 out[f"{label}reinforce-edu grade {exercise}"] = wrapper + prefix + [str(script), "grade", path]
     return out
