@@ -128,8 +128,11 @@ def test_the_student_sees_a_read_only_system_its_own_files_an_empty_tmp_and_noth
     install = {os.path.realpath(p) for p in (sys.prefix, os.path.dirname(os.path.dirname(reinforce_edu.__file__)))}
     under_tmp = sorted({os.path.relpath(p, "/tmp").split(os.sep)[0] for p in install if p.startswith("/tmp/")})
     assert found["files"] == ["ex02_returns.py"] and found["tmp"] == under_tmp and found["shm"] == []
-    assert set(found["top"]) <= {"bin", "dev", "etc", "lib", "lib32", "lib64", "libx32", "proc", "root", "sbin",
-                                 "submission", "tmp", "usr", "work", "home", "opt", "sys", "var"}
+    # the top of the tree: the system's folders, the submission, and the first folder of the path to the grader's
+    # install (a clone in /check/..., /work/..., /home/...), bound read-only so that the student can run Python
+    install_tops = {os.path.realpath(p).split(os.sep)[1] for p in install | {sys.base_prefix, sys.base_exec_prefix}}
+    assert set(found["top"]) <= {"bin", "dev", "etc", "lib", "lib32", "lib64", "libx32", "proc", "sbin",
+                                 "submission", "tmp", "usr"} | install_tops, (found["top"], install_tops)
     for act in ("mem", "signal", "write_own_file", "write_root", "write_package", "write_library"):
         assert found[act] != "done", (act, found)
     assert found["write_tmp"] == "done"  # a private /tmp of its own
