@@ -25,7 +25,6 @@ from typing import Sequence
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import breadth_first_order
 
 __all__ = ["describe_loop", "leaving_actions", "non_terminating_states", "proper_actions", "reachable_states"]
 
@@ -190,6 +189,10 @@ def proper_actions(mdp, allowed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     >>> actions.tolist(), winning.tolist()
     ([0, 2, 2, 2], [False, True, True, True])
     """
+    # here, not at the top: scipy.sparse.csgraph pulls in scipy.sparse.linalg and scipy.linalg, which only the
+    # solvers need, and the grader (which never calls this) starts faster without them
+    from scipy.sparse.csgraph import breadth_first_order
+
     n, a = mdp.n_states, mdp.n_actions
     allowed = np.asarray(allowed, dtype=bool)
     if allowed.shape != (n, a):

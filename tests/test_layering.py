@@ -91,6 +91,11 @@ OPTIONAL_IMPORTS = {
 #: Standard-library modules that exist on POSIX only (the grader's sandbox imports them where it needs them).
 POSIX_ONLY = {"fcntl", "resource", "ctypes"}  # ctypes: prctl, a Linux call
 
+#: Parts of a core dependency that are slow to import and used by few functions (the one linear solve, the
+#: reachability search): imported where they are used, so that ``import reinforce_edu`` and the start of every
+#: ``reinforce-edu grade`` do not pay for them (checked by ``test_the_grader_starts_without_the_deferred_scipy``).
+DEFERRED_IMPORTS = {"scipy.sparse.linalg", "scipy.linalg.lapack", "scipy.sparse.csgraph"}
+
 #: What ``import reinforce_edu`` must not pull in.
 HEAVY_MODULES = ("torch", "matplotlib", "sympy", "hypothesis", "gymnasium", "numba")
 
@@ -278,7 +283,8 @@ def test_no_hidden_imports():
             line = lines[node.lineno - 1]
             above = lines[node.lineno - 2] if node.lineno >= 2 else ""
             commented = "#" in line or above.strip().startswith("#")
-            if not (target in allowed or target.split(".")[0] in allowed) or not commented:
+            deferred = isinstance(node, ast.ImportFrom) and node.level == 0 and node.module in DEFERRED_IMPORTS
+            if not (target in allowed or target.split(".")[0] in allowed or deferred) or not commented:
                 bad.append(f"{path.relative_to(PACKAGE.parent)}:{node.lineno}: {line.strip()}")
     assert bad == []
 
@@ -320,3 +326,16 @@ if __name__ == "__main__":
     print(summary())
     for component in circles(internal_graph()):
         print("circle:", " <-> ".join(component))
+
+
+def test_the_grader_starts_without_the_deferred_scipy():
+    """The grader's command line (``reinforce-edu grade``, which starts once per grade) loads none of the deferred
+    parts of scipy, nor scipy.linalg, which scipy.sparse.linalg pulls in; the one linear solve then loads them."""
+    code = ("import sys, reinforce_edu.grading.cli; print(' '.join(sorted(sys.modules))); "
+            "import reinforce_edu as rl; w = rl.figure1_world(); rl.policy_evaluation(w, rl.uniform_policy(w)); "
+            "print(' '.join(sorted(sys.modules)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    at_start, after_a_solve = (set(line.split()) for line in out.splitlines())
+    assert "scipy.sparse" in at_start and "reinforce_edu.grading.exercises" in at_start
+    assert at_start.isdisjoint(DEFERRED_IMPORTS | {"scipy.linalg"}), at_start & (DEFERRED_IMPORTS | {"scipy.linalg"})
+    assert "scipy.linalg.lapack" in after_a_solve  # the solve itself still finds it (dense LU: 16 states)
