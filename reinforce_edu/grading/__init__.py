@@ -25,7 +25,10 @@ module             idea
 ``exercises/``     the twenty exercises, one module each: specs, references,
                    known mistakes and checks
 ``engine``         running checks, shrinking, recognising mistakes
-``child``          the student's process: hard limits, seccomp, the guard, serving calls
+``confinement``    the child's hard limits, student account and seccomp
+``guard``          the library's own implementations out of the child's reach
+``wire``           the child's JSON lines: values, types, errors as plain data
+``child``          the student's process: its submission loaded, calls served
 ``sandbox``        the grader's side of it: fork or sandbox, deadlines, kill
 ``official``       how it is contained: bubblewrap, the student account, the sweep,
                    the secret

@@ -30,10 +30,11 @@ from typing import Any
 
 import numpy as np
 
-from .child import Limits, to_plain
+from .confinement import Limits
 from .domains import generate, shrink
 from .outputs import WrongOutput, describe_result
 from .spec import Check, Exercise, FunctionSpec, Mistake
+from .wire import to_plain
 
 #: Statuses of a check result.
 PASSED, FAILED = "passed", "failed"

@@ -2,7 +2,7 @@ r"""What points at the library's own implementation of a function to write: wher
 
 :func:`library_targets` names, for an exercise, the library functions that
 do what the student must write (same name, or the exercise's reference): the
-official sandbox's guard (:class:`reinforce_edu.grading.child.Guard`) keeps
+official sandbox's guard (:class:`reinforce_edu.grading.guard.Guard`) keeps
 them out of the student's process and flags any run-time way around it.
 :func:`scan_submission` reads a submission's text for an instructor: imports
 of those functions or of the grader, ``tests/solutions``, ``/proc`` of other

@@ -46,7 +46,8 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
 from . import child
-from .child import Limits, to_plain  # noqa: F401 - re-exported: the engine and the tests use them from here
+from .confinement import Limits
+from .wire import to_plain  # noqa: F401 - re-exported: the tests use it from here
 
 #: Seconds the sandbox may take to start and to import what the grader's arguments need (not the student's time).
 BOOT_TIMEOUT = 120.0
@@ -524,7 +525,7 @@ def _is_plain(value: Any, depth: int = 0) -> bool:
 
 
 def _is_kind(kind: Any) -> bool:
-    """Whether a reply's type description is what :func:`~reinforce_edu.grading.child.describe_type` sends."""
+    """Whether a reply's type description is what :func:`~reinforce_edu.grading.wire.describe_type` sends."""
     return (isinstance(kind, dict) and set(kind) <= {"type", "dtype", "shape"} and isinstance(kind.get("type"), str)
             and isinstance(kind.get("dtype", ""), str) and isinstance(kind.get("shape", []), list)
             and len(kind.get("shape", [])) <= 32
