@@ -32,7 +32,7 @@ from .engine import GradeSettings
 from .exercises import EXERCISES
 from .grader import grade_paths
 from .official import batch_mode, fingerprint, load_secret, submission_secret
-from .report import gradescope_results, summary_table, total_line, write_json
+from .report import gradescope_results, remove_results, summary_table, total_line, write_json
 from .sandbox import Limits
 from .spec import pick
 
@@ -191,9 +191,7 @@ def run(args) -> int:
     if len(reports) > 1:
         print("\n" + "=" * 72 + "\n\n" + summary_table(reports) + "\n\n" + total_line(reports))
     if args.json and any(r.grader_error for r in reports):
-        # no results file: Gradescope sums the tests' scores when "score" is absent, so any file would record a 0
-        if os.path.lexists(args.json):
-            os.remove(args.json)
+        remove_results(args.json)
         print(f"grader error: no {args.json} written, so that no score is recorded (see the report above)")
     elif args.json:
         write_json(args.json, gradescope_results(reports, show_hidden=settings.show_hidden,

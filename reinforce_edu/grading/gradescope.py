@@ -59,7 +59,7 @@ from .engine import GradeSettings
 from .exercises import EXERCISES
 from .files import Discovery, batch_folder, discover
 from .official import batch_mode, fingerprint, load_secret, submission_secret
-from .report import write_json
+from .report import remove_results, write_json
 from .sandbox import Limits
 from .spec import Exercise, pick
 
@@ -184,8 +184,7 @@ def run(root: str, config_path: str) -> dict:
                              secret=submission_secret(course, identity))
     submission = os.path.join(root, "submission")
     results = os.path.join(root, "results", "results.json")
-    if os.path.lexists(results):
-        os.unlink(results)  # only this run's results: a grader error leaves none
+    remove_results(results)  # only this run's results: a grader error leaves none
     try:
         mode = batch_mode(None, weak=bool(config.get("weak_sandbox")))
     except RuntimeError as error:

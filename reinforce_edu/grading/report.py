@@ -290,6 +290,13 @@ def write_json(path: str, document: dict) -> None:
                                             stream.write("\n")), newline=None)
 
 
+def remove_results(path: str) -> None:
+    """Remove the results file at ``path``, if there is one: a grader error leaves none, so that no score is recorded
+    (Gradescope sums the tests' scores when ``"score"`` is absent, so any file would record a 0)."""
+    if os.path.lexists(path):
+        os.remove(path)
+
+
 def write_csv(path: str, header: list[str], rows: list[list]) -> None:
     """Write the CSV atomically (a temporary file in the same folder, renamed into place); no cell is a formula."""
     def write(stream):
