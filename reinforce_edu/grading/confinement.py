@@ -85,12 +85,13 @@ def confine(limits: Limits, seccomp: bool = False, drop: tuple[int, int] | None 
         if 0 in os.getresuid() + os.getresgid():
             raise OSError("still root after dropping to the student account")
     if seccomp or drop is not None:
-        _prctl(38, 1)  # PR_SET_NO_NEW_PRIVS: no setuid program can give the privileges back
+        prctl(38, 1)  # PR_SET_NO_NEW_PRIVS: no setuid program can give the privileges back
     if seccomp:
         _seccomp()
 
 
-def _prctl(option: int, value: int) -> None:
+def prctl(option: int, value: int) -> None:
+    """``prctl(option, value, 0, 0, 0)``; raises ``OSError`` when it fails (``AttributeError`` where there is none)."""
     import ctypes  # Linux-only prctl
 
     if ctypes.CDLL(None, use_errno=True).prctl(option, value, 0, 0, 0) != 0:

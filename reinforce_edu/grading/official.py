@@ -41,6 +41,8 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+from .confinement import prctl
+
 #: The account that runs student code in official mode (``REINFORCE_EDU_STUDENT_USER`` may name another one whose
 #: name starts like it: two graders on one machine, two test runs for example, each need their own).
 STUDENT_USER = "reinforce-edu-student"
@@ -307,10 +309,8 @@ def student_account() -> tuple[int, int, str]:
 
 def lock_down_grader() -> None:
     """``prctl(PR_SET_DUMPABLE, 0)``: no ptrace, and /proc/<grader>/mem is closed to other users."""
-    try:
-        import ctypes  # optional: only Linux has prctl
-
-        ctypes.CDLL(None, use_errno=True).prctl(4, 0, 0, 0, 0)
+    try:  # only Linux has prctl
+        prctl(4, 0)
     except (OSError, AttributeError, ImportError):
         pass
 

@@ -46,7 +46,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
 from . import child
-from .confinement import Limits
+from .confinement import Limits, prctl
 from .wire import to_plain  # noqa: F401 - re-exported: the tests use it from here
 
 #: Seconds the sandbox may take to start and to import what the grader's arguments need (not the student's time).
@@ -471,10 +471,8 @@ def _nanny(request_fd: int, reply_fd: int, output_fd: int, box: Sandbox) -> None
 
 
 def _parent_death_signal(number: int) -> None:
-    try:
-        import ctypes  # Linux-only prctl: elsewhere a dead grader's child lives until its CPU limit
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(number), 0, 0, 0)  # PR_SET_PDEATHSIG
+    try:  # Linux-only prctl: elsewhere a dead grader's child lives until its CPU limit
+        prctl(1, int(number))  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
 
