@@ -409,3 +409,27 @@ def test_a_failure_of_the_graders_own_code_is_a_grader_error_never_a_zero(tmp_pa
     report = grade_file(submit(tmp_path, CORRECT), settings=GradeSettings(limits=FAST.limits, only=("edge_cases",)))
     assert report.grader_error.startswith("the grader's own code failed on the check edge_cases"), report.grader_error
     assert "no grade (grader error)" in report.text()
+
+
+def test_the_child_and_its_parts_define_no_name_twice_in_the_one_sealed_scope():
+    # serve() seals child.py and its parts (confinement, guard, wire) into one scope of globals, the parts first:
+    # a name that two of them define (rather than import from one another) would silently be the child's in all
+    # of them, as `_PARTS` once was (it broke the filter of the student's traceback)
+    import reinforce_edu.grading.child as child
+
+    modules = (*child._PARTS, child)
+    owners: dict[str, list[str]] = {}
+    for module in modules:
+        for name, value in vars(module).items():
+            if name.startswith("__") or isinstance(value, type(os)):
+                continue
+            home = getattr(value, "__module__", None)
+            if home is None or home == module.__name__:  # defined here: a constant, a function or a class
+                owners.setdefault(name, []).append(module.__name__)
+    twice = {name: homes for name, homes in owners.items() if len(homes) > 1}
+    assert not twice, twice
+    scope = child._sealed()
+    for module in modules:
+        for name, value in vars(module).items():
+            if name in owners and owners[name] == [module.__name__] and callable(value) and hasattr(value, "__code__"):
+                assert scope[name].__code__ is value.__code__, name
