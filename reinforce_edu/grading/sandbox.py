@@ -46,7 +46,8 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
 from . import child
-from .child import Limits, to_plain  # noqa: F401 - re-exported: the engine and the tests use them from here
+from .confinement import Limits, prctl
+from .wire import to_plain  # noqa: F401 - re-exported: the tests use it from here
 
 #: Seconds the sandbox may take to start and to import what the grader's arguments need (not the student's time).
 BOOT_TIMEOUT = 120.0
@@ -470,10 +471,8 @@ def _nanny(request_fd: int, reply_fd: int, output_fd: int, box: Sandbox) -> None
 
 
 def _parent_death_signal(number: int) -> None:
-    try:
-        import ctypes  # Linux-only prctl: elsewhere a dead grader's child lives until its CPU limit
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(number), 0, 0, 0)  # PR_SET_PDEATHSIG
+    try:  # Linux-only prctl: elsewhere a dead grader's child lives until its CPU limit
+        prctl(1, int(number))  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
 
@@ -524,7 +523,7 @@ def _is_plain(value: Any, depth: int = 0) -> bool:
 
 
 def _is_kind(kind: Any) -> bool:
-    """Whether a reply's type description is what :func:`~reinforce_edu.grading.child.describe_type` sends."""
+    """Whether a reply's type description is what :func:`~reinforce_edu.grading.wire.describe_type` sends."""
     return (isinstance(kind, dict) and set(kind) <= {"type", "dtype", "shape"} and isinstance(kind.get("type"), str)
             and isinstance(kind.get("dtype", ""), str) and isinstance(kind.get("shape", []), list)
             and len(kind.get("shape", [])) <= 32
