@@ -30,10 +30,10 @@ from __future__ import annotations
 
 import base64
 import importlib
+import io
 import json
 import os
 import pickle
-import pickletools
 import re
 import select
 import signal
@@ -482,13 +482,24 @@ def modules_of(args: tuple, kwargs: dict) -> set[str]:
     return _modules(pickle.dumps((args, kwargs), protocol=2))
 
 
+class _GlobalsSeen(pickle.Unpickler):
+    """Unpickles one of the grader's own payloads, noting the module of every global it names (its GLOBAL
+    opcodes, as Python 2 spells them: ``__builtin__``, ``copy_reg``); the C unpickler does it in microseconds."""
+
+    def __init__(self, payload: bytes):
+        super().__init__(io.BytesIO(payload))
+        self.modules: set[str] = set()
+
+    def find_class(self, module: str, name: str):
+        self.modules.add(module)
+        return super().find_class(module, name)
+
+
 def _modules(payload: bytes) -> set[str]:
-    """The modules a protocol-2 pickle needs (its GLOBAL opcodes), top-level packages included."""
-    found = set()
-    for opcode, argument, _ in pickletools.genops(payload):
-        if opcode.name == "GLOBAL":
-            module = str(argument).split(" ", 1)[0]
-            found |= {".".join(module.split(".")[: i + 1]) for i in range(module.count(".") + 1)}
+    """The modules a protocol-2 pickle that the grader made needs, top-level packages included."""
+    reader = _GlobalsSeen(payload)
+    reader.load()
+    found = {".".join(module.split(".")[: i + 1]) for module in reader.modules for i in range(module.count(".") + 1)}
     return found - {"builtins", "copyreg", "__builtin__", "copy_reg"}
 
 
