@@ -11,7 +11,8 @@ jupyter-cache exactly as MyST-NB does.  When Sphinx then reads a page, MyST-NB f
 executes nothing.
 
 Nothing about a page changes: the same code runs in the same kind of kernel, in the page's folder, with the same
-timeout, and MyST-NB merges the outputs from the cache as it always does.  A page that fails here is not cached,
+timeout, and MyST-NB merges the outputs from the cache as it always does; only the pieces in which the kernel happened
+to send one stream are joined (:func:`join_streams`), so that a busy machine's build shows the same page.  A page that fails here is not cached,
 so MyST-NB executes it again when it reads it and reports the error itself (the build fails as before).
 
 The numba kernels of ``rollout_batch`` are compiled once, here, before the pages run (numba's ``cache=True``
@@ -55,12 +56,39 @@ def _jobs() -> int:
     return os.cpu_count() or 1
 
 
+def join_streams(notebook) -> int:
+    """Make consecutive pieces of one stream (stdout, or stderr) of a cell one output; the number of pieces joined.
+
+    The kernel sends what a cell prints in pieces whenever its output thread flushes: ``print("E[X] =", x)``
+    writes ``"E[X] ="`` before it converts ``x``, and when that conversion is slow (SymPy's printer, the first
+    time, on a busy machine) the page shows two output boxes where a quiet build shows one.  Joining the pieces
+    (plain concatenation: nothing is added or removed) makes the page the same however the kernel cut the text.
+    MyST-NB's ``nb_merge_streams`` would not do: it strips each piece and adds a newline, and moves text printed
+    after a figure up before it."""
+    joined = 0
+    for cell in notebook.get("cells", []):
+        outputs = []
+        for output in cell.get("outputs", []):
+            previous = outputs[-1] if outputs else None
+            if (previous is not None and output.get("output_type") == "stream" == previous.get("output_type")
+                    and output.get("name") == previous.get("name")):
+                previous["text"] = "".join(previous["text"]) + "".join(output["text"])
+                joined += 1
+            else:
+                outputs.append(output)
+        if "outputs" in cell:
+            cell["outputs"] = outputs
+    return joined
+
+
 def _execute(notebook, cwd: str, timeout, allow_errors: bool):
-    """Run one notebook (in a worker process); return it executed, its time, and the error text or None."""
+    """Run one notebook (in a worker process); return it executed (its streams joined: :func:`join_streams`),
+    its time, and the error text or None."""
     from jupyter_cache.executors.utils import single_nb_execution
 
     result = single_nb_execution(notebook, cwd=cwd, timeout=timeout, allow_errors=allow_errors, meta_override=True)
     error = None if result.err is None else f"{type(result.err).__name__}: {result.exc_string}"
+    join_streams(notebook)
     return notebook, result.time, error
 
 
