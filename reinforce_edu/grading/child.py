@@ -79,8 +79,10 @@ def serve(request_fd: int, reply_fd: int, output_fd: int, load, names, limits: L
     are now (:func:`_sealed`): a submission that rebinds ``_changed``, ``describe_type`` or ``pickle.dumps`` in the
     process changes none of the verdicts.  What the copies still share (the json encoder's insides, the classes
     here) is compared after every call (:func:`_watch`): a change fails the call and is flagged.  The child is the
-    student's process, so this makes tampering fail and visible rather than impossible; the grader itself trusts
-    only plain data from it and checks the values again.
+    student's process, so this makes tampering through the modules fail and visible rather than impossible; code
+    that walks frames, globals or closures to the sealed scope itself is not seen (exercises/README.md says what
+    that gains: the contract point and no flag).  The grader itself trusts only plain data from it and checks the
+    values again.
     """
     scope = _sealed()
     if guard is not None:
