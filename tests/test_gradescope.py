@@ -272,3 +272,17 @@ def test_a_single_file_grade_with_json_writes_no_results_file_on_a_grader_error(
     (tmp_path / exercise.filename).write_text("")
     assert cli.main([str(tmp_path / exercise.filename), "--json", str(results)]) == 1
     assert not results.exists() and "no " + str(results) + " written" in capsys.readouterr().out
+
+
+def test_json_naming_a_folder_is_refused_before_any_grading(tmp_path, monkeypatch, capsys):
+    """Red team 3, RR: ``--json`` naming a folder was an IsADirectoryError traceback after the grading; it is now a
+    clear error, given before anything is graded."""
+    from reinforce_edu.grading import cli
+
+    graded = []
+    monkeypatch.setattr(cli, "grade_paths", lambda *args, **kwargs: graded.append(args) or [])
+    exercise = pick(EXERCISES, "ex02")
+    (tmp_path / exercise.filename).write_text("")
+    assert cli.main([str(tmp_path / exercise.filename), "--json", str(tmp_path)]) == 2
+    error = capsys.readouterr().err
+    assert f"--json {str(tmp_path)!r} is a folder" in error and "results.json" in error and graded == []

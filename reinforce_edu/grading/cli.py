@@ -149,6 +149,9 @@ def run(args) -> int:
         for path in args.paths:
             if not os.path.exists(path) and not args.exercise:
                 raise ValueError(f"{path!r} does not exist")
+        if args.json and os.path.isdir(args.json):  # said now, not after the grading
+            raise ValueError(f"--json {args.json!r} is a folder; give the results file's name, e.g. "
+                             f"{os.path.join(args.json, 'results.json')!r}")
         exercises = [pick(EXERCISES, key) for key in args.exercise] if args.exercise else None
         if args.check and (exercises is None or len(exercises) != 1) and not (
                 len(args.paths) == 1 and os.path.isfile(args.paths[0])):
