@@ -3,7 +3,7 @@ r"""reinforce-edu: REINFORCE from the ground up.
 The top level is the exact core of the book, in the book's order: the MDP, the grid worlds, returns,
 trajectories and sampling, policies, values, the objective and its Monte Carlo estimates.
 It needs numpy and scipy only: ``import reinforce_edu`` loads neither torch nor matplotlib (nor sympy,
-hypothesis or gymnasium).
+hypothesis or gymnasium), and each name below is imported from its module when it is first used.
 
 Everything else is imported from its module, as the book does:
 
@@ -55,59 +55,66 @@ The notes' walk on their Figure 1 world, its returns, and the optimum:
 ([2.0, 3.0, 4.0, 5.0], 2.0)
 """
 
-from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
-from importlib.metadata import version as _version
+import importlib as _importlib
 
-from .gridworld import (
-    ACTION_ARROWS,
-    DOWN,
-    LEFT,
-    RIGHT,
-    UP,
-    GridWorld,
-    corridor_world,
-    figure1_world,
-    make_world,
-    maze_world,
-    slippery_world,
-)
-from .mdp import TabularMDP
-from .monte_carlo import Estimate, estimate_expected_return, estimate_surrogate_objective
-from .objective import (
-    expected_return,
-    expected_return_by_enumeration,
-    expected_return_gradient,
-    surrogate_gradient_fixed_sampling,
-    surrogate_objective,
-    surrogate_objective_by_enumeration,
-    trajectory_surrogate,
-)
-from .policies import deterministic_policy, softmax_policy, uniform_policy
-from .returns import discount_powers, discounted_returns, discounted_returns_batch, net_return
-from .sampling import rollout_batch, sample_trajectories, sample_trajectory
-from .solvers import optimal_return, value_iteration
-from .trajectories import (
-    Trajectory,
-    TrajectoryBatch,
-    count_trajectories,
-    enumerate_trajectories,
-    trajectory_log_probability,
-    trajectory_probability,
-)
-from .values import (
-    action_values,
-    bellman_backup,
-    greedy_policy,
-    iterative_policy_evaluation,
-    policy_evaluation,
-    q_from_v,
-    v_from_q,
-)
+#: The module of each public name.  ``import reinforce_edu`` imports none of them: a name is imported when it is
+#: first used (PEP 562), so that ``import reinforce_edu.grading``, which every ``reinforce-edu grade`` starts with,
+#: pays only for the parts of the library the exercise being graded uses.
+_MODULES = {
+    "gridworld": (
+        "ACTION_ARROWS", "DOWN", "LEFT", "RIGHT", "UP", "GridWorld", "corridor_world", "figure1_world",
+        "make_world", "maze_world", "slippery_world",
+    ),
+    "mdp": ("TabularMDP",),
+    "monte_carlo": ("Estimate", "estimate_expected_return", "estimate_surrogate_objective"),
+    "objective": (
+        "expected_return", "expected_return_by_enumeration", "expected_return_gradient",
+        "surrogate_gradient_fixed_sampling", "surrogate_objective", "surrogate_objective_by_enumeration",
+        "trajectory_surrogate",
+    ),
+    "policies": ("deterministic_policy", "softmax_policy", "uniform_policy"),
+    "returns": ("discount_powers", "discounted_returns", "discounted_returns_batch", "net_return"),
+    "sampling": ("rollout_batch", "sample_trajectories", "sample_trajectory"),
+    "solvers": ("optimal_return", "value_iteration"),
+    "trajectories": (
+        "Trajectory", "TrajectoryBatch", "count_trajectories", "enumerate_trajectories",
+        "trajectory_log_probability", "trajectory_probability",
+    ),
+    "values": (
+        "action_values", "bellman_backup", "greedy_policy", "iterative_policy_evaluation", "policy_evaluation",
+        "q_from_v", "v_from_q",
+    ),
+}
+_HOMES = {name: module for module, names in _MODULES.items() for name in names}
 
-try:
-    __version__ = _version("reinforce-edu")
-except _PackageNotFoundError:  # running from a source tree that was never installed
-    __version__ = "0+unknown"
+
+def __getattr__(name: str):
+    """A public name (imported from its module on first use), a submodule (``rl.values``), or ``__version__``."""
+    if name in _HOMES:
+        value = getattr(_importlib.import_module(f"{__name__}.{_HOMES[name]}"), name)
+    elif name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value = version("reinforce-edu")
+        except PackageNotFoundError:  # running from a source tree that was never installed
+            value = "0+unknown"
+    elif not name.startswith("_"):
+        try:
+            return _importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as error:
+            if error.name != f"{__name__}.{name}":
+                raise
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     # the model

@@ -29,10 +29,6 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .baselines import BASELINES
-from .gymnasium_grid import GYMNASIUM_WORLDS
-from .worlds import WORLD_NAMES
-
 TRAINERS = ("batched", "notes")
 
 
@@ -96,8 +92,10 @@ _hidden_sizes = argument_type(_sizes, lambda v: bool(v) and min(v) >= 1,
 
 def configure_train(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The options of the ``train`` subcommand (this imports the trainers, hence torch)."""
+    from .baselines import BASELINES  # `train`'s choices, here: `reinforce-edu grade` loads no world (nor scipy)
     from .gym_training import BACKENDS, DEFAULT_BACKEND  # the trainers need torch: only `train` imports them
     from .policy_models import POLICY_KINDS  # torch, as above
+    from .worlds import WORLD_NAMES  # as BASELINES
 
     parser.description = (
         "Train a softmax policy with REINFORCE on a named world, print it as arrows on the grid, and compare its "
@@ -180,6 +178,7 @@ def _describe(config, trainer: str) -> str:
 def run_train(args: argparse.Namespace) -> int:
     """Train, print the policy and its exact score, save the plots asked for."""
     from .gym_training import train_gymnasium  # torch: only `train` imports the trainers
+    from .gymnasium_grid import GYMNASIUM_WORLDS  # `train`'s only: `reinforce-edu grade` loads no world
     from .reinforce import train_notes_loop  # torch, as above
     from .trainer import make_config, recommended_config, train  # torch, as above
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ast
 import functools
+import importlib
 import subprocess
 import sys
 from pathlib import Path
@@ -38,6 +39,7 @@ LAYERS: dict[str, int] = {
     "mdp_rules": 1,  # the one validator of an MDP, on its CSR form
     "operators": 1,  # P and P_pi as numpy or torch operators
     "returns": 1,
+    "softmax": 1,  # the softmax policy and its score: world-free numpy (policies re-exports them)
     "sequences": 1,
     # 2. exact solvers, enumeration, sampling
     "gridworld": 2,  # GridWorld.walk returns a Trajectory
@@ -93,7 +95,7 @@ POSIX_ONLY = {"fcntl", "resource", "ctypes"}  # ctypes: prctl, a Linux call
 
 #: Parts of a core dependency that are slow to import and used by few functions (the one linear solve, the
 #: reachability search): imported where they are used, so that ``import reinforce_edu`` and the start of every
-#: ``reinforce-edu grade`` do not pay for them (checked by ``test_the_grader_starts_without_the_deferred_scipy``).
+#: ``reinforce-edu grade`` do not pay for them (checked by ``test_the_deferred_scipy_parts_load_on_first_use``).
 DEFERRED_IMPORTS = {"scipy.sparse.linalg", "scipy.linalg.lapack", "scipy.sparse.csgraph"}
 
 #: What ``import reinforce_edu`` must not pull in.
@@ -268,6 +270,15 @@ def heavy_modules() -> set[str]:
 #: (no torch, no Hypothesis), but ``reinforce-edu train --help`` has no reason to import the grading package either.
 LAZY_SUBCOMMANDS = {("cli", "grading.cli"), ("cli", "grading.gradescope")}
 
+#: Package modules imported where they are used so that ``reinforce-edu grade`` loads only what the exercise being
+#: graded needs (no MDP, hence no scipy, for ex02, ex07, ex11-ex15, ex17, ex18): ``train``'s choices in the command
+#: line, and the worlds and trajectories the grader builds for the exercises that have them (checked by
+#: ``tests/test_grading.py::test_grading_a_solution_that_needs_no_world_loads_neither_the_mdp_nor_scipy``).
+GRADER_DEFERRED = {
+    ("cli", "baselines"), ("cli", "worlds"), ("cli", "gymnasium_grid"), ("grading.domains", "gridworld"),
+    ("grading.domains", "mdp"), ("grading.spec", "trajectories"), ("grading.exercises._common", "mdp"),
+}
+
 
 def test_no_hidden_imports():
     """An import inside a function is only of an optional dependency (or of a package module that imports one, or
@@ -278,7 +289,7 @@ def test_no_hidden_imports():
     for name, path in modules().items():
         lines = path.read_text().splitlines()
         for target, node, at_top in imports_of(name, path):
-            if at_top or (name, target) in LAZY_SUBCOMMANDS:
+            if at_top or (name, target) in LAZY_SUBCOMMANDS | GRADER_DEFERRED:
                 continue
             line = lines[node.lineno - 1]
             above = lines[node.lineno - 2] if node.lineno >= 2 else ""
@@ -298,8 +309,10 @@ def test_the_layering_test_sees_a_circle_and_an_upward_arrow():
 
 @functools.lru_cache(maxsize=None)
 def _loaded_by_import() -> frozenset[str]:
-    """The top-level modules in ``sys.modules`` after ``import reinforce_edu`` in a fresh interpreter."""
-    code = "import sys, reinforce_edu; print(' '.join(sorted({name.split('.')[0] for name in sys.modules})))"
+    """The top-level modules in ``sys.modules`` after ``import reinforce_edu`` and a use of every name of its
+    ``__all__`` (each is imported on first use) in a fresh interpreter."""
+    code = ("import sys, reinforce_edu as rl; [getattr(rl, name) for name in rl.__all__]; "
+            "print(' '.join(sorted({name.split('.')[0] for name in sys.modules})))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     return frozenset(out.split())
 
@@ -314,12 +327,17 @@ def test_import_is_light(heavy):
 def test_top_level_names_exist_and_are_exactly_all():
     import reinforce_edu
 
+    assert sorted(reinforce_edu._HOMES) == sorted(reinforce_edu.__all__)  # each name has one home module
+    for name in reinforce_edu.__all__:
+        home = importlib.import_module(f"reinforce_edu.{reinforce_edu._HOMES[name]}")
+        assert getattr(reinforce_edu, name) is getattr(home, name), name
     public = {n for n in vars(reinforce_edu) if not n.startswith("_")} - {
         name for name in modules() if name and "." not in name
     }
-    assert sorted(public) == sorted(reinforce_edu.__all__)
-    for name in reinforce_edu.__all__:
-        assert getattr(reinforce_edu, name) is not None
+    assert sorted(public) == sorted(reinforce_edu.__all__)  # once used, exactly the names of __all__
+    assert set(reinforce_edu.__all__) <= set(dir(reinforce_edu))
+    with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
+        reinforce_edu.no_such_name  # noqa: B018
 
 
 if __name__ == "__main__":
@@ -328,14 +346,13 @@ if __name__ == "__main__":
         print("circle:", " <-> ".join(component))
 
 
-def test_the_grader_starts_without_the_deferred_scipy():
-    """The grader's command line (``reinforce-edu grade``, which starts once per grade) loads none of the deferred
-    parts of scipy, nor scipy.linalg, which scipy.sparse.linalg pulls in; the one linear solve then loads them."""
-    code = ("import sys, reinforce_edu.grading.cli; print(' '.join(sorted(sys.modules))); "
-            "import reinforce_edu as rl; w = rl.figure1_world(); rl.policy_evaluation(w, rl.uniform_policy(w)); "
-            "print(' '.join(sorted(sys.modules)))")
+def test_the_deferred_scipy_parts_load_on_first_use():
+    """Building a world loads scipy.sparse but none of the deferred parts of scipy (nor scipy.linalg, which
+    scipy.sparse.linalg pulls in); the one linear solve then loads them."""
+    code = ("import sys, reinforce_edu as rl; w = rl.figure1_world(); print(' '.join(sorted(sys.modules))); "
+            "rl.policy_evaluation(w, rl.uniform_policy(w)); print(' '.join(sorted(sys.modules)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    at_start, after_a_solve = (set(line.split()) for line in out.splitlines())
-    assert "scipy.sparse" in at_start and "reinforce_edu.grading.exercises" in at_start
-    assert at_start.isdisjoint(DEFERRED_IMPORTS | {"scipy.linalg"}), at_start & (DEFERRED_IMPORTS | {"scipy.linalg"})
+    built, after_a_solve = (set(line.split()) for line in out.splitlines())
+    assert "scipy.sparse" in built and "reinforce_edu.mdp" in built
+    assert built.isdisjoint(DEFERRED_IMPORTS | {"scipy.linalg"}), built & (DEFERRED_IMPORTS | {"scipy.linalg"})
     assert "scipy.linalg.lapack" in after_a_solve  # the solve itself still finds it (dense LU: 16 states)

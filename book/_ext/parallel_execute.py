@@ -11,9 +11,10 @@ jupyter-cache exactly as MyST-NB does.  When Sphinx then reads a page, MyST-NB f
 executes nothing.
 
 Nothing about a page changes: the same code runs in the same kind of kernel, in the page's folder, with the same
-timeout, and MyST-NB merges the outputs from the cache as it always does; only the pieces in which the kernel happened
-to send one stream are joined (:func:`join_streams`), so that a busy machine's build shows the same page.  A page that fails here is not cached,
-so MyST-NB executes it again when it reads it and reports the error itself (the build fails as before).
+timeout, and MyST-NB merges the outputs from the cache as it always does; only the pieces in which the kernel
+happened to send one stream are joined (:func:`join_streams`), so that a busy machine's build shows the same page.
+A page that fails here is not cached, so MyST-NB executes it again when it reads it and reports the error itself
+(the build fails as before).
 
 The numba kernels of ``rollout_batch`` are compiled once, here, before the pages run (numba's ``cache=True``
 keeps them in ``reinforce_edu/__pycache__``), so that two pages do not compile them at the same time.

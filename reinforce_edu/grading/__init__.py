@@ -50,16 +50,16 @@ they live in ``tests/solutions/`` (not installed with the package); see
 
 from .batch import grade_class
 from .engine import CheckResult, GradeSettings
-from .exercises import EXERCISES
+from .exercises import EXERCISES, get
 from .grader import check, exercise_for_file, grade_file, grade_functions, grade_paths
 from .report import Report, gradescope_results
 from .sandbox import Limits
-from .spec import Check, Exercise, FunctionSpec, Mistake, pick
+from .spec import Check, Exercise, FunctionSpec, Mistake
 
 
 def get_exercise(name: str) -> Exercise:
     """The exercise called ``name`` (id ``"ex03"``, key, file name or one of its function names)."""
-    return pick(EXERCISES, name)
+    return get(name)
 
 
 __all__ = [

@@ -27,13 +27,13 @@ import subprocess
 from typing import Callable, Iterable, Sequence
 
 from .engine import GradeSettings
-from .exercises import EXERCISES
+from .exercises import EXERCISES, get
 from .files import JUNK_FOLDERS, Discovery, batch_folder, discover, private_copy
 from .flags import scan_submission
 from .grader import grade_file, missing_report
 from .official import Sandboxing, batch_mode, fingerprint, lock_down_grader, submission_secret
 from .report import InstructorSummary, Report, clean_text, gradescope_results, write_json
-from .spec import Exercise, pick
+from .spec import Exercise
 
 
 def student_folders(root: str) -> list[tuple[str, str]]:
@@ -82,7 +82,7 @@ def grade_class(root: str, out: str, exercises: Iterable[Exercise | str] | None 
         found = {e for _, folder in folders if not os.path.islink(folder) for e in discover(folder, EXERCISES).files}
         chosen = [e for e in EXERCISES if e.id in found]
     else:
-        chosen = [pick(EXERCISES, e) if isinstance(e, str) else e for e in exercises]
+        chosen = [get(e) if isinstance(e, str) else e for e in exercises]
     if not chosen:
         raise ValueError(f"no exercise files (named like {EXERCISES[0].filename}) were found under {root!r}")
     summary = InstructorSummary(out, chosen, line)
@@ -195,7 +195,7 @@ def _worker(job_path: str, result_path: str) -> int:
         lock_down_grader()
     reports = []
     for exercise_id, path, refused in job["jobs"]:
-        exercise = pick(EXERCISES, exercise_id)
+        exercise = get(exercise_id)
         if path is None:
             report = missing_report(exercise, exercise.filename, refused)
             report.mode = job["mode"].line()

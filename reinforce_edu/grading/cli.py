@@ -29,12 +29,11 @@ import time
 
 from .batch import grade_class
 from .engine import GradeSettings
-from .exercises import EXERCISES
+from .exercises import EXERCISES, get
 from .grader import grade_paths
 from .official import batch_mode, fingerprint, load_secret, submission_secret
 from .report import gradescope_results, remove_results, summary_table, total_line, write_json
 from .sandbox import Limits
-from .spec import pick
 
 DESCRIPTION = ("Grade exercise files with Hypothesis properties and worked examples; student code runs in a "
                "separate process with time and memory limits.")
@@ -152,7 +151,7 @@ def run(args) -> int:
         if args.json and os.path.isdir(args.json):  # said now, not after the grading
             raise ValueError(f"--json {args.json!r} is a folder; give the results file's name, e.g. "
                              f"{os.path.join(args.json, 'results.json')!r}")
-        exercises = [pick(EXERCISES, key) for key in args.exercise] if args.exercise else None
+        exercises = [get(key) for key in args.exercise] if args.exercise else None
         if args.check and (exercises is None or len(exercises) != 1) and not (
                 len(args.paths) == 1 and os.path.isfile(args.paths[0])):
             raise ValueError("--check needs one exercise file (or one --exercise)")

@@ -36,12 +36,13 @@ import random
 import time
 import zlib
 from functools import lru_cache
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
-from ..gridworld import GridWorld, figure1_world
-from ..mdp import TabularMDP
+if TYPE_CHECKING:  # the worlds are imported where one is built (below): the grader starts without scipy
+    from ..gridworld import GridWorld
+    from ..mdp import TabularMDP
 
 #: Discount factors of the "discounted" checks.
 DISCOUNTS = (0.5, 0.9)
@@ -182,6 +183,10 @@ def _key(spec: dict) -> str:
 
 @lru_cache(maxsize=512)
 def _build_world(key: str) -> TabularMDP:
+    # here, not at the top: an exercise that builds no world grades without loading the MDP (and scipy)
+    from ..gridworld import figure1_world
+    from ..mdp import TabularMDP
+
     spec = json.loads(key)
     kind = spec["kind"]
     if kind == "figure1":
@@ -205,6 +210,9 @@ def build_world(spec: dict) -> TabularMDP:
 
 def grid_world(spec: dict) -> GridWorld:
     """The :class:`GridWorld` of a ``"grid"`` spec."""
+    # here, not at the top: an exercise that builds no world grades without loading the MDP (and scipy)
+    from ..gridworld import GridWorld
+
     return GridWorld(
         tuple(spec["layout"]), spec["terminal_rewards"], step_cost=spec.get("step_cost", -1.0),
         slip=spec.get("slip", 0.0), slip_rule=spec.get("slip_rule", "perpendicular"), gamma=spec.get("gamma", 1.0),

@@ -29,9 +29,9 @@ import tempfile
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
-from .exercises import EXERCISES
+from .exercises import EXERCISES, MODULES, get, load
 from .flags import MAX_FILE_BYTES
-from .spec import Exercise, pick
+from .spec import Exercise
 
 _NUMBERED = re.compile(r"^ex(\d{1,2})(?:_|$)")
 
@@ -47,14 +47,14 @@ def exercise_for_file(path: str) -> Exercise:
     match = _NUMBERED.match(stem)
     if match:
         number = int(match.group(1))
-        for exercise in EXERCISES:
-            if exercise.number == number:
-                return exercise
+        for module in MODULES:  # the one exercise's module only (its number is in its name)
+            if int(module[2:4]) == number:
+                return load(module)
     try:
-        return pick(EXERCISES, stem)
+        return get(stem)
     except ValueError:
         pass
-    names = ", ".join(e.filename for e in EXERCISES)
+    names = ", ".join(f"{module}.py" for module in MODULES)
     raise ValueError(f"cannot tell which exercise {path!r} is from its name; name it like the starter files ({names}) "
                      "or pass --exercise")
 

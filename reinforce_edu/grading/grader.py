@@ -41,13 +41,13 @@ from typing import Callable, Iterable, Sequence
 
 from .domains import generate
 from .engine import FAILED, CheckResult, GradeSettings, run_checks, with_types
-from .exercises import EXERCISES
+from .exercises import EXERCISES, get
 from .files import batch_folder, discover, exercise_for_file, private_copy
 from .flags import library_targets, scan_submission
 from .official import PRACTICE_LINE, Sandboxing, fingerprint, is_root, root_practice_mode, student_account
 from .report import Report
 from .sandbox import FileTarget, FunctionsTarget, Limits, Sandbox, modules_of
-from .spec import Exercise, pick
+from .spec import Exercise
 
 
 def grade_file(path: str, exercise: Exercise | str | None = None, settings: GradeSettings | None = None,
@@ -61,7 +61,7 @@ def grade_file(path: str, exercise: Exercise | str | None = None, settings: Grad
     (the sandbox did not start, the file could not be read) is a grader error: no score, and why.
     """
     settings = settings or GradeSettings()
-    exercise = exercise_for_file(path) if exercise is None else pick(EXERCISES, exercise) if isinstance(
+    exercise = exercise_for_file(path) if exercise is None else get(exercise) if isinstance(
         exercise, str) else exercise
     started, cpu = time.monotonic(), time.process_time()
     notes = [f"hidden inputs: drawn from a secret (fingerprint {fingerprint(settings.secret)})"] if settings.secret \
@@ -106,7 +106,7 @@ def grade_file(path: str, exercise: Exercise | str | None = None, settings: Grad
 @functools.lru_cache(maxsize=None)
 def argument_modules(exercise_id: str) -> tuple[str, ...]:
     """The modules unpickling an exercise's arguments needs (a sandbox imports them before the student's code)."""
-    exercise = pick(EXERCISES, exercise_id)
+    exercise = get(exercise_id)
     found: set[str] = set()
     for check in exercise.checks:
         cases = list(check.examples[:2])
@@ -128,7 +128,7 @@ def grade_functions(exercise: Exercise | str, functions: dict[str, Callable], se
     them as the student account)."""
     settings = settings or GradeSettings()
     if isinstance(exercise, str):
-        exercise = pick(EXERCISES, exercise)
+        exercise = get(exercise)
     started, cpu = time.monotonic(), time.process_time()
     drop = student_account()[:2] if is_root() else None
     with Sandbox(FunctionsTarget(dict(functions)), exercise.function_names, settings.limits, drop=drop) as box:
@@ -164,15 +164,16 @@ def grade_paths(paths: Sequence[str], exercises: Iterable[Exercise | str] | None
     wants: a missing file scores 0).  Files a folder holds but that are not graded are said in the report.
     """
     settings = settings or GradeSettings()
-    wanted = list(EXERCISES) if exercises is None else [pick(EXERCISES, e) if isinstance(e, str) else e
-                                                        for e in exercises]
+    # every exercise only when a folder is searched: one named file loads its own exercise only
+    wanted = None if exercises is None else [get(e) if isinstance(e, str) else e for e in exercises]
     jobs: list[tuple[str, Exercise, str | None, list[str]]] = []
     for path in paths:
         if os.path.isdir(path):
-            found = discover(path, wanted)
-            ids = [e.id for e in wanted if e.id in found.files or e.id in found.refused]
+            searched = list(EXERCISES) if wanted is None else wanted
+            found = discover(path, searched)
+            ids = [e.id for e in searched if e.id in found.files or e.id in found.refused]
             for number, exercise_id in enumerate(ids):
-                exercise = pick(EXERCISES, exercise_id)
+                exercise = get(exercise_id)
                 jobs.append((found.files.get(exercise_id, os.path.join(path, exercise.filename)), exercise,
                              found.refused.get(exercise_id), found.notes if number == 0 else []))
             if not ids and found.notes:
@@ -232,7 +233,7 @@ def check(exercise: str, *functions: Callable | types.ModuleType, only: str | tu
     Report
         ``report.score``, ``report.max_score``, ``report.passed``, ``report.results``.
     """
-    ex = pick(EXERCISES, exercise)
+    ex = get(exercise)
     mapping: dict[str, Callable] = {}
     module = functions[0] if len(functions) == 1 and isinstance(functions[0], types.ModuleType) else None
     if module is not None:

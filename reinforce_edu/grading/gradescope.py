@@ -56,12 +56,12 @@ from typing import Sequence
 
 from .batch import _student_timeout, grade_student
 from .engine import GradeSettings
-from .exercises import EXERCISES
+from .exercises import get
 from .files import Discovery, batch_folder, discover
 from .official import batch_mode, fingerprint, load_secret, submission_secret
 from .report import remove_results, write_json
 from .sandbox import Limits
-from .spec import Exercise, pick
+from .spec import Exercise
 
 CONFIG_NAME = "reinforce_edu_autograder.json"
 SECRET_NAME = "reinforce_edu_secret.txt"
@@ -107,7 +107,7 @@ def build_bundle(exercises: Sequence[Exercise | str], out: str, settings: GradeS
 
     The course secret is read from ``secret_file``, or made here and written beside the zip (mode 0600).
     """
-    chosen = [pick(EXERCISES, e) if isinstance(e, str) else e for e in exercises]
+    chosen = [get(e) if isinstance(e, str) else e for e in exercises]
     if not chosen:
         raise ValueError("name at least one exercise for the bundle (for example ex02 ex13)")
     settings = settings or GradeSettings()
@@ -175,7 +175,7 @@ def run(root: str, config_path: str) -> dict:
     started = time.monotonic()
     with open(config_path, encoding="utf-8") as stream:
         config = json.load(stream)
-    chosen = [pick(EXERCISES, key) for key in config["exercises"]]
+    chosen = [get(key) for key in config["exercises"]]
     source = os.path.dirname(os.path.abspath(config_path))
     limits = Limits(timeout=float(config.get("timeout", 2.0)), memory_mb=int(config.get("memory_mb", 512)))
     course = load_secret(os.path.join(source, SECRET_NAME))
@@ -239,7 +239,7 @@ def _command(args) -> int:
     settings = GradeSettings(limits=Limits(timeout=args.timeout, memory_mb=args.memory_mb))
     out, written = build_bundle(args.exercises, args.out, settings, args.secret_file, args.weak_sandbox)
     print(f"wrote {out}: upload it as the autograder of a Gradescope programming assignment "
-          f"(exercises {', '.join(pick(EXERCISES, e).id for e in args.exercises)})")
+          f"(exercises {', '.join(get(e).id for e in args.exercises)})")
     if written:
         print(f"wrote {written}: the course secret (fingerprint {fingerprint(load_secret(written))}); keep it "
               f"private, and grade a batch like the bundle with --secret-file {written}")

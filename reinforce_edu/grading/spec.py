@@ -19,14 +19,16 @@ reproduces the student's numbers on all of them is named in the feedback.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
-from ..trajectories import Trajectory
 from .cases import lit, policy_code, preamble, world_code, world_imports
 from .domains import build_world, case_seed, policy_from_weights
 from .outputs import Output, Returns
+
+if TYPE_CHECKING:  # imported where a trajectory is built (below): the grader starts without the MDP and scipy
+    from ..trajectories import Trajectory
 
 #: Where the book's pages are built (the links in the feedback point there).
 BOOK_HTML = "book/_build/html/chapters"
@@ -202,6 +204,9 @@ def _copy(value: Any) -> Any:
 
 
 def _trajectory(case: dict) -> Trajectory:
+    # here, not at the top: an exercise that builds no world grades without loading the MDP (and scipy)
+    from ..trajectories import Trajectory
+
     mdp = build_world(case["world"])
     states, actions = case["states"], case["actions"]
     rewards = [float(mdp.rewards[states[t], actions[t], states[t + 1]]) for t in range(len(actions))]

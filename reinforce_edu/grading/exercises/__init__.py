@@ -19,30 +19,63 @@ own process.
 
 from __future__ import annotations
 
-from ..spec import Exercise
-from .ex01_grid_step import EX01
-from .ex02_returns import EX02
-from .ex03_trajectory_probability import EX03
-from .ex04_bellman_backup import EX04
-from .ex05_value_iteration import EX05
-from .ex06_q_and_v import EX06
-from .ex07_softmax_policy import EX07
-from .ex08_single_trajectory_objective import EX08
-from .ex09_exact_objective import EX09
-from .ex10_monte_carlo import EX10
-from .ex11_log_softmax_gradient import EX11
-from .ex12_reinforce_loss import EX12
-from .ex13_rloo_baseline import EX13
-from .ex14_grpo_advantage import EX14
-from .ex15_dr_grpo_loss import EX15
-from .ex16_k3_kl import EX16
-from .ex17_optimal_baseline import EX17
-from .ex18_trl_token_loss import EX18
-from .ex19_k3_with_ratio import EX19
-from .ex20_clipped_group_update import EX20
+import importlib
+from typing import Iterator, Sequence
 
-#: Every exercise, in order.
-EXERCISES: tuple[Exercise, ...] = (EX01, EX02, EX03, EX04, EX05, EX06, EX07, EX08, EX09, EX10, EX11, EX12, EX13, EX14,
-                                   EX15, EX16, EX17, EX18, EX19, EX20)
+from ..spec import Exercise, pick
 
-__all__ = ["EXERCISES"]
+#: The exercise modules, in order; a module's name is its starter's file name (``exercises/<module>.py``).
+MODULES: tuple[str, ...] = (
+    "ex01_grid_step", "ex02_returns", "ex03_trajectory_probability", "ex04_bellman_backup", "ex05_value_iteration",
+    "ex06_q_and_v", "ex07_softmax_policy", "ex08_single_trajectory_objective", "ex09_exact_objective",
+    "ex10_monte_carlo", "ex11_log_softmax_gradient", "ex12_reinforce_loss", "ex13_rloo_baseline",
+    "ex14_grpo_advantage", "ex15_dr_grpo_loss", "ex16_k3_kl", "ex17_optimal_baseline", "ex18_trl_token_loss",
+    "ex19_k3_with_ratio", "ex20_clipped_group_update",
+)
+
+
+def load(module: str) -> Exercise:
+    """The exercise of one module (``"ex02_returns"``), imported on first use: grading one file imports only its
+    exercise's module, and so only the part of the library that exercise needs (no MDP, no scipy, for ex07)."""
+    if module not in MODULES:
+        raise ValueError(f"unknown exercise module {module!r}; valid modules are {', '.join(MODULES)}")
+    return getattr(importlib.import_module(f"{__name__}.{module}"), f"EX{module[2:4]}")
+
+
+def get(name) -> Exercise:
+    """The exercise ``name`` names, as :func:`~reinforce_edu.grading.spec.pick` finds it; an id (``"ex03"``), a
+    number or a module name loads that exercise only, anything else (a key, a slug, a function name) all of them."""
+    text = str(name).strip().removesuffix(".py")
+    for module in MODULES:
+        if text in (module, module[:4]) or (text.isdigit() and int(text) == int(module[2:4])):
+            return load(module)
+    return pick(EXERCISES, name)
+
+
+class _Exercises(Sequence):
+    """Every exercise, in order: a sequence that imports the exercise modules when it is first read."""
+
+    _loaded: tuple[Exercise, ...] | None = None
+
+    def _all(self) -> tuple[Exercise, ...]:
+        if self._loaded is None:
+            self._loaded = tuple(load(module) for module in MODULES)
+        return self._loaded
+
+    def __len__(self) -> int:
+        return len(MODULES)
+
+    def __getitem__(self, index):
+        return self._all()[index]
+
+    def __iter__(self) -> Iterator[Exercise]:
+        return iter(self._all())
+
+    def __repr__(self) -> str:
+        return f"EXERCISES({', '.join(MODULES)})"
+
+
+#: Every exercise, in order (the modules are imported on first use: :func:`get` and :func:`load` take one).
+EXERCISES: Sequence[Exercise] = _Exercises()
+
+__all__ = ["EXERCISES", "MODULES", "get", "load"]

@@ -12,7 +12,6 @@ from functools import partial
 
 import numpy as np
 
-from ...mdp import TabularMDP
 from ...returns import discounted_returns
 from ..spec import Check, FunctionSpec, Mistake
 
@@ -116,6 +115,9 @@ def spread_logits(d, *, low=2, high=5) -> list[float]:
 
 def most_likely_mdp(mdp):
     """The same MDP with every move sent to its most likely next state (the slip branches dropped)."""
+    # here, not at the top: an exercise that builds no world grades without loading the MDP (and scipy)
+    from ...mdp import TabularMDP
+
     most_likely = np.argmax(mdp.transitions, axis=2)
     transitions = np.zeros_like(mdp.transitions)
     s_idx, a_idx = np.indices(most_likely.shape)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...policies import softmax
+from ...softmax import softmax
 from ..domains import distribution
 from ..outputs import Index, Returns, Vector
 from ..spec import CHAPTERS as CH

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...policies import softmax
+from ...softmax import softmax
 from ..outputs import Number, Returns
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param

@@ -11,9 +11,9 @@ import itertools
 
 import numpy as np
 
-from ...policies import softmax_policy
 from ...ppo_clip import exact_clipped_update
 from ...sequences import reward_table_task
+from ...softmax import softmax_policy
 from ..outputs import Matrix, Returns
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
