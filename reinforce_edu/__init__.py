@@ -18,6 +18,7 @@ module                                 idea
 ``reinforce_edu.operators``            :math:`P` and :math:`P_\pi` as numpy or torch operators
 ``reinforce_edu.gridworld``            grid worlds as data; the notes' Figure 1 world and the book's other grids
 ``reinforce_edu.returns``              discounted returns :math:`G_t`, computed backward
+``reinforce_edu.softmax``              the softmax policy and its score, which need no world
 ``reinforce_edu.trajectories``         :math:`\tau`: its probability, counting, enumeration, padded batches
 ``reinforce_edu.sampling``             the one inverse-CDF draw, the reference loop and the batched rollout
 ``reinforce_edu.policies``             tabular policies :math:`\pi(a \mid s)` as arrays

@@ -61,7 +61,7 @@ def answer_table(task: SequenceTask, logits: np.ndarray, prompt_id: int = 0):
     lengths : ndarray (n,)
     scores : ndarray (n, S * V)
         :math:`\nabla_\theta \log \pi_\theta(o) = \sum_t \nabla_\theta \log \pi_\theta(o_t \mid o_{<t})`, flattened:
-        the tabular softmax score :func:`reinforce_edu.policies.softmax_score` of each token, summed.
+        the tabular softmax score :func:`reinforce_edu.softmax.softmax_score` of each token, summed.
     """
     logits = np.asarray(logits, dtype=np.float64)
     if logits.shape != (task.n_states, task.n_actions):

@@ -3,7 +3,7 @@ its Monte Carlo mean (equations ``eq-policy-gradient``, ``eq-reward-to-go``, ``e
 
 The weights :math:`w_t(\Psi_t - b_t(s_t))` of a batch are those of the training loss,
 :func:`reinforce_edu.loss.weights_from_returns`; :func:`estimator_weights` is the plain per-trajectory loop,
-tested equal to it.  The score is :func:`reinforce_edu.policies.softmax_score`, the package's one.
+tested equal to it.  The score is :func:`reinforce_edu.softmax.softmax_score`, the package's one.
 """
 
 from __future__ import annotations

@@ -139,7 +139,7 @@ def symbolic_softmax_policy(mdp: Any) -> SymbolicPolicy:
 
     Equation ``eq-softmax`` of the book.
 
-    With symbolic logits (the symbolic twin of :func:`reinforce_edu.policies.softmax_policy`).
+    With symbolic logits (the symbolic twin of :func:`reinforce_edu.softmax.softmax_policy`).
 
     One logit per live state and action; terminal rows are uniform constants.
     """

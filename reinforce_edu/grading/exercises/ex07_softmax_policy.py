@@ -1,5 +1,5 @@
 r"""Exercise 7, ``softmax(logits)`` and ``sample_action(probs, u)``; the references are
-:func:`reinforce_edu.policies.softmax` and a plain inverse-CDF loop; the mistakes overflow or misplace the CDF."""
+:func:`reinforce_edu.softmax.softmax` and a plain inverse-CDF loop; the mistakes overflow or misplace the CDF."""
 
 from __future__ import annotations
 
