@@ -17,7 +17,7 @@ from hypothesis import find, given, settings
 from hypothesis import strategies as st
 from properties import bernstein_radius
 
-from reinforce_edu import expected_return_gradient
+from reinforce_edu import expected_return_gradient, group_analysis
 from reinforce_edu.group_analysis import (
     ENUMERATION_LIMIT,
     UpdateGeometry,
@@ -180,13 +180,20 @@ def test_bias_variance_table_has_a_row_per_estimator():
 
 # ------------------------------------------------------------- Monte Carlo
 @pytest.mark.parametrize("name", list(ESTIMATORS))
-def test_monte_carlo_mean_of_sampled_updates_converges_to_the_exact_expectation(name):
+def test_monte_carlo_mean_of_sampled_updates_converges_to_the_exact_expectation(name, monkeypatch):
     task = small_task("partial")
     group_size, n = 4, 4000
     logits = np.random.default_rng(2).normal(size=(task.n_states, 3))
     analysis = exact_group_analysis(task, logits, name, group_size)
+    first = sample_group_update(task, logits, name, group_size, np.random.default_rng(123))
+    # Each call of sample_group_update enumerates every answer again (answer_table: deterministic, and about
+    # 80% of a call's time); the n calls below get that one table, computed once by the library, so the samples
+    # are the same, bit for bit, as with n enumerations (the first is checked against an unpatched call).
+    table = group_analysis.answer_table(task, logits)
+    monkeypatch.setattr(group_analysis, "answer_table", lambda *args: table)
     rng = np.random.default_rng(123)
     samples = np.array([sample_group_update(task, logits, name, group_size, rng) for _ in range(n)])
+    np.testing.assert_array_equal(samples[0], first)
     estimator = ESTIMATORS[name]
     # |A_i| <= 1 for rewards in [0, 1] without std normalisation; with it, |r_i - mean| / s <= (K - 1) / sqrt(K)
     # (K = group_size).
