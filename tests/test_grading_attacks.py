@@ -224,7 +224,9 @@ def test_a_practice_batch_cannot_be_poisoned_by_a_pth_file_or_a_planted_pyc(weak
                                                  ("SIGSTOP", "timed out")])
 def test_in_a_weak_practice_batch_killing_or_stopping_the_grader_process_stops_only_that_student(signal_name,
                                                                                                  status):
-    """Without bubblewrap the student runs as the TA: their grader process is within reach, the batch is not."""
+    """Without bubblewrap the student runs as the TA: their grader process is within reach, the batch is not.
+    (A stopped grader process is timed out after ``student_timeout``: 15 s, four times the 3-4 s that grading
+    alice's or zed's two checks of ex02 takes, and far less than the 30 s that this test used to wait for it.)"""
     folder = nobody_folder()
     attack = triggered(f"os.kill(os.getppid(), signal.{signal_name})\ntime.sleep(30)")
     for student, source in (("alice", solution("ex02_returns.py")), ("mallory", attack),
@@ -233,7 +235,7 @@ def test_in_a_weak_practice_batch_killing_or_stopping_the_grader_process_stops_o
     give_to_nobody(folder)
     script = ("from reinforce_edu.grading import GradeSettings, grade_class\n"
               "grade_class('class', 'grades', ['ex02'], GradeSettings(only=('edge_cases', 'discounted'), "
-              "show_hidden=True), official=False, weak=True, student_timeout=30)\n")
+              "show_hidden=True), official=False, weak=True, student_timeout=15)\n")
     done = as_nobody([sys.executable, "-c", script], folder, bwrap=False, timeout=900)
     assert done.returncode == 0, done.stdout + done.stderr
     rows = {row[0]: row for row in csv.reader(open(os.path.join(folder, "grades", "grades.csv")))}
