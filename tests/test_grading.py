@@ -572,17 +572,25 @@ def test_reinforce_edu_command_dispatches_grade(capsys):
     assert "log_softmax_gradient is not written yet" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("solution", ["ex07_softmax_policy.py", "ex12_reinforce_loss.py",
-                                      "ex03_trajectory_probability.py", "ex18_trl_token_loss.py",
-                                      "ex19_k3_with_ratio.py", "ex20_clipped_group_update.py"])
-def test_grading_a_torch_free_solution_imports_neither_torch_nor_gymnasium_nor_hypothesis(solution):
+#: The torch-free solutions whose grading must load no heavy library (one per kind of exercise module).
+TORCH_FREE = ["ex07_softmax_policy.py", "ex12_reinforce_loss.py", "ex03_trajectory_probability.py",
+              "ex18_trl_token_loss.py", "ex19_k3_with_ratio.py", "ex20_clipped_group_update.py"]
+
+
+def test_grading_a_torch_free_solution_imports_neither_torch_nor_gymnasium_nor_hypothesis():
     """The instant grader (issue 20, item 5): the grading package, the exercise specs and a whole grading of a
-    submission that does not import them load none of the heavy libraries."""
+    submission that does not import them load none of the heavy libraries.  One interpreter grades the six
+    solutions in turn and prints what is loaded after each grading: sys.modules only grows, so a grading that
+    loads a heavy library shows on its own line (and on every later one), as in a process of its own, for one
+    interpreter start instead of six."""
     heavy = ("torch", "gymnasium", "hypothesis", "matplotlib", "sympy", "trl", "transformers")
-    code = (f"import sys\nfrom reinforce_edu.grading.cli import main\nstatus = main([{str(SOLUTIONS / solution)!r}])\n"
-            f"print('LOADED', sorted(m for m in {heavy!r} if m in sys.modules), status)")
+    code = "import sys\nfrom reinforce_edu.grading.cli import main\n" + "".join(
+        f"status = main([{str(SOLUTIONS / solution)!r}])\n"
+        f"print('LOADED', {solution!r}, sorted(m for m in {heavy!r} if m in sys.modules), status)\n"
+        for solution in TORCH_FREE)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240, cwd=ROOT)
-    assert done.stdout.strip().splitlines()[-1] == "LOADED [] 0", done.stdout[-2000:] + done.stderr[-2000:]
+    lines = [line for line in done.stdout.splitlines() if line.startswith("LOADED ")]
+    assert lines == [f"LOADED {solution} [] 0" for solution in TORCH_FREE], done.stdout[-2000:] + done.stderr[-2000:]
 
 
 def test_python_dash_m_runs_standalone():
