@@ -1,8 +1,12 @@
 """The two graded exercises of chapter 15's GRPO sections (ex15 Dr. GRPO's loss, ex16 the k3 estimator).
 
-Full marks for the reference solutions, zero for the starters, and plausible wrong solutions (the reference
-solution with one line changed; each edit is asserted to apply) that lose exactly the points of the checks that
-should catch them, with the right mistake named.  The gradings run two at a time in a module-scoped fixture.
+Their references are the library's functions, and three plausible wrong solutions (the reference solution with
+one line changed; each edit is asserted to apply) that tests/test_grading_solutions.py does not hold lose exactly
+the points of the checks that should catch them, with the right mistake named; the gradings run two at a time in
+a module-scoped fixture.  Full marks for the reference solutions, zero for the starters, and the wrong solutions
+array_width, std_normalised, ignores_mask (ex15), reversed_ratio and k1 (ex16), with the same edits losing the
+same checks, are proven by tests/test_grading_solutions.py, which grades every exercise's files; this module
+graded those nine files again.
 """
 
 from __future__ import annotations
@@ -34,20 +38,6 @@ WRONG = [
      ("padding", "per_answer_length")),
     ("ex15_dr_grpo_loss.py", "token_mean", [("(len(rewards) * max_length)", "mask.sum()")],
      {"worked_example", "padding", "longer_limit", "list_input", "domain", "contract"}, ("padding", "token_mean")),
-    ("ex15_dr_grpo_loss.py", "array_width", [("(len(rewards) * max_length)", "(len(rewards) * log_probs.shape[1])")],
-     {"longer_limit", "list_input", "domain"}, ("longer_limit", "array_width")),
-    ("ex15_dr_grpo_loss.py", "std_normalised",
-     [("rewards - rewards.mean()", "(rewards - rewards.mean()) / (rewards.std(ddof=1) + 1e-4)")],
-     {"worked_example", "full_length", "padding", "longer_limit", "list_input", "domain", "contract"},
-     ("full_length", "std_normalised")),
-    ("ex15_dr_grpo_loss.py", "ignores_mask", [("(log_probs * mask).sum(axis=1)", "log_probs.sum(axis=1)")],
-     {"worked_example", "padding", "list_input", "domain", "contract"}, ("padding", "ignores_mask")),
-    ("ex16_k3_kl.py", "reversed_ratio",
-     [("np.asarray(ref_log_probs, dtype=float) - np.asarray(log_probs, dtype=float)",
-       "np.asarray(log_probs, dtype=float) - np.asarray(ref_log_probs, dtype=float)")],
-     {"worked_example", "estimates", "far_apart", "list_input", "domain", "contract"}, ("estimates", "reversed_ratio")),
-    ("ex16_k3_kl.py", "k1", [("return np.expm1(x) - x", "return -x")],
-     {"worked_example", "estimates", "far_apart", "list_input", "domain", "contract"}, ("estimates", "k1")),
     ("ex16_k3_kl.py", "no_minus_one", [("return np.expm1(x) - x", "return np.exp(x) - x")],
      {"worked_example", "estimates", "same_model", "far_apart", "list_input", "domain", "contract"},
      ("same_model", "no_minus_one")),
@@ -74,10 +64,6 @@ def _summary(job):
 def graded(tmp_path_factory):
     folder = tmp_path_factory.mktemp("wrong")
     jobs = {}
-    for exercise_id in ("ex15", "ex16"):
-        filename = BY_ID[exercise_id].filename
-        jobs[("solution", exercise_id)] = (str(SOLUTIONS / filename), exercise_id)
-        jobs[("starter", exercise_id)] = (str(STARTERS / filename), exercise_id)
     for filename, label, edits, *_ in WRONG:
         path = folder / f"{filename[:-3]}__{label}.py"
         path.write_text(_wrong_source(filename, edits))
@@ -105,14 +91,6 @@ def test_references_are_the_library_functions():
     # The worked example of ex15's starter: -0.125.
     assert ex15.dr_grpo_loss([1.0, 0.0], [[-0.5, -9.0], [-1.0, -0.5]], [[1, 0], [1, 1]], 2) == pytest.approx(-0.125)
     assert ex16.k3_kl([np.log(0.5)], [np.log(0.25)])[0] == pytest.approx(0.5 + np.log(2) - 1)
-
-
-@pytest.mark.parametrize("exercise_id", ["ex15", "ex16"])
-def test_reference_solution_scores_full_marks_and_the_starter_zero(graded, exercise_id):
-    solution, starter = graded[("solution", exercise_id)], graded[("starter", exercise_id)]
-    assert solution["score"] == solution["max_score"] == BY_ID[exercise_id].max_points, solution["text"]
-    assert starter["score"] == 0
-    assert {c["reason"] for c in starter["checks"].values()} == {"not_implemented"}
 
 
 @pytest.mark.parametrize("filename, label, edits, should_fail, named", WRONG, ids=[w[1] for w in WRONG])
