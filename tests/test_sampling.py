@@ -45,6 +45,11 @@ def engine(request, monkeypatch):
     return request.param
 
 
+#: For a test that never reaches the engine switch (rollout_batch's choice of the compiled or the numpy step loop:
+#: it draws single actions, builds tables, or is refused before the choice), the two engines run the same code;
+#: it runs once.  (Found by recording, per test and engine, whether the switch was consulted: never, for these.)
+ONE_ENGINE = pytest.mark.parametrize("engine", ["numpy"], indirect=True)
+
 # Two-sided normal tail of z = 6 is 2e-9: with at most 100 comparisons per test
 # the chance that a correct implementation fails a test is below 1e-6.
 Z = 6.0
@@ -59,16 +64,19 @@ def spread_start_mdp() -> TabularMDP:
 
 
 # ------------------------------------------------------------------ the one draw
+@ONE_ENGINE
 def test_sample_action_cuts_the_unit_interval_into_pieces_of_the_probabilities():
     probs = [0.4, 0.3, 0.2, 0.1]  # cumulative 0.4, 0.7, 0.9, 1.0
     assert [sample_action(probs, u) for u in (0.0, 0.39, 0.4, 0.69, 0.7, 0.89, 0.9, 0.999)] == [0, 0, 1, 1, 2, 2, 3, 3]
 
 
+@ONE_ENGINE
 def test_sample_action_never_returns_an_action_of_probability_zero():
     assert sample_action([0.0, 1.0, 0.0], 0.0) == 1
     assert sample_action([0.5, 0.0, 0.5], 0.5) == 2
 
 
+@ONE_ENGINE
 def test_sample_action_frequencies_match_the_probabilities():
     probs = np.array([0.4, 0.3, 0.2, 0.1])
     u = np.random.default_rng(0).random(20_000)
@@ -87,10 +95,12 @@ def test_sample_action_frequencies_match_the_probabilities():
         ([0.5, 0.5], -0.1, r"u must lie in \[0, 1\)"),
     ],
 )
+@ONE_ENGINE
 def test_sample_action_rejects_bad_input(probs, u, match):
     with pytest.raises(ValueError, match=match):
         sample_action(probs, u)
 
+@ONE_ENGINE
 def test_sample_actions_is_sample_action_row_by_row():
     rng = np.random.default_rng(5)
     probabilities = rng.dirichlet(np.ones(5), size=200)
@@ -108,6 +118,7 @@ def test_sample_actions_is_sample_action_row_by_row():
     assert sample_actions(np.cumsum(probabilities, axis=1).reshape(20, 10, 5), u.reshape(20, 10)).shape == (20, 10)
 
 
+@ONE_ENGINE
 def test_sample_actions_caps_a_cumulative_sum_below_one():
     cdf = np.array([0.5, 1.0 - 1e-16])  # rounding: the last cumulative sum may fall short of 1
     assert sample_actions(cdf, np.array([1.0 - 1e-17, 0.9999999999999999])).tolist() == [1, 1]
@@ -116,6 +127,7 @@ def test_sample_actions_caps_a_cumulative_sum_below_one():
 LARGEST_U = float(np.nextafter(1.0, 0.0))  # the largest number rng.random() can return
 
 
+@ONE_ENGINE
 def test_the_referees_round_off_case_never_draws_the_zero_probability_action():
     """Book referee report 2, G7: ten actions of 0.1 and one of 0 sum to 0.9999999999999999, which equals the
     largest uniform; counting the cumulative sums <= u gives 11, and capping at K - 1 gave action 10, of
@@ -137,6 +149,7 @@ def distributions_with_zeros(draw):
     return np.array([w / total for w in weights]) if draw(st.booleans()) else np.array(weights) / sum(weights)
 
 
+@ONE_ENGINE
 @settings(max_examples=300, deadline=None)
 @given(distributions_with_zeros(), st.one_of(st.floats(0.0, 1.0, exclude_max=True), st.just(LARGEST_U),
                                              st.just(0.0)))
@@ -192,6 +205,7 @@ def test_every_engine_draws_a_positive_action_on_the_round_off_row_and_they_agre
 
 
 # ------------------------------------------------------------------ the reference loop
+@ONE_ENGINE
 def test_sampling_is_reproducible_with_a_seed_and_follows_a_deterministic_policy():
     world = slippery_world()
     policy = uniform_policy(world)
@@ -205,6 +219,7 @@ def test_sampling_is_reproducible_with_a_seed_and_follows_a_deterministic_policy
     assert sample_trajectory(figure1, policy, 0) == figure1.walk("→↑→→")
 
 
+@ONE_ENGINE
 def test_sampled_trajectories_are_possible_and_consistent():
     world = slippery_world()
     policy = random_policy(world)
@@ -215,6 +230,7 @@ def test_sampled_trajectories_are_possible_and_consistent():
         assert trajectory.terminated and not trajectory.truncated
 
 
+@ONE_ENGINE
 def test_horizon_truncates():
     world = figure1_world()
     policy = uniform_policy(world)
@@ -241,6 +257,7 @@ def test_sampling_a_looping_policy_without_horizon_raises_after_max_steps():
     assert time.perf_counter() - start < 5.0
 
 
+@ONE_ENGINE
 def test_sampling_rejects_bad_horizons():
     world = figure1_world()
     with pytest.raises(ValueError, match="horizon must be non-negative, got -1"):
@@ -316,6 +333,7 @@ def test_rollout_batch_next_states_follow_the_table():
     assert chisquare(observed, 40_000 * np.array([0.8, 0.1, 0.1])).pvalue >= 1e-6
 
 
+@ONE_ENGINE
 def test_rollout_batch_rejects_bad_episode_counts_and_policies():
     world = figure1_world()
     with pytest.raises(ValueError, match="n must be a positive integer, got 0"):
@@ -411,6 +429,7 @@ def test_rollout_batch_of_a_looping_policy_raises_instead_of_hanging():
     assert all(t.truncated for t in batch.to_trajectories())
 
 
+@ONE_ENGINE
 def test_rollout_batch_errors():
     world = figure1_world()
     policy = uniform_policy(world)
@@ -518,6 +537,7 @@ def test_rollout_batch_on_a_sparse_world_of_ten_thousand_states():
         assert single == rollout_batch(mdp, policy, 1, seed=seed, horizon=40).to_trajectories()[0]
 
 
+@ONE_ENGINE
 @pytest.mark.parametrize("width", [0, 1, 2, 3, 7, 8, 9, 10, 17, 40])
 def test_the_capped_tables_count_is_the_inverse_cdf_rule(width):
     # counting the entries <= u of the capped table (the compiled engine's draw) gives sample_actions' index
@@ -537,6 +557,7 @@ def test_the_capped_tables_count_is_the_inverse_cdf_rule(width):
 
 
 
+@ONE_ENGINE
 @pytest.mark.parametrize("n, T", [(1, 0), (3, 5), (4096, 100), (16384, 100), (70000, 100)])
 def test_a_batch_is_four_disjoint_c_contiguous_arrays_in_blocks_of_bounded_size(n, T):
     states, actions, rewards, mask = sampling._batch_block(n, T, np.float64)
