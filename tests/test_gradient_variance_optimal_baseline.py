@@ -43,8 +43,13 @@ def test_no_perturbation_of_the_optimal_baseline_lowers_the_exact_variance(figur
     for _ in range(8):
         perturbed = best + rng.normal(scale=0.5, size=best.shape)
         assert _variance(world, logits, perturbed) >= at_best - 1e-9 * at_best
-    for s in range(len(best)):  # one state at a time, both directions, small and large steps
-        for step in (-1.0, -1e-2, 1e-2, 1.0):
+    # One state at a time, both directions.  Var(b* + d e_s) - Var(b*) = a_s d^2 + c_s d exactly (a_s = E|Y_s|^2,
+    # c_s = 0 at the true optimum): a wrong b* (c_s != 0) that a step of +-1 shows (|c_s| > a_s + tol) is shown by
+    # +-1e-2 as well whenever a_s > 100 tol, and on this world every a_s is 0 (a state the baseline cannot touch:
+    # c_s = 0 too) or above 5e5 tol (tol = 1e-9 Var(b*)); so the steps of +-1 this loop also took showed nothing
+    # more (they were 32 of its 72 exact variances).  The random perturbations above take large steps in all states.
+    for s in range(len(best)):
+        for step in (-1e-2, 1e-2):
             shifted = best.copy()
             shifted[s] += step
             assert _variance(world, logits, shifted) >= at_best - 1e-9 * at_best
