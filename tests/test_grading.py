@@ -598,19 +598,22 @@ def test_grading_a_torch_free_solution_imports_neither_torch_nor_gymnasium_nor_h
 NO_WORLD = ("ex02", "ex07", "ex08", "ex10", "ex11", "ex12", "ex13", "ex14", "ex15", "ex17", "ex18")
 
 
-@pytest.mark.parametrize("exercise", NO_WORLD + ("ex05",))
-def test_grading_a_solution_that_needs_no_world_loads_neither_the_mdp_nor_scipy(exercise):
+def test_grading_a_solution_that_needs_no_world_loads_neither_the_mdp_nor_scipy():
     """The instant grader (issue 20, item 5): the command line a student runs imports the exercise it grades and
-    nothing else of the grader's exercises; for an exercise without a world that means no MDP and no scipy (ex05,
-    value iteration, is the control that does load them)."""
-    solution = next(SOLUTIONS.glob(f"{exercise}_*.py"))
-    code = (f"import sys\nfrom reinforce_edu.cli import main\nstatus = main(['grade', {str(solution)!r}])\n"
-            "print('LOADED', status, sorted(m.rsplit('.', 1)[-1] for m in sys.modules if '.grading.exercises.ex' in m),"
-            " sorted(m for m in ('scipy', 'reinforce_edu.mdp') if m in sys.modules))")
+    nothing else of the grader's exercises; for an exercise without a world that means no MDP and no scipy.  One
+    interpreter grades the eleven in turn, then ex05 (value iteration), the control that does load them; as
+    sys.modules only grows, each line shows what that grading and the ones before it loaded."""
+    order = NO_WORLD + ("ex05",)
+    solutions = [next(SOLUTIONS.glob(f"{exercise}_*.py")) for exercise in order]
+    code = "import sys\nfrom reinforce_edu.cli import main\n" + "".join(
+        f"status = main(['grade', {str(solution)!r}])\n"
+        "print('LOADED', status, sorted(m.rsplit('.', 1)[-1] for m in sys.modules if '.grading.exercises.ex' in m),"
+        " sorted(m for m in ('scipy', 'reinforce_edu.mdp') if m in sys.modules))\n" for solution in solutions)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240, cwd=ROOT)
-    world = [] if exercise in NO_WORLD else ["reinforce_edu.mdp", "scipy"]
-    assert done.stdout.strip().splitlines()[-1] == f"LOADED 0 [{solution.stem!r}] {world}", \
-        done.stdout[-2000:] + done.stderr[-2000:]
+    lines = [line for line in done.stdout.splitlines() if line.startswith("LOADED ")]
+    expected = [f"LOADED 0 {sorted(s.stem for s in solutions[: i + 1])} "
+                f"{[] if order[i] in NO_WORLD else ['reinforce_edu.mdp', 'scipy']}" for i in range(len(order))]
+    assert lines == expected, done.stdout[-3000:] + done.stderr[-2000:]
 
 
 def test_python_dash_m_runs_standalone():
