@@ -35,6 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from reinforce_edu.grading.exercises import MODULES
+
 ROOT = Path(__file__).resolve().parents[1]
 SOLUTIONS = ROOT / "tests" / "solutions"
 #: The target of issue 20 (item 5): a correct torch-free solution graded within this many seconds.
@@ -112,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--before", metavar="PATH", type=Path, help="also time the grader of this older tree")
     parser.add_argument("--json", metavar="PATH", help="also write every time to a JSON file")
     options = parser.parse_args(argv)
-    exercises = [f"ex{n:02d}" for n in range(1, 18)] if options.all else options.exercises
+    exercises = [module[:4] for module in MODULES] if options.all else options.exercises
     wrapper, how = student_wrapper(options.as_user)
     if wrapper and not shutil.which(wrapper[0]):
         raise SystemExit(f"{wrapper[0]} is not installed (util-linux)")
