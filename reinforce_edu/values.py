@@ -46,20 +46,14 @@ from .validation import check_gamma, check_horizon, check_positive_int
 DENSE_SOLVE_LIMIT, DENSE_SOLVE_FILL = 100, 0.1
 
 
-# scipy.sparse.linalg and scipy.linalg are imported on the first solve, not with the module: together they are a
-# good part of the import time of the core, and grading an exercise that never solves need not pay for them
 @cache
-def _splu():
-    from scipy.sparse.linalg import splu  # deferred: see above
+def _linalg():
+    """``(splu, dgesv)``, imported on the first solve rather than with the module: scipy.sparse.linalg and
+    scipy.linalg are a good part of the core's import time, which grading an exercise that never solves skips."""
+    from scipy.linalg.lapack import dgesv  # deferred: see the docstring
+    from scipy.sparse.linalg import splu  # deferred: see the docstring
 
-    return splu
-
-
-@cache
-def _dgesv():
-    from scipy.linalg.lapack import dgesv  # deferred: see above
-
-    return dgesv
+    return splu, dgesv
 
 
 def solve_policy_system(transition, rhs, states=None, discount: float = 1.0, transpose: bool = False, *,
@@ -138,7 +132,7 @@ def solve_policy_system(transition, rhs, states=None, discount: float = 1.0, tra
             # (I - gamma M) x = b by sparse LU
             system = sp.eye_array(k, format="csc") - discount * sp.csc_array(block)
             try:
-                out[states] = _splu()(sp.csc_array(system.T) if transpose else system,
+                out[states] = _linalg()[0](sp.csc_array(system.T) if transpose else system,
                                         permc_spec="COLAMD").solve(rhs[states])
             except RuntimeError as error:  # SuperLU: "Factor is exactly singular"
                 raise np.linalg.LinAlgError(f"the linear system is singular ({error})") from None
@@ -152,7 +146,7 @@ def solve_policy_system(transition, rhs, states=None, discount: float = 1.0, tra
     system = block if overwrite and block.flags.writeable and block.dtype == np.float64 else block.copy()
     system *= -discount
     system.flat[:: k + 1] += 1.0
-    _, _, x, info = _dgesv()(system.T if transpose else system, rhs[states].copy(), overwrite_a=True,
+    _, _, x, info = _linalg()[1](system.T if transpose else system, rhs[states].copy(), overwrite_a=True,
                                  overwrite_b=True)
     if info != 0:
         raise np.linalg.LinAlgError(f"the linear system is singular (LAPACK dgesv info = {info})")

@@ -356,3 +356,13 @@ def test_the_deferred_scipy_parts_load_on_first_use():
     assert "scipy.sparse" in built and "reinforce_edu.mdp" in built
     assert built.isdisjoint(DEFERRED_IMPORTS | {"scipy.linalg"}), built & (DEFERRED_IMPORTS | {"scipy.linalg"})
     assert "scipy.linalg.lapack" in after_a_solve  # the solve itself still finds it (dense LU: 16 states)
+
+
+#: Issue 20, item 1: one idea per module, and no module longer than this.
+MAX_MODULE_LINES = 600
+
+
+def test_no_module_is_over_600_lines():
+    long = {str(path.relative_to(PACKAGE.parent)): n for _, path in _modules()
+            if (n := len(path.read_text().splitlines())) > MAX_MODULE_LINES}
+    assert long == {}, long
