@@ -275,7 +275,7 @@ def main(config_text: str) -> None:
         os.write(reply_fd, (json.dumps(message) + "\n").encode())
         os._exit(0)
     serve(request_fd, reply_fd, 1, lambda: load_file(config["path"], config["names"]), config["names"],
-          Limits(**config["limits"]), seccomp=config["seccomp"], guard=guard, torch=config["torch"])
+          Limits(**config["limits"]), seccomp=config["seccomp"], guard=guard)
 
 
 if __name__ == "__main__":

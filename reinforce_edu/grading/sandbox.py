@@ -304,7 +304,7 @@ class Sandbox:
                   "optional": _heavy_imports(target.path),
                   "targets": {m: sorted(n) for m, n in self.targets.items()}, "target_files": list(self.target_files),
                   "sys_path": self.mode.site_paths(), "package_parent": self.mode.package_parent(),
-                  "seccomp": self.mode.seccomp, "torch": False}
+                  "seccomp": self.mode.seccomp}
         argv = self.mode.command(os.path.abspath(child.__file__), json.dumps(config), root)
         env = {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": "/tmp", "LANG": "C.UTF-8", "TMPDIR": "/tmp",
                "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
