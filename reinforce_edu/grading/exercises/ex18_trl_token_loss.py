@@ -8,22 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...loss_aggregation import LOSS_TYPES
-from ...loss_aggregation import trl_token_loss as library_trl_token_loss
+from ...loss_aggregation import LOSS_TYPES, trl_token_loss
 from ..outputs import Number, Returns
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
 from ._common import PADDING, contract
-
-
-def trl_token_loss(per_token_loss, mask, loss_type, max_completion_length, generation_tokens=None,
-                   steps_per_generation=1):
-    r"""TRL's loss of one micro-batch under ``loss_type`` (one process, no gradient accumulation).
-
-    The library's implementation, :func:`reinforce_edu.loss_aggregation.trl_token_loss`.
-    """
-    return library_trl_token_loss(per_token_loss, mask, loss_type, max_completion_length, generation_tokens,
-                                  steps_per_generation)
 
 
 def _loss(per_token_loss, mask, loss_type, max_completion_length, generation_tokens=None, steps_per_generation=1,
