@@ -12,6 +12,7 @@ import re
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -60,7 +61,7 @@ from reinforce_edu.grading.outputs import (
 )
 from reinforce_edu.grading.report import clean_output
 from reinforce_edu.grading.sandbox import to_plain
-from reinforce_edu.grading.spec import CHAPTERS
+from reinforce_edu.grading.spec import CHAPTERS, NoDefiniteAnswer
 from reinforce_edu.loss import reinforce_loss as library_loss
 from reinforce_edu.objective import trajectory_surrogate
 from reinforce_edu.returns import discounted_returns as ex02_reference
@@ -317,6 +318,8 @@ def test_no_known_mistake_is_accidentally_right_on_every_input(exercise):
                 try:
                     plain = to_plain(mistake.variant(*args, **kwargs))
                     return not function.output.agrees(expected, function.output.read(plain, expected))
+                except NoDefiniteAnswer:  # the mistake has no one answer here: this input cannot show it
+                    return False
                 except (WrongOutput, ValueError):  # a wrong type, or a variant that cannot even finish here
                     return True
             assert any(differs(case) for case in cases), (exercise.id, mistake.key)
@@ -819,3 +822,27 @@ def test_check_of_an_imported_module_replays_with_the_module_not_the_notebooks_n
     assert "graded: trajectory_objective (from module ex08_mine)" in printed
     assert re.search(r"replay: check\('ex08', ex08_mine, only='undiscounted', seed=\d+\)", printed), printed
     assert not report.passed
+
+
+def test_an_input_where_a_mistake_has_no_definite_answer_neither_shows_nor_rules_it_out():
+    """ex05's forgotten gamma diverges on a world with a rewarding loop: there a submission returns wherever its own
+    loop stopped (or times out, as the machine's speed decides), so that input is left out of the recognition;
+    the mistake is named from the inputs where it has an answer, and never from none."""
+    from reinforce_edu.grading.engine import _reproduces_all
+    from reinforce_edu.grading.spec import Mistake
+
+    def variant(x):
+        if x < 0:
+            raise NoDefiniteAnswer("diverges")
+        return [2.0 * x]
+
+    def undefined(x):
+        raise NoDefiniteAnswer("diverges")
+
+    function = get_exercise("ex02").functions[0]  # output: a vector, compared with its tolerances
+    seen = {x: SimpleNamespace(args=(x,), kwargs={}, status="wrong", expected=[0.0], got=[2.0 * x]) for x in (1, 2, -1)}
+    doubled, nowhere = Mistake("doubled", "", variant), Mistake("nowhere", "", undefined)
+    assert _reproduces_all(function, doubled, [seen[1], seen[-1], seen[2]])
+    assert not _reproduces_all(function, nowhere, [seen[1], seen[-1]])  # no definite answer anywhere: not named
+    wrong_elsewhere = SimpleNamespace(args=(3,), kwargs={}, status="wrong", expected=[0.0], got=[5.0])
+    assert not _reproduces_all(function, doubled, [seen[1], wrong_elsewhere])

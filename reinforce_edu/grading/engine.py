@@ -33,7 +33,7 @@ import numpy as np
 from .confinement import Limits
 from .domains import generate, shrink
 from .outputs import WrongOutput, describe_result
-from .spec import Check, Exercise, FunctionSpec, Mistake
+from .spec import Check, Exercise, FunctionSpec, Mistake, NoDefiniteAnswer
 from .wire import to_plain
 
 #: Statuses of a check result.
@@ -382,7 +382,7 @@ class CheckRunner:
             return None
         function = self.check.function
         sample = wrong[:5] + wrong[-10:] if len(wrong) > 15 else wrong
-        candidates = [m for m in function.mistakes if all(_reproduces(function, m, o) for o in sample)]
+        candidates = [m for m in function.mistakes if _reproduces_all(function, m, sample)]
         if len(candidates) > 1 and self.check.generator is not None:
             candidates = self._probe(candidates)
         if not candidates and all(_float32_only(o) for o in sample):
@@ -407,7 +407,7 @@ class CheckRunner:
                 continue
             outcome = evaluate(function, case, self.box)
             if outcome.status in ("wrong", "wrong_type"):
-                remaining[:] = [m for m in remaining if _reproduces(function, m, outcome)]
+                remaining[:] = [m for m in remaining if _reproduces(function, m, outcome) is not False]
             elif outcome.status == "passed":  # right here: a candidate wrong here is not the student's mistake
                 remaining[:] = [m for m, answer in zip(remaining, answers) if _right(function, answer, outcome)]
         return remaining or candidates
@@ -426,11 +426,20 @@ def with_types(function: FunctionSpec, case: dict, index: int) -> dict:
     return {**case, "types": types}
 
 
-def _reproduces(function: FunctionSpec, mistake: Mistake, outcome: Outcome) -> bool:
-    """Does the wrong variant give the same (plain) answer the student gave on this input?"""
+def _reproduces_all(function: FunctionSpec, mistake: Mistake, outcomes) -> bool:
+    """Does the variant reproduce every outcome where it has a definite answer, and at least one?"""
+    verdicts = [_reproduces(function, mistake, o) for o in outcomes]
+    return True in verdicts and False not in verdicts
+
+
+def _reproduces(function: FunctionSpec, mistake: Mistake, outcome: Outcome) -> bool | None:
+    """Does the wrong variant give the same (plain) answer the student gave on this input?  ``None`` where the
+    mistake has no definite answer (its variant raised :class:`NoDefiniteAnswer`)."""
     try:
         value = mistake.variant(*outcome.args, **outcome.kwargs)
         plain = _as_plain(value)
+    except NoDefiniteAnswer:
+        return None
     except Exception:
         return False
     output = function.output

@@ -95,12 +95,18 @@ class Mistake:
     description : str
         What the submission did, in the book's notation, and what it should do.
     variant : callable
-        The wrong computation; same arguments as the reference.
+        The wrong computation; same arguments as the reference.  Where the mistake gives no definite answer (its
+        iteration never converges, so what a submission returns depends on where it stops), it raises
+        :class:`NoDefiniteAnswer`, and that input neither shows the mistake nor rules it out.
     """
 
     key: str
     description: str
     variant: Callable[..., Any]
+
+
+class NoDefiniteAnswer(Exception):
+    """Raised by a :class:`Mistake`'s variant on an input where the mistake has no one answer to compare with."""
 
 
 #: How a :class:`Param` turns its entry of a case into an argument.

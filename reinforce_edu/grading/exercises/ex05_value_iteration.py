@@ -11,13 +11,15 @@ from ...values import policy_evaluation
 from ..domains import DISCOUNTS, FIGURE1, SLIPS, grid_spec, tabular_spec
 from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
-from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
+from ..spec import Check, Exercise, FunctionSpec, Mistake, NoDefiniteAnswer, Param
 from ._common import WORLD_COUNT, contract, most_likely_mdp
 
 
-def sweeps(mdp, tol=1e-10, *, next_value=True, limit=1_000_000):
+def sweeps(mdp, tol=1e-10, *, next_value=True, limit=1_000_000, definite=False):
     """Synchronous sweeps from V_0 = 0 until no value moves by more than ``tol`` (or ``limit`` sweeps); with
-    ``next_value=False`` each backup uses V(s) of the current state (a classic mistake)."""
+    ``next_value=False`` each backup uses V(s) of the current state (a classic mistake).  With ``definite``, sweeps
+    that have not converged after ``limit`` raise :class:`NoDefiniteAnswer`: what a submission returns there is
+    wherever its own loop stopped."""
     values = np.zeros(mdp.n_states)
     expected = np.einsum("sat,sat->sa", mdp.transitions, mdp.rewards)
     for _ in range(limit):
@@ -26,6 +28,8 @@ def sweeps(mdp, tol=1e-10, *, next_value=True, limit=1_000_000):
         if np.max(np.abs(new - values)) <= tol:
             return new
         values = new
+    if definite:
+        raise NoDefiniteAnswer(f"the sweeps had not converged after {limit}")
     return values
 
 
@@ -36,7 +40,7 @@ VALUE_ITERATION = FunctionSpec(
     Returns("array"),
     mistakes=(
         Mistake("forgotten_gamma", "gamma was forgotten: V(s) = max_a sum_{s'} P(s'|s,a) [R + gamma V(s')]",
-                lambda mdp, tol=1e-10: sweeps(mdp.with_gamma(1.0), tol, limit=10_000)),
+                lambda mdp, tol=1e-10: sweeps(mdp.with_gamma(1.0), tol, limit=10_000, definite=True)),
         Mistake("mean_over_actions", "the actions were averaged instead of maximised (that evaluates the uniform "
                 "policy); value iteration takes max_a",
                 lambda mdp, tol=1e-10: policy_evaluation(mdp, uniform_policy(mdp))),
