@@ -29,7 +29,7 @@ import tempfile
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
-from .exercises import EXERCISES, MODULES, get, load
+from .exercises import EXERCISES, MODULES, get
 from .flags import MAX_FILE_BYTES
 from .spec import Exercise
 
@@ -45,13 +45,8 @@ def exercise_for_file(path: str) -> Exercise:
     """
     stem = os.path.splitext(os.path.basename(path))[0]
     match = _NUMBERED.match(stem)
-    if match:
-        number = int(match.group(1))
-        for module in MODULES:  # the one exercise's module only (its number is in its name)
-            if int(module[2:4]) == number:
-                return load(module)
     try:
-        return get(stem)
+        return get(str(int(match.group(1))) if match else stem)  # by its number: that exercise's module only
     except ValueError:
         pass
     names = ", ".join(f"{module}.py" for module in MODULES)
