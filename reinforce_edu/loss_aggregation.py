@@ -131,7 +131,7 @@ def aggregate_token_losses(per_token_loss, mask, loss_type: str, max_completion_
     gradient_accumulation_steps : int
         :math:`M`: ``grpo``, ``bnpo`` and ``dr_grpo`` are divided by it (``dapo``'s divisor already holds it).
     dapo_tokens : float, optional
-        ``dapo``'s divisor :math:`D` (:func:`dapo_divisor`); by default ``max(mask.sum(), 1)``, the micro-batch's
+        ``dapo``'s divisor :math:`\nu` (:func:`dapo_divisor`); by default ``max(mask.sum(), 1)``, the micro-batch's
         own tokens: one micro-batch is the whole generation batch.
 
     Returns

@@ -161,7 +161,8 @@ def natural_width(table: nodes.table) -> float:
 
 
 def small_wide_tables(doctree: nodes.document) -> None:
-    """A table wider than the line, in the footnote size (raw LaTeX around it: the HTML never sees it)."""
+    """A table wider than the line, in the footnote or the script size (raw LaTeX around it: the HTML never sees
+    it)."""
     for table in list(doctree.findall(nodes.table)):
         width = natural_width(table)
         if width > LINE_CHARS and table.parent is not None:
