@@ -108,10 +108,11 @@ sphinx:
       papersize: a4paper
       # DejaVu in every style has every glyph the pages use (→ ↑ ← ↓, Greek, the
       # subscripts ₜ of the glossary, box drawing); math: unicode-math's Latin Modern Math.
+      # Code is never hyphenated (HyphenChar=None): inline code breaks after an underscore or a hyphen only.
       fontpkg: |
         \setmainfont{DejaVu Serif}[Scale=0.92]
         \setsansfont{DejaVu Sans}[Scale=0.92]
-        \setmonofont{DejaVu Sans Mono}[Scale=0.84]
+        \setmonofont{DejaVu Sans Mono}[Scale=0.84,HyphenChar=None]
       # A cell's math output (SymPy's aligned derivations) shrinks to the width of the
       # page if it is wider; so does an unnumbered display in the text.
       preamble: |
@@ -119,15 +120,36 @@ sphinx:
         \setlength{\tymin}{48pt}
         \makeatletter\patchcmd{\l@chapter}{1.5em}{2.2em}{}{}\patchcmd{\l@section}{2.3em}{2.8em}{}{}\renewcommand{\@pnumwidth}{2.2em}\makeatother
         \RenewEnviron{equation*}{\begin{center}\renewenvironment{split}{\begin{aligned}}{\end{aligned}}\adjustbox{max width=\linewidth}{$\displaystyle\BODY$}\end{center}}
-        % A line may break after an underscore (grpo_no_length, group_estimators in narrow table cells), and the
-        % word after it may be hyphenated (num_iterations in a narrow column).
+        % A line may break after an underscore (grpo_no_length, group_estimators in narrow table cells; code is
+        % never hyphenated: HyphenChar=None above).
         \makeatletter\DeclareRobustCommand{\_}{\ifmmode\nfss@text{\textunderscore}\else\textunderscore\allowbreak\hspace{0pt}\fi}\makeatother
         % ... and after a hyphen inside inline code (eq-bellman-general-expectation in the table of equations).
         \protected\def\hyphenthenbreak#1{\mbox{-}\allowbreak}\renewcommand*{\sphinxhyphenininlineliteral}{\hyphenthenbreak}
         % The bibliography sits on the references page (_ext/latex_fixes.py moves it there): no chapter of its own.
         \makeatletter\renewenvironment{sphinxthebibliography}[1]{\begingroup\let\chapter\@gobbletwo\let\@mkboth\@gobbletwo\begin{thebibliography}{#1}}{\end{thebibliography}\endgroup}\makeatother
-      # Code and outputs wrap: at spaces, and inside a long word if need be.
-      sphinxsetup: "verbatimwrapslines=true, verbatimforcewraps=true, verbatimmaxunderfull=0, verbatimhintsturnover=false"
+        % Code and outputs break only at spaces: not inside a word, not after _ . , ; / (a block whose longest
+        % line is too long is set smaller instead: _ext/latex_fixes.py).
+        \AtBeginEnvironment{sphinxVerbatim}{\renewcommand*{\sphinxbreaksatspecials}{}\renewcommand*{\sphinxbreaksafteractivelist}{}}
+        % Long tables (_ext/latex_fixes.py): caption, header and a few rows together; ragged-right cells; a table
+        % without a caption continues as "(continued)", not as "Table 16.1 -- continued" of a table with no number.
+        \usepackage{needspace,ragged2e}
+        \makeatletter
+        \newcommand{\spxlongtablesetup}{\Needspace*{8\baselineskip}\let\spx@AtStartPar\sphinxAtStartPar\def\sphinxAtStartPar{\RaggedRight\spx@AtStartPar}}
+        \def\spx@uncaptioned#1continued from previous page{(continued)}
+        \newcommand{\spxuncaptionedtable}{\def\tablename{\spx@uncaptioned}}
+        \makeatother
+        % Short tables (tabulary): ragged-right columns, not justified ones with wide gaps in narrow cells.
+        \newcolumntype{T}{L}
+        % The index: entries in the text font, not in typewriter.
+        \renewcommand{\sphinxstyleindexentry}[1]{#1}
+        % Figures' alt text in the PDF (/Alt, read by screen readers): _ext/latex_fixes.py wraps each image.
+        \usepackage{accsupp}
+        % Document metadata and bookmarks.
+        \hypersetup{pdfsubject={REINFORCE and the policy gradient, from the ground up: a textbook companion},
+          pdfkeywords={reinforcement learning, REINFORCE, policy gradient, Bellman equation, GRPO, TRL},
+          pdflang={en}, pdfdisplaydoctitle=true, bookmarksnumbered=true, bookmarksopen=true, bookmarksopenlevel=0}
+      # Code and outputs wrap at spaces only (a long line's block is set smaller: _ext/latex_fixes.py).
+      sphinxsetup: "verbatimwrapslines=true, verbatimforcewraps=false, verbatimhintsturnover=false"
       fvset: \fvset{fontsize=\small}
     # hide_solutions: the student edition shows each {solution} (as a dropdown).
     # A teacher/exam build that drops every solution from the HTML: set this to true,

@@ -23,6 +23,23 @@ Checks, each printed with its numbers; exit code 1 if any fails:
 5. Solutions: "Solution to Exercise" appears once per {solution} of the pages; with
    --no-solutions (the teacher's build, hide_solutions: true) it appears nowhere.
    --absent TEXT: TEXT does not occur in the PDF.
+6. Code breaks only at spaces: a continued line of code ("↪" at its start) follows a line that ends with the
+   visible space "␣" of a break at a space, never a word cut in two.
+7. Long tables: every "Table N.M – continued from previous page" follows the caption "Table N.M" (a table
+   without a caption continues as "(continued)"), and in the LaTeX every longtable starts with
+   \\spxlongtablesetup (caption, header and the first rows kept together, \\Needspace).
+8. Back matter: after the notation's title no "Table N.M" or "Figure N.M" (it is unnumbered); its tables'
+   header reads "defined in" (no "de- fined"); no note to authors in the PDF (AUTHOR_NOTES, and in the back
+   matter no path into book/ or tests/ and no role syntax like {cite}).
+9. Bibliography labels: each \\bibitem label of the LaTeX is clean (letters, an optional "+", two digits,
+   an optional letter: "ACG+24", never "ACGalle+24" from a TeX accent) and printed in the references.
+10. The index: each term of INDEX_TERMS is in the index (makeindex's .ind and the PDF's last pages), with
+   its main (bold) page inside the chapter whose `{index}` entry marks it main ("!term"); no index entry
+   holds a raw underscore or a symbol of the glossary ("π_θ(a | s)").
+11. Equation references: no "((4.5)" in the text (an {eq} between parentheses).
+12. Structure: the PDF has the metadata (Title, Subject, Keywords), a bookmark for every chapter (hyperref's
+   .out) and at least as many figure alt texts (/Alt) as the HTML has images with a real alt (not empty,
+   not a file name).
 
 Needs poppler-utils (pdftotext, pdfimages). Only the standard library.
 """
@@ -253,6 +270,239 @@ def check_solutions(text: str, book_dir: Path, hidden: bool) -> list[str]:
     return []
 
 
+AUTHOR_NOTES = (  # notes to the book's authors that once stood on readers' pages (book/CONTRIBUTING.md has them)
+    "cite one in a chapter with",
+    "fails when an entry names a symbol",
+    "fails when an equation the library computes",
+)
+# The book's key terms: each must be in the index, its main page in the chapter whose {index} entry marks it "!".
+INDEX_TERMS = (
+    "REINFORCE", "baseline", "Bellman equation", "GRPO", "softmax", "return", "policy gradient",
+    "value function", "trajectory", "Monte Carlo", "advantage", "Markov decision process", "discount factor",
+    "policy", "action value", "value iteration", "reward-to-go", "RLOO", "log-derivative trick",
+    "policy gradient theorem", "expected return", "surrogate objective", "KL penalty", "importance ratio",
+    "TRL", "logits",
+)
+CLEAN_LABEL = re.compile(r"^[A-Za-z]{1,5}\+?\d{2}[a-z]?$")
+INDEX_DIRECTIVE = re.compile(r"^```\{index\}\s*(.+?)\s*$", re.M)
+
+
+def code_wraps(text: str) -> list[str]:
+    """Continued code lines ("↪") whose previous line does not end with the visible space of a break at a space."""
+    lines = text.splitlines()
+    bad = []
+    for i, line in enumerate(lines[1:], 1):
+        if line.lstrip().startswith("↪") and not lines[i - 1].rstrip().endswith("␣"):
+            bad.append(f"{lines[i - 1].rstrip()[-30:]} / {line.strip()[:30]}")
+    return bad
+
+
+def check_code_wraps(text: str) -> list[str]:
+    bad = code_wraps(text)
+    continued = sum(1 for line in text.splitlines() if line.lstrip().startswith("↪"))
+    print(f"  continued code lines: {continued}, of them broken inside a word: {len(bad)}")
+    return [f"code broken inside a word: {b!r}" for b in bad[:10]] + (
+        [f"... and {len(bad) - 10} more"] if len(bad) > 10 else [])
+
+
+def check_long_tables(text: str, tex: str) -> list[str]:
+    problems = []
+    flat = normalise(text)
+    continued = list(re.finditer(r"Table (\d+\.\d+) [–-] continued from previous page", flat))
+    for m in continued:
+        if not re.search(rf"Table {re.escape(m.group(1))}:", flat[:m.start()]):
+            problems.append(f"Table {m.group(1)} continues from a previous page but its caption is not before it")
+    starts = [m.start() for m in re.finditer(r"\\begin\{longtable\}", tex)]
+    unguarded = [s for s in starts if "\\spxlongtablesetup" not in tex[max(0, s - 600):s]]
+    print(f"  long tables: {len(starts)}, continued pages with a number: {len(continued)}, "
+          f"without the caption-and-rows guard: {len(unguarded)}")
+    problems += [f"a longtable at character {s} of the LaTeX without \\spxlongtablesetup" for s in unguarded]
+    return problems
+
+
+def check_back_matter(text: str, back_start: int | None) -> list[str]:
+    problems = []
+    flat = normalise(text)
+    for note in AUTHOR_NOTES:
+        if note in flat:
+            problems.append(f"a note to authors in the PDF: {note!r}")
+    if back_start is None:
+        return problems + ["the back matter's start was not found"]
+    back = normalise(text[back_start:])
+    numbered = re.findall(r"\b(?:Table|Figure) \d+\.\d+", back)
+    print(f"  back matter: {len(back)} characters, numbered tables or figures in it: {len(numbered)}")
+    problems += [f"a numbered table or figure in the back matter: {n!r}" for n in sorted(set(numbered))]
+    if re.search(r"\bde-\s*fined\b", back) or "defined in" not in back:
+        problems.append('the notation\'s header "defined in" is broken (or missing)')
+    for mark in ("tests/", "book/", "{cite}", "{cite:t}", ".bib"):
+        if mark in back:
+            problems.append(f"an author's note in the back matter: {mark!r} occurs")
+    return problems
+
+
+def check_labels(text: str, tex: str) -> list[str]:
+    labels = re.findall(r"\\bibitem\[([^\]]*)\]", tex)
+    bad = [label for label in labels if not CLEAN_LABEL.match(label)]
+    missing = [label for label in labels if f"[{label}]" not in text]
+    print(f"  bibliography labels: {len(labels)}, unclean: {bad}, not printed: {missing}")
+    return ([f"an unclean bibliography label: [{label}]" for label in bad]
+            + [f"a bibliography label not printed in the PDF: [{label}]" for label in missing])
+
+
+def index_main_chapters(book_dir: Path) -> dict[str, str]:
+    """term -> the page of _toc.yml whose {index} directive marks it main ("!term")."""
+    found: dict[str, str] = {}
+    for page in toc_pages(book_dir):
+        for line in INDEX_DIRECTIVE.findall((book_dir / f"{page}.md").read_text(encoding="utf-8")):
+            for entry in line.split(","):
+                entry = entry.strip()
+                if entry.startswith("!"):
+                    found.setdefault(entry[1:].strip(), page)
+    return found
+
+
+def chapter_pages(toc: str, book_dir: Path) -> dict[str, tuple[int, int]]:
+    """page of _toc.yml -> (first, last) printed page of its chapter, from LaTeX's .toc."""
+    starts = [int(m.group(1)) for m in re.finditer(r"\\contentsline \{chapter\}\{.*\}\{(\d+)\}\{chapter", toc)]
+    ends = [int(m.group(1)) for m in re.finditer(r"\\contentsline \{(?:chapter|part)\}\{.*\}\{(\d+)\}\{", toc)]
+    pages = toc_pages(book_dir)[1:]
+    out = {}
+    for page, first in zip(pages, starts):
+        later = [e for e in ends if e > first]
+        out[page] = (first, (min(later) - 1) if later else 10**6)
+    return out
+
+
+def index_items(ind: str) -> dict[str, list[tuple[int, bool]]]:
+    """makeindex's .ind: top-level term -> [(page, main)]; a main page is \\spxpagem (bold)."""
+    items: dict[str, list[tuple[int, bool]]] = {}
+    for m in re.finditer(r"^\s*\\item \\spxentry\{((?:[^{}]|\{\})*)\}(.*)$", ind, re.M):
+        rest = m.group(2)
+        pages = [(int(n), True) for n in re.findall(r"\\hyperindexformat\{\\spxpagem\}\{(\d+)\}", rest)]
+        pages += [(int(n), False) for n in re.findall(r"\\hyperpage\{(\d+)\}", rest)]
+        items[m.group(1).replace("\\sphinxhyphen{}", "-")] = pages
+    return items
+
+
+def check_index(text: str, ind: str, toc: str, book_dir: Path, after: int = 0) -> list[str]:
+    """The key terms in the index (`after`: where the back matter starts; the index is the first "Index" after
+    it)."""
+    problems = []
+    main = index_main_chapters(book_dir)
+    ranges = chapter_pages(toc, book_dir)
+    items = index_items(ind)
+    heading = re.compile(r"^\s*INDEX\s*$", re.M | re.I).search(text, after)
+    index_text = normalise(text[heading.start():]) if heading else ""
+    ok = 0
+    for term in INDEX_TERMS:
+        page = main.get(term)
+        if page is None:
+            problems.append(f"index term {term!r}: no chapter marks it main ({{index}} !{term})")
+            continue
+        if term not in items:
+            problems.append(f"index term {term!r} is not in the index (.ind)")
+            continue
+        first, last = ranges.get(page, (0, -1))
+        mains = [p for p, is_main in items[term] if is_main]
+        if not any(first <= p <= last for p in mains):
+            problems.append(f"index term {term!r}: main pages {mains}, not in {page} (pages {first}-{last})")
+            continue
+        if term not in index_text:
+            problems.append(f"index term {term!r} is not printed in the PDF's index")
+            continue
+        ok += 1
+    raw = [name for name in items if "\\_" in name or "_" in name or re.search(r"[\u0370-\u03ff\u2080-\u209c]", name)]
+    print(f"  index: {len(items)} entries; key terms with their main page in their chapter: {ok} of "
+          f"{len(INDEX_TERMS)}; entries with raw symbols: {len(raw)}")
+    problems += [f"an index entry with a raw symbol: {name!r}" for name in raw]
+    return problems
+
+
+def check_eqrefs(text: str) -> list[str]:
+    doubled = re.findall(r".{0,30}\(\(\d+\.\d+\)\)?.{0,10}", normalise(text))
+    print(f"  equation references in double parentheses: {len(doubled)}")
+    return [f"an equation reference in double parentheses: ...{d}..." for d in doubled]
+
+
+def pdf_alt_texts(pdf: Path) -> list[str]:
+    """The /Alt strings of the PDF (accsupp writes them in the page content, compressed or not)."""
+    import zlib
+
+    data = pdf.read_bytes()
+    chunks = [data]
+    for m in re.finditer(rb"stream\r?\n", data):
+        end = data.find(b"endstream", m.end())
+        try:
+            chunks.append(zlib.decompress(data[m.end():end]))
+        except zlib.error:
+            continue
+    alts = []
+    for chunk in chunks:
+        for m in re.finditer(rb"/Alt\s*(<[0-9A-Fa-f\s]*>|\((?:\\.|[^\\)])*\))", chunk):
+            s = m.group(1)
+            if s.startswith(b"<"):
+                raw = bytes.fromhex(re.sub(rb"\s", b"", s[1:-1]).decode())
+                alts.append(raw[2:].decode("utf-16-be", "replace") if raw[:2] == b"\xfe\xff" else raw.decode("latin-1"))
+            else:
+                raw = pdf_literal(s[1:-1])
+                alts.append(raw[2:].decode("utf-16-be", "replace") if raw[:2] == b"\xfe\xff" else raw.decode("latin-1"))
+    return alts
+
+
+def pdf_literal(s: bytes) -> bytes:
+    """A PDF literal string's bytes: its escapes (\\ddd octal, \\n, \\(, \\), \\\\) decoded."""
+    simple = {b"n": b"\n", b"r": b"\r", b"t": b"\t", b"b": b"\b", b"f": b"\f"}
+    return re.sub(rb"\\([0-7]{1,3}|.)", lambda m: bytes([int(m.group(1), 8)]) if m.group(1)[:1].isdigit()
+                  else simple.get(m.group(1), m.group(1)), s, flags=re.S)
+
+
+FILE_ALT = re.compile(r"(^|/)[\w.-]*\.(png|jpe?g|svg|gif|pdf)$|^[0-9a-f]{32,}", re.I)
+
+
+def html_alts(html_dir: Path, book_dir: Path) -> list[str]:
+    """The alt of every <img> of the toc's pages that says something (not empty, not a file name or a hash)."""
+    alts = []
+    for page in toc_pages(book_dir):
+        html = (html_dir / f"{page}.html").read_text(encoding="utf-8")
+        for m in re.finditer(r"<img\b[^>]*?\balt=\"([^\"]*)\"", html):
+            alt = m.group(1).strip()
+            if alt and not FILE_ALT.search(alt):
+                alts.append(alt)
+    return alts
+
+
+def bookmark_titles(out: str) -> list[str]:
+    """The titles of hyperref's bookmarks (.out): octal escapes decoded, UTF-16 where it says so."""
+    titles = []
+    for m in re.finditer(r"^\\BOOKMARK \[\d+\]\[[^]]*\]\{[^}]*\}\{(.*)\}\{[^}]*\}%", out, re.M):
+        raw = re.sub(r"\\([0-7]{3})", lambda o: chr(int(o.group(1), 8)), m.group(1)).encode("latin-1", "replace")
+        titles.append(raw[2:].decode("utf-16-be", "replace") if raw[:2] == b"\xfe\xff" else raw.decode("latin-1"))
+    return titles
+
+
+def check_structure(pdf: Path, latex_dir: Path, name: str, book_dir: Path, html_dir: Path) -> list[str]:
+    problems = []
+    info = subprocess.run(["pdfinfo", str(pdf)], check=True, capture_output=True, text=True).stdout
+    fields = dict(line.split(":", 1) for line in info.splitlines() if ":" in line)
+    for field in ("Title", "Subject", "Keywords"):
+        if not fields.get(field, "").strip():
+            problems.append(f"PDF metadata: no {field}")
+    out = latex_dir / f"{name}.out"
+    bookmarks = bookmark_titles(out.read_text(encoding="utf-8", errors="replace")) if out.is_file() else []
+    pages = [p for p in toc_pages(book_dir)[1:] if Path(p).name not in BACK_MATTER_PAGES]
+    missing = [p for p in pages
+               if not any(title_pattern(page_title(book_dir / f"{p}.md")).search(b) for b in bookmarks)]
+    alts, wanted = pdf_alt_texts(pdf), html_alts(html_dir, book_dir)
+    print(f"  metadata: Title {fields.get('Title', '').strip()!r}, Subject and Keywords "
+          f"{'set' if fields.get('Subject', '').strip() and fields.get('Keywords', '').strip() else 'missing'}; "
+          f"chapter bookmarks missing: {len(missing)}; figure alt texts in the PDF: {len(alts)}, "
+          f"HTML images with a real alt: {len(wanted)}")
+    problems += [f"no bookmark for the chapter {p}" for p in missing]
+    if len(alts) < len(wanted):
+        problems.append(f"the PDF has {len(alts)} figure alt texts, the HTML {len(wanted)} images with a real alt")
+    return problems
+
+
 def main(argv: list[str] | None = None) -> int:
     here = Path(__file__).resolve().parent
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -296,6 +546,28 @@ def main(argv: list[str] | None = None) -> int:
     print("3./4. references, glyphs, overfull boxes")
     problems += check_text(text, args.absent)
     problems += check_log(log.read_text(encoding="utf-8", errors="replace"), args.max_overfull_pt)
+
+    def latex_file(suffix: str) -> str:
+        path = args.latex_dir / f"{args.name}{suffix}"
+        return path.read_text(encoding="utf-8", errors="replace") if path.is_file() else ""
+
+    tex = latex_file(".tex")
+    print("6. code breaks at spaces only")
+    problems += check_code_wraps(text)
+    print("7. long tables")
+    problems += check_long_tables(text, tex)
+    print("8. back matter and notes to authors")
+    back = [found_at[p] for p in toc_pages(args.book_dir) if Path(p).name in BACK_MATTER_PAGES and p in found_at]
+    problems += check_back_matter(text, min(back) if back else None)
+    print("9. bibliography labels")
+    problems += check_labels(text, tex)
+    print("10. the index")
+    problems += check_index(text, latex_file(".ind"), latex_file(".toc"), args.book_dir, max(back, default=0))
+    print("11. equation references")
+    problems += check_eqrefs(text)
+    if args.text is None:
+        print("12. document structure: metadata, bookmarks, alt text")
+        problems += check_structure(pdf, args.latex_dir, args.name, args.book_dir, args.html_dir)
 
     for p in problems:
         print("FAIL:", p)

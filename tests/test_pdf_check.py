@@ -37,14 +37,47 @@ def parts() -> list[str]:
     return out
 
 
+LABEL = "Wil92"
+MAIN = pdf_check.index_main_chapters(BOOK)
+CHAPTER_PAGES = [p for p in pdf_check.toc_pages(BOOK)[1:] if Path(p).name not in pdf_check.BACK_MATTER_PAGES]
+
+
+def index_text() -> str:
+    return "INDEX\n\n" + "\n".join(f"{term}, {main_page(term)}" for term in pdf_check.INDEX_TERMS) + "\n"
+
+
+def main_page(term: str) -> int:
+    """Chapter k starts on page 10 k (fake_toc); a term's main page is the first page of its chapter."""
+    return 10 * (CHAPTER_PAGES.index(MAIN[term]) + 1)
+
+
+def fake_toc() -> str:
+    lines = [f"\\contentsline {{chapter}}{{\\numberline {{{k}}}x}}{{{10 * k}}}{{chapter.{k}}}%"
+             for k in range(1, len(CHAPTER_PAGES) + 1)]
+    return "\n".join(lines + [f"\\contentsline {{part}}{{Back matter}}{{{10 * len(CHAPTER_PAGES) + 10}}}{{x}}%"])
+
+
+HYPHEN = "\\sphinxhyphen{}"
+
+
+def fake_ind() -> str:
+    """makeindex's output for the key terms, as Sphinx writes it (a hyphen as \\sphinxhyphen{})."""
+    return "\n".join(f"  \\item \\spxentry{{{term.replace('-', HYPHEN)}}}, "
+                     f"\\hyperindexformat{{\\spxpagem}}{{{main_page(term)}}}" for term in pdf_check.INDEX_TERMS)
+
+
+FAKE_TEX = f"\\bibitem[{LABEL}]{{williams1992}}\n"
+
+
 def good_text() -> str:
     toc = "\n".join(titles())
     chapters = titles()[:-N_BACK]
     body = "\n\nsome prose\n\n".join(f"Chapter {i}. {t}" for i, t in enumerate(chapters, 1))
     body = parts()[0] + "\n\n" + body + "\n\n" + parts()[-1] + "\n\n" + "\n\n".join(parts()[1:-1])
-    body += "\n\nNotation\n\nsymbols\n\nReferences\n\nThe works the book relies on.\n\n" + ENTRY + "\n"
+    body += "\n\nNotation\n\nsymbol meaning in code defined in\n\nReferences\n\nThe works the book relies on.\n\n"
+    body += f"[{LABEL}] " + ENTRY + "\n\n" + index_text()
     solutions = "".join(f"Solution to Exercise {i}.1\n" for i in range(pdf_check.count_solutions(BOOK)))
-    return f"Contents\n{toc}\n\n{body}\n{solutions}"
+    return f"Contents\n{toc}\n\n{solutions}\n{body}\n"
 
 
 def without_solutions(text: str) -> str:
@@ -60,9 +93,13 @@ def book(tmp_path: Path):
         (html / f"{page}.html").write_text('<p><img src="a.png"/></p>', encoding="utf-8")
     n_figures = len(pdf_check.toc_pages(BOOK))
 
-    def run(text: str = None, log: str = CLEAN_LOG, images: int = n_figures, extra=()):
+    def run(text: str = None, log: str = CLEAN_LOG, images: int = n_figures, extra=(), tex: str = FAKE_TEX,
+            ind: str = None):
         (tmp_path / "text.txt").write_text(good_text() if text is None else text, encoding="utf-8")
         (latex / "reinforce-edu.log").write_text(log, encoding="utf-8")
+        (latex / "reinforce-edu.tex").write_text(tex, encoding="utf-8")
+        (latex / "reinforce-edu.ind").write_text(fake_ind() if ind is None else ind, encoding="utf-8")
+        (latex / "reinforce-edu.toc").write_text(fake_toc(), encoding="utf-8")
         return pdf_check.main(["--latex-dir", str(latex), "--html-dir", str(html), "--book-dir", str(BOOK),
                                "--text", str(tmp_path / "text.txt"), "--images", str(images), *extra])
 
@@ -187,3 +224,86 @@ def test_teacher_build_fails_if_a_solution_is_present(book):
     assert run(text=without_solutions(good_text()) + "Solution to Exercise 3.1\n", extra=["--no-solutions"]) == 1
     phrase = "the inverse-CDF rule returns the first action"
     assert run(text=good_text() + phrase, extra=["--absent", phrase]) == 1
+
+
+# ---------------------------------------------------------------- the PDF as a printed book (issue 23, point 4)
+def test_code_broken_inside_a_word_fails(book):
+    run, _ = book
+    at_a_space = "Q(start, a): {'→': 5.0, '↑':␣\n↪5.0}\n"
+    assert run(text=good_text() + at_a_space) == 0
+    inside_a_word = "ValueError: ... raise ma\n↪x_sweeps\n"  # verbatimforcewraps=true in the old PDF
+    assert run(text=good_text() + inside_a_word) == 1
+
+
+def test_a_long_table_without_its_caption_or_its_guard_fails(book):
+    run, _ = book
+    assert run(text=good_text().replace("Notation", "Table 10.1 – continued from previous page\n\nNotation")) == 1
+    captioned = "Table 10.1: The 32 trajectories\n\nTable 10.1 – continued from previous page\n"
+    assert run(text=good_text().replace("some prose", captioned, 1)) == 0
+    longtable = "\\begin{savenotes}\\sphinxatlongtablestart\n\\begin{longtable}{ll}\n"
+    assert run(tex=FAKE_TEX + longtable) == 1
+    assert run(tex=FAKE_TEX + "\\begingroup\\spxlongtablesetup\n" + longtable) == 0
+
+
+@pytest.mark.parametrize("change", [
+    ("symbols", "Table 16.1 – continued from previous page"),          # a numbered table in the back matter
+    ("defined in", "de- fined in"),                                     # the notation's broken header
+    ("The works the book relies on.", "The works the book relies on. Entries are in book/references.bib; "
+     "cite one in a chapter with {cite}`key` (parenthetical)."),       # the old note to authors
+])
+def test_back_matter_with_numbers_a_broken_header_or_author_notes_fails(book, change):
+    run, _ = book
+    text = good_text().replace("symbol meaning", "symbols meaning") if change[0] == "symbols" else good_text()
+    assert change[0] in text
+    assert run(text=text.replace(change[0], change[1], 1)) == 1
+
+
+def test_an_unclean_bibliography_label_fails(book):
+    run, _ = book
+    assert run(tex=FAKE_TEX.replace(LABEL, "ACGalle+24"), text=good_text().replace(LABEL, "ACGalle+24")) == 1
+    assert run(tex=FAKE_TEX.replace(LABEL, "ACG+24"), text=good_text().replace(LABEL, "ACG+24")) == 0
+    assert run(text=good_text().replace(f"[{LABEL}]", "")) == 1  # a label that is not printed
+
+
+def test_a_missing_index_term_or_one_outside_its_chapter_fails(book):
+    run, _ = book
+    term = "REINFORCE"
+    assert run(ind=fake_ind().replace(f"\\spxentry{{{term}}}", "\\spxentry{something else}")) == 1
+    wrong_page = f"\\spxentry{{{term}}}, \\hyperindexformat{{\\spxpagem}}{{{main_page(term) + 10}}}"
+    right_page = f"\\spxentry{{{term}}}, \\hyperindexformat{{\\spxpagem}}{{{main_page(term)}}}"
+    assert run(ind=fake_ind().replace(right_page, wrong_page)) == 1
+    assert run(text=good_text().replace(f"\n{term}, ", "\nsomething, ")) == 1  # not printed in the index
+
+
+def test_an_index_entry_with_the_glossarys_raw_symbols_fails(book):
+    run, _ = book
+    old_entry = "  \\item \\spxentry{policy π\\_θ(a \\textbar {} s)}, \\hyperindexformat{\\spxpagem}{171}\n"
+    assert run(ind=fake_ind() + "\n" + old_entry) == 1
+
+
+def test_double_parentheses_fail(book):
+    run, _ = book
+    assert run(text=good_text() + "with its formula ((15.3) with TRL's advantage scaling\n") == 1
+    assert run(text=good_text() + "the return ((4.5)), a number\n") == 1
+    assert run(text=good_text() + "the return (4.5), a number\n") == 0
+
+
+def test_bookmark_titles_are_decoded():
+    out = ("\\BOOKMARK [0][-]{chapter.8}{\\376\\377\\0008\\000\\040\\000T\\000h\\000e\\000\\040\\000p\\000o"
+           "\\000l\\000i\\000c\\000y\\000\\040\\003\\300\\000\\137\\003\\270}{part.1}% 59\n"
+           "\\BOOKMARK [1][-]{section.8.1}{8.1\\040One\\040symbol}{chapter.8}% 60\n")
+    assert pdf_check.bookmark_titles(out) == ["8 The policy π_θ", "8.1 One symbol"]
+
+
+def test_alt_texts_are_read_from_the_pdf_and_file_names_are_not_alt_texts(tmp_path):
+    import zlib
+
+    stream = zlib.compress(b"q /Span<</Alt<FEFF0041002000670072006900640020>>>BDC Q")
+    pdf = tmp_path / "x.pdf"
+    pdf.write_bytes(b"%PDF-1.5\n1 0 obj<</Length 9>>stream\n" + stream + b"\nendstream\nendobj\n"
+                    b"2 0 obj<</S/Span/Alt(plain text)>>endobj\n"
+                    b"3 0 obj<</Alt(\\376\\377\\000(\\000-\\0001\\000\\051)>>endobj\n")  # as xdvipdfmx writes it
+    assert sorted(pdf_check.pdf_alt_texts(pdf)) == ["(-1)", "A grid ", "plain text"]
+    for alt in ("../_images/7fb1a864ab3b6dfaa78d9c72ebbb74c263a4a5d9048b641caf73629d109d098d.png", "figure.png"):
+        assert pdf_check.FILE_ALT.search(alt)
+    assert not pdf_check.FILE_ALT.search("Exact J of the notes' loop over 10,000 episodes, rising from 0.39 to 1.98")

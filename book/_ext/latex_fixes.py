@@ -30,6 +30,24 @@
    set in the footnote size, or the script size when it is more than two and a half lines wide
    or has ten columns or more, so that its columns wrap less
    and nothing runs into the margin.
+
+6. Code at its own size. Code and outputs wrap only at spaces (the preamble of _config.yml turns off
+   Sphinx's breaks inside words and at punctuation). A block whose longest line does not fit the line in
+   the code's usual size (\\small) is set in the footnote size, or the script size, whichever is the
+   largest that fits it; only a line too long even for that wraps, at a space.
+
+7. Long tables start with their caption (or, without one, with no "Table N.M" of a table that has no
+   number: the notation's "Table 16.1 -- continued"), never with a header and two rows at the foot of a
+   page (\\Needspace), and their narrow columns keep whole words: every column is at least as wide as its
+   longest word (the header's included, "defined in"), the rest of the line is shared in proportion to
+   the cells' lengths, and the cells are set ragged right instead of justified.
+
+8. The index. A term of the glossary is indexed by its words, without its symbol ("policy", not
+   "policy π_θ(a | s)" with a raw underscore in typewriter), and not as the main entry: the main entry (in
+   bold) is the chapter's `{index}` entry where the term is defined.
+
+9. Figures' alt text. Each image's ``alt`` becomes the PDF's /Alt of the image (accsupp's
+   \\BeginAccSupp around \\includegraphics), which a screen reader of the PDF reads out.
 """
 
 from __future__ import annotations
@@ -127,6 +145,27 @@ def _ancestors(node: nodes.Node):
         yield node
 
 
+CELL_PADDING = 2.5  # the two \\tabcolsep of a cell, in characters
+BOLD = 1.2          # a header's bold word is wider than the same word in a cell
+
+
+def column_widths(natural: list[float], widest: list[float], line: float = LINE_CHARS) -> list[float]:
+    """Widths (characters, cell padding included) that fill the line: each column at least its widest word,
+    the rest of the line shared in proportion to the columns' natural widths (capped at 50)."""
+    floor = [w * BOLD + CELL_PADDING for w in widest]
+    share = [min(n, 50.0) + CELL_PADDING for n in natural]
+    fixed: set[int] = set()
+    while True:
+        room = line - sum(floor[i] for i in fixed)
+        free = [i for i in range(len(share)) if i not in fixed]
+        total = sum(share[i] for i in free) or 1.0
+        widths = [floor[i] if i in fixed else room * share[i] / total for i in range(len(share))]
+        short = [i for i in free if widths[i] < floor[i]]
+        if not short:
+            return widths
+        fixed.update(short)
+
+
 def wrap_long_tables(doctree: nodes.document) -> None:
     """A longtable wider than the line: \\X{w}{total} (wrapping) columns, w from the cells."""
     for table in doctree.findall(nodes.table):
@@ -144,9 +183,75 @@ def wrap_long_tables(doctree: nodes.document) -> None:
                 natural[i], widest[i] = max(natural[i], n), max(widest[i], w)
         if sum(natural) + 2 * len(specs) <= LINE_CHARS:
             continue  # its "l" columns fit
-        for spec, n, w in zip(specs, natural, widest):
-            spec["colwidth"] = max(round(min(n, 50)), round(w) + 4)  # + the cell's padding
+        for spec, width in zip(specs, column_widths(natural, widest)):
+            spec["colwidth"] = max(1, round(10 * width))  # tenths of a character: \\X{w}{sum} keeps the ratios
         table["classes"].append("colwidths-given")
+
+
+def long_tables_start_well(doctree: nodes.document) -> None:
+    """Before a longtable: room for its caption, header and a few rows (\\Needspace), ragged-right cells and,
+    without a caption, a "continued" line that names no table number."""
+    for table in list(doctree.findall(nodes.table)):
+        rows = list(table.findall(nodes.row))
+        if len(rows) <= LONG_TABLE_ROWS or table.parent is None:
+            continue
+        captioned = any(isinstance(c, nodes.title) for c in table.children)
+        before = "\\begingroup\\spxlongtablesetup" + ("" if captioned else "\\spxuncaptionedtable") + "\n"
+        parent = table.parent
+        parent.insert(parent.index(table), nodes.raw("", before, format="latex"))
+        parent.insert(parent.index(table) + 1, nodes.raw("", "\\endgroup\n", format="latex"))
+
+
+# Characters of a code line that fit the text width at each size (DejaVu Sans Mono at Scale=0.84, 10 pt class,
+# 453 pt of text less the frame's padding): \small is the code's usual size (fvset in _config.yml).
+CODE_SIZES = ((96, None), (108, "\\footnotesize"), (123, "\\scriptsize"))
+
+
+def code_size(text: str) -> str | None:
+    """The size a code block is set in: None (the usual) if its longest line fits, else the largest that fits
+    it, else the smallest (a line too long even for that wraps at a space)."""
+    longest = max((len(line.expandtabs(8)) for line in text.splitlines()), default=0)
+    for chars, size in CODE_SIZES:
+        if longest <= chars:
+            return size
+    return CODE_SIZES[-1][1]
+
+
+def smaller_long_code(doctree: nodes.document) -> None:
+    """A code block (a cell's source or output) with a line too long for the line: a smaller size."""
+    for block in list(doctree.findall(nodes.literal_block)):
+        size = code_size(block.astext())
+        if size is None or block.parent is None:
+            continue
+        parent = block.parent
+        parent.insert(parent.index(block), nodes.raw("", f"\\begingroup\\fvset{{fontsize={size}}}\n", format="latex"))
+        parent.insert(parent.index(block) + 1, nodes.raw("", "\\endgroup\n", format="latex"))
+
+
+SYMBOL_WORD = re.compile(r"^[A-Za-z][A-Za-z-]+$")
+
+
+def glossary_index_words(term: str) -> list[str]:
+    """The words of a glossary term without its symbols: "policy π_θ(a | s)" -> ["policy"], "state sₜ and
+    action aₜ" -> ["state", "action"], "Monte Carlo estimate Ĵ_N" -> ["Monte Carlo estimate"]."""
+    out = []
+    for part in re.split(r"\s+and\s+", term):
+        words = [w for w in part.split() if SYMBOL_WORD.match(w)]
+        if words:
+            out.append(" ".join(words))
+    return out
+
+
+def glossary_index_entries(doctree: nodes.document) -> None:
+    """A glossary term's index entry: its words, not the main entry (the chapter that defines it is)."""
+    for index in list(doctree.findall(addnodes.index)):
+        if not isinstance(index.parent, nodes.term):
+            continue
+        entries = []
+        for kind, text, target, _main, key in index["entries"]:
+            words = glossary_index_words(text) if kind == "single" else [text]
+            entries += [(kind, word, target, "", key) for word in words]
+        index["entries"] = entries
 
 
 def natural_width(table: nodes.table) -> float:
@@ -179,7 +284,47 @@ def fix_latex_doctree(app: Sphinx, doctree: nodes.document, docname: str) -> Non
     latex_parts(app, doctree)
     bibliography_to_references_page(app, doctree)
     wrap_long_tables(doctree)
+    long_tables_start_well(doctree)
     small_wide_tables(doctree)
+    smaller_long_code(doctree)
+    glossary_index_entries(doctree)
+
+
+def alt_text(node: nodes.Element) -> str:
+    """The image's alt text, one line; empty where the node has none."""
+    return " ".join(str(node.get("alt", "")).split())
+
+
+PDF_STRING_ESCAPES = {"\\": "\\textbackslash{}", "{": "\\{", "}": "\\}", "%": "\\%", "#": "\\#", "&": "\\&",
+                      "_": "\\textunderscore{}", "~": "\\textasciitilde{}", "^": "\\textasciicircum{}", "$": "\\$"}
+
+
+def pdf_alt(alt: str) -> str:
+    """An alt text as the argument of accsupp's Alt (a PDF string through hyperref's \\pdfstringdef): TeX's
+    special characters escaped with the commands \\pdfstringdef knows, everything else (-, Unicode) as it is."""
+    return "".join(PDF_STRING_ESCAPES.get(c, c) for c in alt)
+
+
+def visit_image_with_alt(self, node: nodes.image) -> None:
+    """Sphinx's image, wrapped in \\BeginAccSupp{...Alt={<alt>}} ... \\EndAccSupp{} when the node has an alt."""
+    from sphinx.writers.latex import LaTeXTranslator
+
+    start = len(self.body)
+    LaTeXTranslator.visit_image(self, node)
+    alt = alt_text(node)
+    if not alt:
+        return
+    for i in range(start, len(self.body)):
+        if "\\sphinxincludegraphics" in self.body[i] or "\\includegraphics" in self.body[i]:
+            self.body[i] = ("\\BeginAccSupp{method=pdfstringdef,unicode,Alt={" + pdf_alt(alt) + "}}"
+                            + self.body[i] + "\\EndAccSupp{}")
+            return
+
+
+def depart_image(self, node: nodes.image) -> None:
+    from sphinx.writers.latex import LaTeXTranslator
+
+    LaTeXTranslator.depart_image(self, node)
 
 
 def setup(app: Sphinx) -> dict:
@@ -197,5 +342,6 @@ def setup(app: Sphinx) -> dict:
         override=True,
         latex=(visit_exercise, ex.depart_exercise_enumerable_node),
     )
+    app.add_node(nodes.image, override=True, latex=(visit_image_with_alt, depart_image))
     app.connect("doctree-resolved", fix_latex_doctree)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
