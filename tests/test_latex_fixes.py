@@ -42,12 +42,39 @@ def test_a_long_code_block_gets_its_size_around_it_and_a_short_one_nothing():
 def test_every_column_of_a_long_table_keeps_its_longest_word():
     # the notation's first table: symbol, meaning, in code, "defined in" (cells "ch. 7"); the old widths gave
     # the last column 11 of 136 parts of the line, and its header printed as "de- / fined / in"
-    natural, widest = [40.0, 120.0, 110.0, 10.0], [12.0, 14.0, 30.0, 7.0]
+    natural, widest = [40.0, 120.0, 110.0, 10.0], [12.0, 14.0, 30.0, 7.0 * latex_fixes.BOLD]
     widths = latex_fixes.column_widths(natural, widest)
     assert sum(widths) == pytest.approx(latex_fixes.LINE_CHARS)
     for width, word in zip(widths, widest):
-        assert width >= word * latex_fixes.BOLD + latex_fixes.CELL_PADDING - 1e-9
+        assert width >= word + latex_fixes.CELL_PADDING - 1e-9
     assert widths[1] > widths[0] and widths[2] > widths[3]
+
+
+def test_a_cells_longest_piece_breaks_at_spaces_hyphens_and_underscores():
+    cell = nodes.entry("", nodes.paragraph("", "", nodes.literal("", "eq-expectations-mighty-twenty"),
+                                           nodes.Text(" and value_iteration")))
+    natural, widest = latex_fixes.cell_widths(cell)
+    assert natural == len("eq-expectations-mighty-twenty and value_iteration")
+    assert widest == len("expectations-")
+
+
+def test_a_long_tables_header_keeps_its_words_whole():
+    def row(*cells):
+        return nodes.row("", *[nodes.entry("", nodes.paragraph("", text)) for text in cells])
+
+    # the notation's tables: the old widths gave "defined in" 11 of 136 parts of the line ("de- / fined / in")
+    group = nodes.tgroup(cols=4)
+    for _ in range(4):
+        group += nodes.colspec(colwidth=1)
+    group += nodes.thead("", row("symbol", "meaning", "in code", "defined in"))
+    group += nodes.tbody("", *[row("pi(a | s), V", "a long meaning " * 8, "policy[s, a] " * 9, "ch. 7")
+                               for _ in range(32)])
+    doc = new_document("x")
+    doc += nodes.table("", group)
+    latex_fixes.wrap_long_tables(doc)
+    widths = [spec["colwidth"] for spec in group.children if isinstance(spec, nodes.colspec)]
+    widths = [latex_fixes.LINE_CHARS * w / sum(widths) for w in widths]  # \X{w}{sum}: shares of the line
+    assert widths[3] >= len("defined") * latex_fixes.BOLD + latex_fixes.CELL_PADDING - 0.1
 
 
 def _long_table(rows: int, caption: str | None) -> nodes.table:

@@ -126,7 +126,8 @@ LINE_CHARS = 90       # about as many characters of the body font fit on a line
 
 def cell_widths(entry: nodes.Element) -> tuple[float, float]:
     """(natural width, widest unbreakable piece) of a table cell, in characters.
-    Inline math counts as its source's length / 1.6 and does not break."""
+    Inline math counts as its source's length / 1.6 and does not break; a line may break at a space, and after
+    a hyphen or an underscore (the preamble allows both, in inline code too)."""
     natural, widest = 0.0, 0.0
     for node in entry.findall(lambda n: isinstance(n, (nodes.math, nodes.Text))):
         if isinstance(node, nodes.math):
@@ -135,8 +136,11 @@ def cell_widths(entry: nodes.Element) -> tuple[float, float]:
         elif not any(isinstance(a, nodes.math) for a in _ancestors(node)):
             text = node.astext()
             natural += len(text)
-            widest = max([widest] + [len(word) for word in text.split()])
+            widest = max([widest] + [len(piece) for piece in BREAKS.split(text)])
     return natural, widest
+
+
+BREAKS = re.compile(r"\s+|(?<=[-_])")
 
 
 def _ancestors(node: nodes.Node):
@@ -150,9 +154,10 @@ BOLD = 1.2          # a header's bold word is wider than the same word in a cell
 
 
 def column_widths(natural: list[float], widest: list[float], line: float = LINE_CHARS) -> list[float]:
-    """Widths (characters, cell padding included) that fill the line: each column at least its widest word,
-    the rest of the line shared in proportion to the columns' natural widths (capped at 50)."""
-    floor = [w * BOLD + CELL_PADDING for w in widest]
+    """Widths (characters, cell padding included) that fill the line: each column at least its widest word
+    (a header's already widened by BOLD), the rest of the line shared in proportion to the columns' natural
+    widths (capped at 50)."""
+    floor = [w + CELL_PADDING for w in widest]
     share = [min(n, 50.0) + CELL_PADDING for n in natural]
     fixed: set[int] = set()
     while True:
@@ -178,9 +183,10 @@ def wrap_long_tables(doctree: nodes.document) -> None:
             continue
         natural, widest = [2.0] * len(specs), [2.0] * len(specs)
         for row in rows:
+            bold = BOLD if isinstance(row.parent, nodes.thead) else 1.0  # a header's word is wider
             for i, entry in enumerate(row.children[: len(specs)]):
                 n, w = cell_widths(entry)
-                natural[i], widest[i] = max(natural[i], n), max(widest[i], w)
+                natural[i], widest[i] = max(natural[i], n), max(widest[i], w * bold)
         if sum(natural) + 2 * len(specs) <= LINE_CHARS:
             continue  # its "l" columns fit
         for spec, width in zip(specs, column_widths(natural, widest)):
