@@ -16,6 +16,12 @@ happened to send one stream are joined (:func:`join_streams`), so that a busy ma
 A page that fails here is not cached, so MyST-NB executes it again when it reads it and reports the error itself
 (the build fails as before).
 
+The kernels' OpenMP threads wait for work asleep, not spinning (``OMP_WAIT_POLICY=PASSIVE`` in the environment the
+kernels inherit, unless it is set already: :data:`KERNEL_ENVIRONMENT`).  Two pages run at once on two cores, and
+each kernel's torch keeps its two threads (their number decides how some float sums are split, so it stays); a
+spinning thread then takes the core the other page needs, and on this machine a TRL training step of chapter 16
+ran ten times slower for it.  How a thread waits changes no number: the same threads split the same work.
+
 The numba kernels of ``rollout_batch`` are compiled once, here, before the pages run (numba's ``cache=True``
 keeps them in ``reinforce_edu/__pycache__``), so that two pages do not compile them at the same time.
 
@@ -37,6 +43,9 @@ from sphinx.application import Sphinx
 from sphinx.util import logging
 
 LOGGER = logging.getLogger(__name__)
+
+#: Set for the kernels (and the processes they start) when a variable is not set already; see the module's text.
+KERNEL_ENVIRONMENT = {"OMP_WAIT_POLICY": "PASSIVE"}
 
 #: Compiles (or loads from numba's cache) the step loop of rollout_batch, in a process of its own.
 _WARM_NUMBA = (
@@ -118,8 +127,16 @@ def _expected_cost(cache, uri: str, notebook, first: list[str], name: str) -> tu
     return rank, max(seconds, default=0.0), code
 
 
+def kernel_environment() -> None:
+    """Put :data:`KERNEL_ENVIRONMENT` into this process's environment (a variable already set is kept), for every
+    kernel started after it: the ones this extension starts, and the ones MyST-NB starts when it reads a page."""
+    for name, value in KERNEL_ENVIRONMENT.items():
+        os.environ.setdefault(name, value)
+
+
 def execute_in_parallel(app: Sphinx) -> None:
     config = app.env.mystnb_config
+    kernel_environment()
     jobs = _jobs()
     if config.execution_mode != "cache" or config.execution_in_temp or jobs < 2 or app.builder.format != "html":
         return
