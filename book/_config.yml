@@ -135,9 +135,9 @@ sphinx:
     #   sed 's/hide_solutions: false/hide_solutions: true/' book/_config.yml > book/_config.teacher.yml
     #   jupyter-book build book/ --config book/_config.teacher.yml --path-output /tmp/teacher-book
     hide_solutions: false
-    # _ext/parallel_execute.py starts these pages first, slowest first (their execution times on a cold build,
-    # measured: chapter 11 59 s, 16 24 s, 13 18 s, 1 16 s, 14 15 s, 12 14 s, 15 14 s, 7 13 s; the order only
-    # decides which runs when, never what runs)
-    parallel_execute_first: [chapters/11_training_loop, chapters/16_trl, chapters/13_variance, chapters/01_rl_problem,
-                             chapters/14_surrogate, chapters/12_gradient_flow, chapters/15_language_models,
-                             chapters/07_neural_stochastic]
+    # _ext/parallel_execute.py starts these pages first, slowest first (their execution times in a cold build with
+    # the kernels' threads waiting asleep, 21 Dec 2026, load 11-13: chapter 17 135 s, 11 133 s, 16 66 s, 13 48 s,
+    # notation 27 s, 15 26 s, 14 25 s, 10 22 s, 12 21 s; the order only decides which runs when, never what runs)
+    parallel_execute_first: [chapters/17_distributed, chapters/11_training_loop, chapters/16_trl, chapters/13_variance,
+                             notation, chapters/15_language_models, chapters/14_surrogate,
+                             chapters/10_objective_expectation, chapters/12_gradient_flow]

@@ -4,6 +4,7 @@ kernel happened to cut a stream."""
 from __future__ import annotations
 
 import importlib.util
+import os
 from pathlib import Path
 
 import nbformat
@@ -45,3 +46,13 @@ def test_a_print_the_kernel_sends_in_two_pieces_reaches_the_page_as_one(executor
     executed, _, error = executor._execute(notebook, str(tmp_path), 120, False)
     assert error is None
     assert [(o["name"], o["text"]) for o in executed.cells[0].outputs] == [("stdout", "E[X] = 7/2 = 3.5\n")]
+
+
+def test_the_kernels_threads_wait_asleep_unless_the_environment_says_otherwise(executor, monkeypatch):
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    executor.kernel_environment()
+    assert os.environ["OMP_WAIT_POLICY"] == "PASSIVE"
+    monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+    executor.kernel_environment()
+    assert os.environ["OMP_WAIT_POLICY"] == "ACTIVE"  # a setting of the caller's is kept
+
