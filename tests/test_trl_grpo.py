@@ -333,3 +333,18 @@ def test_bnpo_and_dapo_part_ways_when_one_generation_serves_two_steps(check_setu
     factor = (sum(lengths) / 2) / sum(lengths[:half])
     assert sum(lengths[:half]) != sum(lengths) / 2  # the two micro-batches have different token counts
     assert bnpo.trl_loss == pytest.approx(dapo.trl_loss * factor, rel=1e-6)
+
+
+def test_the_notation_pages_trl_names_exist():
+    """The glossary (book/notation.md) names these TRL-side objects; the page itself does not import TRL."""
+    import dataclasses
+
+    from reinforce_edu.trl_grpo import distributed, scale_out
+
+    assert hasattr(trl_grpo, "TOKEN_LOSS") and hasattr(trl_grpo, "FixedBatch")
+    assert hasattr(distributed, "per_device_batch_size")
+    assert [f.name for f in dataclasses.fields(scale_out.ScaleOut)] == [
+        "num_processes", "gradient_accumulation_steps", "steps_per_generation"]
+    assert {"total_tokens", "micro_tokens"} <= {f.name for f in dataclasses.fields(scale_out.Comparison)}
+    assert "gradients" in {f.name for f in dataclasses.fields(distributed.Probe)}
+    assert callable(scale_out.one_process_part) and callable(scale_out.factor)
