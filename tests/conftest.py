@@ -161,6 +161,38 @@ def _command(extra: str) -> str:
 
 _LEFT_OUT: dict[str, list[str]] = {}
 
+#: The test modules that take longest, longest first (seconds of one worker on the quiet machine, estimated from the
+#: CPU time each took in a full run and the time its tests wait on timeouts, 21 Dec 2026).  Under pytest-xdist
+#: (``--dist loadscope --no-loadscope-reorder`` in pyproject.toml) a module runs whole on one worker and the workers
+#: take the modules in this order, the others after them in file order: the long modules start first and the short
+#: ones fill in at the end, so the two workers finish close together (longest processing time first).  xdist's own
+#: order, by number of tests, started the two-process TRL launches (18 tests, about 60 s) after 600 of the 1,000 s
+#: of a loaded run.  An out-of-date order costs time, never a result.
+SLOWEST_FIRST = (
+    "test_trl_distributed.py",  # 60: two torchrun launches of two ranks, accelerate's launchers, a forked launch
+    "test_grading_attacks.py",  # 45: batches as another user; the stopped grader waits out its 15 s timeout
+    "test_trl_grpo.py",  # 38: TRL's trainer built for every cross-check and training run
+    "test_grading.py",  # 30
+    "test_grading_solutions.py",  # 27: every solution, starter and wrong file graded, two at a time
+    "test_grading_hostile.py",  # 26: most of it waiting out the timeouts of looping students
+    "test_grading_batches.py",  # 22
+    "test_reinforce.py",  # 22: the notes' loop trained to within 1%
+    "test_properties.py",  # 15
+    "test_grading_official.py",  # 14: bubblewrap sandboxes
+    "test_gradescope.py",  # 12
+    "test_grading_mutants.py",  # 11
+    "test_grading_plausible.py",  # 11
+    "test_sequence_training.py",  # 11
+    "test_properties_catch_bugs.py",  # 10
+    "test_symbolic_derivations.py",  # 10
+    "test_sparse.py",  # 10
+    "test_trainer.py",  # 8
+    "test_gym_training.py",  # 7
+)
+_UNKNOWN = sorted(name for name in SLOWEST_FIRST if not (TESTS / name).exists())
+if _UNKNOWN:
+    raise ValueError(f"SLOWEST_FIRST names test modules that do not exist: {_UNKNOWN}")
+
 
 def pytest_configure(config):
     for extra in TEST_EXTRAS:
@@ -203,6 +235,9 @@ def pytest_collection_modifyitems(config, items):
     if left_out:
         config.hook.pytest_deselected(items=left_out)
         items[:] = kept
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # the order the workers report is the order xdist hands modules out
+        rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
+        items.sort(key=lambda item: rank.get(Path(item.fspath).name, len(rank)))  # stable: a module stays whole
 
 
 def pytest_report_header(config):
