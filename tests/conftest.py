@@ -52,6 +52,14 @@ TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent
 sys.path.insert(0, str(TESTS))
 
+# OpenMP threads (torch's intra-op pool, and the torchrun ranks and grading children, which inherit the variable)
+# wait asleep instead of spinning: with two xdist workers on two cores a spinning torch thread takes the other
+# worker's core (test_sequence_training.py: 17.3 s of CPU with the default wait, 9.9 s with PASSIVE, run side by
+# side, load 9-13).  How a thread waits changes no number.  Set before anything imports torch (OpenMP reads it
+# once, when it starts; pytest imports this file first, in the controller and in every worker); a value set by hand
+# is kept.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 from reinforce_edu.extras import EXTRA_OF_MODULE, install_command  # noqa: E402 (after the path is set)
 
 #: Extras a test is marked with (``fast``: the tests of numba's compiled engine; without numba the package runs
