@@ -35,6 +35,13 @@ the language-model tests, and a contributor who installed only some extras (``pi
 pytest``) still runs every test whose extras are there: the files that need a missing one are not collected,
 and the run says which, with the pip command.  Under ``CI=true`` nothing is left out: a missing extra is an
 error (CI installs the ``test`` extra, which has them all).
+
+The order of a run
+------------------
+Under pytest-xdist (``-n auto --dist loadscope`` in ``pyproject.toml``) each module runs whole on one worker, and
+the workers take the longest modules first (:data:`SLOWEST_FIRST`), so that they finish close together; a serial run
+(``-n 0``) keeps the files' order.  OpenMP threads wait asleep (``OMP_WAIT_POLICY=PASSIVE`` unless it is set), so a
+waiting torch thread does not take the other worker's core.
 """
 
 from __future__ import annotations
