@@ -78,6 +78,7 @@ EXTRA_OF = {**EXTRA_OF_MODULE, "yaml": "book", "sphinx": "book", "docutils": "bo
             "myst_parser": "book", "myst_nb": "book"}
 
 
+@functools.lru_cache(maxsize=None)  # asked for the same names again and again: once per file that imports them
 def _source_of(module: str) -> Path | None:
     """The file of a package module (``reinforce_edu.x``) or a test helper (``helpers``), else ``None``."""
     parts = module.split(".")
@@ -150,7 +151,8 @@ def extras_needed(path: Path) -> frozenset[str]:
     return frozenset(needed)
 
 
-def _parents(module: str) -> list[Path]:
+@functools.lru_cache(maxsize=None)
+def _parents(module: str) -> tuple[Path, ...]:
     """The ``__init__.py`` files Python runs before ``module`` (``reinforce_edu.grading`` for ``...grading.x``)."""
     parts = module.split(".")
     found = []
@@ -158,7 +160,7 @@ def _parents(module: str) -> list[Path]:
         source = _source_of(".".join(parts[:i]))
         if source is not None and source.name == "__init__.py":
             found.append(source)
-    return found
+    return tuple(found)
 
 
 @functools.lru_cache(maxsize=None)
