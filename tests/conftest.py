@@ -35,6 +35,13 @@ the language-model tests, and a contributor who installed only some extras (``pi
 pytest``) still runs every test whose extras are there: the files that need a missing one are not collected,
 and the run says which, with the pip command.  Under ``CI=true`` nothing is left out: a missing extra is an
 error (CI installs the ``test`` extra, which has them all).
+
+The order of a run
+------------------
+Under pytest-xdist (``-n auto --dist loadscope`` in ``pyproject.toml``) each module runs whole on one worker, and
+the workers take the longest modules first (:data:`SLOWEST_FIRST`), so that they finish close together; a serial run
+(``-n 0``) keeps the files' order.  OpenMP threads wait asleep (``OMP_WAIT_POLICY=PASSIVE`` unless it is set), so a
+waiting torch thread does not take the other worker's core.
 """
 
 from __future__ import annotations
@@ -52,6 +59,14 @@ TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent
 sys.path.insert(0, str(TESTS))
 
+# OpenMP threads (torch's intra-op pool, and the torchrun ranks and grading children, which inherit the variable)
+# wait asleep instead of spinning: with two xdist workers on two cores a spinning torch thread takes the other
+# worker's core (test_sequence_training.py: 17.3 s of CPU with the default wait, 9.9 s with PASSIVE, run side by
+# side, load 9-13).  How a thread waits changes no number.  Set before anything imports torch (OpenMP reads it
+# once, when it starts; pytest imports this file first, in the controller and in every worker); a value set by hand
+# is kept.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 from reinforce_edu.extras import EXTRA_OF_MODULE, install_command  # noqa: E402 (after the path is set)
 
 #: Extras a test is marked with (``fast``: the tests of numba's compiled engine; without numba the package runs
@@ -63,6 +78,7 @@ EXTRA_OF = {**EXTRA_OF_MODULE, "yaml": "book", "sphinx": "book", "docutils": "bo
             "myst_parser": "book", "myst_nb": "book"}
 
 
+@functools.lru_cache(maxsize=None)  # asked for the same names again and again: once per file that imports them
 def _source_of(module: str) -> Path | None:
     """The file of a package module (``reinforce_edu.x``) or a test helper (``helpers``), else ``None``."""
     parts = module.split(".")
@@ -135,7 +151,8 @@ def extras_needed(path: Path) -> frozenset[str]:
     return frozenset(needed)
 
 
-def _parents(module: str) -> list[Path]:
+@functools.lru_cache(maxsize=None)
+def _parents(module: str) -> tuple[Path, ...]:
     """The ``__init__.py`` files Python runs before ``module`` (``reinforce_edu.grading`` for ``...grading.x``)."""
     parts = module.split(".")
     found = []
@@ -143,7 +160,7 @@ def _parents(module: str) -> list[Path]:
         source = _source_of(".".join(parts[:i]))
         if source is not None and source.name == "__init__.py":
             found.append(source)
-    return found
+    return tuple(found)
 
 
 @functools.lru_cache(maxsize=None)
@@ -160,6 +177,38 @@ def _command(extra: str) -> str:
 
 
 _LEFT_OUT: dict[str, list[str]] = {}
+
+#: The test modules that take longest, longest first (seconds of one worker on the quiet machine, estimated from the
+#: CPU time each took in a full run and the time its tests wait on timeouts, 21 Dec 2026).  Under pytest-xdist
+#: (``--dist loadscope --no-loadscope-reorder`` in pyproject.toml) a module runs whole on one worker and the workers
+#: take the modules in this order, the others after them in file order: the long modules start first and the short
+#: ones fill in at the end, so the two workers finish close together (longest processing time first).  xdist's own
+#: order, by number of tests, started the two-process TRL launches (18 tests, about 60 s) after 600 of the 1,000 s
+#: of a loaded run.  An out-of-date order costs time, never a result.
+SLOWEST_FIRST = (
+    "test_trl_distributed.py",  # 60: two torchrun launches of two ranks, accelerate's launchers, a forked launch
+    "test_grading_attacks.py",  # 45: batches as another user; the stopped grader waits out its 15 s timeout
+    "test_trl_grpo.py",  # 38: TRL's trainer built for every cross-check and training run
+    "test_grading.py",  # 30
+    "test_grading_solutions.py",  # 27: every solution, starter and wrong file graded, two at a time
+    "test_grading_hostile.py",  # 26: most of it waiting out the timeouts of looping students
+    "test_grading_batches.py",  # 22
+    "test_reinforce.py",  # 22: the notes' loop trained to within 1%
+    "test_properties.py",  # 15
+    "test_grading_official.py",  # 14: bubblewrap sandboxes
+    "test_gradescope.py",  # 12
+    "test_grading_mutants.py",  # 11
+    "test_grading_plausible.py",  # 11
+    "test_sequence_training.py",  # 11
+    "test_properties_catch_bugs.py",  # 10
+    "test_symbolic_derivations.py",  # 10
+    "test_sparse.py",  # 10
+    "test_trainer.py",  # 8
+    "test_gym_training.py",  # 7
+)
+_UNKNOWN = sorted(name for name in SLOWEST_FIRST if not (TESTS / name).exists())
+if _UNKNOWN:
+    raise ValueError(f"SLOWEST_FIRST names test modules that do not exist: {_UNKNOWN}")
 
 
 def pytest_configure(config):
@@ -203,6 +252,9 @@ def pytest_collection_modifyitems(config, items):
     if left_out:
         config.hook.pytest_deselected(items=left_out)
         items[:] = kept
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # the order the workers report is the order xdist hands modules out
+        rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
+        items.sort(key=lambda item: rank.get(Path(item.fspath).name, len(rank)))  # stable: a module stays whole
 
 
 def pytest_report_header(config):
