@@ -76,6 +76,7 @@ sphinx:
     notebook_download: _ext     # adds ".ipynb" (the executed notebook) to the download menu
     latex_fixes: _ext           # PDF only: {ref} to an exercise, parts' captions, unnumbered back matter, bibliography
     number_check: _ext          # every build: a number typed into the prose (not glued, not in number_ledger.yml) is a warning
+    figures: _ext               # every build: alt text from the plotting helpers' descriptions; an image without a real alt or a caption is a warning
   # Merge the `config` below into what Jupyter Book generates (e.g. keep its html_theme_options).
   recursive_update: true
   config:

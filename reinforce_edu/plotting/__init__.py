@@ -11,10 +11,14 @@ module                 what it draws
 :mod:`.groups`         group estimators: learning curves, bias and variance
 :mod:`.prefix_tree`    the prefix tree of a token task (every answer is one path)
 :mod:`.diagrams`       the agent-environment loop, the causal chain, the computation graph of the loss
+:mod:`.description`    what a figure shows, in words: its alt text, and the figure as a display object
 =====================  ==========================================================================
 
 Every function draws on the ``ax`` you pass or on a new figure with constrained
 layout (:mod:`._axes`), returns what it drew on, and never calls ``plt.show()``.
+Every function also describes what it drew, from its inputs (``description_of(ax)``:
+what is plotted, the key numbers, the trend), so that ``as_image(ax)`` shows the figure
+with that description as its alt text.
 """
 
 from ..extras import require
@@ -24,6 +28,7 @@ try:
 except ModuleNotFoundError:  # the plot extra
     require("matplotlib", "plot")
 
+from .description import FigureImage, as_image, describe, description_of
 from .diagrams import (
     BACKWARD_COLOR,
     FORWARD_COLOR,
@@ -81,4 +86,6 @@ __all__ = [
     "POLICY_COLOR", "WORLD_COLOR",
     # prefix tree
     "plot_prefix_tree", "prefix_tree_layout",
+    # descriptions (alt text)
+    "FigureImage", "as_image", "describe", "description_of",
 ]

@@ -17,6 +17,8 @@ from matplotlib.axes import Axes
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Colormap, Normalize
 
+from .description import describe
+
 __all__ = ["add_colorbar", "color_scale", "finish", "new_or_given_ax"]
 
 
@@ -58,8 +60,11 @@ def add_colorbar(ax: Axes, norm: Normalize, colormap: Colormap, label: str) -> N
     ax.figure.colorbar(mappable, ax=ax, fraction=0.046, pad=0.04, label=label)
 
 
-def finish(ax: Axes, title: str | None = None) -> Axes:
-    """Set the title when one is given, and return ``ax`` (the last line of every plotting function)."""
+def finish(ax: Axes, title: str | None = None, description: str | None = None) -> Axes:
+    """Set the title when one is given, attach the description (what the picture shows, in words, for its alt
+    text: :mod:`.description`) when one is given, and return ``ax`` (the last line of every plotting function)."""
     if title is not None:
         ax.set_title(title)
+    if description is not None:
+        describe(ax, description)
     return ax

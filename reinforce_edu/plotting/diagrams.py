@@ -44,6 +44,8 @@ import matplotlib.pyplot as plt
 from matplotlib.axes import Axes
 from matplotlib.patches import FancyArrowPatch, FancyBboxPatch
 
+from .description import describe, plain
+
 __all__ = [
     "draw_agent_environment_loop", "draw_causal_chain", "draw_computation_graph", "BACKWARD_COLOR", "FORWARD_COLOR",
     "POLICY_COLOR", "WORLD_COLOR",
@@ -116,6 +118,10 @@ def draw_agent_environment_loop(ax: Axes | None = None, title: str | None = None
     ax.axis("off")
     if title:
         ax.set_title(title)
+    describe(ax, "Diagram of two boxes joined by two arrows: the agent, holding the policy π_θ(a | s), and the "
+                 "environment, holding the transitions P(s' | s, a) and the rewards R(s, a, s'). The top arrow "
+                 "carries the action a_t from the agent to the environment; the bottom arrow brings back the reward "
+                 "r_t and the next state s_(t+1), and time moves on to t + 1.")
     return ax
 
 
@@ -190,6 +196,11 @@ def draw_causal_chain(steps: int = 2, ax: Axes | None = None, title: str | None 
     ax.axis("off")
     if title:
         ax.set_title(title)
+    last = steps - 1
+    describe(ax, f"Diagram of the first {steps} steps of a trajectory, s_0 to s_{steps}, as variables joined by "
+                 f"arrows. Solid policy arrows run from θ and from each state s_t to the action a_t, for t = 0 to "
+                 f"{last}; dashed world arrows run from ρ_0 to s_0, from (s_t, a_t) to the next state s_(t+1), and "
+                 f"from s_t, a_t and s_(t+1) to the reward r_t. θ reaches the rewards only through the actions.")
     return ax
 
 
@@ -274,4 +285,9 @@ def draw_computation_graph(ax: Axes | None = None, title: str | None = None, net
     ax.axis("off")
     if title:
         ax.set_title(title)
+    chain = ", then ".join(plain(label) for label in labels)
+    describe(ax, f"Computation graph of one step's loss, left to right: {chain}. Forward arrows compute the loss; "
+                 f"backward arrows carry the chain rule's local derivatives back, through "
+                 f"δ = ∂ℓ/∂z = Ψ (π − onehot(a)), to the {'weights' if network else 'logits θ_s'}. Ψ, the return "
+                 f"minus a baseline, enters the loss as a number with no gradient.")
     return ax

@@ -46,6 +46,7 @@ from ..returns import discounted_returns
 from ..trajectories import Trajectory
 from ..validation import check_positive_int
 from ._axes import finish, new_or_given_ax
+from .description import describe, number, plain, trend
 
 __all__ = [
     "plot_mc_histograms",
@@ -164,6 +165,12 @@ def plot_mc_histograms(
     axes[-1].set_xlabel(xlabel)
     if title is not None:
         fig.suptitle(title)
+    spreads = "; ".join(
+        f"N = {number(n)}: from {number(study.estimates[i].min())} to {number(study.estimates[i].max())}, "
+        f"{number(100 * inside[i], 0)}% inside J ± {number(z)} σ/√N = ± {number(z * predicted[i])}"
+        for i, n in enumerate(study.ns))
+    describe(fig, f"Histograms of {len(study.seeds)} Monte Carlo estimates of J, one panel per sample size N, "
+                  f"narrowing around the exact J = {number(study.exact)} as N grows. {spreads}.")
     return fig
 
 
@@ -208,7 +215,11 @@ def plot_mc_convergence(
     ax.set_ylabel(r"error $|\hat J_N - J|$")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    return finish(ax, title)
+    rms = ", ".join(f"{number(e, 3)} at N = {number(n)}" for n, e in zip(study.ns, study.rms_errors))
+    text = (f"Log-log plot of the error of the Monte Carlo estimate against the number of trajectories N: the RMS "
+            f"error over {len(study.seeds)} runs is {rms}, on the line σ/√N with σ = {number(study.std)} (slope "
+            f"−1/2).")
+    return finish(ax, title, text)
 
 
 # ------------------------------------------------------------ distributions
@@ -271,9 +282,13 @@ def plot_policy_bars(
     ax.set_ylim(0, max(1.0, max(float(p.max()) for p in arrays.values()) * 1.15))
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, axis="y")
+    text = "; ".join(("" if name is None else f"{plain(name)}: ") +
+                     ", ".join(f"{label} {number(v, decimals)}" for label, v in zip(labels, p))
+                     for name, p in arrays.items())
+    text = f"Bars of the action probabilities {plain(ylabel)}: {text}."
     if len(arrays) > 1 or None not in arrays:
         ax.legend(fontsize=8)
-    return finish(ax, title)
+    return finish(ax, title, text)
 
 
 def plot_trajectory_distribution(
@@ -359,7 +374,12 @@ def plot_trajectory_distribution(
     ax.set_xlim(0, max(heights) * 1.2)
     ax.set_xlabel(r"probability $P(\tau)$")
     ax.grid(alpha=0.3, axis="x")
-    return finish(ax, title)
+    listed = "; ".join(f"{plain(label)}, {number(h, 3)}" for label, h in zip(labels[:3], heights[:3]))
+    text = (f"Horizontal bars of the probabilities P(τ) of the {len(shown)} most likely of {len(order)} trajectories, "
+            f"most likely on top: {listed}")
+    if len(order) > len(shown):
+        text += f"; the other {len(order) - len(shown)} together {number(rest, 3)}"
+    return finish(ax, title, text + ".")
 
 
 def plot_outcome_frequencies(
@@ -435,7 +455,14 @@ def plot_outcome_frequencies(
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8, loc="upper center", ncols=min(len(outcomes) + (exact is not None), 5))
-    return finish(ax, title)
+    parts = []
+    for g in groups:
+        bars = ", ".join(f"{plain(o)} {number(frequencies[g][o], decimals)}" +
+                         ("" if exact is None else f" (exact {number(exact[g][o], decimals)})") for o in outcomes)
+        parts.append(f"{plain(g)}: {bars}")
+    text = f"Grouped bars of the {plain(ylabel)} per outcome" + (", log scale" if log else "") + ". " + \
+        "; ".join(parts) + "."
+    return finish(ax, title, text)
 
 
 def plot_variance_comparison(
@@ -488,7 +515,11 @@ def plot_variance_comparison(
         ax.set_ylim(0, max(values) * 1.15 if max(values) > 0 else 1.0)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, axis="y")
-    return finish(ax, title)
+    bars = ", ".join(f"{plain(name)} {number(v, decimals)}" for name, v in zip(names, values))
+    text = f"Bars of the {plain(ylabel)} per estimator" + (", log scale" if log else "") + f": {bars}."
+    if len(values) > 1 and min(values) > 0:
+        text += f" The largest is {number(max(values) / min(values), 1)} times the smallest."
+    return finish(ax, title, text)
 
 
 def plot_objective_curves(
@@ -537,4 +568,10 @@ def plot_objective_curves(
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return finish(ax, title)
+    x_name = plain(xlabel)
+    lines = "; ".join(f"{plain(label)} {trend(x, y, x_name)}" for label, y in curves.items())
+    text = (f"Curves against {x_name} from {number(x[0])} to {number(x[-1])}: {lines}.")
+    if marks:
+        text += " Marked: " + "; ".join(f"{plain(label)} at ({number(px)}, {number(py)})"
+                                        for label, (px, py) in marks.items()) + "."
+    return finish(ax, title, text)

@@ -25,9 +25,10 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.patches import FancyArrow
 
-from ..gridworld import ACTION_MOVES, GridWorld
+from ..gridworld import ACTION_ARROWS, ACTION_MOVES, GridWorld
 from ._axes import finish, new_or_given_ax
-from .grid import draw_grid
+from .description import number, plain
+from .grid import cell_text, describe_world, draw_grid
 
 __all__ = ["plot_gradient_field", "plot_estimate_vs_exact"]
 
@@ -90,7 +91,16 @@ def plot_gradient_field(
                 length_includes_head=True, color=GRADIENT_COLORS["up" if positive else "down"],
                 gid="gradient-up" if positive else "gradient-down", alpha=0.9,
             ))
-    return finish(ax, title)
+    live = [(s, a) for s, cell in enumerate(world.cells) if not world.is_terminal(cell) for a in range(world.n_actions)]
+    text = (f"The gradient component for each action in each cell as an arrow, green where raising that logit "
+            f"raises J, red where it lowers J. {describe_world(world)}")
+    if live:
+        high = max(live, key=lambda sa: gradient[sa])
+        low = min(live, key=lambda sa: gradient[sa])
+        text += (f" Largest push up: {ACTION_ARROWS[high[1]]} at {cell_text(world.cell(high[0]))} "
+                 f"({number(gradient[high], 3)}); largest push down: {ACTION_ARROWS[low[1]]} at "
+                 f"{cell_text(world.cell(low[0]))} ({number(gradient[low], 3)}).")
+    return finish(ax, title, text)
 
 
 def plot_estimate_vs_exact(
@@ -139,4 +149,10 @@ def plot_estimate_vs_exact(
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
-    return finish(ax, title)
+    text = (f"{exact.size} components, {plain(ylabel)} against {plain(xlabel)}, with the diagonal where they are "
+            f"equal; the exact values run from {number(exact.min(), 3)} to {number(exact.max(), 3)}, and the largest "
+            f"gap is {number(np.abs(estimate - exact).max(), 3)}")
+    if errors is not None:
+        within = int(np.sum(np.abs(estimate - exact) <= errors))
+        text += f"; {within} of {exact.size} bars of ± {number(z)} standard errors cross the diagonal"
+    return finish(ax, title, text + ".")

@@ -47,6 +47,7 @@ from matplotlib.patches import FancyArrow, FancyArrowPatch, Rectangle
 from ..gridworld import ACTION_ARROWS, ACTION_MOVES, UP, GridWorld
 from ..trajectories import Trajectory
 from ._axes import finish, new_or_given_ax
+from .description import number, numbers
 
 __all__ = ["artists_with_gid", "draw_grid"]
 
@@ -338,7 +339,107 @@ def draw_grid(
     if returns_list is not None:
         draw_returns(ax, world, states, returns_list, path_color)
     draw_highlight(ax, world, highlight)
-    return finish(ax, title)
+    text = [describe_world(world)]
+    if policy_array is not None:
+        text.append(describe_policy(world, policy_array))
+    if states:
+        text.append(describe_path(world, states, trajectory, returns_list))
+    if values_array is not None:
+        text.append(describe_values(world, values_array, "Values"))
+    if highlight:
+        text.append("Outlined: " + ", ".join(str(world.cell(int(h)) if isinstance(h, (int, np.integer)) else
+                                                   tuple(h)) for h in highlight) + ".")
+    return finish(ax, title, " ".join(text))
+
+
+# ------------------------------------------------------------- descriptions
+def cell_text(cell: Sequence[int]) -> str:
+    return f"({cell[0]}, {cell[1]})"
+
+
+def signed(value: float) -> str:
+    """A reward with its sign: ``+5``, ``−1``, ``0``."""
+    return ("+" if value > 0 else "") + number(value)
+
+
+def describe_world(world: GridWorld) -> str:
+    """One sentence: the grid's size, start, terminals with their rewards, walls, step cost and slip."""
+    terminals = ", ".join(f"{signed(r)} at {cell_text(c)}" for c, r in sorted(world.terminal_cells.items(),
+                                                                                key=lambda item: -item[1]))
+    walls = [(x, y) for y in range(world.height) for x in range(world.width) if (x, y) not in world.cells]
+    text = f"A {world.width} by {world.height} grid, start {cell_text(world.start)}, terminals {terminals}"
+    if walls:
+        text += ", walls at " + ", ".join(cell_text(c) for c in walls)
+    text += f", other moves {signed(world.step_cost)}"
+    if world.slip > 0:
+        text += f", slip {number(world.slip)}"
+    return text + "."
+
+
+def greedy_route(world: GridWorld, policy: np.ndarray, limit: int | None = None) -> tuple[list[int], str]:
+    """The actions met following each cell's most likely action (intended moves) from the start, and how the
+    route ends: in a terminal, in a loop, or at ``limit`` moves."""
+    limit = limit or world.n_states
+    cell, seen, actions = world.start, {world.start}, []
+    while len(actions) < limit:
+        if world.is_terminal(cell):
+            return actions, f"the {signed(world.terminal_cells[cell])} terminal at {cell_text(cell)}"
+        action = int(np.argmax(policy[world.state_index(cell)]))
+        actions.append(action)
+        cell = world.intended_next_cell(cell, action)
+        if cell in seen and not world.is_terminal(cell):
+            return actions, f"a loop back to {cell_text(cell)}"
+        seen.add(cell)
+    if world.is_terminal(cell):
+        return actions, f"the {signed(world.terminal_cells[cell])} terminal at {cell_text(cell)}"
+    return actions, f"{cell_text(cell)} after {limit} moves"
+
+
+def describe_policy(world: GridWorld, policy: np.ndarray) -> str:
+    """The policy as arrows: deterministic or not, and where following its likeliest action leads from the start."""
+    live = [s for s, c in enumerate(world.cells) if not world.is_terminal(c)]
+    deterministic = all(np.isclose(policy[s].max(), 1.0) for s in live)
+    actions, end = greedy_route(world, policy)
+    route = " ".join(ACTION_ARROWS[a] for a in actions) or "no move"
+    kind = "one arrow per cell (a deterministic policy)" if deterministic else "arrows as long as their probabilities"
+    return f"Policy arrows, {kind}; following the likeliest arrow from the start goes {route} to {end}."
+
+
+def describe_path(world: GridWorld, states: list[int], trajectory: Trajectory | None,
+                  returns: list[float] | None) -> str:
+    """The drawn path: its moves (as arrows for a Trajectory), bumps, where it ends, and its returns."""
+    moves = len(states) - 1
+    end = world.cell(states[-1])
+    where = f"the {signed(world.terminal_cells[end])} terminal at {cell_text(end)}" if world.is_terminal(end) else \
+        cell_text(end)
+    text = f"A path of {moves} move{'s' if moves != 1 else ''} from {cell_text(world.cell(states[0]))} to {where}"
+    if trajectory is not None and moves <= 12:
+        text += ": " + " ".join(ACTION_ARROWS[a] for a in trajectory.actions)
+    bumps = sum(states[t] == states[t + 1] for t in range(moves))
+    if bumps:
+        text += f", bumping {bumps} time{'s' if bumps != 1 else ''}"
+    text += "."
+    if returns:
+        if len(returns) <= 6:
+            text += " Returns G_0 to G_" + f"{len(returns) - 1}: {numbers(returns)}."
+        else:
+            text += (f" Returns from G_0 = {number(returns[0])} to G_{len(returns) - 1} = {number(returns[-1])}, "
+                     f"lowest {number(min(returns))}, highest {number(max(returns))}.")
+    return text
+
+
+def describe_values(world: GridWorld, values: np.ndarray, name: str) -> str:
+    """The range of ``values`` over the non-terminal cells, with the cells where it is lowest and highest."""
+    live = [s for s, c in enumerate(world.cells) if not world.is_terminal(c)]
+    if not live:
+        return ""
+    low, high = min(live, key=lambda s: values[s]), max(live, key=lambda s: values[s])
+    start = world.state_index(world.start)
+    text = (f"{name} from {number(values[low])} at {cell_text(world.cell(low))} to {number(values[high])} at "
+            f"{cell_text(world.cell(high))}")
+    if not world.is_terminal(world.start):
+        text += f"; {number(values[start])} at the start"
+    return text + "."
 
 
 def check_returns(

@@ -7,6 +7,8 @@ from typing import Mapping, Sequence
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .description import describe, number, trend
+
 __all__ = ["plot_estimator_curves", "plot_bias_variance"]
 
 
@@ -32,6 +34,18 @@ def plot_estimator_curves(curves: Mapping[str, np.ndarray], optimum: float | Non
     ax.set_title(title or "Exact expected reward during training")
     ax.legend(fontsize=8, ncol=2)
     ax.grid(alpha=0.3)
+    parts = []
+    for name, runs in curves.items():
+        runs = np.atleast_2d(np.asarray(runs, dtype=float))
+        parts.append(f"{name} {trend(np.arange(runs.shape[1]), runs.mean(axis=0), 'update')}")
+    seeds = np.atleast_2d(np.asarray(next(iter(curves.values())), dtype=float)).shape[0]
+    updates = np.atleast_2d(np.asarray(next(iter(curves.values())), dtype=float)).shape[1] - 1
+    text = (f"Exact expected reward against {updates} updates, one line per estimator"
+            + (f" (mean over {seeds} seeds, band from lowest to highest)" if seeds > 1 else "") + ": "
+            + "; ".join(parts) + ".")
+    if optimum is not None:
+        text += f" The optimum {number(optimum)} is dashed."
+    describe(ax, text)
     return ax.figure
 
 
@@ -58,4 +72,8 @@ def plot_bias_variance(rows: Sequence[dict], axes=None, title: str | None = None
     if title:
         figure.suptitle(title)
     figure.tight_layout()
+    bias = ", ".join(f"{row['estimator']} {number(row['relative bias'])}" for row in rows)
+    variance = ", ".join(f"{row['estimator']} {number(row['total variance'], 3)}" for row in rows)
+    describe(figure, f"Two bar charts over {len(rows)} estimators. Left, the relative bias "
+                     f"‖E[u] − ∇J‖ / ‖∇J‖: {bias}. Right, the total variance of u: {variance}.")
     return figure

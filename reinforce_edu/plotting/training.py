@@ -40,6 +40,7 @@ from ..gridworld import ACTION_ARROWS, ACTION_NAMES
 from ..records import TrainingHistory, TrainingResult
 from ..validation import check_choice
 from ._axes import new_or_given_ax
+from .description import describe, description_of, number, plain, trend
 
 __all__ = [
     "X_AXES",
@@ -166,6 +167,15 @@ def plot_learning_curve(
         ax.set_title(f"{trainer}: exact return during training")
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3)
+    what = "J_γ" if discounted else "J"
+    text = f"The exact expected return {what} of {plain(label) if label else 'the policy'} against {X_AXES[x]}"
+    if len(xs_exact):
+        text += f" up to {number(xs_exact[-1])}, {trend(xs_exact, ys_exact, x)}"
+    if show_samples and len(history):
+        text += "; the sampled mean return is drawn faintly behind"
+    if optimum is not None and show_optimum:
+        text += f"; the optimum {number(optimum)} dashed"
+    describe(ax, text + ".")
     return ax
 
 
@@ -184,10 +194,13 @@ def plot_learning_curves(
     if not runs:
         raise ValueError("runs must contain at least one TrainingResult")
     ax = new_or_given_ax(ax, figsize)
+    sentences = []
     for i, (label, run) in enumerate(runs.items()):
         plot_learning_curve(run, ax=ax, x=x, discounted=discounted, show_samples=False, show_optimum=(i == 0),
                             label=label, color=ACTION_COLORS[i % len(ACTION_COLORS)],
                             title=title or "exact return during training")
+        sentences.append(description_of(ax))
+    describe(ax, f"{len(runs)} learning curves on one plot. " + " ".join(sentences))
     return ax
 
 
@@ -243,6 +256,9 @@ def plot_action_probabilities(
     ax.set_title(title or f"action probabilities at {where} during training")
     ax.legend(fontsize=8, ncol=min(n_actions, 4), loc="center right")
     ax.grid(alpha=0.3)
+    lines = "; ".join(f"{plain(action_names[a])} {trend(xs[recorded], probabilities[recorded, a], x)}"
+                      for a in range(n_actions))
+    describe(ax, f"The probability of each action at {where} against {X_AXES[x]}: {lines}.")
     return ax
 
 
@@ -269,6 +285,9 @@ def plot_training_diagnostics(run: Any, fig: Figure | None = None, x: str = "epi
     bottom.set_ylabel("mean entropy (nats)")
     bottom.set_xlabel(X_AXES[x])
     bottom.grid(alpha=0.3)
+    grad_trend = trend(xs, moving_average(history.grad_norm, window), x)
+    describe(middle, f"The gradient norm per update (log scale) {grad_trend}.")
+    describe(bottom, f"The mean policy entropy in nats {trend(xs, moving_average(history.entropy, window), x)}.")
     return fig
 
 

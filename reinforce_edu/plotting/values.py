@@ -17,12 +17,17 @@ from ..gridworld import ACTION_ARROWS, ACTION_MOVES, GridWorld
 from ..returns import discount_powers
 from ..validation import check_positive_int
 from ._axes import add_colorbar, color_scale, finish, new_or_given_ax
+from .description import describe, number, plain
 from .grid import (
     TRIANGLE_CORNERS,
+    cell_text,
     check_array,
     check_policy,
     check_world,
     contrast_color,
+    describe_policy,
+    describe_values,
+    describe_world,
     draw_board,
     draw_highlight,
     draw_policy,
@@ -46,6 +51,7 @@ def plot_value_heatmap(
     decimals: int = 2,
     highlight: Iterable[Any] = (),
     figsize: tuple[float, float] = (4.8, 4.2),
+    label: str = r"$V(s)$",
 ) -> Axes:
     r"""A heatmap of state values :math:`V(s)`, with the arrows of a policy on top.
 
@@ -71,10 +77,13 @@ def plot_value_heatmap(
     show_values : bool
         Write each value in its cell with ``decimals`` decimals.
     colorbar : bool
-        Add a colour bar labelled :math:`V(s)`.
+        Add a colour bar labelled ``label``.
     highlight : iterable of cells or state indices
         Cells outlined in orange.
     figsize : (float, float)
+    label : str
+        What ``values`` are, for the colour bar and the description (default :math:`V(s)`; for instance
+        ``"expected visits"`` for the occupancy of chapter 8).
 
     Returns
     -------
@@ -99,8 +108,12 @@ def plot_value_heatmap(
         draw_policy(ax, world, policy_array, colors={cell: contrast_color(color) for cell, color in fill.items()})
     draw_highlight(ax, world, highlight)
     if colorbar:
-        add_colorbar(ax, norm, colormap, r"$V(s)$")
-    return finish(ax, title)
+        add_colorbar(ax, norm, colormap, label)
+    text = [f"Heatmap of {plain(label)} per cell.", describe_world(world),
+            describe_values(world, values, f"{plain(label)} runs")]
+    if policy_array is not None:
+        text.append(describe_policy(world, policy_array))
+    return finish(ax, title, " ".join(text))
 
 
 def plot_q_heatmap(
@@ -169,7 +182,21 @@ def plot_q_heatmap(
                         ha="center", va="center", fontsize=7, color=contrast_color(color), gid="q-value", zorder=4)
     if colorbar:
         add_colorbar(ax, norm, colormap, r"$Q(s, a)$")
-    return finish(ax, title)
+    text = f"Action values Q(s, a), four triangles per cell (→ ↑ ← ↓). {describe_world(world)}"
+    if live:
+        low = min(((s, a) for s in live for a in range(world.n_actions)), key=lambda sa: action_values[sa])
+        high = max(((s, a) for s in live for a in range(world.n_actions)), key=lambda sa: action_values[sa])
+        text += (f" Q runs from {number(action_values[low])} ({ACTION_ARROWS[low[1]]} at "
+                 f"{cell_text(world.cell(low[0]))}) to {number(action_values[high])} ({ACTION_ARROWS[high[1]]} at "
+                 f"{cell_text(world.cell(high[0]))}).")
+        start = world.state_index(world.start)
+        if start in live:
+            q = action_values[start]
+            best = [ACTION_ARROWS[a] for a in range(world.n_actions) if q[a] >= q.max() - 1e-9]
+            text += (f" At the start {cell_text(world.start)}: " +
+                     ", ".join(f"{ACTION_ARROWS[a]} {number(q[a])}" for a in range(world.n_actions)) +
+                     f"; best {' '.join(best)}.")
+    return finish(ax, title, text)
 
 
 def plot_bellman_sweeps(
@@ -266,6 +293,16 @@ def plot_bellman_sweeps(
     if title is not None:
         fig.suptitle(title)
     fig.tight_layout()
+    name = (lambda s: cell_text(world.cell(s))) if world is not None else (lambda s: f"state {s}")
+    shown = ", ".join(f"{name(s)} {number(history[0, s])} to {number(history[-1, s])}" for s in chosen[:6])
+    positive = deltas[deltas > 0]
+    text = (f"{len(deltas)} sweeps of an iterative Bellman solver. Left, the values V_k of {len(chosen)} states "
+            f"against the sweep k, from the first sweep to the last: {shown}.")
+    if len(positive):
+        text += (f" Right, the largest change per sweep on a log scale, from {number(positive[0], 3)} down to "
+                 f"{number(positive[-1], 3)}")
+        text += f", then exactly 0 from sweep {int(np.argmax(deltas == 0)) + 1}." if (deltas == 0).any() else "."
+    describe(fig, text)
     return fig
 
 
@@ -317,7 +354,18 @@ def plot_discount_weights(
     ax.set_xlim(0, length - 1)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    return finish(ax, title)
+    parts = []
+    for g in gammas:
+        if g < 1.0:
+            last = g ** (length - 1)
+            end = "nearly 0" if last < 1e-3 else number(last, 3)
+            parts.append(f"γ = {g:g} falls from 1 to {end}, and to 1/e near its horizon 1/(1 − γ) = "
+                         f"{number(1.0 / (1.0 - g))} steps (dotted)")
+        else:
+            parts.append(f"γ = {g:g} stays at 1")
+    text = (f"The weight γ^k of the reward k steps ahead, for k from 0 to {length - 1}: " + "; ".join(parts) +
+            ". A dashed line marks 1/e.")
+    return finish(ax, title, text)
 
 
 def plot_action_bars(
@@ -369,4 +417,10 @@ def plot_action_bars(
     ax.set_xticklabels(list(labels), fontsize=13)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, axis="y")
-    return finish(ax, title)
+    bars = ", ".join(f"{label} {number(v)}" + ("" if errors is None else f" ± {number(e)}")
+                     for label, v, e in zip(labels, values, values if errors is None else np.asarray(errors, float)))
+    text = f"Bars of {plain(ylabel)} per action: {bars}."
+    if exact is not None:
+        exact_values = ", ".join(f"{label} {number(v)}" for label, v in zip(labels, exact))
+        text += f" Exact values (diamonds): {exact_values}."
+    return finish(ax, title, text)
