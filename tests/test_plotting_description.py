@@ -96,20 +96,30 @@ def test_bellman_sweeps_count_the_sweeps_and_find_the_exact_zero(world):
     fig = plot_bellman_sweeps(solved, world=world, states=[(0, 0)])
     text = description_of(fig)
     assert text.startswith(f"{len(solved.deltas)} sweeps of an iterative Bellman solver.")
-    assert f"(0, 0) {number(solved.history[0, 0])} to 2" in text
-    assert "then exactly 0 from sweep" in text
+    assert f"(0, 0) from {number(solved.history[0, 0])} to 2" in text
+    assert "then is exactly 0 from sweep" in text
 
 
 def test_slip_is_said(world):
     text = description_of(draw_grid(slippery_world()))
-    assert "slip 0.20" in text or "slip 0.2" in text
+    assert "slip 0.2." in text
 
 
 # ------------------------------------------------------------------ curves, bars, diagrams
+def test_numbers_are_written_short_and_never_as_a_false_zero():
+    assert [number(v) for v in (2.0, 10000, 1.98, 0.5, -10.0, 0.00036, 3.2e-05)] == [
+        "2", "10,000", "1.98", "0.5", "−10", "0.00036", "3.2e−05"]
+
+
+def test_a_long_path_writes_a_run_of_one_action_once(world):
+    walk = world.walk("↓↓↓↓→→→↑")  # four bumps into the bottom border, then to the +5
+    assert "↓ × 4 → → → ↑" in description_of(draw_grid(world, path=walk))
+
+
 def test_trend_names_the_ends_and_a_peak():
     assert trend([0, 1, 2], [0.39, 1.2, 1.98]) == "rises from 0.39 to 1.98"
-    assert trend([0, 1, 2], [4, 2, 0.5]) == "falls from 4 to 0.50"
-    assert trend([0, 1, 2], [0, 2.3, 1], "x") == "rises from 0 to a peak of 2.30 at x = 1, then falls to 1"
+    assert trend([0, 1, 2], [4, 2, 0.5]) == "falls from 4 to 0.5"
+    assert trend([0, 1, 2], [0, 2.3, 1], "x") == "rises from 0 to a peak of 2.3 at x = 1, then falls to 1"
     assert trend([0, 1], [3, 3]) == "stays at 3"
 
 
@@ -124,10 +134,10 @@ def test_discount_weights_give_each_horizon():
 def test_bars_name_every_value():
     text = description_of(plot_action_bars([1.0, -2.5, 0.25, 3.0], errors=[0.1, 0.2, 0.3, 0.4],
                                            exact=[1, -2, 0, 3]))
-    assert "→ 1 ± 0.10, ↑ −2.50 ± 0.20, ← 0.25 ± 0.30, ↓ 3 ± 0.40" in text
+    assert "→ 1 ± 0.1, ↑ −2.5 ± 0.2, ← 0.25 ± 0.3, ↓ 3 ± 0.4" in text
     assert "Exact values (diamonds): → 1, ↑ −2, ← 0, ↓ 3." in text
     text = description_of(plot_policy_bars(np.array([0.4, 0.3, 0.2, 0.1])))
-    assert "→ 0.40, ↑ 0.30, ← 0.20, ↓ 0.10" in text and "π(a | s)" in text
+    assert "→ 0.4, ↑ 0.3, ← 0.2, ↓ 0.1" in text and "π(a | s)" in text
     text = description_of(plot_variance_comparison({"G₀": 8.0, "Gₜ": 2.0}))
     assert "G₀ 8, Gₜ 2" in text and "The largest is 4 times the smallest." in text
 
@@ -136,11 +146,11 @@ def test_curves_and_marks():
     x = np.linspace(0, 1, 11)
     text = description_of(plot_objective_curves(x, {"up": 2 * x, "down": -x}, marks={"here": (0.4, 0.8)}))
     assert "up rises from 0 to 2; down falls from 0 to −1" in text
-    assert "Marked: here at (0.40, 0.80)." in text
+    assert "Marked: here at (0.4, 0.8)." in text
     fig = plot_estimator_curves({"rloo": np.array([[0.1, 0.5, 0.9], [0.3, 0.5, 0.7]])}, optimum=1.0)
     text = description_of(fig)
     assert "against 2 updates" in text and "mean over 2 seeds" in text
-    assert "rloo rises from 0.20 to 0.80" in text and "The optimum 1 is dashed." in text
+    assert "rloo rises from 0.2 to 0.8" in text and "The optimum 1 is dashed." in text
 
 
 def test_diagrams_describe_their_structure():
@@ -155,8 +165,10 @@ def test_a_figure_of_two_panels_names_them_by_place_and_title(world):
     draw_grid(world, ax=axes[0], title="left one")
     draw_grid(world, ax=axes[1], path=world.walk("→↑→→"), title=r"$G_t$ right")
     text = description_of(fig)
-    assert text.startswith('Two panels. Left, titled "left one": A 4 by 4 grid')
-    assert 'Right, titled "G_t right": A 4 by 4 grid' in text
+    # the world, the same in both, is said once; each panel then says what is its own
+    assert text.startswith("Two panels; in each: A 4 by 4 grid, start (0, 0), terminals +5 at (3, 1)")
+    assert text.count("A 4 by 4 grid") == 1
+    assert 'Left, titled "left one": as above. Right, titled "G_t right": A path of 4 moves' in text
 
 
 def test_as_image_shows_the_png_and_gives_the_description_as_text(world):

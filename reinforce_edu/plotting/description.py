@@ -52,6 +52,8 @@ _SYMBOLS = {
     r"\left": "", r"\right": "", r"\,": " ", r"\;": " ", r"\!": "", r"\quad": " ",
 }
 _COMMAND = re.compile(r"\\[A-Za-z]+|\\[,;!]")
+# The end of a sentence in a description: a full stop before a capital letter (never inside a number).
+_SENTENCE_END = re.compile(r"(?<=\.)\s+(?=[A-Z])")
 
 
 def plain(text: str) -> str:
@@ -75,19 +77,22 @@ def plain(text: str) -> str:
 
 
 def number(value: float, decimals: int = 2) -> str:
-    """``value`` as a description writes it: whole numbers without decimals (``2``, ``10,000``), others with
-    ``decimals`` decimals (``1.98``), tiny ones with two significant digits (``0.0031``), a true minus sign."""
+    """``value`` as a description writes it, with a true minus sign: whole numbers without decimals (``2``,
+    ``10,000``), others rounded to ``decimals`` decimals without trailing zeros (``1.98``, ``0.5``), and values
+    too small for that with two significant digits (``0.0031``, ``5.3e−05``), never as a false ``0``."""
     value = float(value)
     if value != value:
         return "not a number"
-    if abs(value - round(value)) < 1e-9 and abs(value) < 1e15:
+    if value == 0:
+        text = "0"
+    elif abs(value) < 0.5 * 10 ** (-decimals):
+        text = f"{value:.2g}"
+    elif abs(value - round(value)) < 1e-9 and abs(value) < 1e15:
         text = f"{int(round(value)):,}"
     elif abs(value) >= 1000:
         text = f"{value:,.0f}"
-    elif abs(value) < 10 ** (-decimals) * 5:
-        text = f"{value:.2g}"
     else:
-        text = f"{value:.{decimals}f}"
+        text = f"{value:.{decimals}f}".rstrip("0").rstrip(".")
     return text.replace("-", "\u2212")
 
 
@@ -191,11 +196,15 @@ def description_of(target: Axes | Figure) -> str:
     if len(described) == 1:
         return getattr(described[0], DESCRIPTION_ATTRIBUTE)
     count = {2: "Two", 3: "Three", 4: "Four", 5: "Five", 6: "Six"}.get(len(described), str(len(described)))
-    parts = [f"{count} panels."]
-    for name, ax in zip(_panel_names(described), described):
+    sentences = [_SENTENCE_END.split(getattr(ax, DESCRIPTION_ATTRIBUTE)) for ax in described]
+    # What every panel says (the same world, the same kind of plot) is said once, before the panels.
+    common = [sentence for sentence in sentences[0] if all(sentence in other for other in sentences[1:])]
+    parts = [f"{count} panels" + (f"; in each: {' '.join(common)}" if common else ".")]
+    for name, ax, own in zip(_panel_names(described), described, sentences):
         title = plain(ax.get_title())
         label = f'{name.capitalize()}, titled "{title}": ' if title else f"{name.capitalize()}: "
-        parts.append(label + getattr(ax, DESCRIPTION_ATTRIBUTE))
+        rest = " ".join(sentence for sentence in own if sentence not in common)
+        parts.append(label + (rest or "as above."))
     return " ".join(parts)
 
 

@@ -460,7 +460,7 @@ def plot_outcome_frequencies(
         bars = ", ".join(f"{plain(o)} {number(frequencies[g][o], decimals)}" +
                          ("" if exact is None else f" (exact {number(exact[g][o], decimals)})") for o in outcomes)
         parts.append(f"{plain(g)}: {bars}")
-    text = f"Grouped bars of the {plain(ylabel)} per outcome" + (", log scale" if log else "") + ". " + \
+    text = f"Grouped bars of {plain(ylabel)} per outcome" + (", log scale" if log else "") + ". " + \
         "; ".join(parts) + "."
     return finish(ax, title, text)
 
@@ -516,7 +516,7 @@ def plot_variance_comparison(
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, axis="y")
     bars = ", ".join(f"{plain(name)} {number(v, decimals)}" for name, v in zip(names, values))
-    text = f"Bars of the {plain(ylabel)} per estimator" + (", log scale" if log else "") + f": {bars}."
+    text = f"Bars of {plain(ylabel)} per estimator" + (", log scale" if log else "") + f": {bars}."
     if len(values) > 1 and min(values) > 0:
         text += f" The largest is {number(max(values) / min(values), 1)} times the smallest."
     return finish(ax, title, text)

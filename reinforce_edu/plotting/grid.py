@@ -357,6 +357,17 @@ def cell_text(cell: Sequence[int]) -> str:
     return f"({cell[0]}, {cell[1]})"
 
 
+def arrows(actions: Sequence[int]) -> str:
+    """Actions as arrows, a run of four or more written once with its count: ``→ → → ↑``, ``→ × 12``."""
+    runs: list[list[int]] = []
+    for a in actions:
+        if runs and runs[-1][0] == a:
+            runs[-1][1] += 1
+        else:
+            runs.append([a, 1])
+    return " ".join(f"{ACTION_ARROWS[a]} × {n}" if n >= 4 else " ".join([ACTION_ARROWS[a]] * n) for a, n in runs)
+
+
 def signed(value: float) -> str:
     """A reward with its sign: ``+5``, ``−1``, ``0``."""
     return ("+" if value > 0 else "") + number(value)
@@ -400,7 +411,7 @@ def describe_policy(world: GridWorld, policy: np.ndarray) -> str:
     live = [s for s, c in enumerate(world.cells) if not world.is_terminal(c)]
     deterministic = all(np.isclose(policy[s].max(), 1.0) for s in live)
     actions, end = greedy_route(world, policy)
-    route = " ".join(ACTION_ARROWS[a] for a in actions) or "no move"
+    route = arrows(actions) or "no move"
     kind = "one arrow per cell (a deterministic policy)" if deterministic else "arrows as long as their probabilities"
     return f"Policy arrows, {kind}; following the likeliest arrow from the start goes {route} to {end}."
 
@@ -413,8 +424,8 @@ def describe_path(world: GridWorld, states: list[int], trajectory: Trajectory | 
     where = f"the {signed(world.terminal_cells[end])} terminal at {cell_text(end)}" if world.is_terminal(end) else \
         cell_text(end)
     text = f"A path of {moves} move{'s' if moves != 1 else ''} from {cell_text(world.cell(states[0]))} to {where}"
-    if trajectory is not None and moves <= 12:
-        text += ": " + " ".join(ACTION_ARROWS[a] for a in trajectory.actions)
+    if trajectory is not None and moves <= 16:
+        text += ": " + arrows(trajectory.actions)
     bumps = sum(states[t] == states[t + 1] for t in range(moves))
     if bumps:
         text += f", bumping {bumps} time{'s' if bumps != 1 else ''}"

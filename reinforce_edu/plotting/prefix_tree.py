@@ -76,7 +76,8 @@ def plot_prefix_tree(task: SequenceTask, policy=None, prompt_id: int = 0, ax=Non
     answers = [tokens for tokens, (_, _, leaf) in nodes.items() if leaf]
     rewarded = [task.decode(a) or "(empty)" for a in answers if task.reward(prompt_id, a) >= 1.0]
     text = (f"Prefix tree of the prompt {task.prompts[prompt_id].text}: {len(answers)} answers of at most "
-            f"{task.max_length} tokens, each a path from the prompt to a leaf; {len(rewarded)} earn the full reward"
+            f"{task.max_length} tokens, each a path from the prompt to a leaf; {len(rewarded)} "
+            f"earn{'s' if len(rewarded) == 1 else ''} the full reward"
             + (f" ({', '.join(rewarded[:4])}{', ...' if len(rewarded) > 4 else ''})" if rewarded else "") + ".")
     if policy is not None:
         probability = {a: float(np.prod([policy[s, t] for s, t in zip(task.answer_states(prompt_id, a), a)]))
@@ -84,7 +85,7 @@ def plot_prefix_tree(task: SequenceTask, policy=None, prompt_id: int = 0, ax=Non
         likeliest = max(answers, key=lambda a: probability[a])
         correct = sum(p for a, p in probability.items() if task.reward(prompt_id, a) >= 1.0)
         text += (f" Under the policy each edge carries its token's probability: the likeliest answer is "
-                 f"{task.decode(likeliest) or '(empty)'} ({number(probability[likeliest], 3)}), and the fully "
+                 f"{task.decode(likeliest) or 'the empty one'} ({number(probability[likeliest], 3)}), and the fully "
                  f"rewarded answers have probability {number(correct, 3)} together.")
     describe(ax, text)
     return ax.figure

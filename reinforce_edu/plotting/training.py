@@ -40,7 +40,7 @@ from ..gridworld import ACTION_ARROWS, ACTION_NAMES
 from ..records import TrainingHistory, TrainingResult
 from ..validation import check_choice
 from ._axes import new_or_given_ax
-from .description import describe, description_of, number, plain, trend
+from .description import describe, number, plain, trend
 
 __all__ = [
     "X_AXES",
@@ -170,7 +170,7 @@ def plot_learning_curve(
     what = "J_γ" if discounted else "J"
     text = f"The exact expected return {what} of {plain(label) if label else 'the policy'} against {X_AXES[x]}"
     if len(xs_exact):
-        text += f" up to {number(xs_exact[-1])}, {trend(xs_exact, ys_exact, x)}"
+        text += f" up to {number(xs_exact[-1])}: it {trend(xs_exact, ys_exact, x)}"
     if show_samples and len(history):
         text += "; the sampled mean return is drawn faintly behind"
     if optimum is not None and show_optimum:
@@ -194,13 +194,20 @@ def plot_learning_curves(
     if not runs:
         raise ValueError("runs must contain at least one TrainingResult")
     ax = new_or_given_ax(ax, figsize)
-    sentences = []
     for i, (label, run) in enumerate(runs.items()):
         plot_learning_curve(run, ax=ax, x=x, discounted=discounted, show_samples=False, show_optimum=(i == 0),
                             label=label, color=ACTION_COLORS[i % len(ACTION_COLORS)],
                             title=title or "exact return during training")
-        sentences.append(description_of(ax))
-    describe(ax, f"{len(runs)} learning curves on one plot. " + " ".join(sentences))
+    # One clause per run, read back from the curves just drawn (the last len(runs) exact-return lines).
+    lines = [line for line in ax.get_lines() if line.get_gid() == "exact-return"][-len(runs):]
+    clauses = [f"{plain(label)} {trend(line.get_xdata(), line.get_ydata(), x)}" for label, line in zip(runs, lines)]
+    end = max(float(np.max(line.get_xdata())) for line in lines)
+    text = (f"The exact expected return {'J_γ' if discounted else 'J'} of {len(runs)} runs against {X_AXES[x]} up "
+            f"to {number(end)}, one curve per run: " + "; ".join(clauses) + ".")
+    optimum = [line for line in ax.get_lines() if line.get_gid() == "optimum"]
+    if optimum:
+        text += f" The optimum {number(optimum[0].get_ydata()[0])} is dashed."
+    describe(ax, text)
     return ax
 
 

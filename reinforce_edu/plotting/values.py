@@ -294,14 +294,15 @@ def plot_bellman_sweeps(
         fig.suptitle(title)
     fig.tight_layout()
     name = (lambda s: cell_text(world.cell(s))) if world is not None else (lambda s: f"state {s}")
-    shown = ", ".join(f"{name(s)} {number(history[0, s])} to {number(history[-1, s])}" for s in chosen[:6])
+    shown = ", ".join(f"{name(s)} from {number(history[0, s])} to {number(history[-1, s])}" for s in chosen[:6])
     positive = deltas[deltas > 0]
     text = (f"{len(deltas)} sweeps of an iterative Bellman solver. Left, the values V_k of {len(chosen)} states "
-            f"against the sweep k, from the first sweep to the last: {shown}.")
+            f"against the sweep k: {shown}.")
     if len(positive):
-        text += (f" Right, the largest change per sweep on a log scale, from {number(positive[0], 3)} down to "
-                 f"{number(positive[-1], 3)}")
-        text += f", then exactly 0 from sweep {int(np.argmax(deltas == 0)) + 1}." if (deltas == 0).any() else "."
+        change = (f"stays at {number(positive[0], 3)}" if positive[0] == positive[-1] else
+                  f"falls from {number(positive[0], 3)} to {number(positive[-1], 3)}")
+        text += f" Right, the largest change per sweep, on a log scale, {change}"
+        text += f", then is exactly 0 from sweep {int(np.argmax(deltas == 0)) + 1}." if (deltas == 0).any() else "."
     describe(fig, text)
     return fig
 
