@@ -50,8 +50,7 @@ def world():
 def test_the_worked_path_names_its_moves_its_end_and_the_returns_2_3_4_5(world):
     ax = draw_grid(world, path=world.walk("→↑→→"), returns=True)
     text = description_of(ax)
-    assert "A 4 by 4 grid, start (0, 0), terminals +5 at (3, 1), +4 at (1, 3), −1 at (0, 3)" in text
-    assert "other moves −1" in text
+    assert text.startswith("A 4 by 4 grid, start (0, 0), other moves −1.")  # the path says which exit
     assert "A path of 4 moves from (0, 0) to the +5 terminal at (3, 1): → ↑ → →." in text
     assert "Returns G_0 to G_3: 2, 3, 4 and 5." in text
 
@@ -73,8 +72,7 @@ def test_the_optimal_values_and_policy_of_figure_1(world):
     assert f"V(s) runs from {number(solved.values[low])} at {world.cell(low)}".replace("'", "") in text
     # V*(start) = 2, the notes' G_0; the cell below the +5 is worth the +5 itself
     assert "to 5 at (3, 0); 2 at the start." in text
-    assert "one arrow per cell (a deterministic policy)" in text
-    assert "following the likeliest arrow from the start goes → → → ↑ to the +5 terminal at (3, 1)." in text
+    assert "Policy arrows, one per cell; from the start they lead → → → ↑ to the +5 terminal at (3, 1)." in text
 
 
 def test_another_quantity_on_the_heatmap_is_named_as_such(world):
@@ -100,9 +98,10 @@ def test_bellman_sweeps_count_the_sweeps_and_find_the_exact_zero(world):
     assert "then is exactly 0 from sweep" in text
 
 
-def test_slip_is_said(world):
-    text = description_of(draw_grid(slippery_world()))
-    assert "slip 0.2." in text
+def test_the_bare_board_names_every_exit_and_slip_is_said(world):
+    assert description_of(draw_grid(world)) == (
+        "A 4 by 4 grid, start (0, 0), terminals +5 at (3, 1), +4 at (1, 3), −1 at (0, 3), other moves −1.")
+    assert description_of(draw_grid(slippery_world())).endswith("slip 0.2.")
 
 
 # ------------------------------------------------------------------ curves, bars, diagrams
@@ -166,9 +165,14 @@ def test_a_figure_of_two_panels_names_them_by_place_and_title(world):
     draw_grid(world, ax=axes[1], path=world.walk("→↑→→"), title=r"$G_t$ right")
     text = description_of(fig)
     # the world, the same in both, is said once; each panel then says what is its own
-    assert text.startswith("Two panels; in each: A 4 by 4 grid, start (0, 0), terminals +5 at (3, 1)")
+    assert text.startswith("Two panels. Left, titled \"left one\": A 4 by 4 grid, start (0, 0), terminals +5")
+    assert 'Right, titled "G_t right": A 4 by 4 grid, start (0, 0), other moves −1. A path of 4 moves' in text
+    fig, axes = plt.subplots(1, 2)
+    draw_grid(world, ax=axes[0], path=world.walk("↑↑↑"))
+    draw_grid(world, ax=axes[1], path=world.walk("→↑→→"))
+    text = description_of(fig)  # the world, the same in both, is said once
+    assert text.startswith("Two panels; in each: A 4 by 4 grid, start (0, 0), other moves −1. Left: A path of 3")
     assert text.count("A 4 by 4 grid") == 1
-    assert 'Left, titled "left one": as above. Right, titled "G_t right": A path of 4 moves' in text
 
 
 def test_as_image_shows_the_png_and_gives_the_description_as_text(world):

@@ -79,11 +79,12 @@ def plain(text: str) -> str:
 def number(value: float, decimals: int = 2) -> str:
     """``value`` as a description writes it, with a true minus sign: whole numbers without decimals (``2``,
     ``10,000``), others rounded to ``decimals`` decimals without trailing zeros (``1.98``, ``0.5``), and values
-    too small for that with two significant digits (``0.0031``, ``5.3e−05``), never as a false ``0``."""
+    too small for that with two significant digits (``0.0031``, ``5.3e−05``), never as a false ``0`` (only
+    rounding noise below ``1e-12`` is ``0``)."""
     value = float(value)
     if value != value:
         return "not a number"
-    if value == 0:
+    if abs(value) < 1e-12:  # zero, or rounding noise of a zero (2e-16)
         text = "0"
     elif abs(value) < 0.5 * 10 ** (-decimals):
         text = f"{value:.2g}"

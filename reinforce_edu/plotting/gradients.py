@@ -93,7 +93,7 @@ def plot_gradient_field(
             ))
     live = [(s, a) for s, cell in enumerate(world.cells) if not world.is_terminal(cell) for a in range(world.n_actions)]
     text = (f"The gradient component for each action in each cell as an arrow, green where raising that logit "
-            f"raises J, red where it lowers J. {describe_world(world)}")
+            f"raises J, red where it lowers J. {describe_world(world, full=False)}")
     if live:
         high = max(live, key=lambda sa: gradient[sa])
         low = min(live, key=lambda sa: gradient[sa])

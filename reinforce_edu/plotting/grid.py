@@ -339,7 +339,7 @@ def draw_grid(
     if returns_list is not None:
         draw_returns(ax, world, states, returns_list, path_color)
     draw_highlight(ax, world, highlight)
-    text = [describe_world(world)]
+    text = [describe_world(world, full=policy_array is None and values_array is None and not states)]
     if policy_array is not None:
         text.append(describe_policy(world, policy_array))
     if states:
@@ -373,8 +373,13 @@ def signed(value: float) -> str:
     return ("+" if value > 0 else "") + number(value)
 
 
-def describe_world(world: GridWorld) -> str:
-    """One sentence: the grid's size, start, terminals with their rewards, walls, step cost and slip."""
+def describe_world(world: GridWorld, full: bool = True) -> str:
+    """One sentence: the grid's size, start, terminals with their rewards (unless ``full`` is False, for a
+    picture whose path, policy or values say where the exits are), walls, step cost and slip."""
+    if not full:
+        text = f"A {world.width} by {world.height} grid, start {cell_text(world.start)}, " \
+               f"other moves {signed(world.step_cost)}"
+        return text + (f", slip {number(world.slip)}." if world.slip > 0 else ".")
     terminals = ", ".join(f"{signed(r)} at {cell_text(c)}" for c, r in sorted(world.terminal_cells.items(),
                                                                                 key=lambda item: -item[1]))
     walls = [(x, y) for y in range(world.height) for x in range(world.width) if (x, y) not in world.cells]
@@ -412,8 +417,9 @@ def describe_policy(world: GridWorld, policy: np.ndarray) -> str:
     deterministic = all(np.isclose(policy[s].max(), 1.0) for s in live)
     actions, end = greedy_route(world, policy)
     route = arrows(actions) or "no move"
-    kind = "one arrow per cell (a deterministic policy)" if deterministic else "arrows as long as their probabilities"
-    return f"Policy arrows, {kind}; following the likeliest arrow from the start goes {route} to {end}."
+    if deterministic:
+        return f"Policy arrows, one per cell; from the start they lead {route} to {end}."
+    return f"Policy arrows as long as their probabilities; the likeliest lead from the start {route} to {end}."
 
 
 def describe_path(world: GridWorld, states: list[int], trajectory: Trajectory | None,

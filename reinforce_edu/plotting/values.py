@@ -109,7 +109,7 @@ def plot_value_heatmap(
     draw_highlight(ax, world, highlight)
     if colorbar:
         add_colorbar(ax, norm, colormap, label)
-    text = [f"Heatmap of {plain(label)} per cell.", describe_world(world),
+    text = [f"Heatmap of {plain(label)} per cell.", describe_world(world, full=False),
             describe_values(world, values, f"{plain(label)} runs")]
     if policy_array is not None:
         text.append(describe_policy(world, policy_array))
@@ -182,7 +182,7 @@ def plot_q_heatmap(
                         ha="center", va="center", fontsize=7, color=contrast_color(color), gid="q-value", zorder=4)
     if colorbar:
         add_colorbar(ax, norm, colormap, r"$Q(s, a)$")
-    text = f"Action values Q(s, a), four triangles per cell (→ ↑ ← ↓). {describe_world(world)}"
+    text = f"Action values Q(s, a), four triangles per cell (→ ↑ ← ↓). {describe_world(world, full=False)}"
     if live:
         low = min(((s, a) for s in live for a in range(world.n_actions)), key=lambda sa: action_values[sa])
         high = max(((s, a) for s in live for a in range(world.n_actions)), key=lambda sa: action_values[sa])
