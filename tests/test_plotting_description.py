@@ -155,7 +155,8 @@ def test_curves_and_marks():
 def test_diagrams_describe_their_structure():
     assert "the agent" in description_of(draw_agent_environment_loop())
     assert "s_0 to s_3" in description_of(draw_causal_chain(steps=3))
-    assert "softmax(z)" in description_of(draw_computation_graph())
+    graph = description_of(draw_computation_graph())
+    assert "φ(s), then h = tanh(W_1 φ(s) + ν_1)" in graph and "loss ℓ = -Ψ log π(a | s)" in graph
 
 
 # ------------------------------------------------------------------ figures of several panels, as_image

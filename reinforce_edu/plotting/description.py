@@ -44,7 +44,8 @@ DESCRIPTION_ATTRIBUTE = "reinforce_edu_description"
 _SYMBOLS = {
     r"\pi": "π", r"\theta": "θ", r"\gamma": "γ", r"\epsilon": "ε", r"\varepsilon": "ε", r"\tau": "τ",
     r"\sigma": "σ", r"\mu": "μ", r"\beta": "β", r"\alpha": "α", r"\lambda": "λ", r"\rho": "ρ", r"\Psi": "Ψ",
-    r"\Delta": "Δ", r"\delta": "δ", r"\nabla": "∇", r"\partial": "∂", r"\sum": "Σ", r"\mid": "|",
+    r"\Delta": "Δ", r"\delta": "δ", r"\phi": "φ", r"\nu": "ν", r"\ell": "ℓ", r"\top": "ᵀ", r"\eta": "η",
+    r"\nabla": "∇", r"\partial": "∂", r"\sum": "Σ", r"\mid": "|",
     r"\cdot": "·", r"\times": "×", r"\pm": "±", r"\le": "≤", r"\ge": "≥", r"\leq": "≤", r"\geq": "≥",
     r"\approx": "≈", r"\infty": "∞", r"\to": "→", r"\rightarrow": "→", r"\uparrow": "↑", r"\leftarrow": "←",
     r"\downarrow": "↓", r"\log": "log", r"\max": "max", r"\min": "min", r"\ln": "ln", r"\exp": "exp",
