@@ -206,4 +206,5 @@ def test_missing_or_bad_descriptions_are_refused():
 def test_plain_reads_mathtext_aloud():
     assert plain(r"$V(s)$ with step cost $-1$") == "V(s) with step cost -1"
     assert plain(r"$\pi_\theta(\cdot \mid (2, 3))$") == "π_θ(· | (2, 3))"
-    assert plain(r"$\hat J_N$ falls like $1/\sqrt{N}$") == "J_N falls like 1/√N"
+    assert plain(r"$\hat J_N$ falls like $1/\sqrt{N}$") == "J\u0302_N falls like 1/√N"
+    assert plain(r"$\tilde J(\theta; 0)$ and $J$") == "J\u0303(θ; 0) and J"  # the surrogate keeps its tilde

@@ -53,6 +53,7 @@ _SYMBOLS = {
     r"\left": "", r"\right": "", r"\,": " ", r"\;": " ", r"\!": "", r"\quad": " ",
 }
 _COMMAND = re.compile(r"\\[A-Za-z]+|\\[,;!]")
+_ACCENTS = {"tilde": "\u0303", "hat": "\u0302", "bar": "\u0304"}
 # The end of a sentence in a description: a full stop before a capital letter (never inside a number).
 _SENTENCE_END = re.compile(r"(?<=\.)\s+(?=[A-Z])")
 
@@ -73,6 +74,10 @@ def plain(text: str) -> str:
         return _SYMBOLS.get(command, command[1:])
 
     math = re.compile(r"\$([^$]*)\$")
+    # An accent on one letter stays on it (J̃, Ĵ: the surrogate is not J), as a combining character.
+    accents = re.compile(r"\\(tilde|hat|bar)\s*\{?([A-Za-z])\}?")
+    text = re.sub(r"\$[^$]*\$", lambda m: accents.sub(lambda a: a.group(2) + _ACCENTS[a.group(1)], m.group(0)),
+                  str(text))
     text = math.sub(lambda m: _COMMAND.sub(convert, m.group(1)).replace("{", "").replace("}", ""), str(text))
     return re.sub(r"\s+", " ", text.replace("\n", " ")).strip()
 
