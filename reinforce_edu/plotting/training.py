@@ -40,6 +40,7 @@ from ..gridworld import ACTION_ARROWS, ACTION_NAMES
 from ..records import TrainingHistory, TrainingResult
 from ..validation import check_choice
 from ._axes import new_or_given_ax
+from .description import describe, number, plain, trend
 
 __all__ = [
     "X_AXES",
@@ -166,6 +167,15 @@ def plot_learning_curve(
         ax.set_title(f"{trainer}: exact return during training")
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3)
+    what = "J_γ" if discounted else "J"
+    text = f"The exact expected return {what} of {plain(label) if label else 'the policy'} against {X_AXES[x]}"
+    if len(xs_exact):
+        text += f" up to {number(xs_exact[-1])}: it {trend(xs_exact, ys_exact, x)}"
+    if show_samples and len(history):
+        text += "; the sampled mean return is drawn faintly behind"
+    if optimum is not None and show_optimum:
+        text += f"; the optimum {number(optimum)} dashed"
+    describe(ax, text + ".")
     return ax
 
 
@@ -188,6 +198,16 @@ def plot_learning_curves(
         plot_learning_curve(run, ax=ax, x=x, discounted=discounted, show_samples=False, show_optimum=(i == 0),
                             label=label, color=ACTION_COLORS[i % len(ACTION_COLORS)],
                             title=title or "exact return during training")
+    # One clause per run, read back from the curves just drawn (the last len(runs) exact-return lines).
+    lines = [line for line in ax.get_lines() if line.get_gid() == "exact-return"][-len(runs):]
+    clauses = [f"{plain(label)} {trend(line.get_xdata(), line.get_ydata(), x)}" for label, line in zip(runs, lines)]
+    end = max(float(np.max(line.get_xdata())) for line in lines)
+    text = (f"The exact expected return {'J_γ' if discounted else 'J'} of {len(runs)} runs against {X_AXES[x]} up "
+            f"to {number(end)}, one curve per run: " + "; ".join(clauses) + ".")
+    optimum = [line for line in ax.get_lines() if line.get_gid() == "optimum"]
+    if optimum:
+        text += f" The optimum {number(optimum[0].get_ydata()[0])} is dashed."
+    describe(ax, text)
     return ax
 
 
@@ -243,6 +263,9 @@ def plot_action_probabilities(
     ax.set_title(title or f"action probabilities at {where} during training")
     ax.legend(fontsize=8, ncol=min(n_actions, 4), loc="center right")
     ax.grid(alpha=0.3)
+    lines = "; ".join(f"{plain(action_names[a])} {trend(xs[recorded], probabilities[recorded, a], x)}"
+                      for a in range(n_actions))
+    describe(ax, f"The probability of each action at {where} against {X_AXES[x]}: {lines}.")
     return ax
 
 
@@ -269,6 +292,9 @@ def plot_training_diagnostics(run: Any, fig: Figure | None = None, x: str = "epi
     bottom.set_ylabel("mean entropy (nats)")
     bottom.set_xlabel(X_AXES[x])
     bottom.grid(alpha=0.3)
+    grad_trend = trend(xs, moving_average(history.grad_norm, window), x)
+    describe(middle, f"The gradient norm per update (log scale) {grad_trend}.")
+    describe(bottom, f"The mean policy entropy in nats {trend(xs, moving_average(history.entropy, window), x)}.")
     return fig
 
 
