@@ -76,6 +76,7 @@ sphinx:
     notebook_download: _ext     # adds ".ipynb" (the executed notebook) to the download menu
     latex_fixes: _ext           # PDF only: {ref} to an exercise, parts' captions, unnumbered back matter, bibliography
     number_check: _ext          # every build: a number typed into the prose (not glued, not in number_ledger.yml) is a warning
+    html_a11y: _ext             # HTML: no script twice (THEBE_JS_URL error), code-cell toggles and bibliography for screen readers
   # Merge the `config` below into what Jupyter Book generates (e.g. keep its html_theme_options).
   recursive_update: true
   config:
@@ -86,6 +87,22 @@ sphinx:
       use_fullscreen_button: true
       use_source_button: false
     html_show_copyright: true
+    # Two theme components (pydata-sphinx-theme's file names) whose accessible names contain their visible
+    # text: the search field and the colour-mode button.
+    templates_path: [_templates]
+    # MathJax 3.2.2 (sphinx-mathjax-offline). Formulas are not Tab stops (181 of chapter 13's 282 were);
+    # a reader who wants them can tick "Include in Tab Order" in MathJax's menu (right-click a formula).
+    # Screen readers read the hidden MathML copy (assistiveMml). The explorer is off and cannot be turned on:
+    # from file:// its speech engine cannot load its rules and MathJax then typesets nothing
+    # (_static/a11y.js also switches off a stored setting and disables the menu item).
+    mathjax3_config:
+      options:
+        menuOptions:
+          settings:
+            inTabOrder: false
+            assistiveMml: true
+            explorer: false
+            collapsible: false
     # Search must work when the book is opened from file:// (no web server). Sphinx's
     # result snippets fetch() each hit page, which browsers block on file:// (CORS):
     # the search page then logs errors. Results list titles only.
