@@ -3,34 +3,54 @@
 
 Usage::
 
-    python book/browser_check.py [HTML_DIR] [--screenshots DIR] [--chromium PATH]
+    python book/browser_check.py [HTML_DIR] [--screenshots DIR] [--chromium PATH] [--axe PATH]
 
 ``HTML_DIR`` defaults to ``book/_build/html`` (next to this script). Every ``.html``
 page under it (except ``_static``, ``_sources``, ``_images`` and ``reports``) is
-opened from ``file://`` and checked for:
+opened from ``file://`` three times: at 1280x900 in light mode, at 1280x900 in dark
+mode, and at phone size (390x844, a touch screen) in light mode. The light desktop
+run checks (a)-(f); every run checks (g)-(i); the phone run checks (j) and (k):
 
 (a) math: on a page with ``.math`` elements, MathJax has finished
     (``MathJax.startup.promise``), every ``.math`` element holds an
     ``mjx-container``, there is no ``mjx-merror``, and no raw TeX
     (``\\(``, ``\\[``, ``$$``, ``\\begin``) is left in the visible text;
 (b) images: every ``<img>`` has loaded (``naturalWidth > 0``);
-(c) no console errors and no uncaught page errors (except the one known
-    harmless Jupyter Book 1.0.4 message, see ``IGNORED_ERRORS``);
+(c) no console errors and no uncaught page errors (none is ignored: the one every
+    page used to log, "Identifier 'THEBE_JS_URL' has already been declared", is
+    gone, see ``book/_ext/html_a11y.py``);
 (d) no network: every request the page makes is ``file:``, ``data:``,
     ``blob:`` or ``about:``; anything else is recorded, blocked, and fails;
 (e) links: every ``<a href>`` to a local file points at an existing file and,
     for a ``.html`` target with ``#anchor``, the anchor id exists there;
-(f) search: ``search.html?q=Bellman`` lists at least one result.
+(f) search: ``search.html?q=Bellman`` lists at least one result;
+(g) axe-core (``AXE_VERSION``, from npm: ``npm install --no-save axe-core@AXE_VERSION``
+    at the repository root; ``.ci/run`` does it) with its default rules: no critical
+    or serious violation, and no moderate or minor one except those listed in
+    ``AXE_ALLOWED`` with their reason (each one checked to be what the reason says);
+(h) keyboard: no formula is a Tab stop (MathJax's ``inTabOrder`` is off), and every
+    visible control that takes the focus shows a focus ring (an outline of at least
+    2 px whose colour is at least 3:1 against the page, or a box shadow);
+(i) MathJax's explorer cannot break a page: with a stored ``MathJax-Menu-Settings``
+    that turns it (and "collapsible") on, every formula is still typeset, nothing
+    is requested from ``mathmaps``, and the menu items are disabled (on the pages
+    with math);
+(j) phone: nothing is wider than the screen (the page never pans sideways);
+(k) phone: tapping the visible sidebar toggle opens the chapter list (a modal dialog
+    with the book's chapter links), and on a page with contents the secondary toggle
+    opens them.
 
-A full-page screenshot of each content page goes to ``--screenshots``
-(default ``book/_build/screenshots/<page>.png``). A summary table is printed;
-the exit status is 1 with a list of failures if any check failed, 2 if the
-check could not run at all.
+A full-page screenshot of each content page goes to ``--screenshots`` (default
+``book/_build/screenshots/<page>.png``), and at phone size the first screen and the
+open chapter list go to ``<screenshots>/phone/<page>.png`` and ``<page>-chapters.png``.
+A summary table is printed, then the axe totals of each run; the exit status is 1
+with a list of failures if any check failed, 2 if the check could not run at all.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from dataclasses import dataclass, field
@@ -45,6 +65,9 @@ from playwright.sync_api import sync_playwright
 BOOK_DIR = Path(__file__).resolve().parent
 DEFAULT_HTML_DIR = BOOK_DIR / "_build" / "html"
 DEFAULT_CHROMIUM = "/usr/bin/chromium"
+# axe-core, pinned (.ci/run installs the same version; tests/test_browser_check.py holds them equal).
+AXE_VERSION = "4.14.1"
+DEFAULT_AXE = BOOK_DIR.parent / "node_modules" / "axe-core" / "axe.min.js"
 
 # The flags keep Chromium from calling home (this machine has no network: without
 # them it keeps trying, and every try is a refused connection).
@@ -58,11 +81,6 @@ CHROMIUM_ARGS = [
     "--disable-quic",
 ]
 
-# Jupyter Book 1.0.4 (sphinx-thebe) emits its thebe configuration script twice, so
-# every page logs this one SyntaxError. It is harmless (thebe is disabled); ignore
-# exactly this message and nothing else.
-IGNORED_ERRORS = ("Identifier 'THEBE_JS_URL' has already been declared",)
-
 # Folders of the build that hold assets, not pages.
 SKIP_DIRS = {"_static", "_sources", "_images", "reports", "_downloads"}
 # Generated pages that get every check but no screenshot.
@@ -75,6 +93,18 @@ MATHJAX_TIMEOUT_MS = 15_000
 IMAGE_TIMEOUT_MS = 10_000
 SEARCH_TIMEOUT_MS = 15_000
 VIEWPORT = {"width": 1280, "height": 900}
+PHONE = {"width": 390, "height": 844}
+IMPACTS = ("critical", "serious", "moderate", "minor")
+
+# The moderate and minor axe findings the book keeps, each with its reason. A listed rule passes
+# only on the nodes its test accepts; any other violation of any impact fails.
+AXE_ALLOWED = {
+    "empty-table-header": (
+        "a header cell that holds only a formula (a table of returns headed by G_t, r_t, ...): "
+        "MathJax draws the glyphs with CSS, so axe sees no text, but the cell has a name, the "
+        "hidden MathML copy that screen readers read (checked: every such cell has one, not empty)",
+        "math-only-header"),
+}
 
 
 @dataclass
@@ -90,6 +120,11 @@ class PageResult:
     search_results: int | None = None
     seconds: float = 0.0
     failures: list[str] = field(default_factory=list)
+    run: str = "light"
+    controls: int = 0
+    toggles: int = 0
+    axe: dict[str, int] = field(default_factory=dict)
+    axe_excused: dict[str, int] = field(default_factory=dict)
 
 
 class _IdCollector(HTMLParser):
@@ -214,6 +249,143 @@ JS_LINKS = """
 """
 
 
+# (g) axe-core, after MathJax: the violations, each node with what the allow-list tests need.
+JS_AXE = """
+async () => {
+  // preload off: from file:// axe's fetch of the style sheets is refused (a console error per sheet)
+  const result = await axe.run(document, {resultTypes: ['violations'], preload: false});
+  return result.violations.map(v => ({
+    id: v.id, impact: v.impact, help: v.help,
+    nodes: v.nodes.map(n => {
+      let el = null;
+      try { el = document.querySelector(n.target[0]); } catch (e) { el = null; }
+      const mml = el ? Array.from(el.querySelectorAll('mjx-assistive-mml')).map(m => m.textContent.trim()) : [];
+      const ownText = el ? Array.from(el.childNodes).some(c => c.nodeType === 3 && c.textContent.trim()) : false;
+      return {target: n.target.join(' '), html: n.html.slice(0, 160),
+              summary: (n.failureSummary || '').split('\\n').slice(1).join(' ').trim().slice(0, 200),
+              mathOnly: !!el && mml.length > 0 && mml.every(t => t.length > 0) && !ownText
+                        && el.querySelectorAll('mjx-container').length === mml.length};
+    }),
+  }));
+}
+"""
+
+# (h) keyboard: formulas in the Tab order, and the focus ring of every visible focusable control.
+JS_FOCUS = """
+() => {
+  const parse = c => {
+    const m = c.match(/rgba?\\(([^)]+)\\)/);
+    if (!m) return null;
+    const p = m[1].split(',').map(Number);
+    return {r: p[0], g: p[1], b: p[2], a: p.length > 3 ? p[3] : 1};
+  };
+  const lum = c => {
+    const f = v => { v /= 255; return v <= 0.04045 ? v / 12.92 : Math.pow((v + 0.055) / 1.055, 2.4); };
+    return 0.2126 * f(c.r) + 0.7152 * f(c.g) + 0.0722 * f(c.b);
+  };
+  const ratio = (a, b) => {
+    const x = lum(a), y = lum(b);
+    return (Math.max(x, y) + 0.05) / (Math.min(x, y) + 0.05);
+  };
+  const background = el => {
+    for (let e = el; e; e = e.parentElement) {
+      const c = parse(getComputedStyle(e).backgroundColor);
+      if (c && c.a > 0.5) return c;
+    }
+    return {r: 255, g: 255, b: 255, a: 1};
+  };
+  const describe = el => {
+    const name = el.getAttribute('aria-label') || el.getAttribute('title') || el.textContent || '';
+    return el.tagName.toLowerCase() + (el.id ? '#' + el.id : '') + ' "'
+      + name.trim().replace(/\\s+/g, ' ').slice(0, 40) + '"';
+  };
+  // A display too wide for its column scrolls, and a keyboard can scroll it only from the Tab order:
+  // those are Tab stops on purpose (_static/a11y.js); any other formula is one too many.
+  const tabFormulas = Array.from(document.querySelectorAll('mjx-container'))
+    .filter(m => m.tabIndex >= 0 && m.getAttribute('tabindex') !== null && m.scrollWidth <= m.clientWidth).length;
+  const selector = 'a[href], button:not([disabled]), summary, input:not([type=hidden]):not([disabled]), '
+    + 'select, textarea, [tabindex]:not([tabindex="-1"])';
+  const focusable = Array.from(document.querySelectorAll(selector))
+    .filter(el => el.tabIndex >= 0 && el.getClientRects().length > 0
+                  && getComputedStyle(el).visibility === 'visible'
+                  && !el.closest('[inert], dialog:not([open]), [aria-hidden="true"]'));
+  const noRing = [];
+  for (const el of focusable) {
+    el.focus({preventScroll: true});
+    if (document.activeElement !== el) continue;
+    const s = getComputedStyle(el);
+    const width = parseFloat(s.outlineWidth) || 0;
+    const color = parse(s.outlineColor);
+    const outlined = s.outlineStyle !== 'none' && width >= 2 && color && color.a > 0
+                     && ratio(color, background(el)) >= 3;
+    const shadow = s.boxShadow && s.boxShadow !== 'none';
+    if (!(outlined || shadow)) {
+      noRing.push(describe(el) + ' (outline ' + s.outlineStyle + ' ' + s.outlineWidth + ' ' + s.outlineColor + ')');
+    }
+  }
+  if (document.activeElement) document.activeElement.blur();
+  return {tabFormulas: tabFormulas, controls: focusable.length, noRing: noRing};
+}
+"""
+
+# (i) the MathJax menu after a stored "explorer on": what it did with it.
+JS_EXPLORER = """
+() => {
+  const menu = MathJax.startup.document.menu;
+  const item = id => menu.menu.findID('Accessibility', id);
+  return {stored: JSON.parse(localStorage.getItem('MathJax-Menu-Settings') || '{}'),
+          explorerOn: !!menu.settings.explorer, collapsibleOn: !!menu.settings.collapsible,
+          activateDisabled: !!(item('Activate') && item('Activate').disabled),
+          collapsibleDisabled: !!(item('Collapsible') && item('Collapsible').disabled)};
+}
+"""
+STORED_EXPLORER_ON = ("localStorage.setItem('MathJax-Menu-Settings', "
+                      "JSON.stringify({explorer: true, collapsible: true}));")
+DARK_MODE = "localStorage.setItem('mode', 'dark'); localStorage.setItem('theme', 'dark');"
+
+# (j) phone: the page's width, and what sticks out (outside any element that scrolls on its own).
+JS_WIDTH = """
+() => {
+  const width = window.innerWidth;
+  const inScroller = el => {
+    for (let p = el.parentElement; p && p !== document.body; p = p.parentElement) {
+      const s = getComputedStyle(p);
+      if (s.overflowX !== 'visible' || s.position === 'fixed') return true;
+    }
+    return false;
+  };
+  const wide = [];
+  if (document.documentElement.scrollWidth > width) {
+    for (const el of document.body.querySelectorAll('*')) {
+      const r = el.getBoundingClientRect();
+      if (r.right > width + 1 && r.width > 0 && getComputedStyle(el).position !== 'fixed' && !inScroller(el)) {
+        wide.push(el.tagName.toLowerCase() + (el.id ? '#' + el.id : '') + '.' + String(el.className).split(' ')[0]
+                  + ' (right edge ' + Math.round(r.right) + ' px)');
+        if (wide.length >= 3) break;
+      }
+    }
+  }
+  return {width: width, scrollWidth: document.documentElement.scrollWidth, wide: wide};
+}
+"""
+
+# (k) phone: a sidebar dialog's state after a tap on a toggle.
+JS_DIALOG = """
+(id) => {
+  const d = document.getElementById(id);
+  if (!d) return {exists: false};
+  const links = Array.from(d.querySelectorAll('a[href]')).filter(a => a.getClientRects().length > 0);
+  const r = d.getBoundingClientRect();
+  return {exists: true, open: d.open, modal: d.matches(':modal'), links: links.length,
+          onScreen: r.width > 0 && r.left >= -1 && r.right <= window.innerWidth + 1};
+}
+"""
+JS_VISIBLE_TOGGLE = """
+(kind) => Array.from(document.querySelectorAll('.' + kind)).findIndex(b => b.getClientRects().length > 0
+  && getComputedStyle(b).visibility === 'visible')
+"""
+
+
 # Checks ----------------------------------------------------------------------------
 
 
@@ -242,26 +414,73 @@ def check_links(links: list[dict], page_path: Path, html_dir: Path, result: Page
             result.failures.append(f"{where}: no id {fragment!r} in {rel}")
 
 
-def check_page(context, page_path: Path, html_dir: Path, shot_dir: Path | None,
-               query: str | None = None) -> PageResult:
-    """Open one page and run checks (a)-(e) on it; (f) too when ``query`` is given."""
+def judge_axe(violations: list[dict], result: PageResult) -> None:
+    """(g) Count axe's violating nodes by impact; fail on any that ``AXE_ALLOWED`` does not excuse."""
+    for violation in violations:
+        impact = violation["impact"] or "minor"
+        allowed = AXE_ALLOWED.get(violation["id"])
+        for node in violation["nodes"]:
+            result.axe[impact] = result.axe.get(impact, 0) + 1
+            excused = (impact in ("moderate", "minor") and allowed is not None
+                       and allowed[1] == "math-only-header" and node.get("mathOnly"))
+            if excused:
+                result.axe_excused[violation["id"]] = result.axe_excused.get(violation["id"], 0) + 1
+                continue
+            result.failures.append(
+                f"axe {impact} {violation['id']} ({violation['help']}): {node['target']} "
+                f"{node['summary'] or node['html']}")
+
+
+def check_toggles(page, result: PageResult, shot_dir: Path | None, rel: str) -> None:
+    """(k) tap the visible sidebar toggles; their dialogs must open, modal, with links in them."""
+    for kind, dialog_id, what in (("primary-toggle", "pst-primary-sidebar-modal", "chapter list"),
+                                  ("secondary-toggle", "pst-secondary-sidebar-modal", "page contents")):
+        index = page.evaluate(JS_VISIBLE_TOGGLE, kind)
+        if index < 0:
+            if kind == "primary-toggle":
+                result.failures.append("phone: no visible sidebar toggle")
+            continue  # a page without sections has no contents button
+        page.locator(f".{kind}").nth(index).tap()
+        try:
+            page.wait_for_function(f"() => document.getElementById('{dialog_id}').open", timeout=3_000)
+        except PlaywrightTimeout:
+            pass
+        state = page.evaluate(JS_DIALOG, dialog_id)
+        if not (state.get("open") and state.get("modal") and state.get("onScreen") and state.get("links", 0) > 0):
+            result.failures.append(f"phone: tapping the visible {kind} does not open the {what} ({state})")
+            continue
+        result.toggles += 1
+        if kind == "primary-toggle" and shot_dir is not None:
+            page.wait_for_timeout(300)  # the dialog slides in
+            shot = shot_dir / "phone" / Path(rel).with_name(Path(rel).stem + "-chapters.png")
+            shot.parent.mkdir(parents=True, exist_ok=True)
+            page.screenshot(path=str(shot))
+        page.keyboard.press("Escape")
+        try:
+            page.wait_for_function(f"() => !document.getElementById('{dialog_id}').open", timeout=3_000)
+        except PlaywrightTimeout:
+            result.failures.append(f"phone: Escape does not close the {what}")
+
+
+def check_page(context, page_path: Path, html_dir: Path, shot_dir: Path | None, run: str,
+               axe_source: str, query: str | None = None) -> PageResult:
+    """Open one page in ``run`` ("light", "dark" or "phone") and check it (see the module docstring)."""
     rel = page_path.relative_to(html_dir).as_posix()
-    result = PageResult(name=rel + (f"?q={query}" if query else ""))
+    result = PageResult(name=rel + (f"?q={query}" if query else ""), run=run)
     start = time.perf_counter()
     page = context.new_page()
     errors: list[str] = []
     requests: list[str] = []
 
     def on_console(msg):
-        if msg.type == "error" and not any(s in msg.text for s in IGNORED_ERRORS):
+        if msg.type == "error":
             loc = msg.location or {}
             src = loc.get("url", "").rsplit("/", 1)[-1]
             errors.append(f"console error: {msg.text}" + (f" ({src}:{loc.get('lineNumber')})" if src else ""))
 
     def on_pageerror(exc):
         text = str(exc)
-        if not any(s in text for s in IGNORED_ERRORS):
-            errors.append(f"page error: {text.splitlines()[0] if text else exc!r}")
+        errors.append(f"page error: {text.splitlines()[0] if text else exc!r}")
 
     def on_request(req):
         requests.append(req.url)
@@ -310,16 +529,24 @@ def check_page(context, page_path: Path, html_dir: Path, shot_dir: Path | None,
                 result.failures.append(f"undefined TeX macro (shown in red): {item!r}")
             for item in report["rawTex"]:
                 result.failures.append(f"raw TeX visible: {item!r}")
+            # (i) a stored "explorer on" (the dark run stores it before every page) changed nothing
+            if run == "dark" and loads_mathjax and report["containers"]:
+                state = page.evaluate(JS_EXPLORER)
+                if state["explorerOn"] or state["collapsibleOn"] or state["stored"].get("explorer"):
+                    result.failures.append(f"MathJax explorer is on after a stored setting: {state}")
+                if not (state["activateDisabled"] and state["collapsibleDisabled"]):
+                    result.failures.append(f"MathJax menu lets the reader turn the explorer on: {state}")
 
-        # (b) images
-        images = page.evaluate(JS_IMAGES, IMAGE_TIMEOUT_MS)
-        result.images = len(images)
-        for img in images:
-            if not img["ok"]:
-                result.failures.append(f"image did not load: {img['src']!r}")
+        if run == "light":
+            # (b) images
+            images = page.evaluate(JS_IMAGES, IMAGE_TIMEOUT_MS)
+            result.images = len(images)
+            for img in images:
+                if not img["ok"]:
+                    result.failures.append(f"image did not load: {img['src']!r}")
 
-        # (e) links
-        check_links(page.evaluate(JS_LINKS), page_path, html_dir, result)
+            # (e) links
+            check_links(page.evaluate(JS_LINKS), page_path, html_dir, result)
 
         # (f) search
         if query is not None:
@@ -335,7 +562,39 @@ def check_page(context, page_path: Path, html_dir: Path, shot_dir: Path | None,
                     f"search for {query!r} listed no result within {SEARCH_TIMEOUT_MS / 1000:.0f} s"
                     f" (page says: {summary.strip()[:100]!r})")
 
-        if shot_dir is not None and query is None and rel not in NO_SCREENSHOT:
+        # (g) axe-core on the page as the reader has it (MathJax done, search results in)
+        page.add_script_tag(content=axe_source)
+        version = page.evaluate("() => window.axe && axe.version")
+        if version != AXE_VERSION:
+            result.failures.append(f"axe-core {version} was loaded, not the pinned {AXE_VERSION}")
+        judge_axe(page.evaluate(JS_AXE), result)
+
+        # (h) keyboard
+        if run in ("light", "dark"):
+            # One real Tab first: the walk's focus() calls then count as keyboard focus (:focus-visible).
+            page.keyboard.press("Tab")
+            focus = page.evaluate(JS_FOCUS)
+            result.controls = focus["controls"]
+            if focus["tabFormulas"]:
+                result.failures.append(f"{focus['tabFormulas']} formulas are Tab stops (MathJax inTabOrder)")
+            for item in focus["noRing"]:
+                result.failures.append(f"no visible focus ring on {item}")
+
+        if run == "phone":
+            # (j) nothing pans sideways
+            width = page.evaluate(JS_WIDTH)
+            if width["scrollWidth"] > width["width"]:
+                result.failures.append(
+                    f"phone: the page is {width['scrollWidth']} px wide on a {width['width']} px screen; "
+                    f"sticking out: {', '.join(width['wide']) or 'unknown'}")
+            if shot_dir is not None and query is None and rel not in NO_SCREENSHOT:
+                shot = shot_dir / "phone" / Path(rel).with_suffix(".png")
+                shot.parent.mkdir(parents=True, exist_ok=True)
+                page.screenshot(path=str(shot))
+            # (k) the sidebar toggles
+            if query is None:
+                check_toggles(page, result, shot_dir, rel)
+        elif run == "light" and shot_dir is not None and query is None and rel not in NO_SCREENSHOT:
             shot = shot_dir / Path(rel).with_suffix(".png")
             shot.parent.mkdir(parents=True, exist_ok=True)
             page.screenshot(path=str(shot), full_page=True)
@@ -350,25 +609,60 @@ def check_page(context, page_path: Path, html_dir: Path, shot_dir: Path | None,
 
     # (c) console and page errors
     result.failures.extend(errors)
-    # (d) network
+    # (d) network (and, (i), nothing fetched for MathJax's speech engine)
     result.requests = len(requests)
     for req_url in requests:
         if urlsplit(req_url).scheme not in LOCAL_SCHEMES:
             result.failures.append(f"network request: {req_url}")
+        elif "/sre/mathmaps/" in req_url or "/a11y/explorer" in req_url:
+            result.failures.append(f"MathJax loads its speech engine: {req_url}")
     result.seconds = time.perf_counter() - start
     return result
 
 
 def print_table(results: list[PageResult]) -> None:
-    header = f"{'page':<44} {'math':>9} {'img':>4} {'links':>5} {'reqs':>4} {'search':>6} {'s':>5}  status"
+    header = (f"{'page':<44} {'run':<5} {'math':>9} {'img':>4} {'links':>5} {'reqs':>4} {'ctrls':>5} "
+              f"{'axe c/s/m/n':>11} {'s':>5}  status")
     print(header)
     print("-" * len(header))
     for r in results:
         math = f"{r.mjx_containers}/{r.math_elements}" if r.math_elements else "-"
-        search = "-" if r.search_results is None else str(r.search_results)
+        axe = "/".join(str(r.axe.get(k, 0)) for k in IMPACTS)
         status = "ok" if not r.failures else f"FAIL ({len(r.failures)})"
-        print(f"{r.name[:44]:<44} {math:>9} {r.images:>4} {r.links_checked:>5} {r.requests:>4} "
-              f"{search:>6} {r.seconds:>5.2f}  {status}")
+        name = r.name if r.search_results is None else f"{r.name} ({r.search_results} hits)"
+        print(f"{name[:44]:<44} {r.run:<5} {math:>9} {r.images:>4} {r.links_checked:>5} {r.requests:>4} "
+              f"{r.controls:>5} {axe:>11} {r.seconds:>5.2f}  {status}")
+
+
+def axe_totals(results: list[PageResult]) -> dict[str, dict[str, int]]:
+    """Violating nodes per run and impact (the redirect stub is not a page and is not counted)."""
+    totals: dict[str, dict[str, int]] = {}
+    for r in results:
+        run = totals.setdefault(r.run, dict.fromkeys(IMPACTS, 0))
+        for impact, count in r.axe.items():
+            run[impact] = run.get(impact, 0) + count
+    return totals
+
+
+def print_axe_totals(results: list[PageResult]) -> None:
+    print("\naxe-core " + AXE_VERSION + " violating nodes (critical / serious / moderate / minor):")
+    for run, counts in axe_totals(results).items():
+        pages = sum(1 for r in results if r.run == run)
+        print(f"  {run:<5} {pages} pages: " + " / ".join(str(counts[k]) for k in IMPACTS))
+    excused: dict[str, int] = {}
+    for r in results:
+        for rule, count in r.axe_excused.items():
+            excused[rule] = excused.get(rule, 0) + count
+    for rule, count in excused.items():
+        print(f"  kept on purpose: {rule}, {count} nodes over all runs: {AXE_ALLOWED[rule][0]}")
+
+
+RUNS = (
+    # name, viewport, phone (mobile, touch), scripts run before every page
+    ("light", VIEWPORT, False, ()),
+    ("dark", VIEWPORT, False, (DARK_MODE, STORED_EXPLORER_ON)),
+    ("phone", PHONE, True, ()),
+)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -380,7 +674,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-screenshots", action="store_true", help="take no screenshots")
     parser.add_argument("--chromium", default=DEFAULT_CHROMIUM,
                         help="Chromium executable (default: %(default)s)")
+    parser.add_argument("--axe", type=Path, default=DEFAULT_AXE,
+                        help="axe-core's axe.min.js (default: %(default)s)")
     parser.add_argument("--query", default=SEARCH_QUERY, help="search test word (default: %(default)s)")
+    parser.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file")
     args = parser.parse_args(argv)
 
     html_dir = args.html_dir.resolve()
@@ -392,43 +689,64 @@ def main(argv: list[str] | None = None) -> int:
         print(f"browser_check: no Chromium at {args.chromium}; install it with: "
               "apt-get install -y chromium", file=sys.stderr)
         return 2
+    if not args.axe.is_file():
+        print(f"browser_check: no axe-core at {args.axe}; install it at the repository root with: "
+              f"npm install --no-save axe-core@{AXE_VERSION}", file=sys.stderr)
+        return 2
+    axe_source = args.axe.read_text(encoding="utf-8")
     shot_dir = None if args.no_screenshots else (args.screenshots or html_dir.parent / "screenshots").resolve()
 
     results: list[PageResult] = []
     redirect_failures: list[str] = []
+    pages = []
+    for page_path in list_pages(html_dir):
+        target = is_redirect(page_path)
+        if target is not None:
+            # A redirect stub (index.html -> intro.html): check its target exists only.
+            dest = (page_path.parent / target.split("#")[0]).resolve()
+            if not target or not dest.is_file():
+                redirect_failures.append(f"{page_path.relative_to(html_dir)}: redirect to missing {target!r}")
+            continue
+        pages.append(page_path)
     start = time.perf_counter()
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=args.chromium, headless=True, args=CHROMIUM_ARGS)
-        context = browser.new_context(viewport=VIEWPORT, service_workers="block")
-        # Nothing may leave the machine: block (and, via the request log, report) it.
-        context.route(lambda url: urlsplit(url).scheme not in LOCAL_SCHEMES,
-                      lambda route: route.abort())
-        context.set_default_timeout(NAV_TIMEOUT_MS)
-        for page_path in list_pages(html_dir):
-            target = is_redirect(page_path)
-            if target is not None:
-                # A redirect stub (index.html -> intro.html): check its target exists only.
-                dest = (page_path.parent / target.split("#")[0]).resolve()
-                if not target or not dest.is_file():
-                    redirect_failures.append(
-                        f"{page_path.relative_to(html_dir)}: redirect to missing {target!r}")
-                continue
-            results.append(check_page(context, page_path, html_dir, shot_dir))
-        results.append(check_page(context, html_dir / "search.html", html_dir, shot_dir, query=args.query))
+        for run, viewport, phone, init_scripts in RUNS:
+            context = browser.new_context(viewport=viewport, is_mobile=phone, has_touch=phone,
+                                          service_workers="block")
+            for script in init_scripts:
+                context.add_init_script(script)
+            # Nothing may leave the machine: block (and, via the request log, report) it.
+            context.route(lambda url: urlsplit(url).scheme not in LOCAL_SCHEMES,
+                          lambda route: route.abort())
+            context.set_default_timeout(NAV_TIMEOUT_MS)
+            for page_path in pages:
+                results.append(check_page(context, page_path, html_dir, shot_dir, run, axe_source))
+            if run == "light":
+                results.append(check_page(context, html_dir / "search.html", html_dir, shot_dir, run,
+                                          axe_source, query=args.query))
+            context.close()
         browser.close()
     elapsed = time.perf_counter() - start
 
     print_table(results)
-    failures = redirect_failures + [f"{r.name}: {msg}" for r in results for msg in r.failures]
-    print(f"\n{len(results)} pages checked in {elapsed:.1f} s"
-          + (f"; screenshots in {shot_dir}" if shot_dir else ""))
+    print_axe_totals(results)
+    failures = redirect_failures + [f"{r.name} [{r.run}]: {msg}" for r in results for msg in r.failures]
+    if args.json:
+        args.json.write_text(json.dumps({"seconds": elapsed, "axe": axe_totals(results),
+                                         "failures": failures}, indent=1), encoding="utf-8")
+    print(f"\n{len(pages)} pages checked in {len(RUNS)} runs ({len(results)} page loads) in {elapsed:.1f} s"
+          + (f"; screenshots in {shot_dir} (phone size: {shot_dir / 'phone'})" if shot_dir else ""))
     if failures:
         print(f"\nbrowser_check FAILED: {len(failures)} problem(s):")
         for msg in failures:
             print(f"  - {msg}")
         return 1
-    print("browser_check passed: math typeset, images loaded, no console errors, "
-          "no network requests, internal links and anchors resolve, search works.")
+    print("browser_check passed: math typeset, images loaded, no console errors, no network requests, "
+          "internal links and anchors resolve, search works; axe-core finds no violation in light, dark "
+          "or phone runs beyond the listed ones; no formula is a Tab stop and every control shows a focus "
+          "ring; a stored MathJax explorer setting breaks nothing; at phone size nothing pans sideways and "
+          "the sidebar toggles open the chapter list and the page contents.")
     return 0
 
 
