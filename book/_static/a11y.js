@@ -43,6 +43,23 @@
     window.localStorage.setItem(MENU_STORAGE, JSON.stringify(settings));
   }
 
+  /* A display formula wider than its column scrolls sideways (on a phone, many do). Out of the Tab
+   * order, a keyboard could not scroll it (WCAG 2.1.1; axe: scrollable-region-focusable): such a
+   * formula, and only such a one, is a Tab stop; the check runs again when the window's size changes.
+   */
+  function scrollableFormulasFocusable() {
+    document.querySelectorAll('mjx-container[display="true"]').forEach(function (math) {
+      var scrolls = math.scrollWidth > math.clientWidth + 1;
+      if (scrolls && math.getAttribute("tabindex") !== "0") {
+        math.setAttribute("tabindex", "0");
+        math.dataset.a11yScroll = "1";
+      } else if (!scrolls && math.dataset.a11yScroll) {
+        math.removeAttribute("tabindex");
+        delete math.dataset.a11yScroll;
+      }
+    });
+  }
+
   function lockMathJaxMenu() {
     var doc = window.MathJax && MathJax.startup && MathJax.startup.document;
     var menu = doc && doc.menu;
@@ -59,6 +76,12 @@
     });
   }
 
+  function afterTypesetting() {
+    lockMathJaxMenu();
+    scrollableFormulasFocusable();
+    window.addEventListener("resize", scrollableFormulasFocusable);
+  }
+
   sanitizeStoredMathJaxSettings();
   if (window.MathJax && !window.MathJax.version) {
     // The configuration object: run after MathJax has made its document (and menu).
@@ -68,9 +91,10 @@
       if (ready) ready();
       else MathJax.startup.defaultReady();
       lockMathJaxMenu();
+      MathJax.startup.promise.then(afterTypesetting);
     };
   } else if (window.MathJax && MathJax.startup && MathJax.startup.promise) {
-    MathJax.startup.promise.then(lockMathJaxMenu);
+    MathJax.startup.promise.then(afterTypesetting);
   }
 
   function whenReady(callback) {
