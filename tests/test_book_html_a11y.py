@@ -171,6 +171,8 @@ def test_ci_installs_the_axe_core_version_the_check_pins():
     assert re.fullmatch(r"\d+\.\d+\.\d+", version)  # a pinned version, not a range
     assert 'npm install --no-save --no-package-lock --no-audit --no-fund "axe-core@${AXE_VERSION}"' in ci
     assert browser_check.DEFAULT_AXE == ROOT / "node_modules" / "axe-core" / "axe.min.js"
+    # the README's command for a contributor installs the same version
+    assert f"npm install --no-save axe-core@{version}" in (ROOT / "README.md").read_text(encoding="utf-8")
 
 
 def test_the_check_refuses_loudly_without_axe(tmp_path, capsys):
