@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -137,6 +138,7 @@ def launch_forked(arguments: list[str], process_counts, *, timeout: float = LAUN
     return _run(command, f"forked runs on {counts} processes of {arguments}", timeout)
 
 
+_REPORT = re.compile(r"process (\S+) of (\S+)")
 _REPORT_RANK = "import os; print('process', os.environ.get('RANK'), 'of', os.environ.get('WORLD_SIZE'), flush=True)"
 
 
@@ -151,4 +153,9 @@ def processes_started_by(launcher: list[str], timeout: float = 120.0) -> list[st
                               timeout=timeout, env={**environment, "OMP_NUM_THREADS": "1"}, cwd=directory)
     if done.returncode != 0:
         raise LaunchError(f"{launcher} failed (exit code {done.returncode}):\n{_tail(done.stderr)}")
-    return sorted(line for line in done.stdout.splitlines() if line.startswith("process "))
+    # A launcher may prefix a rank's lines (torchrun's "[default0]:" under --tee): read the report wherever it is.
+    reports = sorted(f"process {rank} of {size}" for rank, size in _REPORT.findall(done.stdout))
+    if not reports:
+        raise LaunchError(f"{launcher} exited 0 but no process reported its rank; its output:\n{_tail(done.stdout)}"
+                          f"\n{_tail(done.stderr)}")
+    return reports
