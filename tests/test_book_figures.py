@@ -155,3 +155,46 @@ def test_every_figure_cell_of_the_book_is_shown_with_its_description_and_a_capti
     assert set(shown) == glued, page.name
     for name, caption in shown.items():
         assert len(caption.split()) >= 8, f"{page.name}: the caption of {name} does not say what it shows"
+
+
+def test_bad_alt_rejects_what_an_undescribed_object_prints():
+    assert "repr" in figures.bad_alt("<reinforce_edu.plotting.FigureImage object at 0x7f3a2c1d5e10>")
+    assert "repr" in figures.bad_alt("<PIL.PngImagePlugin.PngImageFile image mode=RGBA size=640x480 at 0x7F3A>")
+
+
+@pytest.mark.parametrize("alt, why", [
+    (r"J(\theta) rises from 0 to 2 over training", "backslash"),
+    ("V_{H-t}(s_t) is the value of the remaining steps", "brace"),
+    ("The loss $\\ell$ falls from 3 to 1 during training", "backslash"),
+    ("The loss ell falls from $3 to 1 during training", "dollar"),
+    ("A random episode with a total reward -5 at the end", "hyphen-minus"),
+    ("The largest change falls from 3.8 to 7.9e−11 on a log scale", "e-notation"),
+    ("A long alt text that goes on. " * 30, "characters"),
+])
+def test_alt_style_problems_name_what_does_not_read_well_aloud(alt, why):
+    assert why in figures.alt_style_problem(alt)
+    assert figures.alt_style_problem(GOOD_ALT) is None
+    assert figures.alt_style_problem("Returns fall from −5 to −10, and below 10⁻⁴ at the end (K = 4).") is None
+
+
+def test_an_img_in_raw_html_is_checked_too():
+    document = nodes.document(None, None)
+    document += nodes.raw("", '<p><img src="plot.png"></p>', format="html")
+    document += nodes.raw("", f'<img src="plot.png" alt="{GOOD_ALT}">', format="html")
+    problems = [problem for _, problem in figures.figure_problems(document)]
+    assert len(problems) == 1 and "raw HTML" in problems[0] and "no alt text" in problems[0]
+
+
+def test_a_figure_glued_from_another_page_gets_the_description_after_myst_nb_fills_it():
+    """C1: MyST-NB's post-transform (priority 5) puts the image in late; the note taken before it (priority 4)
+    becomes its alt after it (priority 6), and the check runs at doctree-resolved, after both."""
+    from docutils.utils import new_document
+
+    document = new_document("page")
+    figure = nodes.figure("", nodes.image(uri="../_images/0123abcd.png"), nodes.caption("", "A caption."))
+    figure[figures.GLUED_ALT] = GOOD_ALT
+    document += figure
+    assert figures.RememberGluedDescriptions.default_priority < 5 < figures.AltFromGluedDescriptions.default_priority
+    figures.AltFromGluedDescriptions(document).run()
+    assert next(iter(document.findall(nodes.image)))["alt"] == GOOD_ALT
+    assert figures.figure_problems(document) == []

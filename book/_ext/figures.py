@@ -7,9 +7,16 @@
    (``SelectMimeType``, a post-transform); when the doctree is read, this extension copies the ``text/plain``
    beside an image into the image's ``alt`` (an ``:alt:`` given in the page wins).  The doctree is what the HTML
    and the LaTeX builders both read, so both editions get the same alt text.
-2. **The check.**  Every image of every page must have an alt text that says something (not empty, not a file
-   name or a path, not a hash, not matplotlib's ``<Figure size ...>``), and must sit in a figure with a
-   non-empty caption.  Each failure is a warning with the page and the line, so an error under ``-W``.
+   A ``{glue:figure}`` that takes its figure from another page is filled in later, by MyST-NB's post-transform
+   ``ReplacePendingGlueReferences`` (priority 5): a post-transform just before it (priority 4) reads the glued
+   output's ``text/plain`` from MyST-NB's glue cache, and one just after it (priority 6) makes that the alt.
+2. **The check**, at ``doctree-resolved`` (after every post-transform, so after MyST-NB's glue: nothing added
+   late slips through).  Every image of every page, and every ``<img>`` in raw HTML (a ``text/html`` output
+   included), must have an alt text that says something (not empty, not a file name or a path, not a hash, not
+   a repr like matplotlib's ``<Figure size ...>`` or ``<pkg.Foo object at 0x...>``) and reads well aloud (no
+   backslash, brace or ``$`` of TeX, no hyphen-minus for a minus sign, no e-notation, at most
+   :data:`MAX_ALT_CHARACTERS` characters), and an image must sit in a figure with a non-empty caption.  Each
+   failure is a warning with the page and the line, so an error under ``-W``.
 
 The caption is written in the prose of the page (the content of ``{glue:figure}``), where the number check
 (``_ext/number_check.py``) reads it like any other sentence.
@@ -17,9 +24,11 @@ The caption is written in the prose of the page (the content of ``{glue:figure}`
 
 from __future__ import annotations
 
+import html
 import re
 
 from docutils import nodes
+from sphinx.transforms.post_transforms import SphinxPostTransform
 from sphinx.util import logging
 
 logger = logging.getLogger(__name__)
@@ -32,6 +41,34 @@ FILE_NAME = re.compile(r"(^|[/\\])[^\s/\\]+\.(png|jpe?g|gif|svg|pdf|webp)$", re.
 HASH = re.compile(r"^[0-9a-f]{16,}(\.[A-Za-z]+)?$", re.IGNORECASE)
 
 
+#: A Python repr (``<PIL.PngImagePlugin.PngImageFile ... at 0x7f...>``): what an undescribed object prints.
+REPR = re.compile(r"^<[^<>]*>$|\bat 0x[0-9a-f]+", re.IGNORECASE)
+#: The longest alt text the check accepts.  An alt text is read aloud in one go (a screen reader cannot skip
+#: inside it): the point first, then at most a clause per panel; the caption and the prose carry the rest.
+MAX_ALT_CHARACTERS = 650
+#: What does not read well aloud: (pattern, why).
+STYLE_PROBLEMS = [
+    (re.compile(r"\\"), "a backslash (TeX left in the text)"),
+    (re.compile(r"[{}]"), "a brace (TeX left in the text)"),
+    (re.compile(r"\$"), "a dollar sign (TeX left in the text)"),
+    (re.compile(r"(^|[\s(=\[:;,])-\d"), "a hyphen-minus before a digit (write the minus sign −)"),
+    (re.compile(r"\d[eE][−+-]?\d"), "e-notation (write the number, or a bound such as below 10⁻⁴)"),
+]
+
+
+def alt_style_problem(alt: str) -> str | None:
+    """Why ``alt``, an alt text, does not read well aloud (a short reason), or None."""
+    for pattern, why in STYLE_PROBLEMS:
+        found = pattern.search(alt)
+        if found:
+            start = max(found.start() - 20, 0)
+            return f"{why}: ...{alt[start:found.end() + 20]}..."
+    if len(alt) > MAX_ALT_CHARACTERS:
+        return (f"{len(alt)} characters, more than {MAX_ALT_CHARACTERS}: say the point first and at most a clause "
+                "per panel")
+    return None
+
+
 def bad_alt(alt: str | None) -> str | None:
     """Why ``alt`` is not an alt text (a short reason), or None when it is one."""
     text = (alt or "").strip()
@@ -39,6 +76,8 @@ def bad_alt(alt: str | None) -> str | None:
         return "no alt text"
     if DEFAULT_FIGURE_TEXT.match(text):
         return f"matplotlib's default text {text!r}, not a description"
+    if REPR.search(text):
+        return f"a Python repr ({text[:60]!r}), not a description"
     if HASH.match(text):
         return f"a hash ({text!r}), not a description"
     if FILE_NAME.search(text) or ("/" in text and " " not in text):
@@ -88,8 +127,22 @@ def figure_problems(doctree: nodes.document) -> list[tuple[nodes.image, str]]:
     other: whichever the builder picks, it must have said what it shows.
     """
     problems = []
+    for raw in doctree.findall(nodes.raw):
+        if "html" not in raw.get("format", ""):
+            continue
+        for tag in re.findall(r"<img\b[^>]*>", raw.astext(), re.IGNORECASE):
+            found = re.search(r"""\balt\s*=\s*(["'])(.*?)\1""", tag, re.IGNORECASE | re.DOTALL)
+            reason = bad_alt(html.unescape(found.group(2)) if found else None)
+            if reason is None:
+                reason = alt_style_problem(html.unescape(found.group(2)))
+            if reason is not None:
+                problems.append((raw, f"an <img> in raw HTML has {reason}: give it an alt that says what it shows"))
     for image in doctree.findall(nodes.image):
         reason = bad_alt(image.get("alt"))
+        if reason is None:
+            style = alt_style_problem(image["alt"])
+            if style is not None:
+                problems.append((image, f"image {image.get('uri', '?')!r}: its alt text has {style}"))
         if reason is not None:
             problems.append((image, f"image {image.get('uri', '?')!r} has {reason}: its figure must say what "
                                     "it shows (draw it with reinforce_edu.plotting and show it with as_image)"))
@@ -103,22 +156,74 @@ def figure_problems(doctree: nodes.document) -> list[tuple[nodes.image, str]]:
     return problems
 
 
-def _location(app, docname: str, node: nodes.Node):
-    line = node.line
-    parent = node.parent
-    while line is None and parent is not None:
-        line, parent = parent.line, parent.parent
-    return (docname, line) if line else docname
+def _location(node: nodes.Node):
+    """``(source, line)`` of ``node`` or of its nearest ancestor that knows it."""
+    while node is not None:
+        if node.line:
+            return (node.source or "", node.line)
+        node = node.parent
+    return None
 
 
-def check_figures(app, doctree: nodes.document) -> None:
-    """``doctree-read``: alt text from the descriptions, then a warning for every figure that fails the check."""
+def check_figures(app, doctree: nodes.document, docname: str) -> None:
+    """``doctree-resolved``: a warning for every figure that fails the check (after every post-transform)."""
+    for node, problem in figure_problems(doctree):
+        location = _location(node) or docname
+        logger.warning(problem, location=location, type="figures", subtype="alt")
+
+
+def read_descriptions(app, doctree: nodes.document) -> None:
+    """``doctree-read``: the alt text of every image of an output bundle, from the bundle's description."""
     alt_from_descriptions(doctree)
-    docname = app.env.docname
-    for image, problem in figure_problems(doctree):
-        logger.warning(problem, location=_location(app, docname, image), type="figures", subtype="alt")
+
+
+#: The attribute of a figure that holds the description of the glued output MyST-NB will put in it.
+GLUED_ALT = "figures_glued_alt"
+
+
+class RememberGluedDescriptions(SphinxPostTransform):
+    """Before MyST-NB fills a ``{glue:figure}`` from another page: note the glued output's ``text/plain``."""
+
+    default_priority = 4
+
+    def run(self, **kwargs) -> None:
+        try:
+            from myst_nb.ext.glue.crossref import read_glue_cache
+            from myst_nb.ext.glue.utils import PendingGlueReference
+        except ImportError:  # no MyST-NB: nothing is glued
+            return
+        config = getattr(self.env, "mystnb_config", None)
+        if config is None:  # MyST-NB not loaded: nothing is glued
+            return
+        folder = config.output_folder
+        for node in list(self.document.findall(PendingGlueReference)):
+            if node.gtype == "text" or node.parent is None:
+                continue
+            output = read_glue_cache(folder, node.refdoc).get(node.key, {})
+            text = str(output.get("data", {}).get("text/plain", "")).strip()
+            if text and not DEFAULT_FIGURE_TEXT.match(text):
+                node.parent[GLUED_ALT] = text
+
+
+class AltFromGluedDescriptions(SphinxPostTransform):
+    """After MyST-NB filled a ``{glue:figure}`` from another page: its image's alt is the noted description."""
+
+    default_priority = 6
+
+    def run(self, **kwargs) -> None:
+        for image in self.document.findall(nodes.image):
+            if image.get("alt"):
+                continue
+            parent = image.parent
+            while parent is not None and GLUED_ALT not in parent.attributes:
+                parent = parent.parent
+            if parent is not None:
+                image["alt"] = parent[GLUED_ALT]
 
 
 def setup(app):
-    app.connect("doctree-read", check_figures)
-    return {"version": "1.0", "parallel_read_safe": True, "parallel_write_safe": True}
+    app.connect("doctree-read", read_descriptions)
+    app.add_post_transform(RememberGluedDescriptions)
+    app.add_post_transform(AltFromGluedDescriptions)
+    app.connect("doctree-resolved", check_figures)
+    return {"version": "1.1", "parallel_read_safe": True, "parallel_write_safe": True}

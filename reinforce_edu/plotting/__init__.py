@@ -49,7 +49,7 @@ from .estimates import (
 )
 from .gradients import plot_estimate_vs_exact, plot_gradient_field
 from .grid import artists_with_gid, draw_grid
-from .groups import plot_bias_variance, plot_estimator_curves
+from .groups import ESTIMATOR_NAMES, plot_bias_variance, plot_estimator_curves
 from .prefix_tree import plot_prefix_tree, prefix_tree_layout
 from .training import (
     X_AXES,
@@ -80,7 +80,7 @@ __all__ = [
     "X_AXES", "plot_learning_curve", "plot_learning_curves", "plot_action_probabilities",
     "plot_training_diagnostics", "save_learning_curve",
     # groups
-    "plot_estimator_curves", "plot_bias_variance",
+    "ESTIMATOR_NAMES", "plot_estimator_curves", "plot_bias_variance",
     # diagrams
     "draw_agent_environment_loop", "draw_causal_chain", "draw_computation_graph", "BACKWARD_COLOR", "FORWARD_COLOR",
     "POLICY_COLOR", "WORLD_COLOR",

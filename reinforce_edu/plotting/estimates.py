@@ -216,9 +216,9 @@ def plot_mc_convergence(
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     rms = ", ".join(f"{number(e, 3)} at N = {number(n)}" for n, e in zip(study.ns, study.rms_errors))
-    text = (f"Log-log plot of the error of the Monte Carlo estimate against the number of trajectories N: the RMS "
-            f"error over {len(study.seeds)} runs is {rms}, on the line σ/√N with σ = {number(study.std)} (slope "
-            f"−1/2).")
+    text = (f"Log-log plot of the error of the Monte Carlo estimate against the number of trajectories N: the "
+            f"root-mean-square error over {len(study.seeds)} runs is {rms}, on the line σ/√N with "
+            f"σ = {number(study.std)} (slope −1/2).")
     return finish(ax, title, text)
 
 
@@ -231,8 +231,12 @@ def plot_policy_bars(
     ylabel: str = r"$\pi(a \mid s)$",
     decimals: int = 2,
     figsize: tuple[float, float] = (4.6, 3.2),
+    where: str | None = None,
 ) -> Axes:
     r"""The action probabilities :math:`\pi(\cdot \mid s)` at one state as bars (→ ↑ ← ↓).
+
+    ``where`` says in the description which state the bars are for, and what changed between the groups
+    ("at cell (2, 3), before and after one gradient step").
 
     Parameters
     ----------
@@ -255,16 +259,16 @@ def plot_policy_bars(
     arrays = {}
     for name, p in series.items():
         p = np.asarray(p, dtype=np.float64)
-        where = "" if name is None else f" {name!r}"
+        which = "" if name is None else f" {name!r}"
         if p.ndim != 1 or len(p) != len(labels):
             raise ValueError(
-                f"distribution{where} must have shape ({len(labels)},) (one entry per label), got {p.shape}"
+                f"distribution{which} must have shape ({len(labels)},) (one entry per label), got {p.shape}"
             )
         if not np.isfinite(p).all() or (p < 0).any():
             a = int(np.argmax(~np.isfinite(p) | (p < 0)))
-            raise ValueError(f"distribution{where} must be finite and non-negative, but entry {a} is {p[a]}")
+            raise ValueError(f"distribution{which} must be finite and non-negative, but entry {a} is {p[a]}")
         if abs(p.sum() - 1.0) > 1e-6:
-            raise ValueError(f"distribution{where} must sum to 1, got a sum of {p.sum()!r}")
+            raise ValueError(f"distribution{which} must sum to 1, got a sum of {p.sum()!r}")
         arrays[name] = p
     ax = new_or_given_ax(ax, figsize)
     positions = np.arange(len(labels))
@@ -285,7 +289,8 @@ def plot_policy_bars(
     text = "; ".join(("" if name is None else f"{plain(name)}: ") +
                      ", ".join(f"{label} {number(v, decimals)}" for label, v in zip(labels, p))
                      for name, p in arrays.items())
-    text = f"Bars of the action probabilities {plain(ylabel)}: {text}."
+    symbol = "π_θ(a | s)" if plain(ylabel) == "π(a | s)" else plain(ylabel)  # the book's notation
+    text = f"Bars of the action probabilities {symbol}" + (f" {where}" if where else "") + f": {text}."
     if len(arrays) > 1 or None not in arrays:
         ax.legend(fontsize=8)
     return finish(ax, title, text)
@@ -374,11 +379,21 @@ def plot_trajectory_distribution(
     ax.set_xlim(0, max(heights) * 1.2)
     ax.set_xlabel(r"probability $P(\tau)$")
     ax.grid(alpha=0.3, axis="x")
-    listed = "; ".join(f"{plain(label)}, {number(h, 3)}" for label, h in zip(labels[:3], heights[:3]))
+    spoken = dict(zip(("→", "↑", "←", "↓"), ("right", "up", "left", "down")))
+    listed = []
+    for i, h in zip(shown[:3], heights[:3]):
+        trajectory = pairs[i][0]
+        moves = ", ".join(spoken.get(action_labels[a], plain(action_labels[a])) for a in trajectory.actions)
+        returns = discounted_returns(list(trajectory.rewards), gamma)
+        listed.append(f"{moves or 'no move'} (G_0 = {number(returns[0] if returns else 0.0)}), {number(h, 3)}")
     text = (f"Horizontal bars of the probabilities P(τ) of the {len(shown)} most likely of {len(order)} trajectories, "
-            f"most likely on top: {listed}")
+            f"most likely on top; the {'three' if len(listed) == 3 else len(listed)} likeliest by their moves: "
+            + "; ".join(listed))
+    if len(shown) > 3:
+        text += (f"; the other {len(shown) - 3} bars shown from {number(min(heights[3:len(shown)]), 3)} to "
+                 f"{number(max(heights[3:len(shown)]), 3)}")
     if len(order) > len(shown):
-        text += f"; the other {len(order) - len(shown)} together {number(rest, 3)}"
+        text += f"; the remaining {len(order) - len(shown)} together {number(rest, 3)}"
     return finish(ax, title, text + ".")
 
 
@@ -456,12 +471,23 @@ def plot_outcome_frequencies(
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8, loc="upper center", ncols=min(len(outcomes) + (exact is not None), 5))
     parts = []
-    for g in groups:
-        bars = ", ".join(f"{plain(o)} {number(frequencies[g][o], decimals)}" +
-                         ("" if exact is None else f" (exact {number(exact[g][o], decimals)})") for o in outcomes)
-        parts.append(f"{plain(g)}: {bars}")
-    text = f"Grouped bars of {plain(ylabel)} per outcome" + (", log scale" if log else "") + ". " + \
-        "; ".join(parts) + "."
+    if exact is None:
+        for g in groups:
+            bars = ", ".join(f"{plain(o)} {number(frequencies[g][o], decimals)}" for o in outcomes)
+            parts.append(f"{plain(g)}: {bars}")
+        text = f"Grouped bars of {plain(ylabel)} per outcome" + (", log scale" if log else "") + ". " + \
+            "; ".join(parts) + "."
+    else:  # the exact values, all to one precision (enough for the smallest), and how far the bars stray
+        values = [float(exact[g][o]) for g in groups for o in outcomes]
+        smallest = min((abs(v) for v in values if abs(v) > 1e-12), default=1.0)
+        places = int(min(max(decimals, np.ceil(-np.log10(smallest))), 4))
+        for g in groups:
+            parts.append(f"{plain(g)}: " + ", ".join(f"{plain(o)} {number(exact[g][o], places)}" for o in outcomes))
+        gap = max(abs(float(frequencies[g][o]) - float(exact[g][o])) for g in groups for o in outcomes)
+        gap = float(np.ceil(gap * 10 ** places) / 10 ** places)  # rounded up: "no more than" stays true
+        text = (f"Grouped bars of {plain(ylabel)} per outcome" + (", log scale" if log else "") +
+                ", sampled, beside the exact values: " + "; ".join(parts) +
+                f". No sampled bar is more than {number(gap, places)} from its exact value.")
     return finish(ax, title, text)
 
 
@@ -473,8 +499,12 @@ def plot_variance_comparison(
     log: bool = False,
     decimals: int = 2,
     figsize: tuple[float, float] = (5.6, 3.6),
+    note: str | None = None,
 ) -> Axes:
     r"""A bar per estimator: its variance (e.g. without and with a baseline).
+
+    ``note``, when given, ends the description in place of "the largest is ... times the smallest" (what the
+    comparison means, in the caller's words from its numbers: a bar that is only a rescaling of another).
 
     Parameters
     ----------
@@ -517,7 +547,9 @@ def plot_variance_comparison(
     ax.grid(alpha=0.3, axis="y")
     bars = ", ".join(f"{plain(name)} {number(v, decimals)}" for name, v in zip(names, values))
     text = f"Bars of {plain(ylabel)} per estimator" + (", log scale" if log else "") + f": {bars}."
-    if len(values) > 1 and min(values) > 0:
+    if note:
+        text += " " + note
+    elif len(values) > 1 and min(values) > 0:
         text += f" The largest is {number(max(values) / min(values), 1)} times the smallest."
     return finish(ax, title, text)
 
@@ -572,6 +604,13 @@ def plot_objective_curves(
     lines = "; ".join(f"{plain(label)} {trend(x, y, x_name)}" for label, y in curves.items())
     text = (f"Curves against {x_name} from {number(x[0])} to {number(x[-1])}: {lines}.")
     if marks:
-        text += " Marked: " + "; ".join(f"{plain(label)} at ({number(px)}, {number(py)})"
-                                        for label, (px, py) in marks.items()) + "."
+        def mark(label: str, px: float, py: float) -> str:
+            try:  # a label that is the point's own value: said once, at its x
+                if abs(float(label) - py) <= 0.5 * 10 ** -(len(label.partition(".")[2])):
+                    return f"{plain(label)} at {x_name} = {number(px)}"
+            except ValueError:
+                pass
+            return f"{plain(label)} at ({number(px)}, {number(py)})"
+
+        text += " Marked: " + "; ".join(mark(label, px, py) for label, (px, py) in marks.items()) + "."
     return finish(ax, title, text)

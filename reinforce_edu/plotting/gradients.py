@@ -25,7 +25,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.patches import FancyArrow
 
-from ..gridworld import ACTION_ARROWS, ACTION_MOVES, GridWorld
+from ..gridworld import ACTION_MOVES, ACTION_NAMES, GridWorld
 from ._axes import finish, new_or_given_ax
 from .description import number, plain
 from .grid import cell_text, describe_world, draw_grid
@@ -92,13 +92,13 @@ def plot_gradient_field(
                 gid="gradient-up" if positive else "gradient-down", alpha=0.9,
             ))
     live = [(s, a) for s, cell in enumerate(world.cells) if not world.is_terminal(cell) for a in range(world.n_actions)]
-    text = (f"The gradient component for each action in each cell as an arrow, green where raising that logit "
-            f"raises J, red where it lowers J. {describe_world(world, full=False)}")
+    text = (f"One arrow per action and cell, green where raising that logit raises J, red where it lowers J. "
+            f"{describe_world(world, full=False)}")
     if live:
         high = max(live, key=lambda sa: gradient[sa])
         low = min(live, key=lambda sa: gradient[sa])
-        text += (f" Largest push up: {ACTION_ARROWS[high[1]]} at {cell_text(world.cell(high[0]))} "
-                 f"({number(gradient[high], 3)}); largest push down: {ACTION_ARROWS[low[1]]} at "
+        text += (f" Largest push up: {ACTION_NAMES[high[1]]} at {cell_text(world.cell(high[0]))} "
+                 f"({number(gradient[high], 3)}); largest push down: {ACTION_NAMES[low[1]]} at "
                  f"{cell_text(world.cell(low[0]))} ({number(gradient[low], 3)}).")
     return finish(ax, title, text)
 

@@ -44,7 +44,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import FancyArrow, FancyArrowPatch, Rectangle
 
-from ..gridworld import ACTION_ARROWS, ACTION_MOVES, UP, GridWorld
+from ..gridworld import ACTION_ARROWS, ACTION_MOVES, ACTION_NAMES, UP, GridWorld
 from ..trajectories import Trajectory
 from ._axes import finish, new_or_given_ax
 from .description import number, numbers
@@ -343,7 +343,13 @@ def draw_grid(
     if policy_array is not None:
         text.append(describe_policy(world, policy_array))
     if states:
-        text.append(describe_path(world, states, trajectory, returns_list))
+        route = greedy_route(world, policy_array)[0] if policy_array is not None else None
+        if (trajectory is not None and route is not None and list(trajectory.actions) == route
+                and world.is_terminal(world.cell(states[-1])) and returns_list is None):
+            # the episode is the route just described: said once
+            text.append("The path follows them.")
+        else:
+            text.append(describe_path(world, states, trajectory, returns_list))
     if values_array is not None:
         text.append(describe_values(world, values_array, "Values"))
     if highlight:
@@ -358,14 +364,20 @@ def cell_text(cell: Sequence[int]) -> str:
 
 
 def arrows(actions: Sequence[int]) -> str:
-    """Actions as arrows, a run of four or more written once with its count: ``→ → → ↑``, ``→ × 12``."""
+    """Actions in words, a run of three or more written once with its count: ``right, up, right, right``,
+    ``right 12 times`` (words, not arrows: a screen reader reads "→" as "rightwards arrow")."""
     runs: list[list[int]] = []
     for a in actions:
         if runs and runs[-1][0] == a:
             runs[-1][1] += 1
         else:
             runs.append([a, 1])
-    return " ".join(f"{ACTION_ARROWS[a]} × {n}" if n >= 4 else " ".join([ACTION_ARROWS[a]] * n) for a, n in runs)
+    return ", ".join(f"{ACTION_NAMES[a]} {n} times" if n >= 3 else ", ".join([ACTION_NAMES[a]] * n) for a, n in runs)
+
+
+def times(count: int) -> str:
+    """``once``, ``twice``, ``3 times``."""
+    return {1: "once", 2: "twice"}.get(count, f"{count} times")
 
 
 def signed(value: float) -> str:
@@ -379,6 +391,9 @@ def describe_world(world: GridWorld, full: bool = True) -> str:
     if not full:
         text = f"A {world.width} by {world.height} grid, start {cell_text(world.start)}, " \
                f"other moves {signed(world.step_cost)}"
+        rewards = set(world.terminal_cells.values())
+        if len(rewards) == 1 and len(world.terminal_cells) > 1:  # not the book's exits: say so
+            text += f", every exit pays {signed(rewards.pop())}"
         return text + (f", slip {number(world.slip)}." if world.slip > 0 else ".")
     terminals = ", ".join(f"{signed(r)} at {cell_text(c)}" for c, r in sorted(world.terminal_cells.items(),
                                                                                 key=lambda item: -item[1]))
@@ -402,7 +417,10 @@ def greedy_route(world: GridWorld, policy: np.ndarray, limit: int | None = None)
             return actions, f"the {signed(world.terminal_cells[cell])} terminal at {cell_text(cell)}"
         action = int(np.argmax(policy[world.state_index(cell)]))
         actions.append(action)
-        cell = world.intended_next_cell(cell, action)
+        before, cell = cell, world.intended_next_cell(cell, action)
+        if cell == before:
+            actions.pop()  # the move into the wall is not a step of the route
+            return actions, f"{cell_text(cell)}, where it keeps bumping into the wall"
         if cell in seen and not world.is_terminal(cell):
             return actions, f"a loop back to {cell_text(cell)}"
         seen.add(cell)
@@ -417,8 +435,11 @@ def describe_policy(world: GridWorld, policy: np.ndarray) -> str:
     deterministic = all(np.isclose(policy[s].max(), 1.0) for s in live)
     actions, end = greedy_route(world, policy)
     route = arrows(actions) or "no move"
+    if ", " in route:  # "right 3 times, then up"
+        head, _, tail = route.rpartition(", ")
+        route = f"{head}, then {tail},"
     if deterministic:
-        return f"Policy arrows, one per cell; from the start they lead {route} to {end}."
+        return f"Policy arrows lead from the start {route} to {end}."
     return f"Policy arrows as long as their probabilities; the likeliest lead from the start {route} to {end}."
 
 
@@ -429,19 +450,27 @@ def describe_path(world: GridWorld, states: list[int], trajectory: Trajectory | 
     end = world.cell(states[-1])
     where = f"the {signed(world.terminal_cells[end])} terminal at {cell_text(end)}" if world.is_terminal(end) else \
         cell_text(end)
-    text = f"A path of {moves} move{'s' if moves != 1 else ''} from {cell_text(world.cell(states[0]))} to {where}"
-    if trajectory is not None and moves <= 16:
-        text += ": " + arrows(trajectory.actions)
     bumps = sum(states[t] == states[t + 1] for t in range(moves))
-    if bumps:
-        text += f", bumping {bumps} time{'s' if bumps != 1 else ''}"
+    if world.is_terminal(end):
+        text = f"A path of {moves} move{'s' if moves != 1 else ''} from {cell_text(world.cell(states[0]))} to {where}"
+        if trajectory is not None and moves <= 16:
+            text += ": " + arrows(trajectory.actions)
+        if bumps:
+            text += f", bumping into a wall {times(bumps)}"
+    else:  # an episode that never arrived: cut off
+        text = f"A path from {cell_text(world.cell(states[0]))} cut off after {moves} moves at {where}"
+        if bumps:
+            text += f", having bumped into a wall {times(bumps)}"
     text += "."
     if returns:
+        last = len(returns) - 1
         if len(returns) <= 6:
-            text += " Returns G_0 to G_" + f"{len(returns) - 1}: {numbers(returns)}."
+            text += f" Returns G_0 to G_{last}: {numbers(returns)}."
         else:
-            text += (f" Returns from G_0 = {number(returns[0])} to G_{len(returns) - 1} = {number(returns[-1])}, "
-                     f"lowest {number(min(returns))}, highest {number(max(returns))}.")
+            text += f" Returns from G_0 = {number(returns[0])} to G_{last} = {number(returns[-1])}"
+            if min(returns) < min(returns[0], returns[-1]) or max(returns) > max(returns[0], returns[-1]):
+                text += f", lowest {number(min(returns))}, highest {number(max(returns))}"
+            text += "."
     return text
 
 
@@ -452,9 +481,9 @@ def describe_values(world: GridWorld, values: np.ndarray, name: str) -> str:
         return ""
     low, high = min(live, key=lambda s: values[s]), max(live, key=lambda s: values[s])
     start = world.state_index(world.start)
-    text = (f"{name} from {number(values[low])} at {cell_text(world.cell(low))} to {number(values[high])} at "
-            f"{cell_text(world.cell(high))}")
-    if not world.is_terminal(world.start):
+    text = (f"{name[:1].upper() + name[1:]} from {number(values[low])} at {cell_text(world.cell(low))} to "
+            f"{number(values[high])} at {cell_text(world.cell(high))}")
+    if not world.is_terminal(world.start) and start not in (low, high):
         text += f"; {number(values[start])} at the start"
     return text + "."
 

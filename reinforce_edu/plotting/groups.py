@@ -9,16 +9,35 @@ import numpy as np
 
 from .description import describe, number, trend
 
-__all__ = ["plot_estimator_curves", "plot_bias_variance"]
+__all__ = ["ESTIMATOR_NAMES", "plot_estimator_curves", "plot_bias_variance"]
+
+#: How a description names each estimator of the library: words a screen reader says, not code names
+#: ("batch_mean" is read "batch underscore mean").
+ESTIMATOR_NAMES = {
+    "reinforce": "REINFORCE", "batch_mean": "batch mean", "rloo": "leave-one-out (RLOO)", "grpo": "GRPO",
+    "grpo_no_std": "GRPO without the std", "grpo_no_length": "GRPO without the length division",
+    "dr_grpo": "Dr. GRPO", "bnpo": "BNPO", "dapo": "DAPO",
+}
+
+
+def spoken(name: str, names: Mapping[str, str] | None = None) -> str:
+    """How a description names ``name``: ``names[name]``, else its entry in :data:`ESTIMATOR_NAMES`, else
+    itself."""
+    return (names or {}).get(name, ESTIMATOR_NAMES.get(name, name))
 
 
 def plot_estimator_curves(curves: Mapping[str, np.ndarray], optimum: float | None = None, ax=None,
-                          title: str | None = None):
+                          title: str | None = None, line: str = "estimator",
+                          names: Mapping[str, str] | None = None):
     """Exact expected reward against updates, one line per estimator (mean over seeds, band = min..max).
 
     ``curves[name]`` has shape (seeds, updates + 1), as returned by
-    :func:`reinforce_edu.sequence_training.compare_estimators`.
+    :func:`reinforce_edu.sequence_training.compare_estimators`.  ``line`` says in the description what one
+    line stands for ("one line per process count"); ``names`` how the description names each line (default
+    :data:`ESTIMATOR_NAMES`).  Two lines whose means agree everywhere to within 0.001 are said to coincide
+    (one hides the other in the picture).
     """
+    per_line = line  # (``line`` is reused for the drawn lines below)
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 4))
     for name, runs in curves.items():
@@ -35,14 +54,19 @@ def plot_estimator_curves(curves: Mapping[str, np.ndarray], optimum: float | Non
     ax.legend(fontsize=8, ncol=2)
     ax.grid(alpha=0.3)
     parts = []
-    for name, runs in curves.items():
-        runs = np.atleast_2d(np.asarray(runs, dtype=float))
-        parts.append(f"{name} {trend(np.arange(runs.shape[1]), runs.mean(axis=0), 'update')}")
+    means = {name: np.atleast_2d(np.asarray(runs, dtype=float)).mean(axis=0) for name, runs in curves.items()}
+    for name, mean in means.items():
+        # "name: rises ..." agrees with any name ("2 processes", "GRPO").
+        parts.append(f"{spoken(name, names)}: {trend(np.arange(len(mean)), mean, 'update', at='after {} updates')}")
     seeds = np.atleast_2d(np.asarray(next(iter(curves.values())), dtype=float)).shape[0]
-    updates = np.atleast_2d(np.asarray(next(iter(curves.values())), dtype=float)).shape[1] - 1
-    text = (f"Exact expected reward against {updates} updates, one line per estimator"
+    updates = len(next(iter(means.values()))) - 1
+    text = (f"Exact expected reward against {updates} updates, one line per {per_line}"
             + (f" (mean over {seeds} seeds, band from lowest to highest)" if seeds > 1 else "") + ": "
             + "; ".join(parts) + ".")
+    hidden = [(a, b) for i, a in enumerate(means) for b in list(means)[i + 1:]
+              if np.max(np.abs(means[a] - means[b])) < 1e-3]
+    for a, b in hidden:
+        text += f" The lines of {spoken(a, names)} and {spoken(b, names)} coincide, one hidden under the other."
     if optimum is not None:
         text += f" The optimum {number(optimum)} is dashed."
     describe(ax, text)
@@ -72,8 +96,12 @@ def plot_bias_variance(rows: Sequence[dict], axes=None, title: str | None = None
     if title:
         figure.suptitle(title)
     figure.tight_layout()
-    bias = ", ".join(f"{row['estimator']} {number(row['relative bias'])}" for row in rows)
-    variance = ", ".join(f"{row['estimator']} {number(row['total variance'], 3)}" for row in rows)
+    bias = ", ".join(f"{spoken(row['estimator'])} {number(row['relative bias'])}"
+                     + (f" ({number(row['residual bias'])} not a rescaling)" if row["residual bias"] >= 0.005 else
+                        "")
+                     for row in rows)
+    variance = ", ".join(f"{spoken(row['estimator'])} {number(row['total variance'], 3)}" for row in rows)
     describe(figure, f"Two bar charts over {len(rows)} estimators. Left, the relative bias "
-                     f"‖E[u] − ∇J‖ / ‖∇J‖: {bias}. Right, the total variance of u: {variance}.")
+                     f"‖E[u] − ∇J‖ / ‖∇J‖, with the part that is not a rescaling of the gradient as a dark "
+                     f"bar: {bias}. Right, the total variance of u: {variance}.")
     return figure

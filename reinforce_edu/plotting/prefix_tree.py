@@ -74,18 +74,22 @@ def plot_prefix_tree(task: SequenceTask, policy=None, prompt_id: int = 0, ax=Non
     ax.set_axis_off()
     ax.set_title(title or f"Every answer to {task.prompts[prompt_id].text} is one path of the prefix tree")
     answers = [tokens for tokens, (_, _, leaf) in nodes.items() if leaf]
-    rewarded = [task.decode(a) or "(empty)" for a in answers if task.reward(prompt_id, a) >= 1.0]
+    rewarded_answers = [a for a in answers if task.reward(prompt_id, a) >= 1.0]
+    rewarded = [f'"{task.decode(a)}"' if task.decode(a) else "the empty answer" for a in rewarded_answers]
+    count = {0: "no answer", 1: "one answer"}.get(len(rewarded), f"{len(rewarded)} answers")
+    listed = f", {', '.join(rewarded[:4])}{', ...' if len(rewarded) > 4 else ''}," if rewarded else ""
     text = (f"Prefix tree of the prompt {task.prompts[prompt_id].text}: {len(answers)} answers of at most "
-            f"{task.max_length} tokens, each a path from the prompt to a leaf; {len(rewarded)} "
-            f"earn{'s' if len(rewarded) == 1 else ''} the full reward"
-            + (f" ({', '.join(rewarded[:4])}{', ...' if len(rewarded) > 4 else ''})" if rewarded else "") + ".")
+            f"{task.max_length} tokens, each a path from the prompt to a leaf; {count}{listed} "
+            f"earn{'s' if len(rewarded) == 1 else ''} the full reward of 1.")
     if policy is not None:
         probability = {a: float(np.prod([policy[s, t] for s, t in zip(task.answer_states(prompt_id, a), a)]))
                        for a in answers}
         likeliest = max(answers, key=lambda a: probability[a])
-        correct = sum(p for a, p in probability.items() if task.reward(prompt_id, a) >= 1.0)
-        text += (f" Under the policy each edge carries its token's probability: the likeliest answer is "
-                 f"{task.decode(likeliest) or 'the empty one'} ({number(probability[likeliest], 3)}), and the fully "
-                 f"rewarded answers have probability {number(correct, 3)} together.")
+        correct = sum(probability[a] for a in rewarded_answers)
+        name = f'"{task.decode(likeliest)}"' if task.decode(likeliest) else "the empty one"
+        text += (f" Under the policy each edge carries its token's probability: the likeliest answer is {name} "
+                 f"({number(probability[likeliest], 3)}), and "
+                 + (f"the full reward's answer has probability {number(correct, 3)}." if len(rewarded) == 1 else
+                    f"the fully rewarded answers have probability {number(correct, 3)} together."))
     describe(ax, text)
     return ax.figure

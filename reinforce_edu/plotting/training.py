@@ -29,6 +29,7 @@ non-interactive ``Agg`` backend (:func:`save_learning_curve`).
 
 from __future__ import annotations
 
+import re
 from typing import Any, Mapping, Sequence
 
 import matplotlib.pyplot as plt
@@ -54,6 +55,9 @@ __all__ = [
 #: Valid values of ``x=``: the quantity on the horizontal axis.
 X_AXES = {"episodes": "episodes trained on", "updates": "updates", "steps": "environment steps",
           "seconds": "wall time (s)"}
+#: How a description names a place on each x axis ("after 775 episodes").
+X_AT = {"episodes": "after {} episodes", "updates": "after {} updates", "steps": "after {} environment steps",
+        "seconds": "after {} s"}
 
 COLORS = {"exact": "#1565c0", "sample": "#90caf9", "optimum": "#000000", "grad": "#6a1b9a", "entropy": "#2e7d32"}
 ACTION_COLORS = ("#1565c0", "#2e7d32", "#ef6c00", "#c62828", "#6a1b9a", "#00838f")
@@ -170,13 +174,23 @@ def plot_learning_curve(
     what = "J_γ" if discounted else "J"
     text = f"The exact expected return {what} of {plain(label) if label else 'the policy'} against {X_AXES[x]}"
     if len(xs_exact):
-        text += f" up to {number(xs_exact[-1])}: it {trend(xs_exact, ys_exact, x)}"
+        text += f" up to {number(xs_exact[-1])}: it {trend(xs_exact, ys_exact, x, at=X_AT[x])}"
     if show_samples and len(history):
         text += "; the sampled mean return is drawn faintly behind"
     if optimum is not None and show_optimum:
         text += f"; the optimum {number(optimum)} dashed"
-    describe(ax, text + ".")
+    describe(ax, text + (_below_chart(ax, ys_exact) if len(xs_exact) else "") + ".")
     return ax
+
+
+def _below_chart(ax: Axes, ys: np.ndarray) -> str:
+    """A clause for a description when some of the curve lies below the y axis's lower limit (a poor start)."""
+    finite = np.asarray(ys, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    low = ax.get_ylim()[0]
+    if len(finite) and finite.min() < low:
+        return f". The lowest part is below the chart, whose y axis starts at {number(low, 1)}"
+    return ""
 
 
 def plot_learning_curves(
@@ -186,10 +200,12 @@ def plot_learning_curves(
     discounted: bool = False,
     title: str | None = None,
     figsize: tuple[float, float] = (6.4, 3.8),
+    names: Mapping[str, str] | None = None,
 ) -> Axes:
     """Several runs on one Axes: the exact return of each (e.g. the notes' loop against the batched trainer).
 
-    ``runs`` maps a label to a TrainingResult; the optimum of the first run is drawn.
+    ``runs`` maps a label to a TrainingResult; the optimum of the first run is drawn.  ``names`` says how the
+    description names a run whose legend label is code (``{"gamma_t = True": "with γ^t"}``).
     """
     if not runs:
         raise ValueError("runs must contain at least one TrainingResult")
@@ -200,10 +216,12 @@ def plot_learning_curves(
                             title=title or "exact return during training")
     # One clause per run, read back from the curves just drawn (the last len(runs) exact-return lines).
     lines = [line for line in ax.get_lines() if line.get_gid() == "exact-return"][-len(runs):]
-    clauses = [f"{plain(label)} {trend(line.get_xdata(), line.get_ydata(), x)}" for label, line in zip(runs, lines)]
+    clauses = [f"{(names or {}).get(label, plain(label))}: {trend(line.get_xdata(), line.get_ydata(), x, at=X_AT[x])}"
+               for label, line in zip(runs, lines)]
     end = max(float(np.max(line.get_xdata())) for line in lines)
     text = (f"The exact expected return {'J_γ' if discounted else 'J'} of {len(runs)} runs against {X_AXES[x]} up "
-            f"to {number(end)}, one curve per run: " + "; ".join(clauses) + ".")
+            f"to {number(end)}, one curve per run: " + "; ".join(clauses)
+            + _below_chart(ax, np.concatenate([line.get_ydata() for line in lines])) + ".")
     optimum = [line for line in ax.get_lines() if line.get_gid() == "optimum"]
     if optimum:
         text += f" The optimum {number(optimum[0].get_ydata()[0])} is dashed."
@@ -263,8 +281,11 @@ def plot_action_probabilities(
     ax.set_title(title or f"action probabilities at {where} during training")
     ax.legend(fontsize=8, ncol=min(n_actions, 4), loc="center right")
     ax.grid(alpha=0.3)
-    lines = "; ".join(f"{plain(action_names[a])} {trend(xs[recorded], probabilities[recorded, a], x)}"
+    # In words only: "→ right" would be read "rightwards arrow right".
+    spoken = [plain(name).lstrip("→↑←↓ ") or plain(name) for name in action_names]
+    lines = "; ".join(f"{spoken[a]} {trend(xs[recorded], probabilities[recorded, a], x, at=X_AT[x])}"
                       for a in range(n_actions))
+    lines = re.sub(r"below 10⁻\d+|\b0\.000\d+", "nearly 0", lines)  # a probability under 0.001: nearly 0
     describe(ax, f"The probability of each action at {where} against {X_AXES[x]}: {lines}.")
     return ax
 
@@ -292,9 +313,10 @@ def plot_training_diagnostics(run: Any, fig: Figure | None = None, x: str = "epi
     bottom.set_ylabel("mean entropy (nats)")
     bottom.set_xlabel(X_AXES[x])
     bottom.grid(alpha=0.3)
-    grad_trend = trend(xs, moving_average(history.grad_norm, window), x)
+    grad_trend = trend(xs, moving_average(history.grad_norm, window), x, at=X_AT[x])
     describe(middle, f"The gradient norm per update (log scale) {grad_trend}.")
-    describe(bottom, f"The mean policy entropy in nats {trend(xs, moving_average(history.entropy, window), x)}.")
+    entropy = trend(xs, moving_average(history.entropy, window), x, at=X_AT[x])
+    describe(bottom, f"The mean policy entropy in nats {entropy}.")
     return fig
 
 

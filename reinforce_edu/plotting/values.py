@@ -13,11 +13,11 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
-from ..gridworld import ACTION_ARROWS, ACTION_MOVES, GridWorld
+from ..gridworld import ACTION_ARROWS, ACTION_MOVES, ACTION_NAMES, GridWorld
 from ..returns import discount_powers
 from ..validation import check_positive_int
 from ._axes import add_colorbar, color_scale, finish, new_or_given_ax
-from .description import describe, number, plain
+from .description import describe, number, plain, trend
 from .grid import (
     TRIANGLE_CORNERS,
     cell_text,
@@ -50,6 +50,7 @@ def plot_value_heatmap(
     colorbar: bool = True,
     decimals: int = 2,
     highlight: Iterable[Any] = (),
+    highlight_name: str = "Outlined",
     figsize: tuple[float, float] = (4.8, 4.2),
     label: str = r"$V(s)$",
 ) -> Axes:
@@ -106,6 +107,7 @@ def plot_value_heatmap(
     if policy_array is not None:
         # Each arrow in black or white, whichever reads better on its cell's colour.
         draw_policy(ax, world, policy_array, colors={cell: contrast_color(color) for cell, color in fill.items()})
+    highlight = list(highlight)
     draw_highlight(ax, world, highlight)
     if colorbar:
         add_colorbar(ax, norm, colormap, label)
@@ -113,6 +115,9 @@ def plot_value_heatmap(
             describe_values(world, values, f"{plain(label)} runs")]
     if policy_array is not None:
         text.append(describe_policy(world, policy_array))
+    cells = [tuple(world.cell(int(h))) if isinstance(h, (int, np.integer)) else tuple(h) for h in highlight]
+    if cells:
+        text.append(f"{highlight_name}: " + ", ".join(cell_text(c) for c in cells) + ".")
     return finish(ax, title, " ".join(text))
 
 
@@ -182,20 +187,22 @@ def plot_q_heatmap(
                         ha="center", va="center", fontsize=7, color=contrast_color(color), gid="q-value", zorder=4)
     if colorbar:
         add_colorbar(ax, norm, colormap, r"$Q(s, a)$")
-    text = f"Action values Q(s, a), four triangles per cell (→ ↑ ← ↓). {describe_world(world, full=False)}"
+    text = ("Action values Q(s, a), four triangles per cell (right, up, left, down). "
+            + describe_world(world, full=False))
     if live:
         low = min(((s, a) for s in live for a in range(world.n_actions)), key=lambda sa: action_values[sa])
         high = max(((s, a) for s in live for a in range(world.n_actions)), key=lambda sa: action_values[sa])
-        text += (f" Q runs from {number(action_values[low])} ({ACTION_ARROWS[low[1]]} at "
-                 f"{cell_text(world.cell(low[0]))}) to {number(action_values[high])} ({ACTION_ARROWS[high[1]]} at "
+        text += (f" Q runs from {number(action_values[low])} ({ACTION_NAMES[low[1]]} at "
+                 f"{cell_text(world.cell(low[0]))}) to {number(action_values[high])} ({ACTION_NAMES[high[1]]} at "
                  f"{cell_text(world.cell(high[0]))}).")
         start = world.state_index(world.start)
         if start in live:
             q = action_values[start]
-            best = [ACTION_ARROWS[a] for a in range(world.n_actions) if q[a] >= q.max() - 1e-9]
+            best = [ACTION_NAMES[a] for a in range(world.n_actions) if q[a] >= q.max() - 1e-9]
+            best_text = best[0] if len(best) == 1 else ", ".join(best[:-1]) + f" and {best[-1]}, tied"
             text += (f" At the start {cell_text(world.start)}: " +
-                     ", ".join(f"{ACTION_ARROWS[a]} {number(q[a])}" for a in range(world.n_actions)) +
-                     f"; best {' '.join(best)}.")
+                     ", ".join(f"{ACTION_NAMES[a]} {number(q[a])}" for a in range(world.n_actions)) +
+                     f"; best: {best_text}.")
     return finish(ax, title, text)
 
 
@@ -294,9 +301,11 @@ def plot_bellman_sweeps(
         fig.suptitle(title)
     fig.tight_layout()
     name = (lambda s: cell_text(world.cell(s))) if world is not None else (lambda s: f"state {s}")
-    shown = ", ".join(f"{name(s)} from {number(history[0, s])} to {number(history[-1, s])}" for s in chosen[:6])
+    sweeps = np.arange(len(history))
+    shown = "; ".join(f"{name(s)} {trend(sweeps, history[:, s], 'sweep', at='at sweep {}')}" for s in chosen[:6])
     positive = deltas[deltas > 0]
-    text = (f"{len(deltas)} sweeps of an iterative Bellman solver. Left, the values V_k of {len(chosen)} states "
+    text = (f"{len(deltas)} sweeps of an iterative Bellman solver. Left, the values V_k of {len(chosen)} "
+            f"state{'s' if len(chosen) != 1 else ''} "
             f"against the sweep k: {shown}.")
     if len(positive):
         change = (f"stays at {number(positive[0], 3)}" if positive[0] == positive[-1] else
