@@ -72,7 +72,7 @@ def test_the_optimal_values_and_policy_of_figure_1(world):
     assert f"V(s) runs from {number(solved.values[low])} at {world.cell(low)}".replace("'", "") in text
     # V*(start) = 2, the notes' G_0; the cell below the +5 is worth the +5 itself
     assert "to 5 at (3, 0)." in text
-    assert "Policy arrows lead from the start right 3 times, then up, to the +5 terminal at (3, 1)." in text
+    assert "Arrows lead from the start right 3 times, then up, to the +5 terminal at (3, 1)." in text
 
 
 def test_another_quantity_on_the_heatmap_is_named_as_such(world):

@@ -307,7 +307,7 @@ def _one_sentence(sentences: list[str]) -> str:
     if not pieces:
         return ""
     def lower(piece: str) -> str:  # "A path", "Policy arrows": lower case; "V(s)", "RLOO", "Q": as they are
-        word = piece.split(" ", 1)[0]
+        word = piece.split(" ", 1)[0].rstrip(":,;")
         return piece[:1].lower() + piece[1:] if word.isalpha() and (word == "A" or word[1:].islower()) else piece
 
     joined = pieces[0] + "".join("; " + lower(p) for p in pieces[1:])

@@ -486,8 +486,8 @@ def plot_outcome_frequencies(
         gap = max(abs(float(frequencies[g][o]) - float(exact[g][o])) for g in groups for o in outcomes)
         gap = float(np.ceil(gap * 10 ** places) / 10 ** places)  # rounded up: "no more than" stays true
         text = (f"Grouped bars of {plain(ylabel)} per outcome" + (", log scale" if log else "") +
-                ", sampled, beside the exact values: " + "; ".join(parts) +
-                f". No sampled bar is more than {number(gap, places)} from its exact value.")
+                "; exact values, " + "; ".join(parts) +
+                f". The sampled bars are within {number(gap, places)} of them.")
     return finish(ax, title, text)
 
 

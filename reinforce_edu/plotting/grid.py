@@ -439,7 +439,7 @@ def describe_policy(world: GridWorld, policy: np.ndarray) -> str:
         head, _, tail = route.rpartition(", ")
         route = f"{head}, then {tail},"
     if deterministic:
-        return f"Policy arrows lead from the start {route} to {end}."
+        return f"Arrows lead from the start {route} to {end}."
     return f"Policy arrows as long as their probabilities; the likeliest lead from the start {route} to {end}."
 
 

@@ -189,7 +189,7 @@ def _below_chart(ax: Axes, ys: np.ndarray) -> str:
     finite = finite[np.isfinite(finite)]
     low = ax.get_ylim()[0]
     if len(finite) and finite.min() < low:
-        return f". The lowest part is below the chart, whose y axis starts at {number(low, 1)}"
+        return f". The start is below the chart's lower edge, {number(low, 1)}"
     return ""
 
 
@@ -219,8 +219,8 @@ def plot_learning_curves(
     clauses = [f"{(names or {}).get(label, plain(label))}: {trend(line.get_xdata(), line.get_ydata(), x, at=X_AT[x])}"
                for label, line in zip(runs, lines)]
     end = max(float(np.max(line.get_xdata())) for line in lines)
-    text = (f"The exact expected return {'J_γ' if discounted else 'J'} of {len(runs)} runs against {X_AXES[x]} up "
-            f"to {number(end)}, one curve per run: " + "; ".join(clauses)
+    text = (f"The exact return {'J_γ' if discounted else 'J'} of {len(runs)} runs against {X_AXES[x]}, up "
+            f"to {number(end)}: " + "; ".join(clauses)
             + _below_chart(ax, np.concatenate([line.get_ydata() for line in lines])) + ".")
     optimum = [line for line in ax.get_lines() if line.get_gid() == "optimum"]
     if optimum:
@@ -285,8 +285,8 @@ def plot_action_probabilities(
     spoken = [plain(name).lstrip("→↑←↓ ") or plain(name) for name in action_names]
     lines = "; ".join(f"{spoken[a]} {trend(xs[recorded], probabilities[recorded, a], x, at=X_AT[x])}"
                       for a in range(n_actions))
-    lines = re.sub(r"below 10⁻\d+|\b0\.000\d+", "nearly 0", lines)  # a probability under 0.001: nearly 0
-    describe(ax, f"The probability of each action at {where} against {X_AXES[x]}: {lines}.")
+    lines = re.sub(r"below 10⁻[⁰¹²³⁴⁵⁶⁷⁸⁹]+|\b0\.000\d+", "nearly 0", lines)  # a probability under 0.001: nearly 0
+    describe(ax, f"Each action's probability at {where} against {X_AXES[x]}: {lines}.")
     return ax
 
 
