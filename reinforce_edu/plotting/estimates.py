@@ -484,8 +484,8 @@ def plot_outcome_frequencies(
         for g in groups:
             parts.append(f"{plain(g)}: " + ", ".join(f"{plain(o)} {number(exact[g][o], places)}" for o in outcomes))
         gap = max(abs(float(frequencies[g][o]) - float(exact[g][o])) for g in groups for o in outcomes)
-        gap = float(np.ceil(gap * 10 ** places) / 10 ** places)  # rounded up: "no more than" stays true
-        text = (f"Grouped bars of {plain(ylabel)} per outcome" + (", log scale" if log else "") +
+        gap = float(np.ceil(gap * 10 ** places) / 10 ** places)  # rounded up: "within" stays true
+        text = (f"Bars of {plain(ylabel)} per outcome" + (", log scale" if log else "") +
                 "; exact values, " + "; ".join(parts) +
                 f". The sampled bars are within {number(gap, places)} of them.")
     return finish(ax, title, text)
