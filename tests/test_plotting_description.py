@@ -78,6 +78,7 @@ def test_the_optimal_values_and_policy_of_figure_1(world):
 def test_another_quantity_on_the_heatmap_is_named_as_such(world):
     text = description_of(plot_value_heatmap(world, np.ones(world.n_states), label="expected visits"))
     assert text.startswith("Heatmap of expected visits per cell.") and "V(s)" not in text
+    assert "Expected visits run from" in text  # the verb agrees
 
 
 def test_q_heatmap_gives_the_four_values_at_the_start_and_the_best_action(world):

@@ -112,7 +112,8 @@ def plot_value_heatmap(
     if colorbar:
         add_colorbar(ax, norm, colormap, label)
     text = [f"Heatmap of {plain(label)} per cell.", describe_world(world, full=False),
-            describe_values(world, values, f"{plain(label)} runs")]
+            # "V(s) runs", "expected visits run": the verb agrees with a plural label
+            describe_values(world, values, f"{plain(label)} {'run' if plain(label).endswith('s') else 'runs'}")]
     if policy_array is not None:
         text.append(describe_policy(world, policy_array))
     cells = [tuple(world.cell(int(h))) if isinstance(h, (int, np.integer)) else tuple(h) for h in highlight]
