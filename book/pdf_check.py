@@ -24,7 +24,8 @@ Checks, each printed with its numbers; exit code 1 if any fails:
    --no-solutions (the teacher's build, hide_solutions: true) it appears nowhere.
    --absent TEXT: TEXT does not occur in the PDF.
 6. Code breaks only at spaces: a continued line of code ("↪" at its start) follows a line that ends with the
-   visible space "␣" of a break at a space, never a word cut in two.
+   visible space "␣" of a break at a space, never a word cut in two; and no line of a code block of the
+   LaTeX (sphinxVerbatim) is printed cut inside a name ("reward_to_" / "go=False)") without a mark.
 7. Long tables: every "Table N.M – continued from previous page" follows the caption "Table N.M" (a table
    without a caption continues as "(continued)"), and in the LaTeX every longtable starts with
    \\spxlongtablesetup (caption, header and the first rows kept together, \\Needspace).
@@ -38,8 +39,8 @@ Checks, each printed with its numbers; exit code 1 if any fails:
    holds a raw underscore or a symbol of the glossary ("π_θ(a | s)").
 11. Equation references: no "((4.5)" in the text (an {eq} between parentheses).
 12. Structure: the PDF has the metadata (Title, Subject, Keywords), a bookmark for every chapter (hyperref's
-   .out) and at least as many figure alt texts (/Alt) as the HTML has images with a real alt (not empty,
-   not a file name).
+   .out) and one figure alt text (/Alt) for every image `pdfimages` counts, and no fewer than the HTML has
+   images with a real alt (not empty, not a file name).
 
 Needs poppler-utils (pdftotext, pdfimages). Only the standard library.
 """
@@ -297,8 +298,50 @@ def code_wraps(text: str) -> list[str]:
     return bad
 
 
-def check_code_wraps(text: str) -> list[str]:
+PYGZ = {"us": "_", "ob": "{", "cb": "}", "bs": "\\", "ca": "^", "am": "&", "lt": "<", "gt": ">", "sh": "#",
+        "pc": "%", "dl": "$", "hy": "-", "sq": "'", "dq": '"', "ti": "~", "at": "@", "lb": "[", "rb": "]"}
+VERBATIM = re.compile(r"\\begin\{sphinxVerbatim\}(?:\[[^\n]*\])?\n(.*?)\\end\{sphinxVerbatim\}", re.S)
+
+
+def verbatim_lines(tex: str) -> list[str]:
+    """The lines of the LaTeX's code blocks and outputs as printed (Pygments' mark-up removed)."""
+    lines = []
+    for body in VERBATIM.findall(tex):
+        for line in body.splitlines():
+            line = re.sub(r"\\PYGZ(\w\w)\{\}", lambda m: "\0" + m.group(1) + "\0", line)
+            line = re.sub(r"\\PYG\{[^{}]*\}", "", line).replace("{", "").replace("}", "")
+            line = re.sub(r"\0(\w\w)\0", lambda m: PYGZ.get(m.group(1), ""), line)
+            if line.strip():
+                lines.append(line.strip())
+    return lines
+
+
+def code_cut_in_words(text: str, source: list[str]) -> list[str]:
+    """Printed lines that are a code line of the LaTeX cut inside a name: the printed line is the start of the
+    source line, which goes on, and the characters either side of the cut are letters, digits or "_"."""
+    starts: dict[str, list[str]] = {}
+    for line in source:
+        if len(line) > 12:
+            starts.setdefault(line[:12], []).append(line)
+    whole = set(source)
+    bad = []
+    for printed in text.splitlines():
+        p = printed.strip()
+        if p in whole:
+            continue
+        for line in starts.get(p[:12], ()) if len(p) >= 12 else ():
+            cut = line[len(p) - 1:len(p) + 1].replace("_", "a")
+            if len(line) > len(p) and line.startswith(p) and cut.isalnum():
+                bad.append(f"{p[-30:]} / {line[len(p):len(p) + 30]}")
+                break
+    return bad
+
+
+def check_code_wraps(text: str, tex: str = "") -> list[str]:
     bad = code_wraps(text)
+    cut = code_cut_in_words(text, verbatim_lines(tex))
+    print(f"  code lines of the LaTeX printed cut inside a name (no mark): {len(cut)}")
+    bad += cut
     continued = sum(1 for line in text.splitlines() if line.lstrip().startswith("↪"))
     print(f"  continued code lines: {continued}, of them broken inside a word: {len(bad)}")
     return [f"code broken inside a word: {b!r}" for b in bad[:10]] + (
@@ -498,8 +541,18 @@ def check_structure(pdf: Path, latex_dir: Path, name: str, book_dir: Path, html_
           f"chapter bookmarks missing: {len(missing)}; figure alt texts in the PDF: {len(alts)}, "
           f"HTML images with a real alt: {len(wanted)}")
     problems += [f"no bookmark for the chapter {p}" for p in missing]
-    if len(alts) < len(wanted):
-        problems.append(f"the PDF has {len(alts)} figure alt texts, the HTML {len(wanted)} images with a real alt")
+    problems += check_alt_count(len(alts), pdf_images(pdf), len(wanted))
+    return problems
+
+
+def check_alt_count(alts: int, images: int, wanted: int) -> list[str]:
+    """Every image drawn in the PDF has an /Alt (a PDF without any alt text fails, whatever the HTML has),
+    and there are no fewer than the HTML's images with a real alt."""
+    problems = []
+    if alts < images:
+        problems.append(f"the PDF has {alts} figure alt texts for {images} images")
+    if alts < wanted:
+        problems.append(f"the PDF has {alts} figure alt texts, the HTML {wanted} images with a real alt")
     return problems
 
 
@@ -553,7 +606,7 @@ def main(argv: list[str] | None = None) -> int:
 
     tex = latex_file(".tex")
     print("6. code breaks at spaces only")
-    problems += check_code_wraps(text)
+    problems += check_code_wraps(text, tex)
     print("7. long tables")
     problems += check_long_tables(text, tex)
     print("8. back matter and notes to authors")

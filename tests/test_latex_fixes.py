@@ -22,10 +22,10 @@ spec.loader.exec_module(latex_fixes)
 
 
 @pytest.mark.parametrize("longest, size", [
-    (80, None), (96, None), (97, "\\footnotesize"), (108, "\\footnotesize"), (109, "\\scriptsize"),
-    (123, "\\scriptsize"), (300, "\\scriptsize"),
+    (80, None), (96, None), (97, "\\footnotesize"), (108, "\\footnotesize"), (109, None),
+    (123, None), (300, None),
 ])
-def test_a_code_block_is_set_in_the_largest_size_that_fits_its_longest_line(longest, size):
+def test_code_is_shrunk_to_the_footnote_size_at_most_and_a_block_that_wraps_anyway_not_at_all(longest, size):
     assert latex_fixes.code_size("short line\n" + "x" * longest + "\n") == size
 
 
@@ -149,3 +149,17 @@ def test_an_images_alt_text_goes_into_the_pdf_as_its_alt(tmp_path):
     assert wrapped in tex
     assert tex.count("\\BeginAccSupp") == 1 and tex.count("\\EndAccSupp{}") == 1  # the image without an alt
     assert tex.count("\\sphinxincludegraphics") == 2
+
+
+def test_greek_with_a_subscript_in_a_title_is_math_in_the_pdf():
+    """Chapter 8's opening set "The policy π_θ" in capitals: "Π_Θ" with a raw underscore (referee finding 6)."""
+    doc = new_document("x")
+    section = nodes.section()
+    section += nodes.title("", "The policy π_θ")
+    section += nodes.paragraph("", "the policy π_θ in the text stays")
+    doc += section
+    latex_fixes.greek_math_in_titles(doc)
+    title = section[0]
+    assert [type(n).__name__ for n in title.children] == ["Text", "raw"]
+    assert title[1].astext() == "\\texorpdfstring{\\(\\pi_\\theta\\)}{πθ}"
+    assert section[1].astext() == "the policy π_θ in the text stays"

@@ -307,3 +307,27 @@ def test_alt_texts_are_read_from_the_pdf_and_file_names_are_not_alt_texts(tmp_pa
     for alt in ("../_images/7fb1a864ab3b6dfaa78d9c72ebbb74c263a4a5d9048b641caf73629d109d098d.png", "figure.png"):
         assert pdf_check.FILE_ALT.search(alt)
     assert not pdf_check.FILE_ALT.search("Exact J of the notes' loop over 10,000 episodes, rising from 0.39 to 1.98")
+
+
+CODE_TEX = ("\\begin{sphinxVerbatim}[commandchars=\\\\\\{\\}]\n"
+            "\\PYG{n}{estimates}\\PYG{o}{=}\\PYG{n}{grad}\\PYG{p}{(}\\PYG{l+s+s2}{\\PYGZdq{}}\\PYG{l+s+s2}{mean}"
+            "\\PYG{l+s+s2}{\\PYGZdq{}}\\PYG{p}{,} \\PYG{n}{reward\\PYGZus{}to\\PYGZus{}go}\\PYG{o}{=}"
+            "\\PYG{k+kc}{False}\\PYG{p}{)}\n\\end{sphinxVerbatim}\n")
+
+
+def test_a_code_line_of_the_latex_cut_inside_a_name_fails(book):
+    """Finding 1 of the referee: `reward_to_` / `go=False)` with no mark, which check 6's "↪" never saw."""
+    run, _ = book
+    assert pdf_check.verbatim_lines(CODE_TEX) == ['estimates=grad("mean", reward_to_go=False)']
+    cut = good_text() + '\nestimates=grad("mean", reward_to_\ngo=False)\n'
+    at_a_space = good_text() + '\nestimates=grad("mean",\nreward_to_go=False)\n'
+    assert run(text=at_a_space, tex=FAKE_TEX + CODE_TEX) == 0
+    assert run(text=cut, tex=FAKE_TEX + CODE_TEX) == 1
+
+
+def test_images_without_alt_texts_fail_even_when_the_html_has_none():
+    """Finding 3 of the referee: a PDF with no /Alt passed because the HTML had no good alt either (0 >= 0)."""
+    assert pdf_check.check_alt_count(alts=44, images=44, wanted=44) == []
+    assert pdf_check.check_alt_count(alts=0, images=44, wanted=0)
+    assert pdf_check.check_alt_count(alts=40, images=44, wanted=40)
+    assert pdf_check.check_alt_count(alts=44, images=44, wanted=45)

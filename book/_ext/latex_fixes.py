@@ -33,8 +33,9 @@
 
 6. Code at its own size. Code and outputs wrap only at spaces (the preamble of _config.yml turns off
    Sphinx's breaks inside words and at punctuation). A block whose longest line does not fit the line in
-   the code's usual size (\\small) is set in the footnote size, or the script size, whichever is the
-   largest that fits it; only a line too long even for that wraps, at a space.
+   the code's usual size (\\small) is set in the footnote size if that fits it; never smaller (the script
+   size is too small to read), and a block too long even for the footnote size keeps the usual size and wraps
+   at spaces.
 
 7. Long tables start with their caption (or, without one, with no "Table N.M" of a table that has no
    number: the notation's "Table 16.1 -- continued"), never with a header and two rows at the foot of a
@@ -48,11 +49,16 @@
 
 9. Figures' alt text. Each image's ``alt`` becomes the PDF's /Alt of the image (accsupp's
    \\BeginAccSupp around \\includegraphics), which a screen reader of the PDF reads out.
+
+10. Greek with a subscript in a title ("The policy π_θ"). The chapter opening sets its title in capitals,
+   which turned "π_θ" into "Π_Θ" with a raw underscore. In the PDF such a symbol is math (LaTeX's
+   capitals leave math alone) and its bookmark reads "πθ".
 """
 
 from __future__ import annotations
 
 import re
+import unicodedata
 
 from docutils import nodes
 from sphinx import addnodes
@@ -210,17 +216,19 @@ def long_tables_start_well(doctree: nodes.document) -> None:
 
 # Characters of a code line that fit the text width at each size (DejaVu Sans Mono at Scale=0.84, 10 pt class,
 # 453 pt of text less the frame's padding): \small is the code's usual size (fvset in _config.yml).
-CODE_SIZES = ((96, None), (108, "\\footnotesize"), (123, "\\scriptsize"))
+# Smaller than \footnotesize is too small to read (the script size is about 5.9 pt of mono).
+CODE_SIZES = ((96, None), (108, "\\footnotesize"))
 
 
 def code_size(text: str) -> str | None:
-    """The size a code block is set in: None (the usual) if its longest line fits, else the largest that fits
-    it, else the smallest (a line too long even for that wraps at a space)."""
+    """The size a code block is set in: None (the usual) if its longest line fits, else the footnote size if
+    that fits it; a block whose longest line does not fit even that keeps the usual size and wraps at spaces
+    (shrinking a block that wraps anyway only makes it harder to read)."""
     longest = max((len(line.expandtabs(8)) for line in text.splitlines()), default=0)
     for chars, size in CODE_SIZES:
         if longest <= chars:
             return size
-    return CODE_SIZES[-1][1]
+    return None
 
 
 def smaller_long_code(doctree: nodes.document) -> None:
@@ -294,6 +302,42 @@ def fix_latex_doctree(app: Sphinx, doctree: nodes.document, docname: str) -> Non
     small_wide_tables(doctree)
     smaller_long_code(doctree)
     glossary_index_entries(doctree)
+    greek_math_in_titles(doctree)
+
+
+GREEK_SUBSCRIPT = re.compile(r"([\u0370-\u03ff])_([\u0370-\u03ff\w])")
+
+
+def greek_tex(c: str) -> str:
+    """A Greek letter as its TeX command (π -> \\pi, Θ -> \\Theta); anything else as it is."""
+    name = unicodedata.name(c, "")
+    if not name.startswith("GREEK "):
+        return c
+    word = name.split()[-1].lower()
+    return "\\" + (word.capitalize() if "CAPITAL" in name else word)
+
+
+def title_math(text: str) -> list[nodes.Node]:
+    """A title's text with each Greek letter and its subscript as math (a PDF bookmark without the "_")."""
+    parts: list[nodes.Node] = []
+    last = 0
+    for m in GREEK_SUBSCRIPT.finditer(text):
+        if m.start() > last:
+            parts.append(nodes.Text(text[last:m.start()]))
+        tex = greek_tex(m.group(1)) + "_" + greek_tex(m.group(2))
+        parts.append(nodes.raw("", "\\texorpdfstring{\\(" + tex + "\\)}{" + m.group(1) + m.group(2) + "}",
+                               format="latex"))
+        last = m.end()
+    if last < len(text):
+        parts.append(nodes.Text(text[last:]))
+    return parts
+
+
+def greek_math_in_titles(doctree: nodes.document) -> None:
+    for title in list(doctree.findall(nodes.title)):
+        for text in list(title.findall(nodes.Text)):
+            if GREEK_SUBSCRIPT.search(text) and not isinstance(text.parent, (nodes.literal, nodes.raw)):
+                text.parent.replace(text, title_math(str(text)))
 
 
 def alt_text(node: nodes.Element) -> str:
