@@ -36,7 +36,8 @@ Checks, each printed with its numbers; exit code 1 if any fails:
    an optional letter: "ACG+24", never "ACGalle+24" from a TeX accent) and printed in the references.
 10. The index: each term of INDEX_TERMS is in the index (makeindex's .ind and the PDF's last pages), with
    its main (bold) page inside the chapter whose `{index}` entry marks it main ("!term"); no index entry
-   holds a raw underscore or a symbol of the glossary ("π_θ(a | s)").
+   holds a raw underscore or a symbol of the glossary ("π_θ(a | s)"), and none points only at the back
+   matter (a glossary word with no chapter's entry). Wrapped lines of the .ind keep their pages.
 11. Equation references: no "((4.5)" in the text (an {eq} between parentheses).
 12. Structure: the PDF has the metadata (Title, Subject, Keywords), a bookmark for every chapter (hyperref's
    .out) and one figure alt text (/Alt) for every image `pdfimages` counts, and no fewer than the HTML has
@@ -419,6 +420,8 @@ def chapter_pages(toc: str, book_dir: Path) -> dict[str, tuple[int, int]]:
 def index_items(ind: str) -> dict[str, list[tuple[int, bool]]]:
     """makeindex's .ind: top-level term -> [(page, main)]; a main page is \\spxpagem (bold)."""
     items: dict[str, list[tuple[int, bool]]] = {}
+    # makeindex wraps a long line: the pages go on in an indented line that starts no new item
+    ind = re.sub(r"\n[ \t]+(?![ \t]|\\(?:item|subitem|subsubitem|indexspace|begin|end)\b)", " ", ind)
     for m in re.finditer(r"^\s*\\item \\spxentry\{((?:[^{}]|\{\})*)\}(.*)$", ind, re.M):
         rest = m.group(2)
         pages = [(int(n), True) for n in re.findall(r"\\hyperindexformat\{\\spxpagem\}\{(\d+)\}", rest)]
@@ -454,6 +457,13 @@ def check_index(text: str, ind: str, toc: str, book_dir: Path, after: int = 0) -
             problems.append(f"index term {term!r} is not printed in the PDF's index")
             continue
         ok += 1
+    back = [ranges[p][0] for p in ranges if Path(p).name in BACK_MATTER_PAGES]
+    only_back = sorted(name for name, pages in items.items()
+                       if back and pages and all(p >= min(back) for p, _ in pages))
+    print(f"  index entries whose pages all lie in the back matter (from page {min(back, default='-')}): "
+          f"{len(only_back)}")
+    problems += [f"an index entry points only at the back matter (define it in a chapter): {name!r}"
+                 for name in only_back]
     raw = [name for name in items if "\\_" in name or "_" in name or re.search(r"[\u0370-\u03ff\u2080-\u209c]", name)]
     print(f"  index: {len(items)} entries; key terms with their main page in their chapter: {ok} of "
           f"{len(INDEX_TERMS)}; entries with raw symbols: {len(raw)}")

@@ -104,9 +104,9 @@ def test_a_long_table_gets_its_guard_and_without_a_caption_no_table_number():
 
 @pytest.mark.parametrize("term, words", [
     ("policy π_θ(a | s)", ["policy"]), ("state sₜ and action aₜ", ["state", "action"]),
-    ("Monte Carlo estimate Ĵ_N", ["Monte Carlo estimate"]), ("transition probability P(s′ | s, a)",
+    ("Monte Carlo estimate Ĵ_N", ["Monte Carlo"]), ("transition probability P(s′ | s, a)",
                                                            ["transition probability"]),
-    ("horizon H", ["horizon"]), ("surrogate J̃(θ)", ["surrogate"]),
+    ("horizon H", ["horizon"]), ("surrogate J̃(θ)", ["surrogate objective"]),
 ])
 def test_a_glossary_term_is_indexed_by_its_words(term, words):
     assert latex_fixes.glossary_index_words(term) == words

@@ -54,7 +54,13 @@ def main_page(term: str) -> int:
 def fake_toc() -> str:
     lines = [f"\\contentsline {{chapter}}{{\\numberline {{{k}}}x}}{{{10 * k}}}{{chapter.{k}}}%"
              for k in range(1, len(CHAPTER_PAGES) + 1)]
-    return "\n".join(lines + [f"\\contentsline {{part}}{{Back matter}}{{{10 * len(CHAPTER_PAGES) + 10}}}{{x}}%"])
+    back = [f"\\contentsline {{chapter}}{{{name}}}{{{BACK_START + 10 * i}}}{{chapter*.{i}}}%"
+            for i, name in enumerate(("Notation", "References"))]
+    return "\n".join(lines + [f"\\contentsline {{part}}{{Back matter}}{{{10 * len(CHAPTER_PAGES) + 10}}}{{x}}%"]
+                     + back)
+
+
+BACK_START = 10 * len(CHAPTER_PAGES) + 12  # the notation's first page in fake_toc
 
 
 HYPHEN = "\\sphinxhyphen{}"
@@ -331,3 +337,18 @@ def test_images_without_alt_texts_fail_even_when_the_html_has_none():
     assert pdf_check.check_alt_count(alts=0, images=44, wanted=0)
     assert pdf_check.check_alt_count(alts=40, images=44, wanted=40)
     assert pdf_check.check_alt_count(alts=44, images=44, wanted=45)
+
+
+def test_an_index_entry_only_in_the_back_matter_or_with_its_pages_on_a_wrapped_line_is_read(book):
+    """Referee finding 4: "action, 169" pointed only at the glossary; finding 8: a wrapped .ind line lost its
+    pages ("leave-one-out baseline" parsed as no pages)."""
+    run, _ = book
+    glossary_only = f"  \\item \\spxentry{{action}}, \\hyperpage{{{BACK_START + 1}}}\n"
+    assert run(ind=fake_ind() + "\n" + glossary_only) == 1
+    also_in_a_chapter = f"  \\item \\spxentry{{action}}, \\hyperpage{{20}}, \\hyperpage{{{BACK_START + 1}}}\n"
+    assert run(ind=fake_ind() + "\n" + also_in_a_chapter) == 0
+    wrapped = ("  \\item \\spxentry{leave-one-out baseline}, \n"
+               "\t\t\\hyperindexformat{\\spxpagem}{111}, \\hyperpage{112}\n"
+               "  \\item \\spxentry{loss}, \\hyperpage{90}\n")
+    assert pdf_check.index_items(wrapped) == {"leave-one-out baseline": [(111, True), (112, False)],
+                                              "loss": [(90, False)]}

@@ -252,8 +252,14 @@ def glossary_index_words(term: str) -> list[str]:
     for part in re.split(r"\s+and\s+", term):
         words = [w for w in part.split() if SYMBOL_WORD.match(w)]
         if words:
-            out.append(" ".join(words))
+            name = " ".join(words)
+            out.append(GLOSSARY_INDEX_NAMES.get(name, name))
     return out
+
+
+# A glossary word whose chapter entry reads differently: one index entry, not two ("surrogate, 169" beside
+# "surrogate objective, 67").
+GLOSSARY_INDEX_NAMES = {"surrogate": "surrogate objective", "Monte Carlo estimate": "Monte Carlo"}
 
 
 def glossary_index_entries(doctree: nodes.document) -> None:
