@@ -126,7 +126,8 @@ sphinx:
       papersize: a4paper
       # DejaVu in every style has every glyph the pages use (→ ↑ ← ↓, Greek, the
       # subscripts ₜ of the glossary, box drawing); math: unicode-math's Latin Modern Math.
-      # Code is never hyphenated (HyphenChar=None): inline code breaks after an underscore or a hyphen only.
+      # Code is never hyphenated (HyphenChar=None). Inline code breaks at its spaces, and after an underscore or a
+      # hyphen only in text (narrow table cells; preamble): not at . , ; / (sphinxsetup inlineliteralwraps=false).
       fontpkg: |
         \setmainfont{DejaVu Serif}[Scale=0.92]
         \setsansfont{DejaVu Sans}[Scale=0.92]
@@ -168,7 +169,7 @@ sphinx:
           pdfkeywords={reinforcement learning, REINFORCE, policy gradient, Bellman equation, GRPO, TRL},
           pdflang={en}, pdfdisplaydoctitle=true, bookmarksnumbered=true, bookmarksopen=true, bookmarksopenlevel=0}
       # Code and outputs wrap at spaces only (a long line's block is set smaller: _ext/latex_fixes.py).
-      sphinxsetup: "verbatimwrapslines=true, verbatimforcewraps=false, verbatimhintsturnover=false"
+      sphinxsetup: "verbatimwrapslines=true, verbatimforcewraps=false, verbatimhintsturnover=false, inlineliteralwraps=false"
       fvset: \fvset{fontsize=\small}
     # hide_solutions: the student edition shows each {solution} (as a dropdown).
     # A teacher/exam build that drops every solution from the HTML: set this to true,

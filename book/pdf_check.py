@@ -30,8 +30,9 @@ Checks, each printed with its numbers; exit code 1 if any fails:
    without a caption continues as "(continued)"), and in the LaTeX every longtable starts with
    \\spxlongtablesetup (caption, header and the first rows kept together, \\Needspace).
 8. Back matter: after the notation's title no "Table N.M" or "Figure N.M" (it is unnumbered); its tables'
-   header reads "defined in" (no "de- fined"); no note to authors in the PDF (AUTHOR_NOTES, and in the back
-   matter no path into book/ or tests/ and no role syntax like {cite}).
+   header reads "defined in" (no "de- fined"); no note to authors in the PDF (AUTHOR_NOTES, no pointer to
+   book/CONTRIBUTING.md on any page, and in the back matter no path into book/ or tests/ and no role syntax
+   like {cite}).
 9. Bibliography labels: each \\bibitem label of the LaTeX is clean (letters, an optional "+", two digits,
    an optional letter: "ACG+24", never "ACGalle+24" from a TeX accent) and printed in the references.
 10. The index: each term of INDEX_TERMS is in the index (makeindex's .ind and the PDF's last pages), with
@@ -277,6 +278,7 @@ AUTHOR_NOTES = (  # notes to the book's authors that once stood on readers' page
     "fails when an entry names a symbol",
     "fails when an equation the library computes",
 )
+AUTHOR_POINTERS = ("CONTRIBUTING.md", "CONTRIBUTING", "developers' guide")
 # The book's key terms: each must be in the index, its main page in the chapter whose {index} entry marks it "!".
 INDEX_TERMS = (
     "REINFORCE", "baseline", "Bellman equation", "GRPO", "softmax", "return", "policy gradient",
@@ -370,6 +372,9 @@ def check_back_matter(text: str, back_start: int | None) -> list[str]:
     for note in AUTHOR_NOTES:
         if note in flat:
             problems.append(f"a note to authors in the PDF: {note!r}")
+    for mark in AUTHOR_POINTERS:  # on any page: a reader of the book has no use for the authors' guide
+        if mark in flat:
+            problems.append(f"a pointer to the authors' guide in the PDF: {mark!r}")
     if back_start is None:
         return problems + ["the back matter's start was not found"]
     back = normalise(text[back_start:])

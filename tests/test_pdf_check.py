@@ -352,3 +352,11 @@ def test_an_index_entry_only_in_the_back_matter_or_with_its_pages_on_a_wrapped_l
                "  \\item \\spxentry{loss}, \\hyperpage{90}\n")
     assert pdf_check.index_items(wrapped) == {"leave-one-out baseline": [(111, True), (112, False)],
                                               "loss": [(90, False)]}
+
+
+def test_a_pointer_to_the_authors_guide_in_a_chapter_fails(book):
+    """Referee finding 8: the intro's pointer to book/CONTRIBUTING.md (PDF p. 8) passed: only the back matter
+    was read."""
+    run, _ = book
+    note = "What it does not read is listed in the repository's book/CONTRIBUTING.md: numbers in words"
+    assert run(text=good_text().replace("Chapter 1. ", note + "\n\nChapter 1. ", 1)) == 1
