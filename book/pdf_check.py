@@ -53,6 +53,7 @@ import argparse
 import re
 import subprocess
 import sys
+import unicodedata
 from pathlib import Path
 
 OVERFULL_HBOX = re.compile(r"Overfull \\hbox \((\d+(?:\.\d+)?)pt too wide\)[^\n]*")
@@ -64,6 +65,14 @@ UNDEFINED = re.compile(
 BACK_MATTER_PAGES = ("notation", "references")  # unnumbered, after the chapters, in toc order
 REFERENCES_PAGE = "references"
 PART_PREFIX = re.compile(r"^Part\s+([IVXLCDM]+)\s*[—–:-]\s*")
+
+
+def plain_math_letters(text: str) -> str:
+    """Math letters as letters ("𝜋𝜃", U+1D70B, as "πθ"), one character for one: positions in the text stay."""
+    def plain(c: str) -> str:
+        n = unicodedata.normalize("NFKC", c)
+        return n if len(n) == 1 else c
+    return re.sub("[\U0001d400-\U0001d7ff]", lambda m: plain(m.group(0)), text)
 
 
 def normalise(text: str) -> str:
@@ -123,9 +132,13 @@ def plain_title(title: str) -> str:
 
 
 def title_pattern(title: str) -> re.Pattern:
-    """Match a title in pdftotext output: words in order; math/subscripts may be split."""
-    words = re.findall(r"\w+", plain_title(title))
-    return re.compile(r"\W+".join(re.escape(w) for w in words), re.IGNORECASE)
+    """Match a title in pdftotext output: words in order; math/subscripts may be split, and a symbol with its
+    subscript may be printed as math, without the "_" ("π_θ" as "πθ")."""
+    words = re.findall(r"[^\W_]+", plain_title(title))
+    pattern = re.escape(words[0]) if words else ""
+    for before, word in zip(words, words[1:]):
+        pattern += (r"[\W_]*" if min(len(before), len(word)) == 1 else r"[\W_]+") + re.escape(word)
+    return re.compile(pattern, re.IGNORECASE)
 
 
 def check_titles(text: str, book_dir: Path, found_at: dict | None = None) -> list[str]:
@@ -291,14 +304,27 @@ CLEAN_LABEL = re.compile(r"^[A-Za-z]{1,5}\+?\d{2}[a-z]?$")
 INDEX_DIRECTIVE = re.compile(r"^```\{index\}\s*(.+?)\s*$", re.M)
 
 
-def code_wraps(text: str) -> list[str]:
-    """Continued code lines ("↪") whose previous line does not end with the visible space of a break at a space."""
+def code_wraps(text: str, source: list[str] | None = None) -> list[str]:
+    """Continued code lines ("↪") broken inside a word: the line before does not end with the visible space "␣"
+    of a break at a space, nor (pdftotext does not always print the "␣" just before) does the continued text
+    follow a space in a code line of the LaTeX (`source`)."""
     lines = text.splitlines()
     bad = []
     for i, line in enumerate(lines[1:], 1):
-        if line.lstrip().startswith("↪") and not lines[i - 1].rstrip().endswith("␣"):
-            bad.append(f"{lines[i - 1].rstrip()[-30:]} / {line.strip()[:30]}")
+        if not line.lstrip().startswith("↪"):
+            continue
+        rest = line.strip()[1:].strip()
+        found = [src for src in (source or ()) if rest and rest in src]
+        if lines[i - 1].rstrip().endswith("␣"):
+            continue
+        if any(src[k - 1] == " " for src in found for k in occurrences(src, rest) if k > 0):
+            continue
+        bad.append(f"{lines[i - 1].rstrip()[-30:]} / {line.strip()[:30]}")
     return bad
+
+
+def occurrences(text: str, part: str) -> list[int]:
+    return [m.start() for m in re.finditer(re.escape(part), text)]
 
 
 PYGZ = {"us": "_", "ob": "{", "cb": "}", "bs": "\\", "ca": "^", "am": "&", "lt": "<", "gt": ">", "sh": "#",
@@ -341,8 +367,9 @@ def code_cut_in_words(text: str, source: list[str]) -> list[str]:
 
 
 def check_code_wraps(text: str, tex: str = "") -> list[str]:
-    bad = code_wraps(text)
-    cut = code_cut_in_words(text, verbatim_lines(tex))
+    source = verbatim_lines(tex)
+    bad = code_wraps(text, source)
+    cut = code_cut_in_words(text, source)
     print(f"  code lines of the LaTeX printed cut inside a name (no mark): {len(cut)}")
     bad += cut
     continued = sum(1 for line in text.splitlines() if line.lstrip().startswith("↪"))
@@ -591,6 +618,7 @@ def main(argv: list[str] | None = None) -> int:
         text = args.text.read_text(encoding="utf-8")
     else:
         text = subprocess.run(["pdftotext", str(pdf), "-"], check=True, capture_output=True, text=True).stdout
+    text = plain_math_letters(text)
     problems: list[str] = []
 
     print("1. chapter titles in toc order, back matter, parts")

@@ -161,5 +161,14 @@ def test_greek_with_a_subscript_in_a_title_is_math_in_the_pdf():
     latex_fixes.greek_math_in_titles(doc)
     title = section[0]
     assert [type(n).__name__ for n in title.children] == ["Text", "raw"]
-    assert title[1].astext() == "\\texorpdfstring{\\(\\pi_\\theta\\)}{πθ}"
+    assert title[1].astext() == "\\texorpdfstring{\\protect\\(\\pi_\\theta\\protect\\)}{πθ}"
     assert section[1].astext() == "the policy π_θ in the text stays"
+
+
+@pytest.mark.parametrize("tex, bookmark", [
+    ("s \\xrightarrow{a} s'", "s –a→ s′"), ("G_t", "Gₜ"), ("r_t", "rₜ"), ("\\gamma^t", "γᵗ"), ("(2, 3)", "(2, 3)"),
+    ("Q", "Q"), ("\\pi_\\theta", "π_θ"),
+])
+def test_a_titles_math_gets_a_plain_text_bookmark(tex, bookmark):
+    """Referee finding 13: the bookmark "2.2 One step: s a s'" had lost its arrow."""
+    assert latex_fixes.tex_bookmark(tex) == bookmark

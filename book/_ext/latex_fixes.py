@@ -52,7 +52,11 @@
 
 10. Greek with a subscript in a title ("The policy π_θ"). The chapter opening sets its title in capitals,
    which turned "π_θ" into "Π_Θ" with a raw underscore. In the PDF such a symbol is math (LaTeX's
-   capitals leave math alone) and its bookmark reads "πθ".
+   capitals leave math alone) and its bookmark reads "πθ". A title's math keeps a plain-text bookmark
+   ("One step: s –a→ s′", not hyperref's "s a s'").
+
+11. The intro (no \\chapter: its title is the book's) has its title in its footers, not "CONTENTS", and its
+   headings stay with the text below them (\\Needspace).
 """
 
 from __future__ import annotations
@@ -247,7 +251,7 @@ SYMBOL_WORD = re.compile(r"^[A-Za-z][A-Za-z-]+$")
 
 def glossary_index_words(term: str) -> list[str]:
     """The words of a glossary term without its symbols: "policy π_θ(a | s)" -> ["policy"], "state sₜ and
-    action aₜ" -> ["state", "action"], "Monte Carlo estimate Ĵ_N" -> ["Monte Carlo estimate"]."""
+    action aₜ" -> ["state", "action"], "Monte Carlo estimate Ĵ_N" -> ["Monte Carlo"]."""
     out = []
     for part in re.split(r"\s+and\s+", term):
         words = [w for w in part.split() if SYMBOL_WORD.match(w)]
@@ -309,6 +313,37 @@ def fix_latex_doctree(app: Sphinx, doctree: nodes.document, docname: str) -> Non
     smaller_long_code(doctree)
     glossary_index_entries(doctree)
     greek_math_in_titles(doctree)
+    if docname == app.config.root_doc:
+        intro_running_heads(doctree)
+
+
+def intro_running_heads(doctree: nodes.document) -> None:
+    """The intro has no \\chapter (its title is the book's): its pages' footers kept the table of contents'
+    mark ("CONTENTS"). They show the intro's title instead."""
+    section = next(iter(doctree.findall(nodes.section)), None)
+    if section is None or not section.children or not isinstance(section[0], nodes.title):
+        return
+    title = pdf_alt(section[0].astext())
+    section.insert(1, nodes.raw("", f"\\markboth{{{title}}}{{{title}}}\n", format="latex"))
+
+
+def visit_root_header_kept_with_its_text(self, node) -> None:
+    """A heading of the intro (sphinx-jupyterbook-latex sets it as a line in large bold) never stands alone at
+    the foot of a page ("Map of the book" on one page, its table on the next)."""
+    from sphinx_jupyterbook_latex.nodes import visit_RootHeader
+
+    self.body.append("\n\\Needspace{8\\baselineskip}\n")
+    visit_RootHeader(self, node)
+
+
+def keep_root_headers_with_their_text(app: Sphinx) -> None:
+    if app.builder.format != "latex":
+        return
+    try:
+        from sphinx_jupyterbook_latex.nodes import RootHeader, depart_RootHeader
+    except ImportError:
+        return
+    app.add_node(RootHeader, override=True, latex=(visit_root_header_kept_with_its_text, depart_RootHeader))
 
 
 GREEK_SUBSCRIPT = re.compile(r"([\u0370-\u03ff])_([\u0370-\u03ff\w])")
@@ -331,12 +366,35 @@ def title_math(text: str) -> list[nodes.Node]:
         if m.start() > last:
             parts.append(nodes.Text(text[last:m.start()]))
         tex = greek_tex(m.group(1)) + "_" + greek_tex(m.group(2))
-        parts.append(nodes.raw("", "\\texorpdfstring{\\(" + tex + "\\)}{" + m.group(1) + m.group(2) + "}",
-                               format="latex"))
+        pdf = "\\texorpdfstring{\\protect\\(" + tex + "\\protect\\)}{" + m.group(1) + m.group(2) + "}"
+        parts.append(nodes.raw("", pdf, format="latex"))
         last = m.end()
     if last < len(text):
         parts.append(nodes.Text(text[last:]))
     return parts
+
+
+SUBSCRIPTS = dict(zip("0123456789aehijklmnoprstuvx", "₀₁₂₃₄₅₆₇₈₉ₐₑₕᵢⱼₖₗₘₙₒₚᵣₛₜᵤᵥₓ"))
+SUPERSCRIPTS = dict(zip("0123456789nt", "⁰¹²³⁴⁵⁶⁷⁸⁹ⁿᵗ"))
+
+
+def tex_bookmark(tex: str) -> str:
+    """A title's math as the plain text of its PDF bookmark: "s \\xrightarrow{a} s'" -> "s –a→ s′", "G_t" -> "Gₜ",
+    "\\gamma^t" -> "γᵗ" (hyperref drops the math and keeps "s a s'")."""
+    out = re.sub(r"\\xrightarrow\{([^{}]*)\}", r"–\1→", tex).replace("'", "′")
+    out = re.sub(r"_\{?(\w)\}?", lambda m: SUBSCRIPTS.get(m.group(1), "_" + m.group(1)), out)
+    out = re.sub(r"\^\{?(\w)\}?", lambda m: SUPERSCRIPTS.get(m.group(1), "^" + m.group(1)), out)
+
+    def letter(m: re.Match) -> str:
+        name = m.group(1)
+        case = "CAPITAL" if name[0].isupper() else "SMALL"
+        try:
+            return unicodedata.lookup(f"GREEK {case} LETTER {name.upper()}")
+        except KeyError:
+            return m.group(0)
+
+    out = re.sub(r"\\([A-Za-z]+)\s*", letter, out)
+    return " ".join(out.replace("{", "").replace("}", "").split())
 
 
 def greek_math_in_titles(doctree: nodes.document) -> None:
@@ -344,6 +402,10 @@ def greek_math_in_titles(doctree: nodes.document) -> None:
         for text in list(title.findall(nodes.Text)):
             if GREEK_SUBSCRIPT.search(text) and not isinstance(text.parent, (nodes.literal, nodes.raw)):
                 text.parent.replace(text, title_math(str(text)))
+        for math in list(title.findall(nodes.math)):
+            tex = math.astext()
+            math.parent.replace(math, nodes.raw("", "\\texorpdfstring{\\protect\\(" + tex + "\\protect\\)}{"
+                                                + tex_bookmark(tex) + "}", format="latex"))
 
 
 def alt_text(node: nodes.Element) -> str:
@@ -400,4 +462,5 @@ def setup(app: Sphinx) -> dict:
     )
     app.add_node(nodes.image, override=True, latex=(visit_image_with_alt, depart_image))
     app.connect("doctree-resolved", fix_latex_doctree)
+    app.connect("builder-inited", keep_root_headers_with_their_text)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
