@@ -148,6 +148,8 @@ sphinx:
         \makeatletter\renewenvironment{sphinxthebibliography}[1]{\begingroup\let\chapter\@gobbletwo\let\@mkboth\@gobbletwo\begin{thebibliography}{#1}}{\end{thebibliography}\endgroup}\makeatother
         % Code and outputs break only at spaces: not inside a word, not after _ . , ; / (a block whose longest
         % line is too long is set smaller instead: _ext/latex_fixes.py).
+        % A blank page before a chapter or part that opens on the right is blank: no running head or footer.
+        \makeatletter\renewcommand*{\cleardoublepage}{\clearpage\if@twoside\ifodd\c@page\else\hbox{}\thispagestyle{empty}\newpage\fi\fi}\makeatother
         % Pygments' \PYGZus is \_, which may break (above): in code an underscore is a plain character.
         \AtBeginEnvironment{sphinxVerbatim}{\renewcommand*{\sphinxbreaksatspecials}{}\renewcommand*{\sphinxbreaksafteractivelist}{}\def\PYGZus{\textunderscore}}
         % Long tables (_ext/latex_fixes.py): caption, header and a few rows together; ragged-right cells; a table

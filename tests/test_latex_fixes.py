@@ -172,3 +172,13 @@ def test_greek_with_a_subscript_in_a_title_is_math_in_the_pdf():
 def test_a_titles_math_gets_a_plain_text_bookmark(tex, bookmark):
     """Referee finding 13: the bookmark "2.2 One step: s a s'" had lost its arrow."""
     assert latex_fixes.tex_bookmark(tex) == bookmark
+
+
+def test_an_intro_heading_before_a_table_needs_the_tables_lines():
+    """Referee finding 10: "Map of the book" stood at the foot of a page, its table on the next."""
+    section = nodes.section()
+    heading = nodes.paragraph("", "Map of the book")
+    table = nodes.table("", nodes.tgroup("", nodes.tbody("", *[nodes.row() for _ in range(18)])))
+    section += [nodes.paragraph("", "text"), heading, table]
+    assert latex_fixes.root_header_needs(heading) == 4 + 27
+    assert latex_fixes.root_header_needs(section[0]) == 8

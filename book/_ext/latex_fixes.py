@@ -332,8 +332,19 @@ def visit_root_header_kept_with_its_text(self, node) -> None:
     the foot of a page ("Map of the book" on one page, its table on the next)."""
     from sphinx_jupyterbook_latex.nodes import visit_RootHeader
 
-    self.body.append("\n\\Needspace{8\\baselineskip}\n")
+    self.body.append(f"\n\\Needspace{{{root_header_needs(node)}\\baselineskip}}\n")
     visit_RootHeader(self, node)
+
+
+def root_header_needs(node: nodes.Element) -> int:
+    """Lines a heading of the intro needs below it: a few of text, or all of a table that follows it (a table
+    does not break across pages: the heading went to the foot of one page and its table to the next)."""
+    parent = node.parent
+    following = parent[parent.index(node) + 1] if parent is not None and parent.index(node) + 1 < len(parent) else None
+    table = next(iter(following.findall(nodes.table)), None) if isinstance(following, nodes.Element) else None
+    if table is None:
+        return 8
+    return min(45, 4 + (3 * len(list(table.findall(nodes.row)))) // 2)
 
 
 def keep_root_headers_with_their_text(app: Sphinx) -> None:
