@@ -182,3 +182,16 @@ def test_an_intro_heading_before_a_table_needs_the_tables_lines():
     section += [nodes.paragraph("", "text"), heading, table]
     assert latex_fixes.root_header_needs(heading) == 4 + 27
     assert latex_fixes.root_header_needs(section[0]) == 8
+
+
+def test_short_inline_code_keeps_its_spaces_and_long_code_or_code_in_a_table_does_not():
+    """Referee finding 5: `max(m.sum(), 1)` printed as "max(m." / "sum(), 1)"."""
+    doc = new_document("x")
+    short, long_ = nodes.literal("", "max(m.sum(), 1)"), nodes.literal("", "a = b " * 10)
+    doc += nodes.paragraph("", "", short, long_)
+    cell = nodes.literal("", "policy[s, a]")
+    row = nodes.row("", nodes.entry("", nodes.paragraph("", "", cell)))
+    doc += nodes.table("", nodes.tgroup("", nodes.tbody("", row)))
+    latex_fixes.tie_short_inline_code(doc)
+    assert short.astext() == "max(m.sum(),\u00a01)"
+    assert long_.astext() == "a = b " * 10 and cell.astext() == "policy[s, a]"

@@ -57,6 +57,9 @@
 
 11. The intro (no \\chapter: its title is the book's) has its title in its footers, not "CONTENTS", and its
    headings stay with the text below them (\\Needspace).
+
+12. Short inline code (up to TIED_CODE_CHARS characters) is not broken at its spaces; no inline code breaks at
+   . , ; / (sphinxsetup inlineliteralwraps=false in _config.yml).
 """
 
 from __future__ import annotations
@@ -313,8 +316,25 @@ def fix_latex_doctree(app: Sphinx, doctree: nodes.document, docname: str) -> Non
     smaller_long_code(doctree)
     glossary_index_entries(doctree)
     greek_math_in_titles(doctree)
+    tie_short_inline_code(doctree)
     if docname == app.config.root_doc:
         intro_running_heads(doctree)
+
+
+TIED_CODE_CHARS = 30  # inline code up to this long is never broken at its spaces (about a third of the line)
+
+
+def tie_short_inline_code(doctree: nodes.document) -> None:
+    """Short inline code in the text keeps its spaces unbreakable (no-break spaces, which the LaTeX writer writes as
+    ~): `max(m.sum(), 1)` printed as "max(m.sum()," / "1)". Longer code, and code in a table's narrow cells,
+    still breaks at its spaces."""
+    for literal in list(doctree.findall(nodes.literal)):
+        text = literal.astext()
+        plain = all(isinstance(c, nodes.Text) for c in literal.children)
+        if " " not in text or len(text) > TIED_CODE_CHARS or not plain:
+            continue
+        if not any(isinstance(a, nodes.table) for a in _ancestors(literal)):
+            literal[:] = [nodes.Text(text.replace(" ", "\u00a0"))]
 
 
 def intro_running_heads(doctree: nodes.document) -> None:
