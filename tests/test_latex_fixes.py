@@ -179,7 +179,8 @@ def test_an_intro_heading_before_a_table_needs_the_tables_lines():
     section = nodes.section()
     heading = nodes.paragraph("", "Map of the book")
     table = nodes.table("", nodes.tgroup("", nodes.tbody("", *[nodes.row() for _ in range(18)])))
-    section += [nodes.paragraph("", "text"), heading, table]
+    section += [nodes.paragraph("", "text"), heading, nodes.raw("", "\\begingroup\\footnotesize\n", format="latex"),
+                table]
     assert latex_fixes.root_header_needs(heading) == 4 + 27
     assert latex_fixes.root_header_needs(section[0]) == 8
 

@@ -360,7 +360,9 @@ def root_header_needs(node: nodes.Element) -> int:
     """Lines a heading of the intro needs below it: a few of text, or all of a table that follows it (a table
     does not break across pages: the heading went to the foot of one page and its table to the next)."""
     parent = node.parent
-    following = parent[parent.index(node) + 1] if parent is not None and parent.index(node) + 1 < len(parent) else None
+    siblings = parent.children[parent.index(node) + 1:] if parent is not None else []
+    # the first sibling that prints something (not the raw \\begingroup of a wide table's size, not a target)
+    following = next((n for n in siblings if not isinstance(n, (nodes.raw, nodes.target, addnodes.index))), None)
     table = next(iter(following.findall(nodes.table)), None) if isinstance(following, nodes.Element) else None
     if table is None:
         return 8
