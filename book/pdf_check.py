@@ -28,7 +28,9 @@ Checks, each printed with its numbers; exit code 1 if any fails:
    LaTeX (sphinxVerbatim) is printed cut inside a name ("reward_to_" / "go=False)") without a mark.
 7. Long tables: every "Table N.M – continued from previous page" follows the caption "Table N.M" (a table
    without a caption continues as "(continued)"), and in the LaTeX every longtable starts with
-   \\spxlongtablesetup (caption, header and the first rows kept together, \\Needspace).
+   \\spxlongtablesetup (caption, header and the first rows kept together, \\Needspace); in the PDF
+   (pdftotext -layout) no long table starts with its header and fewer than three lines of rows on a page
+   that ends with "continues on next page".
 8. Back matter: after the notation's title no "Table N.M" or "Figure N.M" (it is unnumbered); its tables'
    header reads "defined in" (no "de- fined"); no note to authors in the PDF (AUTHOR_NOTES, no pointer to
    book/CONTRIBUTING.md on any page, and in the back matter no path into book/ or tests/ and no role syntax
@@ -393,6 +395,50 @@ def check_long_tables(text: str, tex: str) -> list[str]:
     return problems
 
 
+LONGTABLE = re.compile(r"\\begin\{longtable\}(.*?)\\endfirsthead", re.S)
+
+
+def long_table_headers(tex: str) -> list[list[str]]:
+    """Each longtable's header as words of its first two cells (\\sphinxstyletheadfamily ... &)."""
+    headers = []
+    for head in LONGTABLE.findall(tex):
+        cells = [re.sub(r"\\([#%&_$])", r"\1", re.sub(r"\\[A-Za-z]+|[{}]", " ", c)).split()
+                 for c in head.split("\\sphinxstyletheadfamily")[1:3]]
+        words = [c[0].rstrip("&") for c in cells if c]
+        if words:
+            headers.append(words)
+    return headers
+
+
+def orphaned_table_starts(pages: list[str], headers: list[list[str]], min_lines: int = 3) -> list[str]:
+    """Pages (pdftotext -layout) where a long table starts and breaks ("continues on next page") with fewer than
+    `min_lines` lines of rows under its header: a header and a row or two left at the foot of a page."""
+    bad = []
+    for number, page in enumerate(pages, 1):
+        lines = page.splitlines()
+        marks = [i for i, line in enumerate(lines) if "continues on next page" in line]
+        if not marks or "continued from previous page" in page or "(continued)" in page:
+            continue
+        for words in headers:
+            pattern = re.compile(r"^\s*" + r"\s+".join(re.escape(w) for w in words) + r"\b")
+            heads = [i for i, line in enumerate(lines) if pattern.match(line) and i < marks[-1]]
+            if heads:
+                rows = [line for line in lines[heads[-1] + 1:marks[-1]] if line.strip()]
+                if len(rows) < min_lines:
+                    bad.append(f"page {number}: the table headed {' '.join(words)!r} starts with {len(rows)} "
+                               f"line(s) of rows before it continues on the next page")
+                break
+    return bad
+
+
+def check_long_table_starts(pages: list[str], tex: str) -> list[str]:
+    headers = long_table_headers(tex)
+    bad = orphaned_table_starts(pages, headers)
+    print(f"  long tables' first pages with a header and fewer than 3 lines of rows: {len(bad)} "
+          f"(headers read from the LaTeX: {len(headers)})")
+    return bad
+
+
 def check_back_matter(text: str, back_start: int | None) -> list[str]:
     problems = []
     flat = normalise(text)
@@ -652,6 +698,10 @@ def main(argv: list[str] | None = None) -> int:
     problems += check_code_wraps(text, tex)
     print("7. long tables")
     problems += check_long_tables(text, tex)
+    if args.text is None:
+        layout = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], check=True, capture_output=True,
+                                text=True).stdout
+        problems += check_long_table_starts(layout.split("\f"), tex)
     print("8. back matter and notes to authors")
     back = [found_at[p] for p in toc_pages(args.book_dir) if Path(p).name in BACK_MATTER_PAGES and p in found_at]
     problems += check_back_matter(text, min(back) if back else None)

@@ -360,3 +360,20 @@ def test_a_pointer_to_the_authors_guide_in_a_chapter_fails(book):
     run, _ = book
     note = "What it does not read is listed in the repository's book/CONTRIBUTING.md: numbers in words"
     assert run(text=good_text().replace("Chapter 1. ", note + "\n\nChapter 1. ", 1)) == 1
+
+
+LONG_TABLE_TEX = ("\\begin{longtable}{lll}\n\\sphinxtoprule\n\\sphinxstyletheadfamily \n\\sphinxAtStartPar\nequation\n"
+                  "&\\sphinxstyletheadfamily \n\\sphinxAtStartPar\nchapter\n\\\\\n\\endfirsthead\n")
+
+
+def test_a_long_table_that_starts_with_its_header_and_a_row_at_the_foot_of_a_page_fails():
+    """Referee finding 8: check 7 only read the LaTeX for the guard; this reads the PDF's pages."""
+    headers = pdf_check.long_table_headers(LONG_TABLE_TEX)
+    assert headers == [["equation", "chapter"]]
+    orphan = "prose\n\n   equation     chapter     computed by\n   eq-mdp-step  The MDP  envs\n" \
+             "                                    continues on next page\n\n   175\n"
+    kept = orphan.replace("   eq-mdp-step", "   eq-a  x  y\n   eq-b  x  y\n   eq-mdp-step")
+    continued = "(continued)\n" + orphan
+    assert pdf_check.orphaned_table_starts([orphan], headers)
+    assert pdf_check.orphaned_table_starts([kept], headers) == []
+    assert pdf_check.orphaned_table_starts([continued], headers) == []
