@@ -126,7 +126,8 @@ sphinx:
       papersize: a4paper
       # DejaVu in every style has every glyph the pages use (→ ↑ ← ↓, Greek, the
       # subscripts ₜ of the glossary, box drawing); math: unicode-math's Latin Modern Math.
-      # Code is never hyphenated (HyphenChar=None): inline code breaks after an underscore or a hyphen only.
+      # Code is never hyphenated (HyphenChar=None). Inline code breaks at its spaces, and after an underscore or a
+      # hyphen only in text (narrow table cells; preamble): not at . , ; / (sphinxsetup inlineliteralwraps=false).
       fontpkg: |
         \setmainfont{DejaVu Serif}[Scale=0.92]
         \setsansfont{DejaVu Sans}[Scale=0.92]
@@ -147,7 +148,10 @@ sphinx:
         \makeatletter\renewenvironment{sphinxthebibliography}[1]{\begingroup\let\chapter\@gobbletwo\let\@mkboth\@gobbletwo\begin{thebibliography}{#1}}{\end{thebibliography}\endgroup}\makeatother
         % Code and outputs break only at spaces: not inside a word, not after _ . , ; / (a block whose longest
         % line is too long is set smaller instead: _ext/latex_fixes.py).
-        \AtBeginEnvironment{sphinxVerbatim}{\renewcommand*{\sphinxbreaksatspecials}{}\renewcommand*{\sphinxbreaksafteractivelist}{}}
+        % A blank page before a chapter or part that opens on the right is blank: no running head or footer.
+        \makeatletter\renewcommand*{\cleardoublepage}{\clearpage\if@twoside\ifodd\c@page\else\hbox{}\thispagestyle{empty}\newpage\fi\fi}\makeatother
+        % Pygments' \PYGZus is \_, which may break (above): in code an underscore is a plain character.
+        \AtBeginEnvironment{sphinxVerbatim}{\renewcommand*{\sphinxbreaksatspecials}{}\renewcommand*{\sphinxbreaksafteractivelist}{}\def\PYGZus{\textunderscore}}
         % Long tables (_ext/latex_fixes.py): caption, header and a few rows together; ragged-right cells; a table
         % without a caption continues as "(continued)", not as "Table 16.1 -- continued" of a table with no number.
         \usepackage{needspace,ragged2e}
@@ -167,7 +171,7 @@ sphinx:
           pdfkeywords={reinforcement learning, REINFORCE, policy gradient, Bellman equation, GRPO, TRL},
           pdflang={en}, pdfdisplaydoctitle=true, bookmarksnumbered=true, bookmarksopen=true, bookmarksopenlevel=0}
       # Code and outputs wrap at spaces only (a long line's block is set smaller: _ext/latex_fixes.py).
-      sphinxsetup: "verbatimwrapslines=true, verbatimforcewraps=false, verbatimhintsturnover=false"
+      sphinxsetup: "verbatimwrapslines=true, verbatimforcewraps=false, verbatimhintsturnover=false, inlineliteralwraps=false"
       fvset: \fvset{fontsize=\small}
     # hide_solutions: the student edition shows each {solution} (as a dropdown).
     # A teacher/exam build that drops every solution from the HTML: set this to true,

@@ -24,22 +24,27 @@ Checks, each printed with its numbers; exit code 1 if any fails:
    --no-solutions (the teacher's build, hide_solutions: true) it appears nowhere.
    --absent TEXT: TEXT does not occur in the PDF.
 6. Code breaks only at spaces: a continued line of code ("↪" at its start) follows a line that ends with the
-   visible space "␣" of a break at a space, never a word cut in two.
+   visible space "␣" of a break at a space, never a word cut in two; and no line of a code block of the
+   LaTeX (sphinxVerbatim) is printed cut inside a name ("reward_to_" / "go=False)") without a mark.
 7. Long tables: every "Table N.M – continued from previous page" follows the caption "Table N.M" (a table
    without a caption continues as "(continued)"), and in the LaTeX every longtable starts with
-   \\spxlongtablesetup (caption, header and the first rows kept together, \\Needspace).
+   \\spxlongtablesetup (caption, header and the first rows kept together, \\Needspace); in the PDF
+   (pdftotext -layout) no long table starts with its header and fewer than three lines of rows on a page
+   that ends with "continues on next page".
 8. Back matter: after the notation's title no "Table N.M" or "Figure N.M" (it is unnumbered); its tables'
-   header reads "defined in" (no "de- fined"); no note to authors in the PDF (AUTHOR_NOTES, and in the back
-   matter no path into book/ or tests/ and no role syntax like {cite}).
+   header reads "defined in" (no "de- fined"); no note to authors in the PDF (AUTHOR_NOTES, no pointer to
+   book/CONTRIBUTING.md on any page, and in the back matter no path into book/ or tests/ and no role syntax
+   like {cite}).
 9. Bibliography labels: each \\bibitem label of the LaTeX is clean (letters, an optional "+", two digits,
    an optional letter: "ACG+24", never "ACGalle+24" from a TeX accent) and printed in the references.
 10. The index: each term of INDEX_TERMS is in the index (makeindex's .ind and the PDF's last pages), with
    its main (bold) page inside the chapter whose `{index}` entry marks it main ("!term"); no index entry
-   holds a raw underscore or a symbol of the glossary ("π_θ(a | s)").
+   holds a raw underscore or a symbol of the glossary ("π_θ(a | s)"), and none points only at the back
+   matter (a glossary word with no chapter's entry). Wrapped lines of the .ind keep their pages.
 11. Equation references: no "((4.5)" in the text (an {eq} between parentheses).
 12. Structure: the PDF has the metadata (Title, Subject, Keywords), a bookmark for every chapter (hyperref's
-   .out) and at least as many figure alt texts (/Alt) as the HTML has images with a real alt (not empty,
-   not a file name).
+   .out) and one figure alt text (/Alt) for every image `pdfimages` counts, and no fewer than the HTML has
+   images with a real alt (not empty, not a file name).
 
 Needs poppler-utils (pdftotext, pdfimages). Only the standard library.
 """
@@ -50,6 +55,7 @@ import argparse
 import re
 import subprocess
 import sys
+import unicodedata
 from pathlib import Path
 
 OVERFULL_HBOX = re.compile(r"Overfull \\hbox \((\d+(?:\.\d+)?)pt too wide\)[^\n]*")
@@ -61,6 +67,14 @@ UNDEFINED = re.compile(
 BACK_MATTER_PAGES = ("notation", "references")  # unnumbered, after the chapters, in toc order
 REFERENCES_PAGE = "references"
 PART_PREFIX = re.compile(r"^Part\s+([IVXLCDM]+)\s*[—–:-]\s*")
+
+
+def plain_math_letters(text: str) -> str:
+    """Math letters as letters ("𝜋𝜃", U+1D70B, as "πθ"), one character for one: positions in the text stay."""
+    def plain(c: str) -> str:
+        n = unicodedata.normalize("NFKC", c)
+        return n if len(n) == 1 else c
+    return re.sub("[\U0001d400-\U0001d7ff]", lambda m: plain(m.group(0)), text)
 
 
 def normalise(text: str) -> str:
@@ -120,9 +134,13 @@ def plain_title(title: str) -> str:
 
 
 def title_pattern(title: str) -> re.Pattern:
-    """Match a title in pdftotext output: words in order; math/subscripts may be split."""
-    words = re.findall(r"\w+", plain_title(title))
-    return re.compile(r"\W+".join(re.escape(w) for w in words), re.IGNORECASE)
+    """Match a title in pdftotext output: words in order; math/subscripts may be split, and a symbol with its
+    subscript may be printed as math, without the "_" ("π_θ" as "πθ")."""
+    words = re.findall(r"[^\W_]+", plain_title(title))
+    pattern = re.escape(words[0]) if words else ""
+    for before, word in zip(words, words[1:]):
+        pattern += (r"[\W_]*" if min(len(before), len(word)) == 1 else r"[\W_]+") + re.escape(word)
+    return re.compile(pattern, re.IGNORECASE)
 
 
 def check_titles(text: str, book_dir: Path, found_at: dict | None = None) -> list[str]:
@@ -275,6 +293,7 @@ AUTHOR_NOTES = (  # notes to the book's authors that once stood on readers' page
     "fails when an entry names a symbol",
     "fails when an equation the library computes",
 )
+AUTHOR_POINTERS = ("CONTRIBUTING.md", "CONTRIBUTING", "developers' guide")
 # The book's key terms: each must be in the index, its main page in the chapter whose {index} entry marks it "!".
 INDEX_TERMS = (
     "REINFORCE", "baseline", "Bellman equation", "GRPO", "softmax", "return", "policy gradient",
@@ -287,18 +306,74 @@ CLEAN_LABEL = re.compile(r"^[A-Za-z]{1,5}\+?\d{2}[a-z]?$")
 INDEX_DIRECTIVE = re.compile(r"^```\{index\}\s*(.+?)\s*$", re.M)
 
 
-def code_wraps(text: str) -> list[str]:
-    """Continued code lines ("↪") whose previous line does not end with the visible space of a break at a space."""
+def code_wraps(text: str, source: list[str] | None = None) -> list[str]:
+    """Continued code lines ("↪") broken inside a word: the line before does not end with the visible space "␣"
+    of a break at a space, nor (pdftotext does not always print the "␣" just before) does the continued text
+    follow a space in a code line of the LaTeX (`source`)."""
     lines = text.splitlines()
     bad = []
     for i, line in enumerate(lines[1:], 1):
-        if line.lstrip().startswith("↪") and not lines[i - 1].rstrip().endswith("␣"):
-            bad.append(f"{lines[i - 1].rstrip()[-30:]} / {line.strip()[:30]}")
+        if not line.lstrip().startswith("↪"):
+            continue
+        rest = line.strip()[1:].strip()
+        found = [src for src in (source or ()) if rest and rest in src]
+        if lines[i - 1].rstrip().endswith("␣"):
+            continue
+        if any(src[k - 1] == " " for src in found for k in occurrences(src, rest) if k > 0):
+            continue
+        bad.append(f"{lines[i - 1].rstrip()[-30:]} / {line.strip()[:30]}")
     return bad
 
 
-def check_code_wraps(text: str) -> list[str]:
-    bad = code_wraps(text)
+def occurrences(text: str, part: str) -> list[int]:
+    return [m.start() for m in re.finditer(re.escape(part), text)]
+
+
+PYGZ = {"us": "_", "ob": "{", "cb": "}", "bs": "\\", "ca": "^", "am": "&", "lt": "<", "gt": ">", "sh": "#",
+        "pc": "%", "dl": "$", "hy": "-", "sq": "'", "dq": '"', "ti": "~", "at": "@", "lb": "[", "rb": "]"}
+VERBATIM = re.compile(r"\\begin\{sphinxVerbatim\}(?:\[[^\n]*\])?\n(.*?)\\end\{sphinxVerbatim\}", re.S)
+
+
+def verbatim_lines(tex: str) -> list[str]:
+    """The lines of the LaTeX's code blocks and outputs as printed (Pygments' mark-up removed)."""
+    lines = []
+    for body in VERBATIM.findall(tex):
+        for line in body.splitlines():
+            line = re.sub(r"\\PYGZ(\w\w)\{\}", lambda m: "\0" + m.group(1) + "\0", line)
+            line = re.sub(r"\\PYG\{[^{}]*\}", "", line).replace("{", "").replace("}", "")
+            line = re.sub(r"\0(\w\w)\0", lambda m: PYGZ.get(m.group(1), ""), line)
+            if line.strip():
+                lines.append(line.strip())
+    return lines
+
+
+def code_cut_in_words(text: str, source: list[str]) -> list[str]:
+    """Printed lines that are a code line of the LaTeX cut inside a name: the printed line is the start of the
+    source line, which goes on, and the characters either side of the cut are letters, digits or "_"."""
+    starts: dict[str, list[str]] = {}
+    for line in source:
+        if len(line) > 12:
+            starts.setdefault(line[:12], []).append(line)
+    whole = set(source)
+    bad = []
+    for printed in text.splitlines():
+        p = printed.strip()
+        if p in whole:
+            continue
+        for line in starts.get(p[:12], ()) if len(p) >= 12 else ():
+            cut = line[len(p) - 1:len(p) + 1].replace("_", "a")
+            if len(line) > len(p) and line.startswith(p) and cut.isalnum():
+                bad.append(f"{p[-30:]} / {line[len(p):len(p) + 30]}")
+                break
+    return bad
+
+
+def check_code_wraps(text: str, tex: str = "") -> list[str]:
+    source = verbatim_lines(tex)
+    bad = code_wraps(text, source)
+    cut = code_cut_in_words(text, source)
+    print(f"  code lines of the LaTeX printed cut inside a name (no mark): {len(cut)}")
+    bad += cut
     continued = sum(1 for line in text.splitlines() if line.lstrip().startswith("↪"))
     print(f"  continued code lines: {continued}, of them broken inside a word: {len(bad)}")
     return [f"code broken inside a word: {b!r}" for b in bad[:10]] + (
@@ -320,12 +395,59 @@ def check_long_tables(text: str, tex: str) -> list[str]:
     return problems
 
 
+LONGTABLE = re.compile(r"\\begin\{longtable\}(.*?)\\endfirsthead", re.S)
+
+
+def long_table_headers(tex: str) -> list[list[str]]:
+    """Each longtable's header as words of its first two cells (\\sphinxstyletheadfamily ... &)."""
+    headers = []
+    for head in LONGTABLE.findall(tex):
+        cells = [re.sub(r"\\([#%&_$])", r"\1", re.sub(r"\\[A-Za-z]+|[{}]", " ", c)).split()
+                 for c in head.split("\\sphinxstyletheadfamily")[1:3]]
+        words = [c[0].rstrip("&") for c in cells if c]
+        if words:
+            headers.append(words)
+    return headers
+
+
+def orphaned_table_starts(pages: list[str], headers: list[list[str]], min_lines: int = 3) -> list[str]:
+    """Pages (pdftotext -layout) where a long table starts and breaks ("continues on next page") with fewer than
+    `min_lines` lines of rows under its header: a header and a row or two left at the foot of a page."""
+    bad = []
+    for number, page in enumerate(pages, 1):
+        lines = page.splitlines()
+        marks = [i for i, line in enumerate(lines) if "continues on next page" in line]
+        if not marks or "continued from previous page" in page or "(continued)" in page:
+            continue
+        for words in headers:
+            pattern = re.compile(r"^\s*" + r"\s+".join(re.escape(w) for w in words) + r"\b")
+            heads = [i for i, line in enumerate(lines) if pattern.match(line) and i < marks[-1]]
+            if heads:
+                rows = [line for line in lines[heads[-1] + 1:marks[-1]] if line.strip()]
+                if len(rows) < min_lines:
+                    bad.append(f"page {number}: the table headed {' '.join(words)!r} starts with {len(rows)} "
+                               f"line(s) of rows before it continues on the next page")
+                break
+    return bad
+
+
+def check_long_table_starts(pages: list[str], tex: str) -> list[str]:
+    headers = long_table_headers(tex)
+    bad = orphaned_table_starts(pages, headers)
+    print(f"  long tables' first pages with a header and fewer than 3 lines of rows: {len(bad)} "
+          f"(headers read from the LaTeX: {len(headers)})")
+    return bad
+
+
 def check_back_matter(text: str, back_start: int | None) -> list[str]:
     problems = []
     flat = normalise(text)
     for note in AUTHOR_NOTES:
         if note in flat:
             problems.append(f"a note to authors in the PDF: {note!r}")
+    for mark in AUTHOR_POINTERS:  # on any page: a reader of the book has no use for the authors' guide
+        if mark in flat:
+            problems.append(f"a pointer to the authors' guide in the PDF: {mark!r}")
     if back_start is None:
         return problems + ["the back matter's start was not found"]
     back = normalise(text[back_start:])
@@ -376,6 +498,8 @@ def chapter_pages(toc: str, book_dir: Path) -> dict[str, tuple[int, int]]:
 def index_items(ind: str) -> dict[str, list[tuple[int, bool]]]:
     """makeindex's .ind: top-level term -> [(page, main)]; a main page is \\spxpagem (bold)."""
     items: dict[str, list[tuple[int, bool]]] = {}
+    # makeindex wraps a long line: the pages go on in an indented line that starts no new item
+    ind = re.sub(r"\n[ \t]+(?![ \t]|\\(?:item|subitem|subsubitem|indexspace|begin|end)\b)", " ", ind)
     for m in re.finditer(r"^\s*\\item \\spxentry\{((?:[^{}]|\{\})*)\}(.*)$", ind, re.M):
         rest = m.group(2)
         pages = [(int(n), True) for n in re.findall(r"\\hyperindexformat\{\\spxpagem\}\{(\d+)\}", rest)]
@@ -411,6 +535,13 @@ def check_index(text: str, ind: str, toc: str, book_dir: Path, after: int = 0) -
             problems.append(f"index term {term!r} is not printed in the PDF's index")
             continue
         ok += 1
+    back = [ranges[p][0] for p in ranges if Path(p).name in BACK_MATTER_PAGES]
+    only_back = sorted(name for name, pages in items.items()
+                       if back and pages and all(p >= min(back) for p, _ in pages))
+    print(f"  index entries whose pages all lie in the back matter (from page {min(back, default='-')}): "
+          f"{len(only_back)}")
+    problems += [f"an index entry points only at the back matter (define it in a chapter): {name!r}"
+                 for name in only_back]
     raw = [name for name in items if "\\_" in name or "_" in name or re.search(r"[\u0370-\u03ff\u2080-\u209c]", name)]
     print(f"  index: {len(items)} entries; key terms with their main page in their chapter: {ok} of "
           f"{len(INDEX_TERMS)}; entries with raw symbols: {len(raw)}")
@@ -498,8 +629,18 @@ def check_structure(pdf: Path, latex_dir: Path, name: str, book_dir: Path, html_
           f"chapter bookmarks missing: {len(missing)}; figure alt texts in the PDF: {len(alts)}, "
           f"HTML images with a real alt: {len(wanted)}")
     problems += [f"no bookmark for the chapter {p}" for p in missing]
-    if len(alts) < len(wanted):
-        problems.append(f"the PDF has {len(alts)} figure alt texts, the HTML {len(wanted)} images with a real alt")
+    problems += check_alt_count(len(alts), pdf_images(pdf), len(wanted))
+    return problems
+
+
+def check_alt_count(alts: int, images: int, wanted: int) -> list[str]:
+    """Every image drawn in the PDF has an /Alt (a PDF without any alt text fails, whatever the HTML has),
+    and there are no fewer than the HTML's images with a real alt."""
+    problems = []
+    if alts < images:
+        problems.append(f"the PDF has {alts} figure alt texts for {images} images")
+    if alts < wanted:
+        problems.append(f"the PDF has {alts} figure alt texts, the HTML {wanted} images with a real alt")
     return problems
 
 
@@ -523,6 +664,7 @@ def main(argv: list[str] | None = None) -> int:
         text = args.text.read_text(encoding="utf-8")
     else:
         text = subprocess.run(["pdftotext", str(pdf), "-"], check=True, capture_output=True, text=True).stdout
+    text = plain_math_letters(text)
     problems: list[str] = []
 
     print("1. chapter titles in toc order, back matter, parts")
@@ -553,9 +695,13 @@ def main(argv: list[str] | None = None) -> int:
 
     tex = latex_file(".tex")
     print("6. code breaks at spaces only")
-    problems += check_code_wraps(text)
+    problems += check_code_wraps(text, tex)
     print("7. long tables")
     problems += check_long_tables(text, tex)
+    if args.text is None:
+        layout = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], check=True, capture_output=True,
+                                text=True).stdout
+        problems += check_long_table_starts(layout.split("\f"), tex)
     print("8. back matter and notes to authors")
     back = [found_at[p] for p in toc_pages(args.book_dir) if Path(p).name in BACK_MATTER_PAGES and p in found_at]
     problems += check_back_matter(text, min(back) if back else None)

@@ -22,10 +22,10 @@ spec.loader.exec_module(latex_fixes)
 
 
 @pytest.mark.parametrize("longest, size", [
-    (80, None), (96, None), (97, "\\footnotesize"), (108, "\\footnotesize"), (109, "\\scriptsize"),
-    (123, "\\scriptsize"), (300, "\\scriptsize"),
+    (80, None), (96, None), (97, "\\footnotesize"), (108, "\\footnotesize"), (109, None),
+    (123, None), (300, None),
 ])
-def test_a_code_block_is_set_in_the_largest_size_that_fits_its_longest_line(longest, size):
+def test_code_is_shrunk_to_the_footnote_size_at_most_and_a_block_that_wraps_anyway_not_at_all(longest, size):
     assert latex_fixes.code_size("short line\n" + "x" * longest + "\n") == size
 
 
@@ -104,9 +104,9 @@ def test_a_long_table_gets_its_guard_and_without_a_caption_no_table_number():
 
 @pytest.mark.parametrize("term, words", [
     ("policy π_θ(a | s)", ["policy"]), ("state sₜ and action aₜ", ["state", "action"]),
-    ("Monte Carlo estimate Ĵ_N", ["Monte Carlo estimate"]), ("transition probability P(s′ | s, a)",
+    ("Monte Carlo estimate Ĵ_N", ["Monte Carlo"]), ("transition probability P(s′ | s, a)",
                                                            ["transition probability"]),
-    ("horizon H", ["horizon"]), ("surrogate J̃(θ)", ["surrogate"]),
+    ("horizon H", ["horizon"]), ("surrogate J̃(θ)", ["surrogate objective"]),
 ])
 def test_a_glossary_term_is_indexed_by_its_words(term, words):
     assert latex_fixes.glossary_index_words(term) == words
@@ -149,3 +149,50 @@ def test_an_images_alt_text_goes_into_the_pdf_as_its_alt(tmp_path):
     assert wrapped in tex
     assert tex.count("\\BeginAccSupp") == 1 and tex.count("\\EndAccSupp{}") == 1  # the image without an alt
     assert tex.count("\\sphinxincludegraphics") == 2
+
+
+def test_greek_with_a_subscript_in_a_title_is_math_in_the_pdf():
+    """Chapter 8's opening set "The policy π_θ" in capitals: "Π_Θ" with a raw underscore (referee finding 6)."""
+    doc = new_document("x")
+    section = nodes.section()
+    section += nodes.title("", "The policy π_θ")
+    section += nodes.paragraph("", "the policy π_θ in the text stays")
+    doc += section
+    latex_fixes.greek_math_in_titles(doc)
+    title = section[0]
+    assert [type(n).__name__ for n in title.children] == ["Text", "raw"]
+    assert title[1].astext() == "\\texorpdfstring{\\protect\\(\\pi_\\theta\\protect\\)}{πθ}"
+    assert section[1].astext() == "the policy π_θ in the text stays"
+
+
+@pytest.mark.parametrize("tex, bookmark", [
+    ("s \\xrightarrow{a} s'", "s –a→ s′"), ("G_t", "Gₜ"), ("r_t", "rₜ"), ("\\gamma^t", "γᵗ"), ("(2, 3)", "(2, 3)"),
+    ("Q", "Q"), ("\\pi_\\theta", "π_θ"),
+])
+def test_a_titles_math_gets_a_plain_text_bookmark(tex, bookmark):
+    """Referee finding 13: the bookmark "2.2 One step: s a s'" had lost its arrow."""
+    assert latex_fixes.tex_bookmark(tex) == bookmark
+
+
+def test_an_intro_heading_before_a_table_needs_the_tables_lines():
+    """Referee finding 10: "Map of the book" stood at the foot of a page, its table on the next."""
+    section = nodes.section()
+    heading = nodes.paragraph("", "Map of the book")
+    table = nodes.table("", nodes.tgroup("", nodes.tbody("", *[nodes.row() for _ in range(18)])))
+    section += [nodes.paragraph("", "text"), heading, nodes.raw("", "\\begingroup\\footnotesize\n", format="latex"),
+                table]
+    assert latex_fixes.root_header_needs(heading) == 4 + 27
+    assert latex_fixes.root_header_needs(section[0]) == 8
+
+
+def test_short_inline_code_keeps_its_spaces_and_long_code_or_code_in_a_table_does_not():
+    """Referee finding 5: `max(m.sum(), 1)` printed as "max(m." / "sum(), 1)"."""
+    doc = new_document("x")
+    short, long_ = nodes.literal("", "max(m.sum(), 1)"), nodes.literal("", "a = b " * 10)
+    doc += nodes.paragraph("", "", short, long_)
+    cell = nodes.literal("", "policy[s, a]")
+    row = nodes.row("", nodes.entry("", nodes.paragraph("", "", cell)))
+    doc += nodes.table("", nodes.tgroup("", nodes.tbody("", row)))
+    latex_fixes.tie_short_inline_code(doc)
+    assert short.astext() == "max(m.sum(),\u00a01)"
+    assert long_.astext() == "a = b " * 10 and cell.astext() == "policy[s, a]"

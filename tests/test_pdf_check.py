@@ -54,7 +54,13 @@ def main_page(term: str) -> int:
 def fake_toc() -> str:
     lines = [f"\\contentsline {{chapter}}{{\\numberline {{{k}}}x}}{{{10 * k}}}{{chapter.{k}}}%"
              for k in range(1, len(CHAPTER_PAGES) + 1)]
-    return "\n".join(lines + [f"\\contentsline {{part}}{{Back matter}}{{{10 * len(CHAPTER_PAGES) + 10}}}{{x}}%"])
+    back = [f"\\contentsline {{chapter}}{{{name}}}{{{BACK_START + 10 * i}}}{{chapter*.{i}}}%"
+            for i, name in enumerate(("Notation", "References"))]
+    return "\n".join(lines + [f"\\contentsline {{part}}{{Back matter}}{{{10 * len(CHAPTER_PAGES) + 10}}}{{x}}%"]
+                     + back)
+
+
+BACK_START = 10 * len(CHAPTER_PAGES) + 12  # the notation's first page in fake_toc
 
 
 HYPHEN = "\\sphinxhyphen{}"
@@ -307,3 +313,67 @@ def test_alt_texts_are_read_from_the_pdf_and_file_names_are_not_alt_texts(tmp_pa
     for alt in ("../_images/7fb1a864ab3b6dfaa78d9c72ebbb74c263a4a5d9048b641caf73629d109d098d.png", "figure.png"):
         assert pdf_check.FILE_ALT.search(alt)
     assert not pdf_check.FILE_ALT.search("Exact J of the notes' loop over 10,000 episodes, rising from 0.39 to 1.98")
+
+
+CODE_TEX = ("\\begin{sphinxVerbatim}[commandchars=\\\\\\{\\}]\n"
+            "\\PYG{n}{estimates}\\PYG{o}{=}\\PYG{n}{grad}\\PYG{p}{(}\\PYG{l+s+s2}{\\PYGZdq{}}\\PYG{l+s+s2}{mean}"
+            "\\PYG{l+s+s2}{\\PYGZdq{}}\\PYG{p}{,} \\PYG{n}{reward\\PYGZus{}to\\PYGZus{}go}\\PYG{o}{=}"
+            "\\PYG{k+kc}{False}\\PYG{p}{)}\n\\end{sphinxVerbatim}\n")
+
+
+def test_a_code_line_of_the_latex_cut_inside_a_name_fails(book):
+    """Finding 1 of the referee: `reward_to_` / `go=False)` with no mark, which check 6's "↪" never saw."""
+    run, _ = book
+    assert pdf_check.verbatim_lines(CODE_TEX) == ['estimates=grad("mean", reward_to_go=False)']
+    cut = good_text() + '\nestimates=grad("mean", reward_to_\ngo=False)\n'
+    at_a_space = good_text() + '\nestimates=grad("mean",\nreward_to_go=False)\n'
+    assert run(text=at_a_space, tex=FAKE_TEX + CODE_TEX) == 0
+    assert run(text=cut, tex=FAKE_TEX + CODE_TEX) == 1
+
+
+def test_images_without_alt_texts_fail_even_when_the_html_has_none():
+    """Finding 3 of the referee: a PDF with no /Alt passed because the HTML had no good alt either (0 >= 0)."""
+    assert pdf_check.check_alt_count(alts=44, images=44, wanted=44) == []
+    assert pdf_check.check_alt_count(alts=0, images=44, wanted=0)
+    assert pdf_check.check_alt_count(alts=40, images=44, wanted=40)
+    assert pdf_check.check_alt_count(alts=44, images=44, wanted=45)
+
+
+def test_an_index_entry_only_in_the_back_matter_or_with_its_pages_on_a_wrapped_line_is_read(book):
+    """Referee finding 4: "action, 169" pointed only at the glossary; finding 8: a wrapped .ind line lost its
+    pages ("leave-one-out baseline" parsed as no pages)."""
+    run, _ = book
+    glossary_only = f"  \\item \\spxentry{{action}}, \\hyperpage{{{BACK_START + 1}}}\n"
+    assert run(ind=fake_ind() + "\n" + glossary_only) == 1
+    also_in_a_chapter = f"  \\item \\spxentry{{action}}, \\hyperpage{{20}}, \\hyperpage{{{BACK_START + 1}}}\n"
+    assert run(ind=fake_ind() + "\n" + also_in_a_chapter) == 0
+    wrapped = ("  \\item \\spxentry{leave-one-out baseline}, \n"
+               "\t\t\\hyperindexformat{\\spxpagem}{111}, \\hyperpage{112}\n"
+               "  \\item \\spxentry{loss}, \\hyperpage{90}\n")
+    assert pdf_check.index_items(wrapped) == {"leave-one-out baseline": [(111, True), (112, False)],
+                                              "loss": [(90, False)]}
+
+
+def test_a_pointer_to_the_authors_guide_in_a_chapter_fails(book):
+    """Referee finding 8: the intro's pointer to book/CONTRIBUTING.md (PDF p. 8) passed: only the back matter
+    was read."""
+    run, _ = book
+    note = "What it does not read is listed in the repository's book/CONTRIBUTING.md: numbers in words"
+    assert run(text=good_text().replace("Chapter 1. ", note + "\n\nChapter 1. ", 1)) == 1
+
+
+LONG_TABLE_TEX = ("\\begin{longtable}{lll}\n\\sphinxtoprule\n\\sphinxstyletheadfamily \n\\sphinxAtStartPar\nequation\n"
+                  "&\\sphinxstyletheadfamily \n\\sphinxAtStartPar\nchapter\n\\\\\n\\endfirsthead\n")
+
+
+def test_a_long_table_that_starts_with_its_header_and_a_row_at_the_foot_of_a_page_fails():
+    """Referee finding 8: check 7 only read the LaTeX for the guard; this reads the PDF's pages."""
+    headers = pdf_check.long_table_headers(LONG_TABLE_TEX)
+    assert headers == [["equation", "chapter"]]
+    orphan = "prose\n\n   equation     chapter     computed by\n   eq-mdp-step  The MDP  envs\n" \
+             "                                    continues on next page\n\n   175\n"
+    kept = orphan.replace("   eq-mdp-step", "   eq-a  x  y\n   eq-b  x  y\n   eq-mdp-step")
+    continued = "(continued)\n" + orphan
+    assert pdf_check.orphaned_table_starts([orphan], headers)
+    assert pdf_check.orphaned_table_starts([kept], headers) == []
+    assert pdf_check.orphaned_table_starts([continued], headers) == []

@@ -33,8 +33,9 @@
 
 6. Code at its own size. Code and outputs wrap only at spaces (the preamble of _config.yml turns off
    Sphinx's breaks inside words and at punctuation). A block whose longest line does not fit the line in
-   the code's usual size (\\small) is set in the footnote size, or the script size, whichever is the
-   largest that fits it; only a line too long even for that wraps, at a space.
+   the code's usual size (\\small) is set in the footnote size if that fits it; never smaller (the script
+   size is too small to read), and a block too long even for the footnote size keeps the usual size and wraps
+   at spaces.
 
 7. Long tables start with their caption (or, without one, with no "Table N.M" of a table that has no
    number: the notation's "Table 16.1 -- continued"), never with a header and two rows at the foot of a
@@ -48,11 +49,23 @@
 
 9. Figures' alt text. Each image's ``alt`` becomes the PDF's /Alt of the image (accsupp's
    \\BeginAccSupp around \\includegraphics), which a screen reader of the PDF reads out.
+
+10. Greek with a subscript in a title ("The policy π_θ"). The chapter opening sets its title in capitals,
+   which turned "π_θ" into "Π_Θ" with a raw underscore. In the PDF such a symbol is math (LaTeX's
+   capitals leave math alone) and its bookmark reads "πθ". A title's math keeps a plain-text bookmark
+   ("One step: s –a→ s′", not hyperref's "s a s'").
+
+11. The intro (no \\chapter: its title is the book's) has its title in its footers, not "CONTENTS", and its
+   headings stay with the text below them (\\Needspace).
+
+12. Short inline code (up to TIED_CODE_CHARS characters) is not broken at its spaces; no inline code breaks at
+   . , ; / (sphinxsetup inlineliteralwraps=false in _config.yml).
 """
 
 from __future__ import annotations
 
 import re
+import unicodedata
 
 from docutils import nodes
 from sphinx import addnodes
@@ -210,17 +223,19 @@ def long_tables_start_well(doctree: nodes.document) -> None:
 
 # Characters of a code line that fit the text width at each size (DejaVu Sans Mono at Scale=0.84, 10 pt class,
 # 453 pt of text less the frame's padding): \small is the code's usual size (fvset in _config.yml).
-CODE_SIZES = ((96, None), (108, "\\footnotesize"), (123, "\\scriptsize"))
+# Smaller than \footnotesize is too small to read (the script size is about 5.9 pt of mono).
+CODE_SIZES = ((96, None), (108, "\\footnotesize"))
 
 
 def code_size(text: str) -> str | None:
-    """The size a code block is set in: None (the usual) if its longest line fits, else the largest that fits
-    it, else the smallest (a line too long even for that wraps at a space)."""
+    """The size a code block is set in: None (the usual) if its longest line fits, else the footnote size if
+    that fits it; a block whose longest line does not fit even that keeps the usual size and wraps at spaces
+    (shrinking a block that wraps anyway only makes it harder to read)."""
     longest = max((len(line.expandtabs(8)) for line in text.splitlines()), default=0)
     for chars, size in CODE_SIZES:
         if longest <= chars:
             return size
-    return CODE_SIZES[-1][1]
+    return None
 
 
 def smaller_long_code(doctree: nodes.document) -> None:
@@ -239,13 +254,19 @@ SYMBOL_WORD = re.compile(r"^[A-Za-z][A-Za-z-]+$")
 
 def glossary_index_words(term: str) -> list[str]:
     """The words of a glossary term without its symbols: "policy π_θ(a | s)" -> ["policy"], "state sₜ and
-    action aₜ" -> ["state", "action"], "Monte Carlo estimate Ĵ_N" -> ["Monte Carlo estimate"]."""
+    action aₜ" -> ["state", "action"], "Monte Carlo estimate Ĵ_N" -> ["Monte Carlo"]."""
     out = []
     for part in re.split(r"\s+and\s+", term):
         words = [w for w in part.split() if SYMBOL_WORD.match(w)]
         if words:
-            out.append(" ".join(words))
+            name = " ".join(words)
+            out.append(GLOSSARY_INDEX_NAMES.get(name, name))
     return out
+
+
+# A glossary word whose chapter entry reads differently: one index entry, not two ("surrogate, 169" beside
+# "surrogate objective, 67").
+GLOSSARY_INDEX_NAMES = {"surrogate": "surrogate objective", "Monte Carlo estimate": "Monte Carlo"}
 
 
 def glossary_index_entries(doctree: nodes.document) -> None:
@@ -294,6 +315,130 @@ def fix_latex_doctree(app: Sphinx, doctree: nodes.document, docname: str) -> Non
     small_wide_tables(doctree)
     smaller_long_code(doctree)
     glossary_index_entries(doctree)
+    greek_math_in_titles(doctree)
+    tie_short_inline_code(doctree)
+    if docname == app.config.root_doc:
+        intro_running_heads(doctree)
+
+
+TIED_CODE_CHARS = 30  # inline code up to this long is never broken at its spaces (about a third of the line)
+
+
+def tie_short_inline_code(doctree: nodes.document) -> None:
+    """Short inline code in the text keeps its spaces unbreakable (no-break spaces, which the LaTeX writer writes as
+    ~): `max(m.sum(), 1)` printed as "max(m.sum()," / "1)". Longer code, and code in a table's narrow cells,
+    still breaks at its spaces."""
+    for literal in list(doctree.findall(nodes.literal)):
+        text = literal.astext()
+        plain = all(isinstance(c, nodes.Text) for c in literal.children)
+        if " " not in text or len(text) > TIED_CODE_CHARS or not plain:
+            continue
+        if not any(isinstance(a, nodes.table) for a in _ancestors(literal)):
+            literal[:] = [nodes.Text(text.replace(" ", "\u00a0"))]
+
+
+def intro_running_heads(doctree: nodes.document) -> None:
+    """The intro has no \\chapter (its title is the book's): its pages' footers kept the table of contents'
+    mark ("CONTENTS"). They show the intro's title instead."""
+    section = next(iter(doctree.findall(nodes.section)), None)
+    if section is None or not section.children or not isinstance(section[0], nodes.title):
+        return
+    title = pdf_alt(section[0].astext())
+    section.insert(1, nodes.raw("", f"\\markboth{{{title}}}{{{title}}}\n", format="latex"))
+
+
+def visit_root_header_kept_with_its_text(self, node) -> None:
+    """A heading of the intro (sphinx-jupyterbook-latex sets it as a line in large bold) never stands alone at
+    the foot of a page ("Map of the book" on one page, its table on the next)."""
+    from sphinx_jupyterbook_latex.nodes import visit_RootHeader
+
+    self.body.append(f"\n\\Needspace{{{root_header_needs(node)}\\baselineskip}}\n")
+    visit_RootHeader(self, node)
+
+
+def root_header_needs(node: nodes.Element) -> int:
+    """Lines a heading of the intro needs below it: a few of text, or all of a table that follows it (a table
+    does not break across pages: the heading went to the foot of one page and its table to the next)."""
+    parent = node.parent
+    siblings = parent.children[parent.index(node) + 1:] if parent is not None else []
+    # the first sibling that prints something (not the raw \\begingroup of a wide table's size, not a target)
+    following = next((n for n in siblings if not isinstance(n, (nodes.raw, nodes.target, addnodes.index))), None)
+    table = next(iter(following.findall(nodes.table)), None) if isinstance(following, nodes.Element) else None
+    if table is None:
+        return 8
+    return min(45, 4 + (3 * len(list(table.findall(nodes.row)))) // 2)
+
+
+def keep_root_headers_with_their_text(app: Sphinx) -> None:
+    if app.builder.format != "latex":
+        return
+    try:
+        from sphinx_jupyterbook_latex.nodes import RootHeader, depart_RootHeader
+    except ImportError:
+        return
+    app.add_node(RootHeader, override=True, latex=(visit_root_header_kept_with_its_text, depart_RootHeader))
+
+
+GREEK_SUBSCRIPT = re.compile(r"([\u0370-\u03ff])_([\u0370-\u03ff\w])")
+
+
+def greek_tex(c: str) -> str:
+    """A Greek letter as its TeX command (π -> \\pi, Θ -> \\Theta); anything else as it is."""
+    name = unicodedata.name(c, "")
+    if not name.startswith("GREEK "):
+        return c
+    word = name.split()[-1].lower()
+    return "\\" + (word.capitalize() if "CAPITAL" in name else word)
+
+
+def title_math(text: str) -> list[nodes.Node]:
+    """A title's text with each Greek letter and its subscript as math (a PDF bookmark without the "_")."""
+    parts: list[nodes.Node] = []
+    last = 0
+    for m in GREEK_SUBSCRIPT.finditer(text):
+        if m.start() > last:
+            parts.append(nodes.Text(text[last:m.start()]))
+        tex = greek_tex(m.group(1)) + "_" + greek_tex(m.group(2))
+        pdf = "\\texorpdfstring{\\protect\\(" + tex + "\\protect\\)}{" + m.group(1) + m.group(2) + "}"
+        parts.append(nodes.raw("", pdf, format="latex"))
+        last = m.end()
+    if last < len(text):
+        parts.append(nodes.Text(text[last:]))
+    return parts
+
+
+SUBSCRIPTS = dict(zip("0123456789aehijklmnoprstuvx", "₀₁₂₃₄₅₆₇₈₉ₐₑₕᵢⱼₖₗₘₙₒₚᵣₛₜᵤᵥₓ"))
+SUPERSCRIPTS = dict(zip("0123456789nt", "⁰¹²³⁴⁵⁶⁷⁸⁹ⁿᵗ"))
+
+
+def tex_bookmark(tex: str) -> str:
+    """A title's math as the plain text of its PDF bookmark: "s \\xrightarrow{a} s'" -> "s –a→ s′", "G_t" -> "Gₜ",
+    "\\gamma^t" -> "γᵗ" (hyperref drops the math and keeps "s a s'")."""
+    out = re.sub(r"\\xrightarrow\{([^{}]*)\}", r"–\1→", tex).replace("'", "′")
+    out = re.sub(r"_\{?(\w)\}?", lambda m: SUBSCRIPTS.get(m.group(1), "_" + m.group(1)), out)
+    out = re.sub(r"\^\{?(\w)\}?", lambda m: SUPERSCRIPTS.get(m.group(1), "^" + m.group(1)), out)
+
+    def letter(m: re.Match) -> str:
+        name = m.group(1)
+        case = "CAPITAL" if name[0].isupper() else "SMALL"
+        try:
+            return unicodedata.lookup(f"GREEK {case} LETTER {name.upper()}")
+        except KeyError:
+            return m.group(0)
+
+    out = re.sub(r"\\([A-Za-z]+)\s*", letter, out)
+    return " ".join(out.replace("{", "").replace("}", "").split())
+
+
+def greek_math_in_titles(doctree: nodes.document) -> None:
+    for title in list(doctree.findall(nodes.title)):
+        for text in list(title.findall(nodes.Text)):
+            if GREEK_SUBSCRIPT.search(text) and not isinstance(text.parent, (nodes.literal, nodes.raw)):
+                text.parent.replace(text, title_math(str(text)))
+        for math in list(title.findall(nodes.math)):
+            tex = math.astext()
+            math.parent.replace(math, nodes.raw("", "\\texorpdfstring{\\protect\\(" + tex + "\\protect\\)}{"
+                                                + tex_bookmark(tex) + "}", format="latex"))
 
 
 def alt_text(node: nodes.Element) -> str:
@@ -350,4 +495,5 @@ def setup(app: Sphinx) -> dict:
     )
     app.add_node(nodes.image, override=True, latex=(visit_image_with_alt, depart_image))
     app.connect("doctree-resolved", fix_latex_doctree)
+    app.connect("builder-inited", keep_root_headers_with_their_text)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
