@@ -13,10 +13,10 @@ from matplotlib.figure import Figure  # noqa: E402
 from reinforce_edu.gridworld import corridor_world, figure1_world  # noqa: E402
 from reinforce_edu.monte_carlo import MonteCarloStudy, monte_carlo_study  # noqa: E402
 from reinforce_edu.plotting import estimates as estimates_module  # noqa: E402
+from reinforce_edu.plotting.curves import plot_objective_curves  # noqa: E402
 from reinforce_edu.plotting.estimates import (  # noqa: E402
     plot_mc_convergence,
     plot_mc_histograms,
-    plot_objective_curves,
     plot_outcome_frequencies,
     plot_policy_bars,
     plot_trajectory_distribution,

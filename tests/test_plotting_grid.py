@@ -14,7 +14,16 @@ from matplotlib.figure import Figure  # noqa: E402
 
 import reinforce_edu.plotting as plotting  # noqa: E402
 from reinforce_edu.gridworld import GridWorld, figure1_world, maze_world  # noqa: E402
-from reinforce_edu.plotting import description, diagrams, estimates, gradients, groups, prefix_tree, training  # noqa: E402
+from reinforce_edu.plotting import (  # noqa: E402
+    curves,
+    description,
+    diagrams,
+    estimates,
+    gradients,
+    groups,
+    prefix_tree,
+    training,
+)
 from reinforce_edu.plotting import grid as grid_module  # noqa: E402
 from reinforce_edu.plotting import values as values_module  # noqa: E402
 from reinforce_edu.plotting.grid import artists_with_gid, draw_grid  # noqa: E402
@@ -301,7 +310,8 @@ def test_public_names():
 
 
 def test_the_package_re_exports_every_plotting_module_explicitly():
-    modules = (grid_module, values_module, estimates, gradients, training, groups, prefix_tree, diagrams, description)
+    modules = (grid_module, values_module, estimates, curves, gradients, training, groups, prefix_tree, diagrams,
+               description)
     assert sorted(plotting.__all__) == sorted(name for module in modules for name in module.__all__)
     for module in modules:
         for name in module.__all__:

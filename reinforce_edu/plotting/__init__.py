@@ -6,6 +6,7 @@ module                 what it draws
 :mod:`.grid`           the grid world (Figure 1) with policies, paths and returns
 :mod:`.values`         value and Q heatmaps, Bellman sweeps, discount weights, bars per action
 :mod:`.estimates`      Monte Carlo estimates, policy bars, trajectory and outcome distributions
+:mod:`.curves`         curves of an objective against one parameter (chapters 7, 9 and 14)
 :mod:`.gradients`      a policy gradient on the grid, estimates against exact values
 :mod:`.training`       learning curves, action probabilities and diagnostics of training runs
 :mod:`.groups`         group estimators: learning curves, bias and variance
@@ -28,6 +29,7 @@ try:
 except ModuleNotFoundError:  # the plot extra
     require("matplotlib", "plot")
 
+from .curves import plot_objective_curves
 from .description import FigureImage, as_image, describe, description_of
 from .diagrams import (
     BACKWARD_COLOR,
@@ -41,7 +43,6 @@ from .diagrams import (
 from .estimates import (
     plot_mc_convergence,
     plot_mc_histograms,
-    plot_objective_curves,
     plot_outcome_frequencies,
     plot_policy_bars,
     plot_trajectory_distribution,
