@@ -40,6 +40,8 @@
     NEEDS_SPEECH_ENGINE.forEach(function (name) {
       if (name in settings) settings[name] = false;
     });
+    // The hidden MathML copy is what a screen reader reads: once unticked it stayed off on every page.
+    if ("assistiveMml" in settings) settings.assistiveMml = true;
     window.localStorage.setItem(MENU_STORAGE, JSON.stringify(settings));
   }
 
@@ -53,8 +55,13 @@
       if (scrolls && math.getAttribute("tabindex") !== "0") {
         math.setAttribute("tabindex", "0");
         math.dataset.a11yScroll = "1";
+        // A Tab stop for scrolling only: a role and a name say what it is (it was a nameless "generic").
+        math.setAttribute("role", "group");
+        math.setAttribute("aria-label", "formula, scrolls sideways");
       } else if (!scrolls && math.dataset.a11yScroll) {
         math.removeAttribute("tabindex");
+        math.removeAttribute("role");
+        math.removeAttribute("aria-label");
         delete math.dataset.a11yScroll;
       }
     });
@@ -74,11 +81,50 @@
     NEEDS_SPEECH_ENGINE.forEach(function (name) {
       if (menu.settings && menu.settings[name]) menu.settings[name] = false;
     });
+    // "Include Hidden MathML" stays on (screen readers read that copy), as the explorer stays off.
+    var hidden = menu.menu.findID("Accessibility", "AssistiveMml");
+    if (hidden && hidden.disable) hidden.disable();
+    if (menu.settings && menu.settings.assistiveMml === false) menu.settings.assistiveMml = true;
+  }
+
+  /* A keyboard route to MathJax's menu (WCAG 2.1.1). Shift+F10 opens it on a focused formula, but
+   * formulas are not Tab stops, so most pages had no way in but a right click. The article header gets
+   * a "Math settings" button on every page with a formula: it opens the same menu, with the focus in
+   * it; Escape closes it and the focus returns to the button.
+   */
+  function mathSettingsButton() {
+    var doc = window.MathJax && MathJax.startup && MathJax.startup.document;
+    var menu = doc && doc.menu && doc.menu.menu;
+    var header = document.querySelector(".article-header-buttons");
+    if (!menu || !header || !document.querySelector("mjx-container")) return;
+    if (document.getElementById("a11y-math-settings")) return;
+    var button = document.createElement("button");
+    button.type = "button";
+    button.id = "a11y-math-settings";
+    button.className = "btn btn-sm pst-navbar-icon a11y-math-settings";
+    button.setAttribute("aria-haspopup", "menu");
+    button.innerHTML = '<span class="a11y-math-settings__text">Math settings</span>';
+    button.addEventListener("click", function () {
+      var box = button.getBoundingClientRect();
+      var unpost = menu.unpost;
+      menu.unpost = function () {
+        unpost.apply(menu, arguments);
+        menu.unpost = unpost;
+        button.focus();
+      };
+      menu.post(Math.round(box.left), Math.round(box.bottom + 2));
+      window.setTimeout(function () {
+        var first = document.querySelector(".CtxtMenu_Menu .CtxtMenu_MenuItem");
+        if (first && !first.contains(document.activeElement)) first.focus();
+      }, 0);
+    });
+    header.insertBefore(button, header.firstChild);
   }
 
   function afterTypesetting() {
     lockMathJaxMenu();
     scrollableFormulasFocusable();
+    whenReady(mathSettingsButton);
     window.addEventListener("resize", scrollableFormulasFocusable);
   }
 
@@ -142,16 +188,106 @@
    * landmark (axe: region): it joins the navigation it introduces.
    */
   function sidebarBrandInLandmark() {
+    // The brand item only: the block also holds the search button and the theme's own nav "Main"
+    // (a navigation inside a navigation).
     var start = document.querySelector(".sidebar-primary-items__start");
-    if (start && !start.getAttribute("role")) {
-      start.setAttribute("role", "navigation");
-      start.setAttribute("aria-label", "Book");
+    var brand = start && (start.querySelector(".navbar-brand") || start.querySelector("a"));
+    var item = brand && (brand.closest(".sidebar-primary-item") || brand);
+    if (item && !item.getAttribute("role")) {
+      item.setAttribute("role", "navigation");
+      item.setAttribute("aria-label", "Book");
     }
+  }
+
+  /* 5. Solution toggles (sphinx-togglebutton) show "Click to show" / "Click to hide" (CSS-drawn from
+   * data-toggle-hint) but were all named "Toggle hidden content" (WCAG 2.5.3, 2.4.6): the name is the
+   * hint shown plus the solution's title, e.g. "Click to show: Solution to Exercise 13.1", and follows
+   * the hint when the toggle opens or closes.
+   */
+  function nameToggleButton(button) {
+    var title = button.closest(".admonition-title");
+    var text = title ? title.textContent.replace(/\s+/g, " ").trim() : "";
+    var hint = button.dataset.toggleHint || "";
+    var name = text ? hint + ": " + text : hint;
+    if (name && button.getAttribute("aria-label") !== name) button.setAttribute("aria-label", name);
+  }
+
+  function nameToggleButtons() {
+    var observer = new MutationObserver(function (records) {
+      records.forEach(function (record) {
+        nameToggleButton(record.target);
+      });
+    });
+    document.querySelectorAll("button.toggle-button").forEach(function (button) {
+      if (button.dataset.a11yNamed) return;
+      button.dataset.a11yNamed = "1";
+      nameToggleButton(button);
+      observer.observe(button, { attributes: true, attributeFilter: ["data-toggle-hint"] });
+    });
+  }
+
+  /* 6. The colour-mode button's name: "Color mode" and the mode that is on, e.g. "Color mode Light"
+   * (the three icons' titles were all counted: "Color mode Light Dark System Settings"). The icons are
+   * hidden from assistive technology; the name follows html[data-mode].
+   */
+  var MODE_NAMES = { light: "Light", dark: "Dark", auto: "System Settings" };
+
+  function nameModeSwitch() {
+    var buttons = document.querySelectorAll(".theme-switch-button");
+    function update() {
+      var mode = document.documentElement.dataset.mode || "auto";
+      buttons.forEach(function (button) {
+        button.querySelectorAll(".theme-switch, svg").forEach(function (icon) {
+          icon.setAttribute("aria-hidden", "true");
+        });
+        button.setAttribute("aria-label", "Color mode " + (MODE_NAMES[mode] || mode));
+      });
+    }
+    update();
+    new MutationObserver(update).observe(document.documentElement, {
+      attributes: true,
+      attributeFilter: ["data-mode"],
+    });
+    window.addEventListener("load", update); // fontawesome swaps the <i> for <svg> after this script
+  }
+
+  /* 7. Names and states: the current page's link in the chapter list is aria-current="page"; the
+   * sidebars shown as dialogs on a phone have names; Previous/Next is a navigation landmark; the
+   * search page's summary is announced (role="status"); the Ctrl+K search dialog has a name.
+   */
+  function namesAndStates() {
+    document.querySelectorAll(".bd-sidenav a.current.reference, .bd-sidenav li.current.active > a").forEach(
+      function (link) {
+        if (link.closest("li.current.active") && link.parentElement.classList.contains("active")) {
+          link.setAttribute("aria-current", "page");
+        }
+      }
+    );
+    [
+      ["#pst-primary-sidebar-modal", "Chapters"],
+      ["#pst-secondary-sidebar-modal", "On this page"],
+      ["#pst-search-dialog", "Search this book"],
+    ].forEach(function (pair) {
+      var dialog = document.querySelector(pair[0]);
+      if (dialog && !dialog.getAttribute("aria-label")) dialog.setAttribute("aria-label", pair[1]);
+    });
+    var prevNext = document.querySelector(".prev-next-area");
+    if (prevNext && !prevNext.closest("nav") && !prevNext.getAttribute("role")) {
+      prevNext.setAttribute("role", "navigation");
+      prevNext.setAttribute("aria-label", "Previous and next page");
+    }
+    var summary = document.querySelector("#search-results");
+    if (summary && !summary.getAttribute("role")) summary.setAttribute("role", "status");
   }
 
   whenReady(function () {
     forwardSidebarToggles();
     keepFocusOnModeSwitch();
     sidebarBrandInLandmark();
+    nameModeSwitch();
+    namesAndStates();
+    nameToggleButtons();
+    window.setTimeout(nameToggleButtons, 0); // sphinx-togglebutton adds its buttons when the DOM is ready too
+    window.addEventListener("load", nameToggleButtons);
   });
 })();
