@@ -15,7 +15,8 @@ run checks (a)-(f); every run checks (g)-(i); the phone run checks (j) and (k):
     (``MathJax.startup.promise``), every ``.math`` element holds an
     ``mjx-container``, there is no ``mjx-merror``, and no raw TeX
     (``\\(``, ``\\[``, ``$$``, ``\\begin``) is left in the visible text;
-(b) images: every ``<img>`` has loaded (``naturalWidth > 0``);
+(b) images: every ``<img>`` has loaded (``naturalWidth > 0``) and has an alt text that is
+    not empty, not a file name or path and not a hash (``BAD_ALT``), unless it is decorative;
 (c) no console errors and no uncaught page errors (none is ignored: the one every
     page used to log, "Identifier 'THEBE_JS_URL' has already been declared", is
     gone, see ``book/_ext/html_a11y.py``);
@@ -27,10 +28,14 @@ run checks (a)-(f); every run checks (g)-(i); the phone run checks (j) and (k):
 (g) axe-core (``AXE_VERSION``, from npm: ``npm install --no-save axe-core@AXE_VERSION``
     at the repository root; ``.ci/run`` does it) with its default rules: no critical
     or serious violation, and no moderate or minor one except those listed in
-    ``AXE_ALLOWED`` with their reason (each one checked to be what the reason says);
+    ``AXE_ALLOWED`` with their reason (each one checked to be what the reason says); the
+    colour-contrast nodes axe could not compute ("incomplete") are listed by axe's reason;
+    the dark run also asserts ``html[data-theme="dark"]``;
 (h) keyboard: no formula is a Tab stop (MathJax's ``inTabOrder`` is off), and every
     visible control that takes the focus shows a focus ring (an outline of at least
-    2 px whose colour is at least 3:1 against the page, or a box shadow);
+    2 px whose colour is at least 3:1 against the page, or a box shadow), and an outline
+    ring is not cut away on two or more sides by an ancestor that clips (overflow other
+    than visible: an output block's pre inside ``div.output``, a summary in ``details``);
 (i) MathJax's explorer cannot break a page: with a stored ``MathJax-Menu-Settings``
     that turns it (and "collapsible") on, every formula is still typeset, nothing
     is requested from ``mathmaps``, and the menu items are disabled (on the pages
@@ -38,7 +43,12 @@ run checks (a)-(f); every run checks (g)-(i); the phone run checks (j) and (k):
 (j) phone: nothing is wider than the screen (the page never pans sideways);
 (k) phone: tapping the visible sidebar toggle opens the chapter list (a modal dialog
     with the book's chapter links), and on a page with contents the secondary toggle
-    opens them.
+    opens them;
+(l) on ``EXPANDED_PAGE`` (light run): every solution toggle opened is named by its hint
+    and title ("Click to hide: Solution to Exercise 13.1"), and axe runs again with the
+    solutions shown and with the Ctrl+K search dialog open (focus inside); Enter on the
+    "Math settings" button opens MathJax's menu with the focus in it, and Escape gives the
+    focus back to the button.
 
 A full-page screenshot of each content page goes to ``--screenshots`` (default
 ``book/_build/screenshots/<page>.png``), and at phone size the first screen and the
@@ -51,6 +61,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from dataclasses import dataclass, field
@@ -88,6 +99,11 @@ NO_SCREENSHOT = {"search.html", "genindex.html"}
 LOCAL_SCHEMES = {"file", "data", "blob", "about"}
 
 SEARCH_QUERY = "Bellman"
+# (l) the page opened again in the light run with every solution shown, the search dialog open and
+# MathJax's menu posted from the "Math settings" button (a chapter with solutions and formulas).
+EXPANDED_PAGE = "chapters/13_variance.html"
+# An alt text that is a file name or path, or a hash (Sphinx's image names), says nothing.
+BAD_ALT = re.compile(r"(^|/)[^\s/]+\.(png|svg|jpe?g|gif|webp)$|^[0-9a-f]{16,}$|[/\\]_images[/\\]", re.I)
 NAV_TIMEOUT_MS = 30_000
 MATHJAX_TIMEOUT_MS = 15_000
 IMAGE_TIMEOUT_MS = 10_000
@@ -125,6 +141,7 @@ class PageResult:
     toggles: int = 0
     axe: dict[str, int] = field(default_factory=dict)
     axe_excused: dict[str, int] = field(default_factory=dict)
+    axe_incomplete: dict[str, int] = field(default_factory=dict)
 
 
 class _IdCollector(HTMLParser):
@@ -238,7 +255,10 @@ async (timeoutMs) => {
     Promise.all(imgs.map(settle)),
     new Promise(resolve => setTimeout(resolve, timeoutMs)),
   ]);
-  return imgs.map(img => ({src: img.getAttribute('src') || '', ok: img.complete && img.naturalWidth > 0}));
+  return imgs.map(img => ({src: img.getAttribute('src') || '', ok: img.complete && img.naturalWidth > 0,
+                          alt: img.getAttribute('alt'),
+                          decorative: img.getAttribute('role') === 'presentation'
+                                      || !!img.closest('[aria-hidden="true"]')}));
 }
 """
 
@@ -253,8 +273,18 @@ JS_LINKS = """
 JS_AXE = """
 async () => {
   // preload off: from file:// axe's fetch of the style sheets is refused (a console error per sheet)
-  const result = await axe.run(document, {resultTypes: ['violations'], preload: false});
-  return result.violations.map(v => ({
+  const result = await axe.run(document, {resultTypes: ['violations', 'incomplete'], preload: false});
+  // axe's "needs review" colour-contrast nodes (a background image, a gradient, text over other
+  // elements): each is kept with axe's reason, so the report lists them.
+  const incomplete = [];
+  for (const v of result.incomplete) {
+    if (v.id !== 'color-contrast') continue;
+    for (const n of v.nodes) {
+      const check = (n.any || []).concat(n.all || [], n.none || []).find(c => c.message) || {};
+      incomplete.push({target: n.target.join(' '), reason: (check.message || 'no reason given').slice(0, 120)});
+    }
+  }
+  const violations = result.violations.map(v => ({
     id: v.id, impact: v.impact, help: v.help,
     nodes: v.nodes.map(n => {
       let el = null;
@@ -267,6 +297,7 @@ async () => {
                         && el.querySelectorAll('mjx-container').length === mml.length};
     }),
   }));
+  return {violations: violations, incomplete: incomplete};
 }
 """
 
@@ -309,6 +340,40 @@ JS_FOCUS = """
     .filter(el => el.tabIndex >= 0 && el.getClientRects().length > 0
                   && getComputedStyle(el).visibility === 'visible'
                   && !el.closest('[inert], dialog:not([open]), [aria-hidden="true"]'));
+  // The ring's box (outline-offset + outline-width around the border box) against the box left by
+  // every ancestor that clips (overflow other than visible): a ring cut away on two or more sides is
+  // not seen (an output block's pre inside div.output {overflow: auto} changed 0 pixels on focus).
+  // An element scrolled out of its own scroller is not judged (scrolling it in shows the ring).
+  const clipOf = el => {
+    let box = {left: -1e9, top: -1e9, right: 1e9, bottom: 1e9};
+    for (let a = el.parentElement; a && a !== document.documentElement; a = a.parentElement) {
+      const st = getComputedStyle(a);
+      if (st.overflowX === 'visible' && st.overflowY === 'visible') continue;
+      const r = a.getBoundingClientRect();
+      const left = r.left + a.clientLeft, top = r.top + a.clientTop;
+      if (st.overflowX !== 'visible') {
+        box.left = Math.max(box.left, left); box.right = Math.min(box.right, left + a.clientWidth);
+      }
+      if (st.overflowY !== 'visible') {
+        box.top = Math.max(box.top, top); box.bottom = Math.min(box.bottom, top + a.clientHeight);
+      }
+    }
+    return box;
+  };
+  const clippedSides = (el, s) => {
+    const r = el.getBoundingClientRect();
+    const clip = clipOf(el);
+    if (r.left < clip.left - 1 || r.top < clip.top - 1
+        || r.right > clip.right + 1 || r.bottom > clip.bottom + 1) return 0;
+    const out = (parseFloat(s.outlineOffset) || 0) + (parseFloat(s.outlineWidth) || 0);
+    if (out <= 0) return 0;  // an inset ring lies inside the element's own box
+    let sides = 0;
+    if (r.left - out < clip.left - 0.5 && r.left <= clip.left + 0.5) sides++;
+    if (r.right + out > clip.right + 0.5 && r.right >= clip.right - 0.5) sides++;
+    if (r.top - out < clip.top - 0.5 && r.top <= clip.top + 0.5) sides++;
+    if (r.bottom + out > clip.bottom + 0.5 && r.bottom >= clip.bottom - 0.5) sides++;
+    return sides;
+  };
   const noRing = [];
   for (const el of focusable) {
     el.focus({preventScroll: true});
@@ -321,6 +386,11 @@ JS_FOCUS = """
     const shadow = s.boxShadow && s.boxShadow !== 'none';
     if (!(outlined || shadow)) {
       noRing.push(describe(el) + ' (outline ' + s.outlineStyle + ' ' + s.outlineWidth + ' ' + s.outlineColor + ')');
+    } else if (outlined && !shadow) {
+      const sides = clippedSides(el, s);
+      if (sides >= 2) {
+        noRing.push(describe(el) + ' (its ring is clipped on ' + sides + ' sides by an overflow ancestor)');
+      }
     }
   }
   if (document.activeElement) document.activeElement.blur();
@@ -414,9 +484,15 @@ def check_links(links: list[dict], page_path: Path, html_dir: Path, result: Page
             result.failures.append(f"{where}: no id {fragment!r} in {rel}")
 
 
-def judge_axe(violations: list[dict], result: PageResult) -> None:
-    """(g) Count axe's violating nodes by impact; fail on any that ``AXE_ALLOWED`` does not excuse."""
-    for violation in violations:
+def judge_axe(report: dict, result: PageResult, state: str = "") -> None:
+    """(g) Count axe's violating nodes by impact; fail on any that ``AXE_ALLOWED`` does not excuse.
+
+    axe's incomplete colour-contrast nodes ("needs review") are counted by axe's reason and listed
+    in the summary (they do not fail: axe could not compute them, e.g. text over a gradient).
+    """
+    for node in report["incomplete"]:
+        result.axe_incomplete[node["reason"]] = result.axe_incomplete.get(node["reason"], 0) + 1
+    for violation in report["violations"]:
         impact = violation["impact"] or "minor"
         allowed = AXE_ALLOWED.get(violation["id"])
         for node in violation["nodes"]:
@@ -427,7 +503,7 @@ def judge_axe(violations: list[dict], result: PageResult) -> None:
                 result.axe_excused[violation["id"]] = result.axe_excused.get(violation["id"], 0) + 1
                 continue
             result.failures.append(
-                f"axe {impact} {violation['id']} ({violation['help']}): {node['target']} "
+                f"axe {impact} {violation['id']}{state} ({violation['help']}): {node['target']} "
                 f"{node['summary'] or node['html']}")
 
 
@@ -460,6 +536,54 @@ def check_toggles(page, result: PageResult, shot_dir: Path | None, rel: str) -> 
             page.wait_for_function(f"() => !document.getElementById('{dialog_id}').open", timeout=3_000)
         except PlaywrightTimeout:
             result.failures.append(f"phone: Escape does not close the {what}")
+
+
+JS_EXPAND_SOLUTIONS = """
+async () => {
+  const buttons = Array.from(document.querySelectorAll('button.toggle-button'));
+  for (const b of buttons) if (b.getAttribute('aria-expanded') !== 'true') b.click();
+  await new Promise(resolve => setTimeout(resolve, 50));  // a11y.js renames them from a MutationObserver
+  return buttons.map(b => ({name: b.getAttribute('aria-label') || '', hint: b.dataset.toggleHint || '',
+                            expanded: b.getAttribute('aria-expanded')}));
+}
+"""
+
+
+def check_expanded(page, result: PageResult, axe_source: str) -> None:
+    """(l) solutions shown, the search dialog open, MathJax's menu opened from the keyboard."""
+    toggles = page.evaluate(JS_EXPAND_SOLUTIONS)
+    if not toggles:
+        result.failures.append("expanded: no solution toggle on the page")
+    for t in toggles:
+        if t["expanded"] != "true" or not t["name"].startswith(t["hint"] + ": ") or not t["hint"]:
+            result.failures.append(f"expanded: a solution toggle's name is not its hint and title: {t}")
+            break
+    judge_axe(page.evaluate(JS_AXE), result, " (solutions shown)")
+
+    page.keyboard.press("Control+k")
+    try:
+        page.wait_for_function("() => { const d = document.getElementById('pst-search-dialog');"
+                               " return d && d.open && d.contains(document.activeElement); }", timeout=3_000)
+        judge_axe(page.evaluate(JS_AXE), result, " (search dialog open)")
+    except PlaywrightTimeout:
+        result.failures.append("expanded: Ctrl+K does not open the search dialog with the focus in it")
+    page.keyboard.press("Escape")
+
+    button = page.locator("#a11y-math-settings")
+    if button.count() != 1:
+        result.failures.append("expanded: no 'Math settings' button on a page with formulas")
+        return
+    button.focus()
+    page.keyboard.press("Enter")
+    try:
+        page.wait_for_function("() => { const m = document.querySelector('.CtxtMenu_Menu');"
+                               " return m && m.contains(document.activeElement); }", timeout=3_000)
+    except PlaywrightTimeout:
+        result.failures.append("expanded: Enter on 'Math settings' does not open MathJax's menu with the focus in it")
+        return
+    page.keyboard.press("Escape")
+    if page.evaluate("() => document.activeElement && document.activeElement.id") != "a11y-math-settings":
+        result.failures.append("expanded: Escape in MathJax's menu does not return the focus to 'Math settings'")
 
 
 def check_page(context, page_path: Path, html_dir: Path, shot_dir: Path | None, run: str,
@@ -544,6 +668,13 @@ def check_page(context, page_path: Path, html_dir: Path, shot_dir: Path | None, 
             for img in images:
                 if not img["ok"]:
                     result.failures.append(f"image did not load: {img['src']!r}")
+                alt = (img["alt"] or "").strip()
+                if img["decorative"]:
+                    continue
+                if not alt:
+                    result.failures.append(f"image without alt text: {img['src']!r}")
+                elif BAD_ALT.search(alt) or alt == img["src"] or alt.endswith(img["src"].rsplit("/", 1)[-1]):
+                    result.failures.append(f"image alt is a file name or hash: {alt[:80]!r}")
 
             # (e) links
             check_links(page.evaluate(JS_LINKS), page_path, html_dir, result)
@@ -567,6 +698,10 @@ def check_page(context, page_path: Path, html_dir: Path, shot_dir: Path | None, 
         version = page.evaluate("() => window.axe && axe.version")
         if version != AXE_VERSION:
             result.failures.append(f"axe-core {version} was loaded, not the pinned {AXE_VERSION}")
+        if run == "dark":
+            theme = page.evaluate("() => document.documentElement.dataset.theme")
+            if theme != "dark":
+                result.failures.append(f"dark run: html[data-theme] is {theme!r}, not 'dark'")
         judge_axe(page.evaluate(JS_AXE), result)
 
         # (h) keyboard
@@ -579,6 +714,8 @@ def check_page(context, page_path: Path, html_dir: Path, shot_dir: Path | None, 
                 result.failures.append(f"{focus['tabFormulas']} formulas are Tab stops (MathJax inTabOrder)")
             for item in focus["noRing"]:
                 result.failures.append(f"no visible focus ring on {item}")
+        if run == "light" and rel == EXPANDED_PAGE and query is None:
+            check_expanded(page, result, axe_source)
 
         if run == "phone":
             # (j) nothing pans sideways
@@ -655,6 +792,14 @@ def print_axe_totals(results: list[PageResult]) -> None:
             excused[rule] = excused.get(rule, 0) + count
     for rule, count in excused.items():
         print(f"  kept on purpose: {rule}, {count} nodes over all runs: {AXE_ALLOWED[rule][0]}")
+    incomplete: dict[str, int] = {}
+    for r in results:
+        for reason, count in r.axe_incomplete.items():
+            incomplete[reason] = incomplete.get(reason, 0) + count
+    if incomplete:
+        print(f"  colour contrast axe could not compute (needs review), {sum(incomplete.values())} nodes:")
+        for reason, count in sorted(incomplete.items(), key=lambda kv: -kv[1]):
+            print(f"    {count:>5}  {reason}")
 
 
 RUNS = (
@@ -722,7 +867,7 @@ def main(argv: list[str] | None = None) -> int:
             context.set_default_timeout(NAV_TIMEOUT_MS)
             for page_path in pages:
                 results.append(check_page(context, page_path, html_dir, shot_dir, run, axe_source))
-            if run == "light":
+            if run in ("light", "dark"):
                 results.append(check_page(context, html_dir / "search.html", html_dir, shot_dir, run,
                                           axe_source, query=args.query))
             context.close()
@@ -746,7 +891,9 @@ def main(argv: list[str] | None = None) -> int:
           "internal links and anchors resolve, search works; axe-core finds no violation in light, dark "
           "or phone runs beyond the listed ones; no formula is a Tab stop and every control shows a focus "
           "ring; a stored MathJax explorer setting breaks nothing; at phone size nothing pans sideways and "
-          "the sidebar toggles open the chapter list and the page contents.")
+          "the sidebar toggles open the chapter list and the page contents; no focus ring is clipped; every "
+          "image has a real alt; with solutions shown and the search dialog open axe finds nothing; "
+          "MathJax's menu opens from the keyboard.")
     return 0
 
 

@@ -105,14 +105,34 @@
     button.setAttribute("aria-haspopup", "menu");
     button.innerHTML = '<span class="a11y-math-settings__text">Math settings</span>';
     button.addEventListener("click", function () {
-      var box = button.getBoundingClientRect();
+      // MathJax's menu posts only for a formula (its "Show Math As" and "Copy" items need one): the
+      // page's first formula. The settings are the same for every formula of the book.
+      if (!menu.mathItem) {
+        for (var item of doc.math) {
+          menu.mathItem = item;
+          break;
+        }
+      }
+      if (!menu.mathItem) return;
+      // MathJax gives the focus back to the formula its menu came from (its store's "active" one,
+      // which must be a formula): that formula here, then a11y.js moves the focus to the button.
+      try {
+        if (menu.store && menu.mathItem.typesetRoot) menu.store.active = menu.mathItem.typesetRoot;
+      } catch (err) {
+        /* an older menu store: the button takes the focus back below all the same */
+      }
       var unpost = menu.unpost;
       menu.unpost = function () {
-        unpost.apply(menu, arguments);
-        menu.unpost = unpost;
-        button.focus();
+        try {
+          unpost.apply(menu, arguments);
+        } finally {
+          menu.unpost = unpost;
+          window.setTimeout(function () {
+            button.focus();
+          }, 0);
+        }
       };
-      menu.post(Math.round(box.left), Math.round(box.bottom + 2));
+      menu.post(button); // placed at the button, which MathJax then treats as the menu's anchor
       window.setTimeout(function () {
         var first = document.querySelector(".CtxtMenu_Menu .CtxtMenu_MenuItem");
         if (first && !first.contains(document.activeElement)) first.focus();
