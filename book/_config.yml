@@ -93,8 +93,9 @@ sphinx:
     # text: the search field and the colour-mode button.
     templates_path: [_templates]
     # MathJax 3.2.2 (sphinx-mathjax-offline). Formulas are not Tab stops (181 of chapter 13's 282 were);
-    # a reader who wants them can tick "Include in Tab Order" in MathJax's menu (right-click a formula).
-    # Screen readers read the hidden MathML copy (assistiveMml). The explorer is off and cannot be turned on:
+    # a reader who wants them can tick "Include in Tab Order" in MathJax's menu, which the "Math settings"
+    # button in the article header opens by keyboard (_static/a11y.js), as does a right click on a formula.
+    # Screen readers read the hidden MathML copy (assistiveMml, kept on). The explorer is off and cannot be turned on:
     # from file:// its speech engine cannot load its rules and MathJax then typesets nothing
     # (_static/a11y.js also switches off a stored setting and disables the menu item).
     mathjax3_config:

@@ -9,7 +9,7 @@ Usage::
 page under it (except ``_static``, ``_sources``, ``_images`` and ``reports``) is
 opened from ``file://`` three times: at 1280x900 in light mode, at 1280x900 in dark
 mode, and at phone size (390x844, a touch screen) in light mode. The light desktop
-run checks (a)-(f); every run checks (g)-(i); the phone run checks (j) and (k):
+run checks (a)-(f) and (l); every run checks (g)-(i); the phone run checks (j) and (k):
 
 (a) math: on a page with ``.math`` elements, MathJax has finished
     (``MathJax.startup.promise``), every ``.math`` element holds an
@@ -484,15 +484,16 @@ def check_links(links: list[dict], page_path: Path, html_dir: Path, result: Page
             result.failures.append(f"{where}: no id {fragment!r} in {rel}")
 
 
-def judge_axe(report: dict, result: PageResult, state: str = "") -> None:
+def judge_axe(violations: list[dict], result: PageResult, state: str = "",
+              incomplete: list[dict] = ()) -> None:
     """(g) Count axe's violating nodes by impact; fail on any that ``AXE_ALLOWED`` does not excuse.
 
     axe's incomplete colour-contrast nodes ("needs review") are counted by axe's reason and listed
     in the summary (they do not fail: axe could not compute them, e.g. text over a gradient).
     """
-    for node in report["incomplete"]:
+    for node in incomplete:
         result.axe_incomplete[node["reason"]] = result.axe_incomplete.get(node["reason"], 0) + 1
-    for violation in report["violations"]:
+    for violation in violations:
         impact = violation["impact"] or "minor"
         allowed = AXE_ALLOWED.get(violation["id"])
         for node in violation["nodes"]:
@@ -558,13 +559,13 @@ def check_expanded(page, result: PageResult, axe_source: str) -> None:
         if t["expanded"] != "true" or not t["name"].startswith(t["hint"] + ": ") or not t["hint"]:
             result.failures.append(f"expanded: a solution toggle's name is not its hint and title: {t}")
             break
-    judge_axe(page.evaluate(JS_AXE), result, " (solutions shown)")
+    judge_axe(page.evaluate(JS_AXE)["violations"], result, " (solutions shown)")
 
     page.keyboard.press("Control+k")
     try:
         page.wait_for_function("() => { const d = document.getElementById('pst-search-dialog');"
                                " return d && d.open && d.contains(document.activeElement); }", timeout=3_000)
-        judge_axe(page.evaluate(JS_AXE), result, " (search dialog open)")
+        judge_axe(page.evaluate(JS_AXE)["violations"], result, " (search dialog open)")
     except PlaywrightTimeout:
         result.failures.append("expanded: Ctrl+K does not open the search dialog with the focus in it")
     page.keyboard.press("Escape")
@@ -702,7 +703,8 @@ def check_page(context, page_path: Path, html_dir: Path, shot_dir: Path | None, 
             theme = page.evaluate("() => document.documentElement.dataset.theme")
             if theme != "dark":
                 result.failures.append(f"dark run: html[data-theme] is {theme!r}, not 'dark'")
-        judge_axe(page.evaluate(JS_AXE), result)
+        axe_report = page.evaluate(JS_AXE)
+        judge_axe(axe_report["violations"], result, incomplete=axe_report["incomplete"])
 
         # (h) keyboard
         if run in ("light", "dark"):

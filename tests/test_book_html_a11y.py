@@ -184,3 +184,29 @@ def test_the_check_refuses_loudly_without_axe(tmp_path, capsys):
     code = browser_check.main([str(html), "--chromium", str(chromium), "--axe", str(tmp_path / "none.js")])
     assert code == 2
     assert f"npm install --no-save axe-core@{browser_check.AXE_VERSION}" in capsys.readouterr().err
+
+
+def test_axe_incomplete_contrast_nodes_are_counted_by_reason_and_do_not_fail():
+    result = _result()
+    reason = "Element's background color could not be determined because it's partially obscured"
+    browser_check.judge_axe([], result, incomplete=[{"target": "a", "reason": reason},
+                                                    {"target": "b", "reason": reason}])
+    assert result.axe_incomplete == {reason: 2} and result.failures == [] and result.axe == {}
+
+
+def test_an_alt_text_that_is_a_file_name_or_a_hash_is_refused():
+    bad = ["../_images/7fb1a864ab3b6dfaa78d9c72ebbb74c263a4a5d9048b641caf73629d109d098d.png",
+           "7fb1a864ab3b6dfaa78d9c72", "logo.svg", "figure.PNG"]
+    good = ["A 4 by 4 grid, start (0, 0), other moves −1. Returns G_0 to G_3: 2, 3, 4 and 5.",
+            "Exact J over 10,000 episodes, rising from 0.39 to 1.98", "reinforce-edu - Home"]
+    assert all(browser_check.BAD_ALT.search(alt) for alt in bad)
+    assert not any(browser_check.BAD_ALT.search(alt) for alt in good)
+
+
+def test_the_static_script_names_toggles_keeps_hidden_mathml_and_opens_the_math_menu():
+    script = (BOOK / "_static" / "a11y.js").read_text(encoding="utf-8")
+    assert 'hint + ": " + text' in script and 'attributeFilter: ["data-toggle-hint"]' in script
+    assert "settings.assistiveMml = true" in script
+    assert "Math settings" in script and "menu.post(button)" in script
+    css = (BOOK / "_static" / "a11y.css").read_text(encoding="utf-8")
+    assert "outline-offset: -3px !important" in css and "pre[tabindex]:focus-visible" in css
