@@ -37,7 +37,8 @@ run checks (a)-(f) and (l); every run checks (g)-(i); the phone run checks (j) a
     ring is not cut away on two or more sides by an ancestor that clips (overflow other
     than visible: an output block's pre inside ``div.output``, a summary in ``details``);
 (i) MathJax's explorer cannot break a page: with a stored ``MathJax-Menu-Settings``
-    that turns it (and "collapsible") on, every formula is still typeset, nothing
+    that turns it (and "collapsible") on and "Include Hidden MathML" off, every formula
+    is still typeset and has its hidden MathML copy, nothing
     is requested from ``mathmaps``, and the menu items are disabled (on the pages
     with math);
 (j) phone: nothing is wider than the screen (the page never pans sideways);
@@ -405,12 +406,15 @@ JS_EXPLORER = """
   const item = id => menu.menu.findID('Accessibility', id);
   return {stored: JSON.parse(localStorage.getItem('MathJax-Menu-Settings') || '{}'),
           explorerOn: !!menu.settings.explorer, collapsibleOn: !!menu.settings.collapsible,
+          assistiveOn: !!menu.settings.assistiveMml,
+          withoutMml: Array.from(document.querySelectorAll('mjx-container'))
+            .filter(m => !m.querySelector('mjx-assistive-mml')).length,
           activateDisabled: !!(item('Activate') && item('Activate').disabled),
           collapsibleDisabled: !!(item('Collapsible') && item('Collapsible').disabled)};
 }
 """
 STORED_EXPLORER_ON = ("localStorage.setItem('MathJax-Menu-Settings', "
-                      "JSON.stringify({explorer: true, collapsible: true}));")
+                      "JSON.stringify({explorer: true, collapsible: true, assistiveMml: false}));")
 DARK_MODE = "localStorage.setItem('mode', 'dark'); localStorage.setItem('theme', 'dark');"
 
 # (j) phone: the page's width, and what sticks out (outside any element that scrolls on its own).
@@ -659,6 +663,10 @@ def check_page(context, page_path: Path, html_dir: Path, shot_dir: Path | None, 
                 state = page.evaluate(JS_EXPLORER)
                 if state["explorerOn"] or state["collapsibleOn"] or state["stored"].get("explorer"):
                     result.failures.append(f"MathJax explorer is on after a stored setting: {state}")
+                if not state["assistiveOn"] or state["withoutMml"]:
+                    result.failures.append(
+                        "MathJax's hidden MathML is off after a stored assistiveMml: false "
+                        f"({state['withoutMml']} formulas without it)")
                 if not (state["activateDisabled"] and state["collapsibleDisabled"]):
                     result.failures.append(f"MathJax menu lets the reader turn the explorer on: {state}")
 

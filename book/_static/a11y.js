@@ -298,6 +298,29 @@
     }
     var summary = document.querySelector("#search-results");
     if (summary && !summary.getAttribute("role")) summary.setAttribute("role", "status");
+    // The sidebar toggles say whether their sidebar is open (the dialogs they open on a phone).
+    [
+      ["primary-toggle", "pst-primary-sidebar-modal"],
+      ["secondary-toggle", "pst-secondary-sidebar-modal"],
+    ].forEach(function (pair) {
+      var dialog = document.getElementById(pair[1]);
+      if (!dialog) return;
+      var toggles = document.querySelectorAll("." + pair[0]);
+      function update() {
+        toggles.forEach(function (toggle) {
+          toggle.setAttribute("aria-expanded", dialog.open ? "true" : "false");
+        });
+      }
+      update();
+      new MutationObserver(update).observe(dialog, { attributes: true, attributeFilter: ["open"] });
+    });
+    // sphinx-exercise gives every exercise and solution body the same id ("exercise-content",
+    // "solution-content": 6 of each on chapter 13); nothing refers to them, and ids must be unique.
+    var seen = {};
+    document.querySelectorAll("#exercise-content, #solution-content").forEach(function (el) {
+      seen[el.id] = (seen[el.id] || 0) + 1;
+      if (seen[el.id] > 1) el.id = el.id + "-" + seen[el.id];
+    });
   }
 
   whenReady(function () {
