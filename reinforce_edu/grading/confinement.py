@@ -50,6 +50,19 @@ class Limits:
     open_files: int = 256
     max_restarts: int = 25
 
+    def __post_init__(self) -> None:
+        # a limit that cannot be set would be a sandbox without it: refuse it here, whoever builds the limits
+        # (the command line, a notebook, a Gradescope bundle's settings)
+        for name in ("timeout", "import_timeout"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < float("inf"):
+                raise ValueError(f"Limits.{name} must be a finite positive number of seconds, got {value!r}")
+        for name, least in (("memory_mb", 16), ("file_mb", 1), ("cpu_seconds", 1), ("processes", 1),
+                            ("open_files", 16), ("max_restarts", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise ValueError(f"Limits.{name} must be an integer of at least {least}, got {value!r}")
+
 
 
 def confine(limits: Limits, seccomp: bool = False, drop: tuple[int, int] | None = None, torch: bool = False) -> None:

@@ -55,6 +55,7 @@ import zipfile
 from typing import Sequence
 
 from .batch import _student_timeout, grade_student
+from .cli import check_limit_flags
 from .engine import GradeSettings
 from .exercises import get
 from .files import Discovery, batch_folder, discover
@@ -236,6 +237,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _command(args) -> int:
+    check_limit_flags(args.timeout, args.memory_mb)
     settings = GradeSettings(limits=Limits(timeout=args.timeout, memory_mb=args.memory_mb))
     out, written = build_bundle(args.exercises, args.out, settings, args.secret_file, args.weak_sandbox)
     print(f"wrote {out}: upload it as the autograder of a Gradescope programming assignment "
