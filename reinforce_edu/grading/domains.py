@@ -177,10 +177,6 @@ def shrink(generator: Callable[[Draw], dict], choices: Sequence[int], fails: Cal
 
 
 # ------------------------------------------------------------------ worlds as data
-def _key(spec: dict) -> str:
-    return json.dumps(spec, sort_keys=True)
-
-
 @lru_cache(maxsize=512)
 def _build_world(key: str) -> TabularMDP:
     # here, not at the top: an exercise that builds no world grades without loading the MDP (and scipy)
@@ -205,7 +201,7 @@ def _build_world(key: str) -> TabularMDP:
 
 def build_world(spec: dict) -> TabularMDP:
     """The :class:`TabularMDP` a world spec describes (built once per spec)."""
-    return _build_world(_key(spec))
+    return _build_world(json.dumps(spec, sort_keys=True))
 
 
 def grid_world(spec: dict) -> GridWorld:

@@ -249,7 +249,8 @@ class CheckRunner:
         explicit = self.settings.cases if self.settings.cases is not None else self.check.examples
         for case in self.settings.cases or ():
             try:
-                function.reference(*function.build(case)[0], **function.build(case)[1])
+                args, kwargs = function.build(case)
+                function.reference(*args, **kwargs)
             except Exception as error:  # a hand-edited --case: say so, do not blame the grader
                 return self._result(FAILED, "bad_case", f"the input given with --case is not an input of this check "
                                     f"({type(error).__name__}: {error}); copy it from the replay line", [])
@@ -322,8 +323,8 @@ class CheckRunner:
                            seed=seed, **extra)
 
     def _unavailable(self, message: str, trace: str) -> CheckResult:
-        details = [line for line in trace.strip().splitlines()] if trace.strip() else []
-        return self._result(FAILED, "import_error", f"your file could not be loaded: {message}", details)
+        return self._result(FAILED, "import_error", f"your file could not be loaded: {message}",
+                            trace.strip().splitlines())
 
     def _failed(self, outcome: Outcome, shrunk: bool, note: str = "") -> CheckResult:
         check, function = self.check, self.check.function
@@ -400,7 +401,7 @@ class CheckRunner:
             answers = []
             for mistake in remaining:
                 try:
-                    answers.append(_as_plain(mistake.variant(*args, **kwargs)))
+                    answers.append(to_plain(mistake.variant(*args, **kwargs)))
                 except Exception:
                     answers.append(None)
             if all(a == answers[0] for a in answers):
@@ -436,8 +437,7 @@ def _reproduces(function: FunctionSpec, mistake: Mistake, outcome: Outcome) -> b
     """Does the wrong variant give the same (plain) answer the student gave on this input?  ``None`` where the
     mistake has no definite answer (its variant raised :class:`NoDefiniteAnswer`)."""
     try:
-        value = mistake.variant(*outcome.args, **outcome.kwargs)
-        plain = _as_plain(value)
+        plain = to_plain(mistake.variant(*outcome.args, **outcome.kwargs))  # as a child would send it
     except NoDefiniteAnswer:
         return None
     except Exception:
@@ -446,7 +446,7 @@ def _reproduces(function: FunctionSpec, mistake: Mistake, outcome: Outcome) -> b
     try:
         mine = output.read(plain, outcome.expected)
     except WrongOutput as error:
-        return outcome.status == "wrong_type" and _same_problem(str(error), outcome.message)
+        return outcome.status == "wrong_type" and str(error).split(":")[0] == outcome.message.split(":")[0]
     if outcome.status != "wrong":
         return False
     return output.agrees(mine, outcome.got)
@@ -486,15 +486,6 @@ def _float32_only(outcome: Outcome) -> bool:
     is_float32 = bool(np.all(got.astype(np.float32).astype(np.float64) == got))
     scale = max(1.0, float(np.max(np.abs(expected))))
     return is_float32 and bool(np.all(np.abs(got - expected) <= 2e-6 * scale))
-
-
-def _same_problem(a: str, b: str) -> bool:
-    return a.split(":")[0] == b.split(":")[0]
-
-
-def _as_plain(value: Any) -> Any:
-    """A trusted (grader-computed) value as the same plain data a child would send."""
-    return to_plain(value)
 
 
 def run_checks(exercise: Exercise, box: Any, settings: GradeSettings) -> list[CheckResult]:

@@ -55,7 +55,8 @@ TMPFS_BYTES = 64 << 20
 #: The report's line in practice mode.
 PRACTICE_LINE = "practice mode: not an official grade (your code ran as you, in a separate process)"
 _SYSTEM = ("/usr", "/bin", "/sbin", "/lib", "/lib32", "/lib64", "/libx32", "/etc")
-_PIDNS = re.compile(r"pid:\[\d+\]")
+#: What ``readlink /proc/self/ns/pid`` gives: the only namespace name a sandbox may report and the sweep accepts.
+PID_NAMESPACE = re.compile(r"pid:\[\d+\]")
 
 
 @dataclass(frozen=True)
@@ -452,7 +453,7 @@ def _namespace_allowed(namespace: str) -> bool:
         except OSError:
             if pid == "self":
                 return False  # cannot tell which namespace is the grader's: sweep none by namespace
-    return bool(_PIDNS.fullmatch(namespace)) and namespace not in found
+    return bool(PID_NAMESPACE.fullmatch(namespace)) and namespace not in found
 
 
 def _sweepable_uid(uid: int | None) -> bool:

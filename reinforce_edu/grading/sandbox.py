@@ -47,6 +47,7 @@ from typing import Any, Callable
 
 from . import child
 from .confinement import Limits, prctl
+from .official import PID_NAMESPACE
 from .wire import to_plain  # noqa: F401 - re-exported: the tests use it from here
 
 #: Seconds the sandbox may take to start and to import what the grader's arguments need (not the student's time).
@@ -57,7 +58,6 @@ MAX_REPLY_BYTES = 4_000_000
 MAX_OUTPUT_BYTES = 65_536
 #: Slow-to-import libraries a submission may import at its top level: loaded before its import clock starts.
 HEAVY = ("torch",)
-_PIDNS = re.compile(r"pid:\[\d+\]")
 
 
 @dataclass(frozen=True)
@@ -186,7 +186,7 @@ class Sandbox:
                 self._kill()
                 return self._fail(_text(message.get("error")) or "the sandbox's first message was not 'booted'")
             namespace = message.get("pidns")  # sent before the student's code ran: trusted
-            self._namespace = namespace if isinstance(namespace, str) and _PIDNS.fullmatch(namespace) else None
+            self._namespace = namespace if isinstance(namespace, str) and PID_NAMESPACE.fullmatch(namespace) else None
         except Exception as error:
             self._kill()
             printed = self._printed().strip().splitlines()[-3:]
@@ -506,16 +506,12 @@ def _modules(payload: bytes) -> set[str]:
 def _heavy_imports(path: str) -> list[str]:
     """The slow-to-import libraries (torch) a submission mentions anywhere: the grader loads them first, before the
     limits, so the memory limit is the same ``memory_mb`` for everyone (a mention costs only the import's time)."""
-    source = _source(path)
-    return [name for name in HEAVY if re.search(rf"\b{name}\b", source)]
-
-
-def _source(path: str) -> str:
     try:
         with open(path, "rb") as stream:
-            return stream.read(1 << 20).decode("utf-8", errors="replace")
+            source = stream.read(1 << 20).decode("utf-8", errors="replace")
     except OSError:
-        return ""
+        return []
+    return [name for name in HEAVY if re.search(rf"\b{name}\b", source)]
 
 
 def _line(message: dict) -> bytes:

@@ -396,9 +396,7 @@ class Exercise:
 
 def pick(exercises: Sequence[Exercise], name: str) -> Exercise:
     """Find an exercise by id (``"ex03"``, ``"3"``), key, slug, file name or function name."""
-    text = str(name).strip()
-    if text.endswith(".py"):
-        text = text[:-3]
+    text = str(name).strip().removesuffix(".py")
     for exercise in exercises:
         if text in (exercise.id, exercise.key, exercise.slug, exercise.filename[:-3], str(exercise.number)):
             return exercise

@@ -8,7 +8,6 @@ check of every exercise, ...); what only one exercise needs lives in that exerci
 from __future__ import annotations
 
 import math
-from functools import partial
 
 import numpy as np
 
@@ -46,11 +45,6 @@ def given_as(container: str, function: FunctionSpec, chapter, generator) -> Chec
     return Check(f"{'list' if container == 'list' else 'numpy'}_input", f"{' and '.join(names)} given as {what}", 1,
                  function, f"{' and '.join(names)} may be {what}.", chapter, hidden=True,
                  generator=lambda d: {**generator(d), "types": dict.fromkeys(names, container)})
-
-
-def with_options(generator, **options):
-    """``generator`` with keyword options fixed (a check's generator takes only the draw)."""
-    return partial(generator, **options)
 
 
 def returns_forward(rewards, gamma):

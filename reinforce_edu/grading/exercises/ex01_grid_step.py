@@ -3,13 +3,13 @@ own move; the mistakes are wrapping, y growing downward, swapped axes, an off-by
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import lru_cache, partial
 
 from ...gridworld import ACTION_MOVES, GridWorld
 from ..outputs import Cell, Returns
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import contract, with_options
+from ._common import contract
 
 ARROWS = ("→ (right)", "↑ (up)", "← (left)", "↓ (down)")
 
@@ -92,13 +92,13 @@ EX01 = Exercise(
               CH[2], examples=tuple({"cell": [2, 3], "action": a, "width": 5, "height": 5} for a in range(4))),
         Check("interior_moves", "moves between interior cells", 3, NEXT_CELL,
               "A move changes one coordinate by one: → (x+1, y), ↑ (x, y+1), ← (x-1, y), ↓ (x, y-1).",
-              CH[2], generator=with_options(_moves, where="interior")),
+              CH[2], generator=partial(_moves, where="interior")),
         Check("border_bumps", "moves into the border bump (the agent stays)", 3, NEXT_CELL, _BORDER, CH[2],
-              generator=with_options(_moves, where="border", max_side=5)),
+              generator=partial(_moves, where="border", max_side=5)),
         Check("thin_grids", "every cell and move of 1-wide and 1- or 2-high grids", 2, NEXT_CELL,
-              "Same rules on very narrow grids.", CH[2], generator=with_options(_moves, where="thin"), hidden=True),
+              "Same rules on very narrow grids.", CH[2], generator=partial(_moves, where="thin"), hidden=True),
         Check("domain", "the whole domain: every border and corner, a 1 x 1 grid, 1-wide and 1-high grids, large "
-              "grids", 2, NEXT_CELL, _BORDER, CH[2], examples=_CORNERS, generator=with_options(_moves, max_side=50),
+              "grids", 2, NEXT_CELL, _BORDER, CH[2], examples=_CORNERS, generator=partial(_moves, max_side=50),
               count=30),
         contract(NEXT_CELL, CH[2], generator=_moves),
     ),

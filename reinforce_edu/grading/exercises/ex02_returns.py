@@ -4,6 +4,7 @@ r"""Exercise 2, discounted returns computed backward: ``discounted_returns(rewar
 from __future__ import annotations
 
 import math
+from functools import partial
 
 from ...returns import discounted_returns
 from ..domains import DISCOUNTS
@@ -18,7 +19,6 @@ from ._common import (
     returns_forward,
     returns_over_gamma_power,
     shifted_power_returns,
-    with_options,
 )
 
 
@@ -81,14 +81,14 @@ EX02 = Exercise(
               examples=({"rewards": [-1.0, -1.0, -1.0, 5.0], "gamma": 1.0},)),
         Check("undiscounted", "undiscounted returns (gamma = 1) of random reward lists", 3, RETURNS,
               "With gamma = 1, G_t = r_t + r_{t+1} + ... + r_{T-1}: the rewards from t onward.", CH[3],
-              generator=with_options(_rewards, sizes=(2, 6), gammas=(1.0,))),
+              generator=partial(_rewards, sizes=(2, 6), gammas=(1.0,))),
         Check("discounted", "discounted returns (gamma < 1)", 3, RETURNS, _RETURNS_HINT, CH[4],
-              generator=with_options(_rewards, sizes=(1, 6), gammas=DISCOUNTS)),
+              generator=partial(_rewards, sizes=(1, 6), gammas=DISCOUNTS)),
         Check("edge_cases", "no rewards, one reward, gamma = 0", 1, RETURNS,
               "No rewards give no returns ([]); one reward r_0 gives [r_0]; with gamma = 0 each G_t is r_t.", CH[4],
               examples=({"rewards": [], "gamma": 0.9}, {"rewards": [3.0], "gamma": 0.9},
                         {"rewards": [1.0, 2.0, 3.0], "gamma": 0.0})),
-        given_as("ndarray", RETURNS, CH[3], with_options(_rewards, sizes=(0, 6), gammas=(1.0,))),
+        given_as("ndarray", RETURNS, CH[3], partial(_rewards, sizes=(0, 6), gammas=(1.0,))),
         Check("domain", "the whole domain: lists and arrays, int and float rewards, T = 0 and 1, episodes of "
               "thousands of steps, gamma = 1 and gamma so small that gamma^t underflows", 2, RETURNS, _RETURNS_HINT,
               CH[4], examples=({"rewards": LONG_REWARDS, "gamma": 0.5}, {"rewards": LONG_REWARDS, "gamma": 1},

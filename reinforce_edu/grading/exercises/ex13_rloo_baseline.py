@@ -3,13 +3,15 @@ r"""Exercise 13, the leave-one-out (RLOO) group baseline: ``rloo_advantages(rewa
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 from ...baselines import rloo_advantages
 from ..outputs import Returns, Vector
 from ..spec import CHAPTERS as CH
 from ..spec import Check, Exercise, FunctionSpec, Mistake, Param
-from ._common import contract, given_as, group, with_options
+from ._common import contract, given_as, group
 
 
 def _others(rewards, divisor=-1):
@@ -43,9 +45,9 @@ EX13 = Exercise(
               "For (1, 0, 0, 1): A_0 = 1 - (0 + 0 + 1) / 3 = 2/3.", CH[13],
               examples=({"rewards": [1.0, 0.0, 0.0, 1.0]}, {"rewards": [1.0, 0.0, 0.0, 0.0]})),
         Check("leave_one_out", "random groups of 2 to 6 rewards", 4, RLOO, _RLOO, CH[13],
-              generator=with_options(group, sizes=(2, 6), low=0, high=3, equal=False)),
+              generator=partial(group, sizes=(2, 6), low=0, high=3, equal=False)),
         Check("pairs", "groups of two: A = (r_0 - r_1, r_1 - r_0)", 1, RLOO, _RLOO, CH[13],
-              generator=with_options(group, sizes=(2, 2), low=-3, high=3)),
+              generator=partial(group, sizes=(2, 2), low=-3, high=3)),
         given_as("list", RLOO, CH[13], group),
         Check("domain", "the whole domain: arrays and lists, int rewards, groups of two and of 50, equal rewards, "
               "rewards up to 1000", 2, RLOO, _RLOO, CH[13],
