@@ -6,24 +6,10 @@ grades function objects.  Each returns
 :class:`~reinforce_edu.grading.report.Report` objects whose scores come only
 from the grader's own comparisons.
 
-``check(key, my_function)`` shows the grader's feedback inline in a notebook:
-
-.. code-block:: python
-
-    from reinforce_edu.grading import check
-
-    def trajectory_probability(mdp, policy, trajectory):
-        ...
-
-    check("trajectory_probability", trajectory_probability)
-
-prints the same table and feedback as ``reinforce-edu grade``.  The
-function runs in a forked child process (see
-:mod:`reinforce_edu.grading.sandbox`): the child inherits the function object
-with everything it refers to (globals, helper functions, imports of earlier
-cells), so nothing has to be pickled or re-imported, and the notebook's own
-state is never touched by the student's code.  This needs ``os.fork``
-(Linux, macOS, WSL).
+In a notebook, :func:`check` (``check("trajectory_probability", my_function)``, the package's example) prints
+the same table and feedback as ``reinforce-edu grade``.  The function runs in a forked child, which inherits it
+with everything it refers to (globals, helpers, the imports of earlier cells): nothing is pickled, and the
+notebook's own state is never touched (:mod:`~reinforce_edu.grading.sandbox`; ``os.fork``: Linux, macOS, WSL).
 
 Batches (one folder per student, the Gradescope bundle) are in
 :mod:`reinforce_edu.grading.batch`; a folder given here is read by the same

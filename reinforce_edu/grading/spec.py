@@ -327,11 +327,6 @@ class Check:
         if self.points <= 0:
             raise ValueError(f"check {self.name!r} must be worth a positive number of points, got {self.points}")
 
-    @property
-    def kind(self) -> str:
-        """``"examples"`` (explicit cases only) or ``"property"`` (generated cases too)."""
-        return "examples" if self.generator is None else "property"
-
 
 @dataclass(frozen=True)
 class Exercise:
