@@ -327,11 +327,6 @@ class Check:
         if self.points <= 0:
             raise ValueError(f"check {self.name!r} must be worth a positive number of points, got {self.points}")
 
-    @property
-    def kind(self) -> str:
-        """``"examples"`` (explicit cases only) or ``"property"`` (generated cases too)."""
-        return "examples" if self.generator is None else "property"
-
 
 @dataclass(frozen=True)
 class Exercise:
@@ -396,9 +391,7 @@ class Exercise:
 
 def pick(exercises: Sequence[Exercise], name: str) -> Exercise:
     """Find an exercise by id (``"ex03"``, ``"3"``), key, slug, file name or function name."""
-    text = str(name).strip()
-    if text.endswith(".py"):
-        text = text[:-3]
+    text = str(name).strip().removesuffix(".py")
     for exercise in exercises:
         if text in (exercise.id, exercise.key, exercise.slug, exercise.filename[:-3], str(exercise.number)):
             return exercise
