@@ -15,10 +15,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from deferred import Deferred
 
-from reinforce_edu.trl_grpo import LOSS_TYPES, SCALE_REWARDS
-from reinforce_edu.trl_grpo import distributed as dist
-from reinforce_edu.trl_grpo.ranks import WORLD_SIZE_VARIABLES
+from reinforce_edu.loss_aggregation import LOSS_TYPES
+
+# torch, TRL and transformers are imported when the first test runs, not when pytest collects this file
+# (tests/deferred.py), so the file names its extras itself.
+pytestmark = [pytest.mark.torch, pytest.mark.llm]
+
+dist = Deferred("reinforce_edu.trl_grpo.distributed")
+ranks = Deferred("reinforce_edu.trl_grpo.ranks")
 
 TWO = 2
 
@@ -43,7 +49,7 @@ def test_every_setting_is_measured_on_two_processes(two_processes):
     settings = {(r.loss_type, r.scale_rewards, r.scale_out.gradient_accumulation_steps,
                  r.scale_out.steps_per_generation) for r in rows}
     assert settings == {(lt, sr, m, s) for lt in LOSS_TYPES for m, s, scales in dist.PLAN for sr in scales}
-    assert {sr for _, _, scales in dist.PLAN for sr in scales} == set(SCALE_REWARDS)
+    assert {sr for _, _, scales in dist.PLAN for sr in scales} == set(dist.SCALE_REWARDS)
     assert all(r.scale_out.num_processes == TWO for r in rows)
     for p in probes:  # S / G optimizer steps, each of G micro-steps on each rank
         assert len(p.gradients) == p.scale_out.optimizer_steps
@@ -195,7 +201,7 @@ def test_the_readme_the_book_and_ci_give_one_launch_command():
 
 
 def test_accelerate_launch_cpu_is_refused_not_run_on_one_process(monkeypatch):
-    for name in WORLD_SIZE_VARIABLES:
+    for name in ranks.WORLD_SIZE_VARIABLES:
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("ACCELERATE_USE_CPU", "True")
     monkeypatch.setenv("MASTER_ADDR", "127.0.0.1")

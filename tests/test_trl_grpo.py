@@ -1,23 +1,37 @@
 """Tests of reinforce_edu.trl_grpo: the token task inside TRL's GRPOTrainer, checked exactly.
 
-trl, transformers, tokenizers and datasets are the package's ``llm`` extra (the test extra installs it).
+trl, transformers, tokenizers and datasets are the package's ``llm`` extra (the test extra installs it).  They are
+imported when the first test runs, not when pytest collects this file (tests/deferred.py), so the file names its
+extras itself.
 """
 
 from __future__ import annotations
 
+import importlib
 import itertools
 import os
 
 import numpy as np
 import pytest
 import torch
-import trl  # noqa: F401  (an optional dependency of the package; the test extra installs it)
+from deferred import Deferred
 from properties import bernstein_radius
 
-from reinforce_edu import trl_grpo
+from reinforce_edu.loss_aggregation import LOSS_TYPES
 from reinforce_edu.sequences import arithmetic_task, two_prompt_task
 
+pytestmark = [pytest.mark.torch, pytest.mark.llm]
+
+trl = Deferred("trl")
+trl_grpo = Deferred("reinforce_edu.trl_grpo")
+
 TOLERANCE = 1e-6
+#: trl_grpo.SCALE_REWARDS, spelled out so that collecting the parametrized tests imports no TRL (checked below).
+SCALE_REWARDS = ("group", "batch", "none")
+
+
+def test_the_parameters_are_the_packages_settings():
+    assert trl_grpo.SCALE_REWARDS == SCALE_REWARDS and trl_grpo.LOSS_TYPES is LOSS_TYPES
 
 
 @pytest.fixture(scope="module")
@@ -83,8 +97,8 @@ def test_exact_reward_of_a_model_sure_of_the_answer():
 
 
 @pytest.mark.parametrize("num_iterations", [1, 2])
-@pytest.mark.parametrize("scale_rewards", trl_grpo.SCALE_REWARDS)
-@pytest.mark.parametrize("loss_type", trl_grpo.LOSS_TYPES)
+@pytest.mark.parametrize("scale_rewards", SCALE_REWARDS)
+@pytest.mark.parametrize("loss_type", LOSS_TYPES)
 def test_library_loss_equals_trl_loss_and_gradient(check_setup, loss_type, scale_rewards, num_iterations):
     task, tokenizer, batch, models = check_setup
     check = trl_grpo.cross_check(task, loss_type, scale_rewards, num_iterations, 0.04, batch, models, tokenizer)
@@ -177,7 +191,7 @@ def test_the_installed_trl_is_in_the_declared_range():
     declared = trl_grpo.declared_trl_range()
     assert declared.startswith(">=") and ",<" in declared
     assert trl_grpo.trl_in_declared_range(), (trl_grpo.trl_version(), declared)
-    assert trl_grpo.trl_version() == trl.__version__
+    assert trl_grpo.trl_version() == importlib.import_module("trl").__version__
 
 
 def test_the_micro_batch_order_is_read_from_trl_and_the_oldest_release_does_not_sort():
