@@ -8,6 +8,7 @@ nothing else (no GPU, no network); one launch runs the whole comparison (every l
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 from fractions import Fraction
@@ -135,22 +136,35 @@ def test_a_process_group_that_cannot_start_raises_within_its_timeout(monkeypatch
     monkeypatch.setenv("MASTER_PORT", str(_free_port()))
     started = time.monotonic()
     with pytest.raises(RuntimeError, match=f"rank {rank} of 2 could not start the gloo process group at 127.0.0.1"):
-        dist.start_process_group(timeout=2)
+        dist.start_process_group(timeout=1)
     assert time.monotonic() - started < 30
     assert not torch.distributed.is_initialized()
 
 
+#: A rank that says it started and then never finishes (it imports nothing: the launch's CPU goes to torchrun).
+NEVER_FINISHING_RANK = """import os, sys, time
+sys.stdout.write(f"rank {os.environ['RANK']} started\\n")  # one write: the two ranks share torchrun's stdout
+sys.stdout.flush()
+time.sleep(3600)
+"""
+
+
 @pytest.mark.distributed
-def test_a_launch_that_outlives_its_timeout_is_killed_with_all_its_ranks():
-    """torchrun starts each rank in a session of its own: the launcher, its agent and both ranks must all go."""
+def test_a_launch_that_outlives_its_timeout_is_killed_with_all_its_ranks(monkeypatch, tmp_path):
+    """torchrun starts each rank in a session of its own: the launcher, its agent and both ranks must all go.  (Ranks
+    that sleep: the killing is the launcher's, whatever the ranks run; torchrun starts them within seconds.)"""
     import psutil
 
+    (tmp_path / "never_finishing_rank.py").write_text(NEVER_FINISHING_RANK)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(tmp_path), os.environ.get("PYTHONPATH")])))
     started = time.monotonic()
     with pytest.raises(dist.LaunchError, match=r"did not finish within 10 s and was killed with its \d+ processes") \
             as caught:
-        dist.launch(["train", "--steps", "1"], TWO, timeout=10)
+        dist.launch([], TWO, timeout=10, module="never_finishing_rank")
     assert time.monotonic() - started < 30
-    assert len(caught.value.pids) >= 1 + TWO  # the launcher and its two ranks (torchrun starts them within seconds)
+    assert len(caught.value.pids) >= 1 + TWO  # the launcher and its two ranks
+    for rank in range(TWO):  # both ranks ran before the kill, so the kill had ranks to kill
+        assert f"rank {rank} started" in str(caught.value), str(caught.value)
 
     def alive(pid):
         try:

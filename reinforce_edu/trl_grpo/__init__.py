@@ -160,6 +160,7 @@ from .train import (  # noqa: E402
     learning_curves,
     make_trainer,
     prompt_dataset,
+    run_training,
     save_reference,
     task_reward_function,
     train_grpo,
@@ -177,7 +178,7 @@ __all__ = [
     "run_settings", "sorts_micro_batches_by_length", "REPORTED_SETTINGS", "EXPLICIT_SETTINGS",
     # training
     "task_reward_function", "prompt_dataset", "ExactRewardCallback", "grpo_config", "make_trainer",
-    "save_reference", "GRPORun", "train_grpo", "learning_curves",
+    "run_training", "save_reference", "GRPORun", "train_grpo", "learning_curves",
     # the loss, TRL's and ours
     "TOKEN_LOSS", "LOSS_AGGREGATIONS", "IMPORTANCE_SAMPLING_LEVELS", "aggregate_token_loss",
     "FixedBatch", "fixed_batch", "distinct_length_batches", "batch_rewards", "batch_advantages", "library_loss",

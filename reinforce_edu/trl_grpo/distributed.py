@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import gc
 import json
 import os
 import sys
@@ -100,7 +99,7 @@ from .scale_out import (  # noqa: F401  (re-exported, as above)
     rank_rows,
     uneven_batch,
 )
-from .train import grpo_config, make_trainer, save_reference, train_grpo
+from .train import grpo_config, make_trainer, run_training, save_reference, train_grpo
 
 #: No activation (gradient) checkpointing, under the name the installed transformers uses (``gradient_checkpointing``
 #: became a deprecated alias of ``activation_checkpointing`` in transformers 5.x).
@@ -265,7 +264,7 @@ def probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, loss_type:
 
         trainer._generate_and_score_completions = record_generation
         trainer.compute_loss = record_micro_batch
-        trainer.train()
+        run_training(trainer)
     everyone = _all_gather((gradients.gradients, micro, scored))
     advantages = np.zeros(size)
     for r, (_, _, rank_scored) in enumerate(everyone):
@@ -278,22 +277,14 @@ def probe(task: SequenceTask, batch: FixedBatch, models: CheckModels, loss_type:
 
 def probe_all(task: SequenceTask, batch: FixedBatch, models: CheckModels, plan=PLAN, loss_types=LOSS_TYPES,
               beta: float = 0.04) -> list[Probe]:
-    """:func:`probe` for every (M, S, scale_rewards) of ``plan`` and every ``loss_type``, on this launch's processes.
-
-    The objects alive before the runs are left out of the garbage collector's passes meanwhile (``gc.freeze``):
-    accelerate collects garbage after every run, and with transformers and TRL loaded that pass alone costs more than
-    the run's forward and backward passes.
+    """:func:`probe` for every (M, S, scale_rewards) of ``plan`` and every ``loss_type``, on this launch's processes
+    (each run keeps the garbage collector's full pass off the objects alive before it: :func:`~.train.run_training`).
     """
     world = launched_world_size()
-    gc.collect()
-    gc.freeze()
-    try:
-        with shared_temporary_directory() as directory:  # the KL reference, saved once for all the runs
-            save_reference(models.reference, os.path.join(directory, "reference"))
-            return [probe(task, batch, models, lt, sr, ScaleOut(world, m, s), beta, reference_saved=True)
-                    for m, s, scales in plan for lt in loss_types for sr in scales]
-    finally:
-        gc.unfreeze()
+    with shared_temporary_directory() as directory:  # the KL reference, saved once for all the runs
+        save_reference(models.reference, os.path.join(directory, "reference"))
+        return [probe(task, batch, models, lt, sr, ScaleOut(world, m, s), beta, reference_saved=True)
+                for m, s, scales in plan for lt in loss_types for sr in scales]
 
 
 def _plan_arguments(plan) -> list[str]:

@@ -24,6 +24,8 @@ from .ranks import WORLD_SIZE_VARIABLES, launched_world_size, process_rank
 PROCESS_GROUP_TIMEOUT = 120.0
 #: Seconds :func:`launch` lets a whole multi-process run take before it kills it.
 LAUNCH_TIMEOUT = 600.0
+#: The module every rank of :func:`launch` runs unless told otherwise: this package's command line.
+COMMAND_MODULE = "reinforce_edu.trl_grpo.distributed"
 
 
 def start_process_group(timeout: float = PROCESS_GROUP_TIMEOUT) -> bool:
@@ -106,19 +108,23 @@ def _run(command: list[str], what: str, timeout: float, logs: str | None = None)
 
 
 def launch(arguments: list[str], num_processes: int, *, timeout: float = LAUNCH_TIMEOUT,
-           group_timeout: float = PROCESS_GROUP_TIMEOUT) -> subprocess.CompletedProcess:
+           group_timeout: float = PROCESS_GROUP_TIMEOUT, module: str = COMMAND_MODULE) -> subprocess.CompletedProcess:
     """Run ``python -m reinforce_edu.trl_grpo.distributed <arguments>`` on ``num_processes`` CPU processes with
     torchrun (``--standalone``: a free port on this machine), as the README's launch command does.
 
     After ``timeout`` seconds the run is killed, the launcher and every process under it, and :class:`LaunchError`
     raised; a run that fails raises :class:`LaunchError` with the end of every rank's error output.  Returns the
-    completed process (stdout, stderr: rank 0's printed lines are in stdout).
+    completed process (stdout, stderr: rank 0's printed lines are in stdout).  ``module``: what each rank runs
+    (``python -m module <arguments>``; this package's command line, :data:`COMMAND_MODULE`, also gets
+    ``--group-timeout``).
     """
     num_processes = check_positive_int(num_processes, "num_processes")
+    if module == COMMAND_MODULE:
+        arguments = ["--group-timeout", str(group_timeout), *arguments]
     with tempfile.TemporaryDirectory() as logs:
         command = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={num_processes}",
                    "--max_restarts=0", "--monitor_interval=0.5", f"--log_dir={logs}", "--redirects=2", "--tee=2",
-                   "-m", "reinforce_edu.trl_grpo.distributed", "--group-timeout", str(group_timeout), *arguments]
+                   "-m", module, *arguments]
         return _run(command, f"{num_processes}-process run {arguments}", timeout, logs)
 
 
@@ -139,7 +145,10 @@ def launch_forked(arguments: list[str], process_counts, *, timeout: float = LAUN
 
 
 _REPORT = re.compile(r"process (\S+) of (\S+)")
-_REPORT_RANK = "import os; print('process', os.environ.get('RANK'), 'of', os.environ.get('WORLD_SIZE'), flush=True)"
+#: One write per line: with PYTHONUNBUFFERED set, print() writes each of its pieces at once, and two ranks sharing the
+#: launcher's stdout interleave them ("processprocess 0 of 2 1 of 2"), so that one report goes unread.
+_REPORT_RANK = ("import os, sys; sys.stdout.write('process %s of %s\\n' % (os.environ.get('RANK'), "
+                "os.environ.get('WORLD_SIZE'))); sys.stdout.flush()")
 
 
 def processes_started_by(launcher: list[str], timeout: float = 120.0) -> list[str]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 from dataclasses import dataclass, field
 
@@ -108,6 +109,22 @@ def make_trainer(model, tokenizer, task: SequenceTask, config: GRPOConfig, callb
     return trainer
 
 
+def run_training(trainer: GRPOTrainer) -> None:
+    """``trainer.train()``, with the objects alive before it left out of the garbage collector's passes
+    (``gc.freeze``, undone afterwards).
+
+    transformers' ``Trainer.train`` starts with accelerate's ``free_memory``, a full ``gc.collect()``: with torch,
+    transformers and TRL loaded that one pass walks every object of the process and costs more than a short run's
+    forward and backward passes (0.5 s of a 0.8 s one-step run here).  Frozen objects are not walked; the garbage a
+    run makes is still collected, and what was garbage before it is collected after it.  No number changes.
+    """
+    gc.freeze()
+    try:
+        trainer.train()
+    finally:
+        gc.unfreeze()
+
+
 def save_reference(model, directory: str) -> None:
     """Save ``model`` to ``directory`` and point its config there: TRL loads the reference model from it.
 
@@ -164,7 +181,7 @@ def train_grpo(task: SequenceTask, *, loss_type: str = "grpo", scale_rewards: st
         trainer = make_trainer(model, tokenizer, task, args, callbacks=[callback])
         if on_trainer is not None:
             on_trainer(trainer)
-        trainer.train()
+        run_training(trainer)
     sampled = [row["reward"] for row in trainer.state.log_history if "reward" in row]
     return GRPORun(loss_type, scale_rewards, np.array(callback.steps), np.array(callback.expected_rewards),
                    np.array(sampled), run_settings(trainer), trainer.model, tokenizer)
