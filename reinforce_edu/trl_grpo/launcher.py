@@ -24,6 +24,8 @@ from .ranks import WORLD_SIZE_VARIABLES, launched_world_size, process_rank
 PROCESS_GROUP_TIMEOUT = 120.0
 #: Seconds :func:`launch` lets a whole multi-process run take before it kills it.
 LAUNCH_TIMEOUT = 600.0
+#: Seconds a killed run's processes have to go (and close their output) before :func:`launch` says they did not.
+KILL_TIMEOUT = 10.0
 #: The module every rank of :func:`launch` runs unless told otherwise: this package's command line.
 COMMAND_MODULE = "reinforce_edu.trl_grpo.distributed"
 
@@ -97,7 +99,11 @@ def _run(command: list[str], what: str, timeout: float, logs: str | None = None)
         stdout, stderr = process.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         killed = _kill_tree(process.pid)
-        stdout, stderr = process.communicate()
+        try:
+            stdout, stderr = process.communicate(timeout=KILL_TIMEOUT)
+        except subprocess.TimeoutExpired:  # a process of the run outlived the kill: it still holds the output pipes
+            raise LaunchError(f"{what} did not finish within {timeout:g} s, and {KILL_TIMEOUT:g} s after it was killed "
+                              f"some of its processes {killed} still held its output", killed) from None
         raise LaunchError(f"{what} did not finish within {timeout:g} s and was killed with its {len(killed) - 1} "
                           f"processes; last output:\n{_tail(stdout + stderr)}", killed) from None
     if process.returncode != 0:
