@@ -8,6 +8,7 @@ nothing else (no GPU, no network); one launch runs the whole comparison (every l
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 from fractions import Fraction
@@ -15,10 +16,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from deferred import Deferred
 
-from reinforce_edu.trl_grpo import LOSS_TYPES, SCALE_REWARDS
-from reinforce_edu.trl_grpo import distributed as dist
-from reinforce_edu.trl_grpo.ranks import WORLD_SIZE_VARIABLES
+from reinforce_edu.loss_aggregation import LOSS_TYPES
+
+# torch, TRL and transformers are imported when the first test runs, not when pytest collects this file
+# (tests/deferred.py), so the file names its extras itself.
+pytestmark = [pytest.mark.torch, pytest.mark.llm]
+
+dist = Deferred("reinforce_edu.trl_grpo.distributed")
+ranks = Deferred("reinforce_edu.trl_grpo.ranks")
 
 TWO = 2
 
@@ -43,7 +50,7 @@ def test_every_setting_is_measured_on_two_processes(two_processes):
     settings = {(r.loss_type, r.scale_rewards, r.scale_out.gradient_accumulation_steps,
                  r.scale_out.steps_per_generation) for r in rows}
     assert settings == {(lt, sr, m, s) for lt in LOSS_TYPES for m, s, scales in dist.PLAN for sr in scales}
-    assert {sr for _, _, scales in dist.PLAN for sr in scales} == set(SCALE_REWARDS)
+    assert {sr for _, _, scales in dist.PLAN for sr in scales} == set(dist.SCALE_REWARDS)
     assert all(r.scale_out.num_processes == TWO for r in rows)
     for p in probes:  # S / G optimizer steps, each of G micro-steps on each rank
         assert len(p.gradients) == p.scale_out.optimizer_steps
@@ -129,22 +136,35 @@ def test_a_process_group_that_cannot_start_raises_within_its_timeout(monkeypatch
     monkeypatch.setenv("MASTER_PORT", str(_free_port()))
     started = time.monotonic()
     with pytest.raises(RuntimeError, match=f"rank {rank} of 2 could not start the gloo process group at 127.0.0.1"):
-        dist.start_process_group(timeout=2)
+        dist.start_process_group(timeout=1)
     assert time.monotonic() - started < 30
     assert not torch.distributed.is_initialized()
 
 
+#: A rank that says it started and then never finishes (it imports nothing: the launch's CPU goes to torchrun).
+NEVER_FINISHING_RANK = """import os, sys, time
+sys.stdout.write(f"rank {os.environ['RANK']} started\\n")  # one write: the two ranks share torchrun's stdout
+sys.stdout.flush()
+time.sleep(3600)
+"""
+
+
 @pytest.mark.distributed
-def test_a_launch_that_outlives_its_timeout_is_killed_with_all_its_ranks():
-    """torchrun starts each rank in a session of its own: the launcher, its agent and both ranks must all go."""
+def test_a_launch_that_outlives_its_timeout_is_killed_with_all_its_ranks(monkeypatch, tmp_path):
+    """torchrun starts each rank in a session of its own: the launcher, its agent and both ranks must all go.  (Ranks
+    that sleep: the killing is the launcher's, whatever the ranks run; torchrun starts them within seconds.)"""
     import psutil
 
+    (tmp_path / "never_finishing_rank.py").write_text(NEVER_FINISHING_RANK)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(tmp_path), os.environ.get("PYTHONPATH")])))
     started = time.monotonic()
     with pytest.raises(dist.LaunchError, match=r"did not finish within 10 s and was killed with its \d+ processes") \
             as caught:
-        dist.launch(["train", "--steps", "1"], TWO, timeout=10)
+        dist.launch([], TWO, timeout=10, module="never_finishing_rank")
     assert time.monotonic() - started < 30
-    assert len(caught.value.pids) >= 1 + TWO  # the launcher and its two ranks (torchrun starts them within seconds)
+    assert len(caught.value.pids) >= 1 + TWO  # the launcher and its two ranks
+    for rank in range(TWO):  # both ranks ran before the kill, so the kill had ranks to kill
+        assert f"rank {rank} started" in str(caught.value), str(caught.value)
 
     def alive(pid):
         try:
@@ -195,7 +215,7 @@ def test_the_readme_the_book_and_ci_give_one_launch_command():
 
 
 def test_accelerate_launch_cpu_is_refused_not_run_on_one_process(monkeypatch):
-    for name in WORLD_SIZE_VARIABLES:
+    for name in ranks.WORLD_SIZE_VARIABLES:
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("ACCELERATE_USE_CPU", "True")
     monkeypatch.setenv("MASTER_ADDR", "127.0.0.1")
