@@ -31,8 +31,8 @@ def test_the_defaults_and_the_smallest_limits_are_accepted():
 @pytest.mark.parametrize("command", [["gradescope", "ex02", "--out", "unused.zip"],
                                      ["grade", "exercises/ex02_returns.py"]])
 @pytest.mark.parametrize("flags, message", [
-    (["--timeout", "-1"], "--timeout must be a finite positive number of seconds, got -1.0"),
-    (["--timeout", "inf"], "--timeout must be a finite positive number of seconds, got inf"),
+    (["--timeout", "-1"], "--timeout must be a positive number of seconds (and finite), got -1.0"),
+    (["--timeout", "inf"], "--timeout must be a positive number of seconds (and finite), got inf"),
     (["--memory-mb", "3"], "--memory-mb must be at least 16, got 3"),
 ])
 def test_both_commands_refuse_a_bad_limit_before_grading_or_writing_anything(command, flags, message, capsys,

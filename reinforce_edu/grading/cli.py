@@ -86,7 +86,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def check_limit_flags(timeout: float, memory_mb: int) -> None:
     """``--timeout`` and ``--memory-mb`` of ``grade`` and ``gradescope``: a clear error that names the flag."""
     if not 0 < timeout < float("inf"):
-        raise ValueError(f"--timeout must be a finite positive number of seconds, got {timeout}")
+        raise ValueError(f"--timeout must be a positive number of seconds (and finite), got {timeout}")
     if memory_mb < 16:
         raise ValueError(f"--memory-mb must be at least 16, got {memory_mb}")
 
@@ -94,7 +94,7 @@ def check_limit_flags(timeout: float, memory_mb: int) -> None:
 def _settings(args) -> GradeSettings:
     check_limit_flags(args.timeout, args.memory_mb)
     if not 0 < args.budget < float("inf"):
-        raise ValueError(f"--budget must be a finite positive number of seconds, got {args.budget}")
+        raise ValueError(f"--budget must be a positive number of seconds (and finite), got {args.budget}")
     if args.max_examples is not None and args.max_examples < 1:
         raise ValueError(f"--max-examples must be at least 1, got {args.max_examples}")
     limits = Limits(timeout=args.timeout, memory_mb=args.memory_mb, import_timeout=max(10.0, 2 * args.timeout))
