@@ -4,7 +4,7 @@ The classes: input mutation, output types, numerically unstable code, rules the 
 reached, the end of the CDF, thresholds and caps past the domain.  Each solution below is what a student could
 write (right on small, friendly inputs); each entry names the checks that must catch it and, where the feedback
 can name the mistake, the mistake.  All are graded once, two at a time, in a module-scoped fixture, with the
-production settings.
+production settings (forked, as the project's own files are: the verdicts are those of every mode).
 """
 
 from __future__ import annotations
@@ -323,7 +323,10 @@ ENTRIES = [(kind, *entry) for kind, entries in WRONG.items() for entry in entrie
 
 def _grade(job):
     path, exercise_id = job
-    report = grade_file(path, exercise_id)
+    # The project's own files: forked, even as root (as in test_grading_solutions.py).  What these tests show is the
+    # checks' verdicts, the same in every mode; the sandboxes themselves are test_grading_official.py's and
+    # test_grading_attacks.py's.  A sandbox per file (a fresh interpreter as the student account) cost 0.2-0.5 s each.
+    report = grade_file(path, exercise_id, trusted=True)
     return {"score": report.score, "max": report.max_score, "text": report.text(show_hidden=True),
             "checks": {r.name: (r.passed, r.reason, r.mistake) for r in report.results}}
 
