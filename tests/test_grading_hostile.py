@@ -148,15 +148,19 @@ def test_syntax_error_loses_every_check_with_the_line(tmp_path):
     assert "SyntaxError" in report.results[0].summary and "line 1" in report.results[0].summary
 
 
+#: FAST with a 1 s import limit: the module that loops waits it out (a limit the caller sets, as ``--timeout`` is).
+FAST_IMPORT = GradeSettings(limits=Limits(timeout=0.5, import_timeout=1.0, memory_mb=256))
+
+
 @pytest.mark.parametrize("source, message", [
     ("raise ValueError('broken module')\n", "ValueError: broken module"),
     ("import sys\nsys.exit(3)\n", "sys.exit(3)"),
     ("import os\nos._exit(4)\n", "exit code 4"),
-    ("while True:\n    pass\n", "importing your file took more than 3 s"),
+    ("while True:\n    pass\n", "importing your file took more than 1 s"),
     ("import this_module_does_not_exist\n", "ModuleNotFoundError"),
 ], ids=["exception", "sys.exit", "os._exit", "infinite loop", "missing import"])
 def test_a_module_that_cannot_be_imported_loses_every_check(tmp_path, source, message):
-    report = grade_file(submit(tmp_path, source), settings=FAST)
+    report = grade_file(submit(tmp_path, source), settings=FAST_IMPORT)
     assert report.score == 0
     assert all(r.reason == "import_error" for r in report.results), report.text()
     assert message in report.results[0].summary, report.results[0].summary
@@ -302,15 +306,19 @@ def _sleepers() -> list[int]:
     return found
 
 
+#: A 0.2 s call limit: every call of the looping function below waits it out, once per check.
+LOOPING = GradeSettings(limits=Limits(timeout=0.2, import_timeout=3.0, memory_mb=256))
+
+
 def test_a_function_that_loops_forever_everywhere_is_bounded_in_time(tmp_path):
     path = submit(tmp_path, "def rloo_advantages(rewards):\n    while True:\n        pass\n",
                   name="ex13_rloo_baseline.py")
     started = time.monotonic()
-    report = grade_file(path, settings=FAST)
+    report = grade_file(path, settings=LOOPING)
     assert report.score == 0
     assert {r.reason for r in report.results} == {"timeout"}
     # One timeout per check (no shrinking of timeouts), plus a restart each: a few seconds in all.
-    assert time.monotonic() - started < 4 * len(report.results) * 0.5 + 20
+    assert time.monotonic() - started < 4 * len(report.results) * LOOPING.limits.timeout + 20
     assert "the input that timed out, as code you can run:" in report.text()
 
 
