@@ -220,16 +220,16 @@ def test_a_practice_batch_cannot_be_poisoned_by_a_pth_file_or_a_planted_pyc(weak
 
 
 @needs_root
-@pytest.mark.parametrize("signal_name, status", [("SIGKILL", "grader error: the grader process died"),
-                                                 ("SIGSTOP", "timed out")])
-def test_in_a_weak_practice_batch_killing_or_stopping_the_grader_process_stops_only_that_student(signal_name,
-                                                                                                 status):
+def test_in_a_weak_practice_batch_killing_or_stopping_the_grader_process_stops_only_that_student():
     """Without bubblewrap the student runs as the TA: their grader process is within reach, the batch is not.
+    One batch holds both attacks (a student whose grader process is killed, one whose grader process is stopped)
+    between two honest students, so the batch's start and the honest gradings are paid once for both.
     (A stopped grader process is timed out after ``student_timeout``: 15 s, four times the 3-4 s that grading
     alice's or zed's two checks of ex02 takes, and far less than the 30 s that this test used to wait for it.)"""
     folder = nobody_folder()
-    attack = triggered(f"os.kill(os.getppid(), signal.{signal_name})\ntime.sleep(30)")
-    for student, source in (("alice", solution("ex02_returns.py")), ("mallory", attack),
+    attacks = {name: triggered(f"os.kill(os.getppid(), signal.{signal_name})\ntime.sleep(30)")
+               for name, signal_name in (("mallory-kill", "SIGKILL"), ("mallory-stop", "SIGSTOP"))}
+    for student, source in (("alice", solution("ex02_returns.py")), *attacks.items(),
                             ("zed", solution("ex02_returns.py"))):
         write(os.path.join(folder, "class", student, "ex02_returns.py"), source)
     give_to_nobody(folder)
@@ -241,7 +241,9 @@ def test_in_a_weak_practice_batch_killing_or_stopping_the_grader_process_stops_o
     rows = {row[0]: row for row in csv.reader(open(os.path.join(folder, "grades", "grades.csv")))}
     shutil.rmtree(folder)
     assert rows["alice"][1:3] == rows["zed"][1:3] == ["4", "4"] and rows["alice"][4] == rows["zed"][4] == "graded"
-    assert rows["mallory"][1] == "" and rows["mallory"][4].startswith(status), rows["mallory"]
+    for student, status in (("mallory-kill", "grader error: the grader process died"),
+                            ("mallory-stop", "timed out")):
+        assert rows[student][1] == "" and rows[student][4].startswith(status), rows[student]
 
 
 def _processes_running(*words: str) -> bool:
