@@ -575,47 +575,34 @@ def test_reinforce_edu_command_dispatches_grade(capsys):
     assert "log_softmax_gradient is not written yet" in capsys.readouterr().out
 
 
-#: The torch-free solutions whose grading must load no heavy library (one per kind of exercise module).
-TORCH_FREE = ["ex07_softmax_policy.py", "ex12_reinforce_loss.py", "ex03_trajectory_probability.py",
-              "ex18_trl_token_loss.py", "ex19_k3_with_ratio.py", "ex20_clipped_group_update.py"]
-
-
-def test_grading_a_torch_free_solution_imports_neither_torch_nor_gymnasium_nor_hypothesis():
-    """The instant grader (issue 20, item 5): the grading package, the exercise specs and a whole grading of a
-    submission that does not import them load none of the heavy libraries.  One interpreter grades the six
-    solutions in turn and prints what is loaded after each grading: sys.modules only grows, so a grading that
-    loads a heavy library shows on its own line (and on every later one), as in a process of its own, for one
-    interpreter start instead of six."""
-    heavy = ("torch", "gymnasium", "hypothesis", "matplotlib", "sympy", "trl", "transformers")
-    code = "import sys\nfrom reinforce_edu.grading.cli import main\n" + "".join(
-        f"status = main([{str(SOLUTIONS / solution)!r}])\n"
-        f"print('LOADED', {solution!r}, sorted(m for m in {heavy!r} if m in sys.modules), status)\n"
-        for solution in TORCH_FREE)
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240, cwd=ROOT)
-    lines = [line for line in done.stdout.splitlines() if line.startswith("LOADED ")]
-    assert lines == [f"LOADED {solution} [] 0" for solution in TORCH_FREE], done.stdout[-2000:] + done.stderr[-2000:]
-
-
 #: The exercises whose grading builds no world: ``reinforce-edu grade`` loads only their own module and the part of
 #: the library they use, with neither the MDP nor scipy (whose import is most of a grade's start here).
 NO_WORLD = ("ex02", "ex07", "ex08", "ex10", "ex11", "ex12", "ex13", "ex14", "ex15", "ex17", "ex18")
+#: Then ex05 (value iteration), the control that does load the MDP and scipy, and the torch-free exercises with a
+#: world (one per kind of exercise module with ex07, ex12 and ex18 above), whose grading must still load no heavy
+#: library.
+WITH_WORLD = ("ex05", "ex03", "ex19", "ex20")
 
 
-def test_grading_a_solution_that_needs_no_world_loads_neither_the_mdp_nor_scipy():
+def test_grading_a_torch_free_solution_loads_no_heavy_library_and_one_without_a_world_neither_mdp_nor_scipy():
     """The instant grader (issue 20, item 5): the command line a student runs imports the exercise it grades and
-    nothing else of the grader's exercises; for an exercise without a world that means no MDP and no scipy.  One
-    interpreter grades the eleven in turn, then ex05 (value iteration), the control that does load them; as
-    sys.modules only grows, each line shows what that grading and the ones before it loaded."""
-    order = NO_WORLD + ("ex05",)
+    nothing else of the grader's exercises, and none of the heavy libraries (torch, gymnasium, hypothesis, ...) for
+    a submission that does not import them; for an exercise without a world that means no MDP and no scipy either.
+    One interpreter grades the solutions in turn (first the eleven without a world, then the four with one) and
+    prints what is loaded after each grading: sys.modules only grows, so a grading that loads a module shows on its
+    own line (and on every later one), as in a process of its own, for one interpreter start instead of fifteen."""
+    heavy = ("torch", "gymnasium", "hypothesis", "matplotlib", "sympy", "trl", "transformers")
+    order = NO_WORLD + WITH_WORLD
     solutions = [next(SOLUTIONS.glob(f"{exercise}_*.py")) for exercise in order]
     code = "import sys\nfrom reinforce_edu.cli import main\n" + "".join(
         f"status = main(['grade', {str(solution)!r}])\n"
         "print('LOADED', status, sorted(m.rsplit('.', 1)[-1] for m in sys.modules if '.grading.exercises.ex' in m),"
-        " sorted(m for m in ('scipy', 'reinforce_edu.mdp') if m in sys.modules))\n" for solution in solutions)
+        " sorted(m for m in ('scipy', 'reinforce_edu.mdp') if m in sys.modules),"
+        f" sorted(m for m in {heavy!r} if m in sys.modules))\n" for solution in solutions)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240, cwd=ROOT)
     lines = [line for line in done.stdout.splitlines() if line.startswith("LOADED ")]
     expected = [f"LOADED 0 {sorted(s.stem for s in solutions[: i + 1])} "
-                f"{[] if order[i] in NO_WORLD else ['reinforce_edu.mdp', 'scipy']}" for i in range(len(order))]
+                f"{[] if order[i] in NO_WORLD else ['reinforce_edu.mdp', 'scipy']} []" for i in range(len(order))]
     assert lines == expected, done.stdout[-3000:] + done.stderr[-2000:]
 
 
@@ -728,7 +715,7 @@ def test_check_survives_a_function_that_loops_or_exits():
         while True:
             pass
 
-    report = check("rloo_baseline", forever, timeout=0.3, quiet=True)
+    report = check("rloo_baseline", forever, timeout=0.1, quiet=True)  # every call waits the limit out
     assert report.score == 0 and {r.reason for r in report.results} == {"timeout"}
 
     def leave(rewards):
@@ -799,7 +786,10 @@ def test_hidden_checks_have_one_name_in_the_text_report_and_in_the_gradescope_js
             assert (report.results[i].name in tests[i]["name"]) == show
 
 
-def test_grading_a_folder_ends_with_one_line_per_exercise(capsys):
+def test_grading_a_folder_ends_with_one_line_per_exercise(capsys, monkeypatch):
+    # The project's own starters, graded forked as on a student's machine (not root): what this test checks is the
+    # closing table; as root each of the twenty would start a sandbox (tests/test_grading_official.py's subject).
+    monkeypatch.setattr("reinforce_edu.grading.grader.is_root", lambda: False)
     assert grade_main([str(EXERCISE_DIR)]) == 1
     out = capsys.readouterr().out
     tail = out[out.rindex("exercise "):]
