@@ -4,7 +4,8 @@ Each check's generated cases come from a plain generator over a :class:`~reinfor
 (no Hypothesis at grading time); the boundaries of each task are explicit cases, so reaching them is certain.
 Here: the draws replay exactly, the shrinker finds the smallest failing case of a simple rule, the seeds are fixed
 without a secret and unknowable with one, every case is built into the types its task documents, and the
-reference solutions of tests/solutions score full marks on the whole domain, with and without a secret.
+reference solutions of tests/solutions score full marks on the whole domain with a secret (without one:
+tests/test_grading_solutions.py).
 """
 
 from __future__ import annotations
@@ -98,8 +99,11 @@ def _solution(exercise):
         return load(handle.read(), exercise.function_names)
 
 
-@pytest.mark.parametrize("secret", [None, bytes(range(32))], ids=["practice", "secret"])
 @pytest.mark.parametrize("exercise", EXERCISES, ids=IDS)
-def test_the_reference_solution_scores_full_marks_on_the_whole_domain(exercise, secret):
-    results = run_checks(exercise, InProcessBox(_solution(exercise), timeout=5.0), GradeSettings(secret=secret))
+def test_the_reference_solution_scores_full_marks_on_the_whole_domain_under_a_secret(exercise):
+    """Without a secret (the practice seeds) this is test_grading_solutions.py's
+    test_reference_solution_scores_full_marks, which grades each solution with the same checks and settings in the
+    real sandbox, with the production 2 s call limit."""
+    settings = GradeSettings(secret=bytes(range(32)))
+    results = run_checks(exercise, InProcessBox(_solution(exercise), timeout=5.0), settings)
     assert {r.name: r.summary for r in results if not r.passed} == {}
