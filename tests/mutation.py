@@ -288,7 +288,7 @@ class MutantResult:
 
 
 def judge(exercise: Exercise, mutant: Mutant, sample: dict[str, list[tuple[FunctionSpec, dict]]],
-          settings: GradeSettings | None = None) -> MutantResult:
+          settings: GradeSettings | None = None, timeout: float = CALL_TIMEOUT) -> MutantResult:
     """Equivalent (agrees on the whole sample), else killed or survived under the grader's checks.
 
     The checks run in order until one is failed (no shrinking: a failure is a failure whatever input shows it).
@@ -297,7 +297,7 @@ def judge(exercise: Exercise, mutant: Mutant, sample: dict[str, list[tuple[Funct
         functions = load(mutant.source, exercise.function_names)
     except Exception:
         return MutantResult(mutant, "broken")
-    box = InProcessBox(functions)
+    box = InProcessBox(functions, timeout)
     equivalent = all(_agrees(function, case, box) for cases in sample.values() for function, case in cases)
     if equivalent:
         return MutantResult(mutant, "equivalent")
@@ -328,10 +328,10 @@ class ExerciseScore:
 
 
 def score_exercise(exercise: Exercise, source: str, *, subset: int | None = None, seed: int = 0,
-                   n: int = EQUIVALENCE_SAMPLE) -> ExerciseScore:
-    """Judge every mutant of ``source`` (or a seeded random ``subset`` of them)."""
+                   n: int = EQUIVALENCE_SAMPLE, timeout: float = CALL_TIMEOUT) -> ExerciseScore:
+    """Judge every mutant of ``source`` (or a seeded random ``subset`` of them), each call within ``timeout`` s."""
     all_mutants = mutants(source)
     if subset is not None and subset < len(all_mutants):
         all_mutants = random.Random(seed).sample(all_mutants, subset)
     sample = domain_sample(exercise, n)
-    return ExerciseScore(exercise.id, [judge(exercise, m, sample) for m in all_mutants])
+    return ExerciseScore(exercise.id, [judge(exercise, m, sample, timeout=timeout) for m in all_mutants])

@@ -20,6 +20,10 @@ from reinforce_edu.grading.exercises import EXERCISES
 SOLUTIONS = os.path.join(os.path.dirname(__file__), "solutions")
 #: Mutants per exercise in the fast subset, the subset's seed, and its equivalence sample per check.
 SUBSET, SEED, SAMPLE = 2, 12, 50
+#: The subset's call limit (s): the grader's 2 s (and the benchmark's) is kept for slow but finishing code; in this
+#: subset the slowest call that finishes takes 3 ms (measured on every call of the 40 mutants), and the only calls
+#: that reach any limit are the two ex05 mutants that never finish (each waited it out twice: 8 s at 2 s).
+CALL_LIMIT = 0.5
 
 
 def _source(exercise):
@@ -58,7 +62,7 @@ def test_the_in_process_box_copies_arguments_and_times_out():
 
 @pytest.mark.parametrize("exercise", EXERCISES, ids=[e.id for e in EXERCISES])
 def test_a_seeded_subset_of_mutants_is_equivalent_or_loses_points(exercise):
-    score = score_exercise(exercise, _source(exercise), subset=SUBSET, seed=SEED, n=SAMPLE)
+    score = score_exercise(exercise, _source(exercise), subset=SUBSET, seed=SEED, n=SAMPLE, timeout=CALL_LIMIT)
     assert len(score.results) == SUBSET
     survivors = [f"line {r.mutant.line}: {r.mutant.description}" for r in score.results if r.status == "survived"]
     assert not survivors, f"{exercise.id}: the grader gave full marks to {survivors}"
