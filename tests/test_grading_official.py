@@ -31,6 +31,11 @@ TWO_CHECKS = GradeSettings(limits=Limits(timeout=2.0, import_timeout=10.0, memor
                            only=("edge_cases", "discounted"), max_examples=15, show_hidden=True)
 
 
+#: TWO_CHECKS with a 1 s call limit, for the submissions that set up what must not survive and then wait for the
+#: grader to kill them (they print what they made only once it is all made, so the test cannot pass on less).
+ONE_SECOND = dataclasses.replace(TWO_CHECKS, limits=Limits(timeout=1.0, import_timeout=10.0, memory_mb=256))
+
+
 def submit(folder, bad: str, name: str = "ex02_returns.py") -> str:
     return write(os.path.join(folder, name), triggered(bad))
 
@@ -177,7 +182,7 @@ def test_nothing_of_the_student_survives_its_sandbox_processes_shared_memory_or_
             os._exit(0)
         print("SEEN", repr({{"segment": segment, "pidns": os.readlink("/proc/self/ns/pid")}}))
         time.sleep(30)  # a timeout: the grader kills the sandbox
-    '''), mode)
+    '''), mode, ONE_SECOND)
     results = by_name(report)
     assert results["edge_cases"].reason == "timeout" and results["discounted"].passed
     found = seen(report)
@@ -245,9 +250,9 @@ def test_without_namespaces_the_student_account_and_the_uid_sweep_still_hold(tmp
         if os.fork() == 0:
             os.setsid()
             os.execvp("sleep", ["sleep", "600.64"])
-        print("UID", os.getuid())
+        print("UID", os.getuid(), flush=True)
         time.sleep(30)
-    '''), "ex02", TWO_CHECKS, mode=bare)
+    '''), "ex02", ONE_SECOND, mode=bare)
     results = by_name(report)
     assert results["edge_cases"].reason == "timeout" and results["discounted"].passed
     assert f"UID {bare.uid}" in report.output and "no namespaces" in report.text()
