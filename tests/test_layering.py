@@ -273,7 +273,8 @@ LAZY_SUBCOMMANDS = {("cli", "grading.cli"), ("cli", "grading.gradescope")}
 #: Package modules imported where they are used so that ``reinforce-edu grade`` loads only what the exercise being
 #: graded needs (no MDP, hence no scipy, for ex02, ex07, ex11-ex15, ex17, ex18): ``train``'s choices in the command
 #: line, and the worlds and trajectories the grader builds for the exercises that have them (checked by
-#: ``tests/test_grading.py::test_grading_a_solution_that_needs_no_world_loads_neither_the_mdp_nor_scipy``).
+#: ``tests/test_grading.py::test_grading_a_torch_free_solution_loads_no_heavy_library_and_one_without_a_world_neither_``
+#: ``mdp_nor_scipy``).
 GRADER_DEFERRED = {
     ("cli", "baselines"), ("cli", "worlds"), ("cli", "gymnasium_grid"), ("grading.domains", "gridworld"),
     ("grading.domains", "mdp"), ("grading.spec", "trajectories"), ("grading.exercises._common", "mdp"),
