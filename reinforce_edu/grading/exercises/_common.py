@@ -143,9 +143,9 @@ def return_mistakes(variant) -> tuple[Mistake, ...]:
 
 def shifted_power_returns(rewards, gamma):
     r""":math:`G_t = \sum_k \gamma^{k+1} r_{t+k}`: gamma^(t+1) where gamma^t is meant (every reward discounted once
-    too often)."""
-    rewards = [float(r) for r in rewards]
-    return [math.fsum(gamma ** (k + 1) * rewards[t + k] for k in range(len(rewards) - t)) for t in range(len(rewards))]
+    too often).  That is gamma G_t, computed so (in one backward pass: the sum written out is quadratic in T, a
+    fifth of a second on the 3,000-step inputs, paid on every wrong answer the grader tries to name)."""
+    return [gamma * g for g in discounted_returns([float(r) for r in rewards], gamma)]
 
 
 def normalised(values):
