@@ -44,8 +44,10 @@ def test_both_commands_refuse_a_bad_limit_before_grading_or_writing_anything(com
 
 
 def _slow_returns(rewards, gamma):
-    """Right, but 0.1 s a call: within the call's timeout, not within a check budget of 0.3 s."""
-    time.sleep(0.1)
+    """Right, but 0.15 s a call on an episode of a thousand steps or more (the first three of the domain check's
+    four explicit inputs): within the call's timeout, not within a check budget of 0.3 s."""
+    if len(rewards) >= 1000:
+        time.sleep(0.15)
     out, running = [], 0.0
     for r in reversed(list(rewards)):
         running = float(r) + gamma * running
@@ -63,11 +65,11 @@ def test_a_check_whose_time_budget_runs_out_stops_and_says_so():
     (result,) = grade_functions("ex02", {"discounted_returns": _slow_returns}, settings).results
     assert (result.name, result.score, result.reason) == ("domain", 0, "timeout")
     assert result.summary.startswith("the check's time budget of 0.3 s ran out after")
-    assert result.examples_run <= 3  # of the check's 4 explicit and 30 generated inputs: 0.1 s each
+    assert result.examples_run <= 3  # of the check's 4 explicit and 30 generated inputs
 
 
 def test_a_failure_found_before_the_budget_runs_out_is_the_one_reported():
-    """Out of time within the check's first 3 explicit inputs (0.1 s each), the first failure (the first input) is
+    """Out of time within the check's first 3 explicit inputs (the slow ones), the first failure (the first input) is
     reported as it is; with time, the smallest failure among all of them (here the last explicit input)."""
     results = {}
     for budget in (0.3, 20.0):
