@@ -38,8 +38,9 @@ error (CI installs the ``test`` extra, which has them all).
 
 The order of a run
 ------------------
-Under pytest-xdist (``-n auto --dist loadscope`` in ``pyproject.toml``) each module runs whole on one worker, and
-the workers take the longest modules first (:data:`SLOWEST_FIRST`), so that they finish close together; a serial run
+Under pytest-xdist (``-n auto --dist loadscope`` in ``pyproject.toml``; ``auto`` is one worker more than the cores,
+:func:`pytest_xdist_auto_num_workers`) each module runs whole on one worker, and the workers take the longest modules
+first (:data:`SLOWEST_FIRST`), so that they finish close together; a serial run
 (``-n 0``) keeps the files' order.  OpenMP threads wait asleep (``OMP_WAIT_POLICY=PASSIVE`` unless it is set), so a
 waiting torch thread does not take the other worker's core.
 """
@@ -178,37 +179,47 @@ def _command(extra: str) -> str:
 
 _LEFT_OUT: dict[str, list[str]] = {}
 
-#: The test modules that take longest, longest first (seconds of one worker on the quiet machine, estimated from the
-#: CPU time each took in a full run and the time its tests wait on timeouts, 21 Dec 2026).  Under pytest-xdist
+#: The test modules that take longest, longest first (seconds of one worker in a full run on the quiet machine,
+#: 22 Dec 2026; the time a module waits on a sandbox's or a launch's timeout counts).  Under pytest-xdist
 #: (``--dist loadscope --no-loadscope-reorder`` in pyproject.toml) a module runs whole on one worker and the workers
 #: take the modules in this order, the others after them in file order: the long modules start first and the short
-#: ones fill in at the end, so the two workers finish close together (longest processing time first).  xdist's own
+#: ones fill in at the end, so the workers finish close together (longest processing time first).  xdist's own
 #: order, by number of tests, started the two-process TRL launches (18 tests, about 60 s) after 600 of the 1,000 s
 #: of a loaded run.  An out-of-date order costs time, never a result.
 SLOWEST_FIRST = (
-    "test_trl_distributed.py",  # 60: two torchrun launches of two ranks, accelerate's launchers, a forked launch
-    "test_grading_attacks.py",  # 45: batches as another user; the stopped grader waits out its 15 s timeout
-    "test_trl_grpo.py",  # 38: TRL's trainer built for every cross-check and training run
-    "test_grading.py",  # 30
-    "test_grading_solutions.py",  # 27: every solution, starter and wrong file graded, two at a time
-    "test_grading_hostile.py",  # 26: most of it waiting out the timeouts of looping students
-    "test_grading_batches.py",  # 22
-    "test_reinforce.py",  # 22: the notes' loop trained to within 1%
-    "test_properties.py",  # 15
-    "test_grading_official.py",  # 14: bubblewrap sandboxes
-    "test_gradescope.py",  # 12
-    "test_grading_mutants.py",  # 11
-    "test_grading_plausible.py",  # 11
-    "test_sequence_training.py",  # 11
-    "test_properties_catch_bugs.py",  # 10
-    "test_symbolic_derivations.py",  # 10
-    "test_sparse.py",  # 10
-    "test_trainer.py",  # 8
-    "test_gym_training.py",  # 7
+    "test_trl_distributed.py",  # 46: two torchrun launches of two ranks, accelerate's launchers, a forked launch
+    "test_grading_attacks.py",  # 34: batches as another user; the stopped grader waits out its 15 s timeout
+    "test_grading.py",  # 28
+    "test_grading_solutions.py",  # 24: every solution, starter and wrong file graded, two at a time
+    "test_reinforce.py",  # 20: the notes' loop trained to within 1%
+    "test_grading_hostile.py",  # 16: most of it waiting out the timeouts of looping students
+    "test_properties.py",  # 12
+    "test_grading_official.py",  # 11: bubblewrap sandboxes
+    "test_grading_batches.py",  # 11
+    "test_grading_mutants.py",  # 10
+    "test_symbolic_derivations.py",  # 9
+    "test_gradescope.py",  # 9
+    "test_book_threads.py",  # 8: two fresh interpreters running torch
+    "test_grading_plausible.py",  # 8
+    "test_trl_grpo.py",  # 7: TRL's trainer built for every cross-check and training run
+    "test_properties_catch_bugs.py",  # 7
+    "test_gym_training.py",  # 6
+    "test_sampling.py",  # 6
+    "test_grading_secret.py",  # 5
 )
 _UNKNOWN = sorted(name for name in SLOWEST_FIRST if not (TESTS / name).exists())
 if _UNKNOWN:
     raise ValueError(f"SLOWEST_FIRST names test modules that do not exist: {_UNKNOWN}")
+
+
+@pytest.hookimpl(optionalhook=True)  # a hook of pytest-xdist, which a contributor may not have installed
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto`` (pyproject.toml's addopts): one worker more than the cores this process may use.  The grading and
+    launch tests spend much of their time waiting (on a sandbox's timeout, a stopped grader, a launch that must be
+    killed: about 70 of the 390 worker-seconds of a full run on 2 cores); meanwhile the extra worker computes.  On
+    the 2-core machine a full run took 189-212 s with two workers and 179 s with three (22 Dec 2026)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return cores + 1
 
 
 def pytest_configure(config):
