@@ -375,6 +375,28 @@ def test_gamma_shift_next_state_value_eps_sqrt_and_normalised_returns_are_named(
     assert not result.passed and result.mistake == mistake, report.text(show_hidden=True)
 
 
+def _gamma_power_plus_one_written_out(rewards, gamma):
+    """A student's gamma^(t+1) slip, as a student writes it: the sum of every G_t in full."""
+    r = [float(x) for x in rewards]
+    return [math.fsum(gamma ** (k + 1) * r[t + k] for k in range(len(r) - t)) for t in range(len(r))]
+
+
+def _absolute_discount_written_out(rewards, gamma):
+    """A student's discount counted from the episode's start (gamma^k r_k), written out as a sum per step."""
+    r = [float(x) for x in rewards]
+    return [math.fsum(gamma ** k * r[k] for k in range(t, len(r))) for t in range(len(r))]
+
+
+@pytest.mark.parametrize("wrong, mistake", [(_gamma_power_plus_one_written_out, "gamma_power_plus_one"),
+                                            (_absolute_discount_written_out, "absolute_discount")])
+def test_a_mistake_the_grader_computes_in_one_pass_is_named_when_written_out_as_a_sum_per_step(wrong, mistake):
+    """The grader's variants of these two mistakes run in one backward pass (a sum per step is quadratic in the
+    episode's length); a student's sums are named all the same, so the variant is that mistake."""
+    report = check("returns", discounted_returns=wrong, only="discounted", quiet=True)
+    (result,) = report.results
+    assert not result.passed and result.mistake == mistake, report.text(show_hidden=True)
+
+
 def _float32_ulps_off(values, ulps=3):
     """float32 numbers a few float32 units in the last place away (what float32 arithmetic leaves)."""
     out = np.asarray(values, dtype=np.float32)

@@ -222,15 +222,17 @@ def test_a_practice_batch_cannot_be_poisoned_by_a_pth_file_or_a_planted_pyc(weak
 @needs_root
 def test_in_a_weak_practice_batch_killing_or_stopping_the_grader_process_stops_only_that_student():
     """Without bubblewrap the student runs as the TA: their grader process is within reach, the batch is not.
-    One batch holds both attacks (a student whose grader process is killed, one whose grader process is stopped)
-    between two honest students, so the batch's start and the honest gradings are paid once for both.
-    (A stopped grader process is timed out after ``student_timeout``: 15 s, four times the 3-4 s that grading
-    alice's or zed's two checks of ex02 takes, and far less than the 30 s that this test used to wait for it.)"""
+    One batch holds both attacks (a student whose grader process is killed, one whose grader process is stopped),
+    and an honest student comes first, after each attack and last (the batch grades the folders in alphabetical
+    order), so the batch's start and the honest gradings are paid once for both attacks.
+    (A stopped grader process is timed out after ``student_timeout``: 15 s, four times the 3-4 s that grading an
+    honest student's two checks of ex02 takes, and far less than the 30 s that this test used to wait for it.)"""
     folder = nobody_folder()
     attacks = {name: triggered(f"os.kill(os.getppid(), signal.{signal_name})\ntime.sleep(30)")
-               for name, signal_name in (("mallory-kill", "SIGKILL"), ("mallory-stop", "SIGSTOP"))}
-    for student, source in (("alice", solution("ex02_returns.py")), *attacks.items(),
-                            ("zed", solution("ex02_returns.py"))):
+               for name, signal_name in (("killer", "SIGKILL"), ("stopper", "SIGSTOP"))}
+    honest = solution("ex02_returns.py")
+    for student, source in (("alice", honest), ("killer", attacks["killer"]), ("mike", honest),
+                            ("stopper", attacks["stopper"]), ("zed", honest)):
         write(os.path.join(folder, "class", student, "ex02_returns.py"), source)
     give_to_nobody(folder)
     script = ("from reinforce_edu.grading import GradeSettings, grade_class\n"
@@ -240,9 +242,9 @@ def test_in_a_weak_practice_batch_killing_or_stopping_the_grader_process_stops_o
     assert done.returncode == 0, done.stdout + done.stderr
     rows = {row[0]: row for row in csv.reader(open(os.path.join(folder, "grades", "grades.csv")))}
     shutil.rmtree(folder)
-    assert rows["alice"][1:3] == rows["zed"][1:3] == ["4", "4"] and rows["alice"][4] == rows["zed"][4] == "graded"
-    for student, status in (("mallory-kill", "grader error: the grader process died"),
-                            ("mallory-stop", "timed out")):
+    for student in ("alice", "mike", "zed"):  # before the attacks, after the killed one, after the stopped one
+        assert rows[student][1:3] == ["4", "4"] and rows[student][4] == "graded", rows[student]
+    for student, status in (("killer", "grader error: the grader process died"), ("stopper", "timed out")):
         assert rows[student][1] == "" and rows[student][4].startswith(status), rows[student]
 
 

@@ -103,7 +103,7 @@ def _solution(exercise):
 def test_the_reference_solution_scores_full_marks_on_the_whole_domain_under_a_secret(exercise):
     """Without a secret (the practice seeds) this is test_grading_solutions.py's
     test_reference_solution_scores_full_marks, which grades each solution with the same checks and settings in the
-    real sandbox, with the production 2 s call limit."""
+    forked practice child (not bubblewrap: the solutions are trusted), with the production 2 s call limit."""
     settings = GradeSettings(secret=bytes(range(32)))
     results = run_checks(exercise, InProcessBox(_solution(exercise), timeout=5.0), settings)
     assert {r.name: r.summary for r in results if not r.passed} == {}

@@ -3,6 +3,7 @@ a bundle's settings), and both commands name the flag; a check stops when its ti
 
 from __future__ import annotations
 
+import re
 import time
 
 import pytest
@@ -16,24 +17,40 @@ from reinforce_edu.grading.sandbox import Limits
     ("timeout", 0), ("timeout", -1.0), ("timeout", float("nan")), ("timeout", float("inf")), ("timeout", "2"),
     ("timeout", True), ("import_timeout", 0.0), ("memory_mb", 15), ("memory_mb", 256.0), ("file_mb", 0),
     ("cpu_seconds", -5), ("processes", 0), ("open_files", 3), ("max_restarts", 0), ("max_restarts", False),
+    # finite, but past what select() and setrlimit() take (1e10 s overflowed select and cost an honest student the
+    # check; 2**70 processes became no process limit at all)
+    ("timeout", 1e10), ("import_timeout", 86_401), ("memory_mb", 2**60), ("file_mb", 2**50),
+    ("cpu_seconds", 2**70), ("processes", 2**70), ("open_files", 10**6), ("max_restarts", 10**4),
 ])
 def test_a_limit_that_cannot_be_set_is_refused_with_its_name_and_value(field, value):
-    with pytest.raises(ValueError, match=rf"Limits\.{field} must be .*got {value!r}"):
+    with pytest.raises(ValueError, match=rf"Limits\.{field} must be .*got {re.escape(repr(value))}$"):
         Limits(**{field: value})
+
+
+@pytest.mark.parametrize("field", ["check_budget", "shrink_budget"])
+@pytest.mark.parametrize("value", [0, -1.0, float("nan"), float("inf"), 1e10, "20", True])
+def test_a_budget_that_is_not_a_positive_number_of_seconds_is_refused(field, value):
+    # -1 failed every check of an honest student as "too slow"; nan and inf waited for ever on a stopped grader
+    with pytest.raises(ValueError, match=rf"GradeSettings\.{field} must be .*got {re.escape(repr(value))}$"):
+        GradeSettings(**{field: value})
 
 
 def test_the_defaults_and_the_smallest_limits_are_accepted():
     assert Limits().timeout == 2.0
     Limits(timeout=1e-3, import_timeout=1e-3, memory_mb=16, file_mb=1, cpu_seconds=1, processes=1, open_files=16,
            max_restarts=1)
+    Limits(timeout=86_400, import_timeout=86_400, memory_mb=2**20, file_mb=2**20, cpu_seconds=86_400,
+           processes=4096, open_files=65_536, max_restarts=1000)
 
 
 @pytest.mark.parametrize("command", [["gradescope", "ex02", "--out", "unused.zip"],
                                      ["grade", "exercises/ex02_returns.py"]])
 @pytest.mark.parametrize("flags, message", [
-    (["--timeout", "-1"], "--timeout must be a positive number of seconds (and finite), got -1.0"),
-    (["--timeout", "inf"], "--timeout must be a positive number of seconds (and finite), got inf"),
-    (["--memory-mb", "3"], "--memory-mb must be at least 16, got 3"),
+    (["--timeout", "-1"], "--timeout must be a positive number of seconds (at most 86,400), got -1.0"),
+    (["--timeout", "inf"], "--timeout must be a positive number of seconds (at most 86,400), got inf"),
+    (["--timeout", "1e308"], "--timeout must be a positive number of seconds (at most 86,400), got 1e+308"),
+    (["--memory-mb", "3"], "--memory-mb must be at least 16 (and at most 1,048,576), got 3"),
+    (["--memory-mb", str(2**60)], f"--memory-mb must be at least 16 (and at most 1,048,576), got {2**60}"),
 ])
 def test_both_commands_refuse_a_bad_limit_before_grading_or_writing_anything(command, flags, message, capsys,
                                                                               tmp_path, monkeypatch):

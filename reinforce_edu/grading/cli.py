@@ -28,6 +28,7 @@ import sys
 import time
 
 from .batch import grade_class
+from .confinement import MAX_SECONDS
 from .engine import GradeSettings
 from .exercises import EXERCISES, get
 from .grader import grade_paths
@@ -85,19 +86,20 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def check_limit_flags(timeout: float, memory_mb: int) -> None:
     """``--timeout`` and ``--memory-mb`` of ``grade`` and ``gradescope``: a clear error that names the flag."""
-    if not 0 < timeout < float("inf"):
-        raise ValueError(f"--timeout must be a positive number of seconds (and finite), got {timeout}")
-    if memory_mb < 16:
-        raise ValueError(f"--memory-mb must be at least 16, got {memory_mb}")
+    if not 0 < timeout <= MAX_SECONDS:
+        raise ValueError(f"--timeout must be a positive number of seconds (at most {MAX_SECONDS:,}), got {timeout}")
+    if not 16 <= memory_mb <= 2**20:
+        raise ValueError(f"--memory-mb must be at least 16 (and at most {2**20:,}), got {memory_mb}")
 
 
 def _settings(args) -> GradeSettings:
     check_limit_flags(args.timeout, args.memory_mb)
-    if not 0 < args.budget < float("inf"):
-        raise ValueError(f"--budget must be a positive number of seconds (and finite), got {args.budget}")
+    if not 0 < args.budget <= MAX_SECONDS:
+        raise ValueError(f"--budget must be a positive number of seconds (at most {MAX_SECONDS:,}), got {args.budget}")
     if args.max_examples is not None and args.max_examples < 1:
         raise ValueError(f"--max-examples must be at least 1, got {args.max_examples}")
-    limits = Limits(timeout=args.timeout, memory_mb=args.memory_mb, import_timeout=max(10.0, 2 * args.timeout))
+    import_timeout = min(max(10.0, 2 * args.timeout), MAX_SECONDS)
+    limits = Limits(timeout=args.timeout, memory_mb=args.memory_mb, import_timeout=import_timeout)
     return GradeSettings(limits=limits, check_budget=args.budget, max_examples=args.max_examples,
                          only=tuple(args.check) if args.check else None, seed=args.seed,
                          show_hidden=args.show_hidden or args.instructor,

@@ -17,6 +17,14 @@ from dataclasses import dataclass
 TORCH_ALLOWANCE_MB = 768
 
 
+#: The longest call, import or check a grade may allow (a day): more is a hang, not a limit.
+MAX_SECONDS = 86_400
+#: The smallest and largest value of each integer limit: the memory and file sizes in MB within a 64-bit rlim_t,
+#: the CPU backstop within a day, and process and file counts a confined student can be given.
+_INTEGER_LIMITS = {"memory_mb": (16, 2**20), "file_mb": (1, 2**20), "cpu_seconds": (1, MAX_SECONDS),
+                   "processes": (1, 4096), "open_files": (16, 65_536), "max_restarts": (1, 1000)}
+
+
 @dataclass(frozen=True)
 class Limits:
     """Limits of the student's process; all but the two times are hard limits (``setrlimit``, soft = hard).
@@ -52,17 +60,17 @@ class Limits:
 
     def __post_init__(self) -> None:
         # a limit that cannot be set would be a sandbox without it: refuse it here, whoever builds the limits
-        # (the command line, a notebook, a Gradescope bundle's settings)
+        # (the command line, a notebook, a Gradescope bundle's settings).  The upper bounds keep every value within
+        # what select() and setrlimit() take (a larger one overflowed there, and an honest student lost the check)
         for name in ("timeout", "import_timeout"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < float("inf"):
-                raise ValueError(f"Limits.{name} must be a finite positive number of seconds, got {value!r}")
-        for name, least in (("memory_mb", 16), ("file_mb", 1), ("cpu_seconds", 1), ("processes", 1),
-                            ("open_files", 16), ("max_restarts", 1)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= MAX_SECONDS:
+                raise ValueError(f"Limits.{name} must be a positive number of seconds, at most {MAX_SECONDS:,} "
+                                 f"(a day), got {value!r}")
+        for name, (least, most) in _INTEGER_LIMITS.items():
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < least:
-                raise ValueError(f"Limits.{name} must be an integer of at least {least}, got {value!r}")
-
+            if isinstance(value, bool) or not isinstance(value, int) or not least <= value <= most:
+                raise ValueError(f"Limits.{name} must be an integer from {least} to {most:,}, got {value!r}")
 
 
 def confine(limits: Limits, seccomp: bool = False, drop: tuple[int, int] | None = None, torch: bool = False) -> None:

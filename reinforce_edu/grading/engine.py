@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .confinement import Limits
+from .confinement import MAX_SECONDS, Limits
 from .domains import generate, shrink
 from .outputs import WrongOutput, describe_result
 from .spec import Check, Exercise, FunctionSpec, Mistake, NoDefiniteAnswer
@@ -83,6 +83,15 @@ class GradeSettings:
     show_hidden: bool = False
     secret: bytes | None = None
     cases: tuple[dict, ...] | None = None
+
+    def __post_init__(self) -> None:
+        # a budget that is not a positive number of seconds fails every check of an honest student, or (nan, inf)
+        # waits for ever on a stopped grader process
+        for name in ("check_budget", "shrink_budget"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= MAX_SECONDS:
+                raise ValueError(f"GradeSettings.{name} must be a positive number of seconds, at most "
+                                 f"{MAX_SECONDS:,}, got {value!r}")
 
 
 @dataclass
