@@ -25,6 +25,12 @@ _INTEGER_LIMITS = {"memory_mb": (16, 2**20), "file_mb": (1, 2**20), "cpu_seconds
                    "processes": (1, 4096), "open_files": (16, 65_536), "max_restarts": (1, 1000)}
 
 
+def check_seconds(value, name: str) -> None:
+    """A time limit or budget: a positive number of seconds, at most :data:`MAX_SECONDS` (else ``ValueError``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= MAX_SECONDS:
+        raise ValueError(f"{name} must be a positive number of seconds, at most {MAX_SECONDS:,} (a day), got {value!r}")
+
+
 @dataclass(frozen=True)
 class Limits:
     """Limits of the student's process; all but the two times are hard limits (``setrlimit``, soft = hard).
@@ -63,10 +69,7 @@ class Limits:
         # (the command line, a notebook, a Gradescope bundle's settings).  The upper bounds keep every value within
         # what select() and setrlimit() take (a larger one overflowed there, and an honest student lost the check)
         for name in ("timeout", "import_timeout"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= MAX_SECONDS:
-                raise ValueError(f"Limits.{name} must be a positive number of seconds, at most {MAX_SECONDS:,} "
-                                 f"(a day), got {value!r}")
+            check_seconds(getattr(self, name), f"Limits.{name}")
         for name, (least, most) in _INTEGER_LIMITS.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not least <= value <= most:

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .confinement import MAX_SECONDS, Limits
+from .confinement import Limits, check_seconds
 from .domains import generate, shrink
 from .outputs import WrongOutput, describe_result
 from .spec import Check, Exercise, FunctionSpec, Mistake, NoDefiniteAnswer
@@ -88,10 +88,7 @@ class GradeSettings:
         # a budget that is not a positive number of seconds fails every check of an honest student, or (nan, inf)
         # waits for ever on a stopped grader process
         for name in ("check_budget", "shrink_budget"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= MAX_SECONDS:
-                raise ValueError(f"GradeSettings.{name} must be a positive number of seconds, at most "
-                                 f"{MAX_SECONDS:,}, got {value!r}")
+            check_seconds(getattr(self, name), f"GradeSettings.{name}")
 
 
 @dataclass
