@@ -28,7 +28,7 @@ import sys
 import time
 
 from .batch import grade_class
-from .confinement import MAX_SECONDS
+from .confinement import INTEGER_LIMITS, MAX_SECONDS
 from .engine import GradeSettings
 from .exercises import EXERCISES, get
 from .grader import grade_paths
@@ -88,8 +88,9 @@ def check_limit_flags(timeout: float, memory_mb: int) -> None:
     """``--timeout`` and ``--memory-mb`` of ``grade`` and ``gradescope``: a clear error that names the flag."""
     if not 0 < timeout <= MAX_SECONDS:
         raise ValueError(f"--timeout must be a positive number of seconds (at most {MAX_SECONDS:,}), got {timeout}")
-    if not 16 <= memory_mb <= 2**20:
-        raise ValueError(f"--memory-mb must be at least 16 (and at most {2**20:,}), got {memory_mb}")
+    least, most = INTEGER_LIMITS["memory_mb"]
+    if not least <= memory_mb <= most:
+        raise ValueError(f"--memory-mb must be at least {least} (and at most {most:,}), got {memory_mb}")
 
 
 def _settings(args) -> GradeSettings:

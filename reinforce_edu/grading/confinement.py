@@ -21,7 +21,7 @@ TORCH_ALLOWANCE_MB = 768
 MAX_SECONDS = 86_400
 #: The smallest and largest value of each integer limit: the memory and file sizes in MB within a 64-bit rlim_t,
 #: the CPU backstop within a day, and process and file counts a confined student can be given.
-_INTEGER_LIMITS = {"memory_mb": (16, 2**20), "file_mb": (1, 2**20), "cpu_seconds": (1, MAX_SECONDS),
+INTEGER_LIMITS = {"memory_mb": (16, 2**20), "file_mb": (1, 2**20), "cpu_seconds": (1, MAX_SECONDS),
                    "processes": (1, 4096), "open_files": (16, 65_536), "max_restarts": (1, 1000)}
 
 
@@ -70,7 +70,7 @@ class Limits:
         # what select() and setrlimit() take (a larger one overflowed there, and an honest student lost the check)
         for name in ("timeout", "import_timeout"):
             check_seconds(getattr(self, name), f"Limits.{name}")
-        for name, (least, most) in _INTEGER_LIMITS.items():
+        for name, (least, most) in INTEGER_LIMITS.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not least <= value <= most:
                 raise ValueError(f"Limits.{name} must be an integer from {least} to {most:,}, got {value!r}")
