@@ -587,7 +587,10 @@ def check_expanded(page, result: PageResult, axe_source: str) -> None:
         result.failures.append("expanded: Enter on 'Math settings' does not open MathJax's menu with the focus in it")
         return
     page.keyboard.press("Escape")
-    if page.evaluate("() => document.activeElement && document.activeElement.id") != "a11y-math-settings":
+    try:  # the menu hands the focus back when it has closed, as the steps above wait for theirs
+        page.wait_for_function("() => document.activeElement && document.activeElement.id === 'a11y-math-settings'",
+                               timeout=3_000)
+    except PlaywrightTimeout:
         result.failures.append("expanded: Escape in MathJax's menu does not return the focus to 'Math settings'")
 
 
